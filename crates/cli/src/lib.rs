@@ -1,0 +1,12 @@
+//! The pieces of the `ggflow` command that tests and tools reuse.
+
+use ggflow_core::Registry;
+
+/// Every node kind that ships with ggflow. A new node family adds one line here.
+pub fn registry() -> Registry {
+    let mut registry = Registry::new();
+    ggflow_audio::nodes::register(&mut registry);
+    ggflow_features::nodes::register(&mut registry);
+    ggflow_sinks::register(&mut registry);
+    registry
+}

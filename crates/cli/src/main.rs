@@ -1,0 +1,127 @@
+//! `ggflow`: run, validate and inspect node graphs.
+
+mod run;
+mod validate;
+mod nodes;
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+
+#[derive(Parser)]
+#[command(name = "ggflow", version, about = "Speech-driven gesture generation on a dataflow engine of pluggable nodes")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a graph on an input file, or on every file of a directory.
+    Run(RunArgs),
+    /// Check a graph without running it; prints its end-to-end latency.
+    Validate(ValidateArgs),
+    /// List the registered node kinds, or show one.
+    Nodes(NodesArgs),
+}
+
+/// Values for the graph's declared arguments.
+#[derive(Args, Clone, Default)]
+pub struct GraphArgs {
+    /// Sets the graph argument `input` (a file, or a directory for a batch run).
+    #[arg(short, long)]
+    input: Option<String>,
+    /// Sets the graph argument `output` (a file, or a directory for a batch run).
+    #[arg(short, long)]
+    output: Option<String>,
+    /// Sets any other graph argument: `--arg key=value` (repeatable).
+    #[arg(long = "arg", value_name = "KEY=VALUE")]
+    args: Vec<String>,
+}
+
+impl GraphArgs {
+    fn values(&self) -> Result<BTreeMap<String, String>, String> {
+        let mut values = BTreeMap::new();
+        for kv in &self.args {
+            let Some((k, v)) = kv.split_once('=') else {
+                return Err(format!("--arg `{kv}`: write KEY=VALUE"));
+            };
+            values.insert(k.trim().to_string(), v.to_string());
+        }
+        if let Some(i) = &self.input {
+            values.insert("input".into(), i.clone());
+        }
+        if let Some(o) = &self.output {
+            values.insert("output".into(), o.clone());
+        }
+        Ok(values)
+    }
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum ExecutorKind {
+    /// One thread per node, bounded channels; the default for one input file.
+    Live,
+    /// Timely dataflow workers over a set of files; the default for a directory.
+    Batch,
+}
+
+#[derive(Args)]
+struct RunArgs {
+    /// The graph file (RON).
+    graph: PathBuf,
+    #[command(flatten)]
+    values: GraphArgs,
+    /// Which executor runs the graph (default: live for a file, batch for a directory).
+    #[arg(long, value_enum)]
+    executor: Option<ExecutorKind>,
+    /// Batch: worker threads per process.
+    #[arg(short, long, default_value_t = 1)]
+    workers: usize,
+    /// Batch: number of processes (timely's -n).
+    #[arg(long)]
+    processes: Option<usize>,
+    /// Batch: this process's index, 0-based (timely's -p).
+    #[arg(long)]
+    process: Option<usize>,
+    /// Batch: a file of `host:port` lines, one per process (timely's -h).
+    #[arg(long)]
+    hostfile: Option<PathBuf>,
+    /// Live: pace file sources to real time.
+    #[arg(long)]
+    realtime: bool,
+    /// Do not print the latency report at the end of a live run.
+    #[arg(short, long)]
+    quiet: bool,
+}
+
+#[derive(Args)]
+struct ValidateArgs {
+    /// The graph file (RON).
+    graph: PathBuf,
+    #[command(flatten)]
+    values: GraphArgs,
+    /// Print `{"ok", "errors", "latency_ms"}` as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+struct NodesArgs {
+    /// Show only this kind.
+    kind: Option<String>,
+    /// Print as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Run(args) => run::run(args),
+        Command::Validate(args) => validate::validate(args),
+        Command::Nodes(args) => nodes::nodes(args),
+    }
+}

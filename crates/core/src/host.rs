@@ -1,0 +1,184 @@
+//! Runs one node for an executor: orders its inputs by time, tracks frontiers, checks its
+//! outputs. Both executors drive nodes only through [`NodeHost`], which is what makes a node's
+//! output independent of the executor and of thread timing.
+
+use std::collections::VecDeque;
+
+use crate::node::{Emitter, Node, NodeError, Produced};
+use crate::registry::Configured;
+use crate::stream::Item;
+use crate::time::{Micros, END};
+
+pub struct NodeHost {
+    node: Box<dyn Node>,
+    latency: Micros,
+    queues: Vec<VecDeque<Item>>,
+    /// Per input: no element earlier than this will be pushed any more.
+    frontiers: Vec<Micros>,
+    delivered: Micros,
+    emitter: Emitter,
+    output_frontier: Micros,
+    last_emitted: Vec<Micros>,
+    finished: bool,
+}
+
+impl NodeHost {
+    pub fn new(node: Box<dyn Node>, configured: &Configured) -> Self {
+        let types = configured.ports.outputs.iter().map(|p| p.element).collect::<Vec<_>>();
+        let outputs = types.len();
+        let inputs = configured.ports.inputs.len();
+        NodeHost {
+            node,
+            latency: configured.latency,
+            queues: (0..inputs).map(|_| VecDeque::new()).collect(),
+            frontiers: vec![0; inputs],
+            delivered: 0,
+            emitter: Emitter::new(types),
+            output_frontier: 0,
+            last_emitted: vec![0; outputs],
+            finished: false,
+        }
+    }
+
+    pub fn is_source(&self) -> bool {
+        self.queues.is_empty()
+    }
+
+    pub fn is_finished(&self) -> bool {
+        self.finished
+    }
+
+    pub fn output_frontier(&self) -> Micros {
+        self.output_frontier
+    }
+
+    pub fn node(&self) -> &dyn Node {
+        self.node.as_ref()
+    }
+
+    /// Queues elements that arrived on input `port` and records the port's new frontier
+    /// ([`END`] once its upstream has finished). Elements must come in time order per port.
+    pub fn push(&mut self, port: usize, items: impl IntoIterator<Item = Item>, frontier: Micros) -> Result<(), NodeError> {
+        let Some(queue) = self.queues.get_mut(port) else {
+            return Err(NodeError::Bug(format!("input {port} does not exist")));
+        };
+        let mut last = self.frontiers[port];
+        for item in items {
+            if item.time < last {
+                return Err(NodeError::Bug(format!("input {port} went back in time ({} after {last})", item.time)));
+            }
+            last = item.time;
+            queue.push_back(item);
+        }
+        self.frontiers[port] = self.frontiers[port].max(frontier).max(last);
+        Ok(())
+    }
+
+    /// Marks input `port` as ended (its upstream is finished or unconnected).
+    pub fn close(&mut self, port: usize) {
+        if let Some(f) = self.frontiers.get_mut(port) {
+            *f = END;
+        }
+    }
+
+    /// Delivers every element that can be delivered in order, advances the node's time, and
+    /// moves its output to `outputs` (one vector per output port). Returns the output frontier.
+    pub fn step(&mut self, outputs: &mut [Vec<Item>]) -> Result<Micros, NodeError> {
+        if self.finished {
+            return Ok(END);
+        }
+        loop {
+            let mut best: Option<(Micros, usize)> = None;
+            for (port, queue) in self.queues.iter().enumerate() {
+                if let Some(head) = queue.front() {
+                    if best.is_none_or(|(t, _)| head.time < t) {
+                        best = Some((head.time, port));
+                    }
+                }
+            }
+            let Some((time, port)) = best else { break };
+            let releasable = self
+                .frontiers
+                .iter()
+                .enumerate()
+                .all(|(q, &f)| q == port || !self.queues[q].is_empty() || f > time || (f == time && q > port));
+            if !releasable {
+                break;
+            }
+            let Some(item) = self.queues[port].pop_front() else { break };
+            self.node.on_item(port, item, &mut self.emitter)?;
+        }
+        let input_frontier = self
+            .queues
+            .iter()
+            .zip(&self.frontiers)
+            .map(|(q, &f)| q.front().map_or(f, |head| head.time.min(f)))
+            .min()
+            .unwrap_or(END);
+        if input_frontier > self.delivered && input_frontier != END {
+            self.delivered = input_frontier;
+            self.node.on_frontier(input_frontier, &mut self.emitter)?;
+        }
+        let all_done = input_frontier == END && self.queues.iter().all(VecDeque::is_empty);
+        if all_done {
+            self.node.finish(&mut self.emitter)?;
+        }
+        let next = if all_done {
+            END
+        } else {
+            self.node.output_frontier(input_frontier).unwrap_or(input_frontier.saturating_sub(self.latency))
+        };
+        self.collect(outputs)?;
+        self.output_frontier = self.output_frontier.max(next);
+        self.finished = all_done;
+        Ok(self.output_frontier)
+    }
+
+    /// Sources: lets the node produce its next chunk. Returns the output frontier ([`END`] when
+    /// the source is exhausted, after its `finish`).
+    pub fn produce(&mut self, outputs: &mut [Vec<Item>]) -> Result<Micros, NodeError> {
+        if self.finished {
+            return Ok(END);
+        }
+        let produced = self.node.produce(&mut self.emitter)?;
+        if produced == Produced::Done {
+            self.node.finish(&mut self.emitter)?;
+            self.emitter.finish_all();
+        }
+        self.collect(outputs)?;
+        self.output_frontier = self.output_frontier.max(self.emitter.advanced());
+        self.finished = produced == Produced::Done;
+        Ok(self.output_frontier)
+    }
+
+    /// Ends a source early (Ctrl-C): it finishes as if exhausted.
+    pub fn stop(&mut self, outputs: &mut [Vec<Item>]) -> Result<Micros, NodeError> {
+        if !self.finished {
+            self.node.finish(&mut self.emitter)?;
+            self.collect(outputs)?;
+            self.finished = true;
+            self.output_frontier = END;
+        }
+        Ok(END)
+    }
+
+    fn collect(&mut self, outputs: &mut [Vec<Item>]) -> Result<(), NodeError> {
+        for (port, out) in outputs.iter_mut().enumerate() {
+            let start = out.len();
+            self.emitter.take(port, out)?;
+            let mut last = self.last_emitted[port].max(self.output_frontier);
+            for item in &out[start..] {
+                if item.time < last {
+                    return Err(NodeError::Bug(format!(
+                        "emitted an element at {} µs on output {port} after promising nothing before {last} µs \
+                         (its declared latency is too small, or its output is not in time order)",
+                        item.time
+                    )));
+                }
+                last = item.time;
+            }
+            self.last_emitted[port] = last;
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,26 @@
+//! The ggflow graph model.
+//!
+//! - [`stream`]: element types on edges; [`time`]: timestamps (integer microseconds).
+//! - [`node`]: the one node API every executor runs; [`registry`]: node kinds by name.
+//! - [`graph`]: RON graph files; [`validate`]: checking a graph before it runs, and its latency.
+//! - [`host`]: input ordering and frontier tracking, shared by the executors.
+//! - [`atomic`]: output files that only appear complete.
+
+pub mod atomic;
+pub mod graph;
+pub mod host;
+pub mod node;
+pub mod registry;
+pub mod ron_spanned;
+pub mod stream;
+pub mod time;
+pub mod validate;
+
+pub use atomic::AtomicFile;
+pub use graph::{Diagnostic, GraphFile, Overflow};
+pub use host::NodeHost;
+pub use node::{BuildContext, Emitter, Node, NodeError, NodeKind, PortSpec, Ports, Produced};
+pub use registry::{Configured, NodeDescriptor, NodeFactory, ParamInfo, Registry};
+pub use stream::*;
+pub use time::{Micros, END};
+pub use validate::{resolve, ArgValues, ResolvedGraph};

@@ -1,0 +1,232 @@
+//! The element types that flow along edges, and the port types the validator checks.
+
+use std::fmt;
+use std::sync::Arc;
+
+use serde::{Deserialize, Serialize};
+
+use crate::time::Micros;
+
+/// The type of the elements on a port. Two ports can be connected only when these are equal.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ElementType {
+    /// Blocks of consecutive audio samples ([`AudioBlock`]).
+    Audio,
+    /// Analysis frames of audio samples, possibly overlapping ([`AudioFrame`]).
+    AudioFrames,
+    /// Per-frame feature vectors with named columns ([`FeatureFrame`]).
+    Features,
+    /// Pitch peaks ([`PitchPeak`]).
+    PitchPeaks,
+    /// Gesture slots: when a gesture should happen ([`GestureSlot`]).
+    GestureSlots,
+    /// Predicted gesture parameters for a slot ([`GestureParams`]).
+    GestureParams,
+    /// Gestures chosen from a database for a slot ([`ChosenGesture`]).
+    ChosenGestures,
+    /// Skeleton motion frames ([`MotionFrame`]).
+    Motion,
+}
+
+impl ElementType {
+    pub const ALL: [ElementType; 8] = [
+        ElementType::Audio,
+        ElementType::AudioFrames,
+        ElementType::Features,
+        ElementType::PitchPeaks,
+        ElementType::GestureSlots,
+        ElementType::GestureParams,
+        ElementType::ChosenGestures,
+        ElementType::Motion,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            ElementType::Audio => "audio",
+            ElementType::AudioFrames => "audio_frames",
+            ElementType::Features => "features",
+            ElementType::PitchPeaks => "pitch_peaks",
+            ElementType::GestureSlots => "gesture_slots",
+            ElementType::GestureParams => "gesture_params",
+            ElementType::ChosenGestures => "chosen_gestures",
+            ElementType::Motion => "motion",
+        }
+    }
+}
+
+impl fmt::Display for ElementType {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// How often elements appear on a port.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Rate {
+    /// A fixed rate in elements (samples for audio) per second.
+    Hz(f64),
+    /// Whatever rate the input has (for audio: the source's sample rate, known at run time).
+    AsInput,
+    /// Events at irregular times.
+    Irregular,
+}
+
+impl fmt::Display for Rate {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Rate::Hz(hz) => write!(f, "{hz} Hz"),
+            Rate::AsInput => f.write_str("as input"),
+            Rate::Irregular => f.write_str("irregular"),
+        }
+    }
+}
+
+/// One element on a stream: a timestamp and its payload.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Item {
+    /// Start time of what the element describes, in microseconds since the start of the input.
+    pub time: Micros,
+    pub payload: Payload,
+}
+
+impl Item {
+    pub fn new(time: Micros, payload: impl Into<Payload>) -> Self {
+        Item { time, payload: payload.into() }
+    }
+}
+
+/// The data of an element; its variant always matches the port's [`ElementType`].
+#[derive(Debug, Clone, PartialEq)]
+pub enum Payload {
+    Audio(AudioBlock),
+    AudioFrame(AudioFrame),
+    Features(FeatureFrame),
+    PitchPeak(PitchPeak),
+    GestureSlot(GestureSlot),
+    GestureParams(GestureParams),
+    ChosenGesture(ChosenGesture),
+    Motion(MotionFrame),
+}
+
+impl Payload {
+    pub fn element_type(&self) -> ElementType {
+        match self {
+            Payload::Audio(_) => ElementType::Audio,
+            Payload::AudioFrame(_) => ElementType::AudioFrames,
+            Payload::Features(_) => ElementType::Features,
+            Payload::PitchPeak(_) => ElementType::PitchPeaks,
+            Payload::GestureSlot(_) => ElementType::GestureSlots,
+            Payload::GestureParams(_) => ElementType::GestureParams,
+            Payload::ChosenGesture(_) => ElementType::ChosenGestures,
+            Payload::Motion(_) => ElementType::Motion,
+        }
+    }
+}
+
+macro_rules! payload_from {
+    ($($ty:ident => $variant:ident),* $(,)?) => {
+        $(impl From<$ty> for Payload {
+            fn from(value: $ty) -> Self { Payload::$variant(value) }
+        })*
+    };
+}
+payload_from!(
+    AudioBlock => Audio,
+    AudioFrame => AudioFrame,
+    FeatureFrame => Features,
+    PitchPeak => PitchPeak,
+    GestureSlot => GestureSlot,
+    GestureParams => GestureParams,
+    ChosenGesture => ChosenGesture,
+    MotionFrame => Motion,
+);
+
+/// Consecutive mono or interleaved samples in [-1, 1].
+#[derive(Debug, Clone, PartialEq)]
+pub struct AudioBlock {
+    pub sample_rate: u32,
+    pub channels: u16,
+    /// Index of the first sample frame of this block in its stream (exact, unlike the timestamp).
+    pub first_sample: u64,
+    /// Interleaved samples: `channels` values per sample frame.
+    pub samples: Vec<f32>,
+}
+
+impl AudioBlock {
+    pub fn frames(&self) -> usize {
+        self.samples.len() / usize::from(self.channels.max(1))
+    }
+}
+
+/// One analysis frame: `samples` starting at sample `first_sample`, with the frame's step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AudioFrame {
+    pub sample_rate: u32,
+    /// Zero-based frame number in its stream.
+    pub index: u64,
+    pub first_sample: u64,
+    /// Mono samples; frames near the end of the input are zero-padded to the full window.
+    pub samples: Vec<f32>,
+}
+
+/// One row of named feature values (the columns are shared by every frame of a stream).
+#[derive(Debug, Clone, PartialEq)]
+pub struct FeatureFrame {
+    pub columns: Arc<[String]>,
+    pub values: Vec<f32>,
+}
+
+impl FeatureFrame {
+    pub fn get(&self, column: &str) -> Option<f32> {
+        self.columns.iter().position(|c| c == column).and_then(|i| self.values.get(i).copied())
+    }
+}
+
+/// A peak of the pitch contour (the timestamp of its item is the peak time).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PitchPeak {
+    /// Value at the peak (F0 in Hz, or whatever contour the detector ran on).
+    pub value: f32,
+    pub prominence: f32,
+}
+
+/// When a gesture should happen: its stroke window and the time the stroke must pass 55 %.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GestureSlot {
+    /// The anchor (pitch peak) time.
+    pub anchor: Micros,
+    pub start: Micros,
+    pub end: Micros,
+}
+
+/// Predicted expressive parameters for one slot, per hand, normalised 0–1.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GestureParams {
+    pub slot: GestureSlot,
+    /// Parameter names, in the order of `left` and `right`.
+    pub names: Arc<[String]>,
+    pub left: Vec<f32>,
+    pub right: Vec<f32>,
+}
+
+/// A database stroke chosen for a slot.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ChosenGesture {
+    pub slot: GestureSlot,
+    pub stroke_id: u64,
+    pub take: String,
+    /// The stroke's placement in output time.
+    pub start: Micros,
+    pub end: Micros,
+}
+
+/// One pose of a skeleton: its BVH channel values.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MotionFrame {
+    pub skeleton: Arc<str>,
+    pub fps: f64,
+    pub index: u64,
+    pub channels: Vec<f32>,
+}

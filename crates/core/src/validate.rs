@@ -1,0 +1,268 @@
+//! Checking a graph against the registry before anything runs: kinds, parameters, ports, types,
+//! connections, cycles, arguments; and the graph's end-to-end latency.
+
+use std::collections::BTreeMap;
+
+use crate::graph::{arg_value_from_text, substitute, Diagnostic, GraphFile, Overflow};
+use crate::registry::{Configured, Registry};
+use crate::ron_spanned::{Pos, Spanned, Value};
+use crate::time::Micros;
+
+/// A node of a checked graph.
+#[derive(Debug, Clone)]
+pub struct ResolvedNode {
+    pub id: String,
+    pub kind: String,
+    pub configured: Configured,
+    /// For each input port, the edge feeding it.
+    pub inputs: Vec<Option<usize>>,
+    /// For each output port, the edges leaving it.
+    pub outputs: Vec<Vec<usize>>,
+    /// Graph arguments this node's parameters use.
+    pub args_used: Vec<String>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ResolvedEdge {
+    pub from_node: usize,
+    pub from_port: usize,
+    pub to_node: usize,
+    pub to_port: usize,
+    pub overflow: Overflow,
+    pub capacity: usize,
+}
+
+/// A graph that passed validation: ready for an executor.
+#[derive(Debug, Clone)]
+pub struct ResolvedGraph {
+    pub file: String,
+    pub nodes: Vec<ResolvedNode>,
+    pub edges: Vec<ResolvedEdge>,
+    /// Node indices such that every edge goes forward.
+    pub order: Vec<usize>,
+    /// End-to-end algorithmic latency: the largest sum of node latencies along any path.
+    pub latency: Micros,
+    /// The argument values the run used.
+    pub args: BTreeMap<String, String>,
+}
+
+impl ResolvedGraph {
+    /// Nodes whose parameters use argument `name` (e.g. the source reading `$input`).
+    pub fn nodes_using(&self, name: &str) -> impl Iterator<Item = &ResolvedNode> {
+        let name = name.to_string();
+        self.nodes.iter().filter(move |n| n.args_used.contains(&name))
+    }
+}
+
+/// How argument values reach validation.
+#[derive(Debug, Clone, Default)]
+pub struct ArgValues {
+    /// Values given on the command line (`-i`, `-o`, `--arg k=v`).
+    pub given: BTreeMap<String, String>,
+    /// Check only: required arguments without a value are accepted (as empty strings).
+    pub allow_missing: bool,
+}
+
+/// Validates `graph` and reports **every** problem found.
+pub fn resolve(graph: &GraphFile, registry: &Registry, args: &ArgValues) -> Result<ResolvedGraph, Vec<Diagnostic>> {
+    let file = graph.file.as_str();
+    let mut errors = Vec::new();
+    let top = Pos { line: 1, column: 1 };
+
+    for name in args.given.keys() {
+        if graph.arg(name).is_none() {
+            let declared: Vec<&str> = graph.args.iter().map(|a| a.name.as_str()).collect();
+            let hint = if declared.is_empty() { "it declares none".to_string() } else { format!("it declares {}", declared.join(", ")) };
+            errors.push(Diagnostic::new(file, top, None, format!("argument `{name}` is not declared by this graph ({hint})")));
+        }
+    }
+    let mut values: BTreeMap<String, Spanned> = BTreeMap::new();
+    for decl in &graph.args {
+        let value = match (args.given.get(&decl.name), &decl.default) {
+            (Some(text), _) => Spanned { pos: decl.pos, value: arg_value_from_text(text) },
+            (None, Some(default)) => default.clone(),
+            (None, None) if args.allow_missing => Spanned { pos: decl.pos, value: Value::Str(String::new()) },
+            (None, None) => {
+                let flag = match decl.name.as_str() {
+                    "input" => "-i".to_string(),
+                    "output" => "-o".to_string(),
+                    other => format!("--arg {other}=VALUE"),
+                };
+                errors.push(Diagnostic::new(file, decl.pos, None, format!("argument `{}` is required: give {flag}", decl.name)));
+                Spanned { pos: decl.pos, value: Value::Str(String::new()) }
+            }
+        };
+        values.insert(decl.name.clone(), value);
+    }
+    let arg_text: BTreeMap<String, String> = values
+        .iter()
+        .map(|(k, v)| {
+            let text = match &v.value {
+                Value::Str(s) => s.clone(),
+                Value::Int(i) => i.to_string(),
+                Value::Float(f) => f.to_string(),
+                Value::Bool(b) => b.to_string(),
+                other => format!("{other:?}"),
+            };
+            (k.clone(), text)
+        })
+        .collect();
+
+    let mut nodes: Vec<Option<ResolvedNode>> = Vec::new();
+    for decl in &graph.nodes {
+        let Some(factory) = registry.get(&decl.kind) else {
+            let hint = registry.suggest(&decl.kind).map(|s| format!(" (did you mean `{s}`?)")).unwrap_or_default();
+            errors.push(Diagnostic::new(file, decl.kind_pos, Some(&decl.id), format!("unknown node kind `{}`{hint}", decl.kind)));
+            nodes.push(None);
+            continue;
+        };
+        let mut params = decl.params.clone().unwrap_or(Spanned { pos: decl.pos, value: Value::Unit });
+        let mut used = Vec::new();
+        let mut unknown = Vec::new();
+        substitute(&mut params, &|name| values.get(name).cloned(), &mut used, &mut unknown);
+        for (name, pos) in unknown {
+            errors.push(Diagnostic::new(file, pos, Some(&decl.id), format!("`${name}` refers to an argument the graph does not declare")));
+        }
+        if !matches!(params.value, Value::Unit | Value::Struct { .. } | Value::Map(_)) {
+            errors.push(Diagnostic::new(file, params.pos, Some(&decl.id), format!("`params` must be a struct `(name: value, ..)`, found {}", params.kind())));
+            nodes.push(None);
+            continue;
+        }
+        match factory.configure(&params.to_json()) {
+            Ok(configured) => {
+                let inputs = vec![None; configured.ports.inputs.len()];
+                let outputs = vec![Vec::new(); configured.ports.outputs.len()];
+                used.sort();
+                used.dedup();
+                nodes.push(Some(ResolvedNode { id: decl.id.clone(), kind: decl.kind.clone(), configured, inputs, outputs, args_used: used }));
+            }
+            Err(problems) => {
+                for problem in problems {
+                    let first = problem.param.split(['.', '[']).next().unwrap_or("");
+                    let (pos, message) = match field_pos(&params, first) {
+                        Some(pos) => (pos, format!("parameter `{}`: {}", problem.param, problem.message)),
+                        None if problem.param.is_empty() => (params.pos, format!("parameters: {}", problem.message)),
+                        None => (params.pos, format!("parameter `{}`: {}", problem.param, problem.message)),
+                    };
+                    errors.push(Diagnostic::new(file, pos, Some(&decl.id), message));
+                }
+                nodes.push(None);
+            }
+        }
+    }
+
+    let index_of = |id: &str| graph.nodes.iter().position(|n| n.id == id);
+    let mut edges = Vec::new();
+    for edge in &graph.edges {
+        let (Some(from_node), Some(to_node)) = (index_of(&edge.from.node), index_of(&edge.to.node)) else {
+            for end in [&edge.from, &edge.to] {
+                if index_of(&end.node).is_none() {
+                    errors.push(Diagnostic::new(file, edge.pos, None, format!("edge `{} -> {}`: no node `{}`", edge.from, edge.to, end.node)));
+                }
+            }
+            continue;
+        };
+        let (Some(from), Some(to)) = (nodes[from_node].as_ref(), nodes[to_node].as_ref()) else { continue };
+        let from_port = from.configured.ports.output_index(&edge.from.port);
+        let to_port = to.configured.ports.input_index(&edge.to.port);
+        if from_port.is_none() {
+            let names: Vec<&str> = from.configured.ports.outputs.iter().map(|p| p.name).collect();
+            errors.push(Diagnostic::new(file, edge.pos, Some(&from.id), format!("unknown output port `{}` (outputs: {})", edge.from.port, list_or_none(&names))));
+        }
+        if to_port.is_none() {
+            let names: Vec<&str> = to.configured.ports.inputs.iter().map(|p| p.name).collect();
+            errors.push(Diagnostic::new(file, edge.pos, Some(&to.id), format!("unknown input port `{}` (inputs: {})", edge.to.port, list_or_none(&names))));
+        }
+        let (Some(from_port), Some(to_port)) = (from_port, to_port) else { continue };
+        let out_spec = &from.configured.ports.outputs[from_port];
+        let in_spec = &to.configured.ports.inputs[to_port];
+        if out_spec.element != in_spec.element {
+            errors.push(Diagnostic::new(
+                file,
+                edge.pos,
+                Some(&to.id),
+                format!("type mismatch on `{} -> {}`: `{}` carries {}, `{}` takes {}", edge.from, edge.to, edge.from, out_spec.element, edge.to, in_spec.element),
+            ));
+            continue;
+        }
+        if let Some(existing) = to.inputs[to_port] {
+            let _: usize = existing;
+            errors.push(Diagnostic::new(file, edge.pos, Some(&to.id), format!("input `{}` is already connected; an input takes one edge", edge.to)));
+            continue;
+        }
+        let index = edges.len();
+        edges.push(ResolvedEdge { from_node, from_port, to_node, to_port, overflow: edge.overflow, capacity: edge.capacity });
+        if let Some(n) = nodes[to_node].as_mut() {
+            n.inputs[to_port] = Some(index);
+        }
+        if let Some(n) = nodes[from_node].as_mut() {
+            n.outputs[from_port].push(index);
+        }
+    }
+    for (decl, node) in graph.nodes.iter().zip(&nodes) {
+        let Some(node) = node else { continue };
+        for (port, edge) in node.configured.ports.inputs.iter().zip(&node.inputs) {
+            if edge.is_none() && !port.optional {
+                errors.push(Diagnostic::new(file, decl.pos, Some(&node.id), format!("required input `{}` ({}) is not connected", port.name, port.element)));
+            }
+        }
+    }
+
+    // Kahn's algorithm; whatever is left is on or behind a cycle.
+    let n = graph.nodes.len();
+    let mut indegree = vec![0usize; n];
+    for e in &edges {
+        indegree[e.to_node] += 1;
+    }
+    let mut ready: Vec<usize> = (0..n).filter(|&i| indegree[i] == 0).rev().collect();
+    let mut order = Vec::with_capacity(n);
+    while let Some(i) = ready.pop() {
+        order.push(i);
+        for e in edges.iter().filter(|e| e.from_node == i) {
+            indegree[e.to_node] -= 1;
+            if indegree[e.to_node] == 0 {
+                ready.push(e.to_node);
+            }
+        }
+    }
+    if order.len() < n {
+        let stuck: Vec<&str> = (0..n).filter(|&i| indegree[i] > 0).map(|i| graph.nodes[i].id.as_str()).collect();
+        let first = (0..n).find(|&i| indegree[i] > 0).unwrap_or(0);
+        let edge_pos = graph
+            .edges
+            .iter()
+            .find(|e| e.to.node == graph.nodes[first].id)
+            .map(|e| e.pos)
+            .unwrap_or(graph.nodes[first].pos);
+        errors.push(Diagnostic::new(file, edge_pos, Some(&graph.nodes[first].id), format!("the graph has a cycle through {}", stuck.join(" -> "))));
+    }
+
+    if !errors.is_empty() {
+        errors.sort_by_key(|d| (d.line, d.column));
+        return Err(errors);
+    }
+    let nodes: Vec<ResolvedNode> = nodes.into_iter().flatten().collect();
+    let mut finish_time = vec![0 as Micros; n];
+    for &i in &order {
+        let start = edges.iter().filter(|e| e.to_node == i).map(|e| finish_time[e.from_node]).max().unwrap_or(0);
+        finish_time[i] = start.saturating_add(nodes[i].configured.latency);
+    }
+    let latency = finish_time.iter().copied().max().unwrap_or(0);
+    Ok(ResolvedGraph { file: file.to_string(), nodes, edges, order, latency, args: arg_text })
+}
+
+fn field_pos(params: &Spanned, name: &str) -> Option<Pos> {
+    match &params.value {
+        Value::Struct { fields, .. } => fields.iter().find(|(n, _, _)| n == name).map(|(_, _, v)| v.pos),
+        Value::Map(entries) => entries.iter().find(|(k, _)| k.as_str() == Some(name)).map(|(_, v)| v.pos),
+        _ => None,
+    }
+}
+
+fn list_or_none(names: &[&str]) -> String {
+    if names.is_empty() {
+        "none".to_string()
+    } else {
+        names.join(", ")
+    }
+}

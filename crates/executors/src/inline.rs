@@ -1,0 +1,80 @@
+//! The whole graph in the calling thread: sources produce a chunk, then every node runs once in
+//! topological order; repeat until every node has finished.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use ggflow_core::{BuildContext, Item, NodeHost, ResolvedGraph};
+
+use crate::stats::{NodeStats, RunReport};
+use crate::RunError;
+
+/// Builds every node of `graph` (in graph order) and wraps it in a host.
+pub(crate) fn build_hosts(graph: &ResolvedGraph, live: bool, realtime: bool) -> Result<Vec<NodeHost>, RunError> {
+    graph
+        .nodes
+        .iter()
+        .map(|n| {
+            let ctx = BuildContext { node_id: n.id.clone(), live, realtime };
+            let node = n.configured.build(&ctx).map_err(|error| RunError { node: n.id.clone(), kind: n.kind.clone(), error })?;
+            let mut host = NodeHost::new(node, &n.configured);
+            for (port, edge) in n.inputs.iter().enumerate() {
+                if edge.is_none() {
+                    host.close(port);
+                }
+            }
+            Ok(host)
+        })
+        .collect()
+}
+
+/// Runs `graph` to completion in this thread. `stop` (Ctrl-C) ends the sources early; the rest
+/// of the graph still drains and every sink flushes.
+pub fn run_inline(graph: &ResolvedGraph, stop: Option<&AtomicBool>) -> Result<RunReport, RunError> {
+    let started = Instant::now();
+    let mut hosts = build_hosts(graph, false, false)?;
+    let mut outputs: Vec<Vec<Vec<Item>>> =
+        graph.nodes.iter().map(|n| n.configured.ports.outputs.iter().map(|_| Vec::new()).collect()).collect();
+    let mut stats: Vec<NodeStats> =
+        graph.nodes.iter().map(|n| NodeStats { id: n.id.clone(), kind: n.kind.clone(), ..Default::default() }).collect();
+    let fail = |i: usize, error| RunError { node: graph.nodes[i].id.clone(), kind: graph.nodes[i].kind.clone(), error };
+    let mut interrupted = false;
+    while hosts.iter().any(|h| !h.is_finished()) {
+        let stopping = stop.is_some_and(|s| s.load(Ordering::Relaxed));
+        for &i in &graph.order {
+            if hosts[i].is_finished() {
+                continue;
+            }
+            let t0 = Instant::now();
+            let frontier = if hosts[i].is_source() {
+                if stopping {
+                    interrupted = true;
+                    hosts[i].stop(&mut outputs[i])
+                } else {
+                    hosts[i].produce(&mut outputs[i])
+                }
+            } else {
+                hosts[i].step(&mut outputs[i])
+            }
+            .map_err(|e| fail(i, e))?;
+            stats[i].processing.record(t0.elapsed());
+            for (port, items) in outputs[i].iter_mut().enumerate() {
+                let edges = &graph.nodes[i].outputs[port];
+                for (k, &e) in edges.iter().enumerate() {
+                    let edge = graph.edges[e];
+                    let batch: Vec<Item> = if k + 1 == edges.len() { std::mem::take(items) } else { items.clone() };
+                    hosts[edge.to_node].push(edge.to_port, batch, frontier).map_err(|err| fail(edge.to_node, err))?;
+                }
+                items.clear();
+            }
+        }
+    }
+    let media_seconds = graph
+        .nodes
+        .iter()
+        .zip(&hosts)
+        .filter(|(n, _)| n.configured.ports.inputs.is_empty())
+        .filter_map(|(_, h)| h.node().media_seconds())
+        .fold(0.0, f64::max);
+    Ok(RunReport { nodes: stats, media_seconds, wall: started.elapsed(), interrupted, ..Default::default() })
+}

@@ -1,0 +1,34 @@
+//! Writes Praat-style F0 (`time,f0_hz`, time = frame centre) for a WAV file.
+//!
+//! usage: cargo run --release -p ggflow-features --example praat_f0_csv -- IN.wav OUT.csv
+use ggflow_features::dsp::praat_pitch::{PraatPitch, PraatPitchConfig};
+use std::io::Write;
+
+#[path = "common/wav.rs"]
+mod wav;
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().collect();
+    if args.len() < 3 {
+        eprintln!("usage: praat_f0_csv IN.wav OUT.csv");
+        std::process::exit(2);
+    }
+    let (x, sr) = wav::read_mono(&args[1])?;
+    let mut p = PraatPitch::new(sr as f64, PraatPitchConfig::default())?;
+    // Best of 5 runs (the machine may be shared).
+    let mut el = f64::INFINITY;
+    let mut tr = Default::default();
+    for _ in 0..5 {
+        let t0 = std::time::Instant::now();
+        tr = p.compute(&x);
+        el = el.min(t0.elapsed().as_secs_f64());
+    }
+    let tr: ggflow_features::dsp::praat_pitch::PitchTrack = tr;
+    eprintln!("{:.0}x real time", x.len() as f64 / sr as f64 / el);
+    let mut f = std::io::BufWriter::new(std::fs::File::create(&args[2])?);
+    writeln!(f, "time,f0_hz")?;
+    for (t, v) in tr.times.iter().zip(&tr.f0) {
+        writeln!(f, "{t:.5},{v:.4}")?;
+    }
+    Ok(())
+}

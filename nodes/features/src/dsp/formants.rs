@@ -1,0 +1,371 @@
+//! Formant frequencies and bandwidths by LPC, after openSMILE 2.6 `cSpecResample` +
+//! `cLpc` + `cFormantLpc` as configured in eGeMAPSv02:
+//! 20 ms Hamming frame → 512-point FFT → spectral resampling to 11 kHz (band limit 5.5 kHz,
+//! 220 output samples) → autocorrelation LPC of order 11 (Levinson–Durbin) → roots of the
+//! LPC polynomial (Aberth iteration, warm-started from the previous frame), reflected into
+//! the unit circle → every root with non-negative imaginary part and frequency in
+//! 50–5450 Hz is a formant (`f = arg(z)·fs/2π`, `bw = −ln|z|·fs/π`), sorted by frequency.
+//! No voicing gate: openSMILE's eGeMAPSv02 LLD output has formants on every frame.
+
+use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
+use rustfft::num_complex::Complex;
+use std::sync::Arc;
+
+/// 20 ms frame at 16 kHz.
+pub const FRAME20: usize = 320;
+const FFT20: usize = 512;
+/// LPC order.
+pub const LPC_ORDER: usize = 11;
+/// Number of formants reported by the LPC stage (openSMILE `nFormants = 5`).
+pub const N_FORMANTS: usize = 5;
+const TARGET_FS: f64 = 11000.0;
+const MIN_F: f64 = 50.0;
+const MAX_F: f64 = 5450.0;
+
+/// Formants of one frame: frequencies and bandwidths in Hz, ascending by frequency; 0 = none.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Formants {
+    pub freq: [f32; N_FORMANTS],
+    pub bandwidth: [f32; N_FORMANTS],
+    /// Number of valid formants.
+    pub n: usize,
+}
+
+/// Hamming window as in openSMILE (`0.54 - 0.46 cos(2πi/(N-1))`).
+pub fn hamming_window(n: usize) -> Vec<f32> {
+    let nm1 = (n as f64 - 1.0).max(1.0);
+    (0..n)
+        .map(|i| (0.54 - 0.46 * (2.0 * std::f64::consts::PI * i as f64 / nm1).cos()) as f32)
+        .collect()
+}
+
+/// Levinson–Durbin recursion. `r` has `p+1` autocorrelation values; writes `a[0..p]` with
+/// A(z) = 1 + Σ a[k-1] z^-k. Returns the prediction error, or `None` when `r[0] <= 0` or the
+/// recursion becomes unstable.
+pub fn levinson(r: &[f64], a: &mut [f64]) -> Option<f64> {
+    let p = a.len();
+    if r.len() < p + 1 || r[0] <= 0.0 || !r[0].is_finite() {
+        return None;
+    }
+    let mut tmp = [0.0f64; 64];
+    if p > tmp.len() {
+        return None;
+    }
+    a.iter_mut().for_each(|x| *x = 0.0);
+    let mut err = r[0];
+    for i in 0..p {
+        let mut acc = r[i + 1];
+        for j in 0..i {
+            acc += a[j] * r[i - j];
+        }
+        let k = -acc / err;
+        tmp[..i].copy_from_slice(&a[..i]);
+        for j in 0..i {
+            a[j] = tmp[j] + k * tmp[i - 1 - j];
+        }
+        a[i] = k;
+        err *= 1.0 - k * k;
+        if err <= 0.0 || !err.is_finite() {
+            return None;
+        }
+    }
+    Some(err)
+}
+
+/// Durbin recursion in single precision, operation order as openSMILE's
+/// `smileDsp_calcLpcAcf`; writes `a` (A(z) = 1 + Σ a[k-1] z^-k) as f64.
+pub fn levinson_f32(r: &[f32], a: &mut [f64]) -> Option<f32> {
+    let p = a.len();
+    if r.len() < p + 1 || r[0] == 0.0 || !r[0].is_finite() || p > 64 {
+        return None;
+    }
+    let mut af = [0.0f32; 64];
+    let mut e = r[0];
+    for m in 1..=p {
+        let mut sum = r[m];
+        for i in 1..m {
+            sum += af[i - 1] * r[m - i];
+        }
+        let k = (-1.0f32 / e) * sum;
+        af[m - 1] = k;
+        for i in 1..=m / 2 {
+            let x = af[i - 1];
+            af[i - 1] += k * af[m - i - 1];
+            if i < m / 2 || (m & 1) == 1 {
+                af[m - i - 1] += k * x;
+            }
+        }
+        e *= 1.0 - k * k;
+        if e == 0.0 {
+            break;
+        }
+    }
+    if !e.is_finite() {
+        return None;
+    }
+    for (d, s) in a.iter_mut().zip(af.iter()) {
+        *d = *s as f64;
+    }
+    Some(e)
+}
+
+/// Roots of the monic polynomial z^n + c[0] z^(n-1) + … + c[n-1] by Aberth–Ehrlich iteration.
+/// `roots` (length n) holds the initial guesses on entry (any distinct values) and the roots
+/// on exit. Returns false when the iteration did not converge.
+pub fn poly_roots_aberth(c: &[f64], roots: &mut [Complex<f64>], max_iter: usize) -> bool {
+    let n = c.len();
+    if roots.len() != n || n == 0 {
+        return false;
+    }
+    for _ in 0..max_iter {
+        let mut max_corr = 0.0f64;
+        for k in 0..n {
+            let z = roots[k];
+            // Horner for p and p'
+            let mut p = Complex::new(1.0, 0.0);
+            let mut dp = Complex::new(0.0, 0.0);
+            for &ci in c {
+                dp = dp * z + p;
+                p = p * z + ci;
+            }
+            if p.norm_sqr() == 0.0 {
+                continue;
+            }
+            let w = p / dp;
+            let mut s = Complex::new(0.0, 0.0);
+            for (j, &zj) in roots.iter().enumerate() {
+                if j != k {
+                    let d = z - zj;
+                    if d.norm_sqr() > 0.0 {
+                        s += d.inv();
+                    }
+                }
+            }
+            let denom = Complex::new(1.0, 0.0) - w * s;
+            let corr = if denom.norm_sqr() > 0.0 { w / denom } else { w };
+            if !corr.re.is_finite() || !corr.im.is_finite() {
+                return false;
+            }
+            roots[k] = z - corr;
+            let m = corr.norm();
+            if m > max_corr {
+                max_corr = m;
+            }
+        }
+        if max_corr < 1e-10 {
+            return true;
+        }
+    }
+    false
+}
+
+fn init_roots(roots: &mut [Complex<f64>]) {
+    let n = roots.len();
+    for (k, r) in roots.iter_mut().enumerate() {
+        let ang = 2.0 * std::f64::consts::PI * (k as f64 + 0.25) / n as f64 + 0.1;
+        *r = Complex::from_polar(0.9, ang);
+    }
+}
+
+/// Streaming LPC formant tracker; one call per 10 ms frame, no allocation per frame.
+pub struct FormantLpc {
+    window: Vec<f32>,
+    fwd: Arc<dyn RealToComplex<f32>>,
+    inv: Arc<dyn ComplexToReal<f32>>,
+    tin: Vec<f32>,
+    spec: Vec<Complex<f32>>,
+    rspec: Vec<Complex<f32>>,
+    rout: Vec<f32>,
+    scratch_f: Vec<Complex<f32>>,
+    scratch_i: Vec<Complex<f32>>,
+    n_out: usize,
+    n_bins: usize,
+    fs: f64,
+    roots: Vec<Complex<f64>>,
+    warm: bool,
+    /// LPC coefficients of the last frame (A(z) = 1 + Σ a_k z^-k).
+    pub lpc: [f64; LPC_ORDER],
+    mode: FormantMode,
+}
+
+/// Which formant estimator [`FormantLpc`] runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum FormantMode {
+    /// Bug-compatible with openSMILE 2.6 eGeMAPSv02 (band limit ≈ 3.4 kHz from its
+    /// anti-aliased inverse DFT, root polynomial `z^p − Σ a_k z^(p−k)`); use this for
+    /// `F{1,2,3}frequency_sma3nz` etc.
+    #[default]
+    OpenSmile,
+    /// Textbook LPC formants: band limit 5.5 kHz, poles of 1/A(z). Accurate on synthetic
+    /// vowels (F1–F3 within a few %), but not what openSMILE reports.
+    Physical,
+}
+
+impl Default for FormantLpc {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl FormantLpc {
+    pub fn new() -> Self {
+        Self::with_mode(FormantMode::OpenSmile)
+    }
+
+    pub fn with_mode(mode: FormantMode) -> Self {
+        let mut planner = RealFftPlanner::<f32>::new();
+        let fwd = planner.plan_fft_forward(FFT20);
+        // openSMILE: Nin = 512 (complex field), resample ratio 11000/16000 applied to the
+        // unpadded 20 ms length: 220 output samples, time base of 352 points.
+        let nd = (FFT20 as f64 * TARGET_FS / 16000.0).round() as usize; // 352
+        let n_out = (FRAME20 as f64 * TARGET_FS / 16000.0).round() as usize; // 220
+        let inv = planner.plan_fft_inverse(nd);
+        let tin = fwd.make_input_vec();
+        let spec = fwd.make_output_vec();
+        let rspec = inv.make_input_vec();
+        let rout = inv.make_output_vec();
+        let scratch_f = fwd.make_scratch_vec();
+        let scratch_i = inv.make_scratch_vec();
+        FormantLpc {
+            window: hamming_window(FRAME20),
+            fwd,
+            inv,
+            tin,
+            spec,
+            rspec,
+            rout,
+            scratch_f,
+            scratch_i,
+            n_out,
+            n_bins: if mode == FormantMode::OpenSmile { n_out / 2 } else { nd / 2 },
+            fs: 16000.0 * nd as f64 / FFT20 as f64,
+            roots: vec![Complex::new(0.0, 0.0); LPC_ORDER],
+            warm: false,
+            lpc: [0.0; LPC_ORDER],
+            mode,
+        }
+    }
+
+    /// Processes one 20 ms frame (up to 320 samples at 16 kHz; missing samples are zeros).
+    pub fn process(&mut self, frame: &[f32]) -> Formants {
+        let mut out = Formants::default();
+        for i in 0..FFT20 {
+            self.tin[i] = if i < FRAME20 && i < frame.len() { frame[i] * self.window[i] } else { 0.0 };
+        }
+        if self.fwd.process_with_scratch(&mut self.tin, &mut self.spec, &mut self.scratch_f).is_err() {
+            return out;
+        }
+        // openSMILE's smileDsp_irdft with anti-aliasing uses bins 1..kMax/2-1 where
+        // kMax = min(512, 220) = 220, i.e. up to 109 · 31.25 Hz ≈ 3.4 kHz, and the DC bin
+        // with weight 1 (a real inverse FFT counts the other bins twice, so DC is doubled here).
+        for (k, v) in self.rspec.iter_mut().enumerate() {
+            *v = if k > 0 && k < self.n_bins && k < self.spec.len() { self.spec[k] } else { Complex::new(0.0, 0.0) };
+        }
+        self.rspec[0] = Complex::new(self.spec[0].re * 2.0, 0.0);
+        if self.inv.process_with_scratch(&mut self.rspec, &mut self.rout, &mut self.scratch_i).is_err() {
+            return out;
+        }
+        if self.mode == FormantMode::Physical {
+            for i in (1..self.n_out).rev() {
+                self.rout[i] -= 0.9 * self.rout[i - 1];
+            }
+        }
+        let x = &self.rout[..self.n_out];
+        // openSMILE computes the autocorrelation and the Durbin recursion in single precision;
+        // the band-limited input makes the normal equations ill-conditioned, so precision
+        // matters for reproducing its formants.
+        let mut r = [0.0f32; LPC_ORDER + 1];
+        for (lag, rv) in r.iter_mut().enumerate() {
+            let mut s = 0.0f32;
+            for i in lag..x.len() {
+                s += x[i] * x[i - lag];
+            }
+            *rv = s;
+        }
+        if levinson_f32(&r, &mut self.lpc).is_none() {
+            self.warm = false;
+            return out;
+        }
+        if !self.warm {
+            init_roots(&mut self.roots);
+        }
+        // openSMILE builds the root polynomial as z^p - a1 z^(p-1) - ... - ap from the
+        // Durbin coefficients of A(z) = 1 + a1 z^-1 + ...; reproduced here (it explains the
+        // large bandwidths in its output).
+        let mut coef = self.lpc;
+        if self.mode == FormantMode::OpenSmile {
+            for c in coef.iter_mut() {
+                *c = -*c;
+            }
+        }
+        let mut ok = poly_roots_aberth(&coef, &mut self.roots, 80);
+        if !ok && self.warm {
+            init_roots(&mut self.roots);
+            ok = poly_roots_aberth(&coef, &mut self.roots, 200);
+        }
+        self.warm = ok;
+        if !ok {
+            return out;
+        }
+        let t = 1.0 / self.fs;
+        let mut n = 0usize;
+        for z in self.roots.iter() {
+            let mut z = *z;
+            let m2 = z.norm_sqr();
+            if m2 > 1.0 {
+                z /= m2; // 1 / conj(z)
+            }
+            if z.im < 0.0 {
+                continue;
+            }
+            let f = z.im.atan2(z.re).abs() / (2.0 * std::f64::consts::PI * t);
+            if (MIN_F..=MAX_F).contains(&f) && n < N_FORMANTS {
+                out.freq[n] = f as f32;
+                out.bandwidth[n] = (-(z.norm().ln()) / (std::f64::consts::PI * t)) as f32;
+                n += 1;
+            }
+        }
+        // sort ascending by frequency
+        for i in 0..n {
+            for j in i + 1..n {
+                if out.freq[j] < out.freq[i] {
+                    out.freq.swap(i, j);
+                    out.bandwidth.swap(i, j);
+                }
+            }
+        }
+        out.n = n;
+        // keep the warm start away from exact conjugate symmetry problems
+        for z in self.roots.iter_mut() {
+            if z.im.abs() < 1e-6 {
+                z.im += 1e-4;
+            }
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn roots_of_quadratic_product() {
+        // (z^2 - 1)(z^2 + 1) = z^4 - 1
+        let c = [0.0, 0.0, 0.0, -1.0];
+        let mut r = vec![Complex::new(0.0, 0.0); 4];
+        init_roots(&mut r);
+        assert!(poly_roots_aberth(&c, &mut r, 100));
+        for z in r {
+            assert!((z.norm() - 1.0).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn levinson_ar1() {
+        let r = [1.0, 0.5, 0.25];
+        let mut a = [0.0; 2];
+        levinson(&r, &mut a).unwrap();
+        assert!((a[0] + 0.5).abs() < 1e-12 && a[1].abs() < 1e-12);
+    }
+}

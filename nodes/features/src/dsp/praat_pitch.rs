@@ -1,0 +1,907 @@
+//! Praat's autocorrelation pitch (Boersma 1993), `Sound: To Pitch (ac)`.
+//!
+//! A re-implementation of Praat's `Sound_to_Pitch_any` (method `AC_HANNING`) and
+//! `Pitch_pathFinder` with Praat's defaults (`to_pitch_ac(time_step=0.01, pitch_floor=75,
+//! pitch_ceiling=600)`): 3 periods per Hanning window, 15 candidates, silence threshold 0.03,
+//! voicing threshold 0.45, octave cost 0.01, octave-jump cost 0.35, voiced/unvoiced cost 0.14.
+//! Per frame: local-mean removal, Hanning window, autocorrelation by FFT divided by the
+//! window's autocorrelation, candidates at local maxima refined by sinc interpolation (depth 70)
+//! and Brent maximisation, then a Viterbi path through the candidates.
+//!
+//! Frame `i` is centred at `t1 + i * time_step` seconds (Praat's `Sampled_shortTermAnalysis`:
+//! the frames are centred in the signal). [`PraatPitch::compute`] analyses a whole signal;
+//! [`PraatPitch::analyze_frame`] + [`PathFinder`] allow frame-at-a-time use.
+
+use realfft::num_complex::Complex;
+use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
+use std::sync::Arc;
+
+/// Parameters of Praat's `To Pitch (ac)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PraatPitchConfig {
+    /// Frame step in seconds (Praat default 0.01 here; 0 means 0.75 / floor).
+    pub time_step: f64,
+    /// Pitch floor in Hz (75).
+    pub pitch_floor: f64,
+    /// Pitch ceiling in Hz (600).
+    pub pitch_ceiling: f64,
+    /// Maximum number of candidates per frame, including the unvoiced one (15).
+    pub max_candidates: usize,
+    /// Silence threshold relative to the global peak (0.03).
+    pub silence_threshold: f64,
+    /// Voicing threshold (0.45).
+    pub voicing_threshold: f64,
+    /// Octave cost (0.01).
+    pub octave_cost: f64,
+    /// Octave-jump cost (0.35).
+    pub octave_jump_cost: f64,
+    /// Voiced/unvoiced transition cost (0.14).
+    pub voiced_unvoiced_cost: f64,
+    /// Periods per analysis window (3).
+    pub periods_per_window: f64,
+}
+
+impl Default for PraatPitchConfig {
+    fn default() -> Self {
+        Self {
+            time_step: 0.01,
+            pitch_floor: 75.0,
+            pitch_ceiling: 600.0,
+            max_candidates: 15,
+            silence_threshold: 0.03,
+            voicing_threshold: 0.45,
+            octave_cost: 0.01,
+            octave_jump_cost: 0.35,
+            voiced_unvoiced_cost: 0.14,
+            periods_per_window: 3.0,
+        }
+    }
+}
+
+/// Errors of the pitch analyser.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PitchError {
+    #[error("invalid pitch parameters: {0}")]
+    InvalidConfig(&'static str),
+}
+
+/// One pitch candidate: frequency in Hz (0 = unvoiced) and strength (0..1).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PitchCandidate {
+    pub frequency: f64,
+    pub strength: f64,
+}
+
+/// Candidates of one frame. `candidates[0]` is always the unvoiced candidate.
+#[derive(Debug, Clone, Default)]
+pub struct PitchFrame {
+    /// Local peak relative to the global peak (0..1).
+    pub intensity: f64,
+    pub candidates: Vec<PitchCandidate>,
+}
+
+/// A pitch track: frame centre times (s) and F0 in Hz (0 = unvoiced).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PitchTrack {
+    pub times: Vec<f64>,
+    pub f0: Vec<f64>,
+}
+
+/// Praat-style autocorrelation pitch analyser for one sample rate. Buffers and FFT plans are
+/// allocated once; [`analyze_frame`](Self::analyze_frame) does not allocate.
+pub struct PraatPitch {
+    cfg: PraatPitchConfig,
+    sample_rate: f64,
+    dx: f64,
+    ceiling: f64,
+    nsamp_window: usize,
+    half_window: usize,
+    nsamp_period: usize,
+    half_period: usize,
+    maximum_lag: usize,
+    brent_ixmax: usize,
+    nfft: usize,
+    window: Vec<f64>,
+    window_r: Vec<f64>,
+    fwd: Arc<dyn RealToComplex<f64>>,
+    inv: Arc<dyn ComplexToReal<f64>>,
+    frame: Vec<f64>,
+    spec: Vec<Complex<f64>>,
+    ac: Vec<f64>,
+    scratch_f: Vec<Complex<f64>>,
+    scratch_i: Vec<Complex<f64>>,
+    /// r[lag + brent_ixmax], lag = -brent_ixmax..=brent_ixmax.
+    r: Vec<f64>,
+    imax: Vec<usize>,
+}
+
+impl std::fmt::Debug for PraatPitch {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PraatPitch").field("cfg", &self.cfg).field("sample_rate", &self.sample_rate).finish()
+    }
+}
+
+const SINC70: usize = 70;
+const SINC700: usize = 700;
+
+impl PraatPitch {
+    /// Creates an analyser for signals at `sample_rate` Hz.
+    pub fn new(sample_rate: f64, cfg: PraatPitchConfig) -> Result<Self, PitchError> {
+        if !(sample_rate > 0.0) || !sample_rate.is_finite() {
+            return Err(PitchError::InvalidConfig("sample rate must be positive"));
+        }
+        if !(cfg.pitch_floor > 0.0) || !(cfg.pitch_ceiling > cfg.pitch_floor) {
+            return Err(PitchError::InvalidConfig("need 0 < pitch_floor < pitch_ceiling"));
+        }
+        if cfg.max_candidates < 2 {
+            return Err(PitchError::InvalidConfig("max_candidates must be >= 2"));
+        }
+        if !(cfg.periods_per_window > 0.0) {
+            return Err(PitchError::InvalidConfig("periods_per_window must be positive"));
+        }
+        let mut cfg = cfg;
+        if !(cfg.time_step > 0.0) {
+            cfg.time_step = cfg.periods_per_window / cfg.pitch_floor / 4.0;
+        }
+        let dx = 1.0 / sample_rate;
+        let ceiling = cfg.pitch_ceiling.min(0.5 * sample_rate);
+        let nsamp_period = (1.0 / dx / cfg.pitch_floor).floor() as usize;
+        let half_period = nsamp_period / 2 + 1;
+        let dt_window = cfg.periods_per_window / cfg.pitch_floor;
+        let nsamp_window0 = (dt_window / dx).floor() as usize;
+        let half_window = (nsamp_window0 / 2).saturating_sub(1);
+        if half_window < 2 {
+            return Err(PitchError::InvalidConfig("analysis window too short"));
+        }
+        let nsamp_window = half_window * 2;
+        let maximum_lag = ((nsamp_window as f64 / cfg.periods_per_window).floor() as usize + 2).min(nsamp_window);
+        let interpolation_depth = 0.5;
+        let mut nfft = 1usize;
+        while (nfft as f64) < nsamp_window as f64 * (1.0 + interpolation_depth) {
+            nfft *= 2;
+        }
+        let brent_ixmax = (nsamp_window as f64 * interpolation_depth).floor() as usize;
+
+        let mut planner = RealFftPlanner::<f64>::new();
+        let fwd = planner.plan_fft_forward(nfft);
+        let inv = planner.plan_fft_inverse(nfft);
+        let window: Vec<f64> = (1..=nsamp_window)
+            .map(|i| 0.5 - 0.5 * (i as f64 * 2.0 * std::f64::consts::PI / (nsamp_window as f64 + 1.0)).cos())
+            .collect();
+        let mut me = Self {
+            cfg,
+            sample_rate,
+            dx,
+            ceiling,
+            nsamp_window,
+            half_window,
+            nsamp_period,
+            half_period,
+            maximum_lag,
+            brent_ixmax,
+            nfft,
+            window,
+            window_r: vec![0.0; nfft],
+            frame: fwd.make_input_vec(),
+            spec: fwd.make_output_vec(),
+            ac: inv.make_output_vec(),
+            scratch_f: fwd.make_scratch_vec(),
+            scratch_i: inv.make_scratch_vec(),
+            fwd,
+            inv,
+            r: vec![0.0; 2 * brent_ixmax + 1],
+            imax: vec![0; cfg.max_candidates],
+        };
+        // Normalised autocorrelation of the window.
+        for i in 0..nfft {
+            me.frame[i] = if i < nsamp_window { me.window[i] } else { 0.0 };
+        }
+        me.autocorrelate();
+        let r0 = me.ac[0];
+        for i in 0..nfft {
+            me.window_r[i] = if r0 != 0.0 { me.ac[i] / r0 } else { 0.0 };
+        }
+        Ok(me)
+    }
+
+    /// The configuration in use (with `time_step` resolved).
+    pub fn config(&self) -> &PraatPitchConfig {
+        &self.cfg
+    }
+
+    /// Samples needed left and right of the frame centre (the longest of window and
+    /// local-mean span).
+    pub fn half_span_samples(&self) -> usize {
+        self.half_window.max(self.nsamp_period) + 1
+    }
+
+    /// Number of frames and the centre time of the first frame for `n_samples` samples
+    /// (Praat's `Sampled_shortTermAnalysis`). Returns `(0, 0.0)` if the signal is shorter
+    /// than one window.
+    pub fn frame_layout(&self, n_samples: usize) -> (usize, f64) {
+        let duration = n_samples as f64 * self.dx;
+        let window_duration = self.cfg.periods_per_window / self.cfg.pitch_floor;
+        if window_duration > duration {
+            return (0, 0.0);
+        }
+        let n = ((duration - window_duration) / self.cfg.time_step).floor() as usize + 1;
+        let mid = 0.5 * duration; // x1 - dx/2 + duration/2 with x1 = dx/2
+        let t1 = mid - 0.5 * (n as f64 * self.cfg.time_step) + 0.5 * self.cfg.time_step;
+        (n, t1)
+    }
+
+    /// Praat's global peak: the maximum absolute deviation from the signal's mean.
+    pub fn global_peak(samples: &[f32]) -> f64 {
+        if samples.is_empty() {
+            return 0.0;
+        }
+        let mean = samples.iter().map(|&v| v as f64).sum::<f64>() / samples.len() as f64;
+        samples.iter().map(|&v| (v as f64 - mean).abs()).fold(0.0, f64::max)
+    }
+
+    fn autocorrelate(&mut self) {
+        // frame -> power spectrum -> inverse: autocorrelation (unnormalised).
+        if self.fwd.process_with_scratch(&mut self.frame, &mut self.spec, &mut self.scratch_f).is_err() {
+            self.ac.iter_mut().for_each(|v| *v = 0.0);
+            return;
+        }
+        for c in self.spec.iter_mut() {
+            *c = Complex::new(c.norm_sqr(), 0.0);
+        }
+        if self.inv.process_with_scratch(&mut self.spec, &mut self.ac, &mut self.scratch_i).is_err() {
+            self.ac.iter_mut().for_each(|v| *v = 0.0);
+        }
+    }
+
+    /// Analyses the frame centred at time `t` (seconds, time 0 = start of `samples`, sample `i`
+    /// at `(i + 0.5) / sample_rate` as in Praat) and writes its candidates into `out`
+    /// (capacity reused). `global_peak` is [`global_peak`](Self::global_peak) of the whole signal
+    /// (or a running estimate when streaming). Samples outside `samples` count as zero.
+    pub fn analyze_frame(&mut self, samples: &[f32], t: f64, global_peak: f64, out: &mut PitchFrame) {
+        let len = samples.len() as isize;
+        let get = |i: isize| -> f64 {
+            if i >= 0 && i < len {
+                samples[i as usize] as f64
+            } else {
+                0.0
+            }
+        };
+        // Praat: leftSample = floor((t - x1) / dx) + 1 (1-based); 0-based here.
+        let left = ((t - 0.5 * self.dx) / self.dx).floor() as isize;
+        let right = left + 1;
+        let np = self.nsamp_period as isize;
+        let mut mean = 0.0;
+        for i in (right - np)..=(left + np) {
+            mean += get(i);
+        }
+        mean /= 2.0 * np as f64;
+        let start = right - self.half_window as isize;
+        for j in 0..self.nsamp_window {
+            self.frame[j] = (get(start + j as isize) - mean) * self.window[j];
+        }
+        for j in self.nsamp_window..self.nfft {
+            self.frame[j] = 0.0;
+        }
+        // Local peak: half a longest period to both sides of the centre.
+        let lo = (self.half_window + 1).saturating_sub(self.half_period).max(1) - 1;
+        let hi = (self.half_window + self.half_period).min(self.nsamp_window);
+        let local_peak = self.frame[lo..hi].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        out.intensity = if global_peak <= 0.0 || local_peak > global_peak { 1.0 } else { local_peak / global_peak };
+        out.candidates.clear();
+        out.candidates.push(PitchCandidate { frequency: 0.0, strength: 0.0 });
+        if local_peak == 0.0 || global_peak <= 0.0 {
+            return;
+        }
+
+        self.autocorrelate();
+        let b = self.brent_ixmax;
+        let ac0 = self.ac[0];
+        if !(ac0 > 0.0) {
+            return;
+        }
+        self.r[b] = 1.0;
+        for i in 1..=b {
+            let v = self.ac[i] / (ac0 * self.window_r[i]);
+            self.r[b + i] = v;
+            self.r[b - i] = v;
+        }
+        let r = &self.r;
+        let rl = |lag: usize| r[b + lag];
+        let fs = self.sample_rate;
+        let floor = self.cfg.pitch_floor;
+        let oc = self.cfg.octave_cost;
+        let maxc = self.cfg.max_candidates;
+        let vt = self.cfg.voicing_threshold;
+        self.imax[0] = 0;
+        let upper = self.maximum_lag.min(b);
+        let mut i = 2;
+        while i < upper {
+            let (rm, r0, rp) = (rl(i - 1), rl(i), rl(i + 1));
+            if r0 > 0.5 * vt && r0 > rm && r0 >= rp {
+                let dr = 0.5 * (rp - rm);
+                let d2r = 2.0 * r0 - rm - rp;
+                let freq = fs / (i as f64 + dr / d2r);
+                // 1-based index into r[-b..=b] is lag + b + 1.
+                let xs = fs / freq + b as f64 + 1.0;
+                let mut strength = match sinc_sym(r, xs, 30, false) {
+                    Some((v, _, _)) => v,
+                    None => interpolate_sinc(r, xs, 30),
+                };
+                if strength > 1.0 {
+                    strength = 1.0 / strength;
+                }
+                let mut place = None;
+                if out.candidates.len() < maxc {
+                    out.candidates.push(PitchCandidate::default());
+                    place = Some(out.candidates.len() - 1);
+                } else {
+                    let mut weakest = 2.0;
+                    for (iw, c) in out.candidates.iter().enumerate().skip(1) {
+                        let ls = c.strength - oc * (floor / c.frequency).log2();
+                        if ls < weakest {
+                            weakest = ls;
+                            place = Some(iw);
+                        }
+                    }
+                    if strength - oc * (floor / freq).log2() <= weakest {
+                        place = None;
+                    }
+                }
+                if let Some(p) = place {
+                    out.candidates[p] = PitchCandidate { frequency: freq, strength };
+                    self.imax[p] = i;
+                }
+            }
+            i += 1;
+        }
+        // Second pass: maximise the sinc-interpolated autocorrelation (Brent).
+        for (ic, c) in out.candidates.iter_mut().enumerate().skip(1) {
+            let depth = if c.frequency > 0.3 / self.dx { SINC700 } else { SINC70 };
+            let ixmid = self.imax[ic] + b + 1; // 1-based
+            let (xmid, mut ymid) = improve_maximum(r, ixmid, depth);
+            let lag = xmid - (b as f64 + 1.0);
+            c.frequency = fs / lag;
+            if ymid > 1.0 {
+                ymid = 1.0 / ymid;
+            }
+            c.strength = ymid;
+        }
+    }
+
+    /// Analyses a whole signal (Praat-identical frame layout, global peak and path finder).
+    pub fn compute(&mut self, samples: &[f32]) -> PitchTrack {
+        let (n, t1) = self.frame_layout(samples.len());
+        let times: Vec<f64> = (0..n).map(|i| t1 + i as f64 * self.cfg.time_step).collect();
+        let gp = Self::global_peak(samples);
+        if n == 0 {
+            return PitchTrack::default();
+        }
+        if gp == 0.0 {
+            return PitchTrack { f0: vec![0.0; n], times };
+        }
+        let mut pf = PathFinder::new(&self.cfg, self.ceiling, n);
+        let mut frame = PitchFrame { intensity: 0.0, candidates: Vec::with_capacity(self.cfg.max_candidates) };
+        for &t in &times {
+            self.analyze_frame(samples, t, gp, &mut frame);
+            pf.push(&frame);
+        }
+        PitchTrack { times, f0: pf.finish() }
+    }
+}
+
+/// Praat's `NUM_interpolate_sinc` on 1-based `y` (y(k) = `y[k-1]`) at real index `x`.
+pub(crate) fn interpolate_sinc(y: &[f64], x: f64, max_depth: usize) -> f64 {
+    let n = y.len() as isize;
+    if n < 1 {
+        return f64::NAN;
+    }
+    if x < 1.0 {
+        return y[0];
+    }
+    if x > n as f64 {
+        return y[(n - 1) as usize];
+    }
+    let midleft = x.floor() as isize;
+    let midright = midleft + 1;
+    if x == midleft as f64 {
+        return y[(midleft - 1) as usize];
+    }
+    let mut depth = max_depth as isize;
+    depth = depth.min(midright - 1).min(n - midleft);
+    let at = |k: isize| y[(k - 1) as usize];
+    if depth <= 0 {
+        return at(x.round() as isize);
+    }
+    if depth == 1 {
+        return at(midleft) + (x - midleft as f64) * (at(midright) - at(midleft));
+    }
+    let left = midright - depth;
+    let right = midleft + depth;
+    let pi = std::f64::consts::PI;
+    let mut result = 0.0;
+    {
+        let mut a = pi * (x - midleft as f64);
+        let mut halfsina = 0.5 * a.sin();
+        let aa = a / (x - left as f64 + 1.0);
+        let daa = pi / (x - left as f64 + 1.0);
+        let (mut sinaa, mut cosaa) = aa.sin_cos();
+        let (sindaa, cosdaa) = daa.sin_cos();
+        let mut ix = midleft;
+        while ix >= left {
+            let d = halfsina / a * (1.0 + cosaa);
+            result += at(ix) * d;
+            a += pi;
+            let help = cosaa * cosdaa - sinaa * sindaa;
+            sinaa = cosaa * sindaa + sinaa * cosdaa;
+            cosaa = help;
+            halfsina = -halfsina;
+            ix -= 1;
+        }
+    }
+    {
+        let mut a = pi * (midright as f64 - x);
+        let mut halfsina = 0.5 * a.sin();
+        let aa = a / (right as f64 - x + 1.0);
+        let daa = pi / (right as f64 - x + 1.0);
+        let (mut sinaa, mut cosaa) = aa.sin_cos();
+        let (sindaa, cosdaa) = daa.sin_cos();
+        let mut ix = midright;
+        while ix <= right {
+            let d = halfsina / a * (1.0 + cosaa);
+            result += at(ix) * d;
+            a += pi;
+            let help = cosaa * cosdaa - sinaa * sindaa;
+            sinaa = cosaa * sindaa + sinaa * cosdaa;
+            cosaa = help;
+            halfsina = -halfsina;
+            ix += 1;
+        }
+    }
+    result
+}
+
+/// Praat's `NUMimproveMaximum` with sinc interpolation on the symmetric array `y`
+/// (`y[j] == y[len-1-j]`, as the autocorrelation is): returns (1-based position, value).
+///
+/// Praat maximises the sinc interpolant by Brent's method on `[ixmid-1, ixmid+1]` (tolerance
+/// ≈ 1.5e-8·x). Here Newton's method on the same interpolant (analytic first and second
+/// derivatives, one pass each) reaches the same maximum to < 1e-9 samples in 2–3 passes;
+/// Brent is the fallback when Newton misbehaves.
+fn improve_maximum(y: &[f64], ixmid: usize, depth: usize) -> (f64, f64) {
+    let n = y.len();
+    if ixmid <= 1 {
+        return (1.0, y[0]);
+    }
+    if ixmid >= n {
+        return (n as f64, y[n - 1]);
+    }
+    let lo = ixmid as f64 - 1.0;
+    let hi = ixmid as f64 + 1.0;
+    // Parabolic start.
+    let (ym, y0, yp) = (y[ixmid - 2], y[ixmid - 1], y[ixmid]);
+    let d2 = 2.0 * y0 - ym - yp;
+    let mut x = ixmid as f64 + if d2 > 0.0 { (0.5 * (yp - ym) / d2).clamp(-0.5, 0.5) } else { 0.0 };
+    for _ in 0..10 {
+        let Some((v, d1, dd)) = sinc_sym(y, x, depth, true) else { break };
+        if !(dd < 0.0) {
+            break;
+        }
+        let step = -d1 / dd;
+        let xn = x + step;
+        if !(xn > lo && xn < hi) {
+            break;
+        }
+        if step.abs() < 1e-5 {
+            // Quadratic convergence: xn is within ~1e-10 of the maximum; Taylor for the value.
+            return (xn, v + 0.5 * d1 * step);
+        }
+        x = xn;
+    }
+    let (x, fx) = minimize_brent(|x| -interpolate_sinc(y, x, depth), lo, hi, 1e-10);
+    (x, -fx)
+}
+
+/// One side of Praat's windowed-sinc kernel as a function of the distance `f` (0 < f < 1)
+/// from the evaluation point to the nearest sample on that side, with `D = ys.len()` terms:
+/// `Σ_k (-1)^k y_k (1 + cos(π(f+k)/(f+D))) / (2(f+k))` and its first two derivatives in `f`.
+/// `ys[k]` is the k-th sample going outwards.
+#[inline]
+fn side_sums(ys: &[f64], f: f64, deriv: bool) -> (f64, f64, f64) {
+    let d = ys.len();
+    let pi = std::f64::consts::PI;
+    let w = f + d as f64;
+    let delta = pi / w;
+    let (s0, c0) = (f * delta).sin_cos();
+    let (sd, cd) = delta.sin_cos();
+    // φ_k = (f + k) δ ; dφ_k/df = π (D - k) / w² ; d²φ_k/df² = -2π (D - k) / w³.
+    let p1 = pi / (w * w);
+    let p2 = -2.0 * pi / (w * w * w);
+    let mut cs = [0.0f64; 4];
+    let mut sn = [0.0f64; 4];
+    cs[0] = c0;
+    sn[0] = s0;
+    for j in 1..4 {
+        cs[j] = cs[j - 1] * cd - sn[j - 1] * sd;
+        sn[j] = sn[j - 1] * cd + cs[j - 1] * sd;
+    }
+    // rotation by 4δ
+    let (c2d, s2d) = (cd * cd - sd * sd, 2.0 * sd * cd);
+    let (r4c, r4s) = (c2d * c2d - s2d * s2d, 2.0 * s2d * c2d);
+    let sign = [1.0f64, -1.0, 1.0, -1.0];
+    let mut u = [f, f + 1.0, f + 2.0, f + 3.0];
+    let mut dk = [d as f64, d as f64 - 1.0, d as f64 - 2.0, d as f64 - 3.0];
+    let mut acc0 = [0.0f64; 4];
+    let mut acc1 = [0.0f64; 4];
+    let mut acc2 = [0.0f64; 4];
+    let mut chunks = ys.chunks_exact(4);
+    for ch in &mut chunks {
+        for j in 0..4 {
+            let inv = 1.0 / u[j];
+            let yk = sign[j] * ch[j];
+            let c = 1.0 + cs[j];
+            let t0 = yk * c * inv;
+            acc0[j] += t0;
+            if deriv {
+                let ph1 = p1 * dk[j];
+                let ph2 = p2 * dk[j];
+                let c1 = -sn[j] * ph1;
+                let c2 = -cs[j] * ph1 * ph1 - sn[j] * ph2;
+                acc1[j] += (yk * c1 - t0) * inv;
+                acc2[j] += (yk * c2 - 2.0 * (yk * c1 - t0)) * inv * inv;
+            }
+            let nc = cs[j] * r4c - sn[j] * r4s;
+            sn[j] = sn[j] * r4c + cs[j] * r4s;
+            cs[j] = nc;
+            u[j] += 4.0;
+            dk[j] -= 4.0;
+        }
+    }
+    for (j, &yv) in chunks.remainder().iter().enumerate() {
+        let inv = 1.0 / u[j];
+        let yk = sign[j] * yv;
+        let c = 1.0 + cs[j];
+        let t0 = yk * c * inv;
+        acc0[j] += t0;
+        if deriv {
+            let ph1 = p1 * dk[j];
+            let ph2 = p2 * dk[j];
+            let c1 = -sn[j] * ph1;
+            let c2 = -cs[j] * ph1 * ph1 - sn[j] * ph2;
+            acc1[j] += (yk * c1 - t0) * inv;
+            acc2[j] += (yk * c2 - 2.0 * (yk * c1 - t0)) * inv * inv;
+        }
+    }
+    let h = |a: [f64; 4]| 0.5 * ((a[0] + a[1]) + (a[2] + a[3]));
+    (h(acc0), h(acc1), h(acc2))
+}
+
+/// Praat's sinc interpolant (`NUM_interpolate_sinc`) at 1-based `x` on a symmetric array
+/// (`y[j] == y[len-1-j]`), with its first and second derivatives when `deriv`.
+/// `None` at the borders, at integer `x` or where Praat would not use sinc interpolation.
+fn sinc_sym(y: &[f64], x: f64, max_depth: usize, deriv: bool) -> Option<(f64, f64, f64)> {
+    let n = y.len() as isize;
+    if !(x > 1.0 && x < n as f64) {
+        return None;
+    }
+    let midleft = x.floor() as isize;
+    let f = x - midleft as f64;
+    if f < 1e-9 || f > 1.0 - 1e-9 {
+        return None;
+    }
+    let midright = midleft + 1;
+    let depth = (max_depth as isize).min(midright - 1).min(n - midleft);
+    if depth < 2 {
+        return None;
+    }
+    let du = depth as usize;
+    // Left samples outwards y[midleft-1-k] (0-based) = y[n-midleft+k] by symmetry.
+    let l0 = (n - midleft) as usize;
+    let r0 = (midright - 1) as usize;
+    let left = y.get(l0..l0 + du)?;
+    let right = y.get(r0..r0 + du)?;
+    let g = 1.0 - f;
+    let (a0, a1, a2) = side_sums(left, f, deriv);
+    let (b0, b1, b2) = side_sums(right, g, deriv);
+    let pi = std::f64::consts::PI;
+    let (sp, cp) = (pi * f).sin_cos();
+    let s = sp / pi;
+    let sum0 = a0 + b0;
+    if !deriv {
+        return Some((s * sum0, 0.0, 0.0));
+    }
+    let sum1 = a1 - b1;
+    let sum2 = a2 + b2;
+    Some((s * sum0, cp * sum0 + s * sum1, -pi * sp * sum0 + 2.0 * cp * sum1 + s * sum2))
+}
+
+/// Praat's `NUMminimize_brent` (Brent's method, golden section + parabolic steps).
+fn minimize_brent<F: Fn(f64) -> f64>(f: F, mut a: f64, mut b: f64, tol: f64) -> (f64, f64) {
+    let golden = 1.0 - 0.618_033_988_749_894_8;
+    let sqrt_epsilon = f64::EPSILON.sqrt();
+    let mut v = a + golden * (b - a);
+    let mut fv = f(v);
+    let mut x = v;
+    let mut w = v;
+    let mut fx = fv;
+    let mut fw = fv;
+    for _ in 0..60 {
+        let middle = 0.5 * (a + b);
+        let tol_act = sqrt_epsilon * x.abs() + tol / 3.0;
+        if (x - middle).abs() + 0.5 * (b - a) <= 2.0 * tol_act {
+            return (x, fx);
+        }
+        let mut new_step = golden * if x < middle { b - x } else { a - x };
+        if (x - w).abs() >= tol_act {
+            let t = (x - w) * (fx - fv);
+            let mut q = (x - v) * (fx - fw);
+            let mut p = (x - v) * q - (x - w) * t;
+            q = 2.0 * (q - t);
+            if q > 0.0 {
+                p = -p;
+            } else {
+                q = -q;
+            }
+            if p.abs() < (new_step * q).abs() && p > q * (a - x + 2.0 * tol_act) && p < q * (b - x - 2.0 * tol_act) {
+                new_step = p / q;
+            }
+        }
+        if new_step.abs() < tol_act {
+            new_step = if new_step > 0.0 { tol_act } else { -tol_act };
+        }
+        let t = x + new_step;
+        let ft = f(t);
+        if ft <= fx {
+            if t < x {
+                b = x;
+            } else {
+                a = x;
+            }
+            v = w;
+            w = x;
+            x = t;
+            fv = fw;
+            fw = fx;
+            fx = ft;
+        } else {
+            if t < x {
+                a = t;
+            } else {
+                b = t;
+            }
+            if ft <= fw || w == x {
+                v = w;
+                w = t;
+                fv = fw;
+                fw = ft;
+            } else if ft <= fv || v == x || v == w {
+                v = t;
+                fv = ft;
+            }
+        }
+    }
+    (x, fx)
+}
+
+/// Praat's `Pitch_pathFinder` (Viterbi through the candidates), fed one frame at a time.
+/// Memory grows with the number of frames (candidate frequencies and back-pointers, stored
+/// flat); the path is decided at [`finish`](Self::finish) as in Praat.
+#[derive(Debug, Clone)]
+pub struct PathFinder {
+    silence_threshold: f64,
+    voicing_threshold: f64,
+    octave_cost: f64,
+    octave_jump_cost: f64,
+    vu_cost: f64,
+    ceiling: f64,
+    stride: usize,
+    counts: Vec<usize>,
+    freqs: Vec<f64>,
+    psi: Vec<u32>,
+    prev_delta: Vec<f64>,
+    cur_delta: Vec<f64>,
+}
+
+impl PathFinder {
+    /// A path finder for pitch `cfg` with effective `ceiling` (Hz); `capacity` frames expected.
+    pub fn new(cfg: &PraatPitchConfig, ceiling: f64, capacity: usize) -> Self {
+        let tsc = 0.01 / cfg.time_step;
+        let stride = cfg.max_candidates.max(1);
+        Self {
+            silence_threshold: cfg.silence_threshold,
+            voicing_threshold: cfg.voicing_threshold,
+            octave_cost: cfg.octave_cost,
+            octave_jump_cost: cfg.octave_jump_cost * tsc,
+            vu_cost: cfg.voiced_unvoiced_cost * tsc,
+            ceiling,
+            stride,
+            counts: Vec::with_capacity(capacity),
+            freqs: Vec::with_capacity(capacity * stride),
+            psi: Vec::with_capacity(capacity * stride),
+            prev_delta: vec![0.0; stride],
+            cur_delta: vec![0.0; stride],
+        }
+    }
+
+    #[inline]
+    fn voiced(ceiling: f64, f: f64) -> bool {
+        f > 0.0 && f < ceiling
+    }
+
+    /// Number of frames pushed so far.
+    pub fn len(&self) -> usize {
+        self.counts.len()
+    }
+
+    /// Whether no frame was pushed.
+    pub fn is_empty(&self) -> bool {
+        self.counts.is_empty()
+    }
+
+    /// Adds the next frame (candidates beyond `max_candidates` are ignored).
+    pub fn push(&mut self, frame: &PitchFrame) {
+        let ceiling = self.ceiling;
+        let unvoiced = if self.silence_threshold <= 0.0 {
+            0.0
+        } else {
+            2.0 - frame.intensity / (self.silence_threshold / (1.0 + self.voicing_threshold))
+        };
+        let unvoiced = self.voicing_threshold + unvoiced.max(0.0);
+        let nc = frame.candidates.len().min(self.stride);
+        let base = self.freqs.len();
+        self.freqs.resize(base + self.stride, 0.0);
+        self.psi.resize(base + self.stride, 0);
+        for (ic, c) in frame.candidates[..nc].iter().enumerate() {
+            self.freqs[base + ic] = c.frequency;
+            self.cur_delta[ic] = if Self::voiced(ceiling, c.frequency) {
+                c.strength - self.octave_cost * (ceiling / c.frequency).log2()
+            } else {
+                unvoiced
+            };
+        }
+        if let Some(&np) = self.counts.last() {
+            let pbase = base - self.stride;
+            for ic in 0..nc {
+                let f2 = self.freqs[base + ic];
+                let cur_v = Self::voiced(ceiling, f2);
+                let mut maximum = -1e30;
+                let mut place = 0usize;
+                for ip in 0..np {
+                    let f1 = self.freqs[pbase + ip];
+                    let prev_v = Self::voiced(ceiling, f1);
+                    let cost = match (prev_v, cur_v) {
+                        (false, false) => 0.0,
+                        (true, true) => self.octave_jump_cost * (f1 / f2).log2().abs(),
+                        _ => self.vu_cost,
+                    };
+                    let value = self.prev_delta[ip] - cost + self.cur_delta[ic];
+                    if value > maximum {
+                        maximum = value;
+                        place = ip;
+                    }
+                }
+                self.cur_delta[ic] = maximum;
+                self.psi[base + ic] = place as u32;
+            }
+        }
+        std::mem::swap(&mut self.prev_delta, &mut self.cur_delta);
+        self.counts.push(nc);
+    }
+
+    /// Backtracks the best path; returns F0 per frame (0 = unvoiced or above the ceiling).
+    pub fn finish(&self) -> Vec<f64> {
+        let n = self.counts.len();
+        let mut out = vec![0.0; n];
+        if n == 0 {
+            return out;
+        }
+        let mut place = 0usize;
+        let mut maximum = f64::NEG_INFINITY;
+        for (i, &d) in self.prev_delta[..self.counts[n - 1]].iter().enumerate() {
+            if d > maximum {
+                maximum = d;
+                place = i;
+            }
+        }
+        for i in (0..n).rev() {
+            let base = i * self.stride;
+            let p = place.min(self.stride - 1);
+            let f = self.freqs[base + p];
+            out[i] = if Self::voiced(self.ceiling, f) { f } else { 0.0 };
+            place = self.psi[base + p] as usize;
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pulse_train(f0: f64, fs: f64, secs: f64) -> Vec<f32> {
+        let n = (fs * secs) as usize;
+        let period = fs / f0;
+        let mut x = vec![0.0f32; n];
+        let mut t = 0.0;
+        while (t as usize) < n {
+            // band-limited-ish pulse: short decaying resonance
+            let i0 = t as usize;
+            for k in 0..40 {
+                if i0 + k < n {
+                    x[i0 + k] += ((-(k as f64) / 8.0).exp() * (2.0 * std::f64::consts::PI * 500.0 * k as f64 / fs).cos()) as f32;
+                }
+            }
+            t += period;
+        }
+        x
+    }
+
+    #[test]
+    fn pulse_train_pitch_within_1_percent() {
+        for &f0 in &[90.0, 120.0, 220.0, 400.0] {
+            let x = pulse_train(f0, 16000.0, 1.0);
+            let mut p = PraatPitch::new(16000.0, PraatPitchConfig::default()).unwrap();
+            let tr = p.compute(&x);
+            assert!(!tr.f0.is_empty());
+            let voiced: Vec<f64> = tr.f0.iter().copied().filter(|&f| f > 0.0).collect();
+            assert!(voiced.len() as f64 > 0.9 * tr.f0.len() as f64, "f0 {f0}: {} of {}", voiced.len(), tr.f0.len());
+            for f in voiced {
+                assert!((f - f0).abs() < 0.01 * f0, "f0 {f0}: got {f}");
+            }
+        }
+    }
+
+    #[test]
+    fn silence_and_noise_unvoiced() {
+        let mut p = PraatPitch::new(16000.0, PraatPitchConfig::default()).unwrap();
+        let tr = p.compute(&vec![0.0f32; 16000]);
+        assert!(tr.f0.iter().all(|&f| f == 0.0));
+        // xorshift white noise
+        let mut s = 0x1234_5678_9abc_def0u64;
+        let noise: Vec<f32> = (0..16000)
+            .map(|_| {
+                s ^= s << 13;
+                s ^= s >> 7;
+                s ^= s << 17;
+                ((s >> 11) as f64 / (1u64 << 53) as f64 - 0.5) as f32
+            })
+            .collect();
+        let tr = p.compute(&noise);
+        let v = tr.f0.iter().filter(|&&f| f > 0.0).count();
+        assert!(v as f64 <= 0.02 * tr.f0.len() as f64, "{v} voiced noise frames");
+    }
+
+    #[test]
+    fn layout_matches_praat() {
+        let p = PraatPitch::new(16000.0, PraatPitchConfig::default()).unwrap();
+        let (n, t1) = p.frame_layout(64000);
+        assert_eq!(n, 397);
+        assert!((t1 - 0.02).abs() < 1e-9);
+    }
+
+    #[test]
+    fn sinc_derivatives_match_reference() {
+        let y: Vec<f64> = (0..301).map(|i| ((i as f64 - 150.0) * 0.05).cos() * (1.0 + 0.001 * (i as f64 - 150.0).abs())).collect();
+        for &x in &[100.3, 150.77, 200.01, 42.5, 270.2] {
+            assert!((sinc_sym(&y, x, 30, false).unwrap().0 - interpolate_sinc(&y, x, 30)).abs() < 1e-12);
+            let (v, d1, d2) = sinc_sym(&y, x, 70, true).unwrap();
+            assert!((v - interpolate_sinc(&y, x, 70)).abs() < 1e-12);
+            let h = 1e-4;
+            let fp = interpolate_sinc(&y, x + h, 70);
+            let fm = interpolate_sinc(&y, x - h, 70);
+            assert!((d1 - (fp - fm) / (2.0 * h)).abs() < 1e-6, "x {x} d1 {d1} fd {}", (fp - fm) / (2.0 * h));
+            assert!((d2 - (fp - 2.0 * v + fm) / (h * h)).abs() < 1e-3, "x {x} d2 {d2} fd {}", (fp - 2.0 * v + fm) / (h * h));
+        }
+        // maximum of a cosine bump
+        let (xm, _) = improve_maximum(&y, 277, 70);
+        let (xb, _) = minimize_brent(|x| -interpolate_sinc(&y, x, 70), 276.0, 278.0, 1e-10);
+        assert!((xm - xb).abs() < 1e-5, "{xm} {xb}");
+    }
+
+    #[test]
+    fn sinc_interpolation_exact_on_integers() {
+        let y: Vec<f64> = (0..20).map(|i| (i as f64 * 0.3).sin()).collect();
+        assert_eq!(interpolate_sinc(&y, 5.0, 70), y[4]);
+        let v = interpolate_sinc(&y, 10.5, 70);
+        assert!((v - (9.5f64 * 0.3).sin()).abs() < 0.05);
+    }
+}

@@ -1,0 +1,4 @@
+//! Speech features: framing, spectra, pitch, MFCC, mel, GeMAPS.
+
+pub mod dsp;
+pub mod nodes;

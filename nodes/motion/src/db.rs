@@ -1,0 +1,921 @@
+//! The gesture database: strokes with their five parameters per hand and their motion clips.
+//!
+//! Building is per take and pure: [`strokes_from_take`] turns one parsed BVH into a
+//! [`TakeStrokes`]; the caller may run it in parallel and feed the results to
+//! [`Database::add`] (or combine databases with [`Database::merge`]).
+//!
+//! `add` is incremental: its cost is proportional to the strokes added (× log n). The
+//! database keeps, per hand and parameter, a sorted index (`BTreeSet` of (value, stroke))
+//! for rank/nearest queries, the normalisation range (min/max, updated on insert), and
+//! mergeable running statistics (count, mean, M2: Chan/Welford) per hand, parameter and
+//! speaker. Nothing is rebuilt on `add`. [`Database::rebuild_indexes`] rebuilds everything
+//! from the stroke list, for comparison (`examples/incremental_add.rs`).
+//!
+//! ## File format (safetensors)
+//! Tensors (little-endian, rows in stroke order):
+//! * `params` F64 `[N, 12]`: left then right hand, in [`PARAM_NAMES`] order; NaN = `None`.
+//! * `strokes` I64 `[N, 4]`: take index, start frame, end frame (exclusive), active-hands
+//!   code (1 left, 2 right, 3 both).
+//! * `wrists` F32 `[F, 6]`: the wrist positions (left xyz, right xyz, metres; NaN where the
+//!   wrist is missing) of every stroke's frames, strokes concatenated (F = Σ frames).
+//! * `channels` F32 `[C]`: every stroke's BVH channel values (frames × the take's
+//!   channel count), concatenated; with the take's hierarchy this re-emits the clip as BVH
+//!   ([`Database::clip_bvh`]).
+//!
+//! The safetensors header metadata holds `format` = `ggflow-gesture-db`, `version` = `1`,
+//! `takes` = JSON list of [`Take`] (name, speaker, skeleton map, units, fps, hierarchy text,
+//! augmentation, build configuration), and `checksum` = FNV-1a 64 (hex) over the `takes`
+//! JSON followed by the four tensors' bytes. A file that is not safetensors, lacks the
+//! `format` key (a foreign safetensors file) or fails the checksum or the shape checks gives
+//! [`MotionError::Database`] naming the file.
+
+use crate::augment::{self, Augmentation};
+use crate::bvh::Bvh;
+use crate::error::{MotionError, Result};
+use crate::params::{hand_params, outward_dirs, GestureParams, ParamConfig, Scratch, Side, PARAM_NAMES};
+use crate::segment::{segment, ActiveHands, SegmenterParams};
+use crate::skeleton::{detect, RolePositions, SkeletonMap, Units};
+use serde::{Deserialize, Serialize};
+use std::collections::{BTreeMap, BTreeSet, HashMap};
+use std::path::Path;
+
+/// Identity of a take.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TakeInfo {
+    pub name: String,
+    pub speaker: String,
+}
+
+/// Where stroke timings come from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum StrokeSource {
+    /// The kinematic segmenter ([`crate::segment`]).
+    Segment(SegmenterParams),
+    /// Given intervals `(start_s, end_s)` (e.g. a label file); active hands are set by the
+    /// segmenter's `active_fraction` rule on the smoothed wrist speed.
+    Labels(Vec<(f64, f64)>),
+}
+
+impl Default for StrokeSource {
+    fn default() -> Self {
+        StrokeSource::Segment(SegmenterParams::default())
+    }
+}
+
+/// Configuration of a build.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default)]
+pub struct BuildConfig {
+    pub params: ParamConfig,
+    pub source: StrokeSource,
+    /// `None` = the map's declared units, else detected from the skeleton height.
+    pub units: Option<Units>,
+    pub augmentation: Augmentation,
+    /// Keep BVH channel values of every stroke (needed to re-emit clips).
+    pub keep_channels: bool,
+}
+
+impl BuildConfig {
+    /// Defaults with channels kept.
+    pub fn new() -> Self {
+        BuildConfig { keep_channels: true, ..Default::default() }
+    }
+}
+
+/// A take in the database.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Take {
+    pub name: String,
+    pub speaker: String,
+    /// Skeleton map name.
+    pub skeleton: String,
+    pub units: Units,
+    pub fps: f64,
+    pub frames: usize,
+    pub duration_s: f64,
+    pub num_channels: usize,
+    /// BVH HIERARCHY text (to re-emit clips).
+    pub hierarchy: String,
+    /// Roles the map could not find in this take.
+    pub missing_roles: Vec<String>,
+    pub augmentation: Augmentation,
+    pub params: ParamConfig,
+    pub source: StrokeSource,
+}
+
+/// One stroke.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Stroke {
+    /// Index into the database's takes (0 inside a [`TakeStrokes`]).
+    pub take: usize,
+    pub start_frame: usize,
+    pub end_frame: usize,
+    pub active: ActiveHands,
+    pub left: GestureParams,
+    pub right: GestureParams,
+    /// Wrist positions per frame: left xyz, right xyz (metres, world; NaN = missing).
+    pub wrists: Vec<[f32; 6]>,
+    /// BVH channel values, frames × take channel count (empty if not kept).
+    pub channels: Vec<f32>,
+}
+
+impl Stroke {
+    pub fn frames(&self) -> usize {
+        self.end_frame - self.start_frame
+    }
+    pub fn hand(&self, side: Side) -> &GestureParams {
+        match side {
+            Side::Left => &self.left,
+            Side::Right => &self.right,
+        }
+    }
+}
+
+/// The strokes of one take (output of [`strokes_from_take`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TakeStrokes {
+    pub take: Take,
+    pub strokes: Vec<Stroke>,
+}
+
+impl TakeStrokes {
+    pub fn duration_s(&self) -> f64 {
+        self.take.duration_s
+    }
+    pub fn strokes_per_minute(&self) -> f64 {
+        if self.take.duration_s > 0.0 {
+            self.strokes.len() as f64 / (self.take.duration_s / 60.0)
+        } else {
+            0.0
+        }
+    }
+}
+
+/// Build the strokes of one take: augmentation → FK → (segmentation | labels) → parameters.
+/// Pure: no I/O, no shared state.
+pub fn strokes_from_take(bvh: &Bvh, info: &TakeInfo, map: &SkeletonMap, cfg: &BuildConfig) -> Result<TakeStrokes> {
+    let aug_bvh;
+    let bvh = if cfg.augmentation.is_identity() {
+        bvh
+    } else {
+        aug_bvh = augment::apply(bvh, &cfg.augmentation)?;
+        &aug_bvh
+    };
+    let skel = map.resolve(bvh);
+    let (mut roles, units) = RolePositions::from_bvh(bvh, &skel, cfg.units.or(map.units))?;
+    // world wrist tracks for the stored clips (kept only when they differ from `roles`)
+    let world = if cfg.params.relative_to_hips { Some((roles.left.wrist.clone(), roles.right.wrist.clone())) } else { None };
+    if cfg.params.relative_to_hips {
+        let Some(h) = roles.hips.clone() else {
+            return Err(MotionError::MissingRole { file: bvh.source.clone(), map: map.name.clone(), role: "hips (needed for relative_to_hips)".into() });
+        };
+        for arm in [&mut roles.left, &mut roles.right] {
+            for t in [&mut arm.shoulder, &mut arm.elbow, &mut arm.wrist, &mut arm.hand_base, &mut arm.thumb_tip].into_iter().flatten() {
+                for (p, q) in t.iter_mut().zip(&h) {
+                    *p = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
+                }
+            }
+            for t in arm.fingertips.iter_mut().flatten() {
+                for (p, q) in t.iter_mut().zip(&h) {
+                    *p = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
+                }
+            }
+        }
+    }
+    let fps = bvh.fps();
+    let n = bvh.num_frames;
+    let lw = roles.left.wrist.as_deref();
+    let rw = roles.right.wrist.as_deref();
+    if lw.is_none() && rw.is_none() {
+        return Err(MotionError::MissingRole { file: bvh.source.clone(), map: map.name.clone(), role: "left.wrist and right.wrist".into() });
+    }
+    let spans: Vec<(usize, usize, ActiveHands)> = match &cfg.source {
+        StrokeSource::Segment(sp) => segment(lw, rw, fps, sp).strokes.into_iter().map(|s| (s.start, s.end, s.active)).collect(),
+        StrokeSource::Labels(iv) => {
+            let sp = SegmenterParams::default();
+            let sl = lw.map(|t| crate::segment::smoothed_speed(t, fps, sp.smooth_s));
+            let sr = rw.map(|t| crate::segment::smoothed_speed(t, fps, sp.smooth_s));
+            let mut v = Vec::with_capacity(iv.len());
+            for &(a, b) in iv {
+                if !(a.is_finite() && b.is_finite()) || b <= a || a < 0.0 {
+                    return Err(MotionError::Invalid { file: bvh.source.clone(), msg: format!("bad stroke interval {a}..{b} s") });
+                }
+                let s = (a * fps).round() as usize;
+                let e = ((b * fps).round() as usize).min(n);
+                if s + 2 > e {
+                    return Err(MotionError::Invalid { file: bvh.source.clone(), msg: format!("stroke interval {a}..{b} s is outside the take or shorter than 2 frames") });
+                }
+                let pk = |x: &Option<Vec<f64>>| x.as_ref().map(|x| x[s..e].iter().copied().fold(0.0, f64::max)).unwrap_or(0.0);
+                let (pl, pr) = (pk(&sl), pk(&sr));
+                let active = if pl >= sp.active_fraction * pr && pr >= sp.active_fraction * pl {
+                    ActiveHands::Both
+                } else if pl > pr {
+                    ActiveHands::Left
+                } else {
+                    ActiveHands::Right
+                };
+                v.push((s, e, active));
+            }
+            v
+        }
+    };
+    let dirs = outward_dirs(&roles.left, &roles.right);
+    let (lo, ro) = match &dirs {
+        Some((l, r)) => (Some(l.as_slice()), Some(r.as_slice())),
+        None => (None, None),
+    };
+    let mut scratch = Scratch::default();
+    let mut strokes = Vec::with_capacity(spans.len());
+    for (s, e, active) in spans {
+        let left = hand_params(&roles.left, roles.up, lo, Side::Left, s..e, fps, &cfg.params, &mut scratch);
+        let right = hand_params(&roles.right, roles.up, ro, Side::Right, s..e, fps, &cfg.params, &mut scratch);
+        let mut wrists = Vec::with_capacity(e - s);
+        let (wl, wr) = match &world {
+            Some((a, b)) => (a.as_deref(), b.as_deref()),
+            None => (lw, rw),
+        };
+        for f in s..e {
+            let g = |t: Option<&[[f64; 3]]>| t.map(|t| t[f].map(|v| v as f32)).unwrap_or([f32::NAN; 3]);
+            let (a, b) = (g(wl), g(wr));
+            wrists.push([a[0], a[1], a[2], b[0], b[1], b[2]]);
+        }
+        let channels = if cfg.keep_channels {
+            bvh.motion[s * bvh.num_channels..e * bvh.num_channels].iter().map(|&v| v as f32).collect()
+        } else {
+            Vec::new()
+        };
+        strokes.push(Stroke { take: 0, start_frame: s, end_frame: e, active, left, right, wrists, channels });
+    }
+    let take = Take {
+        name: info.name.clone(),
+        speaker: info.speaker.clone(),
+        skeleton: map.name.clone(),
+        units,
+        fps,
+        frames: n,
+        duration_s: bvh.duration(),
+        num_channels: if cfg.keep_channels { bvh.num_channels } else { 0 },
+        hierarchy: bvh.hierarchy_text(),
+        missing_roles: skel.missing.clone(),
+        augmentation: cfg.augmentation,
+        params: cfg.params,
+        source: cfg.source.clone(),
+    };
+    Ok(TakeStrokes { take, strokes })
+}
+
+/// Read, detect the skeleton among `maps`, and build one take.
+pub fn build_take_file(path: impl AsRef<Path>, info: &TakeInfo, maps: &[SkeletonMap], cfg: &BuildConfig) -> Result<TakeStrokes> {
+    let bvh = Bvh::read(path)?;
+    let (map, _) = detect(&bvh, maps)?;
+    strokes_from_take(&bvh, info, map, cfg)
+}
+
+/// Total-ordered f64 for the indexes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Key(f64);
+impl Eq for Key {}
+impl PartialOrd for Key {
+    fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(o))
+    }
+}
+impl Ord for Key {
+    fn cmp(&self, o: &Self) -> std::cmp::Ordering {
+        self.0.total_cmp(&o.0)
+    }
+}
+
+/// Mergeable running mean / variance (Chan et al.).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct Running {
+    n: u64,
+    mean: f64,
+    m2: f64,
+}
+impl Running {
+    fn push(&mut self, x: f64) {
+        self.n += 1;
+        let d = x - self.mean;
+        self.mean += d / self.n as f64;
+        self.m2 += d * (x - self.mean);
+    }
+    fn out(&self) -> Option<MeanSd> {
+        if self.n == 0 {
+            return None;
+        }
+        let sd = if self.n > 1 { (self.m2 / (self.n - 1) as f64).sqrt() } else { 0.0 };
+        Some(MeanSd { mean: self.mean, sd, n: self.n })
+    }
+}
+
+/// 12 slots: hand (0 left, 1 right) × 6 parameters.
+type Stats12 = [Running; 12];
+
+#[derive(Debug, Clone, Default, PartialEq)]
+struct SpeakerAcc {
+    strokes: usize,
+    all: Stats12,
+    active: Stats12,
+}
+
+/// In-memory database.
+#[derive(Debug, Clone, Default)]
+pub struct Database {
+    takes: Vec<Take>,
+    strokes: Vec<Stroke>,
+    take_strokes: Vec<usize>,
+    index: Vec<BTreeSet<(Key, u32)>>,
+    range: [Option<(f64, f64)>; 12],
+    all: Stats12,
+    active: Stats12,
+    speakers: BTreeMap<String, SpeakerAcc>,
+}
+
+/// Mean, sample standard deviation and count.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct MeanSd {
+    pub mean: f64,
+    pub sd: f64,
+    pub n: u64,
+}
+
+/// Per-hand statistics of one parameter (`null` where no stroke has the value).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct HandStats {
+    pub left: Option<MeanSd>,
+    pub right: Option<MeanSd>,
+}
+
+/// Per-take summary.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TakeSummary {
+    pub name: String,
+    pub speaker: String,
+    pub skeleton: String,
+    pub minutes: f64,
+    pub strokes: usize,
+    pub strokes_per_minute: f64,
+}
+
+/// Per-speaker summary.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SpeakerSummary {
+    pub strokes: usize,
+    pub minutes: f64,
+    pub strokes_per_minute: f64,
+    pub params: BTreeMap<String, HandStats>,
+    pub params_active: BTreeMap<String, HandStats>,
+}
+
+/// What [`Database::info`] reports. `params.<name>.<left|right>` covers every stroke (both
+/// hands' values are computed for every stroke); `params_active` only strokes in which that
+/// hand is active.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DbInfo {
+    pub strokes: usize,
+    pub takes: usize,
+    pub minutes: f64,
+    pub strokes_per_minute: f64,
+    /// Mean stroke duration (s), `null` when empty.
+    pub mean_stroke_duration_s: Option<f64>,
+    /// Skeleton map name → number of takes.
+    pub skeletons: BTreeMap<String, usize>,
+    pub per_take: Vec<TakeSummary>,
+    pub params: BTreeMap<String, HandStats>,
+    pub params_active: BTreeMap<String, HandStats>,
+    pub speakers: BTreeMap<String, SpeakerSummary>,
+}
+
+fn stats_map(s: &Stats12) -> BTreeMap<String, HandStats> {
+    PARAM_NAMES
+        .iter()
+        .enumerate()
+        .map(|(k, n)| (n.to_string(), HandStats { left: s[k].out(), right: s[6 + k].out() }))
+        .collect()
+}
+
+fn values12(s: &Stroke) -> [Option<f64>; 12] {
+    let (l, r) = (s.left.to_array(), s.right.to_array());
+    std::array::from_fn(|i| if i < 6 { l[i] } else { r[i - 6] })
+}
+
+const FORMAT: &str = "ggflow-gesture-db";
+const VERSION: &str = "1";
+
+fn fnv1a(h: &mut u64, bytes: &[u8]) {
+    for b in bytes {
+        *h ^= *b as u64;
+        *h = h.wrapping_mul(0x100000001b3);
+    }
+}
+
+impl Database {
+    pub fn new() -> Self {
+        Database { index: (0..12).map(|_| BTreeSet::new()).collect(), ..Default::default() }
+    }
+
+    /// Build from takes (in order).
+    pub fn from_takes(takes: impl IntoIterator<Item = TakeStrokes>) -> Self {
+        let mut db = Database::new();
+        for t in takes {
+            db.add(t);
+        }
+        db
+    }
+
+    pub fn takes(&self) -> &[Take] {
+        &self.takes
+    }
+    pub fn strokes(&self) -> &[Stroke] {
+        &self.strokes
+    }
+    pub fn len(&self) -> usize {
+        self.strokes.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.strokes.is_empty()
+    }
+
+    /// Add one take's strokes. Cost O(k log n) for k strokes: indexes, ranges and
+    /// statistics are updated in place, never rebuilt.
+    pub fn add(&mut self, t: TakeStrokes) {
+        if self.index.len() != 12 {
+            self.index = (0..12).map(|_| BTreeSet::new()).collect();
+        }
+        let ti = self.takes.len();
+        let speaker = self.speakers.entry(t.take.speaker.clone()).or_default();
+        for mut s in t.strokes {
+            s.take = ti;
+            let id = self.strokes.len() as u32;
+            let vals = values12(&s);
+            let act = [
+                matches!(s.active, ActiveHands::Left | ActiveHands::Both),
+                matches!(s.active, ActiveHands::Right | ActiveHands::Both),
+            ];
+            for (k, v) in vals.iter().enumerate() {
+                if let Some(v) = *v {
+                    self.index[k].insert((Key(v), id));
+                    self.range[k] = Some(match self.range[k] {
+                        None => (v, v),
+                        Some((a, b)) => (a.min(v), b.max(v)),
+                    });
+                    self.all[k].push(v);
+                    speaker.all[k].push(v);
+                    if act[k / 6] {
+                        self.active[k].push(v);
+                        speaker.active[k].push(v);
+                    }
+                }
+            }
+            speaker.strokes += 1;
+            self.strokes.push(s);
+        }
+        self.take_strokes.push(self.strokes.len());
+        self.takes.push(t.take);
+    }
+
+    /// Append all takes of `other`.
+    pub fn merge(&mut self, other: Database) {
+        let mut first = 0usize;
+        let ends = other.take_strokes.clone();
+        let mut strokes = other.strokes.into_iter();
+        for (take, end) in other.takes.into_iter().zip(ends) {
+            let k = end - first;
+            first = end;
+            let ss: Vec<Stroke> = strokes.by_ref().take(k).collect();
+            self.add(TakeStrokes { take, strokes: ss });
+        }
+    }
+
+    /// Rebuild indexes, ranges and statistics from the stroke list (what `add` avoids).
+    pub fn rebuild_indexes(&mut self) {
+        let takes = std::mem::take(&mut self.takes);
+        let ends = std::mem::take(&mut self.take_strokes);
+        let strokes = std::mem::take(&mut self.strokes);
+        let mut db = Database::new();
+        let mut it = strokes.into_iter();
+        let mut first = 0;
+        for (take, end) in takes.into_iter().zip(ends) {
+            let ss: Vec<Stroke> = it.by_ref().take(end - first).collect();
+            first = end;
+            db.add(TakeStrokes { take, strokes: ss });
+        }
+        *self = db;
+    }
+
+    /// Start time and duration (s) of a stroke.
+    pub fn stroke_time(&self, stroke: usize) -> Option<(f64, f64)> {
+        let s = self.strokes.get(stroke)?;
+        let fps = self.takes.get(s.take)?.fps;
+        Some((s.start_frame as f64 / fps, s.frames() as f64 / fps))
+    }
+
+    /// Stroke ids of take `take`.
+    pub fn take_strokes(&self, take: usize) -> std::ops::Range<usize> {
+        let end = self.take_strokes.get(take).copied().unwrap_or(0);
+        let start = if take == 0 { 0 } else { self.take_strokes.get(take - 1).copied().unwrap_or(end) };
+        start..end
+    }
+
+    /// Normalisation range (min, max) of a parameter (`param` in [`PARAM_NAMES`] order).
+    pub fn range(&self, side: Side, param: usize) -> Option<(f64, f64)> {
+        self.range.get(slot(side, param)).copied().flatten()
+    }
+
+    /// Value normalised to 0..1 by the database range (0.5 when the range is a single value).
+    pub fn normalize(&self, side: Side, param: usize, v: f64) -> Option<f64> {
+        let (a, b) = self.range(side, param)?;
+        Some(if b > a { ((v - a) / (b - a)).clamp(0.0, 1.0) } else { 0.5 })
+    }
+
+    /// The `k` strokes whose parameter value is closest to `v` (ascending |difference|),
+    /// from the sorted index: O(k + log n).
+    pub fn nearest(&self, side: Side, param: usize, v: f64, k: usize) -> Vec<(usize, f64)> {
+        self.nearest_iter(side, param, v).take(k).collect()
+    }
+
+    /// Rank (1 = closest) of every stroke by |value − `v`| for one parameter (thesis §7.2),
+    /// written into `out` (resized to the stroke count; strokes without the value get
+    /// `u32::MAX`). O(n) walk outwards from `v` over the sorted index; no sorting.
+    pub fn ranks_into(&self, side: Side, param: usize, v: f64, out: &mut Vec<u32>) {
+        out.clear();
+        out.resize(self.strokes.len(), u32::MAX);
+        for (rank, (id, _)) in (1u32..).zip(self.nearest_iter(side, param, v)) {
+            if let Some(o) = out.get_mut(id) {
+                *o = rank;
+            }
+        }
+    }
+
+    /// Strokes in ascending |value − `v`| order, lazily (the first k cost O(k + log n)).
+    pub fn nearest_iter(&self, side: Side, param: usize, v: f64) -> impl Iterator<Item = (usize, f64)> + '_ {
+        let set = self.index.get(slot(side, param));
+        let mut up = set.into_iter().flat_map(move |s| s.range((Key(v), 0)..)).peekable();
+        let mut down = set.into_iter().flat_map(move |s| s.range(..(Key(v), 0)).rev()).peekable();
+        std::iter::from_fn(move || {
+            let take_up = match (up.peek(), down.peek()) {
+                (Some(x), Some(y)) => (x.0 .0 - v).abs() <= (v - y.0 .0).abs(),
+                (Some(_), None) => true,
+                (None, Some(_)) => false,
+                (None, None) => return None,
+            };
+            let it = if take_up { up.next() } else { down.next() };
+            it.map(|(k, id)| (*id as usize, (k.0 - v).abs()))
+        })
+    }
+
+    /// Stroke ids sorted by one parameter (ascending).
+    pub fn sorted_ids(&self, side: Side, param: usize) -> impl Iterator<Item = usize> + '_ {
+        self.index.get(slot(side, param)).into_iter().flat_map(|s| s.iter().map(|(_, i)| *i as usize))
+    }
+
+    /// Counts, minutes, rates and parameter statistics.
+    pub fn info(&self) -> DbInfo {
+        let minutes: f64 = self.takes.iter().map(|t| t.duration_s / 60.0).sum();
+        let mut skeletons = BTreeMap::new();
+        let mut per_take = Vec::with_capacity(self.takes.len());
+        let mut spk_min: HashMap<&str, f64> = HashMap::new();
+        let mut first = 0;
+        for (t, &end) in self.takes.iter().zip(&self.take_strokes) {
+            *skeletons.entry(t.skeleton.clone()).or_insert(0usize) += 1;
+            let m = t.duration_s / 60.0;
+            *spk_min.entry(t.speaker.as_str()).or_insert(0.0) += m;
+            let k = end - first;
+            first = end;
+            per_take.push(TakeSummary {
+                name: t.name.clone(),
+                speaker: t.speaker.clone(),
+                skeleton: t.skeleton.clone(),
+                minutes: m,
+                strokes: k,
+                strokes_per_minute: if m > 0.0 { k as f64 / m } else { 0.0 },
+            });
+        }
+        let speakers = self
+            .speakers
+            .iter()
+            .map(|(name, acc)| {
+                let m = spk_min.get(name.as_str()).copied().unwrap_or(0.0);
+                (
+                    name.clone(),
+                    SpeakerSummary {
+                        strokes: acc.strokes,
+                        minutes: m,
+                        strokes_per_minute: if m > 0.0 { acc.strokes as f64 / m } else { 0.0 },
+                        params: stats_map(&acc.all),
+                        params_active: stats_map(&acc.active),
+                    },
+                )
+            })
+            .collect();
+        let dur: f64 = self.strokes.iter().map(|s| s.frames() as f64 / self.takes[s.take].fps).sum();
+        DbInfo {
+            mean_stroke_duration_s: if self.strokes.is_empty() { None } else { Some(dur / self.strokes.len() as f64) },
+            strokes: self.strokes.len(),
+            takes: self.takes.len(),
+            minutes,
+            strokes_per_minute: if minutes > 0.0 { self.strokes.len() as f64 / minutes } else { 0.0 },
+            skeletons,
+            per_take,
+            params: stats_map(&self.all),
+            params_active: stats_map(&self.active),
+            speakers,
+        }
+    }
+
+    /// Re-emit a stroke's clip as BVH (needs channels kept at build time).
+    pub fn clip_bvh(&self, stroke: usize) -> Result<Bvh> {
+        let s = self.strokes.get(stroke).ok_or_else(|| MotionError::Invalid { file: "database".into(), msg: format!("no stroke {stroke}") })?;
+        let t = &self.takes[s.take];
+        if t.num_channels == 0 || s.channels.is_empty() {
+            return Err(MotionError::Invalid { file: t.name.clone(), msg: "channels were not kept for this take".into() });
+        }
+        let text = format!("{}MOTION\nFrames: 0\nFrame Time: {}\n", t.hierarchy, 1.0 / t.fps);
+        let mut b = Bvh::parse(&text, &t.name)?;
+        b.motion = s.channels.iter().map(|&v| v as f64).collect();
+        b.num_frames = s.frames();
+        Ok(b)
+    }
+
+    /// Serialise to safetensors bytes.
+    pub fn to_bytes(&self) -> Result<Vec<u8>> {
+        let n = self.strokes.len();
+        let mut params = Vec::with_capacity(n * 12 * 8);
+        let mut sidx = Vec::with_capacity(n * 4 * 8);
+        let mut wr = Vec::new();
+        let mut ch = Vec::new();
+        for s in &self.strokes {
+            for v in values12(s) {
+                params.extend_from_slice(&v.unwrap_or(f64::NAN).to_le_bytes());
+            }
+            for v in [s.take as i64, s.start_frame as i64, s.end_frame as i64, s.active.code() as i64] {
+                sidx.extend_from_slice(&v.to_le_bytes());
+            }
+            for w in &s.wrists {
+                for v in w {
+                    wr.extend_from_slice(&v.to_le_bytes());
+                }
+            }
+            for v in &s.channels {
+                ch.extend_from_slice(&v.to_le_bytes());
+            }
+        }
+        let nf: usize = self.strokes.iter().map(|s| s.wrists.len()).sum();
+        let nc: usize = self.strokes.iter().map(|s| s.channels.len()).sum();
+        let takes_json = serde_json::to_string(&self.takes).map_err(|e| db_err("(memory)", e.to_string()))?;
+        let mut h = 0xcbf29ce484222325u64;
+        fnv1a(&mut h, takes_json.as_bytes());
+        for b in [&params, &sidx, &wr, &ch] {
+            fnv1a(&mut h, b);
+        }
+        use safetensors::tensor::{Dtype, TensorView};
+        let e = |x: safetensors::SafeTensorError| db_err("(memory)", x.to_string());
+        let tv = vec![
+            ("channels", TensorView::new(Dtype::F32, vec![nc], &ch).map_err(e)?),
+            ("params", TensorView::new(Dtype::F64, vec![n, 12], &params).map_err(e)?),
+            ("strokes", TensorView::new(Dtype::I64, vec![n, 4], &sidx).map_err(e)?),
+            ("wrists", TensorView::new(Dtype::F32, vec![nf, 6], &wr).map_err(e)?),
+        ];
+        let mut meta = HashMap::new();
+        meta.insert("format".to_string(), FORMAT.to_string());
+        meta.insert("version".to_string(), VERSION.to_string());
+        meta.insert("takes".to_string(), takes_json);
+        meta.insert("checksum".to_string(), format!("{h:016x}"));
+        safetensors::serialize(tv, Some(meta)).map_err(e)
+    }
+
+    /// Write to a file.
+    pub fn save(&self, path: impl AsRef<Path>) -> Result<()> {
+        let p = path.as_ref();
+        let bytes = self.to_bytes()?;
+        std::fs::write(p, bytes).map_err(|e| MotionError::io(&p.display().to_string(), e))
+    }
+
+    /// Read from a file.
+    pub fn load(path: impl AsRef<Path>) -> Result<Database> {
+        let p = path.as_ref();
+        let name = p.display().to_string();
+        let bytes = std::fs::read(p).map_err(|e| MotionError::io(&name, e))?;
+        Database::from_bytes(&bytes, &name)
+    }
+
+    /// Parse safetensors bytes; `file` names the source in errors.
+    pub fn from_bytes(bytes: &[u8], file: &str) -> Result<Database> {
+        use safetensors::tensor::{Dtype, SafeTensors};
+        let st = SafeTensors::deserialize(bytes)
+            .map_err(|e| db_err(file, format!("not a ggflow gesture database (not a safetensors file: {e})")))?;
+        let (_, md) = SafeTensors::read_metadata(bytes).map_err(|e| db_err(file, format!("not a safetensors file: {e}")))?;
+        let meta = md.metadata().clone().unwrap_or_default();
+        if meta.get("format").map(String::as_str) != Some(FORMAT) {
+            return Err(db_err(file, "a safetensors file, but not a ggflow gesture database (no `format: ggflow-gesture-db` metadata)"));
+        }
+        if meta.get("version").map(String::as_str) != Some(VERSION) {
+            return Err(db_err(file, format!("unsupported gesture database version {:?}", meta.get("version"))));
+        }
+        let takes_json = meta.get("takes").ok_or_else(|| db_err(file, "corrupted: no `takes` metadata"))?;
+        let get = |name: &str, dt: Dtype, cols: Option<usize>| -> Result<(Vec<u8>, usize)> {
+            let t = st.tensor(name).map_err(|_| db_err(file, format!("corrupted: tensor `{name}` missing")))?;
+            if t.dtype() != dt {
+                return Err(db_err(file, format!("corrupted: tensor `{name}` has dtype {}", t.dtype())));
+            }
+            let sh = t.shape();
+            let rows = match (cols, sh) {
+                (Some(c), [r, c2]) if *c2 == c => *r,
+                (None, [r]) => *r,
+                _ => return Err(db_err(file, format!("corrupted: tensor `{name}` has shape {sh:?}"))),
+            };
+            Ok((t.data().to_vec(), rows))
+        };
+        let (params, n) = get("params", Dtype::F64, Some(12))?;
+        let (sidx, n2) = get("strokes", Dtype::I64, Some(4))?;
+        let (wr, nf) = get("wrists", Dtype::F32, Some(6))?;
+        let (ch, nc) = get("channels", Dtype::F32, None)?;
+        let mut h = 0xcbf29ce484222325u64;
+        fnv1a(&mut h, takes_json.as_bytes());
+        for b in [&params, &sidx, &wr, &ch] {
+            fnv1a(&mut h, b);
+        }
+        if meta.get("checksum").map(String::as_str) != Some(format!("{h:016x}").as_str()) {
+            return Err(db_err(file, "corrupted: checksum mismatch"));
+        }
+        if n != n2 {
+            return Err(db_err(file, "corrupted: `params` and `strokes` disagree on the stroke count"));
+        }
+        let takes: Vec<Take> = serde_json::from_str(takes_json).map_err(|e| db_err(file, format!("corrupted `takes` metadata: {e}")))?;
+        let f64_at = |b: &[u8], i: usize| f64::from_le_bytes(b[i * 8..i * 8 + 8].try_into().unwrap_or([0; 8]));
+        let i64_at = |b: &[u8], i: usize| i64::from_le_bytes(b[i * 8..i * 8 + 8].try_into().unwrap_or([0; 8]));
+        let f32_at = |b: &[u8], i: usize| f32::from_le_bytes(b[i * 4..i * 4 + 4].try_into().unwrap_or([0; 4]));
+        let mut groups: Vec<Vec<Stroke>> = vec![Vec::new(); takes.len()];
+        let (mut wpos, mut cpos) = (0usize, 0usize);
+        let mut last_take = 0usize;
+        for i in 0..n {
+            let take = i64_at(&sidx, i * 4);
+            let (s, e) = (i64_at(&sidx, i * 4 + 1), i64_at(&sidx, i * 4 + 2));
+            let act = ActiveHands::from_code(i64_at(&sidx, i * 4 + 3) as u8).ok_or_else(|| db_err(file, "corrupted: bad active-hands code"))?;
+            if take < 0 || take as usize >= takes.len() || (take as usize) < last_take || s < 0 || e <= s {
+                return Err(db_err(file, format!("corrupted: bad stroke row {i}")));
+            }
+            let take = take as usize;
+            last_take = take;
+            let frames = (e - s) as usize;
+            if wpos + frames > nf {
+                return Err(db_err(file, "corrupted: `wrists` shorter than the strokes' frames"));
+            }
+            let wrists = (0..frames).map(|f| std::array::from_fn(|k| f32_at(&wr, (wpos + f) * 6 + k))).collect();
+            wpos += frames;
+            let c = frames * takes[take].num_channels;
+            if cpos + c > nc {
+                return Err(db_err(file, "corrupted: `channels` shorter than the strokes' clips"));
+            }
+            let channels = (cpos..cpos + c).map(|k| f32_at(&ch, k)).collect();
+            cpos += c;
+            let v: [Option<f64>; 12] = std::array::from_fn(|k| {
+                let x = f64_at(&params, i * 12 + k);
+                if x.is_nan() { None } else { Some(x) }
+            });
+            let l = GestureParams::from_array(std::array::from_fn(|k| v[k]));
+            let r = GestureParams::from_array(std::array::from_fn(|k| v[6 + k]));
+            groups[take].push(Stroke { take, start_frame: s as usize, end_frame: e as usize, active: act, left: l, right: r, wrists, channels });
+        }
+        if wpos != nf || cpos != nc {
+            return Err(db_err(file, "corrupted: trailing clip data"));
+        }
+        Ok(Database::from_takes(takes.into_iter().zip(groups).map(|(take, strokes)| TakeStrokes { take, strokes })))
+    }
+}
+
+fn slot(side: Side, param: usize) -> usize {
+    match side {
+        Side::Left => param,
+        Side::Right => 6 + param,
+    }
+}
+
+fn db_err(file: &str, msg: impl Into<String>) -> MotionError {
+    MotionError::Database { file: file.to_string(), msg: msg.into() }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn fake_take(name: &str, k: usize, base: f64) -> TakeStrokes {
+        let strokes = (0..k)
+            .map(|i| {
+                let v = base + i as f64 * 0.1;
+                let gp = GestureParams {
+                    velocity: Some(v),
+                    initial_acceleration: Some(v / 2.0),
+                    path_length: Some(v / 3.0),
+                    major_axis_length: Some(v / 4.0),
+                    arm_swivel: Some(10.0 + v),
+                    hand_opening: None,
+                };
+                Stroke {
+                    take: 0,
+                    start_frame: i * 10,
+                    end_frame: i * 10 + 5,
+                    active: ActiveHands::Both,
+                    left: gp,
+                    right: GestureParams { arm_swivel: Some(-10.0 - v), ..gp },
+                    wrists: vec![[0.1, 0.2, 0.3, 0.4, 0.5, 0.6]; 5],
+                    channels: vec![1.5; 5 * 3],
+                }
+            })
+            .collect();
+        let take = Take {
+            name: name.into(),
+            speaker: "spk".into(),
+            skeleton: "test".into(),
+            units: Units::Centimetres,
+            fps: 30.0,
+            frames: 600,
+            duration_s: 20.0,
+            num_channels: 3,
+            hierarchy: "HIERARCHY\nROOT a\n{\n\tOFFSET 0 0 0\n\tCHANNELS 3 Zrotation Xrotation Yrotation\n}\n".into(),
+            missing_roles: vec!["left.hand_opening".into()],
+            augmentation: Augmentation::default(),
+            params: ParamConfig::default(),
+            source: StrokeSource::default(),
+        };
+        TakeStrokes { take, strokes }
+    }
+
+    #[test]
+    fn add_info_and_incremental_equals_rebuild() {
+        let mut db = Database::new();
+        db.add(fake_take("a", 4, 1.0));
+        db.add(fake_take("b", 3, 0.0));
+        let info = db.info();
+        assert_eq!(info.strokes, 7);
+        assert!((info.minutes - 40.0 / 60.0).abs() < 1e-12);
+        assert!((info.strokes_per_minute - 7.0 / (40.0 / 60.0)).abs() < 1e-9);
+        let v = info.params["velocity"].left.unwrap();
+        let vals = [1.0, 1.1, 1.2, 1.3, 0.0, 0.1, 0.2];
+        let m = vals.iter().sum::<f64>() / 7.0;
+        assert!((v.mean - m).abs() < 1e-12);
+        assert!(info.params["hand_opening"].left.is_none());
+        let j = serde_json::to_value(&info).expect("json");
+        assert!(j["params"]["hand_opening"]["left"].is_null());
+        assert!(j["params"]["velocity"]["right"]["sd"].is_number());
+        assert_eq!(db.range(Side::Left, 0), Some((0.0, 1.3)));
+        let near = db.nearest(Side::Left, 0, 1.14, 2);
+        assert_eq!(near.iter().map(|x| x.0).collect::<Vec<_>>(), vec![1, 2]);
+        let mut rk = Vec::new();
+        db.ranks_into(Side::Left, 0, 1.14, &mut rk);
+        // values 1.0 1.1 1.2 1.3 0.0 0.1 0.2 -> distances .14 .04 .06 .16 1.14 1.04 .94
+        assert_eq!(rk, vec![3, 1, 2, 4, 7, 6, 5]);
+        db.ranks_into(Side::Left, 5, 1.0, &mut rk);
+        assert!(rk.iter().all(|&r| r == u32::MAX));
+        let before: Vec<usize> = db.sorted_ids(Side::Right, 4).collect();
+        let mut r = db.clone();
+        r.rebuild_indexes();
+        assert_eq!(before, r.sorted_ids(Side::Right, 4).collect::<Vec<_>>());
+        assert_eq!(r.info(), info);
+    }
+
+    #[test]
+    fn save_load_checksum_foreign() {
+        let mut db = Database::new();
+        db.add(fake_take("a", 4, 1.0));
+        db.add(fake_take("b", 2, 3.0));
+        let bytes = db.to_bytes().expect("bytes");
+        let back = Database::from_bytes(&bytes, "x.safetensors").expect("load");
+        assert_eq!(back.strokes(), db.strokes());
+        assert_eq!(back.takes(), db.takes());
+        assert_eq!(back.info(), db.info());
+        let clip = back.clip_bvh(1).expect("clip");
+        assert_eq!(clip.num_frames, 5);
+        // corrupt one byte of tensor data near the end
+        let mut bad = bytes.clone();
+        let l = bad.len();
+        bad[l - 3] ^= 0x55;
+        let e = Database::from_bytes(&bad, "bad.safetensors").unwrap_err();
+        assert!(e.to_string().contains("bad.safetensors") && e.to_string().contains("checksum"), "{e}");
+        // foreign safetensors
+        use safetensors::tensor::{Dtype, TensorView};
+        let d = [0u8; 8];
+        let f = safetensors::serialize(vec![("w", TensorView::new(Dtype::F32, vec![2], &d).expect("tv"))], None).expect("ser");
+        let e = Database::from_bytes(&f, "model.safetensors").unwrap_err();
+        assert!(e.to_string().contains("not a ggflow gesture database"), "{e}");
+        let e = Database::from_bytes(b"hello world, not a file", "junk.bin").unwrap_err();
+        assert!(e.to_string().contains("junk.bin"), "{e}");
+        // empty database round-trips
+        let empty = Database::new().to_bytes().expect("empty");
+        assert!(Database::from_bytes(&empty, "e").expect("e").is_empty());
+    }
+
+    #[test]
+    fn merge_equals_sequential() {
+        let mut a = Database::new();
+        a.add(fake_take("a", 4, 1.0));
+        let mut b = Database::new();
+        b.add(fake_take("b", 3, 0.0));
+        b.add(fake_take("c", 2, 5.0));
+        a.merge(b);
+        let s = Database::from_takes([fake_take("a", 4, 1.0), fake_take("b", 3, 0.0), fake_take("c", 2, 5.0)]);
+        assert_eq!(a.info(), s.info());
+        assert_eq!(a.strokes(), s.strokes());
+    }
+}

@@ -1,0 +1,1 @@
+//! Gesture phases: label readers (UCI, ELAN, CSV), the learned phase classifier, F-scores.

@@ -1,0 +1,8 @@
+//! Sink nodes: where streams leave the graph.
+
+pub mod csv_sink;
+
+/// Registers this family's node kinds.
+pub fn register(registry: &mut ggflow_core::Registry) {
+    registry.add::<csv_sink::CsvSink>("sinks");
+}
