@@ -1,0 +1,263 @@
+//! The engine end to end: graph validation, the two executors, determinism, failures, Ctrl-C.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+
+use ggflow_core::{resolve, ArgValues, GraphFile};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn ggflow() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_ggflow"));
+    c.current_dir(root());
+    c
+}
+
+/// The shared data folder, or `None` (with the reason printed) when it is absent.
+fn data_dir() -> Option<PathBuf> {
+    let dir = std::env::var_os("GGFLOW_DATA").map(PathBuf::from).unwrap_or_else(|| root().join("../shared/data"));
+    if dir.is_dir() {
+        Some(dir)
+    } else {
+        eprintln!("skipped: no shared data at {} (set GGFLOW_DATA)", dir.display());
+        None
+    }
+}
+
+fn write_wav(path: &Path, seconds: f32, rate: u32, f0: f32) {
+    let spec = hound::WavSpec { channels: 1, sample_rate: rate, bits_per_sample: 16, sample_format: hound::SampleFormat::Int };
+    let mut w = hound::WavWriter::create(path, spec).unwrap();
+    let n = (seconds * rate as f32) as usize;
+    for i in 0..n {
+        let t = i as f32 / rate as f32;
+        let envelope = 0.5 + 0.5 * (2.0 * std::f32::consts::PI * 1.5 * t).sin();
+        let x = envelope * (2.0 * std::f32::consts::PI * f0 * t).sin() * 0.6;
+        w.write_sample((x * 32767.0) as i16).unwrap();
+    }
+    w.finalize().unwrap();
+}
+
+#[test]
+fn every_graph_in_graphs_validates() {
+    let mut count = 0;
+    for entry in std::fs::read_dir(root().join("graphs")).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "ron") {
+            let out = ggflow().arg("validate").arg(&path).output().unwrap();
+            assert!(out.status.success(), "{}: {}", path.display(), String::from_utf8_lossy(&out.stderr));
+            count += 1;
+        }
+    }
+    assert!(count >= 1);
+}
+
+#[test]
+fn a_broken_graph_reports_every_error_with_its_position() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("broken.ron");
+    std::fs::write(
+        &path,
+        r#"Graph(
+    args: { "input": () },
+    nodes: [
+        Node(id: "wav", kind: "wav_source", params: (path: "$input")),
+        Node(id: "frames", kind: "framr"),
+        Node(id: "a", kind: "rms_energy"),
+        Node(id: "b", kind: "framer", params: (window_ms: -3.0)),
+        Node(id: "csv", kind: "csv_sink", params: (path: "x.csv")),
+    ],
+    edges: [
+        "wav.audio -> csv.features",
+        "a.features -> b.audio",
+    ],
+)"#,
+    )
+    .unwrap();
+    let out = ggflow().arg("validate").arg(&path).arg("--json").output().unwrap();
+    assert!(!out.status.success());
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(json["ok"], false);
+    let errors = json["errors"].as_array().unwrap();
+    let find = |needle: &str| {
+        errors
+            .iter()
+            .find(|e| e["message"].as_str().unwrap().contains(needle))
+            .unwrap_or_else(|| panic!("no error containing {needle:?} in {errors:#?}"))
+    };
+    let unknown = find("unknown node kind `framr`");
+    assert!(unknown["message"].as_str().unwrap().contains("did you mean `framer`"));
+    assert_eq!((unknown["line"].as_u64(), unknown["column"].as_u64(), unknown["node"].as_str()), (Some(5), Some(34), Some("frames")));
+    let range = find("out of range");
+    assert_eq!((range["line"].as_u64(), range["node"].as_str()), (Some(7), Some("b")));
+    let mismatch = find("type mismatch");
+    assert_eq!((mismatch["line"].as_u64(), mismatch["column"].as_u64()), (Some(11), Some(9)));
+    find("required input `frames`");
+
+    // A cycle, reported with the others.
+    let cyclic = dir.path().join("cycle.ron");
+    std::fs::write(
+        &cyclic,
+        r#"Graph(
+    nodes: [
+        Node(id: "x", kind: "frammer"),
+        Node(id: "f", kind: "rms_energy"),
+        Node(id: "g", kind: "rms_energy"),
+        Node(id: "s", kind: "csv_sink", params: (path: "o.csv")),
+        Node(id: "w", kind: "wav_source", params: (path: "a.wav")),
+    ],
+    edges: ["w.audio -> s.features", "f.features -> g.frames", "g.features -> f.frames"],
+)"#,
+    )
+    .unwrap();
+    let out = ggflow().arg("validate").arg(&cyclic).output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(stderr.contains("cycle.ron:3:29: node `x`: unknown node kind `frammer`"), "{stderr}");
+    assert!(stderr.contains("type mismatch"), "{stderr}");
+    assert!(stderr.contains("the graph has a cycle"), "{stderr}");
+    assert!(stderr.contains("5 errors"), "{stderr}");
+}
+
+#[test]
+fn undeclared_arguments_and_missing_required_ones_are_errors() {
+    let out = ggflow().args(["run", "graphs/features.ron", "-o", "/tmp/x.csv"]).output().unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("argument `input` is required: give -i"));
+    let out = ggflow().args(["validate", "graphs/features.ron", "--arg", "colour=red"]).output().unwrap();
+    assert!(String::from_utf8_lossy(&out.stderr).contains("argument `colour` is not declared"));
+}
+
+#[test]
+fn live_and_batch_outputs_are_byte_identical_with_any_worker_count() {
+    let dir = tempfile::tempdir().unwrap();
+    let inputs = dir.path().join("in");
+    std::fs::create_dir(&inputs).unwrap();
+    for (k, (secs, rate)) in [(1.3f32, 16000u32), (2.05, 44100), (0.7, 8000)].into_iter().enumerate() {
+        write_wav(&inputs.join(format!("clip{k}.wav")), secs, rate, 140.0 + 30.0 * k as f32);
+    }
+    let mut reference = Vec::new();
+    for k in 0..3 {
+        let out = dir.path().join(format!("live{k}.csv"));
+        let status = ggflow()
+            .args(["run", "-q", "graphs/features.ron", "-i"])
+            .arg(inputs.join(format!("clip{k}.wav")))
+            .arg("-o")
+            .arg(&out)
+            .status()
+            .unwrap();
+        assert!(status.success());
+        reference.push(std::fs::read(&out).unwrap());
+    }
+    assert!(reference.iter().all(|r| r.len() > 100));
+    for workers in ["1", "2", "3"] {
+        let out_dir = dir.path().join(format!("batch{workers}"));
+        let status = ggflow()
+            .args(["run", "graphs/features.ron", "--workers", workers, "-i"])
+            .arg(&inputs)
+            .arg("-o")
+            .arg(&out_dir)
+            .status()
+            .unwrap();
+        assert!(status.success());
+        for (k, expected) in reference.iter().enumerate() {
+            let got = std::fs::read(out_dir.join(format!("clip{k}.csv"))).unwrap();
+            assert!(got == *expected, "clip{k} differs with {workers} workers");
+        }
+    }
+}
+
+#[test]
+fn a_bad_file_is_reported_and_the_others_complete() {
+    let dir = tempfile::tempdir().unwrap();
+    let inputs = dir.path().join("in");
+    std::fs::create_dir(&inputs).unwrap();
+    write_wav(&inputs.join("good.wav"), 0.5, 16000, 200.0);
+    std::fs::write(inputs.join("bad.wav"), b"ID3\x04\x00\x00\x00\x00\x00\x00 not audio").unwrap();
+    std::fs::write(inputs.join("notes.txt"), b"hello").unwrap();
+    let out = ggflow().args(["run", "graphs/features.ron", "-w", "2", "-i"]).arg(&inputs).arg("-o").arg(dir.path().join("out")).output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("bad.wav") && stderr.contains("MP3"), "{stderr}");
+    assert!(stderr.contains("1 done, 1 failed, 1 skipped"), "{stderr}");
+    assert!(dir.path().join("out/good.csv").exists());
+    assert!(!dir.path().join("out/bad.csv").exists());
+    let leftovers: Vec<_> = std::fs::read_dir(dir.path().join("out")).unwrap().map(|e| e.unwrap().file_name()).collect();
+    assert_eq!(leftovers.len(), 1, "no temporary files are left: {leftovers:?}");
+}
+
+#[test]
+fn an_interrupted_live_run_still_writes_a_complete_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let wav = dir.path().join("long.wav");
+    write_wav(&wav, 3.0, 16000, 150.0);
+    let out = dir.path().join("out.csv");
+    let registry = ggflow::registry();
+    let graph = GraphFile::load(&root().join("graphs/features.ron")).unwrap();
+    let given = [("input".to_string(), wav.display().to_string()), ("output".to_string(), out.display().to_string())].into();
+    let resolved = resolve(&graph, &registry, &ArgValues { given, allow_missing: false }).unwrap();
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = Arc::clone(&stop);
+    let timer = std::thread::spawn(move || {
+        std::thread::sleep(std::time::Duration::from_millis(600));
+        flag.store(true, std::sync::atomic::Ordering::SeqCst);
+    });
+    let report = ggflow_executors::live::run_live(&resolved, &ggflow_executors::live::LiveOptions { realtime: true }, stop).unwrap();
+    timer.join().unwrap();
+    assert!(report.interrupted);
+    let text = std::fs::read_to_string(&out).unwrap();
+    let rows: Vec<&str> = text.lines().collect();
+    assert_eq!(rows[0], "frameTime,pcm_RMSenergy,pcm_RMSenergy_dB");
+    assert!(rows.len() > 20 && rows.len() < 250, "{} rows after ~0.6 s of a 3 s file", rows.len());
+    assert!(rows[1..].iter().all(|r| r.split(',').count() == 3), "every row complete");
+    assert!(report.media_seconds < 2.0);
+}
+
+#[test]
+fn features_graph_on_real_speech_and_the_librivox_corpus() {
+    let Some(data) = data_dir() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("a0007.csv");
+    let status =
+        ggflow().args(["run", "-q", "graphs/features.ron", "-i"]).arg(data.join("speech/arctic/arctic_a0007.wav")).arg("-o").arg(&out).status().unwrap();
+    assert!(status.success());
+    let text = std::fs::read_to_string(&out).unwrap();
+    // 4.0 s at a 10 ms step with 25 ms frames.
+    assert!((395..=400).contains(&(text.lines().count() - 1)), "{} rows", text.lines().count() - 1);
+
+    let corpus = data.join("speech/librivox");
+    let batch = dir.path().join("batch");
+    let status = ggflow().args(["run", "graphs/features.ron", "--workers", "2", "-i"]).arg(&corpus).arg("-o").arg(&batch).status().unwrap();
+    assert!(status.success());
+    let mut n = 0;
+    for entry in std::fs::read_dir(&corpus).unwrap() {
+        let wav = entry.unwrap().path();
+        if wav.extension().is_none_or(|e| e != "wav") {
+            continue;
+        }
+        let stem = wav.file_stem().unwrap().to_string_lossy().into_owned();
+        let alone = dir.path().join(format!("{stem}.live.csv"));
+        assert!(ggflow().args(["run", "-q", "graphs/features.ron", "-i"]).arg(&wav).arg("-o").arg(&alone).status().unwrap().success());
+        assert_eq!(std::fs::read(&alone).unwrap(), std::fs::read(batch.join(format!("{stem}.csv"))).unwrap(), "{stem}");
+        n += 1;
+    }
+    assert_eq!(n, 5);
+}
+
+#[test]
+fn nodes_lists_every_kind_with_ports_params_and_latency() {
+    let out = ggflow().args(["nodes", "--json"]).output().unwrap();
+    assert!(out.status.success());
+    let list: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let framer = list.as_array().unwrap().iter().find(|n| n["kind"] == "framer").unwrap();
+    assert_eq!(framer["latency_ms"], 25.0);
+    assert_eq!(framer["outputs"][0]["type"], "audio_frames");
+    let window = framer["params"].as_array().unwrap().iter().find(|p| p["name"] == "window_ms").unwrap();
+    assert_eq!(window["default"], 25.0);
+    assert!(window["doc"].as_str().unwrap().contains("milliseconds"));
+    let out = ggflow().args(["nodes", "framr"]).output().unwrap();
+    assert!(String::from_utf8_lossy(&out.stderr).contains("did you mean `framer`"));
+}

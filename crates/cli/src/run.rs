@@ -186,8 +186,8 @@ fn run_batch_command(
     let is_main = args.process.unwrap_or(0) == 0;
     if is_main {
         for o in &summary.outcomes {
-            if let Status::Failed(m) = &o.status {
-                eprintln!("failed: {}: {m}", o.input.display());
+            if let Status::Failed(_) = &o.status {
+                eprintln!("failed: {}", o.input.display());
             }
         }
         let rt = summary.media_seconds() / summary.wall_seconds.max(1e-9);

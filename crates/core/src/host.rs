@@ -182,3 +182,97 @@ impl NodeHost {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::node::{BuildContext, NodeKind, PortSpec, Ports};
+    use crate::registry::Registry;
+    use crate::stream::{ElementType, FeatureFrame, Payload, Rate};
+    use std::sync::Arc;
+
+    /// Records the order in which elements reach it and re-emits them.
+    struct Recorder;
+
+    #[derive(Default, Clone, serde::Serialize, serde::Deserialize, schemars::JsonSchema)]
+    struct NoParams {}
+
+    impl NodeKind for Recorder {
+        type Params = NoParams;
+        const KIND: &'static str = "recorder";
+        const DOC: &'static str = "test";
+        fn ports(_: &NoParams) -> Ports {
+            let p = |n| PortSpec::new(n, ElementType::Features, Rate::Irregular, "");
+            Ports { inputs: vec![p("a"), p("b")], outputs: vec![p("out")] }
+        }
+        fn latency(_: &NoParams) -> Micros {
+            0
+        }
+        fn build(_: NoParams, _: &BuildContext) -> Result<Self, NodeError> {
+            Ok(Recorder)
+        }
+    }
+
+    impl Node for Recorder {
+        fn on_item(&mut self, port: usize, item: Item, out: &mut Emitter) -> Result<(), NodeError> {
+            let Payload::Features(mut f) = item.payload else { return Ok(()) };
+            f.values.push(port as f32);
+            out.emit(0, item.time, f);
+            Ok(())
+        }
+    }
+
+    fn frame(t: Micros) -> Item {
+        Item::new(t, FeatureFrame { columns: Arc::from(vec!["x".to_string()]), values: vec![t as f32] })
+    }
+
+    fn host() -> NodeHost {
+        let mut r = Registry::new();
+        r.add::<Recorder>("test");
+        let c = r.get("recorder").unwrap().configure(&serde_json::Value::Null).unwrap();
+        NodeHost::new(c.build(&BuildContext::default()).unwrap(), &c)
+    }
+
+    fn delivered(out: &[Vec<Item>]) -> Vec<(Micros, f32)> {
+        out[0].iter().map(|i| match &i.payload { Payload::Features(f) => (i.time, f.values[1]), _ => unreachable!() }).collect()
+    }
+
+    #[test]
+    fn inputs_are_merged_in_time_order_whatever_the_arrival_order() {
+        let mut a = host();
+        let mut out = vec![Vec::new()];
+        a.push(0, [frame(10), frame(30)], 30).unwrap();
+        a.step(&mut out).unwrap();
+        assert!(out[0].is_empty(), "b may still send something before 10");
+        a.push(1, [frame(20), frame(30)], 40).unwrap();
+        a.step(&mut out).unwrap();
+        // Ties go to the lower port first; b's element at 30 waits until a cannot send at 30 any more.
+        assert_eq!(delivered(&out), vec![(10, 0.0), (20, 1.0), (30, 0.0)]);
+        a.push(0, [], 31).unwrap();
+        a.step(&mut out).unwrap();
+        assert_eq!(delivered(&out), vec![(10, 0.0), (20, 1.0), (30, 0.0), (30, 1.0)]);
+    }
+
+    #[test]
+    fn a_silent_input_that_advances_its_frontier_does_not_stall_the_other() {
+        let mut h = host();
+        let mut out = vec![Vec::new()];
+        h.push(0, [frame(10), frame(20)], 20).unwrap();
+        // Port b emits nothing but promises time 25: both elements of a can go.
+        h.push(1, [], 25).unwrap();
+        let frontier = h.step(&mut out).unwrap();
+        assert_eq!(delivered(&out).len(), 2);
+        assert_eq!(frontier, 20);
+        h.close(0);
+        h.close(1);
+        assert_eq!(h.step(&mut out).unwrap(), END);
+        assert!(h.is_finished());
+    }
+
+    #[test]
+    fn going_back_in_time_is_an_error() {
+        let mut h = host();
+        h.push(0, [frame(10)], 10).unwrap();
+        assert!(h.push(0, [frame(5)], 10).is_err());
+    }
+}

@@ -153,7 +153,15 @@ pub fn resolve(graph: &GraphFile, registry: &Registry, args: &ArgValues) -> Resu
 
     let index_of = |id: &str| graph.nodes.iter().position(|n| n.id == id);
     let mut edges = Vec::new();
+    // Every edge between declared nodes, well-typed or not: a cycle is a cycle either way.
+    let mut structure: Vec<(usize, usize)> = Vec::new();
+    // Inputs some edge tried to feed (so a mistyped edge is not also "not connected").
+    let mut attempted: Vec<(usize, String)> = Vec::new();
     for edge in &graph.edges {
+        if let (Some(a), Some(b)) = (index_of(&edge.from.node), index_of(&edge.to.node)) {
+            structure.push((a, b));
+            attempted.push((b, edge.to.port.clone()));
+        }
         let (Some(from_node), Some(to_node)) = (index_of(&edge.from.node), index_of(&edge.to.node)) else {
             for end in [&edge.from, &edge.to] {
                 if index_of(&end.node).is_none() {
@@ -199,10 +207,11 @@ pub fn resolve(graph: &GraphFile, registry: &Registry, args: &ArgValues) -> Resu
             n.outputs[from_port].push(index);
         }
     }
-    for (decl, node) in graph.nodes.iter().zip(&nodes) {
+    for (index, (decl, node)) in graph.nodes.iter().zip(&nodes).enumerate() {
         let Some(node) = node else { continue };
         for (port, edge) in node.configured.ports.inputs.iter().zip(&node.inputs) {
-            if edge.is_none() && !port.optional {
+            let tried = attempted.iter().any(|(n, p)| *n == index && p == port.name);
+            if edge.is_none() && !port.optional && !tried {
                 errors.push(Diagnostic::new(file, decl.pos, Some(&node.id), format!("required input `{}` ({}) is not connected", port.name, port.element)));
             }
         }
@@ -211,17 +220,17 @@ pub fn resolve(graph: &GraphFile, registry: &Registry, args: &ArgValues) -> Resu
     // Kahn's algorithm; whatever is left is on or behind a cycle.
     let n = graph.nodes.len();
     let mut indegree = vec![0usize; n];
-    for e in &edges {
-        indegree[e.to_node] += 1;
+    for &(_, to) in &structure {
+        indegree[to] += 1;
     }
     let mut ready: Vec<usize> = (0..n).filter(|&i| indegree[i] == 0).rev().collect();
     let mut order = Vec::with_capacity(n);
     while let Some(i) = ready.pop() {
         order.push(i);
-        for e in edges.iter().filter(|e| e.from_node == i) {
-            indegree[e.to_node] -= 1;
-            if indegree[e.to_node] == 0 {
-                ready.push(e.to_node);
+        for &(_, to) in structure.iter().filter(|(from, _)| *from == i) {
+            indegree[to] -= 1;
+            if indegree[to] == 0 {
+                ready.push(to);
             }
         }
     }

@@ -248,7 +248,8 @@ fn run_node(
         let t0 = Instant::now();
         let frontier = host.step(&mut buffers)?;
         stats.processing.record(t0.elapsed());
-        if is_sink {
+        // The last step of a sink flushes and syncs its file; that is not stream latency.
+        if is_sink && !host.is_finished() {
             if let Some(origin) = origin {
                 sink_latency.record(origin.elapsed());
             }

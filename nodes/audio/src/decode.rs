@@ -120,7 +120,6 @@ fn decode_one(fmt: SampleFormat, b: &[u8]) -> f64 {
 
 /// Block-wise reader state: a fixed byte buffer (allocated once), the carried-over bytes of
 /// an incomplete frame, counters and warnings.
-#[derive(Debug)]
 pub(crate) struct Decoder {
     pub path: PathBuf,
     pub fmt: SampleFormat,
@@ -144,6 +143,22 @@ pub(crate) struct Decoder {
     /// Return as soon as at least one frame is decoded (live streams) instead of filling
     /// the caller's buffer.
     pub low_latency: bool,
+}
+
+impl std::fmt::Debug for Decoder {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Decoder")
+            .field("path", &self.path)
+            .field("fmt", &self.fmt)
+            .field("channels", &self.channels)
+            .field("sample_rate", &self.sample_rate)
+            .field("block_bytes", &self.buf.len())
+            .field("frames_done", &self.frames_done)
+            .field("remaining", &self.remaining)
+            .field("eof", &self.eof)
+            .field("warnings", &self.warnings.len())
+            .finish()
+    }
 }
 
 /// Byte budget of the internal block buffer.
@@ -283,8 +298,8 @@ impl Decoder {
     /// frame's raw samples are re-read to name the channel.
     fn check_float(&mut self, start: usize, n: usize, out: &[f32]) -> Result<(), AudioError> {
         for (i, &v) in out[start..start + n].iter().enumerate() {
-            // `!(|v| <= 1)` is true for NaN, ±Inf and out-of-range values.
-            if !(v.abs() <= 1.0) {
+            // True for NaN, ±Inf and out-of-range values.
+            if v.is_nan() || v.abs() > 1.0 {
                 if v.is_finite() {
                     if !self.range_warned {
                         self.range_warned = true;

@@ -16,7 +16,7 @@ use crate::sniff::DetectedFormat;
 #[derive(Debug, thiserror::Error)]
 pub enum AudioError {
     /// The OS refused an operation (open, read, seek).
-    #[error("{}: I/O error {}: {source}", path.display(), at_offset(*offset))]
+    #[error("{}: I/O error{}: {source}", path.display(), at_offset(*offset))]
     Io {
         path: PathBuf,
         /// Byte offset of the failed operation, when known.
@@ -90,8 +90,8 @@ pub enum AudioError {
 
 fn at_offset(offset: Option<u64>) -> String {
     match offset {
-        Some(o) => format!("at byte {o}"),
-        None => String::from("(offset unknown)"),
+        Some(o) => format!(" at byte {o}"),
+        None => String::new(),
     }
 }
 
@@ -193,7 +193,7 @@ impl fmt::Display for Warning {
                 actual_frames,
             } => write!(
                 f,
-                "{}: data chunk at byte {data_offset} is shorter than its header claims: expected {declared_bytes} bytes ({declared_frames} frames), found {actual_bytes} bytes ({actual_frames} frames); decoded what is there",
+                "{}: data chunk (audio from byte {data_offset}) is shorter than its header claims: expected {declared_bytes} bytes ({declared_frames} frames), found {actual_bytes} bytes ({actual_frames} frames); decoded what is there",
                 path.display()
             ),
             Warning::PartialFrame { path, offset, bytes, frame_bytes } => write!(
@@ -208,7 +208,7 @@ impl fmt::Display for Warning {
             ),
             Warning::UnknownDataLength { path, data_offset } => write!(
                 f,
-                "{}: data chunk at byte {data_offset} has no valid length (streamed WAV); reading to end of file",
+                "{}: data chunk (audio from byte {data_offset}) has no valid length (streamed WAV); reading to end of file",
                 path.display()
             ),
             Warning::BlockAlignMismatch { path, declared, used } => write!(

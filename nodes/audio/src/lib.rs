@@ -1,6 +1,7 @@
 //! Audio sources for ggflow: WAV decoding, raw PCM, resampling.
 //!
-//! A pure library (no engine dependency). Everything streams in fixed-size blocks, so
+//! The decoding core (everything except [`nodes`]) has no engine dependency; [`nodes`]
+//! wraps it as ggflow graph nodes. Everything streams in fixed-size blocks, so
 //! memory does not grow with the input length, and everything produces **mono `f32`
 //! samples**: multi-channel input is downmixed by averaging all channels with equal weight.
 //!

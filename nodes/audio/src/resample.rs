@@ -127,6 +127,19 @@ impl Resampler {
         self.inner.as_ref().map(|i| i.rs.cutoff())
     }
 
+    /// Filter delay in output samples that is compensated for (dropped at the start, pushed
+    /// out by `flush`). For live use: output sample `n` becomes available once input up to
+    /// time `(n + delay) / to` has been fed, plus up to one internal block of input
+    /// (`input_block()` samples). 0 when passing through.
+    pub fn delay(&self) -> usize {
+        self.inner.as_ref().map_or(0, |i| i.delay)
+    }
+
+    /// Input samples buffered before each internal resampling step (0 when passing through).
+    pub fn input_block(&self) -> usize {
+        self.inner.as_ref().map_or(0, |i| i.rs.input_frames_next())
+    }
+
     /// True when the rates are equal and samples pass through.
     pub fn is_passthrough(&self) -> bool {
         self.inner.is_none()
@@ -312,6 +325,7 @@ mod tests {
         assert_eq!(out, vec![0.1, 0.2, 0.3]);
 
         let mut r = Resampler::new(44_100, 16_000).unwrap();
+        assert_eq!((r.delay(), r.input_block()), (160, 882));
         for _ in 0..2 {
             let mut out = Vec::new();
             r.process(&sine(44_100, 300.0, 4410, 0.0), &mut out).unwrap();

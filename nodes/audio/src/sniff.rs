@@ -11,7 +11,8 @@ pub const SNIFF_LEN: usize = 64;
 pub enum DetectedFormat {
     /// Zero-length file.
     Empty,
-    /// A RIFF/WAVE header (only returned by [`detect`] itself; never inside an error).
+    /// A RIFF/WAVE (or RF64/BW64 WAVE) header (only returned by [`detect`] itself; never
+    /// inside an error).
     Wav,
     /// MP3 starting with an ID3v2 tag.
     Mp3Id3,
@@ -28,7 +29,7 @@ pub enum DetectedFormat {
     Aiff,
     /// Matroska / WebM.
     Matroska,
-    /// RF64 (64-bit WAV), not supported.
+    /// RF64/BW64 without a WAVE form.
     Rf64,
     /// Big-endian RIFF ("RIFX"), not supported.
     Rifx,
@@ -96,7 +97,7 @@ impl fmt::Display for DetectedFormat {
             }
             DetectedFormat::Aiff => write!(f, "an AIFF file (magic 'FORM'/'AIFF')"),
             DetectedFormat::Matroska => write!(f, "a Matroska/WebM file"),
-            DetectedFormat::Rf64 => write!(f, "an RF64 (64-bit WAV) file, which is not supported"),
+            DetectedFormat::Rf64 => write!(f, "an RF64/BW64 file without a WAVE form"),
             DetectedFormat::Rifx => write!(f, "a big-endian RIFX file, which is not supported"),
             DetectedFormat::RiffOther { form } => {
                 write!(f, "a RIFF file of form '{form}', not 'WAVE'")
@@ -137,6 +138,9 @@ pub fn detect(head: &[u8]) -> DetectedFormat {
             return DetectedFormat::Wav;
         }
         return DetectedFormat::RiffOther { form: fourcc(form) };
+    }
+    if (starts(b"RF64") || starts(b"BW64")) && h.get(8..12) == Some(b"WAVE") {
+        return DetectedFormat::Wav;
     }
     if starts(b"RF64") || starts(b"BW64") {
         return DetectedFormat::Rf64;

@@ -4,7 +4,8 @@
 //! containers), IEEE float 32/64-bit, `WAVE_FORMAT_EXTENSIBLE` (the subformat GUID decides),
 //! 16-byte `fmt ` chunks without `cbSize` (common for float files), odd-sized chunks with
 //! their pad byte (and writers that forget it), unknown chunks (`LIST`, `JUNK`, `bext`, ...)
-//! skipped, `data` before `fmt `, streamed files whose data length is 0xFFFFFFFF, and
+//! skipped, `data` before `fmt `, streamed files whose data length is 0xFFFFFFFF, RF64/BW64
+//! (64-bit lengths from the `ds64` chunk), and
 //! truncated data chunks (decoded up to where the file ends, with a [`Warning`]).
 //!
 //! Audio is read block by block through a fixed internal buffer (64 KiB), so memory does
@@ -374,8 +375,15 @@ impl<R: Read + Seek> Parser<'_, R> {
         }
         let min_bytes = bits.div_ceil(8);
         // Container size: from block align when it is consistent, else from the bits field.
-        let from_align = if block_align_decl % channels == 0 { block_align_decl / channels } else { 0 };
-        let container = if from_align >= min_bytes && from_align <= 8 { from_align } else { min_bytes };
+        let from_align = if block_align_decl.checked_rem(channels) == Some(0) { block_align_decl / channels } else { 0 };
+        let container = if eff_tag == 3 && (bits == 32 || bits == 64) {
+            // Float: the bits field is unambiguous.
+            bits / 8
+        } else if from_align >= min_bytes && from_align <= 8 {
+            from_align
+        } else {
+            min_bytes
+        };
         let format = match (eff_tag, container) {
             (1, 1) => SampleFormat::U8,
             (1, 2) => SampleFormat::I16,
@@ -421,7 +429,8 @@ impl<R: Read + Seek> WavReader<R> {
         let mut p = Parser { src: &mut src, path: &path, pos: 0, warnings: Vec::new() };
         let mut head = [0u8; SNIFF_LEN];
         let n = p.read_bytes(&mut head[..12])?;
-        if n < 12 || &head[0..4] != b"RIFF" || &head[8..12] != b"WAVE" {
+        let rf64 = n >= 12 && (&head[0..4] == b"RF64" || &head[0..4] == b"BW64");
+        if n < 12 || (&head[0..4] != b"RIFF" && !rf64) || &head[8..12] != b"WAVE" {
             if n == 12 {
                 let more = p.read_bytes(&mut head[12..])?;
                 return Err(AudioError::NotWav { path: path.clone(), detected: detect(&head[..12 + more]) });
@@ -434,6 +443,8 @@ impl<R: Read + Seek> WavReader<R> {
         let riff_size = le32(&head, 4);
         let mut fmt: Option<Fmt> = None;
         let mut data: Option<(u64, u32)> = None;
+        // RF64: the real (64-bit) data length from the ds64 chunk.
+        let mut ds64_data: Option<u64> = None;
         let mut seen: Vec<String> = Vec::new();
         let mut prev_odd = false;
         loop {
@@ -485,8 +496,7 @@ impl<R: Read + Seek> WavReader<R> {
                     )));
                 }
             }
-            let name = id_str(&id);
-            seen.push(name.clone());
+            seen.push(format!("'{}'", id_str(&id)));
             let body = chunk_off + 8;
             let next = body + size as u64 + (size as u64 & 1);
             prev_odd = size & 1 == 1;
@@ -506,6 +516,15 @@ impl<R: Read + Seek> WavReader<R> {
                         }
                         fmt = Some(p.parse_fmt(chunk_off, &b)?);
                     }
+                }
+                b"ds64" if rf64 => {
+                    let mut b = [0u8; 16];
+                    let want = (size as usize).min(16);
+                    let got = p.read_bytes(&mut b[..want])?;
+                    if got < 16 {
+                        return Err(p.malformed(chunk_off, Some("ds64"), format!("ds64 chunk has {got} bytes, needs 16")));
+                    }
+                    ds64_data = Some(u64::from(le32(&b, 8)) | (u64::from(le32(&b, 12)) << 32));
                 }
                 b"data" => {
                     if data.is_none() {
@@ -551,13 +570,15 @@ impl<R: Read + Seek> WavReader<R> {
         }
         let fb = fmt.block_align as u64;
         let available = file_len.map(|l| l.saturating_sub(data_offset));
-        let unknown_len = data_size == u32::MAX || (data_size == 0 && (riff_size == 0 || riff_size == u32::MAX));
+        let rf64_size = if rf64 && data_size == u32::MAX { ds64_data } else { None };
+        let unknown_len = rf64_size.is_none()
+            && (data_size == u32::MAX || (data_size == 0 && (riff_size == 0 || riff_size == u32::MAX)));
         let mut warnings = std::mem::take(&mut p.warnings);
         let (declared, remaining, frames) = if unknown_len {
             warnings.push(Warning::UnknownDataLength { path: path.clone(), data_offset });
             (None, available, available.map(|a| a / fb).unwrap_or(0))
         } else {
-            let declared = data_size as u64;
+            let declared = rf64_size.unwrap_or(data_size as u64);
             let mut remaining = declared;
             if let Some(avail) = available {
                 if avail < declared {

@@ -334,6 +334,25 @@ fn many_channels_and_rates() {
 }
 
 #[test]
+fn wrong_block_align_is_corrected() {
+    let d = tmp();
+    // Float file claiming 8-byte frames for mono f32: the bits field wins.
+    let f = riff(&[(b"fmt ", fmt16_align(3, 1, 16000, 32, 8)), (b"data", f32s(&[0.5, -0.5]))]);
+    let mut r = open_bytes(&d, "align-f.wav", &f).unwrap();
+    assert_eq!(read_all(&mut r, 8), vec![0.5, -0.5]);
+    assert!(matches!(r.warnings(), [Warning::BlockAlignMismatch { declared: 8, used: 4, .. }]), "{:?}", r.warnings());
+    // PCM with block align 0: computed from bits.
+    let f = riff(&[(b"fmt ", fmt16_align(1, 2, 16000, 16, 0)), (b"data", i16s(&[16384, 16384]))]);
+    let mut r = open_bytes(&d, "align0.wav", &f).unwrap();
+    assert_eq!(read_all(&mut r, 8), vec![0.5]);
+    // 24-bit samples in 4-byte containers without the extensible header.
+    let f = riff(&[(b"fmt ", fmt16_align(1, 1, 16000, 24, 4)), (b"data", i32s(&[1 << 30]))]);
+    let mut r = open_bytes(&d, "24in32.wav", &f).unwrap();
+    assert_eq!((r.info().format, r.info().bits, r.info().valid_bits), (SampleFormat::I32, 32, 24));
+    assert_eq!(read_all(&mut r, 8), vec![0.5]);
+}
+
+#[test]
 fn block_size_does_not_change_output() {
     let d = tmp();
     let v: Vec<i16> = (0..100_000).map(|i| ((i * 7919) % 65536 - 32768) as i16).collect();
@@ -443,4 +462,46 @@ fn garbage_never_panics() {
         }
     }
     assert!(ok > 10);
+}
+
+/// `WavReader::open` on a FIFO (e.g. `/dev/stdin` fed by a pipe) cannot seek; chunks are
+/// skipped by reading instead.
+#[cfg(unix)]
+#[test]
+fn open_on_a_fifo_skips_chunks_by_reading() {
+    let d = tmp();
+    let fifo = d.path().join("pipe.wav");
+    match std::process::Command::new("mkfifo").arg(&fifo).status() {
+        Ok(s) if s.success() => {}
+        _ => {
+            eprintln!("SKIP: mkfifo not available");
+            return;
+        }
+    }
+    let f = riff(&[(b"fmt ", fmt16(1, 1, 16000, 16)), (b"LIST", vec![3; 4001]), (b"data", i16s(&[1, -2, 3]))]);
+    let p = fifo.clone();
+    let writer = std::thread::spawn(move || std::fs::write(p, f));
+    let mut r = WavReader::open(&fifo).unwrap();
+    assert_eq!(read_all(&mut r, 2), vec![1.0 / 32768.0, -2.0 / 32768.0, 3.0 / 32768.0]);
+    assert!(r.warnings().is_empty(), "{:?}", r.warnings());
+    writer.join().unwrap().unwrap();
+}
+
+#[test]
+fn rf64_uses_ds64_length() {
+    let d = tmp();
+    let mut ds64 = Vec::new();
+    ds64.extend_from_slice(&u64::MAX.to_le_bytes()); // riff size (unused)
+    ds64.extend_from_slice(&6u64.to_le_bytes()); // data size: 3 frames
+    ds64.extend_from_slice(&3u64.to_le_bytes()); // sample count
+    ds64.extend_from_slice(&0u32.to_le_bytes()); // table length
+    let mut f = riff(&[(b"ds64", ds64), (b"fmt ", fmt16(1, 1, 48000, 16)), (b"data", i16s(&[1, 2, 3, 4]))]);
+    f[0..4].copy_from_slice(b"RF64");
+    f[4..8].copy_from_slice(&u32::MAX.to_le_bytes());
+    set_chunk_size(&mut f, b"data", u32::MAX);
+    let mut r = open_bytes(&d, "rf64.wav", &f).unwrap();
+    assert_eq!((r.info().data_bytes, r.info().frames), (Some(6), 3));
+    // The 4th sample lies beyond the ds64 length and is not audio.
+    assert_eq!(read_all(&mut r, 8), vec![1.0 / 32768.0, 2.0 / 32768.0, 3.0 / 32768.0]);
+    assert!(r.warnings().is_empty(), "{:?}", r.warnings());
 }

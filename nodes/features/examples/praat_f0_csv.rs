@@ -19,12 +19,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut el = f64::INFINITY;
     let mut tr = Default::default();
     for _ in 0..5 {
-        let t0 = std::time::Instant::now();
+        let (t0, c0) = (std::time::Instant::now(), wav::thread_cpu_seconds());
         tr = p.compute(&x);
-        el = el.min(t0.elapsed().as_secs_f64());
+        let cpu = wav::thread_cpu_seconds() - c0;
+        el = el.min(if cpu > 0.0 { cpu } else { t0.elapsed().as_secs_f64() });
     }
     let tr: ggflow_features::dsp::praat_pitch::PitchTrack = tr;
-    eprintln!("{:.0}x real time", x.len() as f64 / sr as f64 / el);
+    eprintln!("{:.0}x real time (thread CPU time, best of 5)", x.len() as f64 / sr as f64 / el);
     let mut f = std::io::BufWriter::new(std::fs::File::create(&args[2])?);
     writeln!(f, "time,f0_hz")?;
     for (t, v) in tr.times.iter().zip(&tr.f0) {

@@ -64,3 +64,12 @@ fn read_float_fallback(path: &str) -> Result<(Vec<f32>, u32), Box<dyn std::error
     }
     Err("no data chunk".into())
 }
+
+/// On-CPU time of the calling thread in seconds (Linux `/proc/thread-self/schedstat`;
+/// 0 where unavailable). Used for speed figures on a shared machine.
+pub fn thread_cpu_seconds() -> f64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse::<f64>().ok()))
+        .map_or(0.0, |ns| ns * 1e-9)
+}

@@ -6,3 +6,7 @@ pub mod formants;
 pub mod harmonics;
 pub mod shs_pitch;
 pub mod voice;
+pub mod loudness;
+pub mod mel;
+pub mod mfcc;
+pub mod spectral;

@@ -547,7 +547,7 @@ fn side_sums(ys: &[f64], f: f64, deriv: bool) -> (f64, f64, f64) {
                 let c1 = -sn[j] * ph1;
                 let c2 = -cs[j] * ph1 * ph1 - sn[j] * ph2;
                 acc1[j] += (yk * c1 - t0) * inv;
-                acc2[j] += (yk * c2 - 2.0 * (yk * c1 - t0)) * inv * inv;
+                acc2[j] += (yk * c2 - 2.0 * (yk * c1 - t0) * inv) * inv;
             }
             let nc = cs[j] * r4c - sn[j] * r4s;
             sn[j] = sn[j] * r4c + cs[j] * r4s;
@@ -568,7 +568,7 @@ fn side_sums(ys: &[f64], f: f64, deriv: bool) -> (f64, f64, f64) {
             let c1 = -sn[j] * ph1;
             let c2 = -cs[j] * ph1 * ph1 - sn[j] * ph2;
             acc1[j] += (yk * c1 - t0) * inv;
-            acc2[j] += (yk * c2 - 2.0 * (yk * c1 - t0)) * inv * inv;
+            acc2[j] += (yk * c2 - 2.0 * (yk * c1 - t0) * inv) * inv;
         }
     }
     let h = |a: [f64; 4]| 0.5 * ((a[0] + a[1]) + (a[2] + a[3]));

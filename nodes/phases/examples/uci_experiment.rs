@@ -1,0 +1,114 @@
+//! The UCI gesture-phase experiment (thesis Table 5.2/5.3 setting on Madeo et al.'s data):
+//! train on user A (a1, a2, a3), test on user B (b1, b3), and the reverse, for the 1-class
+//! stroke model and the 4-class model (UCI Preparation → preparation, Stroke → stroke,
+//! Hold → hold, Rest and Retraction → other). Prints frame-wise F per class and the
+//! support-weighted F, scored at the files' own (~30 Hz) frames.
+//!
+//! ```text
+//! CARGO_TARGET_DIR=/work/target-phases cargo run -p ggflow-phases --release --example uci_experiment
+//! ```
+//!
+//! Data: `$GGFLOW_DATA/phases/uci/raw` (default `/work/shared/data`). Options (for
+//! exploring; the defaults are the reported configuration): `--epochs N`, `--hidden N`,
+//! `--dense N`, `--seed N`, `--lr X`, `--dropout X`, `--velocities-only`, `--no-per-sequence`,
+//! `--class-weighting`, `--scale-augment X`, `--json` (also print the scores as JSON),
+//! `--verbose`.
+
+use ggflow_phases::labels::read_uci_raw;
+use ggflow_phases::{train, FScores, FeatureConfig, LabelledSequence, Task, TrainConfig};
+use std::path::PathBuf;
+use std::time::Instant;
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let root = std::env::var("GGFLOW_DATA").unwrap_or_else(|_| "/work/shared/data".into());
+    let dir = PathBuf::from(root).join("phases/uci/raw");
+    if !dir.is_dir() {
+        eprintln!("UCI data not found at {} (set GGFLOW_DATA)", dir.display());
+        return Ok(());
+    }
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let val = |k: &str| args.iter().position(|a| a == k).and_then(|i| args.get(i + 1)).cloned();
+    let flag = |k: &str| args.iter().any(|a| a == k);
+    let mut base = TrainConfig::default();
+    base.features = FeatureConfig { velocities: true, positions: true, speeds: false, per_sequence: true };
+    if flag("--velocities-only") {
+        base.features.positions = false;
+    }
+    if flag("--no-per-sequence") {
+        base.features.per_sequence = false;
+    }
+    base.class_weighting = flag("--class-weighting");
+    base.verbose = flag("--verbose");
+    if let Some(v) = val("--epochs") {
+        base.epochs = v.parse()?;
+    }
+    if let Some(v) = val("--hidden") {
+        base.hidden = v.parse()?;
+    }
+    if let Some(v) = val("--dense") {
+        base.dense = v.parse()?;
+    }
+    if let Some(v) = val("--seed") {
+        base.seed = v.parse()?;
+    }
+    if let Some(v) = val("--lr") {
+        base.learning_rate = v.parse()?;
+    }
+    if let Some(v) = val("--dropout") {
+        base.dropout = v.parse()?;
+    }
+    if let Some(v) = val("--scale-augment") {
+        base.scale_augment = v.parse()?;
+    }
+    let load = |names: &[&str]| -> Result<Vec<LabelledSequence>, ggflow_phases::PhasesError> {
+        names.iter().map(|n| read_uci_raw(dir.join(format!("{n}_raw.csv")))).collect()
+    };
+    let a = load(&["a1", "a2", "a3"])?;
+    let b = load(&["b1", "b3"])?;
+    println!("config: {}", serde_json::to_string(&base)?);
+    let t_all = Instant::now();
+    let mut table: Vec<(String, Task, FScores)> = Vec::new();
+    for (dname, tr, te) in [("A->B", &a, &b), ("B->A", &b, &a)] {
+        for task in [Task::Stroke, Task::FourClass] {
+            let cfg = TrainConfig { task, ..base.clone() };
+            let t0 = Instant::now();
+            let model = train(tr, &cfg)?;
+            let mut truth = Vec::new();
+            let mut pred = Vec::new();
+            for s in te {
+                truth.extend(task.labels(&s.labels));
+                pred.extend(model.predict(&s.seq)?);
+            }
+            let f = FScores::compute(&truth, &pred)?;
+            eprintln!("{dname} {task:?}: trained+scored in {:.1} s", t0.elapsed().as_secs_f64());
+            table.push((dname.to_string(), task, f));
+        }
+    }
+    println!();
+    println!("| direction | model | preparation | stroke | hold | other | no_stroke | weighted F | frames |");
+    println!("|---|---|---|---|---|---|---|---|---|");
+    for (d, task, f) in &table {
+        let g = |k: &str| f.f_scores.get(k).map(|v| format!("{v:.3}")).unwrap_or_else(|| "-".into());
+        println!(
+            "| {d} | {} | {} | {} | {} | {} | {} | {:.3} | {} |",
+            match task {
+                Task::Stroke => "stroke (1-class)",
+                Task::FourClass => "4-class",
+            },
+            g("preparation"),
+            g("stroke"),
+            g("hold"),
+            g("other"),
+            g("no_stroke"),
+            f.weighted_f,
+            f.frames
+        );
+    }
+    if flag("--json") {
+        for (d, task, f) in &table {
+            println!("{d} {task:?} {}", serde_json::to_string(f)?);
+        }
+    }
+    println!("\ntotal {:.1} s", t_all.elapsed().as_secs_f64());
+    Ok(())
+}

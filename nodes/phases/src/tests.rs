@@ -1,0 +1,316 @@
+//! Unit tests on synthetic data, plus data tests that read `$GGFLOW_DATA` when present.
+
+use crate::labels::*;
+use crate::rng::Rng;
+use crate::*;
+use std::path::PathBuf;
+
+fn data_dir() -> Option<PathBuf> {
+    let root = std::env::var("GGFLOW_DATA").unwrap_or_else(|_| "/work/shared/data".into());
+    let p = PathBuf::from(root);
+    if p.is_dir() {
+        Some(p)
+    } else {
+        eprintln!("skipping: data folder {} not present (set GGFLOW_DATA)", p.display());
+        None
+    }
+}
+
+// ------------------------------------------------------------------ labels
+
+#[test]
+fn phase_aliases() {
+    assert_eq!(Phase::parse("Rest"), Some(Phase::None));
+    assert_eq!(Phase::parse("Retraction"), Some(Phase::Retract));
+    assert_eq!(Phase::parse("Preparação"), Some(Phase::Preparation));
+    assert_eq!(Phase::parse("pre-hold"), Some(Phase::Hold));
+    assert_eq!(Phase::parse("Partial Retract"), Some(Phase::PartialRetract));
+    assert_eq!(Phase::parse("S"), Some(Phase::Stroke));
+    assert_eq!(Phase::parse("wave"), None);
+    for p in Phase::ALL {
+        assert_eq!(Phase::parse(p.name()), Some(p));
+    }
+    assert_eq!(Task::FourClass.label(Phase::Retract), "other");
+    assert_eq!(Task::FourClass.label(Phase::None), "other");
+    assert_eq!(Task::Stroke.label(Phase::Hold), "no_stroke");
+}
+
+#[test]
+fn interval_csv_round_trip() {
+    let ivs = vec![
+        Interval { start: 0.5, end: 1.25, label: "stroke".into() },
+        Interval { start: 1.25, end: 2.0, label: "hold".into() },
+    ];
+    let text = write_interval_csv(&ivs);
+    let back = parse_interval_csv(&text, "mem.csv").expect("parse");
+    assert_eq!(back, ivs);
+    // headerless, comments, tabs
+    let back = parse_interval_csv("# c\n0.5\t1.25\tstroke\n1.25,2,hold\n", "mem").expect("parse");
+    assert_eq!(back, ivs);
+    let e = parse_interval_csv("start,end,label\n1,x,stroke\n", "bad.csv").expect_err("bad");
+    assert!(e.to_string().starts_with("bad.csv:2:"), "{e}");
+    let e = parse_interval_csv("1,0.5,stroke\n", "bad.csv").expect_err("bad");
+    assert!(e.to_string().contains("bad.csv:1:"), "{e}");
+    assert!(parse_interval_csv("1,2\n", "bad.csv").is_err());
+}
+
+#[test]
+fn frames_round_trip() {
+    let ivs = vec![
+        Interval { start: 0.0, end: 0.5, label: "a".into() },
+        Interval { start: 0.5, end: 0.75, label: "b".into() },
+        Interval { start: 1.0, end: 1.5, label: "a".into() },
+    ];
+    let fr = intervals_to_frames(&ivs, 20.0, 30, "none");
+    assert_eq!(fr.len(), 30);
+    assert_eq!(fr[9], "a");
+    assert_eq!(fr[10], "b");
+    assert_eq!(fr[14], "b");
+    assert_eq!(fr[15], "none");
+    assert_eq!(fr[20], "a");
+    assert_eq!(fr[29], "a");
+    let back = frames_to_intervals(&fr, 20.0);
+    let again = intervals_to_frames(&back, 20.0, 30, "none");
+    assert_eq!(fr, again);
+    assert_eq!(back.len(), 4);
+    assert!((back[1].start - 0.5).abs() < 1e-12 && (back[1].end - 0.75).abs() < 1e-12);
+}
+
+const EAF: &str = r#"<?xml version="1.0" encoding="UTF-8"?>
+<ANNOTATION_DOCUMENT FORMAT="3.0" VERSION="3.0">
+  <HEADER MEDIA_FILE="" TIME_UNITS="milliseconds"/>
+  <!-- a comment with <TIER> inside -->
+  <TIME_ORDER>
+    <TIME_SLOT TIME_SLOT_ID="ts1" TIME_VALUE="1000"/>
+    <TIME_SLOT TIME_SLOT_ID="ts2"/>
+    <TIME_SLOT TIME_SLOT_ID="ts3" TIME_VALUE="3000"/>
+    <TIME_SLOT TIME_SLOT_ID="ts4" TIME_VALUE="3500"/>
+  </TIME_ORDER>
+  <TIER LINGUISTIC_TYPE_REF="lt" TIER_ID="phases">
+    <ANNOTATION><ALIGNABLE_ANNOTATION ANNOTATION_ID="a1" TIME_SLOT_REF1="ts1" TIME_SLOT_REF2="ts2">
+      <ANNOTATION_VALUE>Preparation</ANNOTATION_VALUE></ALIGNABLE_ANNOTATION></ANNOTATION>
+    <ANNOTATION><ALIGNABLE_ANNOTATION ANNOTATION_ID="a2" TIME_SLOT_REF1="ts2" TIME_SLOT_REF2="ts3">
+      <ANNOTATION_VALUE>stroke &amp; beat</ANNOTATION_VALUE></ALIGNABLE_ANNOTATION></ANNOTATION>
+  </TIER>
+  <TIER LINGUISTIC_TYPE_REF="sym" PARENT_REF="phases" TIER_ID="notes">
+    <ANNOTATION><REF_ANNOTATION ANNOTATION_ID="a3" ANNOTATION_REF="a2"><ANNOTATION_VALUE>big</ANNOTATION_VALUE></REF_ANNOTATION></ANNOTATION>
+  </TIER>
+  <TIER TIER_ID="empty"/>
+</ANNOTATION_DOCUMENT>
+"#;
+
+#[test]
+fn elan_parse() {
+    let d = parse_elan(EAF, "mem.eaf").expect("parse");
+    assert_eq!(d.tiers.len(), 3);
+    let p = d.tier("phases").expect("tier");
+    assert_eq!(p.intervals.len(), 2);
+    assert_eq!(p.intervals[0], Interval { start: 1.0, end: 2.0, label: "Preparation".into() });
+    assert_eq!(p.intervals[1], Interval { start: 2.0, end: 3.0, label: "stroke & beat".into() });
+    let n = d.tier("notes").expect("tier");
+    assert_eq!(n.intervals, vec![Interval { start: 2.0, end: 3.0, label: "big".into() }]);
+    assert!(d.tier("empty").expect("tier").intervals.is_empty());
+    // errors name the file and line
+    let bad = EAF.replace("TIME_SLOT_REF2=\"ts3\"", "TIME_SLOT_REF2=\"ts9\"");
+    let e = parse_elan(&bad, "bad.eaf").expect_err("bad");
+    assert!(e.to_string().starts_with("bad.eaf:14:"), "{e}");
+    let bad = EAF.replace("TIME_VALUE=\"3000\"", "TIME_VALUE=\"3x\"");
+    let e = parse_elan(&bad, "bad.eaf").expect_err("bad");
+    assert!(e.to_string().starts_with("bad.eaf:8:"), "{e}");
+    assert!(parse_elan("<foo/>", "x").is_err());
+    assert!(parse_elan("<ANNOTATION_DOCUMENT><TIER TIER_ID=\"a\"", "x").is_err());
+}
+
+#[test]
+fn elan_real_file() {
+    let Some(d) = data_dir() else { return };
+    let p = d.join("phases/elan/Test_Video.eaf");
+    if !p.is_file() {
+        eprintln!("skipping: {} absent", p.display());
+        return;
+    }
+    let doc = read_elan(&p).expect("eaf");
+    let g = doc.tier("gesture_id").expect("gesture_id tier");
+    // agrees with the authors' CSV export
+    let csv = read_interval_csv(d.join("phases/elan/TEST_VIDEO_gestures_found_elan_gesture_id.csv")).expect("csv");
+    assert_eq!(g.intervals.len(), csv.len());
+    for (a, b) in g.intervals.iter().zip(&csv) {
+        assert!((a.start - b.start).abs() < 1e-6 && (a.end - b.end).abs() < 1e-6, "{a:?} {b:?}");
+        assert_eq!(a.label, b.label);
+    }
+    assert!(doc.tier("min").is_some());
+}
+
+#[test]
+fn uci_parse_and_errors() {
+    let text = "\u{feff}lhx,lhy,lhz,rhx,rhy,rhz,hx,hy,hz,sx,sy,sz,lwx,lwy,lwz,rwx,rwy,rwz,timestamp,phase\n\
+        1,1,1,2,2,2,0,0,0,0,2,0,1,1,1,2,2,2,1000,Rest\n\
+        1,1,1,2,2,2,0,0,0,0,2,0,1,1,1,2,2,2,1000,Rest\n\
+        1,1.5,1,2,2,2,0,0,0,0,2,0,1,1,1,2,2,2,1033,Stroke\n";
+    let ls = parse_uci_raw(text, "t.csv", "t").expect("parse");
+    assert_eq!(ls.seq.num_frames(), 2); // duplicate timestamp dropped
+    assert_eq!(ls.labels, vec![Phase::None, Phase::Stroke]);
+    assert!((ls.seq.times[1] - 0.033).abs() < 1e-9);
+    // relative to spine (0,2,0), scaled by head–spine distance 2
+    assert_eq!(ls.seq.get(0, 0), [0.5, -0.5, 0.5]);
+    let bad = text.replace("1033,Stroke", "1033,Wave");
+    let e = parse_uci_raw(&bad, "t.csv", "t").expect_err("bad");
+    assert!(e.to_string().starts_with("t.csv:4:"), "{e}");
+    let bad = text.replace("1,1.5,1", "1,x,1");
+    let e = parse_uci_raw(&bad, "t.csv", "t").expect_err("bad");
+    assert!(e.to_string().starts_with("t.csv:4:"), "{e}");
+}
+
+#[test]
+fn uci_real_files() {
+    let Some(d) = data_dir() else { return };
+    let dir = d.join("phases/uci/raw");
+    if !dir.is_dir() {
+        eprintln!("skipping: {} absent", dir.display());
+        return;
+    }
+    for (n, frames) in [("a1", 1747), ("b1", 1073), ("b3", 1423)] {
+        let ls = read_uci_raw(dir.join(format!("{n}_raw.csv"))).expect("read");
+        assert!(ls.seq.num_frames() + 2 >= frames && ls.seq.num_frames() <= frames + 1, "{n}: {}", ls.seq.num_frames());
+        let fps = ls.seq.num_frames() as f64 / ls.seq.duration();
+        assert!((20.0..40.0).contains(&fps), "{n}: {fps}");
+        assert!(ls.labels.contains(&Phase::Stroke) && ls.labels.contains(&Phase::Hold));
+    }
+}
+
+// ------------------------------------------------------------------ sequences
+
+#[test]
+fn resample_linear() {
+    let s = Sequence {
+        name: "s".into(),
+        times: vec![0.0, 0.1, 0.3],
+        joint_names: vec!["j".into()],
+        positions: vec![[0.0; 3], [1.0, 0.0, 0.0], [3.0, 0.0, 0.0]],
+    };
+    let r = s.resample(20.0);
+    assert_eq!(r.num_frames(), 7);
+    for (i, p) in r.positions.iter().enumerate() {
+        assert!((p[0] - i as f32 * 0.5).abs() < 1e-5, "{i}: {p:?}");
+    }
+    assert!(Sequence { times: vec![0.0, 0.0, 0.1], ..s.clone() }.validate().is_err());
+    assert!(LabelledSequence::new(s, vec![Phase::None]).is_err());
+}
+
+/// Synthetic take at 30 fps: rest segments (still, tiny noise) alternate with strokes (fast
+/// oscillation), preparations (slow drift up) and holds (still, raised).
+fn synthetic(seed: u64, seconds: f64) -> LabelledSequence {
+    let mut rng = Rng::new(seed);
+    let fps = 30.0;
+    let mut pos = Vec::new();
+    let mut labels = Vec::new();
+    let mut t = 0usize;
+    let n = (seconds * fps) as usize;
+    let mut y = 0f32;
+    while t < n {
+        let seg = [Phase::None, Phase::Preparation, Phase::Stroke, Phase::Hold][rng.below(4)];
+        let len = 15 + rng.below(30);
+        let amp = 0.2 + 0.2 * rng.uniform();
+        for k in 0..len {
+            let ph = k as f32 / fps as f32;
+            let (dx, dy) = match seg {
+                Phase::Stroke => ((ph * 12.0).sin() * amp, (ph * 9.0).cos() * amp),
+                Phase::Preparation => (0.0, 0.0),
+                _ => (0.0, 0.0),
+            };
+            match seg {
+                Phase::Preparation => y = (y + 0.01).min(0.5),
+                Phase::None => y = 0.0,
+                _ => {}
+            }
+            let noise = || 0.002 * (rng_noise(seed, t as u64) - 0.5);
+            pos.push([dx + noise(), y + dy, 0.0]);
+            pos.push([-dx, y - dy + noise(), 0.1]);
+            labels.push(seg);
+            t += 1;
+        }
+    }
+    let seq = Sequence::uniform("syn", fps, vec!["l".into(), "r".into()], pos).expect("seq");
+    LabelledSequence::new(seq, labels).expect("labelled")
+}
+
+fn rng_noise(seed: u64, t: u64) -> f32 {
+    Rng::new(seed.wrapping_mul(1_000_003).wrapping_add(t)).uniform()
+}
+
+fn tiny(task: Task) -> TrainConfig {
+    TrainConfig {
+        task,
+        window: 40,
+        train_hop: 10,
+        dense: 16,
+        hidden: 16,
+        dropout: 0.0,
+        epochs: 12,
+        batch_size: 8,
+        learning_rate: 1e-2,
+        seed: 7,
+        ..TrainConfig::default()
+    }
+}
+
+#[test]
+fn stroke_model_learns_velocity() {
+    let train_set = vec![synthetic(1, 60.0)];
+    let test = synthetic(2, 30.0);
+    let model = train(&train_set, &tiny(Task::Stroke)).expect("train");
+    let rep = model.train_report.clone().expect("report");
+    assert!(rep.epoch_loss.last() < rep.epoch_loss.first(), "{:?}", rep.epoch_loss);
+    let pred = model.predict(&test.seq).expect("predict");
+    assert_eq!(pred.len(), test.seq.num_frames());
+    let f = FScores::compute(&Task::Stroke.labels(&test.labels), &pred).expect("f");
+    eprintln!("synthetic stroke: {}", serde_json::to_string(&f).unwrap_or_default());
+    assert!(f.f_scores["stroke"] > 0.9, "{f:?}");
+
+    // save / load round trip gives identical probabilities
+    let dir = std::env::temp_dir().join(format!("ggflow-phases-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("tmp");
+    let path = dir.join("stroke.safetensors");
+    model.save(&path).expect("save");
+    let back = PhaseModel::load(&path).expect("load");
+    assert_eq!(back.config(), model.config());
+    assert_eq!(back.predict_proba(&test.seq).expect("p"), model.predict_proba(&test.seq).expect("p"));
+    // not a model
+    std::fs::write(dir.join("junk.safetensors"), b"junk").expect("write");
+    assert!(matches!(PhaseModel::load(dir.join("junk.safetensors")), Err(PhasesError::ModelFile { .. })));
+    let _ = std::fs::remove_dir_all(&dir);
+
+    // wrong joints
+    let mut other = test.seq.clone();
+    other.joint_names = vec!["x".into(), "y".into()];
+    assert!(model.predict(&other).is_err());
+}
+
+#[test]
+fn four_class_deterministic() {
+    let train_set = vec![synthetic(3, 40.0)];
+    let test = synthetic(4, 20.0);
+    let mut cfg = tiny(Task::FourClass);
+    cfg.epochs = 3;
+    cfg.dropout = 0.1;
+    cfg.features.positions = true;
+    let m1 = train(&train_set, &cfg).expect("train");
+    let m2 = train(&train_set, &cfg).expect("train");
+    let p1 = m1.predict_proba(&test.seq).expect("p");
+    assert_eq!(p1, m2.predict_proba(&test.seq).expect("p"));
+    assert!(p1.iter().all(|r| r.len() == 4 && (r.iter().sum::<f32>() - 1.0).abs() < 1e-4));
+    let labels = m1.predict(&test.seq).expect("predict");
+    assert!(labels.iter().all(|l| Task::FourClass.classes().contains(&l.as_str())));
+    // a short sequence (shorter than a window) still predicts
+    let short = Sequence { times: test.seq.times[..20].to_vec(), positions: test.seq.positions[..40].to_vec(), ..test.seq.clone() };
+    assert_eq!(m1.predict(&short).expect("short").len(), 20);
+}
+
+#[test]
+fn train_rejects_mixed_joints() {
+    let a = synthetic(1, 5.0);
+    let mut b = synthetic(2, 5.0);
+    b.seq.joint_names = vec!["x".into(), "y".into()];
+    assert!(train(&[a, b], &tiny(Task::Stroke)).is_err());
+    assert!(train(&[], &tiny(Task::Stroke)).is_err());
+}
