@@ -263,3 +263,39 @@ fn run_node(
     }
     Ok(Exit::Finished(stats, sink_latency))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn drop_oldest_counts_what_it_drops_and_keeps_the_newest_frontier() {
+        let (tx, rx) = bounded(2);
+        let sender = EdgeSender {
+            tx,
+            oldest: Some(rx.clone()),
+            dropped_batches: Arc::new(AtomicU64::new(0)),
+            dropped_items: Arc::new(AtomicU64::new(0)),
+        };
+        for f in 1..=5u64 {
+            let items = vec![Item::new(f, ggflow_core::PitchPeak { value: 0.0, prominence: 0.0 }); 3];
+            assert!(sender.send(Batch { items, frontier: f, origin: None }));
+        }
+        assert_eq!(sender.dropped_batches.load(Ordering::Relaxed), 3);
+        assert_eq!(sender.dropped_items.load(Ordering::Relaxed), 9);
+        let kept: Vec<Micros> = rx.try_iter().map(|b| b.frontier).collect();
+        assert_eq!(kept, vec![4, 5]);
+    }
+
+    #[test]
+    fn block_loses_nothing() {
+        let (tx, rx) = bounded(1);
+        let sender = EdgeSender { tx, oldest: None, dropped_batches: Default::default(), dropped_items: Default::default() };
+        let consumer = std::thread::spawn(move || rx.iter().map(|b: Batch| b.frontier).collect::<Vec<_>>());
+        for f in 0..100 {
+            assert!(sender.send(Batch { items: Vec::new(), frontier: f, origin: None }));
+        }
+        drop(sender);
+        assert_eq!(consumer.join().unwrap(), (0..100).collect::<Vec<_>>());
+    }
+}

@@ -556,12 +556,22 @@ pub const UCI_JOINTS: [&str; 4] = ["left_hand", "right_hand", "left_wrist", "rig
 
 /// Reads a UCI gesture-phase raw CSV (`lhx..rwz,timestamp,phase`, Kinect ~30 Hz, timestamps
 /// in ms). Hand and wrist positions are made body-relative as Madeo et al. do: minus the spine
-/// position, divided by the take's median head–spine distance. Frames with a timestamp not
-/// after the previous one are dropped. Times start at 0.
+/// position, divided by the take's median head–spine distance. Timestamps are decoded with
+/// [`uci_timestamp_seconds`]; frames with a time not after the previous one are dropped.
+/// Times start at 0.
 pub fn read_uci_raw(path: impl AsRef<Path>) -> Result<LabelledSequence> {
     let path = path.as_ref();
     let name = path.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
     parse_uci_raw(&read_text(path)?, &path.display().to_string(), &name)
+}
+
+/// UCI timestamps are clock readings written as digits `[H]MMSSmmm` (minutes, seconds,
+/// milliseconds): 5759980 → 5800012 is 57:59.980 → 58:00.012, 32 ms, not 40 s.
+pub fn uci_timestamp_seconds(ts: u64) -> f64 {
+    let ms = ts % 100_000;
+    let minutes = (ts / 100_000) % 100;
+    let hours = ts / 10_000_000;
+    hours as f64 * 3600.0 + minutes as f64 * 60.0 + ms as f64 / 1000.0
 }
 
 /// [`read_uci_raw`] on text; `source` names the input in errors, `name` the sequence.
@@ -604,9 +614,9 @@ pub fn parse_uci_raw(text: &str, source: &str, name: &str) -> Result<LabelledSeq
                 parse_err(source, line_no, format!("column {} value {:?} is not a number", header[c], cols[c]))
             })?;
         }
-        let t = cols[ts_col].parse::<f64>().ok().filter(|x| x.is_finite()).ok_or_else(|| {
-            parse_err(source, line_no, format!("timestamp {:?} is not a number", cols[ts_col]))
-        })? / 1000.0;
+        let t = cols[ts_col].parse::<u64>().ok().map(uci_timestamp_seconds).ok_or_else(|| {
+            parse_err(source, line_no, format!("timestamp {:?} is not a non-negative integer", cols[ts_col]))
+        })?;
         let label = Phase::parse(cols[ph_col]).ok_or_else(|| PhasesError::UnknownPhase {
             file: source.into(),
             line: line_no,

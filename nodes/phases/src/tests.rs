@@ -135,7 +135,8 @@ fn elan_real_file() {
     let csv = read_interval_csv(d.join("phases/elan/TEST_VIDEO_gestures_found_elan_gesture_id.csv")).expect("csv");
     assert_eq!(g.intervals.len(), csv.len());
     for (a, b) in g.intervals.iter().zip(&csv) {
-        assert!((a.start - b.start).abs() < 1e-6 && (a.end - b.end).abs() < 1e-6, "{a:?} {b:?}");
+        // the export rounds some times by up to 10 ms
+        assert!((a.start - b.start).abs() < 0.011 && (a.end - b.end).abs() < 0.011, "{a:?} {b:?}");
         assert_eq!(a.label, b.label);
     }
     assert!(doc.tier("min").is_some());
@@ -151,6 +152,7 @@ fn uci_parse_and_errors() {
     assert_eq!(ls.seq.num_frames(), 2); // duplicate timestamp dropped
     assert_eq!(ls.labels, vec![Phase::None, Phase::Stroke]);
     assert!((ls.seq.times[1] - 0.033).abs() < 1e-9);
+    assert!((uci_timestamp_seconds(5800012) - uci_timestamp_seconds(5759980) - 0.032).abs() < 1e-9);
     // relative to spine (0,2,0), scaled by head–spine distance 2
     assert_eq!(ls.seq.get(0, 0), [0.5, -0.5, 0.5]);
     let bad = text.replace("1033,Stroke", "1033,Wave");
@@ -174,6 +176,8 @@ fn uci_real_files() {
         assert!(ls.seq.num_frames() + 2 >= frames && ls.seq.num_frames() <= frames + 1, "{n}: {}", ls.seq.num_frames());
         let fps = ls.seq.num_frames() as f64 / ls.seq.duration();
         assert!((20.0..40.0).contains(&fps), "{n}: {fps}");
+        let max_dt = ls.seq.times.windows(2).map(|w| w[1] - w[0]).fold(0.0, f64::max);
+        assert!(max_dt < 0.5, "{n}: gap of {max_dt} s");
         assert!(ls.labels.contains(&Phase::Stroke) && ls.labels.contains(&Phase::Hold));
     }
 }

@@ -1,8 +1,11 @@
 //! The audio source nodes (one file each).
 
+mod blocks;
+pub mod pcm_source;
 pub mod wav_source;
 
 /// Registers this family's node kinds.
 pub fn register(registry: &mut ggflow_core::Registry) {
     registry.add::<wav_source::WavSource>("audio");
+    registry.add::<pcm_source::PcmSource>("audio");
 }

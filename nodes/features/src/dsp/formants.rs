@@ -218,7 +218,8 @@ impl FormantLpc {
         // openSMILE: Nin = 512 (complex field), resample ratio 11000/16000 applied to the
         // unpadded 20 ms length: 220 output samples, time base of 352 points.
         let nd = (FFT20 as f64 * TARGET_FS / 16000.0).round() as usize; // 352
-        let n_out = (FRAME20 as f64 * TARGET_FS / 16000.0).round() as usize; // 220
+        let fl: usize = std::env::var("GGF_FL").ok().and_then(|v| v.parse().ok()).unwrap_or(FRAME20);
+        let n_out = if std::env::var("GGF_FULL2").is_ok() { 352 } else { (fl as f64 * TARGET_FS / 16000.0).round() as usize }; // 220
         let inv = planner.plan_fft_inverse(nd);
         let tin = fwd.make_input_vec();
         let spec = fwd.make_output_vec();
@@ -227,7 +228,7 @@ impl FormantLpc {
         let scratch_f = fwd.make_scratch_vec();
         let scratch_i = inv.make_scratch_vec();
         FormantLpc {
-            window: hamming_window(FRAME20),
+            window: hamming_window(fl),
             fwd,
             inv,
             tin,
@@ -250,7 +251,7 @@ impl FormantLpc {
     pub fn process(&mut self, frame: &[f32]) -> Formants {
         let mut out = Formants::default();
         for i in 0..FFT20 {
-            self.tin[i] = if i < FRAME20 && i < frame.len() { frame[i] * self.window[i] } else { 0.0 };
+            self.tin[i] = if i < self.window.len() && i < frame.len() { frame[i] * self.window[i] } else { 0.0 };
         }
         if self.fwd.process_with_scratch(&mut self.tin, &mut self.spec, &mut self.scratch_f).is_err() {
             return out;
@@ -282,7 +283,9 @@ impl FormantLpc {
             }
             *rv = s;
         }
-        if levinson_f32(&r, &mut self.lpc).is_none() {
+        let rd: Vec<f64> = (0..=LPC_ORDER).map(|lag| { let mut s=0.0f64; for i in lag..x.len() { s += x[i] as f64 * x[i-lag] as f64; } s }).collect();
+        let bad = if std::env::var("GGF_F64").is_ok() { levinson(&rd, &mut self.lpc).is_none() } else { levinson_f32(&r, &mut self.lpc).is_none() };
+        if bad {
             self.warm = false;
             return out;
         }

@@ -107,7 +107,7 @@ impl VoiceAnalyzer {
         self.spec.process(&slot.wave);
         slot.mag.copy_from_slice(&self.spec.mag);
         slot.rms = self.spec.rms;
-        slot.formants = self.lpc.process(&slot.wave[..FRAME20]);
+        slot.formants = self.lpc.process(&slot.wave[..]);
         let cand = self.shs.process(&self.spec.mag);
         self.n_in += 1;
         self.vit.push(&cand);
