@@ -261,3 +261,37 @@ fn nodes_lists_every_kind_with_ports_params_and_latency() {
     let out = ggflow().args(["nodes", "framr"]).output().unwrap();
     assert!(String::from_utf8_lossy(&out.stderr).contains("did you mean `framer`"));
 }
+
+#[test]
+fn db_build_add_and_info_on_real_takes() {
+    let Some(data) = data_dir() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("db.safetensors");
+    let out = ggflow().args(["db", "build"]).arg(data.join("motion")).arg("-o").arg(&db).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = ggflow().args(["db", "add"]).arg(&db).arg(data.join("paired/zeggs-067/067_Speech_2_x_1_0.bvh")).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = ggflow().args(["db", "info", "--json"]).arg(&db).output().unwrap();
+    let info: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(info["takes"], 4);
+    for key in ["strokes", "minutes", "strokes_per_minute", "skeletons"] {
+        assert!(!info[key].is_null(), "{key}");
+    }
+    assert_eq!(info["skeletons"]["zeggs"], 1);
+    let zeggs = info["per_take"].as_array().unwrap().iter().find(|t| t["skeleton"] == "zeggs").unwrap();
+    let rate = zeggs["strokes_per_minute"].as_f64().unwrap();
+    assert!((25.0..45.0).contains(&rate), "ZeroEGGS stroke rate {rate}/min");
+    for p in ["velocity", "initial_acceleration", "path_length", "major_axis_length", "arm_swivel", "hand_opening"] {
+        assert!(info["params"][p]["left"]["mean"].is_number(), "{p}");
+    }
+
+    // A corrupted database is a clear error, not a panic.
+    let mut bytes = std::fs::read(&db).unwrap();
+    let n = bytes.len();
+    bytes[n - 10] ^= 0xff;
+    let bad = dir.path().join("bad.safetensors");
+    std::fs::write(&bad, &bytes).unwrap();
+    let out = ggflow().args(["db", "info"]).arg(&bad).output().unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("bad.safetensors"));
+}

@@ -7,6 +7,7 @@ pub fn registry() -> Registry {
     let mut registry = Registry::new();
     ggflow_audio::nodes::register(&mut registry);
     ggflow_features::nodes::register(&mut registry);
+    ggflow_motion::nodes::register(&mut registry);
     ggflow_sinks::register(&mut registry);
     registry
 }

@@ -1,5 +1,6 @@
 //! `ggflow`: run, validate and inspect node graphs.
 
+mod db;
 mod run;
 mod validate;
 mod nodes;
@@ -25,6 +26,9 @@ enum Command {
     Validate(ValidateArgs),
     /// List the registered node kinds, or show one.
     Nodes(NodesArgs),
+    /// The gesture database: build, add, info.
+    #[command(subcommand)]
+    Db(db::DbCommand),
 }
 
 /// Values for the graph's declared arguments.
@@ -123,5 +127,6 @@ fn main() -> ExitCode {
         Command::Run(args) => run::run(args),
         Command::Validate(args) => validate::validate(args),
         Command::Nodes(args) => nodes::nodes(args),
+        Command::Db(command) => db::db(command),
     }
 }

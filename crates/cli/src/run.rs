@@ -20,7 +20,7 @@ fn print_diagnostics(errors: &[ggflow_core::Diagnostic]) {
 }
 
 /// Ctrl-C once: stop cleanly (sources end, sinks flush). Twice: exit at once.
-fn install_interrupt() -> Arc<AtomicBool> {
+pub fn install_interrupt() -> Arc<AtomicBool> {
     let stop = Arc::new(AtomicBool::new(false));
     let flag = Arc::clone(&stop);
     let _ = ctrlc::set_handler(move || {
@@ -152,27 +152,14 @@ fn run_batch_command(
                 (None, Some(o)) => o.clone(),
                 (None, None) => PathBuf::new(),
             };
-            WorkItem { index: i as u64, input: f.clone(), output: out }
+            WorkItem { index: i as u64, input: f.clone(), output: out, args: Vec::new() }
         })
         .collect();
     let cluster = ClusterConfig {
         workers: args.workers.max(1),
         processes: args.processes.map(|n| (n, args.process.unwrap_or(0), args.hostfile.clone())),
     };
-    let process = move |item: &WorkItem| -> Result<f64, String> {
-        if stop.load(Ordering::Relaxed) {
-            return Err("not started: the run was interrupted".to_string());
-        }
-        let mut values = given.clone();
-        values.insert("input".into(), item.input.display().to_string());
-        if !item.output.as_os_str().is_empty() {
-            values.insert("output".into(), item.output.display().to_string());
-        }
-        let resolved = resolve(&graph, &registry, &ArgValues { given: values, allow_missing: false })
-            .map_err(|errs| errs.iter().map(ToString::to_string).collect::<Vec<_>>().join("; "))?;
-        let report = run_inline(&resolved, None).map_err(|e| e.to_string())?;
-        Ok(report.media_seconds)
-    };
+    let process = file_processor(graph, registry, given, stop);
     let summary = match run_batch(items, &cluster, process) {
         Ok(s) => s,
         Err(e) => {
@@ -210,8 +197,33 @@ fn run_batch_command(
     }
 }
 
+/// Runs `graph` on one work item with the inline scheduler: the item's input, output and own
+/// arguments override `given`. Returns the seconds of media processed.
+pub fn file_processor(
+    graph: GraphFile,
+    registry: Arc<ggflow_core::Registry>,
+    given: BTreeMap<String, String>,
+    stop: Arc<AtomicBool>,
+) -> impl Fn(&WorkItem) -> Result<f64, String> + Send + Sync + 'static {
+    move |item: &WorkItem| {
+        if stop.load(Ordering::Relaxed) {
+            return Err("not started: the run was interrupted".to_string());
+        }
+        let mut values = given.clone();
+        values.insert("input".into(), item.input.display().to_string());
+        if !item.output.as_os_str().is_empty() {
+            values.insert("output".into(), item.output.display().to_string());
+        }
+        values.extend(item.args.iter().cloned());
+        let resolved = resolve(&graph, &registry, &ArgValues { given: values, allow_missing: false })
+            .map_err(|errs| errs.iter().map(ToString::to_string).collect::<Vec<_>>().join("; "))?;
+        let report = run_inline(&resolved, None).map_err(|e| e.to_string())?;
+        Ok(report.media_seconds)
+    }
+}
+
 /// Files of `dir` (sorted, not recursive) with one of `extensions`; the rest are skipped.
-fn list_inputs(dir: &Path, extensions: &[&str]) -> std::io::Result<(Vec<PathBuf>, Vec<PathBuf>)> {
+pub fn list_inputs(dir: &Path, extensions: &[&str]) -> std::io::Result<(Vec<PathBuf>, Vec<PathBuf>)> {
     let mut files = Vec::new();
     let mut skipped = Vec::new();
     for entry in std::fs::read_dir(dir)? {

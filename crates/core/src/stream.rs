@@ -225,8 +225,10 @@ pub struct ChosenGesture {
 /// One pose of a skeleton: its BVH channel values.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MotionFrame {
+    /// The skeleton as BVH `HIERARCHY` text, which fixes the channel layout (shared by every
+    /// frame of a stream).
     pub skeleton: Arc<str>,
     pub fps: f64,
     pub index: u64,
-    pub channels: Vec<f32>,
+    pub channels: Vec<f64>,
 }

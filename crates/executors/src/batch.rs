@@ -25,6 +25,8 @@ pub struct WorkItem {
     pub index: u64,
     pub input: PathBuf,
     pub output: PathBuf,
+    /// Graph arguments for this item only (besides `input` and `output`).
+    pub args: Vec<(String, String)>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

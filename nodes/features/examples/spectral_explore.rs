@@ -79,6 +79,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut flux_mn = SpectralFlux::new(nb, true);
     let mut flux_pn = SpectralFlux::new(nb, true);
     let mut flux_mu = SpectralFlux::new(nb, false);
+    let mut flux_mu2 = SpectralFlux::new(nb, false);
     let mut flux_pu = SpectralFlux::new(nb, false);
     let (f5a, f5b) = band_bins(0.0, 5000.0, bin_hz, nb);
     let mut flux_m5 = SpectralFlux::new(f5b - f5a + 1, true);
@@ -119,8 +120,43 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             push(&format!("{nm}_pow"), band_slope(&pow, bin_hz, lo, hi));
         }
         push("flux_magnorm", flux_mn.compute(&mag));
+        {
+            let f = flux_mu.compute(&mag);
+            push("flux_sqrtmag", f.sqrt());
+            push("flux_mag_overN", f / nb as f32);
+            push("flux_mag_overN2", f / (nfft * nfft) as f32);
+        }
+        for (nm, lo, hi) in [("s0", 0.0, 500.0), ("s5", 500.0, 1500.0)] {
+            let (a, b) = band_bins(lo, hi, bin_hz, nb);
+            let fit = |xs: &dyn Fn(usize) -> f64, ys: &dyn Fn(usize) -> f64| -> f32 {
+                let n = (b - a + 1) as f64;
+                let (mut sx, mut sy, mut sxx, mut sxy) = (0.0, 0.0, 0.0, 0.0);
+                for k in a..=b { let x = xs(k); let y = ys(k); sx += x; sy += y; sxx += x * x; sxy += x * y; }
+                ((n * sxy - sx * sy) / (n * sxx - sx * sx)) as f32
+            };
+            let hz = |k: usize| k as f64 * bin_hz;
+            let bark = |k: usize| FreqScale::Bark.from_hz(k as f64 * bin_hz);
+            let dbv = |k: usize| ldb[k] as f64;
+            let dbf = |k: usize| 10.0 * ((pow[k] as f64) + 1e-6).log10();
+            let lg = |k: usize| (pow[k] as f64).max(1e-30).log10();
+            push(&format!("{nm}_dbbark"), fit(&bark, &dbv));
+            push(&format!("{nm}_dbfloor"), fit(&hz, &dbf));
+            push(&format!("{nm}_log10"), fit(&hz, &lg));
+            for (an, alpha) in [("a16", 1.6f64), ("a0625", 0.625)] {
+                let bh = bin_hz * alpha;
+                push(&format!("{nm}_db_{an}"), band_slope(&ldb, bh, lo, hi));
+            }
+            let (a1, b1) = band_bins(lo.max(1.0), hi, bin_hz, nb);
+            let _ = (a1, b1);
+            for (fnm, fl) in [("f1e-4", 1e-4f64), ("f1e-3", 1e-3), ("f1e-2", 1e-2), ("f1e-1", 1e-1), ("f1", 1.0), ("f10", 10.0)] {
+                let dbm = |k: usize| 10.0 * (pow[k] as f64).max(fl).log10();
+                push(&format!("{nm}_clamp{fnm}"), fit(&hz, &dbm));
+            }
+            push(&format!("{nm}_db_nodc"), band_slope(&ldb, bin_hz, lo.max(bin_hz), hi));
+            push(&format!("{nm}_db_excl"), band_slope(&ldb, bin_hz, lo + 0.01, hi - 0.01));
+        }
         push("flux_pownorm", flux_pn.compute(&pow));
-        push("flux_mag", flux_mu.compute(&mag));
+        push("flux_mag", flux_mu2.compute(&mag));
         push("flux_pow", flux_pu.compute(&pow));
         push("flux_mag5k", flux_m5.compute(&mag[f5a..=f5b]));
     }
@@ -136,6 +172,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ("slope500-1500_sma3", "s5_"),
         ("spectralFlux_sma3", "flux"),
     ];
+    if let Ok(dump) = std::env::var("DUMP") {
+        let (col, key) = dump.split_once(':').unwrap_or(("", ""));
+        let r = refcol(col);
+        let v = sma3(&out[key]);
+        for t in (0..r.len()).step_by(7) { println!("{t} {:.4} {:.4}", v[t], r[t]); }
+        return Ok(());
+    }
     for (col, prefix) in targets {
         let r = refcol(col);
         for (k, v) in out.iter().filter(|(k, _)| k.starts_with(prefix)) {

@@ -46,9 +46,10 @@ fn main() {
         std::hint::black_box(h.process(&sp.mag, 150.0, &fr[i].freq));
     }
     let t_h = t.elapsed().as_secs_f64() - t_spec;
+    j.push_samples(&x);
     let t = Instant::now();
     for i in 0..nf {
-        std::hint::black_box(j.process(&x[i * 160..i * 160 + 960], 150.0));
+        std::hint::black_box(j.process_frame(i, 150.0));
     }
     let t_j = t.elapsed().as_secs_f64();
     let t = Instant::now();

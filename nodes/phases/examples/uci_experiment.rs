@@ -11,7 +11,8 @@
 //! Data: `$GGFLOW_DATA/phases/uci/raw` (default `/work/shared/data`). Options (for
 //! exploring; the defaults are the reported configuration): `--epochs N`, `--hidden N`,
 //! `--dense N`, `--seed N`, `--lr X`, `--dropout X`, `--velocities-only`, `--no-per-sequence`,
-//! `--class-weighting`, `--scale-augment X`, `--json` (also print the scores as JSON),
+//! `--class-weighting`, `--scale-augment X`, `--mirror`, `--train-hop N`, `--wd X`,
+//! `--tasks stroke|four`, `--json` (also print the scores as JSON),
 //! `--verbose`.
 
 use ggflow_phases::labels::read_uci_raw;
@@ -60,6 +61,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if let Some(v) = val("--scale-augment") {
         base.scale_augment = v.parse()?;
     }
+    base.mirror_augment = flag("--mirror");
+    if let Some(v) = val("--train-hop") {
+        base.train_hop = v.parse()?;
+    }
+    if let Some(v) = val("--wd") {
+        base.weight_decay = v.parse()?;
+    }
+    let tasks: Vec<Task> = match val("--tasks").as_deref() {
+        Some("stroke") => vec![Task::Stroke],
+        Some("four") => vec![Task::FourClass],
+        _ => vec![Task::Stroke, Task::FourClass],
+    };
     let load = |names: &[&str]| -> Result<Vec<LabelledSequence>, ggflow_phases::PhasesError> {
         names.iter().map(|n| read_uci_raw(dir.join(format!("{n}_raw.csv")))).collect()
     };
@@ -69,7 +82,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let t_all = Instant::now();
     let mut table: Vec<(String, Task, FScores)> = Vec::new();
     for (dname, tr, te) in [("A->B", &a, &b), ("B->A", &b, &a)] {
-        for task in [Task::Stroke, Task::FourClass] {
+        for &task in &tasks {
             let cfg = TrainConfig { task, ..base.clone() };
             let t0 = Instant::now();
             let model = train(tr, &cfg)?;

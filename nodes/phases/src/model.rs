@@ -108,6 +108,11 @@ pub struct TrainConfig {
     pub class_weighting: bool,
     /// Random per-window feature scaling in [1-a, 1+a] (speaker variation); 0 = off.
     pub scale_augment: f32,
+    /// Also train on left/right mirrored copies: joints named `left_*` / `right_*` swap and
+    /// the `mirror_axis` coordinate is negated.
+    pub mirror_augment: bool,
+    /// Lateral axis for `mirror_augment` (0 = x, as in Kinect/UCI data).
+    pub mirror_axis: usize,
     pub seed: u64,
     /// Print the loss per epoch to stderr.
     pub verbose: bool,
@@ -130,6 +135,8 @@ impl Default for TrainConfig {
             weight_decay: 1e-2,
             class_weighting: false,
             scale_augment: 0.0,
+            mirror_augment: false,
+            mirror_axis: 0,
             seed: 1,
             verbose: false,
         }
@@ -235,6 +242,40 @@ fn mean_std(data: &[f32], f: usize) -> (Vec<f32>, Vec<f32>) {
     }
     let s = s.iter().map(|x| ((x / n).sqrt().max(1e-6)) as f32).collect();
     (m.iter().map(|&x| x as f32).collect(), s)
+}
+
+/// Left/right mirror: `left_*` and `right_*` joints swap, the `axis` coordinate is negated.
+fn mirror(ls: &LabelledSequence, axis: usize) -> Result<LabelledSequence> {
+    if axis > 2 {
+        return Err(PhasesError::Invalid(format!("mirror_axis {axis} is not 0, 1 or 2")));
+    }
+    ls.seq.validate()?;
+    let names = &ls.seq.joint_names;
+    let nj = names.len();
+    let partner: Vec<usize> = names
+        .iter()
+        .enumerate()
+        .map(|(j, n)| {
+            let other = if let Some(r) = n.strip_prefix("left_") {
+                format!("right_{r}")
+            } else if let Some(r) = n.strip_prefix("right_") {
+                format!("left_{r}")
+            } else {
+                n.clone()
+            };
+            names.iter().position(|m| *m == other).unwrap_or(j)
+        })
+        .collect();
+    let mut seq = ls.seq.clone();
+    for f in 0..seq.num_frames() {
+        for j in 0..nj {
+            let mut p = ls.seq.positions[f * nj + partner[j]];
+            p[axis] = -p[axis];
+            seq.positions[f * nj + j] = p;
+        }
+    }
+    seq.name = format!("{}-mirrored", seq.name);
+    Ok(LabelledSequence { seq, labels: ls.labels.clone() })
 }
 
 // ------------------------------------------------------------------ network
@@ -358,7 +399,12 @@ pub fn train(data: &[LabelledSequence], config: &TrainConfig) -> Result<PhaseMod
     }
     let mut prepared = Vec::new();
     let mut feature_dim = 0;
-    for ls in data {
+    let mirrored: Vec<LabelledSequence> = if config.mirror_augment {
+        data.iter().map(|ls| mirror(ls, config.mirror_axis)).collect::<Result<_>>()?
+    } else {
+        vec![]
+    };
+    for ls in data.iter().chain(&mirrored) {
         if ls.seq.joint_names != joint_names {
             return Err(PhasesError::Invalid(format!(
                 "train: sequence {} has joints {:?}, the first has {:?}",

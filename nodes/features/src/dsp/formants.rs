@@ -1,11 +1,20 @@
-//! Formant frequencies and bandwidths by LPC, after openSMILE 2.6 `cSpecResample` +
-//! `cLpc` + `cFormantLpc` as configured in eGeMAPSv02:
-//! 20 ms Hamming frame → 512-point FFT → spectral resampling to 11 kHz (band limit 5.5 kHz,
-//! 220 output samples) → autocorrelation LPC of order 11 (Levinson–Durbin) → roots of the
-//! LPC polynomial (Aberth iteration, warm-started from the previous frame), reflected into
-//! the unit circle → every root with non-negative imaginary part and frequency in
-//! 50–5450 Hz is a formant (`f = arg(z)·fs/2π`, `bw = −ln|z|·fs/π`), sorted by frequency.
+//! Formant frequencies and bandwidths by LPC, reproducing openSMILE 2.6 `cTransformFFT` +
+//! `cSpecResample` + `cLpc` + `cFormantLpc` as configured in eGeMAPSv02, quirks included:
+//!
+//! 1. 20 ms Hamming frame, zero padded *symmetrically* to 512 points (96 zeros in front,
+//!    openSMILE's `zeroPadSymmetric = 1` default), real FFT.
+//! 2. "Resampling" to 11 kHz by an inverse DFT evaluated at 220 points with a 352-point time
+//!    base, anti-aliased to bins 1..109 (≈ 3.4 kHz) plus DC — so LPC sees 6 ms of zeros and
+//!    the first 14 ms of the windowed frame, band-limited to 3.4 kHz.
+//! 3. Single-precision autocorrelation and Durbin recursion, order 11.
+//! 4. Roots of `z^11 − a1 z^10 − … − a11` (openSMILE negates the coefficients when it builds
+//!    the polynomial), found by Aberth iteration warm-started from the previous frame,
+//!    reflected into the unit circle.
+//! 5. Every root with non-negative imaginary part and 50 ≤ f ≤ 5450 Hz is a formant
+//!    (`f = |arg z|·fs/2π`, `bw = −ln|z|·fs/π`, fs = 11 kHz), sorted by frequency, at most 5.
+//!
 //! No voicing gate: openSMILE's eGeMAPSv02 LLD output has formants on every frame.
+//! [`FormantMode::Physical`] is a conventional estimator for callers who want real formants.
 
 use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
 use rustfft::num_complex::Complex;
@@ -218,8 +227,8 @@ impl FormantLpc {
         // openSMILE: Nin = 512 (complex field), resample ratio 11000/16000 applied to the
         // unpadded 20 ms length: 220 output samples, time base of 352 points.
         let nd = (FFT20 as f64 * TARGET_FS / 16000.0).round() as usize; // 352
-        let fl: usize = std::env::var("GGF_FL").ok().and_then(|v| v.parse().ok()).unwrap_or(FRAME20);
-        let n_out = if std::env::var("GGF_FULL2").is_ok() { 352 } else { (fl as f64 * TARGET_FS / 16000.0).round() as usize }; // 220
+        let fl = FRAME20;
+        let n_out = (fl as f64 * TARGET_FS / 16000.0).round() as usize; // 220
         let inv = planner.plan_fft_inverse(nd);
         let tin = fwd.make_input_vec();
         let spec = fwd.make_output_vec();
@@ -250,8 +259,17 @@ impl FormantLpc {
     /// Processes one 20 ms frame (up to 320 samples at 16 kHz; missing samples are zeros).
     pub fn process(&mut self, frame: &[f32]) -> Formants {
         let mut out = Formants::default();
-        for i in 0..FFT20 {
-            self.tin[i] = if i < self.window.len() && i < frame.len() { frame[i] * self.window[i] } else { 0.0 };
+        // openSMILE's cTransformFFT pads symmetrically by default (zeroPadSymmetric = 1): the
+        // 320 windowed samples sit at offset 96 of the 512-point buffer. The resampler then
+        // evaluates only the first 220 samples (20 ms) of that buffer at 11 kHz, i.e. 6 ms of
+        // zeros followed by the first 14 ms of the frame.
+        let wl = self.window.len();
+        let pad = if self.mode == FormantMode::OpenSmile { (FFT20 - wl) / 2 } else { 0 };
+        for v in self.tin.iter_mut() {
+            *v = 0.0;
+        }
+        for i in 0..wl.min(frame.len()) {
+            self.tin[pad + i] = frame[i] * self.window[i];
         }
         if self.fwd.process_with_scratch(&mut self.tin, &mut self.spec, &mut self.scratch_f).is_err() {
             return out;
@@ -283,9 +301,7 @@ impl FormantLpc {
             }
             *rv = s;
         }
-        let rd: Vec<f64> = (0..=LPC_ORDER).map(|lag| { let mut s=0.0f64; for i in lag..x.len() { s += x[i] as f64 * x[i-lag] as f64; } s }).collect();
-        let bad = if std::env::var("GGF_F64").is_ok() { levinson(&rd, &mut self.lpc).is_none() } else { levinson_f32(&r, &mut self.lpc).is_none() };
-        if bad {
+        if levinson_f32(&r, &mut self.lpc).is_none() {
             self.warm = false;
             return out;
         }

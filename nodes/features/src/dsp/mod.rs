@@ -10,3 +10,4 @@ pub mod loudness;
 pub mod mel;
 pub mod mfcc;
 pub mod spectral;
+pub mod gemaps;

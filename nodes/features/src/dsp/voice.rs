@@ -104,10 +104,23 @@ impl VoiceAnalyzer {
         let len = src.len().min(FRAME60);
         slot.wave[..len].copy_from_slice(&src[..len]);
         slot.wave[len..].iter_mut().for_each(|v| *v = 0.0);
+        // feed the jitter estimator's waveform buffer up to the end of this frame
+        let fstart = self.n_in * STEP;
+        let have = self.jit.n_wave;
+        if have < fstart + FRAME60 {
+            let from = have.saturating_sub(fstart).min(FRAME60);
+            if have < fstart {
+                // (cannot happen: frames are contiguous) fill the gap with zeros
+                for _ in have..fstart {
+                    self.jit.push_samples(&[0.0]);
+                }
+            }
+            self.jit.push_samples(&slot.wave[from..]);
+        }
         self.spec.process(&slot.wave);
         slot.mag.copy_from_slice(&self.spec.mag);
         slot.rms = self.spec.rms;
-        slot.formants = self.lpc.process(&slot.wave[..]);
+        slot.formants = self.lpc.process(&slot.wave[..FRAME20]);
         let cand = self.shs.process(&self.spec.mag);
         self.n_in += 1;
         self.vit.push(&cand);
@@ -121,7 +134,7 @@ impl VoiceAnalyzer {
             let slot = &self.ring[idx % RING];
             let f0 = if slot.rms > ENERGY_THRESHOLD { f0 } else { 0.0 };
             let h = self.harm.process(&slot.mag, f0, &slot.formants.freq);
-            let (jitter, shimmer) = if f0 > 0.0 { self.jit.process(&slot.wave, f0) } else { self.jit.reset_and_zero() };
+            let (jitter, shimmer) = self.jit.process_frame(idx, f0);
             let fm = &slot.formants;
             out.push(VoiceFrame {
                 index: idx,
@@ -187,6 +200,7 @@ impl VoiceAnalyzer {
         self.vit.flush();
         self.drain(out);
         self.vit.reset();
+        self.jit.reset();
         self.pending.clear();
         self.n_in = 0;
         self.n_out = 0;
@@ -323,15 +337,28 @@ pub fn voice_lld(samples_16k: &[f32]) -> VoiceLld {
 
 const JIT_MIN_CC: f64 = 0.5;
 const JIT_SEARCH_REL: f64 = 0.1;
+const JIT_MIN_PERIODS: i64 = 2;
+const WAVE_RING: usize = 1 << 15;
 
-/// Period-level jitter (local, relative) and shimmer (local, dB) of a voiced frame, in the
-/// spirit of openSMILE's `cPitchJitter`: successive pitch periods are found by maximising the
-/// normalised cross-correlation of neighbouring period-length segments within ±10 % of the
-/// previous period; a period is accepted when the correlation exceeds 0.5. The first period
-/// of a voiced segment has no predecessor, so the first voiced frame reports 0.
+/// Period-level jitter (local) and shimmer (local, dB) following openSMILE's `cPitchJitter`
+/// (eGeMAPSv02: searchRangeRel 0.1, minNumPeriods 2, minCC 0.5, peak-to-peak amplitudes):
+/// for each 10 ms F0 frame it reads the waveform from where the previous frame's period
+/// matching stopped, finds successive periods by maximising the mean-removed normalised
+/// cross-correlation of neighbouring period-length segments (lags 0.9–1.1 T0), accepts a
+/// period when the interpolated correlation exceeds 0.5, and reports
+/// `mean|T_i − T_{i−1}| / mean T` and `20·log10(1 + mean|A_i − A_{i+1}| / mean A)`.
+/// State (last period, read position) is carried across voiced frames and reset on
+/// unvoiced frames. Samples are kept in an internal ring buffer (2 s).
 pub struct JitterShimmer {
-    prev_t: f64,
-    prev_a: f64,
+    wave: Vec<f32>,
+    n_wave: usize,
+    last_idx: i64,
+    last_mis: i64,
+    last_t0: f64,
+    last_jitter: f64,
+    last_shimmer: f64,
+    cc: Vec<f64>,
+    mat: Vec<f32>,
 }
 
 impl Default for JitterShimmer {
@@ -340,110 +367,220 @@ impl Default for JitterShimmer {
     }
 }
 
+fn cross_corr(x: &[f32], y: &[f32]) -> f64 {
+    let n = x.len().min(y.len());
+    if n == 0 {
+        return 0.0;
+    }
+    let (mut mx, mut my) = (0.0f64, 0.0f64);
+    for i in 0..n {
+        mx += x[i] as f64;
+        my += y[i] as f64;
+    }
+    mx /= n as f64;
+    my /= n as f64;
+    let (mut cc, mut nx, mut ny) = (0.0f64, 0.0f64, 0.0f64);
+    for i in 0..n {
+        let a = x[i] as f64 - mx;
+        let b = y[i] as f64 - my;
+        cc += a * b;
+        nx += a * a;
+        ny += b * b;
+    }
+    let d = nx.sqrt() * ny.sqrt();
+    if d > 0.0 {
+        cc / d
+    } else {
+        0.0
+    }
+}
+
+/// Peak-to-peak amplitudes (samples 1..N-2, as openSMILE) of two periods.
+fn p2p(x: &[f32]) -> f64 {
+    if x.len() < 3 {
+        return 0.0;
+    }
+    let (mut mx, mut mn) = (x[1], x[1]);
+    for &v in &x[1..x.len() - 1] {
+        mx = mx.max(v);
+        mn = mn.min(v);
+    }
+    (mx - mn) as f64
+}
+
 impl JitterShimmer {
     pub fn new() -> Self {
-        JitterShimmer { prev_t: 0.0, prev_a: 0.0 }
-    }
-
-    fn reset_and_zero(&mut self) -> (f32, f32) {
-        self.prev_t = 0.0;
-        self.prev_a = 0.0;
-        (0.0, 0.0)
-    }
-
-    fn ncc(x: &[f32], p: usize, t: usize) -> f64 {
-        let (mut sxy, mut sxx, mut syy) = (0.0f64, 0.0f64, 0.0f64);
-        for i in 0..t {
-            let a = x[p + i] as f64;
-            let b = x[p + t + i] as f64;
-            sxy += a * b;
-            sxx += a * a;
-            syy += b * b;
+        JitterShimmer {
+            wave: vec![0.0; WAVE_RING],
+            n_wave: 0,
+            last_idx: 0,
+            last_mis: 0,
+            last_t0: 0.0,
+            last_jitter: 0.0,
+            last_shimmer: 0.0,
+            cc: Vec::with_capacity(64),
+            mat: Vec::with_capacity(4096),
         }
-        if sxx <= 0.0 || syy <= 0.0 {
+    }
+
+    /// Resets all state (start of a new signal).
+    pub fn reset(&mut self) {
+        self.n_wave = 0;
+        self.last_idx = 0;
+        self.last_mis = 0;
+        self.last_t0 = 0.0;
+        self.last_jitter = 0.0;
+        self.last_shimmer = 0.0;
+    }
+
+    /// Appends waveform samples (16 kHz). Frames must not lag more than ~1.5 s behind.
+    pub fn push_samples(&mut self, x: &[f32]) {
+        for &v in x {
+            self.wave[self.n_wave % WAVE_RING] = v;
+            self.n_wave += 1;
+        }
+    }
+
+    fn sample(&self, i: i64) -> f32 {
+        if i < 0 || i as usize >= self.n_wave || self.n_wave - (i as usize) > WAVE_RING {
             0.0
         } else {
-            sxy / (sxx * syy).sqrt()
+            self.wave[i as usize % WAVE_RING]
         }
     }
 
-    /// Analyses the 10 ms hop at the start of the frame (plus look-ahead within the frame).
-    pub fn process(&mut self, frame: &[f32], f0: f32) -> (f32, f32) {
+    /// Processes F0 frame `index` (start `index·160`, length 960 samples) with final F0 in Hz
+    /// (0 = unvoiced). Returns (jitterLocal, shimmerLocaldB).
+    pub fn process_frame(&mut self, index: usize, f0: f32) -> (f32, f32) {
         let fs = 16000.0f64;
-        let t0 = fs / f0 as f64;
-        let n = frame.len();
-        let mut p = 0usize;
-        let mut t_prev = t0;
-        let mut periods = [0f64; 32];
-        let mut amps = [0f64; 32];
-        let mut np = 0usize;
-        // periods starting within this frame's first 10 ms hop
-        while np < periods.len() {
-            let lo = ((t_prev * (1.0 - JIT_SEARCH_REL)).floor() as usize).max(2);
-            let hi = (t_prev * (1.0 + JIT_SEARCH_REL)).ceil() as usize;
-            if p + 2 * hi > n || p >= STEP {
-                break;
-            }
-            let mut best_t = 0usize;
-            let mut best_c = -1.0f64;
-            for t in lo..=hi {
-                let c = Self::ncc(frame, p, t);
-                if c > best_c {
-                    best_c = c;
-                    best_t = t;
+        let len_f: i64 = FRAME60 as i64;
+        let start_vidx = (index * STEP) as i64;
+        let pp_len = STEP as i64;
+        let to_read0 = pp_len + self.last_mis;
+        let mut to_read = to_read0;
+        let (mut tf, mut t0f, mut t0min_f, mut t0max_f) = (0.0f64, 0i64, 0i64, 0i64);
+        if f0 > 0.0 {
+            tf = fs / f0 as f64;
+            t0f = tf.round() as i64;
+            t0min_f = ((1.0 - JIT_SEARCH_REL) * tf).floor() as i64;
+            t0max_f = ((1.0 + JIT_SEARCH_REL) * tf).ceil() as i64;
+            let two_pp = JIT_MIN_PERIODS * t0max_f + JIT_MIN_PERIODS;
+            to_read = to_read.max(two_pp);
+        }
+        let mut max_read = self.last_mis + len_f;
+        to_read = to_read.min(max_read);
+        if start_vidx - self.last_mis != self.last_idx {
+            self.last_idx = start_vidx;
+            to_read = to_read.min(len_f);
+            max_read = max_read.min(len_f);
+        }
+        let _ = max_read;
+        // read the waveform block
+        self.mat.clear();
+        for i in 0..to_read.max(0) {
+            let v = self.sample(self.last_idx + i);
+            self.mat.push(v);
+        }
+        let nt = self.mat.len() as i64;
+        let mut n_periods = 0.0f64;
+        let mut n_local = 0.0f64;
+        let mut avg_period = 0.0f64;
+        let mut jit = 0.0f64;
+        let mut avg_amp = 0.0f64;
+        let mut avg_amp_diff = 0.0f64;
+        let mut last_period = 0i64;
+        if f0 > 0.0 && t0min_f >= 2 {
+            let mut start = 0i64;
+            let nlag = (t0max_f - t0min_f + 1) as usize;
+            self.cc.clear();
+            self.cc.resize(nlag, 0.0);
+            while start < nt - 2 * t0max_f - 1 {
+                for l in t0min_f..=t0max_f {
+                    let a = start as usize;
+                    let m = (start + l) as usize;
+                    let c = cross_corr(&self.mat[a..a + l as usize], &self.mat[m..m + l as usize]);
+                    self.cc[(l - t0min_f) as usize] = c;
+                }
+                let mut max_i: i64 = -1;
+                let mut max = f64::MIN;
+                let mut i = 1i64;
+                while i < t0max_f - t0min_f - 1 {
+                    let (cm, c, cp) = (self.cc[i as usize - 1], self.cc[i as usize], self.cc[i as usize + 1]);
+                    if cm < c && c > cp && (max_i == -1 || c > max) {
+                        max_i = i;
+                        max = c;
+                    }
+                    i += 1;
+                }
+                let pp = if max_i == -1 { t0f } else { t0min_f + max_i };
+                let os = start;
+                if max_i >= 0 {
+                    start += pp;
+                    let (o, s2, p) = (os as usize, start as usize, pp as usize);
+                    let a0 = p2p(&self.mat[o..o + p]);
+                    let a1 = p2p(&self.mat[s2..(s2 + p).min(self.mat.len())]);
+                    let ad = (a0 - a1).abs();
+                    let mi = max_i as usize;
+                    let (xv, cci) = crate::dsp::shs_pitch::quad_from_3pts(
+                        mi as f64 - 1.0,
+                        self.cc[mi - 1],
+                        mi as f64,
+                        self.cc[mi],
+                        mi as f64 + 1.0,
+                        self.cc[mi + 1],
+                    );
+                    let period = (t0min_f as f64 + xv).abs() / fs;
+                    if cci > JIT_MIN_CC {
+                        avg_period += period;
+                        n_periods += 1.0;
+                        if self.last_t0 > 0.0 {
+                            jit += (self.last_t0 - period).abs();
+                            n_local += 1.0;
+                        }
+                        self.last_t0 = period;
+                        avg_amp += (a0 + a1) / 2.0;
+                        avg_amp_diff += ad;
+                    }
+                } else {
+                    start += t0f;
+                }
+                if start < to_read0 - 1 {
+                    last_period = start;
                 }
             }
-            if best_c < JIT_MIN_CC || best_t == 0 {
-                break;
-            }
-            // refine with parabolic interpolation of the correlation
-            let mut tf = best_t as f64;
-            if best_t > lo && best_t < hi {
-                let cm = Self::ncc(frame, p, best_t - 1);
-                let cp = Self::ncc(frame, p, best_t + 1);
-                let d = cm - 2.0 * best_c + cp;
-                if d < 0.0 {
-                    tf += 0.5 * (cm - cp) / d;
-                }
-            }
-            let seg = &frame[p..p + best_t];
-            let (mut mn, mut mx) = (f32::MAX, f32::MIN);
-            for &v in seg {
-                mn = mn.min(v);
-                mx = mx.max(v);
-            }
-            periods[np] = tf;
-            amps[np] = (mx - mn) as f64;
-            np += 1;
-            t_prev = tf;
-            p += best_t;
+            self.last_mis = to_read0 - last_period;
+        } else {
+            last_period = to_read0;
+            self.last_mis = 0;
+            self.last_t0 = 0.0;
+            self.last_jitter = 0.0;
+            self.last_shimmer = 0.0;
         }
-        if np == 0 {
-            return self.reset_and_zero();
+        self.last_idx += last_period;
+        let _ = tf;
+        let voiced = f0 > 0.0;
+        let jitter = if n_periods > 0.0 && n_local > 0.0 && voiced {
+            self.last_jitter = (jit / n_local) / (avg_period / n_periods);
+            self.last_jitter.min(1.0)
+        } else if n_periods == 0.0 && voiced {
+            self.last_jitter.min(1.0)
+        } else {
+            0.0
+        };
+        if n_periods > 0.0 && voiced {
+            self.last_shimmer = if avg_amp > 0.0 { avg_amp_diff / avg_amp } else { 0.0 };
         }
-        let mut dj = 0.0;
-        let mut ds = 0.0;
-        let mut nd = 0usize;
-        let mut sum_t = 0.0;
-        let mut last_t = self.prev_t;
-        let mut last_a = self.prev_a;
-        for i in 0..np {
-            sum_t += periods[i];
-            if last_t > 0.0 && last_a > 0.0 && amps[i] > 0.0 {
-                dj += (periods[i] - last_t).abs();
-                ds += (20.0 * (amps[i] / last_a).log10()).abs();
-                nd += 1;
+        let shimmer = if voiced {
+            let s = self.last_shimmer.min(1.0) + 1.0;
+            if s > 10e-50 {
+                20.0 * s.log10()
+            } else {
+                -1000.0
             }
-            last_t = periods[i];
-            last_a = amps[i];
-        }
-        self.prev_t = last_t;
-        self.prev_a = last_a;
-        if nd == 0 {
-            return (0.0, 0.0);
-        }
-        let mean_t = sum_t / np as f64;
-        ((dj / nd as f64 / mean_t) as f32, (ds / nd as f64) as f32)
+        } else {
+            0.0
+        };
+        (jitter as f32, shimmer as f32)
     }
 }
 

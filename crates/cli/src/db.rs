@@ -1,0 +1,203 @@
+//! `ggflow db build | add | info`: the gesture database.
+
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::Arc;
+
+use clap::{Args, Subcommand};
+use ggflow_core::{AtomicFile, GraphFile};
+use ggflow_executors::batch::{run_batch, ClusterConfig, Status, WorkItem};
+use ggflow_motion::db::Database;
+
+use crate::run::{file_processor, install_interrupt, list_inputs};
+
+/// The graph `db build` and `db add` run on every take (overridable with `--graph`).
+const BUILD_GRAPH: &str = include_str!("../../../graphs/build-db.ron");
+
+#[derive(Subcommand)]
+pub enum DbCommand {
+    /// Build a database from BVH takes (files or directories).
+    Build(BuildArgs),
+    /// Add takes to an existing database (cost proportional to what is added).
+    Add(AddArgs),
+    /// Counts, strokes per minute and per-parameter statistics (Table 6.1's shape).
+    Info(InfoArgs),
+}
+
+#[derive(Args)]
+pub struct TakeOptions {
+    /// Speaker of the takes (default: the name of each file's directory).
+    #[arg(long)]
+    speaker: Option<String>,
+    /// Wrist speed: `l1` (thesis Eq. 6.1) or `euclidean`.
+    #[arg(long, default_value = "l1")]
+    speed: String,
+    /// Worker threads.
+    #[arg(short, long, default_value_t = 2)]
+    workers: usize,
+    /// The per-take graph (default: the built-in graphs/build-db.ron).
+    #[arg(long)]
+    graph: Option<PathBuf>,
+}
+
+#[derive(Args)]
+pub struct BuildArgs {
+    /// BVH files or directories of them.
+    #[arg(required = true)]
+    corpus: Vec<PathBuf>,
+    /// The database to write (safetensors).
+    #[arg(short, long)]
+    output: PathBuf,
+    #[command(flatten)]
+    options: TakeOptions,
+}
+
+#[derive(Args)]
+pub struct AddArgs {
+    /// The database to extend (rewritten in place, atomically).
+    db: PathBuf,
+    /// BVH files or directories of them.
+    #[arg(required = true)]
+    files: Vec<PathBuf>,
+    #[command(flatten)]
+    options: TakeOptions,
+}
+
+#[derive(Args)]
+pub struct InfoArgs {
+    db: PathBuf,
+    /// Print as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn db(command: DbCommand) -> ExitCode {
+    let result = match command {
+        DbCommand::Build(a) => build(&a.corpus, &a.output, Database::new(), &a.options),
+        DbCommand::Add(a) => match Database::load(&a.db) {
+            Ok(existing) => build(&a.files, &a.db, existing, &a.options),
+            Err(e) => Err(e.to_string()),
+        },
+        DbCommand::Info(a) => info(&a.db, a.json),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn bvh_files(paths: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
+    let mut files = Vec::new();
+    for p in paths {
+        if p.is_dir() {
+            let (found, _) = list_inputs(p, &["bvh"]).map_err(|e| format!("{}: {e}", p.display()))?;
+            files.extend(found);
+        } else if p.is_file() {
+            files.push(p.clone());
+        } else {
+            return Err(format!("{}: no such file or directory", p.display()));
+        }
+    }
+    Ok(files)
+}
+
+/// Builds every take into its own one-take database (in parallel), then adds them to `db`.
+fn build(paths: &[PathBuf], output: &Path, mut db: Database, options: &TakeOptions) -> Result<ExitCode, String> {
+    let files = bvh_files(paths)?;
+    if files.is_empty() {
+        return Err("no BVH files given".into());
+    }
+    let (name, text) = match &options.graph {
+        Some(g) => (g.display().to_string(), std::fs::read_to_string(g).map_err(|e| format!("{}: {e}", g.display()))?),
+        None => ("graphs/build-db.ron".to_string(), BUILD_GRAPH.to_string()),
+    };
+    let graph = GraphFile::parse(&name, &text).map_err(|errs| errs.iter().map(ToString::to_string).collect::<Vec<_>>().join("\n"))?;
+    let scratch = tempfile::tempdir().map_err(|e| format!("cannot create a temporary directory: {e}"))?;
+    let items: Vec<WorkItem> = files
+        .iter()
+        .enumerate()
+        .map(|(i, f)| {
+            let speaker = options.speaker.clone().unwrap_or_else(|| {
+                f.parent().and_then(|p| p.file_name()).map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "speaker".into())
+            });
+            WorkItem {
+                index: i as u64,
+                input: f.clone(),
+                output: scratch.path().join(format!("{i}.safetensors")),
+                args: vec![("speaker".into(), speaker)],
+            }
+        })
+        .collect();
+    let given: BTreeMap<String, String> = [("speed".to_string(), options.speed.clone())].into();
+    let process = file_processor(graph, Arc::new(ggflow::registry()), given, install_interrupt());
+    let cluster = ClusterConfig { workers: options.workers.max(1), processes: None };
+    let summary = run_batch(items.clone(), &cluster, process)?;
+    let mut added = 0;
+    for outcome in &summary.outcomes {
+        if outcome.status != Status::Done {
+            continue;
+        }
+        let take = Database::load(&outcome.output).map_err(|e| e.to_string())?;
+        added += take.len();
+        db.merge(take);
+    }
+    let bytes = db.to_bytes().map_err(|e| e.to_string())?;
+    let mut file = AtomicFile::create(output).map_err(|e| e.to_string())?;
+    file.writer().write_all(&bytes).map_err(|e| format!("{}: {e}", output.display()))?;
+    file.commit().map_err(|e| e.to_string())?;
+    let failed = summary.failed();
+    for o in summary.outcomes.iter().filter(|o| matches!(o.status, Status::Failed(_))) {
+        eprintln!("failed: {}", o.input.display());
+    }
+    let minutes = summary.media_seconds() / 60.0;
+    eprintln!(
+        "{}: {} takes done, {failed} failed; {added} strokes from {:.1} min of motion in {:.2} s ({:.0}× real time); database now {} strokes",
+        output.display(),
+        summary.done(),
+        minutes,
+        summary.wall_seconds,
+        summary.media_seconds() / summary.wall_seconds.max(1e-9),
+        db.len()
+    );
+    Ok(if failed > 0 { ExitCode::FAILURE } else { ExitCode::SUCCESS })
+}
+
+fn info(path: &Path, json: bool) -> Result<ExitCode, String> {
+    let db = Database::load(path).map_err(|e| e.to_string())?;
+    let info = db.info();
+    if json {
+        println!("{}", serde_json::to_string_pretty(&info).map_err(|e| e.to_string())?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    println!(
+        "{}: {} strokes in {} takes, {:.2} min of motion, {:.1} strokes/min",
+        path.display(),
+        info.strokes,
+        info.takes,
+        info.minutes,
+        info.strokes_per_minute
+    );
+    let skeletons: Vec<String> = info.skeletons.iter().map(|(k, v)| format!("{k} ({v})")).collect();
+    println!("skeletons: {}", skeletons.join(", "));
+    let value = serde_json::to_value(&info).map_err(|e| e.to_string())?;
+    if let Some(takes) = value.get("per_take").and_then(|t| t.as_array()) {
+        for t in takes {
+            println!("  take {}: {} strokes/min", t["name"].as_str().unwrap_or("?"), t["strokes_per_minute"].as_f64().map_or("?".into(), |v| format!("{v:.1}")));
+        }
+    }
+    println!("{:<22} {:>16} {:>16}", "parameter (mean ± sd)", "left", "right");
+    for (name, stats) in &info.params {
+        let cell = |v: &serde_json::Value| match (v.get("mean").and_then(|m| m.as_f64()), v.get("sd").and_then(|m| m.as_f64())) {
+            (Some(m), Some(s)) => format!("{m:.3} ± {s:.3}"),
+            _ => "n/a".to_string(),
+        };
+        let s = serde_json::to_value(stats).map_err(|e| e.to_string())?;
+        println!("{:<22} {:>16} {:>16}", name, cell(&s["left"]), cell(&s["right"]));
+    }
+    Ok(ExitCode::SUCCESS)
+}

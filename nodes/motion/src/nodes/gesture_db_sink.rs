@@ -1,0 +1,176 @@
+//! `gesture_db_sink`: turns a take's motion into gesture strokes with their five parameters per
+//! hand and writes them as a one-take gesture database (safetensors + JSON metadata).
+//! `ggflow db build` runs it on every file of a corpus and merges the takes.
+
+use std::io::Write;
+
+use ggflow_core::{
+    AtomicFile, BuildContext, ElementType, Emitter, Item, Micros, Node, NodeError, NodeKind, Payload, PortSpec, Ports,
+    Rate,
+};
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+
+use crate::db::{strokes_from_take, BuildConfig, Database, StrokeSource, TakeInfo};
+use crate::params::SpeedNorm;
+use crate::segment::SegmenterParams;
+use crate::skeleton::{detect, SkeletonMap};
+use crate::Bvh;
+
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(default, deny_unknown_fields)]
+pub struct GestureDbSinkParams {
+    /// The database file to write (usually `"$output"`).
+    pub path: String,
+    /// The take's name; empty = the input file's stem (argument `input`).
+    pub take: String,
+    /// Source file of the take, used for its default name (usually `"$input"`).
+    pub source: String,
+    /// The speaker the take belongs to.
+    pub speaker: String,
+    /// A skeleton map file (RON); empty = detect among the built-in maps.
+    pub skeleton_map: String,
+    /// Wrist speed measure: `l1` (|Δx|+|Δy|+|Δz|, the thesis's Eq. 6.1) or `euclidean`.
+    pub speed: String,
+    /// Kinematic segmenter settings.
+    pub segmenter: SegmenterParams,
+    /// A label file (CSV `start,end,label`, seconds) whose `stroke` rows give the strokes
+    /// instead of the segmenter; empty = segment.
+    pub labels: String,
+}
+
+impl Default for GestureDbSinkParams {
+    fn default() -> Self {
+        GestureDbSinkParams {
+            path: String::new(),
+            take: String::new(),
+            source: String::new(),
+            speaker: "speaker".into(),
+            skeleton_map: String::new(),
+            speed: "l1".into(),
+            segmenter: SegmenterParams::default(),
+            labels: String::new(),
+        }
+    }
+}
+
+pub struct GestureDbSink {
+    params: GestureDbSinkParams,
+    maps: Vec<SkeletonMap>,
+    file: Option<AtomicFile>,
+    hierarchy: Option<std::sync::Arc<str>>,
+    fps: f64,
+    motion: Vec<f64>,
+    frames: usize,
+}
+
+fn read_stroke_labels(path: &str) -> Result<Vec<(f64, f64)>, NodeError> {
+    let text = std::fs::read_to_string(path).map_err(|e| NodeError::io(path, e))?;
+    let mut out = Vec::new();
+    for (n, line) in text.lines().enumerate() {
+        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+        if fields.len() < 3 || line.trim().is_empty() {
+            continue;
+        }
+        let (Ok(start), Ok(end)) = (fields[0].parse::<f64>(), fields[1].parse::<f64>()) else {
+            if n == 0 {
+                continue; // header
+            }
+            return Err(NodeError::input(format!("{path}:{}: expected `start,end,label` in seconds", n + 1)));
+        };
+        if fields[2].eq_ignore_ascii_case("stroke") {
+            if end <= start {
+                return Err(NodeError::input(format!("{path}:{}: the stroke ends before it starts", n + 1)));
+            }
+            out.push((start, end));
+        }
+    }
+    Ok(out)
+}
+
+impl NodeKind for GestureDbSink {
+    type Params = GestureDbSinkParams;
+    const KIND: &'static str = "gesture_db_sink";
+    const DOC: &'static str = "Segments a take into strokes, computes the five gesture parameters per hand, writes a gesture database.";
+    const OUTPUT_EXTENSION: Option<&'static str> = Some("safetensors");
+
+    fn ports(_: &Self::Params) -> Ports {
+        Ports {
+            inputs: vec![PortSpec::new("motion", ElementType::Motion, Rate::AsInput, "the take's frames")],
+            outputs: vec![],
+        }
+    }
+
+    fn latency(_: &Self::Params) -> Micros {
+        0
+    }
+
+    fn check(params: &Self::Params) -> Vec<(&'static str, String)> {
+        if matches!(params.speed.as_str(), "l1" | "euclidean") {
+            Vec::new()
+        } else {
+            vec![("speed", format!("`{}`: use `l1` or `euclidean`", params.speed))]
+        }
+    }
+
+    fn build(params: Self::Params, _: &BuildContext) -> Result<Self, NodeError> {
+        let maps = if params.skeleton_map.is_empty() {
+            SkeletonMap::builtin()
+        } else {
+            vec![SkeletonMap::load(&params.skeleton_map).map_err(NodeError::other)?]
+        };
+        let file = AtomicFile::create(&params.path)?;
+        Ok(GestureDbSink { params, maps, file: Some(file), hierarchy: None, fps: 0.0, motion: Vec::new(), frames: 0 })
+    }
+}
+
+impl Node for GestureDbSink {
+    fn on_item(&mut self, _: usize, item: Item, _: &mut Emitter) -> Result<(), NodeError> {
+        let Payload::Motion(frame) = item.payload else { return Ok(()) };
+        match &self.hierarchy {
+            None => {
+                self.hierarchy = Some(frame.skeleton.clone());
+                self.fps = frame.fps;
+            }
+            Some(h) if **h != *frame.skeleton => return Err(NodeError::input("the skeleton changed mid-take")),
+            Some(_) => {}
+        }
+        self.motion.extend_from_slice(&frame.channels);
+        self.frames += 1;
+        Ok(())
+    }
+
+    fn finish(&mut self, _: &mut Emitter) -> Result<(), NodeError> {
+        let Some(hierarchy) = &self.hierarchy else { return Err(NodeError::input("the take has no frames")) };
+        let source = if self.params.source.is_empty() { "<stream>" } else { &self.params.source };
+        let frame_time = 1.0 / self.fps;
+        let mut bvh = Bvh::parse(&format!("{hierarchy}MOTION\nFrames: 0\nFrame Time: {frame_time}\n"), source)
+            .map_err(NodeError::other)?;
+        bvh.num_frames = self.frames;
+        bvh.motion = std::mem::take(&mut self.motion);
+        let (map, _) = detect(&bvh, &self.maps).map_err(NodeError::other)?;
+        let mut cfg = BuildConfig::new();
+        if self.params.speed == "euclidean" {
+            cfg.params.speed = SpeedNorm::Euclidean;
+        }
+        cfg.source = if self.params.labels.is_empty() {
+            StrokeSource::Segment(self.params.segmenter)
+        } else {
+            StrokeSource::Labels(read_stroke_labels(&self.params.labels)?)
+        };
+        let name = if self.params.take.is_empty() {
+            std::path::Path::new(source).file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()
+        } else {
+            self.params.take.clone()
+        };
+        let take = strokes_from_take(&bvh, &TakeInfo { name, speaker: self.params.speaker.clone() }, map, &cfg)
+            .map_err(NodeError::other)?;
+        let bytes = Database::from_takes([take]).to_bytes().map_err(NodeError::other)?;
+        if let Some(mut file) = self.file.take() {
+            let path = file.path().to_path_buf();
+            file.writer().write_all(&bytes).map_err(|e| NodeError::io(&path, e))?;
+            file.commit()?;
+        }
+        Ok(())
+    }
+}
