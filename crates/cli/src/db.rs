@@ -91,12 +91,20 @@ pub fn db(command: DbCommand) -> ExitCode {
     }
 }
 
+/// The BVH files among `paths`, searching directories recursively (sorted per directory).
 fn bvh_files(paths: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
     let mut files = Vec::new();
     for p in paths {
         if p.is_dir() {
             let (found, _) = list_inputs(p, &["bvh"]).map_err(|e| format!("{}: {e}", p.display()))?;
             files.extend(found);
+            let mut subdirs: Vec<PathBuf> = std::fs::read_dir(p)
+                .map_err(|e| format!("{}: {e}", p.display()))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|e| e.is_dir())
+                .collect();
+            subdirs.sort();
+            files.extend(bvh_files(&subdirs)?);
         } else if p.is_file() {
             files.push(p.clone());
         } else {

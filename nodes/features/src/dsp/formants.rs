@@ -156,12 +156,12 @@ pub fn poly_roots_aberth(c: &[f64], roots: &mut [Complex<f64>], max_iter: usize)
                 return false;
             }
             roots[k] = z - corr;
-            let m = corr.norm();
+            let m = corr.norm_sqr();
             if m > max_corr {
                 max_corr = m;
             }
         }
-        if max_corr < 1e-10 {
+        if max_corr < 1e-20 {
             return true;
         }
     }

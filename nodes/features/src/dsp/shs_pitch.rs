@@ -128,7 +128,7 @@ impl Spectrum60 {
             return;
         }
         for (m, c) in self.mag.iter_mut().zip(self.output.iter()) {
-            *m = c.norm();
+            *m = (c.re * c.re + c.im * c.im).sqrt();
         }
     }
 }
@@ -281,10 +281,8 @@ impl ShsPitch {
             for i in 1..nmax {
                 let lo = pm[i - 1] + 3;
                 let hi = pm[i] as isize - 3;
-                let mut j = lo as isize;
-                while j <= hi {
-                    a[j as usize] = 0.0;
-                    j += 1;
+                if hi >= lo as isize {
+                    a[lo..=hi as usize].fill(0.0);
                 }
             }
         }
@@ -337,8 +335,8 @@ impl ShsPitch {
         let mut scale = COMPRESSION;
         for &shift in &self.shifts {
             if shift < n {
-                for j in shift..n {
-                    ss[j - shift] += inp[j] * scale;
+                for (d, &v) in ss[..n - shift].iter_mut().zip(inp[shift..].iter()) {
+                    *d += v * scale;
                 }
             }
             scale *= COMPRESSION;
