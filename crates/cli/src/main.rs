@@ -1,6 +1,7 @@
 //! `ggflow`: run, validate and inspect node graphs.
 
 mod db;
+mod features;
 mod run;
 mod validate;
 mod nodes;
@@ -26,6 +27,8 @@ enum Command {
     Validate(ValidateArgs),
     /// List the registered node kinds, or show one.
     Nodes(NodesArgs),
+    /// Speech features as openSMILE-style CSV: egemaps, gemaps, mfcc, mel, f0.
+    Features(features::FeaturesArgs),
     /// The gesture database: build, add, info.
     #[command(subcommand)]
     Db(db::DbCommand),
@@ -128,5 +131,6 @@ fn main() -> ExitCode {
         Command::Validate(args) => validate::validate(args),
         Command::Nodes(args) => nodes::nodes(args),
         Command::Db(command) => db::db(command),
+        Command::Features(args) => features::features(args),
     }
 }

@@ -18,7 +18,8 @@ fn describe(factory: &dyn NodeFactory, json: bool) -> Result<String, String> {
         let value = serde_json::json!({
             "kind": d.kind, "family": d.family, "doc": d.doc,
             "inputs": ports(&configured.ports.inputs), "outputs": ports(&configured.ports.outputs),
-            "params": d.params, "latency_ms": configured.latency as f64 / 1000.0,
+            "params": d.params,
+            "latency_ms": (configured.latency != ggflow_core::END).then(|| configured.latency as f64 / 1000.0),
             "output_extension": d.output_extension, "input_extensions": d.input_extensions,
         });
         return Ok(value.to_string());
@@ -46,7 +47,7 @@ fn describe(factory: &dyn NodeFactory, json: bool) -> Result<String, String> {
             s.push_str(&format!("    {:<12} {}{range} = {} — {}\n", p.name, p.ty, p.default, p.doc));
         }
     }
-    s.push_str(&format!("  latency: {:.1} ms (default parameters)\n", configured.latency as f64 / 1000.0));
+    s.push_str(&format!("  latency: {} (default parameters)\n", crate::validate::latency_text(configured.latency)));
     Ok(s)
 }
 

@@ -167,11 +167,11 @@ fn run_batch_command(
             return ExitCode::FAILURE;
         }
     };
-    for path in &skipped {
-        eprintln!("skipped: {} (not a {} file)", path.display(), extensions.join("/"));
-    }
     let is_main = args.process.unwrap_or(0) == 0;
     if is_main {
+        for path in &skipped {
+            eprintln!("skipped: {} (not a {} file)", path.display(), extensions.join("/"));
+        }
         for o in &summary.outcomes {
             if let Status::Failed(_) = &o.status {
                 eprintln!("failed: {}", o.input.display());
@@ -179,7 +179,7 @@ fn run_batch_command(
         }
         let rt = summary.media_seconds() / summary.wall_seconds.max(1e-9);
         eprintln!(
-            "summary: {} done, {} failed, {} skipped; {:.1} s of audio in {:.2} s ({:.0}× real time, {} worker{})",
+            "summary: {} done, {} failed, {} skipped; {:.1} s of audio in {:.2} s ({:.0}× real time, {} worker{}{})",
             summary.done(),
             summary.failed(),
             skipped.len() + summary.skipped(),
@@ -187,7 +187,8 @@ fn run_batch_command(
             summary.wall_seconds,
             rt,
             cluster.workers,
-            if cluster.workers == 1 { "" } else { "s" }
+            if cluster.workers == 1 { "" } else { "s" },
+            cluster.processes.as_ref().map(|(n, _, _)| format!(" × {n} processes")).unwrap_or_default()
         );
     }
     if summary.failed() > 0 {

@@ -47,23 +47,23 @@ fn pearson(x: &[f64], y: &[f64]) -> f64 {
     sxy / (sxx * syy).sqrt()
 }
 
-/// Minimum r per column reached on every 16 kHz file (regression guard, not the targets).
+/// Minimum r per column required on every 16 kHz file (achieved minimum minus a margin).
 const MIN_R: [f64; 15] = [
     0.99, // F0semitone
-    0.35, // jitterLocal
-    0.60, // shimmerLocaldB
+    0.95, // jitterLocal
+    0.95, // shimmerLocaldB
     0.99, // HNRdBACF
     0.99, // H1-H2
-    0.85, // H1-A3
-    0.25, // F1frequency
-    0.25, // F1bandwidth
-    0.97, // F1amplitude
-    0.10, // F2frequency
-    0.30, // F2bandwidth
-    0.97, // F2amplitude
-    0.20, // F3frequency
-    0.0,  // F3bandwidth
-    0.97, // F3amplitude
+    0.99, // H1-A3
+    0.98, // F1frequency
+    0.95, // F1bandwidth
+    0.98, // F1amplitude
+    0.98, // F2frequency
+    0.75, // F2bandwidth
+    0.98, // F2amplitude
+    0.98, // F3frequency
+    0.85, // F3bandwidth
+    0.98, // F3amplitude
 ];
 
 #[test]
@@ -110,8 +110,8 @@ fn agrees_with_opensmile_egemaps() {
             }
         }
         let voicing = agree as f64 / n.max(1) as f64;
-        if voicing < 0.98 {
-            failures.push(format!("{stem}: voicing agreement {voicing:.3} < 0.98"));
+        if voicing < 0.99 {
+            failures.push(format!("{stem}: voicing agreement {voicing:.3} < 0.99"));
         }
         let mut line = format!("{stem:44} voicing={voicing:.3}");
         for (c, (name, ours)) in cols.iter().enumerate() {

@@ -1,9 +1,14 @@
 //! Harmonics-based voice quality after openSMILE 2.6 `cHarmonics` (eGeMAPSv02 settings):
 //! HNR from the autocorrelation of the 60 ms Gaussian-windowed frame (inverse FFT of the power
 //! spectrum; lag `floor(fs/F0)` refined to the closest ACF peak, `10·log10(r[T0]/(r[0]-r[T0]))`),
-//! harmonic peaks of the magnitude spectrum near `k·F0`, `H1-H2` and `H1-A3` in dB
-//! (H1 = first harmonic, A3 = strongest harmonic within ±20 % of F3), and the formant amplitudes
-//! `F{1,2,3}amplitudeLogRelF0` (strongest harmonic within ±20 % of the formant, dB re H1).
+//! harmonic peaks of the magnitude spectrum near `k·F0` (levels in dB relative to the first
+//! peak), `H1-H2` and `H1-A3`, and the formant amplitudes `F{1,2,3}amplitudeLogRelF0`
+//! (strongest harmonic within ±20 % of the formant, dB re the first peak).
+//! openSMILE parses "H1"/"H2" as indices 1 and 2 of its 0-based harmonic array, so its
+//! `H1-H2` is really the level difference of the 2nd and 3rd harmonic peaks and `H1-A3` that of
+//! the 2nd harmonic and the F3 amplitude; this module reproduces that exactly.
+
+#![allow(clippy::needless_range_loop)]
 
 use crate::dsp::shs_pitch::{quad_from_3pts, FFT60, FS, NBINS60};
 use realfft::{ComplexToReal, RealFftPlanner};

@@ -465,7 +465,7 @@ pub(crate) fn interpolate_sinc(y: &[f64], x: f64, max_depth: usize) -> f64 {
 ///
 /// Praat maximises the sinc interpolant by Brent's method on `[ixmid-1, ixmid+1]` (tolerance
 /// ≈ 1.5e-8·x). Here Newton's method on the same interpolant (analytic first and second
-/// derivatives, one pass each) reaches the same maximum to < 1e-9 samples in 2–3 passes;
+/// derivatives, one pass each) reaches the same maximum to ~1e-8 samples in about 2 passes;
 /// Brent is the fallback when Newton misbehaves.
 fn improve_maximum(y: &[f64], ixmid: usize, depth: usize) -> (f64, f64) {
     let n = y.len();
@@ -491,8 +491,9 @@ fn improve_maximum(y: &[f64], ixmid: usize, depth: usize) -> (f64, f64) {
         if !(xn > lo && xn < hi) {
             break;
         }
-        if step.abs() < 1e-5 {
-            // Quadratic convergence: xn is within ~1e-10 of the maximum; Taylor for the value.
+        if step.abs() < 1e-3 {
+            // Quadratic convergence: after a step this small xn is within ~1e-8 samples of the
+            // maximum (Praat's Brent tolerance is ~1e-5); Taylor for the value.
             return (xn, v + 0.5 * d1 * step);
         }
         x = xn;

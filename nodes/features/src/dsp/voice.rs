@@ -7,11 +7,13 @@
 //!
 //! Components: [`crate::dsp::shs_pitch`] (SHS candidates + Viterbi smoothing, energy gate
 //! RMS > 0.001 on the Gaussian 60 ms frame), [`crate::dsp::formants`] (LPC formants),
-//! [`crate::dsp::harmonics`] (HNR, H1-H2, H1-A3, formant amplitudes) and a period-level
-//! jitter/shimmer estimator in this module. `_sma3nz` = 3-frame moving average over the
+//! [`crate::dsp::harmonics`] (HNR, H1-H2, H1-A3, formant amplitudes) and
+//! [`JitterShimmer`] (openSMILE `cPitchJitter`, waveform period matching) in this module. `_sma3nz` = 3-frame moving average over the
 //! non-zero values (0 stays 0), as openSMILE's `cContourSmoother` with `noZeroSma = 1`.
 //! As in openSMILE's LLD output, formant frequencies/bandwidths are reported on every frame,
 //! formant amplitudes are -201 on unvoiced frames, the other columns 0.
+
+#![allow(clippy::needless_range_loop)]
 
 use crate::dsp::formants::{FormantLpc, Formants, FRAME20};
 use crate::dsp::harmonics::Harmonics;

@@ -1,0 +1,76 @@
+//! `ggflow features IN.wav --set egemaps|gemaps|mfcc|mel|f0 -o OUT.csv`: openSMILE-style LLD CSVs,
+//! a thin command over the same graphs (`graphs/<set>.ron`) and nodes.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Args, ValueEnum};
+use ggflow_core::{resolve, ArgValues, GraphFile};
+use ggflow_executors::inline::run_inline;
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum FeatureSet {
+    /// eGeMAPSv02 low-level descriptors (25 columns).
+    Egemaps,
+    /// GeMAPSv01b low-level descriptors (18 columns).
+    Gemaps,
+    /// 26 MFCCs.
+    Mfcc,
+    /// 27 log-mel bands.
+    Mel,
+    /// F0 in Hz by Praat's autocorrelation method (0 = unvoiced).
+    F0,
+}
+
+impl FeatureSet {
+    fn graph(self) -> (&'static str, &'static str) {
+        match self {
+            FeatureSet::Egemaps => ("graphs/egemaps.ron", include_str!("../../../graphs/egemaps.ron")),
+            FeatureSet::Gemaps => ("graphs/gemaps.ron", include_str!("../../../graphs/gemaps.ron")),
+            FeatureSet::Mfcc => ("graphs/mfcc.ron", include_str!("../../../graphs/mfcc.ron")),
+            FeatureSet::Mel => ("graphs/mel.ron", include_str!("../../../graphs/mel.ron")),
+            FeatureSet::F0 => ("graphs/f0.ron", include_str!("../../../graphs/f0.ron")),
+        }
+    }
+}
+
+#[derive(Args)]
+pub struct FeaturesArgs {
+    /// The WAV file.
+    input: PathBuf,
+    /// Which descriptors.
+    #[arg(long, value_enum, default_value = "egemaps")]
+    set: FeatureSet,
+    /// The CSV to write (`frameTime` = frame start in seconds, then the columns).
+    #[arg(short, long)]
+    output: PathBuf,
+}
+
+pub fn features(args: FeaturesArgs) -> ExitCode {
+    let (name, text) = args.set.graph();
+    let result = GraphFile::parse(name, text).and_then(|graph| {
+        let given: BTreeMap<String, String> = [
+            ("input".to_string(), args.input.display().to_string()),
+            ("output".to_string(), args.output.display().to_string()),
+        ]
+        .into();
+        resolve(&graph, &ggflow::registry(), &ArgValues { given, allow_missing: false })
+    });
+    let graph = match result {
+        Ok(g) => g,
+        Err(errors) => {
+            for e in errors {
+                eprintln!("error: {e}");
+            }
+            return ExitCode::FAILURE;
+        }
+    };
+    match run_inline(&graph, None) {
+        Ok(_) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

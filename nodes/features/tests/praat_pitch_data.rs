@@ -1,0 +1,80 @@
+//! Praat pitch fidelity against `praat_f0.py` references (Praat via parselmouth) on every WAV
+//! of the shared data (16 and 48 kHz). Env `GGFLOW_DATA` (default /work/shared/data).
+use ggflow_features::dsp::praat_pitch::{PraatPitch, PraatPitchConfig};
+
+#[path = "../examples/common/wav.rs"]
+mod wav;
+use std::path::{Path, PathBuf};
+
+fn data_dir() -> PathBuf {
+    PathBuf::from(std::env::var("GGFLOW_DATA").unwrap_or_else(|_| "/work/shared/data".into()))
+}
+
+fn wavs(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    for sub in ["speech", "paired"] {
+        let mut stack = vec![dir.join(sub)];
+        while let Some(d) = stack.pop() {
+            let Ok(rd) = std::fs::read_dir(&d) else { continue };
+            for e in rd.flatten() {
+                let p = e.path();
+                if p.is_dir() {
+                    stack.push(p);
+                } else if p.extension().is_some_and(|x| x == "wav") {
+                    out.push(p);
+                }
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+fn read_csv(path: &Path) -> Option<(Vec<String>, Vec<Vec<f64>>)> {
+    let text = std::fs::read_to_string(path).ok()?;
+    let mut lines = text.lines();
+    let header: Vec<String> = lines.next()?.split(',').map(String::from).collect();
+    let rows = lines.map(|l| l.split(',').map(|v| v.parse().unwrap_or(f64::NAN)).collect()).collect();
+    Some((header, rows))
+}
+
+
+#[test]
+fn praat_pitch_matches_praat_on_every_wav() {
+    let dir = data_dir();
+    let refdir = dir.join("../reference/expected");
+    if !dir.is_dir() || !refdir.is_dir() {
+        eprintln!("skipping: no data at {} (set GGFLOW_DATA)", dir.display());
+        return;
+    }
+    let mut checked = 0;
+    for w in wavs(&dir) {
+        let stem = w.file_stem().and_then(|s| s.to_str()).unwrap_or_default().to_string();
+        let Some((_, rows)) = read_csv(&refdir.join(format!("{stem}.praat_f0.csv"))) else { continue };
+        let Ok((x, sr)) = wav::read_mono(&w.to_string_lossy()) else {
+            eprintln!("skipping unreadable {}", w.display());
+            continue;
+        };
+        let mut p = PraatPitch::new(sr as f64, PraatPitchConfig::default()).expect("pitch");
+        let tr = p.compute(&x);
+        assert_eq!(tr.f0.len(), rows.len(), "{stem}: frame count");
+        let (mut agree, mut both, mut gross, mut max_err) = (0usize, 0usize, 0usize, 0.0f64);
+        for (i, r) in rows.iter().enumerate() {
+            assert!((tr.times[i] - r[0]).abs() < 1e-4, "{stem}: frame time {} vs {}", tr.times[i], r[0]);
+            let (a, b) = (tr.f0[i], r[1]);
+            agree += usize::from((a > 0.0) == (b > 0.0));
+            if a > 0.0 && b > 0.0 {
+                both += 1;
+                gross += usize::from((a - b).abs() > 0.2 * b);
+                max_err = max_err.max((a - b).abs());
+            }
+        }
+        let va = agree as f64 / rows.len() as f64;
+        let gpe = gross as f64 / both.max(1) as f64;
+        eprintln!("{stem:45} voicing agreement {va:.4}  GPE {gpe:.4}  max |Δf| {max_err:.4} Hz ({both} voiced)");
+        assert!(va >= 0.995, "{stem}: voicing agreement {va}");
+        assert!(gpe <= 0.001, "{stem}: GPE {gpe}");
+        checked += 1;
+    }
+    eprintln!("checked {checked} files");
+}

@@ -1,0 +1,107 @@
+//! Fidelity of the eGeMAPS spectral LLDs against openSMILE 2.6 reference CSVs, on every 16 kHz
+//! WAV of the shared data (env `GGFLOW_DATA`, default /work/shared/data; the references are
+//! in `../reference/expected` beside it). Skips with a message when the data is absent.
+use ggflow_features::dsp::gemaps::{compute_features, FeatureSet, EGEMAPS_SPECTRAL_COLUMNS};
+use std::path::{Path, PathBuf};
+
+#[path = "../examples/common/wav.rs"]
+mod wav;
+
+/// Minimum Pearson r per column reached on every 16 kHz file (see the features report).
+const MIN_R: [(&str, f64); 10] = [
+    ("Loudness_sma3", 0.999),
+    ("alphaRatio_sma3", 0.93),
+    ("hammarbergIndex_sma3", 0.999),
+    ("slope0-500_sma3", 0.85),
+    ("slope500-1500_sma3", 0.76),
+    ("spectralFlux_sma3", 0.99),
+    ("mfcc1_sma3", 0.999),
+    ("mfcc2_sma3", 0.998),
+    ("mfcc3_sma3", 0.998),
+    ("mfcc4_sma3", 0.998),
+];
+
+pub fn data_dir() -> PathBuf {
+    PathBuf::from(std::env::var("GGFLOW_DATA").unwrap_or_else(|_| "/work/shared/data".into()))
+}
+
+pub fn wavs(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    for sub in ["speech", "paired"] {
+        let mut stack = vec![dir.join(sub)];
+        while let Some(d) = stack.pop() {
+            let Ok(rd) = std::fs::read_dir(&d) else { continue };
+            for e in rd.flatten() {
+                let p = e.path();
+                if p.is_dir() {
+                    stack.push(p);
+                } else if p.extension().is_some_and(|x| x == "wav") {
+                    out.push(p);
+                }
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+pub fn read_csv(path: &Path) -> Option<(Vec<String>, Vec<Vec<f64>>)> {
+    let text = std::fs::read_to_string(path).ok()?;
+    let mut lines = text.lines();
+    let header: Vec<String> = lines.next()?.split(',').map(String::from).collect();
+    let rows = lines.map(|l| l.split(',').map(|v| v.parse().unwrap_or(f64::NAN)).collect()).collect();
+    Some((header, rows))
+}
+
+pub fn pearson(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len()) as f64;
+    let ma = a.iter().sum::<f64>() / n;
+    let mb = b.iter().sum::<f64>() / n;
+    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
+    for (x, y) in a.iter().zip(b) {
+        sab += (x - ma) * (y - mb);
+        saa += (x - ma).powi(2);
+        sbb += (y - mb).powi(2);
+    }
+    sab / (saa * sbb).sqrt()
+}
+
+#[test]
+fn egemaps_spectral_matches_opensmile_on_16k_wavs() {
+    let dir = data_dir();
+    let refdir = dir.join("../reference/expected");
+    if !dir.is_dir() || !refdir.is_dir() {
+        eprintln!("skipping: no data at {} (set GGFLOW_DATA)", dir.display());
+        return;
+    }
+    let mut checked = 0;
+    let mut failures = Vec::new();
+    for w in wavs(&dir) {
+        let stem = w.file_stem().and_then(|s| s.to_str()).unwrap_or_default().to_string();
+        let Some((hdr, rows)) = read_csv(&refdir.join(format!("{stem}.egemaps.csv"))) else { continue };
+        let Ok((x, sr)) = wav::read_mono(&w.to_string_lossy()) else {
+            eprintln!("skipping unreadable {}", w.display());
+            continue;
+        };
+        if sr != 16000 {
+            continue;
+        }
+        let t = compute_features(&x, sr as f64, &[FeatureSet::Spectral]).expect("features");
+        // frameTime = k * 10 ms on both sides
+        let n = rows.len().min(t.times.len());
+        for (col, min_r) in MIN_R {
+            let ci = hdr.iter().position(|h| h == col).expect("reference column");
+            let ours: Vec<f64> = t.column(col).expect("our column")[..n].iter().map(|&v| v as f64).collect();
+            let theirs: Vec<f64> = rows[..n].iter().map(|r| r[ci]).collect();
+            let r = pearson(&ours, &theirs);
+            eprintln!("{stem:45} {col:22} r={r:.4}");
+            if !(r >= min_r) {
+                failures.push(format!("{stem} {col}: r={r:.4} < {min_r}"));
+            }
+        }
+        assert_eq!(t.columns.len(), EGEMAPS_SPECTRAL_COLUMNS.len());
+        checked += 1;
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
+    eprintln!("checked {checked} files");
+}
