@@ -196,7 +196,7 @@ fn an_interrupted_live_run_still_writes_a_complete_file() {
     write_wav(&wav, 3.0, 16000, 150.0);
     let out = dir.path().join("out.csv");
     let registry = ggflow::registry();
-    let graph = GraphFile::load(&root().join("graphs/features.ron")).unwrap();
+    let graph = GraphFile::load(&root().join("graphs/energy.ron")).unwrap();
     let given = [("input".to_string(), wav.display().to_string()), ("output".to_string(), out.display().to_string())].into();
     let resolved = resolve(&graph, &registry, &ArgValues { given, allow_missing: false }).unwrap();
     let stop = Arc::new(AtomicBool::new(false));
@@ -225,8 +225,9 @@ fn features_graph_on_real_speech_and_the_librivox_corpus() {
         ggflow().args(["run", "-q", "graphs/features.ron", "-i"]).arg(data.join("speech/arctic/arctic_a0007.wav")).arg("-o").arg(&out).status().unwrap();
     assert!(status.success());
     let text = std::fs::read_to_string(&out).unwrap();
-    // 4.0 s at a 10 ms step with 25 ms frames.
-    assert!((395..=400).contains(&(text.lines().count() - 1)), "{} rows", text.lines().count() - 1);
+    // 4.0 s at a 10 ms step: 396 rows, as openSMILE writes.
+    assert_eq!(text.lines().count() - 1, 396);
+    assert!(text.starts_with("frameTime,Loudness_sma3,alphaRatio_sma3,"));
 
     let corpus = data.join("speech/librivox");
     let batch = dir.path().join("batch");

@@ -26,7 +26,7 @@ pub enum FeatureSet {
 impl FeatureSet {
     fn graph(self) -> (&'static str, &'static str) {
         match self {
-            FeatureSet::Egemaps => ("graphs/egemaps.ron", include_str!("../../../graphs/egemaps.ron")),
+            FeatureSet::Egemaps => ("graphs/features.ron", include_str!("../../../graphs/features.ron")),
             FeatureSet::Gemaps => ("graphs/gemaps.ron", include_str!("../../../graphs/gemaps.ron")),
             FeatureSet::Mfcc => ("graphs/mfcc.ron", include_str!("../../../graphs/mfcc.ron")),
             FeatureSet::Mel => ("graphs/mel.ron", include_str!("../../../graphs/mel.ron")),
