@@ -1,0 +1,175 @@
+//! Fidelity of the speech front end against openSMILE 2.6 and Praat on every WAV of the shared
+//! data (`GGFLOW_DATA`, default `../shared/data`; skipped with a reason when absent).
+//!
+//! Prints the table in docs/fidelity.md:
+//! `cargo test --release -p ggflow --test fidelity -- --nocapture`
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use ggflow_core::{resolve, ArgValues, GraphFile};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn data_dir() -> Option<PathBuf> {
+    let dir = std::env::var_os("GGFLOW_DATA").map(PathBuf::from).unwrap_or_else(|| root().join("../shared/data"));
+    if dir.join("speech").is_dir() {
+        Some(dir)
+    } else {
+        eprintln!("skipped: no shared data at {} (set GGFLOW_DATA)", dir.display());
+        None
+    }
+}
+
+struct Table {
+    times: Vec<f64>,
+    columns: BTreeMap<String, Vec<f64>>,
+}
+
+fn read_csv(path: &Path) -> Table {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut lines = text.lines();
+    let header: Vec<String> = lines.next().unwrap().split(',').map(str::to_string).collect();
+    let mut times = Vec::new();
+    let mut columns: BTreeMap<String, Vec<f64>> = header[1..].iter().map(|h| (h.clone(), Vec::new())).collect();
+    for line in lines {
+        let fields: Vec<f64> = line.split(',').map(|f| f.parse().unwrap()).collect();
+        times.push(fields[0]);
+        for (h, v) in header[1..].iter().zip(&fields[1..]) {
+            columns.get_mut(h).unwrap().push(*v);
+        }
+    }
+    Table { times, columns }
+}
+
+/// Row pairs (ours, reference) whose times agree within 5 ms.
+fn align(ours: &[f64], reference: &[f64]) -> Vec<(usize, usize)> {
+    let mut pairs = Vec::new();
+    let mut i = 0;
+    for (j, &t) in reference.iter().enumerate() {
+        while i + 1 < ours.len() && (ours[i + 1] - t).abs() <= (ours[i] - t).abs() {
+            i += 1;
+        }
+        if !ours.is_empty() && (ours[i] - t).abs() <= 0.005 + 1e-9 {
+            pairs.push((i, j));
+        }
+    }
+    pairs
+}
+
+fn pearson(x: &[f64], y: &[f64]) -> f64 {
+    let n = x.len() as f64;
+    let (mx, my) = (x.iter().sum::<f64>() / n, y.iter().sum::<f64>() / n);
+    let sxy: f64 = x.iter().zip(y).map(|(a, b)| (a - mx) * (b - my)).sum();
+    let sx = x.iter().map(|a| (a - mx).powi(2)).sum::<f64>().sqrt();
+    let sy = y.iter().map(|b| (b - my).powi(2)).sum::<f64>().sqrt();
+    sxy / (sx * sy)
+}
+
+fn run_graph(graph: &str, input: &Path, output: &Path) {
+    let graph = GraphFile::load(&root().join(graph)).unwrap();
+    let given = [("input".to_string(), input.display().to_string()), ("output".to_string(), output.display().to_string())].into();
+    let resolved = resolve(&graph, &ggflow::registry(), &ArgValues { given, allow_missing: false }).unwrap();
+    ggflow_executors::inline::run_inline(&resolved, None).unwrap_or_else(|e| panic!("{}: {e}", input.display()));
+}
+
+/// The floors per column (Pearson r against openSMILE).
+fn floor(column: &str) -> f64 {
+    let c = column.split('_').next().unwrap_or(column);
+    match c {
+        "Loudness" | "mfcc1" | "mfcc2" | "mfcc3" | "mfcc4" | "spectralFlux" | "alphaRatio" | "hammarbergIndex" | "slope0-500"
+        | "slope500-1500" | "F0semitoneFrom27.5Hz" => 0.95,
+        "F1frequency" | "F2frequency" | "F3frequency" | "HNRdBACF" | "logRelF0-H1-H2" | "logRelF0-H1-A3" => 0.80,
+        _ => 0.60,
+    }
+}
+
+fn wavs(data: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    let mut stack = vec![data.join("speech"), data.join("paired")];
+    while let Some(dir) = stack.pop() {
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let p = entry.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else if p.extension().is_some_and(|e| e == "wav") {
+                out.push(p);
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+#[test]
+fn egemaps_and_praat_f0_match_the_reference_tools_on_every_wav() {
+    let Some(data) = data_dir() else { return };
+    let expected = data.join("../reference/expected");
+    let dir = tempfile::tempdir().unwrap();
+    let mut failures = Vec::new();
+    let mut table: BTreeMap<String, BTreeMap<String, f64>> = BTreeMap::new();
+    let mut f0_rows = Vec::new();
+    for wav in wavs(&data) {
+        let stem = wav.file_stem().unwrap().to_string_lossy().into_owned();
+        for (graph, set) in [("graphs/features.ron", "egemaps"), ("graphs/gemaps.ron", "gemaps")] {
+            let ours_path = dir.path().join(format!("{stem}.{set}.csv"));
+            run_graph(graph, &wav, &ours_path);
+            let ours = read_csv(&ours_path);
+            let reference = read_csv(&expected.join(format!("{stem}.{set}.csv")));
+            let pairs = align(&ours.times, &reference.times);
+            assert!(pairs.len() + 2 >= reference.times.len(), "{stem} {set}: {} of {} rows aligned", pairs.len(), reference.times.len());
+            for (column, ref_values) in &reference.columns {
+                let Some(our_values) = ours.columns.get(column) else {
+                    failures.push(format!("{stem} {set}: column {column} missing"));
+                    continue;
+                };
+                let nz = column.ends_with("nz");
+                let (x, y): (Vec<f64>, Vec<f64>) = pairs
+                    .iter()
+                    .map(|&(i, j)| (our_values[i], ref_values[j]))
+                    .filter(|(a, b)| !nz || (*a != 0.0 && *b != 0.0))
+                    .unzip();
+                if x.len() < 10 {
+                    continue;
+                }
+                let r = pearson(&x, &y);
+                if set == "egemaps" {
+                    table.entry(column.clone()).or_default().insert(stem.clone(), r);
+                }
+                if !(r >= floor(column)) {
+                    failures.push(format!("{stem} {set} {column}: r = {r:.4} < {}", floor(column)));
+                }
+            }
+        }
+        // F0 against Praat: voicing agreement and gross pitch errors.
+        let f0_path = dir.path().join(format!("{stem}.f0.csv"));
+        run_graph("graphs/f0.ron", &wav, &f0_path);
+        let ours = read_csv(&f0_path);
+        let praat = read_csv(&expected.join(format!("{stem}.praat_f0.csv")));
+        let pairs = align(&ours.times, &praat.times);
+        let (a, b) = (&ours.columns["F0_Hz"], &praat.columns["f0_hz"]);
+        let agree = pairs.iter().filter(|&&(i, j)| (a[i] > 0.0) == (b[j] > 0.0)).count() as f64 / pairs.len() as f64;
+        let both: Vec<(f64, f64)> = pairs.iter().map(|&(i, j)| (a[i], b[j])).filter(|(x, y)| *x > 0.0 && *y > 0.0).collect();
+        let gross = both.iter().filter(|(x, y)| (x - y).abs() > 0.2 * y).count() as f64 / both.len().max(1) as f64;
+        if agree < 0.90 || gross > 0.02 {
+            failures.push(format!("{stem} f0: voicing agreement {agree:.3}, gross errors {:.2} %", gross * 100.0));
+        }
+        f0_rows.push((stem, agree, gross));
+    }
+    let stems: Vec<String> = f0_rows.iter().map(|r| r.0.clone()).collect();
+    println!("| column (Pearson r vs openSMILE) | {} |", stems.join(" | "));
+    println!("|---|{}", "---|".repeat(stems.len()));
+    for (column, per_file) in &table {
+        let cells: Vec<String> = stems.iter().map(|s| per_file.get(s).map_or("–".into(), |r| format!("{r:.3}"))).collect();
+        println!("| {column} | {} |", cells.join(" | "));
+    }
+    println!();
+    println!("| file | F0 voicing agreement vs Praat | gross pitch errors (>20 %) |");
+    println!("|---|---|---|");
+    for (stem, agree, gross) in &f0_rows {
+        println!("| {stem} | {agree:.3} | {:.2} % |", gross * 100.0);
+    }
+    assert!(failures.is_empty(), "below the fidelity targets:\n{}", failures.join("\n"));
+}
