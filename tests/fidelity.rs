@@ -173,3 +173,41 @@ fn egemaps_and_praat_f0_match_the_reference_tools_on_every_wav() {
     }
     assert!(failures.is_empty(), "below the fidelity targets:\n{}", failures.join("\n"));
 }
+
+/// 44.1 kHz stereo speech gives the same features as the same speech at 16 kHz mono (fixture,
+/// no shared data needed).
+#[test]
+fn a_44k_stereo_copy_gives_the_same_features_as_16k_mono() {
+    let dir = tempfile::tempdir().unwrap();
+    let mono = root().join("tests/fixtures/arctic_a0007.wav");
+    let (samples, info, _) = ggflow_audio::decode_file_mono(&mono, 16000).unwrap();
+    assert_eq!(info.sample_rate, 16000);
+    let up = ggflow_audio::Resampler::resample_all(16000, 44100, &samples).unwrap();
+    let stereo = dir.path().join("stereo44k.wav");
+    let spec = hound::WavSpec { channels: 2, sample_rate: 44100, bits_per_sample: 16, sample_format: hound::SampleFormat::Int };
+    let mut w = hound::WavWriter::create(&stereo, spec).unwrap();
+    for &x in &up {
+        let v = (x.clamp(-1.0, 1.0) * 32767.0).round() as i16;
+        w.write_sample(v).unwrap();
+        w.write_sample(v).unwrap();
+    }
+    w.finalize().unwrap();
+    let (a, b) = (dir.path().join("mono.csv"), dir.path().join("stereo.csv"));
+    run_graph("graphs/features.ron", &mono, &a);
+    run_graph("graphs/features.ron", &stereo, &b);
+    let (ta, tb) = (read_csv(&a), read_csv(&b));
+    let pairs = align(&ta.times, &tb.times);
+    assert!(pairs.len() + 2 >= ta.times.len());
+    let mut failures = Vec::new();
+    for (column, x_all) in &ta.columns {
+        let y_all = &tb.columns[column];
+        let nz = column.ends_with("nz");
+        let (x, y): (Vec<f64>, Vec<f64>) =
+            pairs.iter().map(|&(i, j)| (x_all[i], y_all[j])).filter(|(p, q)| !nz || (*p != 0.0 && *q != 0.0)).unzip();
+        let r = pearson(&x, &y);
+        if !(r >= floor(column)) {
+            failures.push(format!("{column}: r = {r:.4}"));
+        }
+    }
+    assert!(failures.is_empty(), "44.1 kHz stereo differs from 16 kHz mono:\n{}", failures.join("\n"));
+}
