@@ -2,6 +2,7 @@
 
 mod db;
 mod features;
+mod phases;
 mod run;
 mod validate;
 mod nodes;
@@ -29,6 +30,10 @@ enum Command {
     Nodes(NodesArgs),
     /// Speech features as openSMILE-style CSV: egemaps, gemaps, mfcc, mel, f0.
     Features(features::FeaturesArgs),
+    /// Gesture phases of a take (kinematic segmenter or a learned model), scored against labels.
+    Segment(phases::SegmentArgs),
+    /// Train the learned phase classifier from labelled motion.
+    TrainPhases(phases::TrainPhasesArgs),
     /// The gesture database: build, add, info.
     #[command(subcommand)]
     Db(db::DbCommand),
@@ -132,5 +137,7 @@ fn main() -> ExitCode {
         Command::Nodes(args) => nodes::nodes(args),
         Command::Db(command) => db::db(command),
         Command::Features(args) => features::features(args),
+        Command::Segment(args) => phases::segment_command(args),
+        Command::TrainPhases(args) => phases::train_phases(args),
     }
 }

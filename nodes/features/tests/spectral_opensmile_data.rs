@@ -10,7 +10,7 @@ mod wav;
 /// Minimum Pearson r per column reached on every 16 kHz file (see the features report).
 const MIN_R: [(&str, f64); 10] = [
     ("Loudness_sma3", 0.999),
-    ("alphaRatio_sma3", 0.93),
+    ("alphaRatio_sma3", 0.999),
     ("hammarbergIndex_sma3", 0.999),
     ("slope0-500_sma3", 0.85),
     ("slope500-1500_sma3", 0.76),

@@ -10,10 +10,13 @@
 //!
 //! Data: `$GGFLOW_DATA/phases/uci/raw` (default `/work/shared/data`). Options (for
 //! exploring; the defaults are the reported configuration): `--epochs N`, `--hidden N`,
-//! `--dense N`, `--seed N`, `--lr X`, `--dropout X`, `--velocities-only`, `--no-per-sequence`,
+//! `--dense N`, `--seed N`, `--lr X`, `--dropout X`, `--velocities-only`, `--no-per-sequence`, `--thesis-features` (velocities only),
 //! `--class-weighting`, `--scale-augment X`, `--mirror`, `--train-hop N`, `--wd X`,
-//! `--tasks stroke|four`, `--json` (also print the scores as JSON),
+//! `--tasks stroke|four`, `--speeds`, `--acc`, `--smooth N`, `--ensemble N`, `--within`
+//! (a1, a2 → a3 and b1 → b3), `--json` (also print the scores as JSON),
 //! `--verbose`.
+
+#![allow(clippy::field_reassign_with_default)]
 
 use ggflow_phases::labels::read_uci_raw;
 use ggflow_phases::{train, FScores, FeatureConfig, LabelledSequence, Task, TrainConfig};
@@ -21,6 +24,10 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
+    // the matrices are small: one thread avoids candle's thread start-up/spin cost
+    if std::env::var_os("RAYON_NUM_THREADS").is_none() {
+        std::env::set_var("RAYON_NUM_THREADS", "1");
+    }
     let root = std::env::var("GGFLOW_DATA").unwrap_or_else(|_| "/work/shared/data".into());
     let dir = PathBuf::from(root).join("phases/uci/raw");
     if !dir.is_dir() {
@@ -31,7 +38,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let val = |k: &str| args.iter().position(|a| a == k).and_then(|i| args.get(i + 1)).cloned();
     let flag = |k: &str| args.iter().any(|a| a == k);
     let mut base = TrainConfig::default();
-    base.features = FeatureConfig { velocities: true, positions: true, speeds: false, per_sequence: true };
+    if flag("--thesis-features") {
+        base.features = FeatureConfig::thesis();
+    }
     if flag("--velocities-only") {
         base.features.positions = false;
     }
@@ -62,6 +71,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         base.scale_augment = v.parse()?;
     }
     base.mirror_augment = flag("--mirror");
+    base.features.speeds = flag("--speeds");
+    base.features.accelerations = flag("--acc");
+    if let Some(v) = val("--smooth") {
+        base.features.smooth = v.parse()?;
+    }
+    let ensemble: u64 = val("--ensemble").map(|v| v.parse()).transpose()?.unwrap_or(1);
     if let Some(v) = val("--train-hop") {
         base.train_hop = v.parse()?;
     }
@@ -76,21 +91,44 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let load = |names: &[&str]| -> Result<Vec<LabelledSequence>, ggflow_phases::PhasesError> {
         names.iter().map(|n| read_uci_raw(dir.join(format!("{n}_raw.csv")))).collect()
     };
-    let a = load(&["a1", "a2", "a3"])?;
-    let b = load(&["b1", "b3"])?;
+    let (a, b, names) = if flag("--within") {
+        // within-user check: a1, a2 → a3 and b1 → b3
+        (load(&["a1", "a2"])?, load(&["a3"])?, ["A12->A3", "B1->B3"])
+    } else {
+        (load(&["a1", "a2", "a3"])?, load(&["b1", "b3"])?, ["A->B", "B->A"])
+    };
+    let (b1, b3) = if flag("--within") { (load(&["b1"])?, load(&["b3"])?) } else { (b.clone(), a.clone()) };
     println!("config: {}", serde_json::to_string(&base)?);
     let t_all = Instant::now();
     let mut table: Vec<(String, Task, FScores)> = Vec::new();
-    for (dname, tr, te) in [("A->B", &a, &b), ("B->A", &b, &a)] {
+    for (dname, tr, te) in [(names[0], &a, &b), (names[1], &b1, &b3)] {
         for &task in &tasks {
             let cfg = TrainConfig { task, ..base.clone() };
             let t0 = Instant::now();
-            let model = train(tr, &cfg)?;
+            let models = (0..ensemble)
+                .map(|k| train(tr, &TrainConfig { seed: cfg.seed + 1000 * k, ..cfg.clone() }))
+                .collect::<Result<Vec<_>, _>>()?;
             let mut truth = Vec::new();
             let mut pred = Vec::new();
             for s in te {
                 truth.extend(task.labels(&s.labels));
-                pred.extend(model.predict(&s.seq)?);
+                // mean class probabilities of the ensemble (one model by default)
+                let mut acc: Vec<Vec<f32>> = Vec::new();
+                for m in &models {
+                    let p = m.predict_proba(&s.seq)?;
+                    if acc.is_empty() {
+                        acc = p;
+                    } else {
+                        for (r, q) in acc.iter_mut().zip(&p) {
+                            r.iter_mut().zip(q).for_each(|(x, y)| *x += y);
+                        }
+                    }
+                }
+                let classes = task.classes();
+                pred.extend(acc.iter().map(|r| {
+                    let best = r.iter().enumerate().fold((0, f32::MIN), |b, (i, &v)| if v > b.1 { (i, v) } else { b }).0;
+                    classes[best].to_string()
+                }));
             }
             let f = FScores::compute(&truth, &pred)?;
             eprintln!("{dname} {task:?}: trained+scored in {:.1} s", t0.elapsed().as_secs_f64());

@@ -19,6 +19,9 @@ pub enum PhasesError {
     /// A phase label that no known phase name matches.
     #[error("{file}:{line}: unknown gesture phase label {label:?}")]
     UnknownPhase { file: String, line: usize, label: String },
+    /// An interval (1-based `index` in its file) whose label no known phase name matches.
+    #[error("{file}: interval {index}: unknown gesture phase label {label:?}")]
+    UnknownIntervalPhase { file: String, index: usize, label: String },
     /// Input that is well-formed but unusable (empty, mismatched lengths, wrong joints...).
     #[error("{0}")]
     Invalid(String),

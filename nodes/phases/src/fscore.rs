@@ -68,11 +68,7 @@ impl FScores {
     }
 
     /// Scores of several (truth, prediction) pairs pooled frame-wise (their concatenation).
-    pub fn compute_many<S: AsRef<str>, T: AsRef<str>>(pairs: &[(Vec<S>, Vec<T>)]) -> Result<FScores>
-    where
-        S: Clone,
-        T: Clone,
-    {
+    pub fn compute_many<S: AsRef<str> + Clone, T: AsRef<str> + Clone>(pairs: &[(Vec<S>, Vec<T>)]) -> Result<FScores> {
         let mut a: Vec<S> = Vec::new();
         let mut b: Vec<T> = Vec::new();
         for (t, p) in pairs {

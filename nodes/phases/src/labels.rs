@@ -145,6 +145,35 @@ pub fn write_interval_csv(intervals: &[Interval]) -> String {
     s
 }
 
+/// Reads interval labels by file extension: `.eaf` → the ELAN tier `tier` (or, when `None`,
+/// the only tier with annotations; several → error listing them); anything else → interval
+/// CSV ([`read_interval_csv`]).
+pub fn read_intervals(path: impl AsRef<Path>, tier: Option<&str>) -> Result<Vec<Interval>> {
+    let path = path.as_ref();
+    let is_eaf = path.extension().map(|e| e.eq_ignore_ascii_case("eaf")).unwrap_or(false);
+    if !is_eaf {
+        return read_interval_csv(path);
+    }
+    let doc = read_elan(path)?;
+    let file = path.display().to_string();
+    match tier {
+        Some(t) => doc.tier(t).map(|t| t.intervals.clone()).ok_or_else(|| {
+            let ids: Vec<&str> = doc.tiers.iter().map(|t| t.id.as_str()).collect();
+            PhasesError::Invalid(format!("{file}: no tier {t:?} (tiers: {ids:?})"))
+        }),
+        None => {
+            let full: Vec<&Tier> = doc.tiers.iter().filter(|t| !t.intervals.is_empty()).collect();
+            match full.as_slice() {
+                [one] => Ok(one.intervals.clone()),
+                _ => {
+                    let ids: Vec<&str> = full.iter().map(|t| t.id.as_str()).collect();
+                    Err(PhasesError::Invalid(format!("{file}: name the tier to use (tiers with annotations: {ids:?})")))
+                }
+            }
+        }
+    }
+}
+
 // ------------------------------------------------------------------ frames
 
 /// Per-frame labels at `fps` for `num_frames` frames: frame `i` (time `i / fps`) gets the label
@@ -182,7 +211,7 @@ pub fn frames_to_intervals<S: AsRef<str>>(labels: &[S], fps: f64) -> Vec<Interva
 }
 
 /// Parses interval labels into phases; unknown labels are an error naming `source` and the
-/// interval's (1-based) index as line.
+/// interval's (1-based) index.
 pub fn intervals_to_phases(intervals: &[Interval], source: &str) -> Result<Vec<(f64, f64, Phase)>> {
     intervals
         .iter()
@@ -190,7 +219,7 @@ pub fn intervals_to_phases(intervals: &[Interval], source: &str) -> Result<Vec<(
         .map(|(i, iv)| {
             Phase::parse(&iv.label)
                 .map(|p| (iv.start, iv.end, p))
-                .ok_or_else(|| PhasesError::UnknownPhase { file: source.into(), line: i + 1, label: iv.label.clone() })
+                .ok_or_else(|| PhasesError::UnknownIntervalPhase { file: source.into(), index: i + 1, label: iv.label.clone() })
         })
         .collect()
 }
@@ -409,7 +438,8 @@ pub fn parse_elan(text: &str, source: &str) -> Result<ElanDoc> {
         Align { ts1: String, ts2: String, line: usize },
         Ref { target: String, line: usize },
     }
-    let mut tiers: Vec<(String, Vec<(String, Ann, String)>)> = Vec::new();
+    type Anns = Vec<(String, Ann, String)>;
+    let mut tiers: Vec<(String, Anns)> = Vec::new();
     let mut current: Option<(String, Ann)> = None;
     let mut in_value = false;
     let mut value = String::new();

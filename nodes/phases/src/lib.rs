@@ -17,7 +17,7 @@ pub use error::{PhasesError, Result};
 pub use fscore::FScores;
 pub use labels::{Interval, Phase};
 pub use model::{train, FeatureConfig, PhaseModel, Task, TrainConfig, TrainReport};
-pub use sequence::{LabelledSequence, Sequence};
+pub use sequence::{labelled_bvh, LabelledSequence, Sequence};
 
 #[cfg(test)]
 mod tests;

@@ -4,6 +4,8 @@
 //! Trained with AdamW; seeded (own RNG for init, dropout, shuffling), so runs reproduce.
 //! Weights, feature normalisation and configuration are stored in one safetensors file.
 
+#![allow(clippy::needless_range_loop)]
+
 use crate::error::{PhasesError, Result};
 use crate::labels::Phase;
 use crate::rng::Rng;
@@ -71,14 +73,28 @@ pub struct FeatureConfig {
     pub positions: bool,
     /// Speed (velocity magnitude) of every joint.
     pub speeds: bool,
+    /// Half-width (frames at the model rate) of a moving average applied to positions before
+    /// features are taken; 0 = none (thesis).
+    pub smooth: usize,
+    /// xyz accelerations of every joint (difference of velocities).
+    pub accelerations: bool,
     /// Standardise each feature per sequence (mean 0, std 1 over the sequence) before the
     /// model's stored normalisation: removes speaker/body-size scale differences.
     pub per_sequence: bool,
 }
 
 impl Default for FeatureConfig {
+    /// Velocities + body-relative positions, standardised per sequence: the best of the
+    /// variants tried on the UCI cross-user experiment (see the `uci_experiment` example).
     fn default() -> Self {
-        FeatureConfig { velocities: true, positions: false, speeds: false, per_sequence: false }
+        FeatureConfig { velocities: true, positions: true, speeds: false, smooth: 0, accelerations: false, per_sequence: true }
+    }
+}
+
+impl FeatureConfig {
+    /// The thesis input: xyz velocities only.
+    pub fn thesis() -> FeatureConfig {
+        FeatureConfig { velocities: true, positions: false, speeds: false, smooth: 0, accelerations: false, per_sequence: false }
     }
 }
 
@@ -126,10 +142,10 @@ impl Default for TrainConfig {
             window: 100,
             train_hop: 10,
             features: FeatureConfig::default(),
-            dense: 64,
-            hidden: 64,
+            dense: 32,
+            hidden: 32,
             dropout: 0.2,
-            epochs: 30,
+            epochs: 10,
             batch_size: 16,
             learning_rate: 3e-3,
             weight_decay: 1e-2,
@@ -188,7 +204,34 @@ pub struct PhaseModel {
 fn raw_features(seq: &Sequence, fc: &FeatureConfig, fps: f64) -> (Vec<f32>, usize) {
     let n = seq.num_frames();
     let nj = seq.num_joints();
-    let f = nj * (3 * fc.velocities as usize + 3 * fc.positions as usize + fc.speeds as usize);
+    let smoothed;
+    let seq = if fc.smooth > 0 && n > 0 {
+        let k = fc.smooth;
+        let mut out = seq.clone();
+        for t in 0..n {
+            let (a, b) = (t.saturating_sub(k), (t + k).min(n - 1));
+            for j in 0..nj {
+                let mut acc = [0f32; 3];
+                for u in a..=b {
+                    let p = seq.get(u, j);
+                    acc[0] += p[0];
+                    acc[1] += p[1];
+                    acc[2] += p[2];
+                }
+                let m = (b - a + 1) as f32;
+                out.positions[t * nj + j] = [acc[0] / m, acc[1] / m, acc[2] / m];
+            }
+        }
+        smoothed = out;
+        &smoothed
+    } else {
+        seq
+    };
+    let f = nj
+        * (3 * fc.velocities as usize
+            + 3 * fc.positions as usize
+            + fc.speeds as usize
+            + 3 * fc.accelerations as usize);
     let mut out = Vec::with_capacity(n * f);
     let fps = fps as f32;
     for t in 0..n {
@@ -205,6 +248,19 @@ fn raw_features(seq: &Sequence, fc: &FeatureConfig, fps: f64) -> (Vec<f32>, usiz
         if fc.positions {
             for j in 0..nj {
                 out.extend_from_slice(&seq.get(t, j));
+            }
+        }
+        if fc.accelerations {
+            // v_t - v_{t-1} = x_t - 2 x_{t-1} + x_{t-2}
+            let (p0, p1, p2) = (t.saturating_sub(2).min(n - 1), t.saturating_sub(1).min(n - 1), t);
+            for j in 0..nj {
+                let (a0, a1, a2) = (seq.get(p0, j), seq.get(p1, j), seq.get(p2, j));
+                let ff = fps * fps;
+                out.extend_from_slice(&[
+                    (a2[0] - 2.0 * a1[0] + a0[0]) * ff,
+                    (a2[1] - 2.0 * a1[1] + a0[1]) * ff,
+                    (a2[2] - 2.0 * a1[2] + a0[2]) * ff,
+                ]);
             }
         }
         if fc.speeds {
@@ -412,6 +468,14 @@ pub fn train(data: &[LabelledSequence], config: &TrainConfig) -> Result<PhaseMod
             )));
         }
         ls.seq.validate()?;
+        if ls.labels.len() != ls.seq.num_frames() {
+            return Err(PhasesError::Invalid(format!(
+                "train: sequence {} has {} labels for {} frames",
+                ls.seq.name,
+                ls.labels.len(),
+                ls.seq.num_frames()
+            )));
+        }
         let r = ls.resample(config.fps);
         if r.seq.num_frames() < 2 {
             continue;
@@ -766,7 +830,7 @@ impl PhaseModel {
         }
         let mean = read("norm.mean", &[meta.feature_dim])?;
         let std = read("norm.std", &[meta.feature_dim])?;
-        if std.iter().any(|s| !(*s > 0.0)) {
+        if std.iter().any(|s| !s.is_finite() || *s <= 0.0) {
             return Err(merr("norm.std holds non-positive values".into()));
         }
         Ok(PhaseModel { meta, params, mean, std, train_report: None })

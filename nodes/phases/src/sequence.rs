@@ -61,7 +61,7 @@ impl Sequence {
                 self.num_joints()
             ));
         }
-        if self.times.windows(2).any(|w| !(w[1] > w[0])) || self.times.iter().any(|t| !t.is_finite()) {
+        if self.times.iter().any(|t| !t.is_finite()) || self.times.windows(2).any(|w| w[1] <= w[0]) {
             return bad("frame times are not strictly increasing".into());
         }
         if self.positions.iter().any(|p| p.iter().any(|v| !v.is_finite())) {
@@ -74,12 +74,13 @@ impl Sequence {
     /// last. Returns the new sequence (times start at the original first time).
     pub fn resample(&self, fps: f64) -> Sequence {
         let nj = self.num_joints();
-        let n = self.num_frames();
-        if n == 0 || fps <= 0.0 {
+        // tolerate inconsistent public fields: use the frames both vectors cover
+        let n = self.num_frames().min(self.positions.len() / nj.max(1));
+        if n == 0 || nj == 0 || !(fps > 0.0 && fps.is_finite()) {
             return Sequence { times: vec![], positions: vec![], ..self.clone() };
         }
         let t0 = self.times[0];
-        let m = ((self.duration() * fps + 1e-9).floor() as usize) + 1;
+        let m = (((self.times[n - 1] - t0) * fps + 1e-9).floor().max(0.0) as usize) + 1;
         let mut times = Vec::with_capacity(m);
         let mut pos = Vec::with_capacity(m * nj);
         let mut k = 0usize;
@@ -167,6 +168,14 @@ impl Sequence {
     }
 }
 
+/// A BVH take with phase labels from an interval file (`.eaf` tier or `start,end,label` CSV,
+/// see [`crate::labels::read_intervals`]); frames outside all intervals are `Phase::None`.
+pub fn labelled_bvh(bvh: impl AsRef<Path>, labels: impl AsRef<Path>, tier: Option<&str>) -> Result<LabelledSequence> {
+    let seq = Sequence::from_bvh(bvh)?;
+    let ivs = crate::labels::read_intervals(labels.as_ref(), tier)?;
+    crate::labels::label_sequence(seq, &ivs, &labels.as_ref().display().to_string())
+}
+
 /// A sequence with one phase label per frame.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LabelledSequence {
@@ -191,7 +200,8 @@ impl LabelledSequence {
     /// Resampled to `fps` (positions linearly, labels nearest in time).
     pub fn resample(&self, fps: f64) -> LabelledSequence {
         let seq = self.seq.resample(fps);
-        let labels = seq.times.iter().map(|&t| self.labels[self.seq.nearest_frame(t)]).collect();
+        let labels =
+            seq.times.iter().map(|&t| self.labels.get(self.seq.nearest_frame(t)).copied().unwrap_or(Phase::None)).collect();
         LabelledSequence { seq, labels }
     }
 

@@ -140,6 +140,9 @@ fn elan_real_file() {
         assert_eq!(a.label, b.label);
     }
     assert!(doc.tier("min").is_some());
+    assert_eq!(read_intervals(&p, Some("gesture_id")).expect("tier").len(), csv.len());
+    assert!(read_intervals(&p, None).is_err()); // two tiers with annotations
+    assert!(read_intervals(&p, Some("nope")).is_err());
 }
 
 #[test]
@@ -317,4 +320,22 @@ fn train_rejects_mixed_joints() {
     b.seq.joint_names = vec!["x".into(), "y".into()];
     assert!(train(&[a, b], &tiny(Task::Stroke)).is_err());
     assert!(train(&[], &tiny(Task::Stroke)).is_err());
+}
+
+#[test]
+fn bvh_arm_joints() {
+    let Some(d) = data_dir() else { return };
+    let p = d.join("motion/genea2023/sample1.bvh");
+    if !p.is_file() {
+        eprintln!("skipping: {} absent", p.display());
+        return;
+    }
+    let s = Sequence::from_bvh(&p).expect("bvh");
+    eprintln!("{}: {} frames, joints {:?}", s.name, s.num_frames(), s.joint_names);
+    assert!(s.num_frames() > 100);
+    assert!(s.joint_names.iter().any(|n| n == "left_wrist") && s.joint_names.iter().any(|n| n == "right_elbow"));
+    // an untrained-shape check: labels from an interval CSV line up with the frames
+    let ivs = vec![Interval { start: 1.0, end: 2.0, label: "stroke".into() }];
+    let ls = label_sequence(s, &ivs, "mem.csv").expect("label");
+    assert_eq!(ls.labels.iter().filter(|p| **p == Phase::Stroke).count(), 30);
 }

@@ -10,8 +10,8 @@
 //! - `mfcc1..4`: HTK mel filterbank (26 bands, 20–8000 Hz, power), ln, DCT-II, lifter 22
 //!   (r ≥ 0.998, MAE ≈ 0.2).
 //! - `hammarbergIndex`: 10·log10(max power 0–2 kHz / max power 2–5 kHz) (exact).
-//! - `alphaRatio`: 10·log10(Σ power 1–5 kHz / Σ power 50–1000 Hz) — openSMILE's sign
-//!   (exact on loud frames; differs on near-silent frames).
+//! - `alphaRatio`: 10·log10(Σ power 1–5 kHz / Σ power 0–1000 Hz) — openSMILE's sign, and
+//!   its low band effectively starts at the DC bin (r ≥ 0.999).
 //! - `slope0-500`, `slope500-1500`: least-squares slope of the power spectrum in dB against Hz,
 //!   DC bin excluded (an approximation: r 0.58–0.97, see the crate report).
 //! - `spectralFlux`: L2 distance of consecutive magnitude spectra (r ≥ 0.99; scale differs).
@@ -22,8 +22,13 @@ use crate::dsp::mfcc::Mfcc;
 use crate::dsp::praat_pitch::{PraatPitch, PraatPitchConfig};
 use crate::dsp::spectral::{alpha_ratio, band_slope, hammarberg_index, SpectralFlux};
 use crate::dsp::spectrum::{next_pow2, Spectrum};
+use crate::dsp::voice::{voice_lld, VOICE_COLUMNS};
 use crate::dsp::window::{window_f32, WindowKind};
 use std::io::Write;
+
+/// Lower edge of alphaRatio's low band: openSMILE's CSVs match a band starting at the DC bin
+/// (r ≥ 0.999), not at the documented 50 Hz (r 0.94–0.98 on near-silent frames).
+const ALPHA_LO: f64 = 0.0;
 
 /// Column names of the eGeMAPS spectral LLDs produced by [`SpectralFrontEnd`], in order.
 pub const EGEMAPS_SPECTRAL_COLUMNS: [&str; 10] = [
@@ -49,8 +54,10 @@ pub const N_MFCC: usize = 26;
 pub enum FeatureError {
     #[error("invalid sample rate {0}")]
     SampleRate(f64),
-    #[error("unknown feature set {0:?} (known: mfcc, mel, f0, spectral)")]
+    #[error("unknown feature set {0:?} (known: mfcc, mel, f0, spectral, egemaps, gemaps)")]
     UnknownSet(String),
+    #[error("the voice LLDs (egemaps, gemaps sets) need 16 kHz input, got {0} Hz: resample first")]
+    VoiceNeeds16k(f64),
     #[error("pitch: {0}")]
     Pitch(String),
 }
@@ -160,7 +167,7 @@ impl SpectralFrontEnd {
         let bh = self.bin_hz;
         let e = &mut out.egemaps;
         e[0] = self.loud.compute(&self.pow);
-        e[1] = -alpha_ratio(&self.pow, bh, (50.0, 1000.0), (1000.0, 5000.0));
+        e[1] = -alpha_ratio(&self.pow, bh, (ALPHA_LO, 1000.0), (1000.0, 5000.0));
         e[2] = hammarberg_index(&self.pow, bh, (0.0, 2000.0), (2000.0, 5000.0));
         e[3] = band_slope(&self.db, bh, bh, 500.0);
         e[4] = band_slope(&self.db, bh, 500.0, 1500.0);
@@ -200,7 +207,34 @@ pub enum FeatureSet {
     F0,
     /// The eGeMAPS spectral LLDs ([`EGEMAPS_SPECTRAL_COLUMNS`]).
     Spectral,
+    /// All 25 eGeMAPSv02 LLDs in openSMILE's column order: the spectral ones plus the voice
+    /// ones of [`crate::dsp::voice::voice_lld`] (16 kHz input only).
+    Egemaps,
+    /// The 18 GeMAPSv01b LLDs in openSMILE's column order (16 kHz input only).
+    Gemaps,
 }
+
+/// GeMAPSv01b's columns (a subset of eGeMAPSv02's), in openSMILE's order.
+pub const GEMAPS_COLUMNS: [&str; 18] = [
+    "Loudness_sma3",
+    "alphaRatio_sma3",
+    "hammarbergIndex_sma3",
+    "slope0-500_sma3",
+    "slope500-1500_sma3",
+    "F0semitoneFrom27.5Hz_sma3nz",
+    "jitterLocal_sma3nz",
+    "shimmerLocaldB_sma3nz",
+    "HNRdBACF_sma3nz",
+    "logRelF0-H1-H2_sma3nz",
+    "logRelF0-H1-A3_sma3nz",
+    "F1frequency_sma3nz",
+    "F1bandwidth_sma3nz",
+    "F1amplitudeLogRelF0_sma3nz",
+    "F2frequency_sma3nz",
+    "F2amplitudeLogRelF0_sma3nz",
+    "F3frequency_sma3nz",
+    "F3amplitudeLogRelF0_sma3nz",
+];
 
 impl std::str::FromStr for FeatureSet {
     type Err = FeatureError;
@@ -209,7 +243,9 @@ impl std::str::FromStr for FeatureSet {
             "mfcc" => Ok(Self::Mfcc),
             "mel" | "logmel" => Ok(Self::Mel),
             "f0" | "pitch" | "praat" => Ok(Self::F0),
-            "spectral" | "egemaps-spectral" | "egemaps" => Ok(Self::Spectral),
+            "spectral" | "egemaps-spectral" => Ok(Self::Spectral),
+            "egemaps" | "egemapsv02" => Ok(Self::Egemaps),
+            "gemaps" | "gemapsv01b" => Ok(Self::Gemaps),
             _ => Err(FeatureError::UnknownSet(s.to_string())),
         }
     }
@@ -294,7 +330,27 @@ pub fn compute_features(samples: &[f32], sample_rate: f64, sets: &[FeatureSet]) 
     let (fl, hop) = (fe.frame_len(), fe.hop());
     let n = crate::dsp::window::frame_count(samples.len(), fl, hop);
     let mut columns: Vec<String> = Vec::new();
-    if want(FeatureSet::Spectral) {
+    let full: Option<Vec<&str>> = if want(FeatureSet::Egemaps) {
+        Some(EGEMAPS_SPECTRAL_COLUMNS.iter().chain(VOICE_COLUMNS.iter()).copied().collect())
+    } else if want(FeatureSet::Gemaps) {
+        Some(GEMAPS_COLUMNS.to_vec())
+    } else {
+        None
+    };
+    let voice = if full.is_some() {
+        if (sample_rate - 16000.0).abs() > 1e-6 {
+            return Err(FeatureError::VoiceNeeds16k(sample_rate));
+        }
+        Some(voice_lld(samples))
+    } else {
+        None
+    };
+    let n_full = full.as_ref().map_or(0, |f| f.len());
+    if let Some(f) = &full {
+        columns.extend(f.iter().map(|s| s.to_string()));
+    }
+    let spectral = want(FeatureSet::Spectral) && full.is_none();
+    if spectral {
         columns.extend(EGEMAPS_SPECTRAL_COLUMNS.iter().map(|s| s.to_string()));
     }
     if want(FeatureSet::Mfcc) {
@@ -308,18 +364,16 @@ pub fn compute_features(samples: &[f32], sample_rate: f64, sets: &[FeatureSet]) 
     }
     let nc = columns.len();
     let mut values = vec![0.0f32; n * nc];
-    let mut eg: Vec<[f32; 10]> = Vec::with_capacity(if want(FeatureSet::Spectral) { n } else { 0 });
+    let mut eg: Vec<[f32; 10]> = Vec::with_capacity(n);
     let mut fr = SpectralFrame::default();
-    let need_spec = want(FeatureSet::Spectral) || want(FeatureSet::Mfcc) || want(FeatureSet::Mel);
     for t in 0..n {
         let mut c = 0;
-        if need_spec {
-            let s = t * hop;
-            fe.process(&samples[s..(s + fl).min(samples.len())], &mut fr);
-        }
+        let s = t * hop;
+        fe.process(&samples[s..(s + fl).min(samples.len())], &mut fr);
         let row = &mut values[t * nc..(t + 1) * nc];
-        if want(FeatureSet::Spectral) {
-            eg.push(fr.egemaps);
+        eg.push(fr.egemaps);
+        c += n_full;
+        if spectral {
             c += 10;
         }
         if want(FeatureSet::Mfcc) {
@@ -335,11 +389,18 @@ pub fn compute_features(samples: &[f32], sample_rate: f64, sets: &[FeatureSet]) 
             row[c] = nearest(&tr.times, &tr.f0, centre) as f32;
         }
     }
-    if want(FeatureSet::Spectral) {
-        for j in 0..10 {
-            let col: Vec<f32> = eg.iter().map(|r| r[j]).collect();
-            for (t, v) in sma3(&col).into_iter().enumerate() {
-                values[t * nc + j] = v;
+    // Smoothed spectral columns and the voice columns, by name.
+    let smoothed: Vec<Vec<f32>> = (0..10).map(|j| sma3(&eg.iter().map(|r| r[j]).collect::<Vec<_>>())).collect();
+    for (ci, name) in columns.iter().enumerate() {
+        if let Some(j) = EGEMAPS_SPECTRAL_COLUMNS.iter().position(|c| c == name) {
+            for t in 0..n {
+                values[t * nc + ci] = smoothed[j][t];
+            }
+        } else if let Some(v) = &voice {
+            if let Some((_, col)) = v.columns().into_iter().find(|(c, _)| c == name) {
+                for t in 0..n {
+                    values[t * nc + ci] = col.get(t).copied().unwrap_or(0.0);
+                }
             }
         }
     }
@@ -384,6 +445,18 @@ mod tests {
         // 0.07 rad/sample = 178 Hz
         let v: Vec<f32> = f0.values.iter().copied().filter(|&v| v > 0.0).collect();
         assert!(!v.is_empty() && v.iter().all(|&f| (f - 178.25).abs() < 2.0), "{:?}", &v[..v.len().min(5)]);
+    }
+
+    #[test]
+    fn full_sets_have_opensmile_columns() {
+        let x: Vec<f32> = (0..16000).map(|i| (i as f32 * 0.07).sin() * 0.3).collect();
+        let e = compute_features(&x, 16000.0, &[FeatureSet::Egemaps]).unwrap();
+        assert_eq!(e.columns.len(), 25);
+        assert_eq!(e.columns[10], "F0semitoneFrom27.5Hz_sma3nz");
+        let g = compute_features(&x, 16000.0, &[FeatureSet::Gemaps]).unwrap();
+        assert_eq!(g.columns, GEMAPS_COLUMNS.iter().map(|s| s.to_string()).collect::<Vec<_>>());
+        assert!(g.values.iter().all(|v| v.is_finite()));
+        assert!(compute_features(&x, 48000.0, &[FeatureSet::Gemaps]).is_err());
     }
 
     #[test]

@@ -103,13 +103,13 @@ pub struct PraatPitch {
     nfft: usize,
     window: Vec<f64>,
     window_r: Vec<f64>,
-    fwd: Arc<dyn RealToComplex<f64>>,
-    inv: Arc<dyn ComplexToReal<f64>>,
-    frame: Vec<f64>,
-    spec: Vec<Complex<f64>>,
-    ac: Vec<f64>,
-    scratch_f: Vec<Complex<f64>>,
-    scratch_i: Vec<Complex<f64>>,
+    fwd: Arc<dyn RealToComplex<Ft>>,
+    inv: Arc<dyn ComplexToReal<Ft>>,
+    frame: Vec<Ft>,
+    spec: Vec<Complex<Ft>>,
+    ac: Vec<Ft>,
+    scratch_f: Vec<Complex<Ft>>,
+    scratch_i: Vec<Complex<Ft>>,
     /// r[lag + brent_ixmax], lag = -brent_ixmax..=brent_ixmax.
     r: Vec<f64>,
     imax: Vec<usize>,
@@ -120,6 +120,9 @@ impl std::fmt::Debug for PraatPitch {
         f.debug_struct("PraatPitch").field("cfg", &self.cfg).field("sample_rate", &self.sample_rate).finish()
     }
 }
+
+/// Sample type of the autocorrelation FFTs.
+type Ft = f32;
 
 const SINC70: usize = 70;
 const SINC700: usize = 700;
@@ -162,7 +165,7 @@ impl PraatPitch {
         }
         let brent_ixmax = (nsamp_window as f64 * interpolation_depth).floor() as usize;
 
-        let mut planner = RealFftPlanner::<f64>::new();
+        let mut planner = RealFftPlanner::<Ft>::new();
         let fwd = planner.plan_fft_forward(nfft);
         let inv = planner.plan_fft_inverse(nfft);
         let window: Vec<f64> = (1..=nsamp_window)
@@ -194,12 +197,12 @@ impl PraatPitch {
         };
         // Normalised autocorrelation of the window.
         for i in 0..nfft {
-            me.frame[i] = if i < nsamp_window { me.window[i] } else { 0.0 };
+            me.frame[i] = if i < nsamp_window { me.window[i] as Ft } else { 0.0 };
         }
         me.autocorrelate();
-        let r0 = me.ac[0];
+        let r0 = me.ac[0] as f64;
         for i in 0..nfft {
-            me.window_r[i] = if r0 != 0.0 { me.ac[i] / r0 } else { 0.0 };
+            me.window_r[i] = if r0 != 0.0 { me.ac[i] as f64 / r0 } else { 0.0 };
         }
         Ok(me)
     }
@@ -277,7 +280,7 @@ impl PraatPitch {
         mean /= 2.0 * np as f64;
         let start = right - self.half_window as isize;
         for j in 0..self.nsamp_window {
-            self.frame[j] = (get(start + j as isize) - mean) * self.window[j];
+            self.frame[j] = ((get(start + j as isize) - mean) * self.window[j]) as Ft;
         }
         for j in self.nsamp_window..self.nfft {
             self.frame[j] = 0.0;
@@ -285,7 +288,7 @@ impl PraatPitch {
         // Local peak: half a longest period to both sides of the centre.
         let lo = (self.half_window + 1).saturating_sub(self.half_period).max(1) - 1;
         let hi = (self.half_window + self.half_period).min(self.nsamp_window);
-        let local_peak = self.frame[lo..hi].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let local_peak = self.frame[lo..hi].iter().fold(0.0f64, |m, v| m.max((*v as f64).abs()));
         out.intensity = if global_peak <= 0.0 || local_peak > global_peak { 1.0 } else { local_peak / global_peak };
         out.candidates.clear();
         out.candidates.push(PitchCandidate { frequency: 0.0, strength: 0.0 });
@@ -295,13 +298,13 @@ impl PraatPitch {
 
         self.autocorrelate();
         let b = self.brent_ixmax;
-        let ac0 = self.ac[0];
+        let ac0 = self.ac[0] as f64;
         if !(ac0 > 0.0) {
             return;
         }
         self.r[b] = 1.0;
         for i in 1..=b {
-            let v = self.ac[i] / (ac0 * self.window_r[i]);
+            let v = self.ac[i] as f64 / (ac0 * self.window_r[i]);
             self.r[b + i] = v;
             self.r[b - i] = v;
         }
@@ -508,6 +511,15 @@ fn improve_maximum(y: &[f64], ixmid: usize, depth: usize) -> (f64, f64) {
 /// `ys[k]` is the k-th sample going outwards.
 #[inline]
 fn side_sums(ys: &[f64], f: f64, deriv: bool) -> (f64, f64, f64) {
+    if deriv {
+        side_sums_impl::<true>(ys, f)
+    } else {
+        side_sums_impl::<false>(ys, f)
+    }
+}
+
+#[inline(always)]
+fn side_sums_impl<const DERIV: bool>(ys: &[f64], f: f64) -> (f64, f64, f64) {
     let d = ys.len();
     let pi = std::f64::consts::PI;
     let w = f + d as f64;
@@ -517,63 +529,57 @@ fn side_sums(ys: &[f64], f: f64, deriv: bool) -> (f64, f64, f64) {
     // φ_k = (f + k) δ ; dφ_k/df = π (D - k) / w² ; d²φ_k/df² = -2π (D - k) / w³.
     let p1 = pi / (w * w);
     let p2 = -2.0 * pi / (w * w * w);
-    let mut cs = [0.0f64; 4];
-    let mut sn = [0.0f64; 4];
-    cs[0] = c0;
-    sn[0] = s0;
-    for j in 1..4 {
-        cs[j] = cs[j - 1] * cd - sn[j - 1] * sd;
-        sn[j] = sn[j - 1] * cd + cs[j - 1] * sd;
-    }
-    // rotation by 4δ
-    let (c2d, s2d) = (cd * cd - sd * sd, 2.0 * sd * cd);
-    let (r4c, r4s) = (c2d * c2d - s2d * s2d, 2.0 * s2d * c2d);
-    let sign = [1.0f64, -1.0, 1.0, -1.0];
-    let mut u = [f, f + 1.0, f + 2.0, f + 3.0];
-    let mut dk = [d as f64, d as f64 - 1.0, d as f64 - 2.0, d as f64 - 3.0];
-    let mut acc0 = [0.0f64; 4];
-    let mut acc1 = [0.0f64; 4];
-    let mut acc2 = [0.0f64; 4];
-    let mut chunks = ys.chunks_exact(4);
+    // Two lanes (k even / k odd), each rotated by 2δ per step.
+    let mut cs = [c0, c0 * cd - s0 * sd];
+    let mut sn = [s0, s0 * cd + c0 * sd];
+    let (r2c, r2s) = (cd * cd - sd * sd, 2.0 * sd * cd);
+    let sign = [1.0f64, -1.0];
+    let mut u = [f, f + 1.0];
+    let mut dk = [d as f64, d as f64 - 1.0];
+    let mut acc0 = [0.0f64; 2];
+    let mut acc1 = [0.0f64; 2];
+    let mut acc2 = [0.0f64; 2];
+    let mut chunks = ys.chunks_exact(2);
     for ch in &mut chunks {
-        for j in 0..4 {
+        for j in 0..2 {
             let inv = 1.0 / u[j];
             let yk = sign[j] * ch[j];
             let c = 1.0 + cs[j];
             let t0 = yk * c * inv;
             acc0[j] += t0;
-            if deriv {
+            if DERIV {
                 let ph1 = p1 * dk[j];
                 let ph2 = p2 * dk[j];
                 let c1 = -sn[j] * ph1;
                 let c2 = -cs[j] * ph1 * ph1 - sn[j] * ph2;
-                acc1[j] += (yk * c1 - t0) * inv;
-                acc2[j] += (yk * c2 - 2.0 * (yk * c1 - t0) * inv) * inv;
+                let e1 = (yk * c1 - t0) * inv;
+                acc1[j] += e1;
+                acc2[j] += (yk * c2 - 2.0 * e1) * inv;
             }
-            let nc = cs[j] * r4c - sn[j] * r4s;
-            sn[j] = sn[j] * r4c + cs[j] * r4s;
+            let nc = cs[j] * r2c - sn[j] * r2s;
+            sn[j] = sn[j] * r2c + cs[j] * r2s;
             cs[j] = nc;
-            u[j] += 4.0;
-            dk[j] -= 4.0;
+            u[j] += 2.0;
+            dk[j] -= 2.0;
         }
     }
-    for (j, &yv) in chunks.remainder().iter().enumerate() {
-        let inv = 1.0 / u[j];
-        let yk = sign[j] * yv;
-        let c = 1.0 + cs[j];
+    if let Some(&yv) = chunks.remainder().first() {
+        let inv = 1.0 / u[0];
+        let yk = yv;
+        let c = 1.0 + cs[0];
         let t0 = yk * c * inv;
-        acc0[j] += t0;
-        if deriv {
-            let ph1 = p1 * dk[j];
-            let ph2 = p2 * dk[j];
-            let c1 = -sn[j] * ph1;
-            let c2 = -cs[j] * ph1 * ph1 - sn[j] * ph2;
-            acc1[j] += (yk * c1 - t0) * inv;
-            acc2[j] += (yk * c2 - 2.0 * (yk * c1 - t0) * inv) * inv;
+        acc0[0] += t0;
+        if DERIV {
+            let ph1 = p1 * dk[0];
+            let ph2 = p2 * dk[0];
+            let c1 = -sn[0] * ph1;
+            let c2 = -cs[0] * ph1 * ph1 - sn[0] * ph2;
+            let e1 = (yk * c1 - t0) * inv;
+            acc1[0] += e1;
+            acc2[0] += (yk * c2 - 2.0 * e1) * inv;
         }
     }
-    let h = |a: [f64; 4]| 0.5 * ((a[0] + a[1]) + (a[2] + a[3]));
-    (h(acc0), h(acc1), h(acc2))
+    (0.5 * (acc0[0] + acc0[1]), 0.5 * (acc1[0] + acc1[1]), 0.5 * (acc2[0] + acc2[1]))
 }
 
 /// Praat's sinc interpolant (`NUM_interpolate_sinc`) at 1-based `x` on a symmetric array

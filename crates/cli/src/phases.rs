@@ -1,0 +1,214 @@
+//! `ggflow segment` and `ggflow train-phases`: gesture phases of motion, kinematic or learned.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use clap::{Args, ValueEnum};
+use ggflow_motion::segment::{segment, SegmenterParams};
+use ggflow_motion::skeleton::{detect, RolePositions, SkeletonMap};
+use ggflow_motion::Bvh;
+use ggflow_phases::labels::{frames_to_intervals, read_elan, read_interval_csv, read_uci_raw, write_interval_csv, Interval};
+use ggflow_phases::labels::label_sequence;
+use ggflow_phases::{train, FScores, LabelledSequence, PhaseModel, Sequence, Task, TrainConfig};
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum TaskArg {
+    /// 1-class stroke detector.
+    Stroke,
+    /// preparation / stroke / hold / other.
+    Four,
+}
+
+#[derive(Args)]
+pub struct TrainPhasesArgs {
+    /// Labelled motion: UCI gesture-phase CSVs (`*_raw.csv`), or BVH files each with a label file
+    /// of the same stem (`TAKE.phases.csv` with `start,end,label` in seconds, or `TAKE.eaf`).
+    #[arg(required = true)]
+    labelled: Vec<PathBuf>,
+    /// The model to write (safetensors: weights, normalisation, configuration).
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Which classifier.
+    #[arg(long, value_enum, default_value = "four")]
+    task: TaskArg,
+    /// Training epochs (default: the library's).
+    #[arg(long)]
+    epochs: Option<usize>,
+    /// Random seed (training is deterministic for a seed).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+}
+
+#[derive(Args)]
+pub struct SegmentArgs {
+    /// A BVH file or a UCI gesture-phase CSV.
+    motion: PathBuf,
+    /// A phase model from `ggflow train-phases` (default: the kinematic segmenter).
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// True phases to score against: `start,end,label` CSV or ELAN `.eaf` (UCI files carry theirs).
+    #[arg(long)]
+    labels: Option<PathBuf>,
+    /// Write the phases (`start,end,label` CSV) here instead of standard output.
+    #[arg(short, long)]
+    output: Option<PathBuf>,
+    /// Print the F-scores as JSON: `{"f_scores": {..}, "weighted_f": f, "frames": n}`.
+    #[arg(long)]
+    json: bool,
+}
+
+fn err(e: impl std::fmt::Display) -> String {
+    e.to_string()
+}
+
+fn read_labels(path: &Path) -> Result<Vec<Interval>, String> {
+    if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("eaf")) {
+        let doc = read_elan(path).map_err(err)?;
+        // The tier whose name speaks of phases, else the first one.
+        let tier = doc
+            .tiers
+            .iter()
+            .find(|t| t.id.to_lowercase().contains("phase"))
+            .or_else(|| doc.tiers.first())
+            .ok_or_else(|| format!("{}: no tiers", path.display()))?;
+        Ok(tier.intervals.clone())
+    } else {
+        read_interval_csv(path).map_err(err)
+    }
+}
+
+fn is_uci(path: &Path) -> bool {
+    path.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv"))
+}
+
+fn labelled(path: &Path) -> Result<LabelledSequence, String> {
+    if is_uci(path) {
+        return read_uci_raw(path).map_err(err);
+    }
+    let stem = path.with_extension("");
+    let candidates = [stem.with_extension("phases.csv"), stem.with_extension("eaf")];
+    let labels = candidates
+        .iter()
+        .find(|c| c.is_file())
+        .ok_or_else(|| format!("{}: no label file beside it (expected {} or {})", path.display(), candidates[0].display(), candidates[1].display()))?;
+    let seq = Sequence::from_bvh(path).map_err(err)?;
+    label_sequence(seq, &read_labels(labels)?, &labels.display().to_string()).map_err(err)
+}
+
+pub fn train_phases(args: TrainPhasesArgs) -> ExitCode {
+    let run = || -> Result<(), String> {
+        let data = args.labelled.iter().map(|p| labelled(p)).collect::<Result<Vec<_>, _>>()?;
+        let task = match args.task {
+            TaskArg::Stroke => Task::Stroke,
+            TaskArg::Four => Task::FourClass,
+        };
+        let mut config = TrainConfig::new(task);
+        config.seed = args.seed;
+        if let Some(e) = args.epochs {
+            config.epochs = e;
+        }
+        let started = std::time::Instant::now();
+        let model = train(&data, &config).map_err(err)?;
+        model.save(&args.output).map_err(err)?;
+        let frames: usize = data.iter().map(|d| d.labels.len()).sum();
+        eprintln!("{}: trained on {} sequences ({frames} frames) in {:.1} s", args.output.display(), data.len(), started.elapsed().as_secs_f64());
+        Ok(())
+    };
+    match run() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// Kinematic segmentation of a BVH take: per-frame phase names at the take's frame rate.
+fn kinematic(path: &Path) -> Result<(Vec<String>, f64), String> {
+    let bvh = Bvh::read(path).map_err(err)?;
+    let maps = SkeletonMap::builtin();
+    let (_, skel) = detect(&bvh, &maps).map_err(err)?;
+    let (roles, _) = RolePositions::from_bvh(&bvh, &skel, None).map_err(err)?;
+    let (left, right) = (roles.left.wrist.as_deref(), roles.right.wrist.as_deref());
+    if left.is_none() && right.is_none() {
+        return Err(format!("{}: the skeleton has no wrists", path.display()));
+    }
+    let fps = bvh.fps();
+    let seg = segment(left, right, fps, &SegmenterParams::default());
+    // Named as the label readers name phases, so the two can be scored against each other.
+    let name = |p: &ggflow_motion::segment::Phase| {
+        use ggflow_motion::segment::Phase as K;
+        match p {
+            K::Rest => "none",
+            K::Preparation => "preparation",
+            K::Stroke => "stroke",
+            K::Hold => "hold",
+            K::Retraction => "retract",
+        }
+    };
+    Ok((seg.phases.iter().map(|p| name(p).to_string()).collect(), fps))
+}
+
+pub fn segment_command(args: SegmentArgs) -> ExitCode {
+    let run = || -> Result<(), String> {
+        let uci = is_uci(&args.motion);
+        let truth_seq = if uci { Some(read_uci_raw(&args.motion).map_err(err)?) } else { None };
+        let (predicted, times, task): (Vec<String>, Vec<f64>, Option<Task>) = match &args.model {
+            Some(model_path) => {
+                let model = PhaseModel::load(model_path).map_err(err)?;
+                let seq = match &truth_seq {
+                    Some(l) => l.seq.clone(),
+                    None => Sequence::from_bvh(&args.motion).map_err(err)?,
+                };
+                (model.predict(&seq).map_err(err)?, seq.times.clone(), Some(model.task()))
+            }
+            None if uci => return Err("the kinematic segmenter needs a BVH take; give --model for UCI files".into()),
+            None => {
+                let (phases, fps) = kinematic(&args.motion)?;
+                let times = (0..phases.len()).map(|i| i as f64 / fps).collect();
+                (phases, times, None)
+            }
+        };
+        let fps = if times.len() > 1 { (times.len() - 1) as f64 / (times[times.len() - 1] - times[0]).max(1e-9) } else { 30.0 };
+        let intervals = frames_to_intervals(&predicted, fps);
+        let csv = write_interval_csv(&intervals);
+        match &args.output {
+            Some(o) => std::fs::write(o, csv).map_err(|e| format!("{}: {e}", o.display()))?,
+            None if !args.json => print!("{csv}"),
+            None => {}
+        }
+        // Ground truth: given, or inside a UCI file.
+        let truth: Option<Vec<String>> = match (&args.labels, &truth_seq) {
+            (Some(path), _) => {
+                let intervals = read_labels(path)?;
+                let seq = Sequence::uniform("truth", fps, vec!["t".into()], vec![[0.0; 3]; times.len()]).map_err(err)?;
+                let l = label_sequence(seq, &intervals, &path.display().to_string()).map_err(err)?;
+                Some(l.labels.iter().map(|&p| task.map_or(p.name().to_string(), |t| t.label(p).to_string())).collect())
+            }
+            (None, Some(l)) => Some(l.labels.iter().map(|&p| task.map_or(p.name().to_string(), |t| t.label(p).to_string())).collect()),
+            (None, None) => None,
+        };
+        if let Some(truth) = truth {
+            let scores = FScores::compute(&truth, &predicted).map_err(err)?;
+            if args.json {
+                println!("{}", scores.to_json());
+            } else {
+                eprintln!("frames: {}", scores.frames);
+                for (class, f) in &scores.f_scores {
+                    eprintln!("  F {class:<12} {f:.3}");
+                }
+                eprintln!("  weighted F   {:.3}", scores.weighted_f);
+            }
+        } else if args.json {
+            println!("{}", serde_json::json!({ "phases": intervals.iter().map(|i| serde_json::json!({"start": i.start, "end": i.end, "label": i.label})).collect::<Vec<_>>() }));
+        }
+        Ok(())
+    };
+    match run() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
