@@ -296,3 +296,34 @@ fn db_build_add_and_info_on_real_takes() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("bad.safetensors"));
 }
+
+#[test]
+fn train_phases_and_segment_score_against_the_uci_labels() {
+    let Some(data) = data_dir() else { return };
+    let uci = data.join("phases/uci/raw");
+    let dir = tempfile::tempdir().unwrap();
+    let model = dir.path().join("phases.safetensors");
+    let out = ggflow()
+        .args(["train-phases", "--task", "stroke", "--epochs", "1", "-o"])
+        .arg(&model)
+        .arg(uci.join("a1_raw.csv"))
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = ggflow().args(["segment", "--json", "--model"]).arg(&model).arg(uci.join("b1_raw.csv")).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let scores: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(scores["f_scores"]["stroke"].is_number());
+    assert!(scores["weighted_f"].as_f64().unwrap() >= 0.0);
+    assert!(scores["frames"].as_u64().unwrap() > 1000);
+
+    // The kinematic segmenter on a BVH take writes start,end,label intervals.
+    let out = ggflow().arg("segment").arg(data.join("paired/zeggs-067/067_Speech_2_x_1_0.bvh")).output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.starts_with("start,end,label"), "{text}");
+    assert!(text.lines().filter(|l| l.ends_with(",stroke")).count() >= 20);
+    // A UCI file without a model is a clear error.
+    let out = ggflow().arg("segment").arg(uci.join("b1_raw.csv")).output().unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--model"));
+}

@@ -1,10 +1,23 @@
 //! Gesture phases: label readers (UCI, ELAN, CSV), the learned phase classifier, F-scores.
 //!
 //! A pure library (no engine dependency). The pipeline:
-//! labels ([`labels::read_uci_raw`], [`labels::read_elan`], [`labels::read_interval_csv`] +
-//! [`labels::intervals_to_frames`]) and joint trajectories ([`Sequence`], e.g.
-//! [`Sequence::from_bvh`]) → [`LabelledSequence`] → [`train`] → [`PhaseModel`]
-//! ([`PhaseModel::save`], [`PhaseModel::load`], [`PhaseModel::predict`]) → [`FScores`].
+//! - labels: [`labels::read_uci_raw`] (UCI raw CSV → [`LabelledSequence`]),
+//!   [`labels::read_elan`] / [`labels::read_interval_csv`] / [`labels::read_intervals`]
+//!   (→ [`Interval`]s), [`labels::intervals_to_frames`], [`labels::frames_to_intervals`],
+//!   [`labels::label_sequence`], [`labelled_bvh`];
+//! - motion: [`Sequence`] (joint positions + frame times), [`Sequence::from_bvh`] (the 16 arm
+//!   joints of the thesis via ggflow-motion roles, hips-relative, metres);
+//! - model: [`train`] (`&[LabelledSequence]`, [`TrainConfig`]) → [`PhaseModel`]
+//!   ([`PhaseModel::predict`] → per-frame class names, [`PhaseModel::predict_proba`],
+//!   [`PhaseModel::save`] / [`PhaseModel::load`], one safetensors file holding weights,
+//!   normalisation and configuration);
+//! - scoring: [`FScores::compute`] (frame-wise per-class P/R/F, support-weighted F).
+//!
+//! Tasks ([`Task`]): the 1-class stroke model (`stroke` / `no_stroke`) and the 4-class model
+//! (`preparation`, `stroke`, `hold`, `other` = retract, partial retract, none/rest).
+//!
+//! Candle runs on the CPU. Its matrices here are small; `RAYON_NUM_THREADS=1` avoids
+//! thread-pool overhead on a loaded machine (the `uci_experiment` example sets it).
 
 pub mod error;
 pub mod fscore;
