@@ -1,6 +1,6 @@
 //! What the audio sources share: resampling decoded mono samples and emitting them as blocks.
 
-use ggflow_core::{time::sample_time, AudioBlock, Emitter, NodeError};
+use ggflow_core::{time::sample_time, AudioBlock, Emitter, NodeError, Produced};
 
 use crate::Resampler;
 
@@ -32,6 +32,17 @@ impl BlockEmitter {
         }
         self.emit(out);
         Ok(())
+    }
+
+    /// Emits what a source just read; an empty read is the end of its input.
+    pub fn deliver(&mut self, read: &[f32], out: &mut Emitter) -> Result<Produced, NodeError> {
+        if read.is_empty() {
+            self.finish(out)?;
+            Ok(Produced::Done)
+        } else {
+            self.push(read, out)?;
+            Ok(Produced::More)
+        }
     }
 
     /// The end of the input: flushes the resampler's delayed tail.

@@ -78,12 +78,7 @@ impl Node for WavSource {
         for warning in self.reader.take_warnings() {
             eprintln!("warning: {warning}");
         }
-        if n == 0 {
-            self.blocks.finish(out)?;
-            return Ok(Produced::Done);
-        }
-        self.blocks.push(&self.block[..n], out)?;
-        Ok(Produced::More)
+        self.blocks.deliver(&self.block[..n], out)
     }
 
     fn media_seconds(&self) -> Option<f64> {
