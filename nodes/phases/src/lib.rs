@@ -23,8 +23,8 @@ pub mod error;
 pub mod fscore;
 pub mod labels;
 pub mod model;
-pub mod sequence;
 mod rng;
+pub mod sequence;
 
 pub use error::{PhasesError, Result};
 pub use fscore::FScores;

@@ -87,14 +87,28 @@ impl Default for FeatureConfig {
     /// Velocities + body-relative positions, standardised per sequence: the best of the
     /// variants tried on the UCI cross-user experiment (see the `uci_experiment` example).
     fn default() -> Self {
-        FeatureConfig { velocities: true, positions: true, speeds: false, smooth: 0, accelerations: false, per_sequence: true }
+        FeatureConfig {
+            velocities: true,
+            positions: true,
+            speeds: false,
+            smooth: 0,
+            accelerations: false,
+            per_sequence: true,
+        }
     }
 }
 
 impl FeatureConfig {
     /// The thesis input: xyz velocities only.
     pub fn thesis() -> FeatureConfig {
-        FeatureConfig { velocities: true, positions: false, speeds: false, smooth: 0, accelerations: false, per_sequence: false }
+        FeatureConfig {
+            velocities: true,
+            positions: false,
+            speeds: false,
+            smooth: 0,
+            accelerations: false,
+            per_sequence: false,
+        }
     }
 }
 
@@ -161,7 +175,10 @@ impl Default for TrainConfig {
 
 impl TrainConfig {
     pub fn new(task: Task) -> TrainConfig {
-        TrainConfig { task, ..TrainConfig::default() }
+        TrainConfig {
+            task,
+            ..TrainConfig::default()
+        }
     }
 }
 
@@ -235,10 +252,18 @@ fn raw_features(seq: &Sequence, fc: &FeatureConfig, fps: f64) -> (Vec<f32>, usiz
     let mut out = Vec::with_capacity(n * f);
     let fps = fps as f32;
     for t in 0..n {
-        let (a, b) = if t == 0 { (0, 1.min(n - 1)) } else { (t - 1, t) };
+        let (a, b) = if t == 0 {
+            (0, 1.min(n - 1))
+        } else {
+            (t - 1, t)
+        };
         let vel = |j: usize| {
             let (p, q) = (seq.get(a, j), seq.get(b, j));
-            [(q[0] - p[0]) * fps, (q[1] - p[1]) * fps, (q[2] - p[2]) * fps]
+            [
+                (q[0] - p[0]) * fps,
+                (q[1] - p[1]) * fps,
+                (q[2] - p[2]) * fps,
+            ]
         };
         if fc.velocities {
             for j in 0..nj {
@@ -252,7 +277,11 @@ fn raw_features(seq: &Sequence, fc: &FeatureConfig, fps: f64) -> (Vec<f32>, usiz
         }
         if fc.accelerations {
             // v_t - v_{t-1} = x_t - 2 x_{t-1} + x_{t-2}
-            let (p0, p1, p2) = (t.saturating_sub(2).min(n - 1), t.saturating_sub(1).min(n - 1), t);
+            let (p0, p1, p2) = (
+                t.saturating_sub(2).min(n - 1),
+                t.saturating_sub(1).min(n - 1),
+                t,
+            );
             for j in 0..nj {
                 let (a0, a1, a2) = (seq.get(p0, j), seq.get(p1, j), seq.get(p2, j));
                 let ff = fps * fps;
@@ -296,14 +325,19 @@ fn mean_std(data: &[f32], f: usize) -> (Vec<f32>, Vec<f32>) {
             s[k] += (row[k] as f64 - m[k]).powi(2);
         }
     }
-    let s = s.iter().map(|x| ((x / n).sqrt().max(1e-6)) as f32).collect();
+    let s = s
+        .iter()
+        .map(|x| ((x / n).sqrt().max(1e-6)) as f32)
+        .collect();
     (m.iter().map(|&x| x as f32).collect(), s)
 }
 
 /// Left/right mirror: `left_*` and `right_*` joints swap, the `axis` coordinate is negated.
 fn mirror(ls: &LabelledSequence, axis: usize) -> Result<LabelledSequence> {
     if axis > 2 {
-        return Err(PhasesError::Invalid(format!("mirror_axis {axis} is not 0, 1 or 2")));
+        return Err(PhasesError::Invalid(format!(
+            "mirror_axis {axis} is not 0, 1 or 2"
+        )));
     }
     ls.seq.validate()?;
     let names = &ls.seq.joint_names;
@@ -331,7 +365,10 @@ fn mirror(ls: &LabelledSequence, axis: usize) -> Result<LabelledSequence> {
         }
     }
     seq.name = format!("{}-mirrored", seq.name);
-    Ok(LabelledSequence { seq, labels: ls.labels.clone() })
+    Ok(LabelledSequence {
+        seq,
+        labels: ls.labels.clone(),
+    })
 }
 
 // ------------------------------------------------------------------ network
@@ -355,7 +392,9 @@ fn init_param(name: &str, shape: &[usize], h: usize, rng: &mut Rng) -> Vec<f32> 
     let n: usize = shape.iter().product();
     match name {
         "in.b" | "out.b" => vec![0.0; n],
-        "fw.b" | "bw.b" => (0..n).map(|i| if i >= h && i < 2 * h { 1.0 } else { 0.0 }).collect(),
+        "fw.b" | "bw.b" => (0..n)
+            .map(|i| if i >= h && i < 2 * h { 1.0 } else { 0.0 })
+            .collect(),
         "fw.w_ih" | "fw.w_hh" | "bw.w_ih" | "bw.w_hh" => {
             let k = 1.0 / (h as f32).sqrt();
             (0..n).map(|_| rng.range(-k, k)).collect()
@@ -374,7 +413,9 @@ struct Net<'a> {
 
 impl Net<'_> {
     fn get(&self, k: &str) -> Result<&Tensor> {
-        self.p.get(k).ok_or_else(|| PhasesError::Invalid(format!("model lacks parameter {k}")))
+        self.p
+            .get(k)
+            .ok_or_else(|| PhasesError::Invalid(format!("model lacks parameter {k}")))
     }
 
     /// `x`: (T, B, F) normalised features. Returns per-step logits (B, C), T entries.
@@ -388,7 +429,9 @@ impl Net<'_> {
                     let shape = t.dims().to_vec();
                     let n: usize = shape.iter().product();
                     let keep = 1.0 / (1.0 - *p);
-                    let mask: Vec<f32> = (0..n).map(|_| if r.uniform() < *p { 0.0 } else { keep }).collect();
+                    let mask: Vec<f32> = (0..n)
+                        .map(|_| if r.uniform() < *p { 0.0 } else { keep })
+                        .collect();
                     Ok(t.mul(&Tensor::from_vec(mask, shape, dev)?)?)
                 }
                 _ => Ok(t),
@@ -401,14 +444,20 @@ impl Net<'_> {
             dense.push(drop(d, &mut dropout)?);
         }
         let run = |pre: &str, reverse: bool| -> Result<Vec<Tensor>> {
-            let (w_ih, w_hh, bias) =
-                (self.get(&format!("{pre}.w_ih"))?, self.get(&format!("{pre}.w_hh"))?, self.get(&format!("{pre}.b"))?);
+            let (w_ih, w_hh, bias) = (
+                self.get(&format!("{pre}.w_ih"))?,
+                self.get(&format!("{pre}.w_hh"))?,
+                self.get(&format!("{pre}.b"))?,
+            );
             let mut hs: Vec<Option<Tensor>> = vec![None; t_len];
             let mut hcur = Tensor::zeros((b, h), DType::F32, dev)?;
             let mut ccur = Tensor::zeros((b, h), DType::F32, dev)?;
             for k in 0..t_len {
                 let t = if reverse { t_len - 1 - k } else { k };
-                let g = dense[t].matmul(w_ih)?.add(&hcur.matmul(w_hh)?)?.broadcast_add(bias)?;
+                let g = dense[t]
+                    .matmul(w_ih)?
+                    .add(&hcur.matmul(w_hh)?)?
+                    .broadcast_add(bias)?;
                 let i = candle_nn::ops::sigmoid(&g.narrow(1, 0, h)?)?;
                 let f = candle_nn::ops::sigmoid(&g.narrow(1, h, h)?)?;
                 let gg = g.narrow(1, 2 * h, h)?.tanh()?;
@@ -447,16 +496,27 @@ pub fn train(data: &[LabelledSequence], config: &TrainConfig) -> Result<PhaseMod
         return Err(PhasesError::Invalid("train: no sequences".into()));
     };
     let joint_names = first.seq.joint_names.clone();
-    if config.window == 0 || config.batch_size == 0 || config.hidden == 0 || config.dense == 0 || config.fps <= 0.0 {
-        return Err(PhasesError::Invalid("train: window, batch_size, hidden, dense and fps must be positive".into()));
+    if config.window == 0
+        || config.batch_size == 0
+        || config.hidden == 0
+        || config.dense == 0
+        || config.fps <= 0.0
+    {
+        return Err(PhasesError::Invalid(
+            "train: window, batch_size, hidden, dense and fps must be positive".into(),
+        ));
     }
     if !(0.0..1.0).contains(&config.dropout) {
-        return Err(PhasesError::Invalid("train: dropout must be in [0, 1)".into()));
+        return Err(PhasesError::Invalid(
+            "train: dropout must be in [0, 1)".into(),
+        ));
     }
     let mut prepared = Vec::new();
     let mut feature_dim = 0;
     let mirrored: Vec<LabelledSequence> = if config.mirror_augment {
-        data.iter().map(|ls| mirror(ls, config.mirror_axis)).collect::<Result<_>>()?
+        data.iter()
+            .map(|ls| mirror(ls, config.mirror_axis))
+            .collect::<Result<_>>()?
     } else {
         vec![]
     };
@@ -483,12 +543,21 @@ pub fn train(data: &[LabelledSequence], config: &TrainConfig) -> Result<PhaseMod
         let (feats, f) = raw_features(&r.seq, &config.features, config.fps);
         feature_dim = f;
         let targets = r.labels.iter().map(|&p| config.task.class_of(p)).collect();
-        prepared.push(Prepared { feats, targets, frames: r.seq.num_frames() });
+        prepared.push(Prepared {
+            feats,
+            targets,
+            frames: r.seq.num_frames(),
+        });
     }
     if prepared.is_empty() || feature_dim == 0 {
-        return Err(PhasesError::Invalid("train: no usable frames (or no features selected)".into()));
+        return Err(PhasesError::Invalid(
+            "train: no usable frames (or no features selected)".into(),
+        ));
     }
-    let all: Vec<f32> = prepared.iter().flat_map(|p| p.feats.iter().copied()).collect();
+    let all: Vec<f32> = prepared
+        .iter()
+        .flat_map(|p| p.feats.iter().copied())
+        .collect();
     let (mean, std) = mean_std(&all, feature_dim);
     for p in &mut prepared {
         for row in p.feats.chunks_mut(feature_dim) {
@@ -508,7 +577,13 @@ pub fn train(data: &[LabelledSequence], config: &TrainConfig) -> Result<PhaseMod
     let total: usize = counts.iter().sum();
     let cw: Vec<f32> = counts
         .iter()
-        .map(|&c| if config.class_weighting && c > 0 { ((total as f32) / (nclass as f32 * c as f32)).sqrt() } else { 1.0 })
+        .map(|&c| {
+            if config.class_weighting && c > 0 {
+                ((total as f32) / (nclass as f32 * c as f32)).sqrt()
+            } else {
+                1.0
+            }
+        })
         .collect();
     // windows
     let w = config.window;
@@ -541,9 +616,16 @@ pub fn train(data: &[LabelledSequence], config: &TrainConfig) -> Result<PhaseMod
     }
     let mut opt = AdamW::new(
         vars,
-        ParamsAdamW { lr: config.learning_rate, weight_decay: config.weight_decay, ..ParamsAdamW::default() },
+        ParamsAdamW {
+            lr: config.learning_rate,
+            weight_decay: config.weight_decay,
+            ..ParamsAdamW::default()
+        },
     )?;
-    let net = Net { p: &params, hidden: config.hidden };
+    let net = Net {
+        p: &params,
+        hidden: config.hidden,
+    };
     let mut epoch_loss = Vec::new();
     let mut steps = 0;
     let bsz = config.batch_size;
@@ -596,13 +678,22 @@ pub fn train(data: &[LabelledSequence], config: &TrainConfig) -> Result<PhaseMod
                         let y = Tensor::from_vec(yb[t * b..(t + 1) * b].to_vec(), (b, 1), &dev)?;
                         let wt = Tensor::from_vec(wb[t * b..(t + 1) * b].to_vec(), (b, 1), &dev)?;
                         // stable BCE with logits: max(x,0) - x*y + log(1 + exp(-|x|))
-                        let bce = lg.relu()?.sub(&lg.mul(&y)?)?.add(&(lg.abs()?.neg()?.exp()? + 1.0)?.log()?)?;
+                        let bce = lg
+                            .relu()?
+                            .sub(&lg.mul(&y)?)?
+                            .add(&(lg.abs()?.neg()?.exp()? + 1.0)?.log()?)?;
                         bce.mul(&wt)?.sum_all()?
                     }
                     Task::FourClass => {
-                        let tgt =
-                            Tensor::from_vec(tw[t * b * nclass..(t + 1) * b * nclass].to_vec(), (b, nclass), &dev)?;
-                        candle_nn::ops::log_softmax(lg, 1)?.mul(&tgt)?.sum_all()?.neg()?
+                        let tgt = Tensor::from_vec(
+                            tw[t * b * nclass..(t + 1) * b * nclass].to_vec(),
+                            (b, nclass),
+                            &dev,
+                        )?;
+                        candle_nn::ops::log_softmax(lg, 1)?
+                            .mul(&tgt)?
+                            .sum_all()?
+                            .neg()?
                     }
                 };
                 losses.push(l.unsqueeze(0)?);
@@ -612,7 +703,9 @@ pub fn train(data: &[LabelledSequence], config: &TrainConfig) -> Result<PhaseMod
             opt.backward_step(&loss)?;
             let lv = loss.to_scalar::<f32>()?;
             if !lv.is_finite() {
-                return Err(PhasesError::Invalid(format!("train: loss became {lv} at epoch {epoch}")));
+                return Err(PhasesError::Invalid(format!(
+                    "train: loss became {lv} at epoch {epoch}"
+                )));
             }
             sum += lv;
             nb += 1;
@@ -620,7 +713,11 @@ pub fn train(data: &[LabelledSequence], config: &TrainConfig) -> Result<PhaseMod
         }
         let el = sum / nb.max(1) as f32;
         if config.verbose {
-            eprintln!("epoch {:>3}: loss {el:.4} ({:.1} s)", epoch + 1, start.elapsed().as_secs_f64());
+            eprintln!(
+                "epoch {:>3}: loss {el:.4} ({:.1} s)",
+                epoch + 1,
+                start.elapsed().as_secs_f64()
+            );
         }
         epoch_loss.push(el);
     }
@@ -630,7 +727,12 @@ pub fn train(data: &[LabelledSequence], config: &TrainConfig) -> Result<PhaseMod
         .map(|(k, v)| Ok((k, v.detach())))
         .collect::<Result<BTreeMap<_, _>>>()?;
     Ok(PhaseModel {
-        meta: ModelMeta { format: FORMAT.into(), config: config.clone(), joint_names, feature_dim },
+        meta: ModelMeta {
+            format: FORMAT.into(),
+            config: config.clone(),
+            joint_names,
+            feature_dim,
+        },
         params,
         mean,
         std,
@@ -684,7 +786,9 @@ impl PhaseModel {
         } else {
             let (mut feats, f) = raw_features(&r, &cfg.features, cfg.fps);
             if f != self.meta.feature_dim {
-                return Err(PhasesError::Invalid("feature size differs from the model's".into()));
+                return Err(PhasesError::Invalid(
+                    "feature size differs from the model's".into(),
+                ));
             }
             for row in feats.chunks_mut(f) {
                 for k in 0..f {
@@ -693,15 +797,20 @@ impl PhaseModel {
             }
             let w = cfg.window.min(n);
             let hop = (w / 2).max(1);
-            let mut starts: Vec<usize> = (0..).map(|i| i * hop).take_while(|s| s + w <= n).collect();
+            let mut starts: Vec<usize> =
+                (0..).map(|i| i * hop).take_while(|s| s + w <= n).collect();
             if starts.last().map(|s| s + w < n).unwrap_or(true) {
                 starts.push(n - w);
             }
-            let taper: Vec<f32> =
-                (0..w).map(|t| (std::f32::consts::PI * (t as f32 + 0.5) / w as f32).sin() + 0.05).collect();
+            let taper: Vec<f32> = (0..w)
+                .map(|t| (std::f32::consts::PI * (t as f32 + 0.5) / w as f32).sin() + 0.05)
+                .collect();
             let mut acc = vec![0f32; n * nclass];
             let mut wsum = vec![0f32; n];
-            let net = Net { p: &self.params, hidden: cfg.hidden };
+            let net = Net {
+                p: &self.params,
+                hidden: cfg.hidden,
+            };
             for batch in starts.chunks(64) {
                 let b = batch.len();
                 let mut x = vec![0f32; w * b * f];
@@ -729,7 +838,8 @@ impl PhaseModel {
                             }
                             Task::FourClass => {
                                 for c in 0..nclass {
-                                    acc[fr * nclass + c] += taper[t] * row.get(c).copied().unwrap_or(0.0);
+                                    acc[fr * nclass + c] +=
+                                        taper[t] * row.get(c).copied().unwrap_or(0.0);
                                 }
                             }
                         }
@@ -737,15 +847,25 @@ impl PhaseModel {
                     }
                 }
             }
-            (0..n).map(|i| (0..nclass).map(|c| acc[i * nclass + c] / wsum[i].max(1e-9)).collect()).collect()
+            (0..n)
+                .map(|i| {
+                    (0..nclass)
+                        .map(|c| acc[i * nclass + c] / wsum[i].max(1e-9))
+                        .collect()
+                })
+                .collect()
         };
         let t0 = r.times.first().copied().unwrap_or(0.0);
         Ok(seq
             .times
             .iter()
             .map(|&t| {
-                let i = (((t - t0) * cfg.fps).round().max(0.0) as usize).min(probs20.len().saturating_sub(1));
-                probs20.get(i).cloned().unwrap_or_else(|| vec![1.0 / nclass as f32; nclass])
+                let i = (((t - t0) * cfg.fps).round().max(0.0) as usize)
+                    .min(probs20.len().saturating_sub(1));
+                probs20
+                    .get(i)
+                    .cloned()
+                    .unwrap_or_else(|| vec![1.0 / nclass as f32; nclass])
             })
             .collect())
     }
@@ -757,7 +877,10 @@ impl PhaseModel {
             .predict_proba(seq)?
             .iter()
             .map(|row| {
-                row.iter().enumerate().fold((0, f32::MIN), |b, (i, &v)| if v > b.1 { (i, v) } else { b }).0
+                row.iter()
+                    .enumerate()
+                    .fold((0, f32::MIN), |b, (i, &v)| if v > b.1 { (i, v) } else { b })
+                    .0
             })
             .collect())
     }
@@ -765,7 +888,11 @@ impl PhaseModel {
     /// Per-frame class names (see [`Task::classes`]) for the frames of `seq`.
     pub fn predict(&self, seq: &Sequence) -> Result<Vec<String>> {
         let cl = self.classes();
-        Ok(self.predict_indices(seq)?.into_iter().map(|i| cl[i].to_string()).collect())
+        Ok(self
+            .predict_indices(seq)?
+            .into_iter()
+            .map(|i| cl[i].to_string())
+            .collect())
     }
 
     /// Writes weights, normalisation (`norm.mean`, `norm.std`) and configuration (JSON in the
@@ -773,19 +900,31 @@ impl PhaseModel {
     pub fn save(&self, path: impl AsRef<Path>) -> Result<()> {
         let path = path.as_ref();
         let file = path.display().to_string();
-        let merr = |m: String| PhasesError::ModelFile { file: file.clone(), msg: m };
+        let merr = |m: String| PhasesError::ModelFile {
+            file: file.clone(),
+            msg: m,
+        };
         let mut blobs: Vec<(String, Vec<usize>, Vec<u8>)> = Vec::new();
         for (k, t) in &self.params {
             let v = t.flatten_all()?.to_vec1::<f32>()?;
-            blobs.push((k.clone(), t.dims().to_vec(), v.iter().flat_map(|x| x.to_le_bytes()).collect()));
+            blobs.push((
+                k.clone(),
+                t.dims().to_vec(),
+                v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+            ));
         }
         for (k, v) in [("norm.mean", &self.mean), ("norm.std", &self.std)] {
-            blobs.push((k.to_string(), vec![v.len()], v.iter().flat_map(|x| x.to_le_bytes()).collect()));
+            blobs.push((
+                k.to_string(),
+                vec![v.len()],
+                v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+            ));
         }
         let mut views = Vec::new();
         for (k, shape, bytes) in &blobs {
-            let view = safetensors::tensor::TensorView::new(safetensors::Dtype::F32, shape.clone(), bytes)
-                .map_err(|e| merr(e.to_string()))?;
+            let view =
+                safetensors::tensor::TensorView::new(safetensors::Dtype::F32, shape.clone(), bytes)
+                    .map_err(|e| merr(e.to_string()))?;
             views.push((k.clone(), view));
         }
         let meta = serde_json::to_string(&self.meta).map_err(|e| merr(e.to_string()))?;
@@ -803,28 +942,49 @@ impl PhaseModel {
 
     /// [`PhaseModel::load`] from bytes; `source` names the input in errors.
     pub fn from_bytes(bytes: &[u8], source: &str) -> Result<PhaseModel> {
-        let merr = |m: String| PhasesError::ModelFile { file: source.to_string(), msg: m };
+        let merr = |m: String| PhasesError::ModelFile {
+            file: source.to_string(),
+            msg: m,
+        };
         let st = safetensors::SafeTensors::deserialize(bytes).map_err(|e| merr(e.to_string()))?;
-        let (_, md) = safetensors::SafeTensors::read_metadata(bytes).map_err(|e| merr(e.to_string()))?;
+        let (_, md) =
+            safetensors::SafeTensors::read_metadata(bytes).map_err(|e| merr(e.to_string()))?;
         let meta_json = md
             .metadata()
             .as_ref()
             .and_then(|m| m.get(META_KEY))
-            .ok_or_else(|| merr(format!("no `{META_KEY}` metadata: not a ggflow phase model")))?;
-        let meta: ModelMeta = serde_json::from_str(meta_json).map_err(|e| merr(format!("metadata: {e}")))?;
+            .ok_or_else(|| {
+                merr(format!(
+                    "no `{META_KEY}` metadata: not a ggflow phase model"
+                ))
+            })?;
+        let meta: ModelMeta =
+            serde_json::from_str(meta_json).map_err(|e| merr(format!("metadata: {e}")))?;
         if meta.format != FORMAT {
-            return Err(merr(format!("format {:?}, expected {FORMAT:?}", meta.format)));
+            return Err(merr(format!(
+                "format {:?}, expected {FORMAT:?}",
+                meta.format
+            )));
         }
         let read = |k: &str, shape: &[usize]| -> Result<Vec<f32>> {
             let v = st.tensor(k).map_err(|e| merr(format!("{k}: {e}")))?;
             if v.dtype() != safetensors::Dtype::F32 || v.shape() != shape {
-                return Err(merr(format!("{k}: {:?} {:?}, expected F32 {shape:?}", v.dtype(), v.shape())));
+                return Err(merr(format!(
+                    "{k}: {:?} {:?}, expected F32 {shape:?}",
+                    v.dtype(),
+                    v.shape()
+                )));
             }
-            Ok(v.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect())
+            Ok(v.data()
+                .chunks_exact(4)
+                .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+                .collect())
         };
         let cfg = &meta.config;
         let mut params = BTreeMap::new();
-        for (name, shape) in param_shapes(meta.feature_dim, cfg.dense, cfg.hidden, cfg.task.outputs()) {
+        for (name, shape) in
+            param_shapes(meta.feature_dim, cfg.dense, cfg.hidden, cfg.task.outputs())
+        {
             let v = read(name, &shape)?;
             params.insert(name.to_string(), Tensor::from_vec(v, shape, &Device::Cpu)?);
         }
@@ -833,6 +993,12 @@ impl PhaseModel {
         if std.iter().any(|s| !s.is_finite() || *s <= 0.0) {
             return Err(merr("norm.std holds non-positive values".into()));
         }
-        Ok(PhaseModel { meta, params, mean, std, train_report: None })
+        Ok(PhaseModel {
+            meta,
+            params,
+            mean,
+            std,
+            train_report: None,
+        })
     }
 }

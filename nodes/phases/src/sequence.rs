@@ -20,13 +20,25 @@ pub struct Sequence {
 
 impl Sequence {
     /// A uniformly sampled sequence (frame `i` at `i / fps`).
-    pub fn uniform(name: &str, fps: f64, joint_names: Vec<String>, positions: Vec<[f32; 3]>) -> Result<Sequence> {
+    pub fn uniform(
+        name: &str,
+        fps: f64,
+        joint_names: Vec<String>,
+        positions: Vec<[f32; 3]>,
+    ) -> Result<Sequence> {
         if !(fps > 0.0 && fps.is_finite()) {
-            return Err(PhasesError::Invalid(format!("{name}: fps {fps} is not positive")));
+            return Err(PhasesError::Invalid(format!(
+                "{name}: fps {fps} is not positive"
+            )));
         }
         let nj = joint_names.len().max(1);
         let n = positions.len() / nj;
-        let s = Sequence { name: name.into(), times: (0..n).map(|i| i as f64 / fps).collect(), joint_names, positions };
+        let s = Sequence {
+            name: name.into(),
+            times: (0..n).map(|i| i as f64 / fps).collect(),
+            joint_names,
+            positions,
+        };
         s.validate()?;
         Ok(s)
     }
@@ -61,10 +73,15 @@ impl Sequence {
                 self.num_joints()
             ));
         }
-        if self.times.iter().any(|t| !t.is_finite()) || self.times.windows(2).any(|w| w[1] <= w[0]) {
+        if self.times.iter().any(|t| !t.is_finite()) || self.times.windows(2).any(|w| w[1] <= w[0])
+        {
             return bad("frame times are not strictly increasing".into());
         }
-        if self.positions.iter().any(|p| p.iter().any(|v| !v.is_finite())) {
+        if self
+            .positions
+            .iter()
+            .any(|p| p.iter().any(|v| !v.is_finite()))
+        {
             return bad("non-finite position".into());
         }
         Ok(())
@@ -77,7 +94,11 @@ impl Sequence {
         // tolerate inconsistent public fields: use the frames both vectors cover
         let n = self.num_frames().min(self.positions.len() / nj.max(1));
         if n == 0 || nj == 0 || !(fps > 0.0 && fps.is_finite()) {
-            return Sequence { times: vec![], positions: vec![], ..self.clone() };
+            return Sequence {
+                times: vec![],
+                positions: vec![],
+                ..self.clone()
+            };
         }
         let t0 = self.times[0];
         let m = (((self.times[n - 1] - t0) * fps + 1e-9).floor().max(0.0) as usize) + 1;
@@ -90,15 +111,28 @@ impl Sequence {
                 k += 1;
             }
             let (a, b) = if k + 1 < n { (k, k + 1) } else { (k, k) };
-            let w = if b > a { ((t - self.times[a]) / (self.times[b] - self.times[a])).clamp(0.0, 1.0) as f32 } else { 0.0 };
+            let w = if b > a {
+                ((t - self.times[a]) / (self.times[b] - self.times[a])).clamp(0.0, 1.0) as f32
+            } else {
+                0.0
+            };
             for j in 0..nj {
                 let pa = self.get(a, j);
                 let pb = self.get(b, j);
-                pos.push([pa[0] + w * (pb[0] - pa[0]), pa[1] + w * (pb[1] - pa[1]), pa[2] + w * (pb[2] - pa[2])]);
+                pos.push([
+                    pa[0] + w * (pb[0] - pa[0]),
+                    pa[1] + w * (pb[1] - pa[1]),
+                    pa[2] + w * (pb[2] - pa[2]),
+                ]);
             }
             times.push(t);
         }
-        Sequence { name: self.name.clone(), times, joint_names: self.joint_names.clone(), positions: pos }
+        Sequence {
+            name: self.name.clone(),
+            times,
+            joint_names: self.joint_names.clone(),
+            positions: pos,
+        }
     }
 
     /// Index of the frame nearest to time `t` (frames sorted by time).
@@ -127,18 +161,35 @@ impl Sequence {
         let mut names: Vec<String> = Vec::new();
         let mut tracks: Vec<&Vec<[f64; 3]>> = Vec::new();
         for (side, arm) in [("left", &rp.left), ("right", &rp.right)] {
-            let ArmTracks { shoulder, elbow, wrist, thumb_tip, fingertips, .. } = arm;
+            let ArmTracks {
+                shoulder,
+                elbow,
+                wrist,
+                thumb_tip,
+                fingertips,
+                ..
+            } = arm;
             if wrist.is_none() {
-                return Err(PhasesError::Invalid(format!("{name}: no {side} wrist in the skeleton")));
+                return Err(PhasesError::Invalid(format!(
+                    "{name}: no {side} wrist in the skeleton"
+                )));
             }
-            for (role, t) in [("shoulder", shoulder), ("elbow", elbow), ("wrist", wrist), ("thumb_tip", thumb_tip)] {
+            for (role, t) in [
+                ("shoulder", shoulder),
+                ("elbow", elbow),
+                ("wrist", wrist),
+                ("thumb_tip", thumb_tip),
+            ] {
                 if let Some(t) = t {
                     names.push(format!("{side}_{role}"));
                     tracks.push(t);
                 }
             }
             if let Some(f) = fingertips {
-                for (role, t) in ["index_tip", "middle_tip", "ring_tip", "pinky_tip"].iter().zip(f.iter()) {
+                for (role, t) in ["index_tip", "middle_tip", "ring_tip", "pinky_tip"]
+                    .iter()
+                    .zip(f.iter())
+                {
                     names.push(format!("{side}_{role}"));
                     tracks.push(t);
                 }
@@ -146,10 +197,19 @@ impl Sequence {
         }
         let mut positions = Vec::with_capacity(n * tracks.len());
         for f in 0..n {
-            let o = rp.hips.as_ref().and_then(|h| h.get(f)).copied().unwrap_or([0.0; 3]);
+            let o = rp
+                .hips
+                .as_ref()
+                .and_then(|h| h.get(f))
+                .copied()
+                .unwrap_or([0.0; 3]);
             for t in &tracks {
                 let p = t.get(f).copied().unwrap_or(o);
-                positions.push([(p[0] - o[0]) as f32, (p[1] - o[1]) as f32, (p[2] - o[2]) as f32]);
+                positions.push([
+                    (p[0] - o[0]) as f32,
+                    (p[1] - o[1]) as f32,
+                    (p[2] - o[2]) as f32,
+                ]);
             }
         }
         Sequence::uniform(name, rp.fps, names, positions)
@@ -163,14 +223,21 @@ impl Sequence {
         let maps = ggflow_motion::skeleton::SkeletonMap::builtin();
         let (_, skel) = ggflow_motion::skeleton::detect(&bvh, &maps)?;
         let (rp, _) = RolePositions::from_bvh(&bvh, &skel, None)?;
-        let name = path.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
+        let name = path
+            .file_stem()
+            .map(|s| s.to_string_lossy().to_string())
+            .unwrap_or_default();
         Sequence::from_role_positions(&rp, &name)
     }
 }
 
 /// A BVH take with phase labels from an interval file (`.eaf` tier or `start,end,label` CSV,
 /// see [`crate::labels::read_intervals`]); frames outside all intervals are `Phase::None`.
-pub fn labelled_bvh(bvh: impl AsRef<Path>, labels: impl AsRef<Path>, tier: Option<&str>) -> Result<LabelledSequence> {
+pub fn labelled_bvh(
+    bvh: impl AsRef<Path>,
+    labels: impl AsRef<Path>,
+    tier: Option<&str>,
+) -> Result<LabelledSequence> {
     let seq = Sequence::from_bvh(bvh)?;
     let ivs = crate::labels::read_intervals(labels.as_ref(), tier)?;
     crate::labels::label_sequence(seq, &ivs, &labels.as_ref().display().to_string())
@@ -200,8 +267,16 @@ impl LabelledSequence {
     /// Resampled to `fps` (positions linearly, labels nearest in time).
     pub fn resample(&self, fps: f64) -> LabelledSequence {
         let seq = self.seq.resample(fps);
-        let labels =
-            seq.times.iter().map(|&t| self.labels.get(self.seq.nearest_frame(t)).copied().unwrap_or(Phase::None)).collect();
+        let labels = seq
+            .times
+            .iter()
+            .map(|&t| {
+                self.labels
+                    .get(self.seq.nearest_frame(t))
+                    .copied()
+                    .unwrap_or(Phase::None)
+            })
+            .collect();
         LabelledSequence { seq, labels }
     }
 
@@ -210,15 +285,24 @@ impl LabelledSequence {
         let Some(first) = parts.first() else {
             return Err(PhasesError::Invalid("concat of no sequences".into()));
         };
-        let mut out = Sequence { name: name.into(), times: vec![], joint_names: first.seq.joint_names.clone(), positions: vec![] };
+        let mut out = Sequence {
+            name: name.into(),
+            times: vec![],
+            joint_names: first.seq.joint_names.clone(),
+            positions: vec![],
+        };
         let mut labels = Vec::new();
         let mut offset = 0.0;
         for p in parts {
             if p.seq.joint_names != out.joint_names {
-                return Err(PhasesError::Invalid(format!("concat: {} has other joints", p.seq.name)));
+                return Err(PhasesError::Invalid(format!(
+                    "concat: {} has other joints",
+                    p.seq.name
+                )));
             }
             let t0 = p.seq.times.first().copied().unwrap_or(0.0);
-            out.times.extend(p.seq.times.iter().map(|t| t - t0 + offset));
+            out.times
+                .extend(p.seq.times.iter().map(|t| t - t0 + offset));
             out.positions.extend_from_slice(&p.seq.positions);
             labels.extend_from_slice(&p.labels);
             offset = out.times.last().copied().unwrap_or(0.0) + 1.0 / 30.0;

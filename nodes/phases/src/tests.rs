@@ -11,7 +11,10 @@ fn data_dir() -> Option<PathBuf> {
     if p.is_dir() {
         Some(p)
     } else {
-        eprintln!("skipping: data folder {} not present (set GGFLOW_DATA)", p.display());
+        eprintln!(
+            "skipping: data folder {} not present (set GGFLOW_DATA)",
+            p.display()
+        );
         None
     }
 }
@@ -38,8 +41,16 @@ fn phase_aliases() {
 #[test]
 fn interval_csv_round_trip() {
     let ivs = vec![
-        Interval { start: 0.5, end: 1.25, label: "stroke".into() },
-        Interval { start: 1.25, end: 2.0, label: "hold".into() },
+        Interval {
+            start: 0.5,
+            end: 1.25,
+            label: "stroke".into(),
+        },
+        Interval {
+            start: 1.25,
+            end: 2.0,
+            label: "hold".into(),
+        },
     ];
     let text = write_interval_csv(&ivs);
     let back = parse_interval_csv(&text, "mem.csv").expect("parse");
@@ -57,9 +68,21 @@ fn interval_csv_round_trip() {
 #[test]
 fn frames_round_trip() {
     let ivs = vec![
-        Interval { start: 0.0, end: 0.5, label: "a".into() },
-        Interval { start: 0.5, end: 0.75, label: "b".into() },
-        Interval { start: 1.0, end: 1.5, label: "a".into() },
+        Interval {
+            start: 0.0,
+            end: 0.5,
+            label: "a".into(),
+        },
+        Interval {
+            start: 0.5,
+            end: 0.75,
+            label: "b".into(),
+        },
+        Interval {
+            start: 1.0,
+            end: 1.5,
+            label: "a".into(),
+        },
     ];
     let fr = intervals_to_frames(&ivs, 20.0, 30, "none");
     assert_eq!(fr.len(), 30);
@@ -105,10 +128,31 @@ fn elan_parse() {
     assert_eq!(d.tiers.len(), 3);
     let p = d.tier("phases").expect("tier");
     assert_eq!(p.intervals.len(), 2);
-    assert_eq!(p.intervals[0], Interval { start: 1.0, end: 2.0, label: "Preparation".into() });
-    assert_eq!(p.intervals[1], Interval { start: 2.0, end: 3.0, label: "stroke & beat".into() });
+    assert_eq!(
+        p.intervals[0],
+        Interval {
+            start: 1.0,
+            end: 2.0,
+            label: "Preparation".into()
+        }
+    );
+    assert_eq!(
+        p.intervals[1],
+        Interval {
+            start: 2.0,
+            end: 3.0,
+            label: "stroke & beat".into()
+        }
+    );
     let n = d.tier("notes").expect("tier");
-    assert_eq!(n.intervals, vec![Interval { start: 2.0, end: 3.0, label: "big".into() }]);
+    assert_eq!(
+        n.intervals,
+        vec![Interval {
+            start: 2.0,
+            end: 3.0,
+            label: "big".into()
+        }]
+    );
     assert!(d.tier("empty").expect("tier").intervals.is_empty());
     // errors name the file and line
     let bad = EAF.replace("TIME_SLOT_REF2=\"ts3\"", "TIME_SLOT_REF2=\"ts9\"");
@@ -132,15 +176,23 @@ fn elan_real_file() {
     let doc = read_elan(&p).expect("eaf");
     let g = doc.tier("gesture_id").expect("gesture_id tier");
     // agrees with the authors' CSV export
-    let csv = read_interval_csv(d.join("phases/elan/TEST_VIDEO_gestures_found_elan_gesture_id.csv")).expect("csv");
+    let csv =
+        read_interval_csv(d.join("phases/elan/TEST_VIDEO_gestures_found_elan_gesture_id.csv"))
+            .expect("csv");
     assert_eq!(g.intervals.len(), csv.len());
     for (a, b) in g.intervals.iter().zip(&csv) {
         // the export rounds some times by up to 10 ms
-        assert!((a.start - b.start).abs() < 0.011 && (a.end - b.end).abs() < 0.011, "{a:?} {b:?}");
+        assert!(
+            (a.start - b.start).abs() < 0.011 && (a.end - b.end).abs() < 0.011,
+            "{a:?} {b:?}"
+        );
         assert_eq!(a.label, b.label);
     }
     assert!(doc.tier("min").is_some());
-    assert_eq!(read_intervals(&p, Some("gesture_id")).expect("tier").len(), csv.len());
+    assert_eq!(
+        read_intervals(&p, Some("gesture_id")).expect("tier").len(),
+        csv.len()
+    );
     assert!(read_intervals(&p, None).is_err()); // two tiers with annotations
     assert!(read_intervals(&p, Some("nope")).is_err());
 }
@@ -176,10 +228,19 @@ fn uci_real_files() {
     }
     for (n, frames) in [("a1", 1747), ("b1", 1073), ("b3", 1423)] {
         let ls = read_uci_raw(dir.join(format!("{n}_raw.csv"))).expect("read");
-        assert!(ls.seq.num_frames() + 2 >= frames && ls.seq.num_frames() <= frames + 1, "{n}: {}", ls.seq.num_frames());
+        assert!(
+            ls.seq.num_frames() + 2 >= frames && ls.seq.num_frames() <= frames + 1,
+            "{n}: {}",
+            ls.seq.num_frames()
+        );
         let fps = ls.seq.num_frames() as f64 / ls.seq.duration();
         assert!((20.0..40.0).contains(&fps), "{n}: {fps}");
-        let max_dt = ls.seq.times.windows(2).map(|w| w[1] - w[0]).fold(0.0, f64::max);
+        let max_dt = ls
+            .seq
+            .times
+            .windows(2)
+            .map(|w| w[1] - w[0])
+            .fold(0.0, f64::max);
         assert!(max_dt < 0.5, "{n}: gap of {max_dt} s");
         assert!(ls.labels.contains(&Phase::Stroke) && ls.labels.contains(&Phase::Hold));
     }
@@ -200,7 +261,12 @@ fn resample_linear() {
     for (i, p) in r.positions.iter().enumerate() {
         assert!((p[0] - i as f32 * 0.5).abs() < 1e-5, "{i}: {p:?}");
     }
-    assert!(Sequence { times: vec![0.0, 0.0, 0.1], ..s.clone() }.validate().is_err());
+    assert!(Sequence {
+        times: vec![0.0, 0.0, 0.1],
+        ..s.clone()
+    }
+    .validate()
+    .is_err());
     assert!(LabelledSequence::new(s, vec![Phase::None]).is_err());
 }
 
@@ -267,11 +333,18 @@ fn stroke_model_learns_velocity() {
     let test = synthetic(2, 30.0);
     let model = train(&train_set, &tiny(Task::Stroke)).expect("train");
     let rep = model.train_report.clone().expect("report");
-    assert!(rep.epoch_loss.last() < rep.epoch_loss.first(), "{:?}", rep.epoch_loss);
+    assert!(
+        rep.epoch_loss.last() < rep.epoch_loss.first(),
+        "{:?}",
+        rep.epoch_loss
+    );
     let pred = model.predict(&test.seq).expect("predict");
     assert_eq!(pred.len(), test.seq.num_frames());
     let f = FScores::compute(&Task::Stroke.labels(&test.labels), &pred).expect("f");
-    eprintln!("synthetic stroke: {}", serde_json::to_string(&f).unwrap_or_default());
+    eprintln!(
+        "synthetic stroke: {}",
+        serde_json::to_string(&f).unwrap_or_default()
+    );
     assert!(f.f_scores["stroke"] > 0.9, "{f:?}");
 
     // save / load round trip gives identical probabilities
@@ -281,10 +354,16 @@ fn stroke_model_learns_velocity() {
     model.save(&path).expect("save");
     let back = PhaseModel::load(&path).expect("load");
     assert_eq!(back.config(), model.config());
-    assert_eq!(back.predict_proba(&test.seq).expect("p"), model.predict_proba(&test.seq).expect("p"));
+    assert_eq!(
+        back.predict_proba(&test.seq).expect("p"),
+        model.predict_proba(&test.seq).expect("p")
+    );
     // not a model
     std::fs::write(dir.join("junk.safetensors"), b"junk").expect("write");
-    assert!(matches!(PhaseModel::load(dir.join("junk.safetensors")), Err(PhasesError::ModelFile { .. })));
+    assert!(matches!(
+        PhaseModel::load(dir.join("junk.safetensors")),
+        Err(PhasesError::ModelFile { .. })
+    ));
     let _ = std::fs::remove_dir_all(&dir);
 
     // wrong joints
@@ -305,11 +384,19 @@ fn four_class_deterministic() {
     let m2 = train(&train_set, &cfg).expect("train");
     let p1 = m1.predict_proba(&test.seq).expect("p");
     assert_eq!(p1, m2.predict_proba(&test.seq).expect("p"));
-    assert!(p1.iter().all(|r| r.len() == 4 && (r.iter().sum::<f32>() - 1.0).abs() < 1e-4));
+    assert!(p1
+        .iter()
+        .all(|r| r.len() == 4 && (r.iter().sum::<f32>() - 1.0).abs() < 1e-4));
     let labels = m1.predict(&test.seq).expect("predict");
-    assert!(labels.iter().all(|l| Task::FourClass.classes().contains(&l.as_str())));
+    assert!(labels
+        .iter()
+        .all(|l| Task::FourClass.classes().contains(&l.as_str())));
     // a short sequence (shorter than a window) still predicts
-    let short = Sequence { times: test.seq.times[..20].to_vec(), positions: test.seq.positions[..40].to_vec(), ..test.seq.clone() };
+    let short = Sequence {
+        times: test.seq.times[..20].to_vec(),
+        positions: test.seq.positions[..40].to_vec(),
+        ..test.seq.clone()
+    };
     assert_eq!(m1.predict(&short).expect("short").len(), 20);
 }
 
@@ -331,11 +418,26 @@ fn bvh_arm_joints() {
         return;
     }
     let s = Sequence::from_bvh(&p).expect("bvh");
-    eprintln!("{}: {} frames, joints {:?}", s.name, s.num_frames(), s.joint_names);
+    eprintln!(
+        "{}: {} frames, joints {:?}",
+        s.name,
+        s.num_frames(),
+        s.joint_names
+    );
     assert!(s.num_frames() > 100);
-    assert!(s.joint_names.iter().any(|n| n == "left_wrist") && s.joint_names.iter().any(|n| n == "right_elbow"));
+    assert!(
+        s.joint_names.iter().any(|n| n == "left_wrist")
+            && s.joint_names.iter().any(|n| n == "right_elbow")
+    );
     // an untrained-shape check: labels from an interval CSV line up with the frames
-    let ivs = vec![Interval { start: 1.0, end: 2.0, label: "stroke".into() }];
+    let ivs = vec![Interval {
+        start: 1.0,
+        end: 2.0,
+        label: "stroke".into(),
+    }];
     let ls = label_sequence(s, &ivs, "mem.csv").expect("label");
-    assert_eq!(ls.labels.iter().filter(|p| **p == Phase::Stroke).count(), 30);
+    assert_eq!(
+        ls.labels.iter().filter(|p| **p == Phase::Stroke).count(),
+        30
+    );
 }
