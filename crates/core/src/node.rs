@@ -169,10 +169,6 @@ impl Emitter {
         self.advanced = self.advanced.max(time);
     }
 
-    pub fn output_count(&self) -> usize {
-        self.outputs.len()
-    }
-
     /// The time passed to [`Emitter::advance_to`], for executors.
     pub fn advanced(&self) -> Micros {
         self.advanced
@@ -190,10 +186,6 @@ impl Emitter {
         }
         into.append(items);
         Ok(())
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.outputs.iter().all(Vec::is_empty)
     }
 
     pub(crate) fn finish_all(&mut self) {

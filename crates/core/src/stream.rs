@@ -30,17 +30,6 @@ pub enum ElementType {
 }
 
 impl ElementType {
-    pub const ALL: [ElementType; 8] = [
-        ElementType::Audio,
-        ElementType::AudioFrames,
-        ElementType::Features,
-        ElementType::PitchPeaks,
-        ElementType::GestureSlots,
-        ElementType::GestureParams,
-        ElementType::ChosenGestures,
-        ElementType::Motion,
-    ];
-
     pub fn name(self) -> &'static str {
         match self {
             ElementType::Audio => "audio",
