@@ -40,6 +40,33 @@ pub struct TakeOptions {
     /// The per-take graph (default: the built-in graphs/build-db.ron).
     #[arg(long)]
     graph: Option<PathBuf>,
+    /// Augmentation: also add a left/right mirrored copy of every take.
+    #[arg(long)]
+    mirror: bool,
+    /// Augmentation: also add copies played this many times faster (repeatable, e.g. 0.9 1.1).
+    #[arg(long = "time-warp", value_name = "FACTOR")]
+    time_warp: Vec<f64>,
+    /// Augmentation: also add copies scaled spatially by this factor (repeatable).
+    #[arg(long, value_name = "FACTOR")]
+    scale: Vec<f64>,
+}
+
+impl TakeOptions {
+    /// The variants every take is built in: as recorded, then each requested augmentation
+    /// (take-name suffix, graph arguments).
+    fn variants(&self) -> Vec<(String, Vec<(String, String)>)> {
+        let mut v = vec![(String::new(), Vec::new())];
+        if self.mirror {
+            v.push(("+mirror".into(), vec![("mirror".into(), "true".into())]));
+        }
+        for w in &self.time_warp {
+            v.push((format!("+warp{w}"), vec![("time_warp".into(), w.to_string())]));
+        }
+        for s in &self.scale {
+            v.push((format!("+scale{s}"), vec![("scale".into(), s.to_string())]));
+        }
+        v
+    }
 }
 
 #[derive(Args)]
@@ -126,19 +153,19 @@ fn build(paths: &[PathBuf], output: &Path, mut db: Database, options: &TakeOptio
     };
     let graph = GraphFile::parse(&name, &text).map_err(|errs| errs.iter().map(ToString::to_string).collect::<Vec<_>>().join("\n"))?;
     let scratch = tempfile::tempdir().map_err(|e| format!("cannot create a temporary directory: {e}"))?;
+    let variants = options.variants();
     let items: Vec<WorkItem> = files
         .iter()
+        .flat_map(|f| variants.iter().map(move |v| (f, v)))
         .enumerate()
-        .map(|(i, f)| {
+        .map(|(i, (f, (suffix, extra)))| {
             let speaker = options.speaker.clone().unwrap_or_else(|| {
                 f.parent().and_then(|p| p.file_name()).map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "speaker".into())
             });
-            WorkItem {
-                index: i as u64,
-                input: f.clone(),
-                output: scratch.path().join(format!("{i}.safetensors")),
-                args: vec![("speaker".into(), speaker)],
-            }
+            let stem = f.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+            let mut args = vec![("speaker".to_string(), speaker), ("take".to_string(), format!("{stem}{suffix}"))];
+            args.extend(extra.iter().cloned());
+            WorkItem { index: i as u64, input: f.clone(), output: scratch.path().join(format!("{i}.safetensors")), args }
         })
         .collect();
     let given: BTreeMap<String, String> = [("speed".to_string(), options.speed.clone())].into();

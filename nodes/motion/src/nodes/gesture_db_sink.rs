@@ -11,6 +11,7 @@ use ggflow_core::{
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
+use crate::augment::Augmentation;
 use crate::db::{strokes_from_take, BuildConfig, Database, StrokeSource, TakeInfo};
 use crate::params::SpeedNorm;
 use crate::segment::SegmenterParams;
@@ -37,6 +38,14 @@ pub struct GestureDbSinkParams {
     /// A label file (CSV `start,end,label`, seconds) whose `stroke` rows give the strokes
     /// instead of the segmenter; empty = segment.
     pub labels: String,
+    /// Augmentation: mirror the take left/right before segmenting (recorded in the metadata).
+    pub mirror: bool,
+    /// Augmentation: play the take this many times faster (1 = unchanged).
+    #[schemars(range(min = 0.25, max = 4.0))]
+    pub time_warp: f64,
+    /// Augmentation: scale the skeleton's motion spatially (1 = unchanged).
+    #[schemars(range(min = 0.1, max = 10.0))]
+    pub scale: f64,
 }
 
 impl Default for GestureDbSinkParams {
@@ -50,6 +59,9 @@ impl Default for GestureDbSinkParams {
             speed: "l1".into(),
             segmenter: SegmenterParams::default(),
             labels: String::new(),
+            mirror: false,
+            time_warp: 1.0,
+            scale: 1.0,
         }
     }
 }
@@ -150,6 +162,7 @@ impl Node for GestureDbSink {
         bvh.motion = std::mem::take(&mut self.motion);
         let (map, _) = detect(&bvh, &self.maps).map_err(NodeError::other)?;
         let mut cfg = BuildConfig::new();
+        cfg.augmentation = Augmentation { mirror: self.params.mirror, time_warp: self.params.time_warp, scale: self.params.scale };
         if self.params.speed == "euclidean" {
             cfg.params.speed = SpeedNorm::Euclidean;
         }

@@ -1,0 +1,1 @@
+//! Gesture slots from peak times (SPEC §3).
