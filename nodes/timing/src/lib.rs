@@ -5,3 +5,7 @@ pub mod find_peaks;
 pub mod slots;
 
 pub use find_peaks::{find_peaks, try_find_peaks, Peak, PeakError, PeakOptions};
+pub use slots::{
+    calibrate_prominence, calibrate_prominence_with, slots_from_peaks, CalibrationError, Slot,
+    SlotError, SlotOptions,
+};
