@@ -8,6 +8,7 @@ pub fn registry() -> Registry {
     ggflow_audio::nodes::register(&mut registry);
     ggflow_features::nodes::register(&mut registry);
     ggflow_motion::nodes::register(&mut registry);
+    ggflow_timing::nodes::register(&mut registry);
     ggflow_sinks::register(&mut registry);
     registry
 }

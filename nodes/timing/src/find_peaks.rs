@@ -36,12 +36,12 @@ impl PeakOptions {
     /// Checks the options as scipy does.
     pub fn validate(&self) -> Result<(), PeakError> {
         if let Some(d) = self.distance {
-            if !(d >= 1.0) {
+            if d.is_nan() || d < 1.0 {
                 return Err(PeakError::Distance(d));
             }
         }
         if let Some(w) = self.wlen {
-            if !(w > 1.0) {
+            if w.is_nan() || w <= 1.0 {
                 return Err(PeakError::Wlen(w));
             }
         }
@@ -123,9 +123,13 @@ pub fn local_maxima(x: &[f64]) -> Vec<usize> {
     out
 }
 
-/// scipy's `_select_by_peak_distance`: peaks are visited from the highest down (ties: numpy's
-/// `argsort` order, here a stable sort, so of equal heights the rightmost is visited first) and
-/// each kept peak removes its neighbours closer than `distance` samples.
+/// scipy's `_select_by_peak_distance`: peaks are visited from the highest down and each kept
+/// peak removes its neighbours closer than `distance` samples.
+///
+/// Ties: scipy visits equal heights in the order of numpy's `argsort`, which is unstable and
+/// CPU-dispatched (SIMD sorts), so its winner among exactly equal peaks inside `distance` is not
+/// reproducible across machines. We use a stable order: of equal heights the rightmost is
+/// visited first, which is what numpy gives for small peak counts.
 fn select_by_distance(x: &[f64], peaks: &[usize], distance: usize) -> Vec<usize> {
     let n = peaks.len();
     let mut order: Vec<usize> = (0..n).collect();
@@ -155,7 +159,12 @@ fn select_by_distance(x: &[f64], peaks: &[usize], distance: usize) -> Vec<usize>
             k += 1;
         }
     }
-    peaks.iter().zip(keep).filter(|(_, k)| *k).map(|(&p, _)| p).collect()
+    peaks
+        .iter()
+        .zip(keep)
+        .filter(|(_, k)| *k)
+        .map(|(&p, _)| p)
+        .collect()
 }
 
 /// scipy's `_peak_prominences` for one peak (`peak < x.len()`), `wlen` already rounded up.
@@ -189,7 +198,12 @@ fn prominence_at(x: &[f64], peak: usize, wlen: Option<usize>) -> Peak {
         }
         i += 1;
     }
-    Peak { index: peak, prominence: xp - left_min.max(right_min), left_base, right_base }
+    Peak {
+        index: peak,
+        prominence: xp - left_min.max(right_min),
+        left_base,
+        right_base,
+    }
 }
 
 #[cfg(test)]
@@ -211,7 +225,9 @@ mod tests {
     #[test]
     fn plateaus_give_middle_rounded_down() {
         // plateau of 2 at [2,3] -> 2; plateau of 3 at [6,8] -> 7; plateau of 4 at [11,14] -> 12
-        let x = [0., 1., 3., 3., 1., 0., 2., 2., 2., 0., 1., 4., 4., 4., 4., 1.];
+        let x = [
+            0., 1., 3., 3., 1., 0., 2., 2., 2., 0., 1., 4., 4., 4., 4., 1.,
+        ];
         assert_eq!(idx(&x, &PeakOptions::default()), vec![2, 7, 12]);
         // A plateau that runs into the edge, or a shoulder, is not a peak.
         let y = [0., 1., 2., 2., 3., 3.];
@@ -221,7 +237,10 @@ mod tests {
     #[test]
     fn height_is_inclusive_minimum() {
         let x = [0., 2., 0., 3., 0., 1., 0.];
-        let o = PeakOptions { height: Some(2.0), ..Default::default() };
+        let o = PeakOptions {
+            height: Some(2.0),
+            ..Default::default()
+        };
         assert_eq!(idx(&x, &o), vec![1, 3]);
     }
 
@@ -230,10 +249,22 @@ mod tests {
         let x = [0., 5., 1., 3., 2., 6., 0.];
         let p = find_peaks(&x, &PeakOptions::default());
         assert_eq!(p.len(), 3);
-        assert_eq!((p[0].index, p[0].prominence, p[0].left_base, p[0].right_base), (1, 4.0, 0, 2));
-        assert_eq!((p[1].index, p[1].prominence, p[1].left_base, p[1].right_base), (3, 1.0, 2, 4));
-        assert_eq!((p[2].index, p[2].prominence, p[2].left_base, p[2].right_base), (5, 6.0, 0, 6));
-        let o = PeakOptions { prominence: Some(4.0), ..Default::default() };
+        assert_eq!(
+            (p[0].index, p[0].prominence, p[0].left_base, p[0].right_base),
+            (1, 4.0, 0, 2)
+        );
+        assert_eq!(
+            (p[1].index, p[1].prominence, p[1].left_base, p[1].right_base),
+            (3, 1.0, 2, 4)
+        );
+        assert_eq!(
+            (p[2].index, p[2].prominence, p[2].left_base, p[2].right_base),
+            (5, 6.0, 0, 6)
+        );
+        let o = PeakOptions {
+            prominence: Some(4.0),
+            ..Default::default()
+        };
         assert_eq!(idx(&x, &o), vec![1, 5]);
     }
 
@@ -241,37 +272,59 @@ mod tests {
     fn wlen_limits_the_base_search() {
         // Peak at 5 (value 3); wlen 3 sees only [4,6]: bases 4 and 6, prominence 3 - 2.5.
         let x = [0., 1., 1.5, 1.8, 2., 3., 2.5, 0.];
-        let o = PeakOptions { wlen: Some(3.0), ..Default::default() };
+        let o = PeakOptions {
+            wlen: Some(3.0),
+            ..Default::default()
+        };
         let p = find_peaks(&x, &o);
         assert_eq!((p[0].index, p[0].left_base, p[0].right_base), (5, 4, 6));
         assert!((p[0].prominence - 0.5).abs() < 1e-12);
         // wlen 4 is rounded to the window of 5 samples, [3,7].
-        let o = PeakOptions { wlen: Some(4.0), ..Default::default() };
+        let o = PeakOptions {
+            wlen: Some(4.0),
+            ..Default::default()
+        };
         let p = find_peaks(&x, &o);
         assert_eq!((p[0].left_base, p[0].right_base), (3, 7));
         assert!((p[0].prominence - 1.2).abs() < 1e-12);
         // without a window: the whole signal
         let p = find_peaks(&x, &PeakOptions::default());
-        assert_eq!((p[0].left_base, p[0].right_base, p[0].prominence), (0, 7, 3.0));
+        assert_eq!(
+            (p[0].left_base, p[0].right_base, p[0].prominence),
+            (0, 7, 3.0)
+        );
     }
 
     #[test]
     fn distance_keeps_higher_peaks() {
         let x = [0., 1., 0., 3., 0., 2., 0., 0., 0., 1., 0.];
-        let o = PeakOptions { distance: Some(3.0), ..Default::default() };
+        let o = PeakOptions {
+            distance: Some(3.0),
+            ..Default::default()
+        };
         assert_eq!(idx(&x, &o), vec![3, 9]);
         // distance is rounded up: 2.1 -> 3
-        let o = PeakOptions { distance: Some(2.1), ..Default::default() };
+        let o = PeakOptions {
+            distance: Some(2.1),
+            ..Default::default()
+        };
         assert_eq!(idx(&x, &o), vec![3, 9]);
-        let o = PeakOptions { distance: Some(2.0), ..Default::default() };
+        let o = PeakOptions {
+            distance: Some(2.0),
+            ..Default::default()
+        };
         assert_eq!(idx(&x, &o), vec![1, 3, 5, 9]);
     }
 
     #[test]
     fn distance_ties_keep_the_rightmost() {
-        // Equal heights closer than the distance: the rightmost is visited first (stable argsort).
+        // Equal heights closer than the distance: the rightmost is visited first (our stable
+        // order; scipy agrees here, but not always for many tied peaks, see select_by_distance).
         let x = [0., 2., 0., 2., 0.];
-        let o = PeakOptions { distance: Some(3.0), ..Default::default() };
+        let o = PeakOptions {
+            distance: Some(3.0),
+            ..Default::default()
+        };
         assert_eq!(idx(&x, &o), vec![3]);
     }
 
@@ -280,20 +333,36 @@ mod tests {
         // The higher but barely prominent peak at 3 removes the peak at 1 by distance, and is
         // then removed itself by prominence (values checked against scipy 1.x).
         let x = [0., 3., 0., 5., 4.8, 4.9, 6., 0.];
-        let o = PeakOptions { distance: Some(3.0), prominence: Some(1.0), ..Default::default() };
+        let o = PeakOptions {
+            distance: Some(3.0),
+            prominence: Some(1.0),
+            ..Default::default()
+        };
         assert_eq!(idx(&x, &o), vec![6]);
-        let o = PeakOptions { prominence: Some(1.0), ..Default::default() };
+        let o = PeakOptions {
+            prominence: Some(1.0),
+            ..Default::default()
+        };
         assert_eq!(idx(&x, &o), vec![1, 6]);
     }
 
     #[test]
     fn invalid_options_are_typed_errors() {
         let x = [0., 1., 0.];
-        let o = PeakOptions { distance: Some(0.5), ..Default::default() };
+        let o = PeakOptions {
+            distance: Some(0.5),
+            ..Default::default()
+        };
         assert_eq!(try_find_peaks(&x, &o), Err(PeakError::Distance(0.5)));
-        let o = PeakOptions { wlen: Some(1.0), ..Default::default() };
+        let o = PeakOptions {
+            wlen: Some(1.0),
+            ..Default::default()
+        };
         assert_eq!(try_find_peaks(&x, &o), Err(PeakError::Wlen(1.0)));
-        let o = PeakOptions { distance: Some(f64::NAN), ..Default::default() };
+        let o = PeakOptions {
+            distance: Some(f64::NAN),
+            ..Default::default()
+        };
         assert!(try_find_peaks(&x, &o).is_err());
     }
 

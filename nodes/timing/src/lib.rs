@@ -2,6 +2,7 @@
 //! semantics ([`find_peaks`]) and gesture slots placed on the peaks ([`slots`]).
 
 pub mod find_peaks;
+pub mod nodes;
 pub mod slots;
 
 pub use find_peaks::{find_peaks, try_find_peaks, Peak, PeakError, PeakOptions};
