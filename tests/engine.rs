@@ -5,11 +5,11 @@ use std::process::Command;
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
+mod common;
+
+use common::{data_dir, root};
 use ggflow_core::{resolve, ArgValues, GraphFile};
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
 
 fn ggflow() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_ggflow"));
@@ -17,16 +17,6 @@ fn ggflow() -> Command {
     c
 }
 
-/// The shared data folder, or `None` (with the reason printed) when it is absent.
-fn data_dir() -> Option<PathBuf> {
-    let dir = std::env::var_os("GGFLOW_DATA").map(PathBuf::from).unwrap_or_else(|| root().join("../shared/data"));
-    if dir.is_dir() {
-        Some(dir)
-    } else {
-        eprintln!("skipped: no shared data at {} (set GGFLOW_DATA)", dir.display());
-        None
-    }
-}
 
 fn write_wav(path: &Path, seconds: f32, rate: u32, f0: f32) {
     let spec = hound::WavSpec { channels: 1, sample_rate: rate, bits_per_sample: 16, sample_format: hound::SampleFormat::Int };

@@ -7,21 +7,12 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+mod common;
+
+use common::{data_dir, root};
 use ggflow_core::{resolve, ArgValues, GraphFile};
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
 
-fn data_dir() -> Option<PathBuf> {
-    let dir = std::env::var_os("GGFLOW_DATA").map(PathBuf::from).unwrap_or_else(|| root().join("../shared/data"));
-    if dir.join("speech").is_dir() {
-        Some(dir)
-    } else {
-        eprintln!("skipped: no shared data at {} (set GGFLOW_DATA)", dir.display());
-        None
-    }
-}
 
 struct Table {
     times: Vec<f64>,

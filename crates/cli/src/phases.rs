@@ -61,6 +61,17 @@ fn err(e: impl std::fmt::Display) -> String {
     e.to_string()
 }
 
+/// Success, or the error printed and exit code 1.
+fn exit_code(result: Result<(), String>) -> ExitCode {
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
 fn read_labels(path: &Path) -> Result<Vec<Interval>, String> {
     if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("eaf")) {
         let doc = read_elan(path).map_err(err)?;
@@ -114,13 +125,7 @@ pub fn train_phases(args: TrainPhasesArgs) -> ExitCode {
         eprintln!("{}: trained on {} sequences ({frames} frames) in {:.1} s", args.output.display(), data.len(), started.elapsed().as_secs_f64());
         Ok(())
     };
-    match run() {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::FAILURE
-        }
-    }
+    exit_code(run())
 }
 
 /// Kinematic segmentation of a BVH take: per-frame phase names at the take's frame rate.
@@ -204,11 +209,5 @@ pub fn segment_command(args: SegmentArgs) -> ExitCode {
         }
         Ok(())
     };
-    match run() {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::FAILURE
-        }
-    }
+    exit_code(run())
 }

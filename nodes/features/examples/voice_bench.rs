@@ -7,7 +7,7 @@ use ggflow_features::dsp::voice::{voice_lld, JitterShimmer};
 use std::time::Instant;
 
 fn main() {
-    let path = std::env::args().nth(1).unwrap_or_else(|| "/work/shared/data/speech/arctic/arctic_a0007.wav".into());
+    let path = std::env::args().nth(1).unwrap_or_else(|| concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/fixtures/arctic_a0007.wav").into());
     let mut r = match hound::WavReader::open(&path) {
         Ok(r) => r,
         Err(e) => {

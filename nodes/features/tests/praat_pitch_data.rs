@@ -4,39 +4,13 @@ use ggflow_features::dsp::praat_pitch::{PraatPitch, PraatPitchConfig};
 
 #[path = "../examples/common/wav.rs"]
 mod wav;
+#[path = "common/data.rs"]
+mod data;
+use data::{data_dir, read_csv, wavs};
 use std::path::{Path, PathBuf};
 
-fn data_dir() -> PathBuf {
-    PathBuf::from(std::env::var("GGFLOW_DATA").unwrap_or_else(|_| "/work/shared/data".into()))
-}
 
-fn wavs(dir: &Path) -> Vec<PathBuf> {
-    let mut out = Vec::new();
-    for sub in ["speech", "paired"] {
-        let mut stack = vec![dir.join(sub)];
-        while let Some(d) = stack.pop() {
-            let Ok(rd) = std::fs::read_dir(&d) else { continue };
-            for e in rd.flatten() {
-                let p = e.path();
-                if p.is_dir() {
-                    stack.push(p);
-                } else if p.extension().is_some_and(|x| x == "wav") {
-                    out.push(p);
-                }
-            }
-        }
-    }
-    out.sort();
-    out
-}
 
-fn read_csv(path: &Path) -> Option<(Vec<String>, Vec<Vec<f64>>)> {
-    let text = std::fs::read_to_string(path).ok()?;
-    let mut lines = text.lines();
-    let header: Vec<String> = lines.next()?.split(',').map(String::from).collect();
-    let rows = lines.map(|l| l.split(',').map(|v| v.parse().unwrap_or(f64::NAN)).collect()).collect();
-    Some((header, rows))
-}
 
 
 #[test]

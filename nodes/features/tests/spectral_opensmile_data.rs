@@ -6,6 +6,9 @@ use std::path::{Path, PathBuf};
 
 #[path = "../examples/common/wav.rs"]
 mod wav;
+#[path = "common/data.rs"]
+mod data;
+use data::{data_dir, read_csv, wavs};
 
 /// Minimum Pearson r per column reached on every 16 kHz file (see the features report).
 const MIN_R: [(&str, f64); 10] = [
@@ -21,37 +24,8 @@ const MIN_R: [(&str, f64); 10] = [
     ("mfcc4_sma3", 0.998),
 ];
 
-pub fn data_dir() -> PathBuf {
-    PathBuf::from(std::env::var("GGFLOW_DATA").unwrap_or_else(|_| "/work/shared/data".into()))
-}
 
-pub fn wavs(dir: &Path) -> Vec<PathBuf> {
-    let mut out = Vec::new();
-    for sub in ["speech", "paired"] {
-        let mut stack = vec![dir.join(sub)];
-        while let Some(d) = stack.pop() {
-            let Ok(rd) = std::fs::read_dir(&d) else { continue };
-            for e in rd.flatten() {
-                let p = e.path();
-                if p.is_dir() {
-                    stack.push(p);
-                } else if p.extension().is_some_and(|x| x == "wav") {
-                    out.push(p);
-                }
-            }
-        }
-    }
-    out.sort();
-    out
-}
 
-pub fn read_csv(path: &Path) -> Option<(Vec<String>, Vec<Vec<f64>>)> {
-    let text = std::fs::read_to_string(path).ok()?;
-    let mut lines = text.lines();
-    let header: Vec<String> = lines.next()?.split(',').map(String::from).collect();
-    let rows = lines.map(|l| l.split(',').map(|v| v.parse().unwrap_or(f64::NAN)).collect()).collect();
-    Some((header, rows))
-}
 
 pub fn pearson(a: &[f64], b: &[f64]) -> f64 {
     let n = a.len().min(b.len()) as f64;

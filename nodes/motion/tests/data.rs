@@ -8,7 +8,7 @@ use ggflow_motion::Bvh;
 use std::path::PathBuf;
 
 fn data_dir() -> Option<PathBuf> {
-    let d = PathBuf::from(std::env::var("GGFLOW_DATA").unwrap_or_else(|_| "/work/shared/data".into()));
+    let d = PathBuf::from(std::env::var("GGFLOW_DATA").unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data").into()));
     if d.is_dir() {
         Some(d)
     } else {

@@ -46,7 +46,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if std::env::var_os("RAYON_NUM_THREADS").is_none() {
         std::env::set_var("RAYON_NUM_THREADS", "1");
     }
-    let root = std::env::var("GGFLOW_DATA").unwrap_or_else(|_| "/work/shared/data".into());
+    let root = std::env::var("GGFLOW_DATA").unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data").into());
     let dir = PathBuf::from(root).join("phases/uci/raw");
     if !dir.is_dir() {
         eprintln!("UCI data not found at {} (set GGFLOW_DATA)", dir.display());

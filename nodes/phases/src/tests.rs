@@ -6,7 +6,7 @@ use crate::*;
 use std::path::PathBuf;
 
 fn data_dir() -> Option<PathBuf> {
-    let root = std::env::var("GGFLOW_DATA").unwrap_or_else(|_| "/work/shared/data".into());
+    let root = std::env::var("GGFLOW_DATA").unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data").into());
     let p = PathBuf::from(root);
     if p.is_dir() {
         Some(p)

@@ -310,7 +310,7 @@ fn compare_file(
 #[test]
 fn matches_scipy_on_praat_f0_tracks() {
     let reference = PathBuf::from(
-        std::env::var("GGFLOW_REFERENCE").unwrap_or_else(|_| "/work/shared/reference".into()),
+        std::env::var("GGFLOW_REFERENCE").unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/reference").into()),
     );
     let dir = reference.join("expected");
     if !dir.is_dir() {
