@@ -1,6 +1,6 @@
 //! The engine end to end: graph validation, the two executors, determinism, failures, Ctrl-C.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;

@@ -9,6 +9,9 @@ pub fn registry() -> Registry {
     ggflow_features::nodes::register(&mut registry);
     ggflow_motion::nodes::register(&mut registry);
     ggflow_timing::nodes::register(&mut registry);
+    ggflow_prediction::nodes::register(&mut registry);
+    ggflow_matching::nodes::register(&mut registry);
+    ggflow_synthesis::nodes::register(&mut registry);
     ggflow_sinks::register(&mut registry);
     registry
 }

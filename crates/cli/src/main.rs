@@ -1,6 +1,8 @@
 //! `ggflow`: run, validate and inspect node graphs.
 
 mod db;
+mod eval;
+mod train;
 mod features;
 mod phases;
 mod run;
@@ -34,6 +36,10 @@ enum Command {
     Segment(phases::SegmentArgs),
     /// Train the learned phase classifier from labelled motion.
     TrainPhases(phases::TrainPhasesArgs),
+    /// Train the learned gesture-parameter predictor (thesis Fig. 6.1) from paired takes.
+    Train(train::TrainArgs),
+    /// Objective measures of generated motion: wrist velocity, mean pose, gesture rate, beat alignment.
+    Eval(eval::EvalArgs),
     /// The gesture database: build, add, info.
     #[command(subcommand)]
     Db(db::DbCommand),
@@ -143,6 +149,8 @@ fn main() -> ExitCode {
         Command::Validate(args) => validate::validate(args),
         Command::Nodes(args) => nodes::nodes(args),
         Command::Db(command) => db::db(command),
+        Command::Eval(args) => eval::eval(args),
+        Command::Train(args) => train::train_command(args),
         Command::Features(args) => features::features(args),
         Command::Segment(args) => phases::segment_command(args),
         Command::TrainPhases(args) => phases::train_phases(args),

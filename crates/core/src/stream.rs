@@ -204,11 +204,21 @@ pub struct GestureParams {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ChosenGesture {
     pub slot: GestureSlot,
+    /// Index of the stroke in its database.
     pub stroke_id: u64,
+    /// Name and speaker of the take the stroke comes from.
     pub take: String,
+    pub speaker: String,
     /// The stroke's placement in output time.
     pub start: Micros,
     pub end: Micros,
+    /// The predicted parameters that chose it (`None` for parameter-agnostic choices).
+    pub predicted: Option<GestureParams>,
+    /// The stroke's own parameters, normalised 0–1 by the database ranges, named as
+    /// `names` (NaN where the database has no value).
+    pub names: Arc<[String]>,
+    pub matched_left: Vec<f32>,
+    pub matched_right: Vec<f32>,
 }
 
 /// One pose of a skeleton: its BVH channel values.

@@ -7,7 +7,7 @@ mod wav;
 #[path = "common/data.rs"]
 mod data;
 use data::{data_dir, read_csv, wavs};
-use std::path::{Path, PathBuf};
+
 
 
 

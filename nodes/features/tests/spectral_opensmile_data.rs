@@ -2,7 +2,7 @@
 //! WAV of the shared data (env `GGFLOW_DATA`, default /work/shared/data; the references are
 //! in `../reference/expected` beside it). Skips with a message when the data is absent.
 use ggflow_features::dsp::gemaps::{compute_features, FeatureSet, EGEMAPS_SPECTRAL_COLUMNS};
-use std::path::{Path, PathBuf};
+
 
 #[path = "../examples/common/wav.rs"]
 mod wav;

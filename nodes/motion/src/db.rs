@@ -101,6 +101,16 @@ pub struct Take {
     pub augmentation: Augmentation,
     pub params: ParamConfig,
     pub source: StrokeSource,
+    /// The take's rest pose: BVH channel values of the frame whose wrists hang lowest relative
+    /// to the hips (hands by the sides, arms extended — the rest pose synthesis returns to;
+    /// thesis §7.3.1). Empty when channels were not kept.
+    #[serde(default)]
+    pub rest_pose: Vec<f32>,
+    /// Per joint: the fastest it turns between consecutive frames anywhere in the take
+    /// (degrees per second; 0 for joints without three rotation channels). Synthesis keeps
+    /// every synthetic transition below these.
+    #[serde(default)]
+    pub joint_speed_limits: Vec<f32>,
 }
 
 /// One stroke.
@@ -163,6 +173,10 @@ pub fn strokes_from_take(bvh: &Bvh, info: &TakeInfo, map: &SkeletonMap, cfg: &Bu
     };
     let skel = map.resolve(bvh);
     let (mut roles, units) = RolePositions::from_bvh(bvh, &skel, cfg.units.or(map.units))?;
+    let rest_pose = match (cfg.keep_channels, rest_frame(&roles)) {
+        (true, Some(f)) => bvh.frame(f).iter().map(|&v| v as f32).collect(),
+        _ => Vec::new(),
+    };
     // world wrist tracks for the stored clips (kept only when they differ from `roles`)
     let world = if cfg.params.relative_to_hips { Some((roles.left.wrist.clone(), roles.right.wrist.clone())) } else { None };
     if cfg.params.relative_to_hips {
@@ -260,8 +274,55 @@ pub fn strokes_from_take(bvh: &Bvh, info: &TakeInfo, map: &SkeletonMap, cfg: &Bu
         augmentation: cfg.augmentation,
         params: cfg.params,
         source: cfg.source.clone(),
+        rest_pose,
+        joint_speed_limits: joint_speed_limits(bvh),
     };
     Ok(TakeStrokes { take, strokes })
+}
+
+/// Per joint, the largest rotation between consecutive frames of the take, per second.
+fn joint_speed_limits(bvh: &Bvh) -> Vec<f32> {
+    use crate::rotation::Quat;
+    let fps = bvh.fps();
+    bvh.joints
+        .iter()
+        .map(|j| {
+            let rot: Vec<(usize, usize)> =
+                j.channels.iter().enumerate().filter(|(_, c)| c.is_rotation()).map(|(k, c)| (c.axis(), j.first_channel + k)).collect();
+            if rot.len() != 3 {
+                return 0.0;
+            }
+            let axes = [rot[0].0, rot[1].0, rot[2].0];
+            let mut fastest = 0.0f64;
+            let mut previous: Option<Quat> = None;
+            for f in 0..bvh.num_frames {
+                let frame = bvh.frame(f);
+                let q = Quat::from_euler(&axes, &[frame[rot[0].1], frame[rot[1].1], frame[rot[2].1]]);
+                if let Some(p) = previous {
+                    fastest = fastest.max(p.angle_to(q) * fps);
+                }
+                previous = Some(q);
+            }
+            fastest as f32
+        })
+        .collect()
+}
+
+/// The frame whose wrists are lowest relative to the hips (both wrists summed; frames with a
+/// missing value are skipped).
+fn rest_frame(roles: &RolePositions) -> Option<usize> {
+    let up = roles.up;
+    let height = |p: &[f64; 3]| p[0] * up[0] + p[1] * up[1] + p[2] * up[2];
+    let (l, r) = (roles.left.wrist.as_deref()?, roles.right.wrist.as_deref()?);
+    let mut best: Option<(f64, usize)> = None;
+    for (f, (a, b)) in l.iter().zip(r).enumerate() {
+        let hips = roles.hips.as_ref().and_then(|h| h.get(f)).map_or(0.0, height);
+        let h = height(a) + height(b) - 2.0 * hips;
+        if h.is_finite() && best.is_none_or(|(bh, _)| h < bh) {
+            best = Some((h, f));
+        }
+    }
+    best.map(|(_, f)| f)
 }
 
 /// Read, detect the skeleton among `maps`, and build one take.
@@ -838,6 +899,8 @@ mod tests {
             augmentation: Augmentation::default(),
             params: ParamConfig::default(),
             source: StrokeSource::default(),
+            rest_pose: vec![0.0; 3],
+            joint_speed_limits: vec![0.0],
         };
         TakeStrokes { take, strokes }
     }

@@ -11,6 +11,7 @@ pub mod db;
 pub mod error;
 pub mod nodes;
 pub mod params;
+pub mod rotation;
 pub mod segment;
 pub mod skeleton;
 

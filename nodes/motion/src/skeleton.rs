@@ -154,6 +154,7 @@ pub const BUILTIN_RON: &[(&str, &str)] = &[
     ("cmu.ron", include_str!("../skeletons/cmu.ron")),
     ("trinity.ron", include_str!("../skeletons/trinity.ron")),
     ("beat.ron", include_str!("../skeletons/beat.ron")),
+    ("ggflow.ron", include_str!("../skeletons/ggflow.ron")),
 ];
 
 impl SkeletonMap {

@@ -1,0 +1,67 @@
+//! `ggflow eval`: objective measures of generated motion against a real take.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::Args;
+use ggflow_eval::{evaluate, EvalOptions, EvalReport};
+
+#[derive(Args)]
+pub struct EvalArgs {
+    /// The generated motion (BVH).
+    pub generated: PathBuf,
+    /// A real take to compare with (BVH; any recognised skeleton).
+    #[arg(long)]
+    pub reference: Option<PathBuf>,
+    /// The speech, for beat alignment with its pitch peaks (WAV).
+    #[arg(long)]
+    pub audio: Option<PathBuf>,
+    /// Print the report as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn number(v: Option<f64>, digits: usize) -> String {
+    v.map_or_else(|| "-".to_string(), |v| format!("{v:.digits$}"))
+}
+
+fn print_table(r: &EvalReport) {
+    println!("{:<26} {:>12} {:>12}", "measure", "generated", "reference");
+    let rows: [(&str, Option<f64>, Option<f64>, usize); 6] = [
+        ("velocity median (m/s)", Some(r.velocity_median), r.reference_velocity_median, 3),
+        ("velocity Hellinger", r.velocity_hellinger, None, 3),
+        ("mean pose distance (m)", Some(r.mean_pose_distance), r.reference_mean_pose_distance, 3),
+        ("gesture rate (/min)", Some(r.gesture_rate), r.reference_gesture_rate, 1),
+        ("beat alignment", r.beat_alignment, r.reference_beat_alignment, 3),
+        ("beat alignment, chance", r.beat_alignment_chance, r.reference_beat_alignment_chance, 3),
+    ];
+    for (name, a, b, d) in rows {
+        println!("{name:<26} {:>12} {:>12}", number(a, d), number(b, d));
+    }
+    for note in &r.notes {
+        println!("note: {note}");
+    }
+}
+
+pub fn eval(args: EvalArgs) -> ExitCode {
+    match evaluate(&args.generated, args.reference.as_deref(), args.audio.as_deref(), &EvalOptions::default()) {
+        Ok(report) => {
+            if args.json {
+                match serde_json::to_string_pretty(&report) {
+                    Ok(text) => println!("{text}"),
+                    Err(e) => {
+                        eprintln!("error: {e}");
+                        return ExitCode::FAILURE;
+                    }
+                }
+            } else {
+                print_table(&report);
+            }
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,151 @@
+//! `ggflow train`: the learned parameter predictor (thesis Fig. 6.1) from paired takes.
+
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use clap::Args;
+use ggflow_core::AtomicFile;
+use ggflow_motion::db::Database;
+use ggflow_param_model::{train, training_set_from_db, LldSet, Split, TrainConfig, TrainReport, WindowOptions};
+
+#[derive(Args)]
+pub struct TrainArgs {
+    /// The speech of the database's takes: WAV files or folders holding them, matched to the
+    /// takes by name (`take.wav` beside `take.bvh`, as `ggflow db build` names takes).
+    #[arg(required = true)]
+    pub corpus: Vec<PathBuf>,
+    /// The gesture database whose stroke timings and parameters are the targets.
+    #[arg(long)]
+    pub db: PathBuf,
+    /// Where to write the model (safetensors).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Training epochs.
+    #[arg(long, default_value_t = 70)]
+    pub epochs: usize,
+    /// Fraction of the strokes held out for the report (thesis: 5 %).
+    #[arg(long, default_value_t = 0.05)]
+    pub heldout: f64,
+    #[arg(long, default_value_t = 32)]
+    pub batch: usize,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Train on the 25 eGeMAPS columns instead of the 18 GeMAPS ones.
+    #[arg(long)]
+    pub egemaps: bool,
+    /// Print the held-out report as JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// Print the loss per epoch.
+    #[arg(short, long)]
+    pub verbose: bool,
+}
+
+/// WAV files under `paths` by file stem.
+fn wavs_by_stem(paths: &[PathBuf]) -> Result<BTreeMap<String, PathBuf>, String> {
+    let mut found = BTreeMap::new();
+    let mut add = |p: &Path| {
+        if p.extension().is_some_and(|e| e.eq_ignore_ascii_case("wav")) {
+            if let Some(stem) = p.file_stem() {
+                found.entry(stem.to_string_lossy().into_owned()).or_insert_with(|| p.to_path_buf());
+            }
+        }
+    };
+    for path in paths {
+        if path.is_dir() {
+            let entries = std::fs::read_dir(path).map_err(|e| format!("{}: {e}", path.display()))?;
+            let mut files: Vec<PathBuf> = entries.filter_map(|e| e.ok().map(|e| e.path())).collect();
+            files.sort();
+            files.iter().for_each(|f| add(f));
+        } else if path.exists() {
+            add(path);
+        } else {
+            return Err(format!("{}: no such file or folder", path.display()));
+        }
+    }
+    Ok(found)
+}
+
+fn print_report(report: &TrainReport) {
+    println!(
+        "{} strokes for training, {} for choosing the epoch, {} held out; {} epochs in {:.1} s (best {})",
+        report.train_examples, report.validation_examples, report.heldout_examples, report.epochs, report.seconds, report.best_epoch
+    );
+    println!("held-out mean absolute error (0–1 units) and its reduction (thesis Table 6.2):");
+    println!(
+        "{:<6}{:<22}{:>4} {:>7} {:>7} {:>7} {:>9} {:>9}",
+        "hand", "parameter", "n", "model", "random", "length", "vs random", "vs length"
+    );
+    let f = |v: Option<f64>| v.map_or_else(|| "-".to_string(), |v| format!("{v:.3}"));
+    let pct = |v: Option<f64>| v.map_or_else(|| "-".to_string(), |v| format!("{v:.1} %"));
+    for p in &report.params {
+        println!(
+            "{:<6}{:<22}{:>4} {:>7} {:>7} {:>7} {:>9} {:>9}",
+            p.hand,
+            p.param,
+            p.heldout,
+            f(p.model_mae),
+            f(p.random_mae),
+            f(p.length_mae),
+            pct(p.reduction_vs_random_pct),
+            pct(p.reduction_vs_length_pct)
+        );
+    }
+}
+
+pub fn train_command(args: TrainArgs) -> ExitCode {
+    match run(&args) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(args: &TrainArgs) -> Result<(), String> {
+    let db = Database::load(&args.db).map_err(|e| e.to_string())?;
+    let wavs = wavs_by_stem(&args.corpus)?;
+    let mut pairs = Vec::new();
+    let mut unpaired = Vec::new();
+    for (i, take) in db.takes().iter().enumerate() {
+        match wavs.get(&take.name) {
+            Some(wav) => pairs.push((i, wav.clone())),
+            None => unpaired.push(take.name.clone()),
+        }
+    }
+    if pairs.is_empty() {
+        return Err(format!(
+            "no WAV in the corpus is named after a take of {} (takes: {})",
+            args.db.display(),
+            db.takes().iter().map(|t| t.name.as_str()).collect::<Vec<_>>().join(", ")
+        ));
+    }
+    if !unpaired.is_empty() {
+        eprintln!("note: no speech for {} take(s), left out: {}", unpaired.len(), unpaired.join(", "));
+    }
+    let options = WindowOptions { set: if args.egemaps { LldSet::Egemaps } else { LldSet::Gemaps }, ..WindowOptions::default() };
+    let set = training_set_from_db(&db, &pairs, &options).map_err(|e| e.to_string())?;
+    let config = TrainConfig {
+        epochs: args.epochs,
+        batch_size: args.batch,
+        seed: args.seed,
+        split: Split::Random { fraction: args.heldout },
+        verbose: args.verbose,
+        ..TrainConfig::default()
+    };
+    let (model, report) = train(&set, &config).map_err(|e| e.to_string())?;
+    let bytes = model.to_bytes().map_err(|e| e.to_string())?;
+    let mut file = AtomicFile::create(&args.output).map_err(|e| e.to_string())?;
+    file.writer().write_all(&bytes).map_err(|e| format!("{}: {e}", args.output.display()))?;
+    file.commit().map_err(|e| e.to_string())?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?);
+    } else {
+        print_report(&report);
+        eprintln!("wrote {}", args.output.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,77 @@
+//! Counts, parameter ranges and generation time of the default library.
+//!
+//! `cargo run -p ggflow-library --release --example summary [--repeat N]`
+use ggflow_library::{default_database, family_take, Family};
+use ggflow_motion::db::{strokes_from_take, BuildConfig, StrokeSource, TakeInfo};
+use ggflow_motion::params::{Side, PARAM_NAMES};
+use ggflow_motion::segment::ActiveHands;
+use std::time::Instant;
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().collect();
+    let repeat: usize = match args.iter().position(|a| a == "--repeat") {
+        Some(i) => args.get(i + 1).ok_or("--repeat needs a number")?.parse()?,
+        None => 5,
+    };
+    let mut times = Vec::new();
+    let mut db = default_database()?; // warm-up (page faults, thread start)
+    for _ in 0..repeat.max(1) {
+        let t = Instant::now();
+        db = default_database()?;
+        times.push(t.elapsed().as_secs_f64());
+    }
+    times.sort_by(f64::total_cmp);
+    let info = db.info();
+    println!("strokes {}  takes {}  minutes {:.2}", info.strokes, info.takes, info.minutes);
+    for t in &info.per_take {
+        println!("  {:<22} {:>4} strokes  {:.2} min", t.name, t.strokes, t.minutes);
+    }
+    let count = |a: ActiveHands| db.strokes().iter().filter(|s| s.active == a).count();
+    println!("active: left-only {}  right-only {}  both {}", count(ActiveHands::Left), count(ActiveHands::Right), count(ActiveHands::Both));
+    for side in [Side::Left, Side::Right] {
+        println!("{side:?} hand (strokes where it is active):");
+        let act: Vec<usize> = (0..db.len())
+            .filter(|&i| {
+                let a = db.strokes()[i].active;
+                a == ActiveHands::Both || (side == Side::Left) == (a == ActiveHands::Left)
+            })
+            .collect();
+        for (k, name) in PARAM_NAMES.iter().enumerate() {
+            let v: Vec<f64> = act.iter().filter_map(|&i| db.strokes()[i].hand(side).to_array()[k]).collect();
+            if v.is_empty() {
+                println!("  {name:<22} none");
+                continue;
+            }
+            let (lo, hi) = v.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+            let mean = v.iter().sum::<f64>() / v.len() as f64;
+            println!("  {name:<22} n {:>4}  min {lo:>8.3}  mean {mean:>8.3}  max {hi:>8.3}", v.len());
+        }
+        let d: Vec<f64> = act.iter().filter_map(|&i| db.stroke_time(i).map(|t| t.1)).collect();
+        let (lo, hi) = d.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+        println!("  {:<22} n {:>4}  min {lo:>8.3}  mean {:>8.3}  max {hi:>8.3}", "duration_s", d.len(), d.iter().sum::<f64>() / d.len().max(1) as f64);
+    }
+    println!(
+        "generation time over {} runs: min {:.1} ms  median {:.1} ms  max {:.1} ms",
+        times.len(),
+        times[0] * 1e3,
+        times[times.len() / 2] * 1e3,
+        times[times.len() - 1] * 1e3
+    );
+    // Breakdown on one thread: motion synthesis (IK → channels) vs the database build
+    // (FK, role tracks, parameters, indexes).
+    let map = ggflow_library::skeleton_map()?;
+    let (mut synth, mut build) = (0.0, 0.0);
+    for f in Family::ALL {
+        let t = Instant::now();
+        let (bvh, strokes) = family_take(f);
+        synth += t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let info = TakeInfo { name: bvh.source.clone(), speaker: "x".into() };
+        let cfg = BuildConfig { source: StrokeSource::Labels(strokes), keep_channels: true, ..BuildConfig::new() };
+        std::hint::black_box(strokes_from_take(&bvh, &info, &map, &cfg)?);
+        build += t.elapsed().as_secs_f64();
+    }
+    println!("single thread: synthesis {:.1} ms + strokes_from_take {:.1} ms", synth * 1e3, build * 1e3);
+    println!("database bytes {}", db.to_bytes()?.len());
+    Ok(())
+}

@@ -1,0 +1,445 @@
+//! Procedural gesture takes: stroke shapes, their timing and placement, and the
+//! rest → preparation → stroke → hold → retraction timeline.
+//!
+//! Every stroke is a wrist path `c(u)`, `u ∈ 0..1`, travelled with minimum-jerk timing
+//! `u = min_jerk(t / T)`. The path is designed for the left hand and mirrored for the
+//! right. Its size is drawn from the family's path-length range and its target peak L1
+//! speed log-uniformly from what the duration range 0.2–1.6 s allows; the duration follows
+//! from the two, so speed, size and duration are spread jointly instead of all long strokes
+//! being slow.
+
+use crate::math::*;
+use crate::rig::{rest_arm, shoulder, write_frame, ArmPose, Rig, FOREARM, FPS, UPPER_ARM};
+use ggflow_motion::params::Side;
+
+/// Deterministic SplitMix64: tiny, seedable, identical on every platform.
+#[derive(Debug, Clone)]
+pub(crate) struct Rng(u64);
+
+impl Rng {
+    pub fn new(seed: u64) -> Rng {
+        Rng(seed)
+    }
+    fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
+    /// Uniform in [0, 1).
+    pub fn unit(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+    pub fn range(&mut self, a: f64, b: f64) -> f64 {
+        a + (b - a) * self.unit()
+    }
+    /// Log-uniform in [a, b] (a, b > 0): equal weight per octave, so slow and fast strokes
+    /// are both well represented.
+    pub fn log_range(&mut self, a: f64, b: f64) -> f64 {
+        (a.ln() + (b.ln() - a.ln()) * self.unit()).exp()
+    }
+    /// Triangular on [a, b]: placements prefer the middle of the feasible interval.
+    pub fn centred(&mut self, a: f64, b: f64) -> f64 {
+        a + (b - a) * 0.5 * (self.unit() + self.unit())
+    }
+    pub fn chance(&mut self, p: f64) -> bool {
+        self.unit() < p
+    }
+    pub fn frames(&mut self, a_s: f64, b_s: f64) -> usize {
+        (self.range(a_s, b_s) * FPS).round() as usize
+    }
+}
+
+/// A stroke family: one generated take each.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Family {
+    /// Short down-up flicks.
+    Beat,
+    /// Straight outward, forward, inward or diagonal strokes.
+    Straight,
+    /// Circular arcs (70–200°) in frontal, transverse or sagittal planes.
+    Arc,
+    /// Full circles (1–1.3 turns).
+    Circle,
+}
+
+impl Family {
+    pub const ALL: [Family; 4] = [Family::Beat, Family::Straight, Family::Arc, Family::Circle];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Family::Beat => "beat",
+            Family::Straight => "straight",
+            Family::Arc => "arc",
+            Family::Circle => "circle",
+        }
+    }
+    /// Strokes per take.
+    pub fn count(self) -> usize {
+        match self {
+            Family::Beat => 170,
+            Family::Straight => 150,
+            Family::Arc => 130,
+            Family::Circle => 110,
+        }
+    }
+    /// L1 path length range (cm). Straight strokes stay short: a long straight line does
+    /// not fit in one arm's reach; the long paths come from arcs and circles.
+    fn path_cm(self) -> (f64, f64) {
+        match self {
+            Family::Beat => (5.0, 40.0),
+            Family::Straight => (6.0, 50.0),
+            Family::Arc => (15.0, 75.0),
+            Family::Circle => (30.0, 80.0),
+        }
+    }
+    fn seed(self) -> u64 {
+        match self {
+            Family::Beat => 0x6767_666c_6f77_0001,
+            Family::Straight => 0x6767_666c_6f77_0002,
+            Family::Arc => 0x6767_666c_6f77_0003,
+            Family::Circle => 0x6767_666c_6f77_0004,
+        }
+    }
+}
+
+/// A left-hand wrist path relative to its start point (cm).
+#[derive(Debug, Clone, Copy)]
+enum Shape {
+    Line { dir: Vec3, len: f64 },
+    /// Out along `dir` by `amp` and back (`sin(πu)`), with a small sideways `drift`.
+    Flick { dir: Vec3, amp: f64, drift: Vec3 },
+    /// Circle of `radius` in the plane (e1, e2), from angle `start` through `sweep` (rad).
+    Arc { e1: Vec3, e2: Vec3, radius: f64, start: f64, sweep: f64 },
+}
+
+impl Shape {
+    fn eval(&self, u: f64) -> Vec3 {
+        match *self {
+            Shape::Line { dir, len } => scale(dir, len * u),
+            Shape::Flick { dir, amp, drift } => add(scale(dir, amp * (std::f64::consts::PI * u).sin()), scale(drift, u)),
+            Shape::Arc { e1, e2, radius, start, sweep } => {
+                let p = |a: f64| add(scale(e1, radius * a.cos()), scale(e2, radius * a.sin()));
+                sub(p(start + sweep * u), p(start))
+            }
+        }
+    }
+    fn scaled(self, k: f64) -> Shape {
+        match self {
+            Shape::Line { dir, len } => Shape::Line { dir, len: len * k },
+            Shape::Flick { dir, amp, drift } => Shape::Flick { dir, amp: amp * k, drift: scale(drift, k) },
+            Shape::Arc { e1, e2, radius, start, sweep } => Shape::Arc { e1, e2, radius: radius * k, start, sweep },
+        }
+    }
+}
+
+fn unit(v: Vec3) -> Vec3 {
+    normalize(v).expect("shape directions are non-zero by construction")
+}
+
+fn sample_shape(f: Family, rng: &mut Rng, len: f64) -> Shape {
+    use std::f64::consts::{PI, TAU};
+    match f {
+        Family::Beat => {
+            let dir = unit([rng.range(-0.25, 0.35), -1.0, rng.range(0.0, 0.6)]);
+            let drift = [rng.range(-0.12, 0.12) * len, 0.0, rng.range(-0.08, 0.08) * len];
+            Shape::Flick { dir, amp: len / 2.0, drift }
+        }
+        Family::Straight => {
+            let dir = match rng.next_u64() % 5 {
+                0 => [1.0, rng.range(-0.3, 0.1), rng.range(-0.2, 0.3)], // outward
+                1 => [rng.range(-0.2, 0.2), rng.range(-0.3, 0.1), 1.0], // forward
+                2 => [-1.0, rng.range(-0.2, 0.1), rng.range(0.0, 0.3)], // inward, across
+                3 => [rng.range(-0.3, 0.3), -1.0, rng.range(0.3, 0.9)], // down and forward
+                _ => [rng.range(0.3, 0.8), rng.range(0.5, 1.0), rng.range(0.0, 0.4)], // up and out
+            };
+            Shape::Line { dir: unit(dir), len }
+        }
+        Family::Arc | Family::Circle => {
+            let (e1, e2) = match rng.next_u64() % 4 {
+                0 | 1 => ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0]), // frontal
+                2 => ([0.0, 0.0, 1.0], [0.0, 1.0, 0.0]),     // sagittal ("rolling")
+                _ => ([1.0, 0.0, 0.0], unit([0.0, 0.35, 1.0])), // transverse, tilted
+            };
+            let dirn = if rng.chance(0.5) { 1.0 } else { -1.0 };
+            let sweep = if f == Family::Arc { rng.range(70.0, 200.0).to_radians() } else { TAU * rng.range(1.0, 1.3) };
+            let radius = (len / sweep).clamp(4.0, 30.0);
+            Shape::Arc { e1, e2, radius, start: rng.range(0.0, TAU), sweep: dirn * sweep.min(len / radius).max(PI / 3.0) }
+        }
+    }
+}
+
+/// Samples per stroke used to measure and place a shape (the stroke itself is sampled at
+/// its frames).
+const SHAPE_SAMPLES: usize = 120;
+
+/// L1 path length (cm) of a shape, as `ggflow_motion::params` measures path length.
+fn l1_length(shape: &Shape) -> f64 {
+    let mut prev = shape.eval(0.0);
+    let mut len = 0.0;
+    for k in 1..=SHAPE_SAMPLES {
+        let p = shape.eval(k as f64 / SHAPE_SAMPLES as f64);
+        let d = sub(p, prev);
+        len += d[0].abs() + d[1].abs() + d[2].abs();
+        prev = p;
+    }
+    len
+}
+
+/// Peak L1 speed (cm/s) of a shape travelled in 1 s with minimum-jerk timing; speed scales
+/// as 1/T for other durations.
+fn unit_peak_l1(shape: &Shape) -> f64 {
+    let mut prev = shape.eval(0.0);
+    let mut peak: f64 = 0.0;
+    for k in 1..=SHAPE_SAMPLES {
+        let p = shape.eval(min_jerk(k as f64 / SHAPE_SAMPLES as f64));
+        let d = sub(p, prev);
+        peak = peak.max((d[0].abs() + d[1].abs() + d[2].abs()) * SHAPE_SAMPLES as f64);
+        prev = p;
+    }
+    peak
+}
+
+/// Where the left wrist may be during a stroke (world cm): in front of the body (z ≥ 14 cm
+/// keeps the swivel's vertical plane well defined and away from the torso), from the
+/// midline to a little outside the shoulder, hips to a little above shoulder height.
+const BOX_MIN: Vec3 = [0.0, 90.0, 14.0];
+const BOX_MAX: Vec3 = [42.0, 146.0, 50.0];
+/// Shoulder–wrist distance allowed during strokes (cm): not folded, not locked straight.
+const REACH: (f64, f64) = (22.0, 0.96 * (UPPER_ARM + FOREARM));
+
+fn side_point(p: Vec3, side: Side) -> Vec3 {
+    match side {
+        Side::Left => p,
+        Side::Right => mirror_x(p),
+    }
+}
+
+fn fits(start: Vec3, shape: &Shape, side: Side) -> bool {
+    let sh = shoulder(side);
+    (0..=SHAPE_SAMPLES / 4).all(|k| {
+        let p = side_point(add(start, shape.eval(k as f64 / (SHAPE_SAMPLES / 4) as f64)), side);
+        let d = norm(sub(p, sh));
+        (REACH.0..=REACH.1).contains(&d)
+    })
+}
+
+/// A start point (left-hand coordinates) so that the whole path stays in the box and the
+/// reach shell, shrinking the shape when it does not fit.
+fn place(shape: Shape, rng: &mut Rng, sides: &[Side]) -> (Vec3, Shape) {
+    let mut shape = shape;
+    loop {
+        let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+        for k in 0..=SHAPE_SAMPLES {
+            let p = shape.eval(k as f64 / SHAPE_SAMPLES as f64);
+            for a in 0..3 {
+                lo[a] = lo[a].min(p[a]);
+                hi[a] = hi[a].max(p[a]);
+            }
+        }
+        // Two-handed (mirrored) strokes keep the wrists ≥ 14 cm apart so the hands never meet.
+        let mut min = BOX_MIN;
+        if sides.len() == 2 {
+            min[0] = 7.0;
+        }
+        let room: [(f64, f64); 3] = std::array::from_fn(|a| (min[a] - lo[a], BOX_MAX[a] - hi[a]));
+        if room.iter().all(|(a, b)| a <= b) {
+            for _ in 0..40 {
+                let start = std::array::from_fn(|a| rng.centred(room[a].0, room[a].1));
+                if sides.iter().all(|&s| fits(start, &shape, s)) {
+                    return (start, shape);
+                }
+            }
+        }
+        shape = shape.scaled(0.85);
+    }
+}
+
+/// Stroke durations (s) the library spans.
+const DURATION: (f64, f64) = (0.2, 1.6);
+/// Peak L1 wrist speeds (m/s) the library spans.
+const SPEED: (f64, f64) = (0.3, 2.5);
+
+/// One stroke ready to be laid out: per-hand pose at the stroke's start, the path, timing.
+struct StrokePlan {
+    /// Side, pose at the stroke start, path (left-hand coordinates), swivel drift (deg).
+    hands: Vec<(Side, ArmPose, Shape, f64)>,
+    /// Stroke length in frame steps (the stroke covers `frames + 1` positions).
+    frames: usize,
+    /// Finger curl change over the stroke (deg).
+    curl_drift: f64,
+}
+
+fn hand_pose(rng: &mut Rng, start: Vec3, side: Side) -> ArmPose {
+    // Openness classes: fist-like, relaxed, open/spread (gesturing hands are mostly relaxed).
+    let r = rng.unit();
+    let curl = if r < 0.2 { rng.range(95.0, 125.0) } else if r < 0.65 { rng.range(30.0, 85.0) } else { rng.range(-8.0, 25.0) };
+    let spread = if curl < 20.0 { rng.range(0.3, 1.0) } else { rng.range(0.0, 0.3) };
+    // Swivel: mostly the moderate values of real speakers (thesis Table 6.1 means 13–22°),
+    // with a tail out to "chicken-wing" elbows and slightly inward ones.
+    let swivel = if rng.chance(0.7) { rng.range(0.0, 40.0) } else { rng.range(-5.0, 60.0) };
+    ArmPose { wrist: side_point(start, side), swivel, curl, spread, pronation: rng.range(0.0, 80.0) }
+}
+
+fn plan_stroke(f: Family, rng: &mut Rng) -> StrokePlan {
+    let (lmin, lmax) = f.path_cm();
+    // The range is in the metric the database measures (L1, like the speeds), so the
+    // drawn shape is rescaled to its L1 length.
+    let len = rng.range(lmin, lmax);
+    let shape = sample_shape(f, rng, len);
+    let shape = shape.scaled(len / l1_length(&shape));
+    let r = rng.unit();
+    let sides: &[Side] = if r < 0.3 {
+        &[Side::Left]
+    } else if r < 0.65 {
+        &[Side::Right]
+    } else {
+        &[Side::Left, Side::Right]
+    };
+    let (start, shape) = place(shape, rng, sides);
+    // Speed: log-uniform over what the duration range allows for this path.
+    let v1 = unit_peak_l1(&shape) / 100.0; // m/s at T = 1 s
+    let (vlo, vhi) = ((v1 / DURATION.1).max(SPEED.0), (v1 / DURATION.0).min(SPEED.1));
+    let v = if vlo < vhi { rng.log_range(vlo, vhi) } else { vlo.min(vhi) };
+    let t = (v1 / v).clamp(DURATION.0, DURATION.1);
+    let frames = ((t * FPS).round() as usize).max(6);
+    let first = hand_pose(rng, start, sides[0]);
+    let mut hands = vec![(sides[0], first, shape, rng.range(-6.0, 6.0))];
+    if sides.len() == 2 {
+        // The second hand mirrors the first (symmetric two-handed gesture), a little smaller
+        // and with its own arm and hand posture close to the first one's.
+        // Never scaled below the library's speed and size floors.
+        let k = rng.range(0.8, 1.0).max(SPEED.0 / v).max(lmin / len).min(1.0);
+        let small = shape.scaled(k);
+        let sh = if fits(start, &small, Side::Right) { small } else { shape };
+        let mut p = hand_pose(rng, start, Side::Right);
+        p.swivel = (first.swivel + rng.range(-8.0, 8.0)).clamp(-5.0, 60.0);
+        p.curl = first.curl + rng.range(-10.0, 10.0);
+        p.spread = first.spread;
+        hands.push((Side::Right, p, sh, rng.range(-6.0, 6.0)));
+    }
+    StrokePlan { hands, frames, curl_drift: rng.range(-10.0, 10.0) }
+}
+
+/// Appends frames to both arms' pose tracks.
+struct Timeline {
+    left: Vec<ArmPose>,
+    right: Vec<ArmPose>,
+}
+
+impl Timeline {
+    fn track(&mut self, side: Side) -> &mut Vec<ArmPose> {
+        match side {
+            Side::Left => &mut self.left,
+            Side::Right => &mut self.right,
+        }
+    }
+    fn last(&self, side: Side) -> ArmPose {
+        let t = match side {
+            Side::Left => &self.left,
+            Side::Right => &self.right,
+        };
+        *t.last().expect("timelines start with a rest frame")
+    }
+    /// Minimum-jerk move of every pose component from the current pose to `to` over `n`
+    /// frames (the last frame lands on `to`).
+    fn move_to(&mut self, side: Side, to: ArmPose, n: usize) {
+        let from = self.last(side);
+        for k in 1..=n {
+            let p = from.lerp(&to, min_jerk(k as f64 / n as f64));
+            self.track(side).push(p);
+        }
+    }
+    fn hold(&mut self, side: Side, n: usize) {
+        let p = self.last(side);
+        self.track(side).extend(std::iter::repeat_n(p, n));
+    }
+}
+
+/// The motion and stroke intervals of one family's take.
+pub(crate) struct Take {
+    pub motion: Vec<f64>,
+    /// Stroke intervals (s) for `StrokeSource::Labels`.
+    pub strokes: Vec<(f64, f64)>,
+}
+
+pub(crate) fn generate(rig: &Rig, f: Family) -> Take {
+    let mut rng = Rng::new(f.seed());
+    let rest = [rest_arm(Side::Left), rest_arm(Side::Right)];
+    let mut tl = Timeline { left: vec![rest[0]], right: vec![rest[1]] };
+    let mut strokes = Vec::with_capacity(f.count());
+    let all = [Side::Left, Side::Right];
+    tl.hold(Side::Left, 9);
+    tl.hold(Side::Right, 9);
+    for _ in 0..f.count() {
+        let plan = plan_stroke(f, &mut rng);
+        let (prep, hold, retract, pause) = (rng.frames(0.3, 0.6), if rng.chance(0.4) { rng.frames(0.1, 0.4) } else { 0 }, rng.frames(0.4, 0.7), rng.frames(0.1, 0.4));
+        let active = |s: Side| plan.hands.iter().find(|h| h.0 == s);
+        // Preparation: rest → stroke start.
+        for s in all {
+            match active(s) {
+                Some((_, p, _, _)) => tl.move_to(s, *p, prep),
+                None => tl.hold(s, prep),
+            }
+        }
+        // Stroke: frames s0 ..= s0 + n (n steps); the label covers all n + 1 positions.
+        let s0 = tl.left.len() - 1;
+        let n = plan.frames;
+        for s in all {
+            match active(s) {
+                Some((_, p, shape, swivel_drift)) => {
+                    let start = sub(p.wrist, side_point(shape.eval(0.0), s));
+                    for k in 1..=n {
+                        let tau = k as f64 / n as f64;
+                        let u = min_jerk(tau);
+                        let mut q = *p;
+                        q.wrist = add(start, side_point(shape.eval(u), s));
+                        q.swivel += swivel_drift * u;
+                        q.curl += plan.curl_drift * u;
+                        tl.track(s).push(q);
+                    }
+                }
+                None => tl.hold(s, n),
+            }
+        }
+        strokes.push((s0 as f64 / FPS, (s0 + n + 1) as f64 / FPS));
+        for s in all {
+            tl.hold(s, hold);
+            let r = rest[if s == Side::Left { 0 } else { 1 }];
+            match active(s) {
+                Some(_) => tl.move_to(s, r, retract),
+                None => tl.hold(s, retract),
+            }
+            tl.hold(s, pause);
+        }
+    }
+    tl.hold(Side::Left, 9);
+    tl.hold(Side::Right, 9);
+    debug_assert_eq!(tl.left.len(), tl.right.len());
+
+    let nc = rig.num_channels;
+    let mut motion = vec![0.0; tl.left.len() * nc];
+    for (i, (l, r)) in tl.left.iter().zip(&tl.right).enumerate() {
+        write_frame(rig, &mut motion[i * nc..(i + 1) * nc], l, r);
+    }
+    unwrap_channels(rig, &mut motion);
+    Take { motion, strokes }
+}
+
+/// Make every rotation channel continuous over the take (no ±360° jumps between frames).
+fn unwrap_channels(rig: &Rig, motion: &mut [f64]) {
+    let nc = rig.num_channels;
+    if nc == 0 {
+        return;
+    }
+    let frames = motion.len() / nc;
+    for f in 1..frames {
+        let (prev, cur) = motion.split_at_mut(f * nc);
+        let prev = &prev[(f - 1) * nc..];
+        // Channels 0..3 are the hips translation.
+        for c in 3..nc {
+            cur[c] = unwrap_deg(cur[c], prev[c]);
+        }
+    }
+}

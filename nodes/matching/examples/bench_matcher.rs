@@ -1,0 +1,83 @@
+//! Matcher benchmark: the walk-outward rank matcher against the straightforward
+//! sort-per-slot version, side by side on one synthetic 100,000-stroke database.
+//!
+//! Run: `cargo run --release -p ggflow-matching --example bench_matcher [STROKES] [SLOTS]`
+//! (or `bash benches/matcher.sh`). Durations follow a log-normal around 0.6 s like real
+//! kinematic strokes; parameters are uniform; 5 % of hand openings are missing.
+
+use std::time::Instant;
+
+use ggflow_matching::nodes::candidate_range;
+use ggflow_matching::rank::{column_weights, rank_by_sorting, RankIndex, Scratch, WEIGHTS_SPEECH_TIMING};
+
+struct Lcg(u64);
+impl Lcg {
+    fn next(&mut self) -> f64 {
+        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn normal(&mut self) -> f64 {
+        let (a, b) = (self.next().max(1e-12), self.next());
+        (-2.0 * a.ln()).sqrt() * (2.0 * std::f64::consts::PI * b).cos()
+    }
+}
+
+fn main() {
+    let mut args = std::env::args().skip(1);
+    let n: usize = args.next().and_then(|a| a.parse().ok()).unwrap_or(100_000);
+    let slots: usize = args.next().and_then(|a| a.parse().ok()).unwrap_or(200);
+    let mut rng = Lcg(42);
+    let values: Vec<[f64; 12]> =
+        (0..n).map(|_| std::array::from_fn(|c| if c % 6 == 5 && rng.next() < 0.05 { f64::NAN } else { rng.next() })).collect();
+    let durations: Vec<f64> = (0..n).map(|_| (0.6f64.ln() + 0.45 * rng.normal()).exp().clamp(0.1, 4.0)).collect();
+    let build = Instant::now();
+    let index = RankIndex::new(&values, &durations);
+    let build_s = build.elapsed().as_secs_f64();
+    let weights = column_weights(&WEIGHTS_SPEECH_TIMING);
+    // Slot windows as the speech timing makes them: twice the gap to the nearest peak.
+    let queries: Vec<([f64; 12], f64)> =
+        (0..slots).map(|_| (std::array::from_fn(|_| rng.next()), (1.5 * (0.4 * rng.normal()).exp()).clamp(0.3, 4.0))).collect();
+    let ranges: Vec<_> = queries.iter().map(|(_, w)| candidate_range(&index, *w, 0.75, 10)).collect();
+    let mean_candidates = ranges.iter().map(|r| r.len()).sum::<usize>() as f64 / slots as f64;
+
+    let mut scratch = Scratch::default();
+    let mut out = Vec::new();
+    let mut fast = Vec::with_capacity(slots);
+    // Warm-up, then timed.
+    index.top_k(&queries[0].0, &weights, ranges[0].clone(), 10, &mut scratch, &mut out);
+    let t = Instant::now();
+    for ((q, _), range) in queries.iter().zip(&ranges) {
+        index.top_k(q, &weights, range.clone(), 10, &mut scratch, &mut out);
+        fast.push(out.clone());
+    }
+    let fast_s = t.elapsed().as_secs_f64();
+
+    let t = Instant::now();
+    let mut sorted = Vec::with_capacity(slots);
+    for ((q, _), range) in queries.iter().zip(&ranges) {
+        sorted.push(rank_by_sorting(&values, index.candidates(range.clone()), q, &weights, 10));
+    }
+    let sort_s = t.elapsed().as_secs_f64();
+
+    // The thesis's literal reading: rank every stroke of the database, then pick among the
+    // candidates (different ranks, so only timed, not compared).
+    let everyone: Vec<u32> = (0..n as u32).collect();
+    let whole_slots = slots.min(20);
+    let t = Instant::now();
+    for (q, _) in queries.iter().take(whole_slots) {
+        std::hint::black_box(rank_by_sorting(&values, &everyone, q, &weights, 10));
+    }
+    let whole_s = t.elapsed().as_secs_f64() / whole_slots as f64 * slots as f64;
+
+    let same = fast == sorted;
+    println!("strokes {n}, slots {slots}, mean candidates per slot {mean_candidates:.0}, index build {:.1} ms", build_s * 1e3);
+    println!("walk outward (RankIndex::top_k)     {:8.3} ms per slot", fast_s * 1e3 / slots as f64);
+    println!("sort per slot, candidates only      {:8.3} ms per slot", sort_s * 1e3 / slots as f64);
+    println!("sort per slot, whole database       {:8.3} ms per slot", whole_s * 1e3 / slots as f64);
+    println!("speed-up vs sorting the candidates  {:8.1}x", sort_s / fast_s);
+    println!("speed-up vs sorting the database    {:8.1}x", whole_s / fast_s);
+    println!("identical top 10 on every slot: {same}");
+    if !same {
+        std::process::exit(1);
+    }
+}

@@ -1,0 +1,200 @@
+//! `prosody_predictor`: the default gesture-parameter predictor (no training data needed):
+//! loudness, pitch range and length of each slot's speech segment mapped monotonically to the
+//! five parameters per hand (see [`crate::prosody`] for the mapping).
+
+use std::sync::Arc;
+
+use ggflow_core::{
+    BuildContext, ElementType, Emitter, GestureParams, Item, Micros, Node, NodeError, NodeKind, Payload, PortSpec,
+    Ports, Rate, END,
+};
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+
+use crate::prosody::{cues, parameters, voiced, LoudnessHistogram, ProsodyColumns};
+use crate::window::SlotWindows;
+use crate::PARAM_NAMES;
+
+#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[serde(default, deny_unknown_fields)]
+pub struct ProsodyPredictorParams {
+    /// Loudness column (openSMILE's `Loudness_sma3`, from `spectral_lld`).
+    pub loudness_column: String,
+    /// F0 column: Hz (`F0_Hz` from `praat_pitch`) or semitones (a name containing `semitone`,
+    /// e.g. eGeMAPS' `F0semitoneFrom27.5Hz_sma3nz`); 0 = unvoiced.
+    pub pitch_column: String,
+}
+
+impl Default for ProsodyPredictorParams {
+    fn default() -> Self {
+        ProsodyPredictorParams { loudness_column: "Loudness_sma3".into(), pitch_column: "F0_Hz".into() }
+    }
+}
+
+pub struct ProsodyPredictorNode {
+    params: ProsodyPredictorParams,
+    windows: SlotWindows,
+    columns: Option<ProsodyColumns>,
+    history: LoudnessHistogram,
+    names: Arc<[String]>,
+    scratch: Vec<f32>,
+}
+
+impl NodeKind for ProsodyPredictorNode {
+    type Params = ProsodyPredictorParams;
+    const KIND: &'static str = "prosody_predictor";
+    const DOC: &'static str =
+        "Default parameter predictor: loudness, pitch range and length of a slot's speech mapped to the five gesture parameters.";
+
+    fn ports(_: &Self::Params) -> Ports {
+        Ports {
+            inputs: vec![
+                PortSpec::new("features", ElementType::Features, Rate::Hz(100.0), "frames with the loudness and F0 columns"),
+                PortSpec::new("slots", ElementType::GestureSlots, Rate::Irregular, "gesture slots"),
+            ],
+            outputs: vec![PortSpec::new(
+                "params",
+                ElementType::GestureParams,
+                Rate::Irregular,
+                "normalised parameters per slot, at the slot's anchor",
+            )],
+        }
+    }
+
+    /// A slot's parameters are known once its segment has been heard: up to the longest slot.
+    fn latency(_: &Self::Params) -> Micros {
+        END
+    }
+
+    fn check(p: &Self::Params) -> Vec<(&'static str, String)> {
+        let mut problems = Vec::new();
+        if p.loudness_column.is_empty() {
+            problems.push(("loudness_column", "must name a column".to_string()));
+        }
+        if p.pitch_column.is_empty() {
+            problems.push(("pitch_column", "must name a column".to_string()));
+        }
+        problems
+    }
+
+    fn build(params: Self::Params, _: &BuildContext) -> Result<Self, NodeError> {
+        Ok(ProsodyPredictorNode {
+            params,
+            windows: SlotWindows::new(0),
+            columns: None,
+            history: LoudnessHistogram::default(),
+            names: PARAM_NAMES.iter().map(|s| s.to_string()).collect(),
+            scratch: Vec::new(),
+        })
+    }
+}
+
+impl ProsodyPredictorNode {
+    fn resolve_columns(&mut self, names: &[String]) -> Result<ProsodyColumns, NodeError> {
+        let find = |name: &str| {
+            names.iter().position(|c| c == name).ok_or_else(|| {
+                NodeError::input(format!(
+                    "prosody_predictor: no column `{name}` in the features (they have: {})",
+                    names.join(", ")
+                ))
+            })
+        };
+        Ok(ProsodyColumns {
+            loudness: find(&self.params.loudness_column)?,
+            pitch: find(&self.params.pitch_column)?,
+            pitch_in_semitones: self.params.pitch_column.to_ascii_lowercase().contains("semitone"),
+        })
+    }
+
+    fn emit_ready(&mut self, frontier: Micros, out: &mut Emitter) {
+        while let Some(slot) = self.windows.pop_ready(frontier) {
+            let values = match &self.columns {
+                Some(columns) => {
+                    let segment = self.windows.window(slot.start, slot.end);
+                    let duration_s = slot.end.saturating_sub(slot.start) as f64 / 1e6;
+                    parameters(cues(&segment, columns, &self.history, duration_s, &mut self.scratch))
+                }
+                // No speech frames at all: middling gestures.
+                None => [0.5; 12],
+            };
+            let anchor = slot.anchor;
+            let params =
+                GestureParams { slot, names: self.names.clone(), left: values[..6].to_vec(), right: values[6..].to_vec() };
+            out.emit(0, anchor, params);
+        }
+    }
+}
+
+impl Node for ProsodyPredictorNode {
+    fn on_item(&mut self, port: usize, item: Item, out: &mut Emitter) -> Result<(), NodeError> {
+        match (port, item.payload) {
+            (0, Payload::Features(frame)) => {
+                if self.columns.is_none() {
+                    self.columns = Some(self.resolve_columns(&frame.columns)?);
+                }
+                if let Some(c) = &self.columns {
+                    let (loud, pitch) = (frame.values.get(c.loudness), frame.values.get(c.pitch));
+                    if let (Some(&loud), Some(&pitch)) = (loud, pitch) {
+                        if voiced(pitch) {
+                            self.history.push(loud);
+                        }
+                    }
+                }
+                self.windows.push_frame(item.time, &frame)?;
+                self.emit_ready(item.time, out);
+            }
+            (1, Payload::GestureSlot(slot)) => self.windows.push_slot(slot),
+            _ => {}
+        }
+        Ok(())
+    }
+
+    fn on_frontier(&mut self, frontier: Micros, out: &mut Emitter) -> Result<(), NodeError> {
+        self.emit_ready(frontier, out);
+        Ok(())
+    }
+
+    fn finish(&mut self, out: &mut Emitter) -> Result<(), NodeError> {
+        self.emit_ready(END, out);
+        Ok(())
+    }
+
+    fn output_frontier(&self, input_frontier: Micros) -> Option<Micros> {
+        Some(self.windows.output_frontier(input_frontier))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ggflow_core::{FeatureFrame, GestureSlot};
+
+    #[test]
+    fn one_params_element_per_slot_at_its_anchor() {
+        let mut node = ProsodyPredictorNode::build(ProsodyPredictorParams::default(), &BuildContext::default()).unwrap();
+        let mut out = Emitter::new(vec![ElementType::GestureParams]);
+        let columns: Arc<[String]> = vec!["Loudness_sma3".to_string(), "F0_Hz".to_string()].into();
+        node.on_item(1, Item::new(0, GestureSlot { anchor: 300_000, start: 0, end: 500_000 }), &mut out).unwrap();
+        for k in 0..100u64 {
+            let frame = FeatureFrame { columns: columns.clone(), values: vec![0.5 + k as f32 * 0.01, 120.0 + k as f32] };
+            node.on_item(0, Item::new(k * 10_000, frame), &mut out).unwrap();
+        }
+        node.finish(&mut out).unwrap();
+        let mut items = Vec::new();
+        out.take(0, &mut items).unwrap();
+        assert_eq!(items.len(), 1);
+        assert_eq!(items[0].time, 300_000);
+        let Payload::GestureParams(p) = &items[0].payload else { panic!("type") };
+        assert_eq!((p.left.len(), p.right.len(), p.names.len()), (6, 6, 6));
+        assert!(p.left.iter().all(|v| (0.0..=1.0).contains(v)));
+    }
+
+    #[test]
+    fn a_missing_column_is_named() {
+        let mut node = ProsodyPredictorNode::build(ProsodyPredictorParams::default(), &BuildContext::default()).unwrap();
+        let mut out = Emitter::new(vec![ElementType::GestureParams]);
+        let columns: Arc<[String]> = vec!["Loudness_sma3".to_string()].into();
+        let err = node.on_item(0, Item::new(0, FeatureFrame { columns, values: vec![1.0] }), &mut out).unwrap_err();
+        assert!(err.to_string().contains("F0_Hz"), "{err}");
+    }
+}

@@ -1,0 +1,123 @@
+//! `timeline_sink`: writes the gesture events as JSON, for game engines that trigger clips
+//! themselves: per gesture its slot, placement, stroke, source take, and the predicted and
+//! matched parameters (normalised 0–1). Written atomically beside the BVH as
+//! `<output stem>.timeline.json` unless `path` names the file.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use ggflow_core::{AtomicFile, BuildContext, ChosenGesture, ElementType, Emitter, Item, Micros, Node, NodeError, NodeKind, Payload, PortSpec, Ports, Rate};
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+use serde_json::{json, Map, Value};
+
+#[derive(Debug, Clone, Default, Serialize, Deserialize, JsonSchema)]
+#[serde(default, deny_unknown_fields)]
+pub struct TimelineSinkParams {
+    /// The file to write; empty: beside `beside` as `<stem>.timeline.json`.
+    pub path: String,
+    /// The main output (usually `"$output"`) the timeline goes beside.
+    pub beside: String,
+}
+
+/// Where the timeline goes.
+pub fn timeline_path(params: &TimelineSinkParams) -> Option<PathBuf> {
+    if !params.path.is_empty() {
+        return Some(PathBuf::from(&params.path));
+    }
+    if params.beside.is_empty() {
+        return None;
+    }
+    let beside = Path::new(&params.beside);
+    let stem = beside.file_stem()?.to_string_lossy().into_owned();
+    Some(beside.with_file_name(format!("{stem}.timeline.json")))
+}
+
+pub struct TimelineSink {
+    file: Option<AtomicFile>,
+    events: Vec<Value>,
+    last_time: Micros,
+}
+
+impl NodeKind for TimelineSink {
+    type Params = TimelineSinkParams;
+    const KIND: &'static str = "timeline_sink";
+    const DOC: &'static str = "Writes gesture events (slot, placement, stroke, take, parameters) as a JSON timeline, atomically.";
+
+    fn ports(_: &Self::Params) -> Ports {
+        Ports { inputs: vec![PortSpec::new("gestures", ElementType::ChosenGestures, Rate::Irregular, "placed gestures")], outputs: vec![] }
+    }
+
+    fn latency(_: &Self::Params) -> Micros {
+        0
+    }
+
+    fn build(params: Self::Params, _: &BuildContext) -> Result<Self, NodeError> {
+        let path = timeline_path(&params)
+            .ok_or_else(|| NodeError::input("timeline_sink: give `path`, or `beside` with the main output's file name"))?;
+        Ok(TimelineSink { file: Some(AtomicFile::create(path)?), events: Vec::new(), last_time: 0 })
+    }
+}
+
+fn seconds(t: Micros) -> f64 {
+    t as f64 / 1e6
+}
+
+fn named(names: &[String], values: &[f32]) -> Value {
+    let mut m = Map::new();
+    for (n, v) in names.iter().zip(values) {
+        m.insert(n.clone(), if v.is_finite() { json!(v) } else { Value::Null });
+    }
+    Value::Object(m)
+}
+
+fn event(g: &ChosenGesture) -> Value {
+    json!({
+        "slot": { "anchor_s": seconds(g.slot.anchor), "start_s": seconds(g.slot.start), "end_s": seconds(g.slot.end) },
+        "start_s": seconds(g.start),
+        "end_s": seconds(g.end),
+        "duration_s": seconds(g.end.saturating_sub(g.start)),
+        "stroke_id": g.stroke_id,
+        "take": g.take,
+        "speaker": g.speaker,
+        "predicted": g.predicted.as_ref().map(|p| json!({ "left": named(&p.names, &p.left), "right": named(&p.names, &p.right) })),
+        "matched": { "left": named(&g.names, &g.matched_left), "right": named(&g.names, &g.matched_right) },
+    })
+}
+
+impl Node for TimelineSink {
+    fn on_item(&mut self, _: usize, item: Item, _: &mut Emitter) -> Result<(), NodeError> {
+        if let Payload::ChosenGesture(g) = &item.payload {
+            self.events.push(event(g));
+            self.last_time = item.time;
+        }
+        Ok(())
+    }
+
+    fn finish(&mut self, _: &mut Emitter) -> Result<(), NodeError> {
+        let Some(mut file) = self.file.take() else { return Ok(()) };
+        let doc = json!({ "format": "ggflow-timeline", "version": 1, "gestures": self.events });
+        let path = file.path().to_path_buf();
+        let text = serde_json::to_string_pretty(&doc).map_err(NodeError::other)?;
+        file.writer().write_all(text.as_bytes()).map_err(|e| NodeError::io(&path, e))?;
+        file.commit()
+    }
+
+    fn media_seconds(&self) -> Option<f64> {
+        Some(seconds(self.last_time))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_timeline_goes_beside_the_output() {
+        let p = TimelineSinkParams { path: String::new(), beside: "out/take.bvh".into() };
+        assert_eq!(timeline_path(&p), Some(PathBuf::from("out/take.timeline.json")));
+        let p = TimelineSinkParams { path: "t.json".into(), beside: "out/take.bvh".into() };
+        assert_eq!(timeline_path(&p), Some(PathBuf::from("t.json")));
+        assert!(timeline_path(&TimelineSinkParams::default()).is_none());
+    }
+}

@@ -1,0 +1,12 @@
+//! Transition synthesis (thesis §7.3.1, SPEC §7): the chosen strokes are placed at their
+//! slots and joined into one continuous motion.
+//!
+//! * [`rig`]: the output skeleton, its rest pose, poses as joint quaternions, and how fast each
+//!   joint ever turns in the source mocap (the speed limit every synthetic segment respects).
+//! * [`plan`]: the timeline: rest, preparation, stroke, post-stroke hold, direct transition,
+//!   pre-stroke hold, retraction — and trimming where strokes crowd each other.
+//! * [`nodes::transition_synth`]: the node that renders the plan as BVH frames.
+
+pub mod nodes;
+pub mod plan;
+pub mod rig;

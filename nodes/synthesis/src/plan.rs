@@ -1,0 +1,354 @@
+//! The timeline of a synthesised motion (thesis §7.3.1, beyond it where SPEC §7 says so).
+//!
+//! Strokes play at their placements. Between two strokes there is either
+//! * time to go back to rest: **retraction** to the rest pose, rest, **preparation** of the next
+//!   stroke; or
+//! * not: a **post-stroke hold** of the last pose, a **direct transition** to the next stroke's
+//!   first pose, and a **pre-stroke hold** there (holds at most `max_hold_s` each; the thesis
+//!   names their absence as its main synthesis limitation).
+//!
+//! Synthetic segments are smoothstep blends. Their duration is the larger of
+//! * the **speed-proportional** time: wrist distance / (`speed_ratio` × the stroke's mean wrist
+//!   speed) — preparation and retraction match the stroke's speed, as in the thesis; and
+//! * the **speed limit**: no joint may turn faster than it ever does in the source mocap
+//!   ([`Rig::required_time`]).
+//!
+//! When two strokes crowd each other so that not even the speed limit fits between them, the
+//! end of the first and the start of the second are trimmed (each keeps at least `min_keep` of
+//! its clip), then the second starts up to `max_delay_s` late; if that is not enough it is
+//! dropped. So no seam moves faster than
+//! the source ever does.
+
+use crate::rig::{ease, Pose, Rig};
+
+/// Tunables of the plan.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlanOptions {
+    /// Synthetic wrist speed as a fraction of the stroke's mean wrist speed.
+    pub speed_ratio: f64,
+    /// Shortest rest worth retracting for (s).
+    pub min_rest_s: f64,
+    /// Longest post-stroke or pre-stroke hold (s).
+    pub max_hold_s: f64,
+    /// Fraction of a clip that trimming must leave.
+    pub min_keep: f64,
+    /// How late a crowded stroke may start when trimming is not enough (s); beyond, it is
+    /// dropped.
+    pub max_delay_s: f64,
+}
+
+impl Default for PlanOptions {
+    fn default() -> Self {
+        PlanOptions { speed_ratio: 0.35, min_rest_s: 1.5, max_hold_s: 0.2, min_keep: 0.6, max_delay_s: 0.25 }
+    }
+}
+
+/// A stroke clip from the database.
+#[derive(Debug, Clone)]
+pub struct Clip<'a> {
+    pub channels: &'a [f32],
+    pub fps: f64,
+    pub frames: usize,
+    /// Mean wrist speed of its more active hand (m/s).
+    pub mean_speed: f64,
+    /// Body-frame wrists at its first and last frame (m).
+    pub start_wrists: [f64; 6],
+    pub end_wrists: [f64; 6],
+}
+
+impl Clip<'_> {
+    pub fn duration(&self) -> f64 {
+        self.frames as f64 / self.fps
+    }
+}
+
+/// A stroke on the timeline: clip `clip` plays from clip time `clip_in` at `start` until `end`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Placed {
+    /// Index of the request it comes from.
+    pub request: usize,
+    pub clip: usize,
+    pub start: f64,
+    pub end: f64,
+    pub clip_in: f64,
+}
+
+/// A pose the plan refers to.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Key {
+    Rest,
+    /// Placed stroke `placed` at its output time `at`.
+    Stroke { placed: usize, at: f64 },
+}
+
+/// What happens during one stretch of time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Segment {
+    /// A held pose: rest, or a post-/pre-stroke hold.
+    Still { t0: f64, t1: f64, key: Key },
+    /// A smoothstep blend: preparation, retraction or a direct transition.
+    Blend { t0: f64, t1: f64, from: Key, to: Key },
+    /// A stroke playing.
+    Play { t0: f64, t1: f64, placed: usize },
+}
+
+impl Segment {
+    pub fn end(&self) -> f64 {
+        match *self {
+            Segment::Still { t1, .. } | Segment::Blend { t1, .. } | Segment::Play { t1, .. } => t1,
+        }
+    }
+}
+
+/// The timeline.
+#[derive(Debug, Clone, Default)]
+pub struct Plan {
+    pub placed: Vec<Placed>,
+    /// Requests left out: no room even after trimming.
+    pub dropped: Vec<usize>,
+    pub segments: Vec<Segment>,
+}
+
+/// The pose of `clip` at clip time `t` (s), root from the rest pose.
+pub fn sample(rig: &Rig, clip: &Clip, t: f64) -> Pose {
+    let nc = rig.num_channels();
+    let last = clip.frames.saturating_sub(1);
+    let x = (t * clip.fps).clamp(0.0, last as f64);
+    let i = (x.floor() as usize).min(last);
+    let frac = x - i as f64;
+    let frame = |k: usize| -> Vec<f64> { clip.channels[k * nc..(k + 1) * nc].iter().map(|&v| v as f64).collect() };
+    let a = rig.pose_of(&frame(i), Some(&rig.rest));
+    if frac < 1e-9 || i == last {
+        return a;
+    }
+    let b = rig.pose_of(&frame(i + 1), Some(&rig.rest));
+    let mut out = a.clone();
+    rig.blend_into(&a, &b, frac, &mut out);
+    out
+}
+
+fn wrist_distance(a: &[f64; 6], b: &[f64; 6]) -> f64 {
+    ggflow_matching::catalog::wrist_distance(a, b)
+}
+
+struct Planner<'a> {
+    rig: &'a Rig,
+    clips: &'a [Clip<'a>],
+    options: PlanOptions,
+}
+
+impl Planner<'_> {
+    fn start_pose(&self, p: &Placed) -> Pose {
+        sample(self.rig, &self.clips[p.clip], p.clip_in)
+    }
+
+    fn end_pose(&self, p: &Placed) -> Pose {
+        sample(self.rig, &self.clips[p.clip], p.clip_in + (p.end - p.start))
+    }
+
+    /// Duration of a blend between two poses whose wrists are `distance` apart, paced by a
+    /// stroke of mean speed `speed`.
+    fn blend_time(&self, a: &Pose, b: &Pose, distance: f64, speed: f64) -> f64 {
+        let paced = if speed > 1e-6 { distance / (self.options.speed_ratio * speed) } else { 0.0 };
+        self.rig.required_time(a, b).max(paced)
+    }
+}
+
+/// Plans strokes `requests` = (clip index, wanted start time s), sorted by start, on a
+/// timeline of `duration` seconds.
+pub fn plan(rig: &Rig, clips: &[Clip], requests: &[(usize, f64)], duration: f64, options: PlanOptions) -> Plan {
+    let planner = Planner { rig, clips, options };
+    let mut out = Plan::default();
+    for (request, &(clip, start)) in requests.iter().enumerate() {
+        let Some(c) = clips.get(clip) else { continue };
+        let length = c.duration();
+        let mut next = Placed { request, clip, start: start.max(0.0), end: start.max(0.0) + length, clip_in: 0.0 };
+        if start < 0.0 {
+            next.clip_in = -start;
+            next.end = start + length;
+        }
+        next.end = next.end.min(duration);
+        if next.end - next.start < options.min_keep * length * 0.5 || next.end <= next.start {
+            out.dropped.push(request);
+            continue;
+        }
+        if let Some(prev) = out.placed.last_mut() {
+            let prev_length = clips[prev.clip].duration();
+            let mut fits = false;
+            let mut shifted = 0.0f64;
+            for _ in 0..16 {
+                let (a, b) = (planner.end_pose(prev), planner.start_pose(&next));
+                let need = rig.required_time(&a, &b);
+                let gap = next.start - prev.end;
+                if gap >= need {
+                    fits = true;
+                    break;
+                }
+                // Trim a little more than the shortfall: the new seam poses need their own time.
+                let short = (need - gap) * 1.2 + 1e-3;
+                let prev_room = (prev.end - prev.start) - options.min_keep * prev_length;
+                let next_room = (next.end - next.start) - options.min_keep * length;
+                let cut_prev = (short / 2.0).min(prev_room.max(0.0));
+                let cut_next = (short - cut_prev).min(next_room.max(0.0));
+                if cut_prev + cut_next <= 1e-6 {
+                    // No more to trim: play the next stroke a little late rather than drop it.
+                    let late = (need - gap) + 1e-3;
+                    if shifted + late > options.max_delay_s || next.end + late > duration {
+                        break;
+                    }
+                    shifted += late;
+                    next.start += late;
+                    next.end += late;
+                    continue;
+                }
+                prev.end -= cut_prev;
+                next.start += cut_next;
+                next.clip_in += cut_next;
+            }
+            if !fits {
+                out.dropped.push(request);
+                continue;
+            }
+        }
+        out.placed.push(next);
+    }
+    out.segments = segments(&planner, &out.placed, duration);
+    out
+}
+
+fn segments(planner: &Planner, placed: &[Placed], duration: f64) -> Vec<Segment> {
+    let rig = planner.rig;
+    let options = planner.options;
+    let mut segments = Vec::new();
+    let mut cursor = 0.0f64;
+    for (i, p) in placed.iter().enumerate() {
+        let clip = &planner.clips[p.clip];
+        let start_pose = planner.start_pose(p);
+        let gap = p.start - cursor;
+        if i == 0 {
+            let prep = planner.blend_time(&rig.rest, &start_pose, wrist_distance(&rig.rest_wrists, &clip.start_wrists), clip.mean_speed);
+            if gap >= prep {
+                if gap > prep {
+                    segments.push(Segment::Still { t0: 0.0, t1: p.start - prep, key: Key::Rest });
+                }
+                segments.push(Segment::Blend { t0: p.start - prep, t1: p.start, from: Key::Rest, to: Key::Stroke { placed: i, at: p.start } });
+            } else if gap > 0.0 {
+                // Speech starts with a gesture: begin in its first pose.
+                segments.push(Segment::Still { t0: 0.0, t1: p.start, key: Key::Stroke { placed: i, at: p.start } });
+            }
+        } else {
+            let q = &placed[i - 1];
+            let qclip = &planner.clips[q.clip];
+            let end_pose = planner.end_pose(q);
+            let from = Key::Stroke { placed: i - 1, at: q.end };
+            let to = Key::Stroke { placed: i, at: p.start };
+            let retract = planner.blend_time(&end_pose, &rig.rest, wrist_distance(&qclip.end_wrists, &rig.rest_wrists), qclip.mean_speed);
+            let prepare = planner.blend_time(&rig.rest, &start_pose, wrist_distance(&rig.rest_wrists, &clip.start_wrists), clip.mean_speed);
+            if gap >= retract + prepare + options.min_rest_s {
+                segments.push(Segment::Blend { t0: q.end, t1: q.end + retract, from, to: Key::Rest });
+                segments.push(Segment::Still { t0: q.end + retract, t1: p.start - prepare, key: Key::Rest });
+                segments.push(Segment::Blend { t0: p.start - prepare, t1: p.start, from: Key::Rest, to });
+            } else {
+                let distance = wrist_distance(&qclip.end_wrists, &clip.start_wrists);
+                let direct = planner.blend_time(&end_pose, &start_pose, distance, qclip.mean_speed.max(clip.mean_speed)).min(gap);
+                let spare = (gap - direct).max(0.0);
+                let post = (spare / 2.0).min(options.max_hold_s);
+                let pre = (spare - post).min(options.max_hold_s);
+                let (b0, b1) = (q.end + post, p.start - pre);
+                if post > 0.0 {
+                    segments.push(Segment::Still { t0: q.end, t1: b0, key: from });
+                }
+                if b1 > b0 {
+                    segments.push(Segment::Blend { t0: b0, t1: b1, from, to });
+                }
+                if pre > 0.0 {
+                    segments.push(Segment::Still { t0: b1, t1: p.start, key: to });
+                }
+            }
+        }
+        segments.push(Segment::Play { t0: p.start, t1: p.end, placed: i });
+        cursor = p.end;
+    }
+    if let Some((i, q)) = placed.iter().enumerate().last() {
+        let qclip = &planner.clips[q.clip];
+        let end_pose = planner.end_pose(q);
+        let from = Key::Stroke { placed: i, at: q.end };
+        let retract = planner.blend_time(&end_pose, &rig.rest, wrist_distance(&qclip.end_wrists, &rig.rest_wrists), qclip.mean_speed);
+        let left = duration - q.end;
+        if left >= retract {
+            segments.push(Segment::Blend { t0: q.end, t1: q.end + retract, from, to: Key::Rest });
+            cursor = q.end + retract;
+        } else if left >= rig.required_time(&end_pose, &rig.rest) {
+            segments.push(Segment::Blend { t0: q.end, t1: duration, from, to: Key::Rest });
+            cursor = duration;
+        } else {
+            // The speech ends inside the retraction: hold the last pose.
+            segments.push(Segment::Still { t0: q.end, t1: duration, key: from });
+            cursor = duration;
+        }
+    }
+    if cursor < duration {
+        segments.push(Segment::Still { t0: cursor, t1: duration, key: Key::Rest });
+    }
+    segments
+}
+
+/// Renders `plan` at `fps` for `frames` frames into channel values (frames × channels).
+pub fn render(rig: &Rig, clips: &[Clip], plan: &Plan, fps: f64, frames: usize) -> Vec<f64> {
+    let nc = rig.num_channels();
+    let mut out = Vec::with_capacity(frames * nc);
+    let mut previous: Vec<f64> = Vec::new();
+    let mut channels = Vec::with_capacity(nc);
+    let mut blended = rig.rest.clone();
+    let mut segment = 0usize;
+    let pose_of_key = |key: Key| -> Pose {
+        match key {
+            Key::Rest => rig.rest.clone(),
+            Key::Stroke { placed, at } => {
+                let p = &plan.placed[placed];
+                sample(rig, &clips[p.clip], p.clip_in + (at - p.start))
+            }
+        }
+    };
+    for f in 0..frames {
+        let t = f as f64 / fps;
+        while segment + 1 < plan.segments.len() && t >= plan.segments[segment].end() {
+            segment += 1;
+        }
+        let pose = match plan.segments.get(segment) {
+            None => rig.rest.clone(),
+            Some(&Segment::Still { key, .. }) => pose_of_key(key),
+            Some(&Segment::Play { placed, .. }) => {
+                let p = &plan.placed[placed];
+                sample(rig, &clips[p.clip], p.clip_in + (t - p.start))
+            }
+            Some(&Segment::Blend { t0, t1, from, to }) => {
+                let s = if t1 > t0 { ease((t - t0) / (t1 - t0)) } else { 1.0 };
+                rig.blend_into(&pose_of_key(from), &pose_of_key(to), s, &mut blended);
+                blended.clone()
+            }
+        };
+        rig.write_channels(&pose, if previous.is_empty() { None } else { Some(&previous) }, &mut channels);
+        out.extend_from_slice(&channels);
+        previous.clone_from(&channels);
+    }
+    out
+}
+
+/// The fastest any joint turns between consecutive frames of `values` (degrees/s, per joint).
+pub fn joint_speeds(rig: &Rig, values: &[f64], fps: f64) -> Vec<f64> {
+    let nc = rig.num_channels().max(1);
+    let nj = rig.skeleton.joints.len();
+    let mut speeds = vec![0.0f64; nj];
+    let mut previous: Option<Pose> = None;
+    for frame in values.chunks_exact(nc) {
+        let pose = rig.pose_of(frame, None);
+        if let Some(prev) = &previous {
+            for j in 1..nj {
+                speeds[j] = speeds[j].max(prev.rotations[j].angle_to(pose.rotations[j]) * fps);
+            }
+        }
+        previous = Some(pose);
+    }
+    speeds
+}

@@ -1,0 +1,244 @@
+//! The output skeleton and its poses.
+//!
+//! A pose holds every joint's rotation as a quaternion (for joints with three rotation
+//! channels) and the raw channel values (for everything else: positions, and joints with fewer
+//! rotation channels, which are blended linearly). The root keeps the rest pose's position and
+//! orientation in every frame: strokes come from takes where the speaker stood and faced
+//! elsewhere, and splicing their root motion would make the body jump.
+
+use ggflow_core::NodeError;
+use ggflow_motion::db::Database;
+use ggflow_motion::rotation::{unwrap_degrees, Quat};
+use ggflow_motion::skeleton::SkeletonMap;
+use ggflow_motion::Bvh;
+
+/// A joint whose rotation is three channels.
+#[derive(Debug, Clone, Copy)]
+struct Rotation {
+    axes: [usize; 3],
+    channels: [usize; 3],
+}
+
+/// One pose of the rig.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Pose {
+    pub values: Vec<f64>,
+    pub rotations: Vec<Quat>,
+}
+
+/// The output skeleton.
+#[derive(Debug, Clone)]
+pub struct Rig {
+    pub hierarchy: String,
+    pub skeleton: Bvh,
+    rotations: Vec<Option<Rotation>>,
+    /// Channels of the root joint (always taken from the rest pose).
+    root_channels: std::ops::Range<usize>,
+    pub rest: Pose,
+    /// Fastest rotation of each joint in the source strokes (degrees per second; 0 for joints
+    /// that never turn or have no rotation).
+    pub limits: Vec<f64>,
+    /// Body-frame wrist positions (m; left xyz, right xyz) in the rest pose.
+    pub rest_wrists: [f64; 6],
+}
+
+/// Smoothstep easing: zero velocity at both ends, peak rate 1.5 / duration.
+pub fn ease(t: f64) -> f64 {
+    let t = t.clamp(0.0, 1.0);
+    t * t * (3.0 - 2.0 * t)
+}
+
+/// Peak rate of [`ease`] relative to a linear blend.
+pub const EASE_PEAK: f64 = 1.5;
+
+impl Rig {
+    /// The rig of the strokes on `hierarchy` in `db`: rest pose from the first take on that
+    /// skeleton that has one, speed limits from every stroke on it.
+    pub fn new(db: &Database, hierarchy: &str) -> Result<Rig, NodeError> {
+        let takes: Vec<usize> = (0..db.takes().len()).filter(|&t| db.takes()[t].hierarchy == hierarchy).collect();
+        let Some(&first) = takes.first() else {
+            return Err(NodeError::input("the gesture database has no take on the requested skeleton"));
+        };
+        let take = &db.takes()[first];
+        let text = format!("{hierarchy}MOTION\nFrames: 0\nFrame Time: {}\n", 1.0 / take.fps);
+        let skeleton = Bvh::parse(&text, &take.name).map_err(NodeError::other)?;
+        if take.num_channels != skeleton.num_channels {
+            return Err(NodeError::input(format!(
+                "take `{}`: {} channels stored for a skeleton with {}",
+                take.name, take.num_channels, skeleton.num_channels
+            )));
+        }
+        let rotations = skeleton
+            .joints
+            .iter()
+            .map(|j| {
+                let rot: Vec<(usize, usize)> = j
+                    .channels
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, c)| c.is_rotation())
+                    .map(|(k, c)| (c.axis(), j.first_channel + k))
+                    .collect();
+                (rot.len() == 3 && rot[0].0 != rot[1].0 && rot[1].0 != rot[2].0 && rot[0].0 != rot[2].0).then(|| Rotation {
+                    axes: [rot[0].0, rot[1].0, rot[2].0],
+                    channels: [rot[0].1, rot[1].1, rot[2].1],
+                })
+            })
+            .collect();
+        let root_channels = skeleton.joints.first().map_or(0..0, |j| j.first_channel..j.first_channel + j.channels.len());
+        let rest_values: Vec<f64> = takes
+            .iter()
+            .map(|&t| &db.takes()[t].rest_pose)
+            .find(|r| r.len() == skeleton.num_channels)
+            .map(|r| r.iter().map(|&v| v as f64).collect())
+            .or_else(|| {
+                // No rest pose recorded: the first frame of the first stroke.
+                db.take_strokes(first).next().map(|id| db.strokes()[id].channels.iter().take(skeleton.num_channels).map(|&v| v as f64).collect())
+            })
+            .ok_or_else(|| NodeError::input(format!("take `{}` has neither a rest pose nor strokes", take.name)))?;
+        let mut rig = Rig {
+            hierarchy: hierarchy.to_string(),
+            skeleton,
+            rotations,
+            root_channels,
+            rest: Pose { values: Vec::new(), rotations: Vec::new() },
+            limits: Vec::new(),
+            rest_wrists: [f64::NAN; 6],
+        };
+        rig.rest = rig.pose_of(&rest_values, None);
+        rig.rest_wrists = rig.body_wrists(&rig.rest, &take.skeleton, take.units.to_metres());
+        rig.limits = rig.source_limits(db, &takes);
+        Ok(rig)
+    }
+
+    pub fn num_channels(&self) -> usize {
+        self.skeleton.num_channels
+    }
+
+    /// The pose of one frame of channel values; with `rest`, the root is the rest pose's.
+    pub fn pose_of(&self, frame: &[f64], rest: Option<&Pose>) -> Pose {
+        let mut values = frame.to_vec();
+        values.resize(self.skeleton.num_channels, 0.0);
+        if let Some(rest) = rest {
+            for c in self.root_channels.clone() {
+                values[c] = rest.values[c];
+            }
+        }
+        let rotations = self
+            .rotations
+            .iter()
+            .enumerate()
+            .map(|(j, r)| match (r, rest) {
+                (Some(_), Some(rest)) if j == 0 => rest.rotations[0],
+                (Some(r), _) => Quat::from_euler(&r.axes, &[values[r.channels[0]], values[r.channels[1]], values[r.channels[2]]]),
+                (None, _) => Quat::IDENTITY,
+            })
+            .collect();
+        Pose { values, rotations }
+    }
+
+    /// `out` = the pose `t` of the way from `a` to `b` (slerp per joint, linear for the rest).
+    pub fn blend_into(&self, a: &Pose, b: &Pose, t: f64, out: &mut Pose) {
+        out.values.clear();
+        out.values.extend(a.values.iter().zip(&b.values).map(|(x, y)| x + t * (y - x)));
+        out.rotations.clear();
+        out.rotations.extend(a.rotations.iter().zip(&b.rotations).map(|(p, q)| p.slerp(*q, t)));
+    }
+
+    /// Channel values of `pose`; Euler angles are unwrapped towards `previous` (the last frame
+    /// written) so no channel jumps by 360°.
+    pub fn write_channels(&self, pose: &Pose, previous: Option<&[f64]>, out: &mut Vec<f64>) {
+        out.clear();
+        out.extend_from_slice(&pose.values);
+        for (j, r) in self.rotations.iter().enumerate() {
+            let Some(r) = r else { continue };
+            let mut angles = pose.rotations[j].to_euler(r.axes);
+            if let Some(prev) = previous {
+                let before = [prev[r.channels[0]], prev[r.channels[1]], prev[r.channels[2]]];
+                unwrap_degrees(&mut angles, &before);
+            }
+            for (k, &c) in r.channels.iter().enumerate() {
+                out[c] = angles[k];
+            }
+        }
+    }
+
+    /// The shortest time a smoothstep blend from `a` to `b` may take so that no joint turns
+    /// faster than it ever does in the source strokes.
+    pub fn required_time(&self, a: &Pose, b: &Pose) -> f64 {
+        let mut need = 0.0f64;
+        for (j, limit) in self.limits.iter().enumerate() {
+            if self.rotations[j].is_none() {
+                continue;
+            }
+            let angle = a.rotations[j].angle_to(b.rotations[j]);
+            if angle < 1e-3 {
+                continue;
+            }
+            need = need.max(if *limit > 0.0 { EASE_PEAK * angle / limit } else { f64::INFINITY });
+        }
+        need
+    }
+
+    /// Per joint: the fastest rotation in the source takes (recorded per take at build time),
+    /// and at least the fastest between consecutive frames of any stored stroke (databases
+    /// built before the takes recorded it).
+    fn source_limits(&self, db: &Database, takes: &[usize]) -> Vec<f64> {
+        let nj = self.skeleton.joints.len();
+        let nc = self.skeleton.num_channels;
+        let mut limits = vec![0.0f64; nj];
+        for &t in takes {
+            for (l, &v) in limits.iter_mut().zip(&db.takes()[t].joint_speed_limits) {
+                *l = l.max(v as f64);
+            }
+        }
+        let mut previous = vec![Quat::IDENTITY; nj];
+        for &t in takes {
+            let fps = db.takes()[t].fps;
+            for id in db.take_strokes(t) {
+                let channels = &db.strokes()[id].channels;
+                for (f, frame) in channels.chunks_exact(nc.max(1)).enumerate() {
+                    for (j, r) in self.rotations.iter().enumerate() {
+                        let Some(r) = r else { continue };
+                        let q = Quat::from_euler(
+                            &r.axes,
+                            &[frame[r.channels[0]] as f64, frame[r.channels[1]] as f64, frame[r.channels[2]] as f64],
+                        );
+                        if f > 0 {
+                            limits[j] = limits[j].max(previous[j].angle_to(q) * fps);
+                        }
+                        previous[j] = q;
+                    }
+                }
+            }
+        }
+        limits
+    }
+
+    /// Wrist positions (m) of `pose` in the body frame (root at the origin, unrotated).
+    pub fn body_wrists(&self, pose: &Pose, map_name: &str, metres_per_unit: f64) -> [f64; 6] {
+        let Some(map) = SkeletonMap::builtin_named(map_name) else { return [f64::NAN; 6] };
+        let resolved = map.resolve(&self.skeleton);
+        let mut bvh = self.skeleton.clone();
+        let mut values = Vec::new();
+        let mut zeroed = pose.clone();
+        for c in self.root_channels.clone() {
+            zeroed.values[c] = 0.0;
+        }
+        zeroed.rotations[0] = Quat::IDENTITY;
+        self.write_channels(&zeroed, None, &mut values);
+        bvh.motion = values;
+        bvh.num_frames = 1;
+        let positions = bvh.forward_kinematics();
+        let mut out = [f64::NAN; 6];
+        for (k, wrist) in [resolved.left.wrist, resolved.right.wrist].into_iter().enumerate() {
+            if let Some(w) = wrist {
+                let p = positions.get(0, w);
+                for a in 0..3 {
+                    out[3 * k + a] = p[a] * metres_per_unit;
+                }
+            }
+        }
+        out
+    }
+}

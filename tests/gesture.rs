@@ -1,0 +1,202 @@
+//! Speech to gesture end to end (issue 5): the offline graph and its one-node variants, the
+//! BVH and timeline they write, the seam speed limit, and the objective evaluation.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+mod common;
+
+use common::{data_dir, root};
+use ggflow_motion::skeleton::{detect, SkeletonMap};
+use ggflow_motion::Bvh;
+
+fn ggflow() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_ggflow"));
+    c.current_dir(root());
+    c
+}
+
+fn fixture() -> PathBuf {
+    root().join("tests/fixtures/arctic_a0007.wav")
+}
+
+fn run_graph(graph: &str, input: &Path, output: &Path, args: &[&str]) {
+    let out = ggflow().args(["run", "-q", graph, "-i"]).arg(input).arg("-o").arg(output).args(args).output().unwrap();
+    assert!(out.status.success(), "{graph} on {}: {}", input.display(), String::from_utf8_lossy(&out.stderr));
+}
+
+fn timeline(bvh: &Path) -> serde_json::Value {
+    let path = bvh.with_file_name(format!("{}.timeline.json", bvh.file_stem().unwrap().to_string_lossy()));
+    serde_json::from_str(&std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))).unwrap()
+}
+
+fn audio_seconds(wav: &Path) -> f64 {
+    let r = hound::WavReader::open(wav).unwrap();
+    r.duration() as f64 / r.spec().sample_rate as f64
+}
+
+/// The BVH is complete, as long as the audio at 30 fps, on the library's skeleton, and its
+/// timeline lists placed strokes in order with their parameters.
+fn check_output(bvh_path: &Path, wav: &Path) -> Bvh {
+    let bvh = Bvh::read(bvh_path).unwrap();
+    assert!((bvh.fps() - 30.0).abs() < 1e-3);
+    let frames = (audio_seconds(wav) * 30.0).ceil() as usize;
+    assert_eq!(bvh.num_frames, frames, "{}", bvh_path.display());
+    assert!(bvh.motion.iter().all(|v| v.is_finite()));
+    let t = timeline(bvh_path);
+    assert_eq!(t["format"], "ggflow-timeline");
+    let gestures = t["gestures"].as_array().unwrap();
+    let mut last = -1.0;
+    for g in gestures {
+        let (start, end) = (g["start_s"].as_f64().unwrap(), g["end_s"].as_f64().unwrap());
+        assert!(start >= last && end > start && end <= frames as f64 / 30.0 + 1e-6, "{g}");
+        last = start;
+        assert!(g["stroke_id"].is_u64() && g["take"].is_string());
+        for key in ["velocity", "path_length", "arm_swivel", "hand_opening"] {
+            assert!(g["matched"]["left"][key].is_number() || g["matched"]["left"][key].is_null(), "{g}");
+        }
+    }
+    bvh
+}
+
+#[test]
+fn the_offline_graph_turns_speech_into_bvh_and_a_timeline() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("a0007.bvh");
+    run_graph("graphs/offline.ron", &fixture(), &out, &[]);
+    let bvh = check_output(&out, &fixture());
+    let maps = SkeletonMap::builtin();
+    assert_eq!(detect(&bvh, &maps).unwrap().0.name, "ggflow");
+    let t = timeline(&out);
+    let gestures = t["gestures"].as_array().unwrap();
+    // 4 s of speech at about one gesture per 1.5 s.
+    assert!((1..=5).contains(&gestures.len()), "{} gestures", gestures.len());
+    for g in gestures {
+        assert!(g["predicted"]["left"]["velocity"].is_number(), "{g}");
+    }
+    // --arg timeline=PATH puts it elsewhere; the same input gives the same output.
+    let elsewhere = dir.path().join("events.json");
+    let again = dir.path().join("again.bvh");
+    run_graph("graphs/offline.ron", &fixture(), &again, &["--arg", &format!("timeline={}", elsewhere.display())]);
+    assert!(elsewhere.exists() && !dir.path().join("again.timeline.json").exists());
+    assert_eq!(std::fs::read(&out).unwrap(), std::fs::read(&again).unwrap());
+}
+
+#[test]
+fn no_seam_turns_a_joint_faster_than_the_source_motion() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = ggflow_matching::database::open("default").unwrap();
+    let rig = ggflow_synthesis::rig::Rig::new(&db, &db.takes()[0].hierarchy).unwrap();
+    // Crowded slots (short pauses) and sparse ones: the fixture, and the librivox clips.
+    let mut inputs = vec![fixture()];
+    for entry in std::fs::read_dir(root().join("tests/fixtures")).unwrap() {
+        let p = entry.unwrap().path();
+        if p.extension().is_some_and(|e| e == "wav") && !inputs.contains(&p) {
+            inputs.push(p);
+        }
+    }
+    for (k, wav) in inputs.iter().enumerate() {
+        for graph in ["graphs/offline.ron", "graphs/baseline-random.ron"] {
+            let out = dir.path().join(format!("{k}.bvh"));
+            run_graph(graph, wav, &out, &[]);
+            let bvh = Bvh::read(&out).unwrap();
+            let speeds = ggflow_synthesis::plan::joint_speeds(&rig, &bvh.motion, bvh.fps());
+            for (j, (&speed, &limit)) in speeds.iter().zip(&rig.limits).enumerate() {
+                assert!(speed <= limit * 1.001 + 1e-6, "{graph} on {}: joint {} turns at {speed:.1}°/s, the source at most {limit:.1}°/s", wav.display(), bvh.joints[j].name);
+            }
+        }
+    }
+}
+
+#[test]
+fn the_baselines_and_the_ground_truth_timing_graph_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let offline = dir.path().join("offline.bvh");
+    run_graph("graphs/offline.ron", &fixture(), &offline, &[]);
+    for graph in ["baseline-random", "baseline-unmatched"] {
+        let out = dir.path().join(format!("{graph}.bvh"));
+        run_graph(&format!("graphs/{graph}.ron"), &fixture(), &out, &[]);
+        check_output(&out, &fixture());
+        for g in timeline(&out)["gestures"].as_array().unwrap() {
+            assert!(g["predicted"].is_null(), "{graph} is parameter-agnostic: {g}");
+        }
+    }
+    // Ground-truth timing from a reference take: the generated motion itself, re-segmented.
+    let out = dir.path().join("gt.bvh");
+    run_graph("graphs/groundtruth-timing.ron", &fixture(), &out, &["--arg", &format!("reference={}", offline.display())]);
+    check_output(&out, &fixture());
+    // And from a label file.
+    let labels = dir.path().join("labels.csv");
+    std::fs::write(&labels, "start,end,label\n0.5,1.1,stroke\n2.0,2.6,stroke\n").unwrap();
+    let out = dir.path().join("labels.bvh");
+    run_graph("graphs/groundtruth-timing.ron", &fixture(), &out, &["--arg", &format!("reference={}", labels.display())]);
+    check_output(&out, &fixture());
+    let starts: Vec<f64> =
+        timeline(&out)["gestures"].as_array().unwrap().iter().map(|g| g["slot"]["anchor_s"].as_f64().unwrap()).collect();
+    assert_eq!(starts.len(), 2);
+    assert!((starts[0] - (0.5 + 0.55 * 0.6)).abs() < 1e-6 && (starts[1] - (2.0 + 0.55 * 0.6)).abs() < 1e-6, "{starts:?}");
+}
+
+#[test]
+fn a_missing_database_or_reference_is_a_clear_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = ggflow()
+        .args(["run", "-q", "graphs/offline.ron", "-i"])
+        .arg(fixture())
+        .arg("-o")
+        .arg(dir.path().join("x.bvh"))
+        .args(["--arg", "db=/no/such.safetensors"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("/no/such.safetensors"), "{err}");
+    assert!(!dir.path().join("x.bvh").exists());
+}
+
+#[test]
+fn the_offline_graph_runs_on_every_wav_in_the_data() {
+    let Some(data) = data_dir() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let mut wavs = Vec::new();
+    for sub in ["speech/arctic", "speech/librivox", "speech/alsa", "speech/beat-scott", "paired/zeggs-067"] {
+        for entry in std::fs::read_dir(data.join(sub)).unwrap() {
+            let p = entry.unwrap().path();
+            if p.extension().is_some_and(|e| e == "wav") {
+                wavs.push(p);
+            }
+        }
+    }
+    assert!(wavs.len() >= 12, "{wavs:?}");
+    for (k, wav) in wavs.iter().enumerate() {
+        let out = dir.path().join(format!("{k}.bvh"));
+        run_graph("graphs/offline.ron", wav, &out, &[]);
+        check_output(&out, wav);
+    }
+}
+
+fn eval(generated: &Path, reference: &Path, audio: &Path) -> serde_json::Value {
+    let out = ggflow().arg("eval").arg(generated).arg("--reference").arg(reference).arg("--audio").arg(audio).arg("--json").output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+#[test]
+fn on_the_zeroeggs_take_the_system_beats_random_on_beat_alignment() {
+    let Some(data) = data_dir() else { return };
+    let take = data.join("paired/zeggs-067");
+    let (wav, reference) = (take.join("067_Speech_2_x_1_0.wav"), take.join("067_Speech_2_x_1_0.bvh"));
+    let dir = tempfile::tempdir().unwrap();
+    // The embedded library: built from other material than the take.
+    let full = dir.path().join("full.bvh");
+    run_graph("graphs/offline.ron", &wav, &full, &[]);
+    let random = dir.path().join("random.bvh");
+    run_graph("graphs/baseline-random.ron", &wav, &random, &[]);
+    let (f, r) = (eval(&full, &reference, &wav), eval(&random, &reference, &wav));
+    for key in ["velocity_median", "reference_velocity_median", "velocity_hellinger", "gesture_rate", "beat_alignment"] {
+        assert!(f[key].is_number(), "{key}: {f}");
+    }
+    let (fb, rb) = (f["beat_alignment"].as_f64().unwrap(), r["beat_alignment"].as_f64().unwrap());
+    eprintln!("beat alignment: full {fb:.3}, random {rb:.3}; velocity median {} vs real {}", f["velocity_median"], f["reference_velocity_median"]);
+    assert!(fb > rb + 0.1, "full {fb:.3} vs random {rb:.3}");
+}
