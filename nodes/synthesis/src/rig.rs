@@ -180,9 +180,9 @@ impl Rig {
         need
     }
 
-    /// Per joint: the fastest rotation in the source takes (recorded per take at build time),
-    /// and at least the fastest between consecutive frames of any stored stroke (databases
-    /// built before the takes recorded it).
+    /// Per joint: the fastest rotation in the source takes (recorded per take at build time);
+    /// for databases built before takes recorded it, the fastest between consecutive frames
+    /// of any stored stroke.
     fn source_limits(&self, db: &Database, takes: &[usize]) -> Vec<f64> {
         let nj = self.skeleton.joints.len();
         let nc = self.skeleton.num_channels;
@@ -191,6 +191,10 @@ impl Rig {
             for (l, &v) in limits.iter_mut().zip(&db.takes()[t].joint_speed_limits) {
                 *l = l.max(v as f64);
             }
+        }
+        if takes.iter().all(|&t| db.takes()[t].joint_speed_limits.len() == nj) {
+            // Whole-take limits bound the strokes' own speeds already.
+            return limits;
         }
         let mut previous = vec![Quat::IDENTITY; nj];
         for &t in takes {

@@ -1,0 +1,58 @@
+#!/usr/bin/env bash
+# The whole offline graph (speech → features → slots → parameters → matching → synthesis → BVH)
+# against openSMILE's eGeMAPS feature extraction alone, side by side on the same files and
+# machine (best of 3 each). ggflow runs as `ggflow run` does (a thread per node) and pinned to
+# one core; openSMILE (Python API) is single-threaded. Prints the ratios (target >= 5x).
+#   bash benches/gesture.sh            (installs the reference tools on first use)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+data="${GGFLOW_DATA:-../shared/data}"
+venv="${REFENV:-/tmp/ggflow-refenv}"
+[ -x "$venv/bin/python" ] || bash ../shared/reference/setup.sh "$venv" >/dev/null
+cargo build --release --quiet --bin ggflow
+bin=./target/release/ggflow
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+seed="$data/paired/zeggs-067/067_Speech_2_x_1_0.wav"
+[ -f "$seed" ] || seed=tests/fixtures/librivox_0870.wav
+cp "$seed" "$work/take.wav"
+# About ten minutes of real speech, by repetition.
+"$venv/bin/python" - "$seed" "$work/ten.wav" <<'PY'
+import sys, wave
+with wave.open(sys.argv[1]) as w:
+    params, frames, seconds = w.getparams(), w.readframes(w.getnframes()), w.getnframes() / w.getframerate()
+with wave.open(sys.argv[2], "wb") as o:
+    o.setparams(params)
+    for _ in range(max(1, round(600 / seconds))):
+        o.writeframes(frames)
+PY
+best() { # best wall time of 3 runs of a command, in seconds
+    local b=1e9
+    for _ in 1 2 3; do
+        local s e
+        s=$(date +%s.%N); "$@" >/dev/null 2>&1; e=$(date +%s.%N)
+        b=$(echo "$e - $s" | bc -l | awk -v b="$b" '{print ($1 < b) ? $1 : b}')
+    done
+    echo "$b"
+}
+export OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1
+for name in take ten; do
+    wav="$work/$name.wav"
+    seconds=$("$venv/bin/python" -c "import wave,sys; w=wave.open(sys.argv[1]); print(w.getnframes()/w.getframerate())" "$wav")
+    ours=$(best "$bin" run graphs/offline.ron -q -i "$wav" -o "$work/$name.bvh")
+    one=$(best taskset -c 0 "$bin" run graphs/offline.ron -q -i "$wav" -o "$work/$name.1.bvh")
+    smile=$("$venv/bin/python" - "$wav" <<'PY'
+import sys, time, opensmile
+smile = opensmile.Smile(feature_set=opensmile.FeatureSet.eGeMAPSv02, feature_level=opensmile.FeatureLevel.LowLevelDescriptors)
+best = 1e9
+for _ in range(3):
+    t = time.perf_counter(); smile.process_file(sys.argv[1]); best = min(best, time.perf_counter() - t)
+print(best)
+PY
+)
+    awk -v n="$seconds" -v o="$ours" -v o1="$one" -v s="$smile" 'BEGIN {
+        printf "%.1f s of speech: openSMILE eGeMAPS %.3f s (%.0fx real time)\n", n, s, n/s
+        printf "  ggflow offline graph, speech -> BVH:     %.3f s (%.0fx real time)  ratio %.1fx (target >= 5x)\n", o, n/o, s/o
+        printf "  the same pinned to one core:             %.3f s (%.0fx real time)  ratio %.1fx\n", o1, n/o1, s/o1
+    }'
+done
