@@ -9,7 +9,7 @@ if ! command -v cargo >/dev/null; then
 fi
 cargo build --release --bin ggflow
 input="${1:-tests/fixtures/arctic_a0007.wav}"
-output="${2:-out/arctic_a0007.features.csv}"
+output="${2:-out/arctic_a0007.bvh}"
 mkdir -p "$(dirname "$output")"
-./target/release/ggflow run graphs/features.ron -i "$input" -o "$output"
-echo "wrote $output"
+./target/release/ggflow run graphs/offline.ron -i "$input" -o "$output"
+echo "wrote $output and ${output%.*}.timeline.json"

@@ -200,3 +200,51 @@ fn on_the_zeroeggs_take_the_system_beats_random_on_beat_alignment() {
     eprintln!("beat alignment: full {fb:.3}, random {rb:.3}; velocity median {} vs real {}", f["velocity_median"], f["reference_velocity_median"]);
     assert!(fb > rb + 0.1, "full {fb:.3} vs random {rb:.3}");
 }
+
+#[test]
+fn a_batch_run_over_a_folder_writes_the_same_files_as_single_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let batch = dir.path().join("batch");
+    let out = ggflow().args(["run", "graphs/offline.ron", "--workers", "2", "-i"]).arg(root().join("tests/fixtures")).arg("-o").arg(&batch).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    for stem in ["arctic_a0007", "librivox_0870"] {
+        let alone = dir.path().join(format!("{stem}.bvh"));
+        run_graph("graphs/offline.ron", &root().join(format!("tests/fixtures/{stem}.wav")), &alone, &[]);
+        assert_eq!(std::fs::read(&alone).unwrap(), std::fs::read(batch.join(format!("{stem}.bvh"))).unwrap(), "{stem}");
+        assert!(batch.join(format!("{stem}.timeline.json")).exists());
+    }
+}
+
+#[test]
+fn train_then_run_the_learned_graph_on_the_paired_take() {
+    let Some(data) = data_dir() else { return };
+    let take = data.join("paired/zeggs-067");
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("zeggs.safetensors");
+    let out = ggflow().args(["db", "build"]).arg(take.join("067_Speech_2_x_1_0.bvh")).arg("-o").arg(&db).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let model = dir.path().join("predictor.safetensors");
+    let out = ggflow()
+        .arg("train")
+        .arg(&take)
+        .arg("--db")
+        .arg(&db)
+        .arg("-o")
+        .arg(&model)
+        .args(["--epochs", "3", "--heldout", "0.2", "--batch", "8", "--json"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let params = report["params"].as_array().unwrap();
+    assert_eq!(params.len(), 12);
+    assert!(params.iter().all(|p| p["random_mae"].is_number()), "{report}");
+    let bvh = dir.path().join("learned.bvh");
+    let wav = take.join("067_Speech_2_x_1_0.wav");
+    run_graph("graphs/learned.ron", &wav, &bvh, &["--arg", &format!("model={}", model.display()), "--arg", &format!("db={}", db.display())]);
+    check_output(&bvh, &wav);
+    // A model trained elsewhere and a corpus without matching speech are clear errors.
+    let out = ggflow().arg("train").arg(root().join("tests/fixtures")).arg("--db").arg(&db).arg("-o").arg(dir.path().join("m2")).output().unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("067_Speech_2_x_1_0"), "{}", String::from_utf8_lossy(&out.stderr));
+}

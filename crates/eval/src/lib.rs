@@ -485,7 +485,7 @@ pub fn evaluate_motion(
     let g = measure(generated, sp, options, "generated", &mut notes);
     let r = reference.map(|r| measure(r, sp, options, "reference", &mut notes));
     if let (Some(v), Some(target)) = (reference, options.velocity_fps) {
-        if (v.fps - generated.fps).abs() > 1e-6 * generated.fps {
+        if (v.fps - generated.fps).abs() > 1e-3 * generated.fps {
             notes.push(format!(
                 "frame rates differ ({:.3} vs {:.3} fps); velocities compared after resampling to {target} fps",
                 generated.fps, v.fps

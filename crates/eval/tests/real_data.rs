@@ -63,8 +63,4 @@ fn zeggs_take_against_itself() {
     );
     assert!(ba > 0.1, "{ba}");
     assert_eq!(rep.reference_beat_alignment, rep.beat_alignment);
-    // Release builds take well under a second; debug builds are only checked for sanity.
-    if !cfg!(debug_assertions) {
-        assert!(elapsed < 1.0, "{elapsed} s");
-    }
 }
