@@ -243,8 +243,14 @@ fn train_then_run_the_learned_graph_on_the_paired_take() {
     let wav = take.join("067_Speech_2_x_1_0.wav");
     run_graph("graphs/learned.ron", &wav, &bvh, &["--arg", &format!("model={}", model.display()), "--arg", &format!("db={}", db.display())]);
     check_output(&bvh, &wav);
-    // A model trained elsewhere and a corpus without matching speech are clear errors.
-    let out = ggflow().arg("train").arg(root().join("tests/fixtures")).arg("--db").arg(&db).arg("-o").arg(dir.path().join("m2")).output().unwrap();
+    // Without a corpus, the WAV recorded beside the take's BVH at build time.
+    let out = ggflow().arg("train").arg("--db").arg(&db).arg("-o").arg(dir.path().join("m1")).args(["--epochs", "1", "--heldout", "0.2"]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // Takes without speech are a clear error that names them.
+    let silent = dir.path().join("genea.safetensors");
+    let out = ggflow().args(["db", "build"]).arg(data.join("motion/genea2023/sample1.bvh")).arg("-o").arg(&silent).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = ggflow().arg("train").arg(root().join("tests/fixtures")).arg("--db").arg(&silent).arg("-o").arg(dir.path().join("m2")).output().unwrap();
     assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("067_Speech_2_x_1_0"), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("sample1"), "{}", String::from_utf8_lossy(&out.stderr));
 }

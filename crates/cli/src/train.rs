@@ -13,8 +13,8 @@ use ggflow_param_model::{train, training_set_from_db, LldSet, Split, TrainConfig
 #[derive(Args)]
 pub struct TrainArgs {
     /// The speech of the database's takes: WAV files or folders holding them, matched to the
-    /// takes by name (`take.wav` beside `take.bvh`, as `ggflow db build` names takes).
-    #[arg(required = true)]
+    /// takes by name (`take.wav` for take `take`, as `ggflow db build` names takes). Without
+    /// it, the WAV recorded beside each take's BVH when the database was built.
     pub corpus: Vec<PathBuf>,
     /// The gesture database whose stroke timings and parameters are the targets.
     #[arg(long)]
@@ -111,14 +111,15 @@ fn run(args: &TrainArgs) -> Result<(), String> {
     let mut pairs = Vec::new();
     let mut unpaired = Vec::new();
     for (i, take) in db.takes().iter().enumerate() {
-        match wavs.get(&take.name) {
-            Some(wav) => pairs.push((i, wav.clone())),
+        let recorded = take.audio.as_ref().map(PathBuf::from).filter(|p| p.is_file());
+        match wavs.get(&take.name).cloned().or(recorded) {
+            Some(wav) => pairs.push((i, wav)),
             None => unpaired.push(take.name.clone()),
         }
     }
     if pairs.is_empty() {
         return Err(format!(
-            "no WAV in the corpus is named after a take of {} (takes: {})",
+            "no speech for any take of {}: no WAV in the corpus is named after one, and none was beside its BVH (takes: {})",
             args.db.display(),
             db.takes().iter().map(|t| t.name.as_str()).collect::<Vec<_>>().join(", ")
         ));

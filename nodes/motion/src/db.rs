@@ -111,6 +111,10 @@ pub struct Take {
     /// every synthetic transition below these.
     #[serde(default)]
     pub joint_speed_limits: Vec<f32>,
+    /// The speech recorded with the take: a WAV of the same stem beside the BVH when the
+    /// database was built (absolute path), for training predictors from paired takes.
+    #[serde(default)]
+    pub audio: Option<String>,
 }
 
 /// One stroke.
@@ -276,6 +280,7 @@ pub fn strokes_from_take(bvh: &Bvh, info: &TakeInfo, map: &SkeletonMap, cfg: &Bu
         source: cfg.source.clone(),
         rest_pose,
         joint_speed_limits: joint_speed_limits(bvh),
+        audio: None,
     };
     Ok(TakeStrokes { take, strokes })
 }
@@ -901,6 +906,7 @@ mod tests {
             source: StrokeSource::default(),
             rest_pose: vec![0.0; 3],
             joint_speed_limits: vec![0.0],
+            audio: None,
         };
         TakeStrokes { take, strokes }
     }

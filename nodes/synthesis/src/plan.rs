@@ -111,20 +111,29 @@ pub struct Plan {
 
 /// The pose of `clip` at clip time `t` (s), root from the rest pose.
 pub fn sample(rig: &Rig, clip: &Clip, t: f64) -> Pose {
+    let mut out = rig.rest.clone();
+    sample_into(rig, clip, t, &mut rig.rest.clone(), &mut out);
+    out
+}
+
+/// [`sample`] into `out`; `scratch` holds the second frame of the interpolation.
+pub fn sample_into(rig: &Rig, clip: &Clip, t: f64, scratch: &mut Pose, out: &mut Pose) {
     let nc = rig.num_channels();
     let last = clip.frames.saturating_sub(1);
     let x = (t * clip.fps).clamp(0.0, last as f64);
     let i = (x.floor() as usize).min(last);
     let frac = x - i as f64;
-    let frame = |k: usize| -> Vec<f64> { clip.channels[k * nc..(k + 1) * nc].iter().map(|&v| v as f64).collect() };
-    let a = rig.pose_of(&frame(i), Some(&rig.rest));
+    let frame = |k: usize| &clip.channels[k * nc..(k + 1) * nc];
     if frac < 1e-9 || i == last {
-        return a;
+        rig.pose_into(frame(i), Some(&rig.rest), out);
+        return;
     }
-    let b = rig.pose_of(&frame(i + 1), Some(&rig.rest));
-    let mut out = a.clone();
-    rig.blend_into(&a, &b, frac, &mut out);
-    out
+    rig.pose_into(frame(i), Some(&rig.rest), scratch);
+    let mut b = std::mem::replace(out, Pose { values: Vec::new(), rotations: Vec::new() });
+    rig.pose_into(frame(i + 1), Some(&rig.rest), &mut b);
+    rig.blend_into(scratch, &b, frac, out);
+    // Keep `b`'s memory for the next call.
+    *scratch = b;
 }
 
 fn wrist_distance(a: &[f64; 6], b: &[f64; 6]) -> f64 {
@@ -293,42 +302,55 @@ fn segments(planner: &Planner, placed: &[Placed], duration: f64) -> Vec<Segment>
     segments
 }
 
+/// Poses being put together for one output frame (kept between frames: no allocation per frame).
+struct Frame {
+    from: Pose,
+    to: Pose,
+    scratch: Pose,
+    pose: Pose,
+}
+
+impl Frame {
+    fn key_into(rig: &Rig, clips: &[Clip], plan: &Plan, key: Key, scratch: &mut Pose, out: &mut Pose) {
+        match key {
+            Key::Rest => out.clone_from(&rig.rest),
+            Key::Stroke { placed, at } => {
+                let p = &plan.placed[placed];
+                sample_into(rig, &clips[p.clip], p.clip_in + (at - p.start), scratch, out);
+            }
+        }
+    }
+}
+
 /// Renders `plan` at `fps` for `frames` frames into channel values (frames × channels).
 pub fn render(rig: &Rig, clips: &[Clip], plan: &Plan, fps: f64, frames: usize) -> Vec<f64> {
     let nc = rig.num_channels();
     let mut out = Vec::with_capacity(frames * nc);
-    let mut previous: Vec<f64> = Vec::new();
+    let mut previous: Vec<f64> = Vec::with_capacity(nc);
     let mut channels = Vec::with_capacity(nc);
-    let mut blended = rig.rest.clone();
+    let rest = || rig.rest.clone();
+    let mut f = Frame { from: rest(), to: rest(), scratch: rest(), pose: rest() };
     let mut segment = 0usize;
-    let pose_of_key = |key: Key| -> Pose {
-        match key {
-            Key::Rest => rig.rest.clone(),
-            Key::Stroke { placed, at } => {
-                let p = &plan.placed[placed];
-                sample(rig, &clips[p.clip], p.clip_in + (at - p.start))
-            }
-        }
-    };
-    for f in 0..frames {
-        let t = f as f64 / fps;
+    for k in 0..frames {
+        let t = k as f64 / fps;
         while segment + 1 < plan.segments.len() && t >= plan.segments[segment].end() {
             segment += 1;
         }
-        let pose = match plan.segments.get(segment) {
-            None => rig.rest.clone(),
-            Some(&Segment::Still { key, .. }) => pose_of_key(key),
+        match plan.segments.get(segment) {
+            None => f.pose.clone_from(&rig.rest),
+            Some(&Segment::Still { key, .. }) => Frame::key_into(rig, clips, plan, key, &mut f.scratch, &mut f.pose),
             Some(&Segment::Play { placed, .. }) => {
                 let p = &plan.placed[placed];
-                sample(rig, &clips[p.clip], p.clip_in + (t - p.start))
+                sample_into(rig, &clips[p.clip], p.clip_in + (t - p.start), &mut f.scratch, &mut f.pose);
             }
             Some(&Segment::Blend { t0, t1, from, to }) => {
                 let s = if t1 > t0 { ease((t - t0) / (t1 - t0)) } else { 1.0 };
-                rig.blend_into(&pose_of_key(from), &pose_of_key(to), s, &mut blended);
-                blended.clone()
+                Frame::key_into(rig, clips, plan, from, &mut f.scratch, &mut f.from);
+                Frame::key_into(rig, clips, plan, to, &mut f.scratch, &mut f.to);
+                rig.blend_into(&f.from, &f.to, s, &mut f.pose);
             }
-        };
-        rig.write_channels(&pose, if previous.is_empty() { None } else { Some(&previous) }, &mut channels);
+        }
+        rig.write_channels(&f.pose, if k == 0 { None } else { Some(&previous) }, &mut channels);
         out.extend_from_slice(&channels);
         previous.clone_from(&channels);
     }

@@ -93,7 +93,9 @@ impl Rig {
             .map(|r| r.iter().map(|&v| v as f64).collect())
             .or_else(|| {
                 // No rest pose recorded: the first frame of the first stroke.
-                db.take_strokes(first).next().map(|id| db.strokes()[id].channels.iter().take(skeleton.num_channels).map(|&v| v as f64).collect())
+                db.take_strokes(first)
+                    .next()
+                    .map(|id| db.strokes()[id].channels.iter().take(skeleton.num_channels).map(|&v| v as f64).collect())
             })
             .ok_or_else(|| NodeError::input(format!("take `{}` has neither a rest pose nor strokes", take.name)))?;
         let mut rig = Rig {
@@ -116,25 +118,31 @@ impl Rig {
     }
 
     /// The pose of one frame of channel values; with `rest`, the root is the rest pose's.
-    pub fn pose_of(&self, frame: &[f64], rest: Option<&Pose>) -> Pose {
-        let mut values = frame.to_vec();
-        values.resize(self.skeleton.num_channels, 0.0);
+    pub fn pose_of<T: Copy + Into<f64>>(&self, frame: &[T], rest: Option<&Pose>) -> Pose {
+        let mut out = Pose { values: Vec::new(), rotations: Vec::new() };
+        self.pose_into(frame, rest, &mut out);
+        out
+    }
+
+    /// [`Rig::pose_of`] into `out`, reusing its memory.
+    pub fn pose_into<T: Copy + Into<f64>>(&self, frame: &[T], rest: Option<&Pose>, out: &mut Pose) {
+        out.values.clear();
+        out.values.extend(frame.iter().map(|&v| v.into()));
+        out.values.resize(self.skeleton.num_channels, 0.0);
         if let Some(rest) = rest {
             for c in self.root_channels.clone() {
-                values[c] = rest.values[c];
+                out.values[c] = rest.values[c];
             }
         }
-        let rotations = self
-            .rotations
-            .iter()
-            .enumerate()
-            .map(|(j, r)| match (r, rest) {
+        out.rotations.clear();
+        for (j, r) in self.rotations.iter().enumerate() {
+            let v = &out.values;
+            out.rotations.push(match (r, rest) {
                 (Some(_), Some(rest)) if j == 0 => rest.rotations[0],
-                (Some(r), _) => Quat::from_euler(&r.axes, &[values[r.channels[0]], values[r.channels[1]], values[r.channels[2]]]),
+                (Some(r), _) => Quat::from_euler(&r.axes, &[v[r.channels[0]], v[r.channels[1]], v[r.channels[2]]]),
                 (None, _) => Quat::IDENTITY,
-            })
-            .collect();
-        Pose { values, rotations }
+            });
+        }
     }
 
     /// `out` = the pose `t` of the way from `a` to `b` (slerp per joint, linear for the rest).

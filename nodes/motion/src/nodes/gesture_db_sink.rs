@@ -176,8 +176,9 @@ impl Node for GestureDbSink {
         } else {
             self.params.take.clone()
         };
-        let take = strokes_from_take(&bvh, &TakeInfo { name, speaker: self.params.speaker.clone() }, map, &cfg)
+        let mut take = strokes_from_take(&bvh, &TakeInfo { name, speaker: self.params.speaker.clone() }, map, &cfg)
             .map_err(NodeError::other)?;
+        take.take.audio = paired_wav(std::path::Path::new(source));
         let bytes = Database::from_takes([take]).to_bytes().map_err(NodeError::other)?;
         if let Some(mut file) = self.file.take() {
             let path = file.path().to_path_buf();
@@ -186,4 +187,11 @@ impl Node for GestureDbSink {
         }
         Ok(())
     }
+}
+
+/// The WAV of the same stem beside a BVH (`take.wav` or `take.WAV`), as an absolute path.
+fn paired_wav(bvh: &std::path::Path) -> Option<String> {
+    ["wav", "WAV"].iter().map(|e| bvh.with_extension(e)).find(|p| p.is_file()).map(|p| {
+        std::fs::canonicalize(&p).unwrap_or(p).display().to_string()
+    })
 }
