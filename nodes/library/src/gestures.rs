@@ -4,9 +4,12 @@
 //! Every stroke is a wrist path `c(u)`, `u ∈ 0..1`, travelled with minimum-jerk timing
 //! `u = min_jerk(t / T)`. The path is designed for the left hand and mirrored for the
 //! right. Its size is drawn from the family's path-length range and its target peak L1
-//! speed log-uniformly from what the duration range 0.2–1.6 s allows; the duration follows
-//! from the two, so speed, size and duration are spread jointly instead of all long strokes
-//! being slow.
+//! speed log-uniformly from what the duration range 0.2–1.6 s allows (mostly within the
+//! conversational 0.9–2.5 m/s, 15 % below); the duration follows from the two, so speed,
+//! size and duration are spread jointly instead of all long strokes being slow.
+//! Preparation and retraction are never much faster than their stroke, the idle hand of a
+//! one-handed stroke moves along with a small mirrored echo of the active one, and the
+//! torso's motion is laid over the whole take by `crate::body`.
 
 use crate::math::*;
 use crate::rig::{rest_arm, shoulder, write_frame, ArmPose, Rig, FOREARM, FPS, UPPER_ARM};
@@ -88,10 +91,10 @@ impl Family {
     /// not fit in one arm's reach; the long paths come from arcs and circles.
     fn path_cm(self) -> (f64, f64) {
         match self {
-            Family::Beat => (5.0, 40.0),
-            Family::Straight => (6.0, 50.0),
-            Family::Arc => (15.0, 75.0),
-            Family::Circle => (30.0, 80.0),
+            Family::Beat => (8.0, 42.0),
+            Family::Straight => (10.0, 52.0),
+            Family::Arc => (18.0, 78.0),
+            Family::Circle => (32.0, 85.0),
         }
     }
     fn seed(self) -> u64 {
@@ -132,6 +135,11 @@ impl Shape {
             Shape::Arc { e1, e2, radius, start, sweep } => Shape::Arc { e1, e2, radius: radius * k, start, sweep },
         }
     }
+}
+
+/// L1 norm (the metric of the database's speeds and path lengths).
+fn l1(v: Vec3) -> f64 {
+    v[0].abs() + v[1].abs() + v[2].abs()
 }
 
 fn unit(v: Vec3) -> Vec3 {
@@ -258,8 +266,13 @@ fn place(shape: Shape, rng: &mut Rng, sides: &[Side]) -> (Vec3, Shape) {
 
 /// Stroke durations (s) the library spans.
 const DURATION: (f64, f64) = (0.2, 1.6);
-/// Peak L1 wrist speeds (m/s) the library spans.
-const SPEED: (f64, f64) = (0.3, 2.5);
+/// Peak L1 wrist speeds (m/s) the library spans (design values of the arm's own motion; the
+/// measured speeds include the torso's share).
+const SPEED: (f64, f64) = (0.4, 2.5);
+/// Where most peak speeds lie (conversational mocap: SPEC §11, strokes peak around
+/// 1.4–1.5 m/s L1), and the share of strokes drawn there.
+const SPEED_TYPICAL: (f64, f64) = (0.9, 2.5);
+const TYPICAL_SHARE: f64 = 0.85;
 
 /// One stroke ready to be laid out: per-hand pose at the stroke's start, the path, timing.
 struct StrokePlan {
@@ -269,6 +282,18 @@ struct StrokePlan {
     frames: usize,
     /// Finger curl change over the stroke (deg).
     curl_drift: f64,
+    /// Design peak speed (m/s) and L1 path length (cm) of the first hand.
+    speed: f64,
+    length: f64,
+}
+
+impl StrokePlan {
+    /// 0..1: how vigorous the stroke is, from its speed and size (drives the body).
+    fn effort(&self) -> f64 {
+        let v = ((self.speed - SPEED.0) / (SPEED.1 - SPEED.0)).clamp(0.0, 1.0);
+        let l = (self.length / 70.0).clamp(0.0, 1.0);
+        (0.3 + 0.7 * v) * (0.5 + 0.5 * l)
+    }
 }
 
 fn hand_pose(rng: &mut Rng, start: Vec3, side: Side) -> ArmPose {
@@ -298,10 +323,17 @@ fn plan_stroke(f: Family, rng: &mut Rng) -> StrokePlan {
         &[Side::Left, Side::Right]
     };
     let (start, shape) = place(shape, rng, sides);
-    // Speed: log-uniform over what the duration range allows for this path.
+    // Speed: log-uniform over what the duration range allows for this path, mostly within
+    // the typical conversational range, the rest below it.
     let v1 = unit_peak_l1(&shape) / 100.0; // m/s at T = 1 s
     let (vlo, vhi) = ((v1 / DURATION.1).max(SPEED.0), (v1 / DURATION.0).min(SPEED.1));
-    let v = if vlo < vhi { rng.log_range(vlo, vhi) } else { vlo.min(vhi) };
+    let typical = rng.chance(TYPICAL_SHARE);
+    let v = if vlo < vhi {
+        let (a, b) = if typical { (vlo.max(SPEED_TYPICAL.0), vhi) } else { (vlo, vhi.min(SPEED_TYPICAL.0)) };
+        if a < b { rng.log_range(a, b) } else { rng.log_range(vlo, vhi) }
+    } else {
+        vlo.min(vhi)
+    };
     let t = (v1 / v).clamp(DURATION.0, DURATION.1);
     let frames = ((t * FPS).round() as usize).max(6);
     let first = hand_pose(rng, start, sides[0]);
@@ -319,7 +351,7 @@ fn plan_stroke(f: Family, rng: &mut Rng) -> StrokePlan {
         p.spread = first.spread;
         hands.push((Side::Right, p, sh, rng.range(-6.0, 6.0)));
     }
-    StrokePlan { hands, frames, curl_drift: rng.range(-10.0, 10.0) }
+    StrokePlan { hands, frames, curl_drift: rng.range(-10.0, 10.0), speed: v, length: l1_length(&shape) }
 }
 
 /// Appends frames to both arms' pose tracks.
@@ -362,69 +394,104 @@ pub(crate) struct Take {
     pub motion: Vec<f64>,
     /// Stroke intervals (s) for `StrokeSource::Labels`.
     pub strokes: Vec<(f64, f64)>,
+    /// Per stroke: whether the left / right hand performs it (by design).
+    pub hands: Vec<[bool; 2]>,
 }
+
+/// How the idle hand of a one-handed stroke moves along: this fraction of the active hand's
+/// pose change (mirrored), this many frames later.
+const SYMPATHY: (f64, f64) = (0.2, 0.35);
+const SYMPATHY_DELAY: (usize, usize) = (1, 3);
+/// Fastest preparation / retraction relative to the stroke's peak speed.
+const PREP_SPEED: f64 = 1.5;
 
 pub(crate) fn generate(rig: &Rig, f: Family) -> Take {
     let mut rng = Rng::new(f.seed());
+    let idle = crate::body::Idle::new(&mut Rng::new(f.seed() ^ 0x0b0d_7000));
     let rest = [rest_arm(Side::Left), rest_arm(Side::Right)];
     let mut tl = Timeline { left: vec![rest[0]], right: vec![rest[1]] };
     let mut strokes = Vec::with_capacity(f.count());
+    let mut efforts = Vec::with_capacity(f.count());
     let all = [Side::Left, Side::Right];
     tl.hold(Side::Left, 9);
     tl.hold(Side::Right, 9);
     for _ in 0..f.count() {
         let plan = plan_stroke(f, &mut rng);
-        let (prep, hold, retract, pause) = (rng.frames(0.3, 0.6), if rng.chance(0.4) { rng.frames(0.1, 0.4) } else { 0 }, rng.frames(0.4, 0.7), rng.frames(0.1, 0.4));
+        let (mut prep, hold, mut retract, pause) = (rng.frames(0.3, 0.6), if rng.chance(0.4) { rng.frames(0.1, 0.4) } else { 0 }, rng.frames(0.4, 0.7), rng.frames(0.1, 0.4));
+        // Preparation and retraction are not much faster than the stroke (peak ≤ PREP_SPEED ×
+        // its speed): a slow stroke after a fast preparation would let the idle hand's
+        // sympathetic echo of the preparation outrun the stroke itself.
+        let travel = plan.hands.iter().map(|h| l1(sub(h.1.wrist, rest[if h.0 == Side::Left { 0 } else { 1 }].wrist))).fold(0.0, f64::max);
+        let slowest = ((1.875 * travel / (PREP_SPEED * 100.0 * plan.speed)).min(1.5) * FPS).ceil() as usize;
+        prep = prep.max(slowest);
+        retract = retract.max(slowest);
         let active = |s: Side| plan.hands.iter().find(|h| h.0 == s);
-        // Preparation: rest → stroke start.
-        for s in all {
-            match active(s) {
-                Some((_, p, _, _)) => tl.move_to(s, *p, prep),
-                None => tl.hold(s, prep),
-            }
-        }
-        // Stroke: frames s0 ..= s0 + n (n steps); the label covers all n + 1 positions.
-        let s0 = tl.left.len() - 1;
+        let p0 = tl.left.len() - 1;
         let n = plan.frames;
+        let s0 = p0 + prep;
         for s in all {
-            match active(s) {
-                Some((_, p, shape, swivel_drift)) => {
-                    let start = sub(p.wrist, side_point(shape.eval(0.0), s));
-                    for k in 1..=n {
-                        let tau = k as f64 / n as f64;
-                        let u = min_jerk(tau);
-                        let mut q = *p;
-                        q.wrist = add(start, side_point(shape.eval(u), s));
-                        q.swivel += swivel_drift * u;
-                        q.curl += plan.curl_drift * u;
-                        tl.track(s).push(q);
-                    }
-                }
-                None => tl.hold(s, n),
+            let Some((_, p, shape, swivel_drift)) = active(s) else { continue };
+            // Preparation: rest → stroke start.
+            tl.move_to(s, *p, prep);
+            // Stroke: frames s0 ..= s0 + n (n steps); the label covers all n + 1 positions.
+            let start = sub(p.wrist, side_point(shape.eval(0.0), s));
+            for k in 1..=n {
+                let u = min_jerk(k as f64 / n as f64);
+                let mut q = *p;
+                q.wrist = add(start, side_point(shape.eval(u), s));
+                q.swivel += swivel_drift * u;
+                q.curl += plan.curl_drift * u;
+                tl.track(s).push(q);
+            }
+            tl.hold(s, hold);
+            tl.move_to(s, rest[if s == Side::Left { 0 } else { 1 }], retract);
+            tl.hold(s, pause);
+        }
+        if plan.hands.len() == 1 {
+            // The idle hand moves along: a smaller, mirrored, slightly later copy of the
+            // active hand's excursion, nearly back at rest when the pause ends.
+            let (a, i) = if plan.hands[0].0 == Side::Left { (Side::Left, Side::Right) } else { (Side::Right, Side::Left) };
+            let k = rng.range(SYMPATHY.0, SYMPATHY.1);
+            let delay = (SYMPATHY_DELAY.0 + (rng.unit() * (SYMPATHY_DELAY.1 - SYMPATHY_DELAY.0 + 1) as f64) as usize).min(pause);
+            // Smoothed by a short exponential follower (two passes, 30 ms), so it starts from
+            // wherever the last stroke left it; its peak speed stays well below the active
+            // hand's, so it does not count as active.
+            let rest_idle = rest[if i == Side::Left { 0 } else { 1 }];
+            let end = tl.track(a).len();
+            let alpha = 1.0 - (-1.0 / (FPS * 0.03)).exp();
+            let start = tl.last(i);
+            let (mut s1, mut s2) = (start, start);
+            for fr in p0 + 1..end {
+                let src = tl.track(a)[fr.saturating_sub(delay).max(p0)];
+                let mirrored = ArmPose { wrist: mirror_x(src.wrist), ..src };
+                let target = rest_idle.lerp(&mirrored, k);
+                s1 = s1.lerp(&target, alpha);
+                s2 = s2.lerp(&s1, alpha);
+                tl.track(i).push(s2);
             }
         }
         strokes.push((s0 as f64 / FPS, (s0 + n + 1) as f64 / FPS));
-        for s in all {
-            tl.hold(s, hold);
-            let r = rest[if s == Side::Left { 0 } else { 1 }];
-            match active(s) {
-                Some(_) => tl.move_to(s, r, retract),
-                None => tl.hold(s, retract),
-            }
-            tl.hold(s, pause);
-        }
+        efforts.push(crate::body::Effort {
+            start: s0,
+            frames: n,
+            effort: plan.effort(),
+            active: [active(Side::Left).is_some(), active(Side::Right).is_some()],
+        });
+        debug_assert_eq!(tl.left.len(), tl.right.len());
     }
     tl.hold(Side::Left, 9);
     tl.hold(Side::Right, 9);
     debug_assert_eq!(tl.left.len(), tl.right.len());
 
+    let body = crate::body::animate(&tl.left, &tl.right, &efforts, &idle);
     let nc = rig.num_channels;
     let mut motion = vec![0.0; tl.left.len() * nc];
-    for (i, (l, r)) in tl.left.iter().zip(&tl.right).enumerate() {
-        write_frame(rig, &mut motion[i * nc..(i + 1) * nc], l, r);
+    for (fr, ((l, r), b)) in tl.left.iter().zip(&tl.right).zip(&body).enumerate() {
+        write_frame(rig, &mut motion[fr * nc..(fr + 1) * nc], b, l, r);
     }
     unwrap_channels(rig, &mut motion);
-    Take { motion, strokes }
+    let hands = efforts.iter().map(|e| e.active).collect();
+    Take { motion, strokes, hands }
 }
 
 /// Make every rotation channel continuous over the take (no ±360° jumps between frames).

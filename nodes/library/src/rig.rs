@@ -2,9 +2,11 @@
 //! conversion.
 //!
 //! Geometry (centimetres, Y up, the character faces +Z, so its left is +X). The zero pose
-//! is a T-pose: arms along ±X with the palms down and the thumbs forward. Torso joints are
-//! never rotated (the library only moves arms and fingers), so every arm's parent chain has
-//! the identity world rotation and the shoulder (`*Arm`) positions are constants.
+//! is a T-pose: arms along ±X with the palms down and the thumbs forward. The hips never
+//! move; spine, chest, neck, head and clavicles turn by a few degrees ([`BodyPose`]). Arm
+//! poses are designed in the frame of the neutral torso (where the shoulder, `*Arm`, sits at
+//! [`shoulder`]) and carried along by the chest and clavicle: `write_frame` solves the IK in
+//! world space with the moved shoulder, so the measured swivel stays the requested one.
 
 use crate::math::*;
 use ggflow_motion::bvh::{Bvh, Channel, Joint};
@@ -49,6 +51,8 @@ const ROT: [Channel; 3] = [Channel::Zrotation, Channel::Xrotation, Channel::Yrot
 /// one side's joints.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct SideChannels {
+    /// The clavicle (`*Shoulder`).
+    pub clavicle: usize,
     pub upper: usize,
     pub fore: usize,
     pub hand: usize,
@@ -63,6 +67,8 @@ pub(crate) struct Rig {
     pub num_channels: usize,
     pub left: SideChannels,
     pub right: SideChannels,
+    /// Spine, chest, neck, head.
+    pub torso: [usize; 4],
 }
 
 struct Builder {
@@ -117,11 +123,12 @@ impl Rig {
                 fingers[k] = b.joints[j].first_channel;
             }
             let ch = |j: usize| b.joints[j].first_channel;
-            SideChannels { upper: ch(upper), fore: ch(fore), hand: ch(hand), fingers }
+            SideChannels { clavicle: ch(clav), upper: ch(upper), fore: ch(fore), hand: ch(hand), fingers }
         };
         let left = side("Left", 1.0);
         let right = side("Right", -1.0);
-        Rig { num_channels: b.channels, joints: b.joints, left, right }
+        let torso = [spine, chest, neck, head].map(|j| b.joints[j].first_channel);
+        Rig { num_channels: b.channels, joints: b.joints, left, right, torso }
     }
 
     pub fn bvh(&self, source: &str, motion: Vec<f64>) -> Bvh {
@@ -139,11 +146,63 @@ pub fn side_sign(side: Side) -> f64 {
     }
 }
 
-/// World position of a side's shoulder joint (`*Arm`), cm (constant: the torso is static).
+/// World position of a side's shoulder joint (`*Arm`) with the torso in its neutral pose, cm.
+/// Arm poses ([`ArmPose::wrist`]) are given in this neutral torso's frame.
 pub fn shoulder(side: Side) -> Vec3 {
     let s = side_sign(side);
     let p = add(add(add([0.0, HIPS_HEIGHT, 0.0], SPINE), CHEST), [s * CLAVICLE[0], CLAVICLE[1], CLAVICLE[2]]);
     add(p, [s * CLAVICLE_LEN[0], CLAVICLE_LEN[1], CLAVICLE_LEN[2]])
+}
+
+/// Torso joint rotations of one frame: channel values `[z, x, y]` (degrees) of each joint,
+/// local to its parent. With the character facing +Z: `x` > 0 bends forward (a nod for the
+/// head), `y` > 0 turns to the character's left, `z` > 0 bends to its right; for the left
+/// clavicle `z` > 0 raises the shoulder and `y` > 0 draws it back (right clavicle: mirrored,
+/// `z` < 0 raises, `y` < 0 draws back).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct BodyPose {
+    pub spine: [f64; 3],
+    pub chest: [f64; 3],
+    pub neck: [f64; 3],
+    pub head: [f64; 3],
+    /// Left, right clavicle (`*Shoulder`).
+    pub clavicle: [[f64; 3]; 2],
+}
+
+/// Where a [`BodyPose`] puts the arms' roots.
+#[derive(Debug, Clone, Copy)]
+pub struct Torso {
+    /// World rotation of the chest.
+    pub chest: Mat3,
+    /// World shoulder (`*Arm`) positions, left and right (cm).
+    pub shoulders: [Vec3; 2],
+    /// World rotation of each upper arm's parent (the clavicle).
+    pub arm_parent: [Mat3; 2],
+}
+
+/// Forward kinematics of the torso chain (hips fixed at [`HIPS_HEIGHT`], unrotated).
+pub fn torso(body: &BodyPose) -> Torso {
+    let spine_rot = zxy_matrix(body.spine);
+    let chest = mat_mul(&spine_rot, &zxy_matrix(body.chest));
+    let chest_pos = add(add([0.0, HIPS_HEIGHT, 0.0], SPINE), mat_vec(&spine_rot, CHEST));
+    let mut shoulders = [[0.0; 3]; 2];
+    let mut arm_parent = [IDENTITY; 2];
+    for (k, side) in [Side::Left, Side::Right].into_iter().enumerate() {
+        let s = side_sign(side);
+        let root = add(chest_pos, mat_vec(&chest, [s * CLAVICLE[0], CLAVICLE[1], CLAVICLE[2]]));
+        arm_parent[k] = mat_mul(&chest, &zxy_matrix(body.clavicle[k]));
+        shoulders[k] = add(root, mat_vec(&arm_parent[k], [s * CLAVICLE_LEN[0], CLAVICLE_LEN[1], CLAVICLE_LEN[2]]));
+    }
+    Torso { chest, shoulders, arm_parent }
+}
+
+impl Torso {
+    /// World position of a point given in the neutral torso's frame relative to `side`'s
+    /// shoulder: it rides on the moved shoulder and turns with the chest.
+    pub fn carry(&self, side: Side, p: Vec3) -> Vec3 {
+        let k = if side == Side::Left { 0 } else { 1 };
+        add(self.shoulders[k], mat_vec(&self.chest, sub(p, shoulder(side))))
+    }
 }
 
 /// Everything that drives one arm in one frame.
@@ -185,8 +244,9 @@ pub fn rest_arm(side: Side) -> ArmPose {
     ArmPose { wrist: add(shoulder(side), scale(dir, 0.985 * (UPPER_ARM + FOREARM))), swivel: 34.0, curl: 25.0, spread: 0.0, pronation: 0.0 }
 }
 
-/// Result of [`solve_arm`]: local rotations (world = local, the parent chain is static) and
-/// the elbow and wrist positions the FK will produce.
+/// Result of [`solve_arm`]: the upper arm's world rotation (its local rotation under the
+/// neutral torso), the forearm's rotation relative to it, and the elbow and wrist positions
+/// the FK will produce.
 #[derive(Debug, Clone, Copy)]
 pub struct ArmSolution {
     pub upper: Mat3,
@@ -211,9 +271,14 @@ pub struct ArmSolution {
 /// forearm's local rotation is a single-axis flexion and the palm keeps facing the body's
 /// midline at zero pronation, as a relaxed arm does.
 pub fn solve_arm(side: Side, target: Vec3, swivel_deg: f64) -> ArmSolution {
+    solve_arm_at(side, shoulder(side), target, swivel_deg)
+}
+
+/// [`solve_arm`] with the shoulder at `sh` (world cm; the torso moved). Everything is
+/// solved in world space, so the swivel is measured against the true vertical.
+pub fn solve_arm_at(side: Side, sh: Vec3, target: Vec3, swivel_deg: f64) -> ArmSolution {
     let (l1, l2) = (UPPER_ARM, FOREARM);
     let s = side_sign(side);
-    let sh = shoulder(side);
     let to = sub(target, sh);
     let n = normalize(to).unwrap_or([0.0, -1.0, 0.0]);
     // Keep a sliver of elbow bend so the arm plane (and hence the bone twist) is defined.
@@ -246,11 +311,14 @@ pub fn solve_arm(side: Side, target: Vec3, swivel_deg: f64) -> ArmSolution {
     ArmSolution { upper, fore, elbow, wrist }
 }
 
-/// Write one arm's channels for `pose` into a frame row.
-pub(crate) fn write_arm(row: &mut [f64], ch: &SideChannels, side: Side, pose: &ArmPose) {
+/// Write one arm's channels for `pose` (wrist in the neutral torso's frame) into a frame
+/// row, the arm carried by `torso`.
+pub(crate) fn write_arm(row: &mut [f64], ch: &SideChannels, side: Side, pose: &ArmPose, torso: &Torso) {
     let s = side_sign(side);
-    let sol = solve_arm(side, pose.wrist, pose.swivel);
-    row[ch.upper..ch.upper + 3].copy_from_slice(&zxy_euler(&sol.upper));
+    let k = if side == Side::Left { 0 } else { 1 };
+    let sol = solve_arm_at(side, torso.shoulders[k], torso.carry(side, pose.wrist), pose.swivel);
+    let upper = mat_mul(&transpose(&torso.arm_parent[k]), &sol.upper);
+    row[ch.upper..ch.upper + 3].copy_from_slice(&zxy_euler(&upper));
     row[ch.fore..ch.fore + 3].copy_from_slice(&zxy_euler(&sol.fore));
     // Pronation is a rotation about the forearm's long axis (local X for both sides, see
     // `solve_arm`: positive turns the palm from medial to down).
@@ -263,12 +331,18 @@ pub(crate) fn write_arm(row: &mut [f64], ch: &SideChannels, side: Side, pose: &A
     }
 }
 
-/// One frame's channel values: static torso, both arms posed.
-pub(crate) fn write_frame(rig: &Rig, row: &mut [f64], left: &ArmPose, right: &ArmPose) {
+/// One frame's channel values: hips fixed, torso in `body`, both arms posed.
+pub(crate) fn write_frame(rig: &Rig, row: &mut [f64], body: &BodyPose, left: &ArmPose, right: &ArmPose) {
     row.fill(0.0);
     row[0..3].copy_from_slice(&[0.0, HIPS_HEIGHT, 0.0]);
-    write_arm(row, &rig.left, Side::Left, left);
-    write_arm(row, &rig.right, Side::Right, right);
+    for (&c, v) in rig.torso.iter().zip([body.spine, body.chest, body.neck, body.head]) {
+        row[c..c + 3].copy_from_slice(&v);
+    }
+    row[rig.left.clavicle..rig.left.clavicle + 3].copy_from_slice(&body.clavicle[0]);
+    row[rig.right.clavicle..rig.right.clavicle + 3].copy_from_slice(&body.clavicle[1]);
+    let t = torso(body);
+    write_arm(row, &rig.left, Side::Left, left, &t);
+    write_arm(row, &rig.right, Side::Right, right, &t);
 }
 
 #[cfg(test)]
@@ -302,7 +376,7 @@ mod tests {
                             let pose = ArmPose { wrist: target, swivel, curl: 40.0, spread: 0.5, pronation: 30.0 };
                             let rest = rest_arm(Side::Left);
                             let (l, r) = if side == Side::Left { (pose, rest_arm(Side::Right)) } else { (rest, pose) };
-                            write_frame(&rig, &mut row, &l, &r);
+                            write_frame(&rig, &mut row, &BodyPose::default(), &l, &r);
                             let b = rig.bvh("ik", row.clone());
                             let pos = b.forward_kinematics();
                             let name = if side == Side::Left { "Left" } else { "Right" };
@@ -326,6 +400,36 @@ mod tests {
     }
 
     const REACHABLE: (f64, f64) = (5.0, 0.999 * (UPPER_ARM + FOREARM));
+
+    /// With the torso turned, leaning and the clavicles raised, FK puts the shoulders where
+    /// [`torso`] says, the wrists on the carried targets, and the measured swivel is still the
+    /// requested one (solved against the true vertical); the elbow stays a hinge.
+    #[test]
+    fn fk_of_ik_with_moving_torso() {
+        let rig = Rig::new();
+        let mut row = vec![0.0; rig.num_channels];
+        let body = BodyPose { spine: [1.5, 2.0, -3.0], chest: [-1.0, 3.5, 4.0], neck: [0.5, 1.0, -2.0], head: [1.0, 3.0, -3.0], clavicle: [[6.0, 0.0, -3.0], [-4.0, 0.0, 2.0]] };
+        let t = torso(&body);
+        for side in [Side::Left, Side::Right] {
+            let s = side_sign(side);
+            let k = if side == Side::Left { 0 } else { 1 };
+            for (target, swivel) in [([s * 25.0, 110.0, 30.0], 20.0), ([s * 10.0, 130.0, 40.0], 45.0), ([s * 35.0, 100.0, 20.0], 5.0)] {
+                let pose = ArmPose { wrist: target, swivel, curl: 40.0, spread: 0.5, pronation: 30.0 };
+                let (l, r) = if side == Side::Left { (pose, rest_arm(Side::Right)) } else { (rest_arm(Side::Left), pose) };
+                write_frame(&rig, &mut row, &body, &l, &r);
+                let b = rig.bvh("ik", row.clone());
+                let pos = b.forward_kinematics();
+                let name = if side == Side::Left { "Left" } else { "Right" };
+                let (a, e, w) = (pos.get(0, joint(&rig, &format!("{name}Arm"))), pos.get(0, joint(&rig, &format!("{name}ForeArm"))), pos.get(0, joint(&rig, &format!("{name}Hand"))));
+                assert!(norm(sub(a, t.shoulders[k])) < 1e-9, "shoulder {a:?} vs {:?}", t.shoulders[k]);
+                assert!(norm(sub(w, t.carry(side, target))) < 0.1, "wrist {w:?} vs {:?}", t.carry(side, target));
+                let m = swivel_frame(a, e, w, UP, [s, 0.0, 0.0], side, 15.0).expect("well-conditioned");
+                assert!((m - s * swivel).abs() < 1e-6, "{side:?} swivel {swivel}: measured {m}");
+                let c = rig.joints[joint(&rig, &format!("{name}ForeArm"))].first_channel;
+                assert!(row[c].abs() < 1e-6 && row[c + 1].abs() < 1e-6, "forearm twists: {:?}", &row[c..c + 3]);
+            }
+        }
+    }
 
     /// The elbow is a hinge: the forearm's local rotation is about one axis only (local Y),
     /// so the channels never twist the forearm.

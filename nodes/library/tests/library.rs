@@ -1,6 +1,6 @@
 //! The default library: skeleton, map detection, coverage of the parameter space,
 //! kinematic sanity, serialisation and determinism.
-use ggflow_library::{default_database, family_take, rest_pose_channels, standard_skeleton, Family, DEFAULT_DB_NAME, SPEAKER};
+use ggflow_library::{default_database, family_hands, family_take, rest_pose_channels, standard_skeleton, Family, DEFAULT_DB_NAME, SPEAKER};
 use ggflow_motion::db::{Database, Take};
 use ggflow_motion::params::Side;
 use ggflow_motion::segment::ActiveHands;
@@ -109,8 +109,13 @@ fn strokes_span_the_parameter_space() {
             assert!(lo <= lo_at_most && hi >= hi_at_least, "{side:?} {name}: {lo}..{hi} does not span {lo_at_most}..{hi_at_least}");
             assert!(lo >= bounds.0 && hi <= bounds.1, "{side:?} {name}: {lo}..{hi} outside {bounds:?}");
         };
-        check("velocity (m/s)", vals(&|i| p(i).velocity), 0.4, 2.2, (0.2, 2.8));
-        check("path length (m)", vals(&|i| p(i).path_length), 0.08, 0.7, (0.03, 0.85));
+        check("velocity (m/s)", vals(&|i| p(i).velocity), 0.5, 2.2, (0.3, 2.9));
+        check("path length (m)", vals(&|i| p(i).path_length), 0.1, 0.75, (0.05, 0.95));
+        // Mostly conversational speeds (SPEC §11), the slow end still covered.
+        let fast = act.iter().filter(|&&i| p(i).velocity.is_some_and(|v| (0.8..=2.5).contains(&v))).count();
+        assert!(fast * 10 >= act.len() * 8, "{side:?}: only {fast} of {} peak speeds in 0.8–2.5 m/s", act.len());
+        let slow = act.iter().filter(|&&i| p(i).velocity.is_some_and(|v| v < 0.8)).count();
+        assert!(slow * 20 >= act.len(), "{side:?}: only {slow} of {} strokes slower than 0.8 m/s", act.len());
         check("hand opening (cm)", vals(&|i| p(i).hand_opening), 9.5, 17.5, (7.0, 20.0));
         check("duration (s)", vals(&|i| db.stroke_time(i).map(|t| t.1)), 0.3, 1.5, (0.2, 1.7));
         // Swivel: outwards is + for the left arm, − for the right (params.rs).
@@ -120,20 +125,72 @@ fn strokes_span_the_parameter_space() {
 }
 
 #[test]
-fn inactive_hand_is_still_and_active_hand_moves() {
+fn idle_hand_moves_along_and_stays_idle() {
     let db = db();
+    // The measured active hands are the designed ones: the idle hand's sympathetic movement
+    // and the torso's share never make a one-handed stroke look two-handed.
+    let mut id = 0;
+    for f in Family::ALL {
+        for (k, h) in family_hands(f).iter().enumerate() {
+            let want = match h {
+                [true, true] => ActiveHands::Both,
+                [true, false] => ActiveHands::Left,
+                _ => ActiveHands::Right,
+            };
+            assert_eq!(db.strokes()[id + k].active, want, "{} stroke {k}", f.name());
+        }
+        id += family_hands(f).len();
+    }
+    assert_eq!(id, db.len());
     for s in db.strokes() {
         let (idle, moving) = match s.active {
             ActiveHands::Left => (Some(&s.right), &s.left),
             ActiveHands::Right => (Some(&s.left), &s.right),
             ActiveHands::Both => (None, &s.left),
         };
-        assert!(moving.velocity.unwrap_or(0.0) > 0.2);
+        let v = moving.velocity.unwrap_or(0.0);
+        assert!(v > 0.3, "{v}");
         if let Some(idle) = idle {
-            assert!(idle.velocity.unwrap_or(1.0) < 1e-6, "idle hand moves: {:?}", idle.velocity);
-            // The hanging rest arm is within 15° of vertical: swivel ill-conditioned.
-            assert_eq!(idle.arm_swivel, None);
+            // Moves along (20–35 % of the active hand's excursion, plus the torso), never frozen.
+            let w = idle.velocity.unwrap_or(0.0);
+            assert!(w > 0.05 && w < 0.45 * v, "idle hand {w} m/s for an active {v} m/s");
         }
+    }
+}
+
+#[test]
+fn upper_body_moves_and_hips_stay() {
+    for f in Family::ALL {
+        let (b, strokes) = family_take(f);
+        let rest = rest_pose_channels();
+        let idx = |n: &str| b.joint_index(n).unwrap_or_else(|| panic!("no joint {n}"));
+        for frame in (0..b.num_frames).step_by(5) {
+            assert_eq!(&b.frame(frame)[..6], &rest[..6], "{}: hips move at frame {frame}", f.name());
+        }
+        for name in ["Spine", "Chest", "Neck", "Head", "LeftShoulder", "RightShoulder"] {
+            let c = b.joints[idx(name)].first_channel;
+            let angles = |fr: usize| -> [f64; 3] { b.frame(fr)[c..c + 3].try_into().expect("3 channels") };
+            // A few degrees at most, and never still for a second (idle sway and breathing).
+            for fr in 0..b.num_frames {
+                assert!(angles(fr).iter().all(|a| a.abs() < 12.0), "{} {name} frame {fr}: {:?}", f.name(), angles(fr));
+            }
+            for start in (0..b.num_frames.saturating_sub(30)).step_by(15) {
+                let moved = (start + 1..start + 30).map(|fr| (0..3).map(|k| (angles(fr)[k] - angles(start)[k]).abs()).fold(0.0, f64::max)).fold(0.0, f64::max);
+                assert!(moved > 1e-3, "{} {name} still for 1 s from frame {start}", f.name());
+            }
+        }
+        // The head nods with the strokes: on average further down inside strokes than
+        // outside (its pitch in the world: the sum of the chain's forward bends, small angles).
+        let pitch: Vec<usize> = ["Spine", "Chest", "Neck", "Head"].iter().map(|n| b.joints[idx(n)].first_channel + 1).collect();
+        let (mut inside, mut outside) = ((0.0, 0usize), (0.0, 0usize));
+        for fr in 0..b.num_frames {
+            let t = fr as f64 / 30.0;
+            let acc = if strokes.iter().any(|&(a, e)| (a..e).contains(&t)) { &mut inside } else { &mut outside };
+            acc.0 += pitch.iter().map(|&c| b.frame(fr)[c]).sum::<f64>();
+            acc.1 += 1;
+        }
+        let (mi, mo) = (inside.0 / inside.1 as f64, outside.0 / outside.1 as f64);
+        assert!(mi > mo + 0.3, "{}: head nod {mi:.2}° in strokes vs {mo:.2}° outside", f.name());
     }
 }
 

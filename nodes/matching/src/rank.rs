@@ -40,11 +40,11 @@ pub fn column_weights(w: &Weights) -> [f64; 12] {
 /// score array stay compact (the walk is memory-bound otherwise).
 #[derive(Debug, Clone, Default)]
 struct Column {
-    /// (value, duration-order index of its stroke) in ascending value order, strokes with the
-    /// value only. One array, so the walk touches one cache line per step; f32 halves it.
-    sorted: Vec<(f32, u32)>,
-    /// Sorted position of each stroke in duration order (`u32::MAX` when it has no value).
-    position: Vec<u32>,
+    /// The values in ascending order (strokes with the value only), to place the query.
+    sorted: Vec<f32>,
+    /// Per stroke in duration order: its sorted position (`u32::MAX` when it has no value)
+    /// and its value. A slot's candidates are a contiguous run of this array, read in order.
+    by_duration: Vec<(u32, f32)>,
 }
 
 /// Pre-sorted columns and durations of a set of strokes.
@@ -61,7 +61,9 @@ pub struct RankIndex {
 #[derive(Debug, Clone, Default)]
 pub struct Scratch {
     bits: Vec<u64>,
-    /// (distance, duration-order index) of the candidates above and below the query.
+    /// (value, candidate) at each sorted position marked for the current column.
+    parked: Vec<(f32, u32)>,
+    /// (distance, candidate) of the candidates above and below the query.
     up: Vec<(f32, u32)>,
     down: Vec<(f32, u32)>,
     score: Vec<f64>,
@@ -85,11 +87,11 @@ impl RankIndex {
                 let value = |j: u32| values[by_duration[j as usize] as usize][c] as f32;
                 let mut order: Vec<u32> = (0..len as u32).filter(|&j| value(j).is_finite()).collect();
                 order.sort_by(|&a, &b| value(a).total_cmp(&value(b)).then(by_duration[a as usize].cmp(&by_duration[b as usize])));
-                let mut position = vec![u32::MAX; len];
+                let mut by_duration: Vec<(u32, f32)> = (0..len as u32).map(|j| (u32::MAX, value(j))).collect();
                 for (p, &j) in order.iter().enumerate() {
-                    position[j as usize] = p as u32;
+                    by_duration[j as usize].0 = p as u32;
                 }
-                Column { sorted: order.iter().map(|&j| (value(j), j)).collect(), position }
+                Column { sorted: order.iter().map(|&j| value(j)).collect(), by_duration }
             })
             .collect();
         RankIndex { len, columns, by_duration, sorted_durations }
@@ -122,26 +124,29 @@ impl RankIndex {
         if m == 0 || k == 0 || range.end > self.len {
             return;
         }
-        let first = range.start;
         scratch.score.clear();
         scratch.score.resize(m, 0.0);
         scratch.bits.clear();
         scratch.bits.resize(self.len.div_ceil(64), 0);
+        scratch.parked.resize(self.len, (0.0, 0));
         for (column, (&q, &w)) in self.columns.iter().zip(query.iter().zip(weights)) {
             if !q.is_finite() || w == 0.0 {
                 continue;
             }
             let mut with_value = 0usize;
-            for (score, &p) in scratch.score.iter_mut().zip(&column.position[range.clone()]) {
+            // Mark the candidates' sorted positions and park (value, candidate) there: the walk
+            // then reads lines it has just written instead of the whole column.
+            for (j, (score, &(p, v))) in scratch.score.iter_mut().zip(&column.by_duration[range.clone()]).enumerate() {
                 if p == u32::MAX {
                     *score += w * m as f64;
                 } else {
                     scratch.bits[p as usize / 64] |= 1 << (p % 64);
+                    scratch.parked[p as usize] = (v, j as u32);
                     with_value += 1;
                 }
             }
             let q = q as f32;
-            let start = column.sorted.partition_point(|&(v, _)| v < q);
+            let start = column.sorted.partition_point(|&v| v < q);
             // The candidates above and below q, nearest first, read off the bitset.
             scratch.up.clear();
             scratch.down.clear();
@@ -149,7 +154,7 @@ impl RankIndex {
             for (wi, &word) in scratch.bits.iter().enumerate().skip(split) {
                 let mut w = if wi == split { word & (!0u64 << (start % 64)) } else { word };
                 while w != 0 {
-                    let (v, at) = column.sorted[wi * 64 + w.trailing_zeros() as usize];
+                    let (v, at) = scratch.parked[wi * 64 + w.trailing_zeros() as usize];
                     scratch.up.push((v - q, at));
                     w &= w - 1;
                 }
@@ -161,7 +166,7 @@ impl RankIndex {
                 }
                 while w != 0 {
                     let bit = 63 - w.leading_zeros();
-                    let (v, at) = column.sorted[wi * 64 + bit as usize];
+                    let (v, at) = scratch.parked[wi * 64 + bit as usize];
                     scratch.down.push((q - v, at));
                     w &= !(1u64 << bit);
                 }
@@ -181,7 +186,7 @@ impl RankIndex {
                     last_rank = emitted + 1;
                     last_distance = d;
                 }
-                scratch.score[at as usize - first] += w * last_rank as f64;
+                scratch.score[at as usize] += w * last_rank as f64;
             }
             scratch.bits.fill(0);
         }

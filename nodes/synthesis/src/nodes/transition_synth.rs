@@ -80,7 +80,7 @@ impl NodeKind for TransitionSynthNode {
             ],
             outputs: vec![
                 PortSpec::new("motion", ElementType::Motion, Rate::Hz(p.fps), "frames on the database's skeleton"),
-                PortSpec::new("placed", ElementType::ChosenGestures, Rate::Irregular, "the strokes as placed (after trimming)"),
+                PortSpec::new("placed", ElementType::ChosenGestures, Rate::Irregular, "the strokes as placed (after trimming), at their start"),
             ],
         }
     }
@@ -172,11 +172,13 @@ impl TransitionSynthNode {
             let frame = MotionFrame { skeleton: skeleton_text.clone(), fps, index: index as u64, channels: channels.to_vec() };
             out.emit(0, time, frame);
         }
+        // At their placed start: the plan keeps starts in order (anchors need not be, once a
+        // crowded stroke is trimmed or delayed).
         for p in &timeline.placed {
             let mut g = self.gestures[p.request].clone();
             g.start = (p.start * 1e6).round() as Micros;
             g.end = (p.end * 1e6).round() as Micros;
-            out.emit(1, g.slot.anchor, g);
+            out.emit(1, g.start, g);
         }
         Ok(())
     }
