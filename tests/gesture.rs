@@ -182,7 +182,7 @@ fn eval(generated: &Path, reference: &Path, audio: &Path) -> serde_json::Value {
 }
 
 #[test]
-fn on_the_zeroeggs_take_the_system_beats_random_on_beat_alignment() {
+fn on_the_zeroeggs_take_the_system_beats_random_on_beat_alignment_and_is_not_damped() {
     let Some(data) = data_dir() else { return };
     let take = data.join("paired/zeggs-067");
     let (wav, reference) = (take.join("067_Speech_2_x_1_0.wav"), take.join("067_Speech_2_x_1_0.bvh"));
@@ -199,6 +199,9 @@ fn on_the_zeroeggs_take_the_system_beats_random_on_beat_alignment() {
     let (fb, rb) = (f["beat_alignment"].as_f64().unwrap(), r["beat_alignment"].as_f64().unwrap());
     eprintln!("beat alignment: full {fb:.3}, random {rb:.3}; velocity median {} vs real {}", f["velocity_median"], f["reference_velocity_median"]);
     assert!(fb > rb + 0.1, "full {fb:.3} vs random {rb:.3}");
+    // Not damped: the median wrist velocity within ±30 % of the real take's.
+    let (v, real) = (f["velocity_median"].as_f64().unwrap(), f["reference_velocity_median"].as_f64().unwrap());
+    assert!((v / real - 1.0).abs() <= 0.3, "velocity median {v:.3} m/s vs the real take's {real:.3} m/s");
 }
 
 #[test]

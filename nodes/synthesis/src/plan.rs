@@ -3,9 +3,12 @@
 //! Strokes play at their placements. Between two strokes there is either
 //! * time to go back to rest: **retraction** to the rest pose, rest, **preparation** of the next
 //!   stroke; or
-//! * not: a **post-stroke hold** of the last pose, a **direct transition** to the next stroke's
-//!   first pose, and a **pre-stroke hold** there (holds at most `max_hold_s` each; the thesis
-//!   names their absence as its main synthesis limitation).
+//! * time for part of the way: a **partial retraction** (SPEC §8's phase), as far towards rest
+//!   as the gap allows at the paced speed, and the preparation from there, stretched over the
+//!   whole gap — the hands keep moving between strokes, as speakers' do; or
+//! * not even that: a **post-stroke hold** of the last pose, a **direct transition** to the next
+//!   stroke's first pose, and a **pre-stroke hold** there (holds at most `max_hold_s` each; the
+//!   thesis names their absence as its main synthesis limitation).
 //!
 //! Synthetic segments are smoothstep blends. Their duration is the larger of
 //! * the **speed-proportional** time: wrist distance / (`speed_ratio` × the stroke's mean wrist
@@ -79,6 +82,8 @@ pub enum Key {
     Rest,
     /// Placed stroke `placed` at its output time `at`.
     Stroke { placed: usize, at: f64 },
+    /// A partial retraction: `alpha` of the way from the end of stroke `placed` to rest.
+    Partial { placed: usize, alpha: f64 },
 }
 
 /// What happens during one stretch of time.
@@ -225,6 +230,39 @@ pub fn plan(rig: &Rig, clips: &[Clip], requests: &[(usize, f64)], duration: f64,
     out
 }
 
+/// The deepest partial retraction (fraction of the way to rest, at least 10 %) whose two
+/// blends fit in `gap` at the paced speed: `(alpha, back time, forth time)`.
+fn partial_retraction(planner: &Planner, end_pose: &Pose, end_clip: &Clip, start_pose: &Pose, start_clip: &Clip, gap: f64) -> Option<(f64, f64, f64)> {
+    let rig = planner.rig;
+    let mut between = rig.rest.clone();
+    let mut times = |alpha: f64| {
+        rig.blend_into(end_pose, &rig.rest, alpha, &mut between);
+        let wrists: [f64; 6] = std::array::from_fn(|k| end_clip.end_wrists[k] + alpha * (rig.rest_wrists[k] - end_clip.end_wrists[k]));
+        let back = planner.blend_time(end_pose, &between, wrist_distance(&end_clip.end_wrists, &wrists), end_clip.mean_speed);
+        let forth = planner.blend_time(&between, start_pose, wrist_distance(&wrists, &start_clip.start_wrists), start_clip.mean_speed);
+        (back, forth)
+    };
+    let fits = |(b, f): (f64, f64)| b + f <= gap && b > 0.0 && f > 0.0;
+    let (mut lo, mut hi) = (0.1f64, 1.0f64);
+    if !fits(times(lo)) {
+        return None;
+    }
+    if fits(times(hi)) {
+        lo = hi;
+    } else {
+        for _ in 0..12 {
+            let mid = 0.5 * (lo + hi);
+            if fits(times(mid)) {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+    }
+    let (back, forth) = times(lo);
+    Some((lo, back, forth))
+}
+
 fn segments(planner: &Planner, placed: &[Placed], duration: f64) -> Vec<Segment> {
     let rig = planner.rig;
     let options = planner.options;
@@ -257,6 +295,12 @@ fn segments(planner: &Planner, placed: &[Placed], duration: f64) -> Vec<Segment>
                 segments.push(Segment::Blend { t0: q.end, t1: q.end + retract, from, to: Key::Rest });
                 segments.push(Segment::Still { t0: q.end + retract, t1: p.start - prepare, key: Key::Rest });
                 segments.push(Segment::Blend { t0: p.start - prepare, t1: p.start, from: Key::Rest, to });
+            } else if let Some((alpha, back, forth)) = partial_retraction(planner, &end_pose, qclip, &start_pose, clip, gap) {
+                // Stretched to the whole gap: the hands keep moving, as speakers' do.
+                let mid = q.end + gap * back / (back + forth);
+                let partial = Key::Partial { placed: i - 1, alpha };
+                segments.push(Segment::Blend { t0: q.end, t1: mid, from, to: partial });
+                segments.push(Segment::Blend { t0: mid, t1: p.start, from: partial, to });
             } else {
                 let distance = wrist_distance(&qclip.end_wrists, &clip.start_wrists);
                 let direct = planner.blend_time(&end_pose, &start_pose, distance, qclip.mean_speed.max(clip.mean_speed)).min(gap);
@@ -307,16 +351,22 @@ struct Frame {
     from: Pose,
     to: Pose,
     scratch: Pose,
+    partial: Pose,
     pose: Pose,
 }
 
 impl Frame {
-    fn key_into(rig: &Rig, clips: &[Clip], plan: &Plan, key: Key, scratch: &mut Pose, out: &mut Pose) {
+    fn key_into(rig: &Rig, clips: &[Clip], plan: &Plan, key: Key, scratch: &mut Pose, partial: &mut Pose, out: &mut Pose) {
         match key {
             Key::Rest => out.clone_from(&rig.rest),
             Key::Stroke { placed, at } => {
                 let p = &plan.placed[placed];
                 sample_into(rig, &clips[p.clip], p.clip_in + (at - p.start), scratch, out);
+            }
+            Key::Partial { placed, alpha } => {
+                let p = &plan.placed[placed];
+                sample_into(rig, &clips[p.clip], p.clip_in + (p.end - p.start), scratch, partial);
+                rig.blend_into(partial, &rig.rest, alpha, out);
             }
         }
     }
@@ -329,7 +379,7 @@ pub fn render(rig: &Rig, clips: &[Clip], plan: &Plan, fps: f64, frames: usize) -
     let mut previous: Vec<f64> = Vec::with_capacity(nc);
     let mut channels = Vec::with_capacity(nc);
     let rest = || rig.rest.clone();
-    let mut f = Frame { from: rest(), to: rest(), scratch: rest(), pose: rest() };
+    let mut f = Frame { from: rest(), to: rest(), scratch: rest(), partial: rest(), pose: rest() };
     let mut segment = 0usize;
     for k in 0..frames {
         let t = k as f64 / fps;
@@ -338,15 +388,15 @@ pub fn render(rig: &Rig, clips: &[Clip], plan: &Plan, fps: f64, frames: usize) -
         }
         match plan.segments.get(segment) {
             None => f.pose.clone_from(&rig.rest),
-            Some(&Segment::Still { key, .. }) => Frame::key_into(rig, clips, plan, key, &mut f.scratch, &mut f.pose),
+            Some(&Segment::Still { key, .. }) => Frame::key_into(rig, clips, plan, key, &mut f.scratch, &mut f.partial, &mut f.pose),
             Some(&Segment::Play { placed, .. }) => {
                 let p = &plan.placed[placed];
                 sample_into(rig, &clips[p.clip], p.clip_in + (t - p.start), &mut f.scratch, &mut f.pose);
             }
             Some(&Segment::Blend { t0, t1, from, to }) => {
                 let s = if t1 > t0 { ease((t - t0) / (t1 - t0)) } else { 1.0 };
-                Frame::key_into(rig, clips, plan, from, &mut f.scratch, &mut f.from);
-                Frame::key_into(rig, clips, plan, to, &mut f.scratch, &mut f.to);
+                Frame::key_into(rig, clips, plan, from, &mut f.scratch, &mut f.partial, &mut f.from);
+                Frame::key_into(rig, clips, plan, to, &mut f.scratch, &mut f.partial, &mut f.to);
                 rig.blend_into(&f.from, &f.to, s, &mut f.pose);
             }
         }

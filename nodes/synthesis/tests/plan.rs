@@ -58,7 +58,10 @@ fn crowded_and_sparse_strokes_make_a_continuous_plan_within_the_speed_limits() {
                 "{name}: {:?}",
                 p.placed
             ),
-            "normal" => assert!(holds > 0, "{name}: short gaps get holds"),
+            "normal" => {
+                let partials = p.segments.iter().filter(|s| matches!(s, Segment::Blend { to: ggflow_synthesis::plan::Key::Partial { .. }, .. })).count();
+                assert!(holds + partials > 0, "{name}: gaps too short for rest get partial retractions or holds");
+            }
             "sparse" => assert!(rests >= clips.len(), "{name}: every gap retracts to rest ({rests} rests)"),
             _ => {}
         }
