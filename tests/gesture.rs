@@ -257,3 +257,27 @@ fn train_then_run_the_learned_graph_on_the_paired_take() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("sample1"), "{}", String::from_utf8_lossy(&out.stderr));
 }
+
+#[test]
+fn the_style_scale_picks_larger_faster_strokes() {
+    let dir = tempfile::tempdir().unwrap();
+    let mean_matched = |scale: &str| {
+        let mut sum = 0.0;
+        let mut n = 0;
+        for stem in ["arctic_a0007", "librivox_0870"] {
+            let out = dir.path().join(format!("{stem}-{scale}.bvh"));
+            run_graph("graphs/offline.ron", &root().join(format!("tests/fixtures/{stem}.wav")), &out, &["--arg", &format!("scale={scale}")]);
+            for g in timeline(&out)["gestures"].as_array().unwrap() {
+                for hand in ["left", "right"] {
+                    for key in ["velocity", "path_length"] {
+                        sum += g["matched"][hand][key].as_f64().unwrap();
+                        n += 1;
+                    }
+                }
+            }
+        }
+        sum / n as f64
+    };
+    let (calm, lively) = (mean_matched("0.4"), mean_matched("1.8"));
+    assert!(lively > calm + 0.15, "matched velocity and path length: {calm:.3} at scale 0.4, {lively:.3} at 1.8");
+}
