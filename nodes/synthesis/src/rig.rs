@@ -237,7 +237,9 @@ impl Rig {
         for c in self.root_channels.clone() {
             zeroed.values[c] = 0.0;
         }
-        zeroed.rotations[0] = Quat::IDENTITY;
+        if let Some(root) = zeroed.rotations.first_mut() {
+            *root = Quat::IDENTITY;
+        }
         self.write_channels(&zeroed, None, &mut values);
         bvh.motion = values;
         bvh.num_frames = 1;

@@ -140,7 +140,7 @@ impl Node for RandomMatcherNode {
         // (reach before the anchor, reach after it, time to the next anchor), shuffled together.
         let mut pairs: Vec<(Micros, Micros, Micros)> = slots
             .windows(2)
-            .map(|w| (w[0].anchor - w[0].start, w[0].end - w[0].anchor, w[1].anchor.saturating_sub(w[0].anchor)))
+            .map(|w| (w[0].anchor.saturating_sub(w[0].start), w[0].end.saturating_sub(w[0].anchor), w[1].anchor.saturating_sub(w[0].anchor)))
             .collect();
         for i in (1..pairs.len()).rev() {
             let j = self.rng.below(i + 1);
@@ -148,7 +148,7 @@ impl Node for RandomMatcherNode {
         }
         let last = slots[slots.len() - 1].clone();
         let mut anchor = slots[0].anchor;
-        let shapes = pairs.into_iter().chain(std::iter::once((last.anchor - last.start, last.end - last.anchor, 0)));
+        let shapes = pairs.into_iter().chain(std::iter::once((last.anchor.saturating_sub(last.start), last.end.saturating_sub(last.anchor), 0)));
         for (before, after, gap) in shapes {
             let slot = GestureSlot { anchor, start: anchor.saturating_sub(before), end: anchor + after };
             self.fill(anchor, slot, out);
