@@ -11,5 +11,5 @@ cargo build --release --bin ggflow
 input="${1:-tests/fixtures/arctic_a0007.wav}"
 output="${2:-out/arctic_a0007.bvh}"
 mkdir -p "$(dirname "$output")"
-./target/release/ggflow run graphs/offline.ron -i "$input" -o "$output"
+"${CARGO_TARGET_DIR:-target}/release/ggflow" run graphs/offline.ron -i "$input" -o "$output"
 echo "wrote $output and ${output%.*}.timeline.json"
