@@ -29,7 +29,8 @@ pub struct TransitionSynthParams {
     /// Preparation and retraction wrist speed as a fraction of the stroke's mean wrist speed.
     #[schemars(range(min = 0.05, max = 5.0))]
     pub speed_ratio: f64,
-    /// Shortest rest worth retracting for (s); shorter gaps get holds and a direct transition.
+    /// Shortest rest worth retracting for (s); shorter gaps get a partial retraction, or holds
+    /// and a direct transition.
     #[schemars(range(min = 0.0, max = 10.0))]
     pub min_rest_s: f64,
     /// Longest post-stroke and pre-stroke hold (s).
