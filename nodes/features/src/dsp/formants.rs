@@ -120,6 +120,30 @@ pub fn levinson_f32(r: &[f32], a: &mut [f64]) -> Option<f32> {
     Some(e)
 }
 
+/// The first `LPC_ORDER + 1` autocorrelation lags of `x` in single precision. Each lag is
+/// summed in ascending sample order, exactly as a lag-by-lag loop would (the LPC stage is
+/// ill-conditioned, so the f32 rounding sequence is part of the result); running all lags in
+/// one pass over `x` turns twelve serial add chains into independent lanes.
+fn autocorr_f32(x: &[f32]) -> [f32; LPC_ORDER + 1] {
+    const L: usize = LPC_ORDER + 1;
+    let mut r = [0.0f32; L];
+    let n = x.len();
+    // Head: sample i only contributes to lags 0..=i.
+    for i in 0..n.min(L - 1) {
+        for lag in 0..=i {
+            r[lag] += x[i] * x[i - lag];
+        }
+    }
+    // Body: all lags present; `w` is x[i-L+1..=i], reversed so that w_rev[lag] = x[i - lag].
+    for i in (L - 1)..n {
+        let w = &x[i + 1 - L..=i];
+        for lag in 0..L {
+            r[lag] += x[i] * w[L - 1 - lag];
+        }
+    }
+    r
+}
+
 /// Roots of the monic polynomial z^n + c[0] z^(n-1) + … + c[n-1] by Aberth–Ehrlich iteration.
 /// `roots` (length n) holds the initial guesses on entry (any distinct values) and the roots
 /// on exit. Returns false when the iteration did not converge.
@@ -128,32 +152,29 @@ pub fn poly_roots_aberth(c: &[f64], roots: &mut [Complex<f64>], max_iter: usize)
     if roots.len() != n || n == 0 {
         return false;
     }
+    // Root k is only moved at its own step of a sweep, so p(z_k) and p'(z_k) can be evaluated
+    // for all roots at the start of the sweep (the same values as evaluating them just before
+    // each step): the eleven Horner chains then run side by side instead of back to back.
+    let batch = n <= HORNER_LANES;
+    let mut pv = [Complex::new(0.0, 0.0); HORNER_LANES];
+    let mut dpv = [Complex::new(0.0, 0.0); HORNER_LANES];
     for _ in 0..max_iter {
         let mut max_corr = 0.0f64;
+        if batch {
+            horner_batch(c, &roots[..n], &mut pv[..n], &mut dpv[..n]);
+        }
         for k in 0..n {
             let z = roots[k];
-            // Horner for p and p'
-            let mut p = Complex::new(1.0, 0.0);
-            let mut dp = Complex::new(0.0, 0.0);
-            for &ci in c {
-                dp = dp * z + p;
-                p = p * z + ci;
-            }
+            let (p, dp) = if batch { (pv[k], dpv[k]) } else { horner(c, z) };
             if p.norm_sqr() == 0.0 {
                 continue;
             }
-            let w = p / dp;
-            let mut s = Complex::new(0.0, 0.0);
-            for (j, &zj) in roots.iter().enumerate() {
-                if j != k {
-                    let d = z - zj;
-                    if d.norm_sqr() > 0.0 {
-                        s += d.inv();
-                    }
-                }
-            }
-            let denom = Complex::new(1.0, 0.0) - w * s;
-            let corr = if denom.norm_sqr() > 0.0 { w / denom } else { w };
+            let s = if batch { inv_sum_batch(z, roots, k) } else { inv_sum(z, roots, k) };
+            // Aberth step w / (1 - w·s) with w = p/p', rewritten as p / (p' - p·s): one complex
+            // division instead of two (the same value up to rounding).
+            let den = dp - p * s;
+            let dn = den.norm_sqr();
+            let corr = if dn > 0.0 { cdiv(p, den, dn) } else { p / dp };
             if !corr.re.is_finite() || !corr.im.is_finite() {
                 return false;
             }
@@ -168,6 +189,100 @@ pub fn poly_roots_aberth(c: &[f64], roots: &mut [Complex<f64>], max_iter: usize)
         }
     }
     false
+}
+
+/// p(z) and p'(z) of the monic polynomial with coefficients `c` (Horner).
+#[inline(always)]
+fn horner(c: &[f64], z: Complex<f64>) -> (Complex<f64>, Complex<f64>) {
+    let mut p = Complex::new(1.0, 0.0);
+    let mut dp = Complex::new(0.0, 0.0);
+    for &ci in c {
+        dp = dp * z + p;
+        p = p * z + ci;
+    }
+    (p, dp)
+}
+
+/// Points evaluated together by [`horner_batch`] (the LPC order 11 fits; larger polynomials
+/// fall back to [`horner`]).
+const HORNER_LANES: usize = 12;
+
+/// [`horner`] at every point of `z` (`z.len() <= HORNER_LANES`): the same operations per point
+/// (num_complex's multiply and add, written out), on split real/imaginary lanes so that the
+/// points run side by side in SIMD registers.
+#[inline(always)]
+fn horner_batch(c: &[f64], z: &[Complex<f64>], p: &mut [Complex<f64>], dp: &mut [Complex<f64>]) {
+    const L: usize = HORNER_LANES;
+    let (mut zr, mut zi) = ([0.0f64; L], [0.0f64; L]);
+    for (k, zk) in z.iter().take(L).enumerate() {
+        zr[k] = zk.re;
+        zi[k] = zk.im;
+    }
+    let (mut pr, mut pi) = ([1.0f64; L], [0.0f64; L]);
+    let (mut dr, mut di) = ([0.0f64; L], [0.0f64; L]);
+    for &ci in c {
+        for k in 0..L {
+            let (r, i) = (pr[k], pi[k]);
+            let (a, b) = (dr[k], di[k]);
+            dr[k] = (a * zr[k] - b * zi[k]) + r;
+            di[k] = (a * zi[k] + b * zr[k]) + i;
+            pr[k] = (r * zr[k] - i * zi[k]) + ci;
+            pi[k] = r * zi[k] + i * zr[k];
+        }
+    }
+    for k in 0..z.len().min(L) {
+        p[k] = Complex::new(pr[k], pi[k]);
+        dp[k] = Complex::new(dr[k], di[k]);
+    }
+}
+
+/// Σ_{j≠k} 1/(z − z_j) in j order (`1/d = conj(d)/|d|²`: one division, not num_complex's two;
+/// coincident roots are skipped).
+#[inline(always)]
+fn inv_sum(z: Complex<f64>, roots: &[Complex<f64>], k: usize) -> Complex<f64> {
+    let mut s = Complex::new(0.0, 0.0);
+    for &zj in roots[..k].iter().chain(&roots[k + 1..]) {
+        let d = z - zj;
+        let m = d.norm_sqr();
+        if m > 0.0 {
+            let rm = 1.0 / m;
+            s.re += d.re * rm;
+            s.im -= d.im * rm;
+        }
+    }
+    s
+}
+
+/// [`inv_sum`] for `roots.len() <= HORNER_LANES`: the reciprocals are independent, so they are
+/// computed side by side first (SIMD divisions); the sum then runs in the same j order. A
+/// coincident root gets weight 0 instead of being skipped, which adds ±0 and leaves the sum as it is.
+#[inline(always)]
+fn inv_sum_batch(z: Complex<f64>, roots: &[Complex<f64>], k: usize) -> Complex<f64> {
+    const L: usize = HORNER_LANES;
+    let (mut dr, mut di, mut rm) = ([0.0f64; L], [0.0f64; L], [0.0f64; L]);
+    let mut m = 0usize;
+    for (t, &zj) in roots[..k].iter().chain(&roots[k + 1..]).enumerate().take(L) {
+        dr[t] = z.re - zj.re;
+        di[t] = z.im - zj.im;
+        m = t + 1;
+    }
+    for t in 0..L {
+        let q = dr[t] * dr[t] + di[t] * di[t];
+        rm[t] = if q > 0.0 { 1.0 / q } else { 0.0 };
+    }
+    let mut s = Complex::new(0.0, 0.0);
+    for t in 0..m {
+        s.re += dr[t] * rm[t];
+        s.im -= di[t] * rm[t];
+    }
+    s
+}
+
+/// `a / b` given `|b|²`, with a single real division.
+#[inline(always)]
+fn cdiv(a: Complex<f64>, b: Complex<f64>, b_norm_sqr: f64) -> Complex<f64> {
+    let r = 1.0 / b_norm_sqr;
+    Complex::new((a.re * b.re + a.im * b.im) * r, (a.im * b.re - a.re * b.im) * r)
 }
 
 fn init_roots(roots: &mut [Complex<f64>]) {
@@ -295,14 +410,7 @@ impl FormantLpc {
         // openSMILE computes the autocorrelation and the Durbin recursion in single precision;
         // the band-limited input makes the normal equations ill-conditioned, so precision
         // matters for reproducing its formants.
-        let mut r = [0.0f32; LPC_ORDER + 1];
-        for (lag, rv) in r.iter_mut().enumerate() {
-            let mut s = 0.0f32;
-            for i in lag..x.len() {
-                s += x[i] * x[i - lag];
-            }
-            *rv = s;
-        }
+        let r = autocorr_f32(x);
         if levinson_f32(&r, &mut self.lpc).is_none() {
             self.warm = false;
             return out;
@@ -379,6 +487,30 @@ mod tests {
         assert!(poly_roots_aberth(&c, &mut r, 100));
         for z in r {
             assert!((z.norm() - 1.0).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn batched_horner_and_autocorrelation_match_the_serial_forms() {
+        let c = [0.3, -1.2, 0.05, 0.7, -0.4, 0.11, 0.9, -0.02, 0.33, -0.6, 0.2];
+        let mut z = vec![Complex::new(0.0, 0.0); c.len()];
+        init_roots(&mut z);
+        let (mut p, mut dp) = (vec![Complex::new(0.0, 0.0); c.len()], vec![Complex::new(0.0, 0.0); c.len()]);
+        horner_batch(&c, &z, &mut p, &mut dp);
+        for k in 0..c.len() {
+            assert_eq!(horner(&c, z[k]), (p[k], dp[k]));
+        }
+        for k in 0..z.len() {
+            assert_eq!(inv_sum(z[0] * 0.7, &z, k), inv_sum_batch(z[0] * 0.7, &z, k));
+        }
+        let x: Vec<f32> = (0..220).map(|i| (i as f32 * 0.37).sin() * 0.3 + (i as f32 * 0.011).cos() * 0.01).collect();
+        let r = autocorr_f32(&x);
+        for (lag, &v) in r.iter().enumerate() {
+            let mut s = 0.0f32;
+            for i in lag..x.len() {
+                s += x[i] * x[i - lag];
+            }
+            assert_eq!(v.to_bits(), s.to_bits(), "lag {lag}");
         }
     }
 

@@ -20,7 +20,7 @@ use crate::dsp::loudness::Loudness;
 use crate::dsp::mel::{FreqScale, TriangularFilterbank};
 use crate::dsp::mfcc::Mfcc;
 use crate::dsp::praat_pitch::{PraatPitch, PraatPitchConfig};
-use crate::dsp::spectral::{alpha_ratio, band_slope, hammarberg_index, SpectralFlux};
+use crate::dsp::spectral::{alpha_ratio, band_bins, band_slope, hammarberg_index, SpectralFlux};
 use crate::dsp::spectrum::{next_pow2, Spectrum};
 use crate::dsp::voice::{voice_lld, VOICE_COLUMNS};
 use crate::dsp::window::{window_f32, WindowKind};
@@ -96,6 +96,10 @@ pub struct SpectralFrontEnd {
     flux: SpectralFlux,
     bands26: Vec<f32>,
     bands27: Vec<f32>,
+    /// Bins whose dB level the slopes read (`db` is only filled below this).
+    db_bins: usize,
+    /// Only the eGeMAPS LLDs are wanted: skip the 26 MFCCs and 27 log-mel bands.
+    lld_only: bool,
 }
 
 impl SpectralFrontEnd {
@@ -111,6 +115,8 @@ impl SpectralFrontEnd {
         let nb = spec.n_bins();
         let mel26 = TriangularFilterbank::new(26, nfft, sample_rate, 20.0, 8000.0, FreqScale::Mel);
         let mel27 = TriangularFilterbank::new(N_LOG_MEL, nfft, sample_rate, 20.0, 8000.0, FreqScale::Mel);
+        let bin_hz = sample_rate / nfft as f64;
+        let db_bins = band_bins(bin_hz, 500.0, bin_hz, nb).1.max(band_bins(500.0, 1500.0, bin_hz, nb).1) + 1;
         Ok(Self {
             sample_rate,
             frame_len,
@@ -130,6 +136,8 @@ impl SpectralFrontEnd {
             flux: SpectralFlux::new(nb, false),
             bands26: vec![0.0; 26],
             bands27: vec![0.0; N_LOG_MEL],
+            db_bins: db_bins.min(nb),
+            lld_only: false,
         })
     }
 
@@ -148,6 +156,12 @@ impl SpectralFrontEnd {
         self.sample_rate
     }
 
+    /// With `on`, [`process`](Self::process) fills only `SpectralFrame::egemaps` (the MFCC
+    /// and log-mel fields keep their previous values): the LLD nodes need nothing else.
+    pub(crate) fn set_lld_only(&mut self, on: bool) {
+        self.lld_only = on;
+    }
+
     /// Forgets the previous frame (spectral flux restarts at 0).
     pub fn reset(&mut self) {
         self.flux.reset();
@@ -155,14 +169,19 @@ impl SpectralFrontEnd {
 
     /// Processes one frame of raw samples (shorter frames are zero-padded) into `out`.
     pub fn process(&mut self, frame: &[f32], out: &mut SpectralFrame) {
-        for (j, w) in self.windowed.iter_mut().enumerate() {
-            *w = frame.get(j).copied().unwrap_or(0.0) * self.win[j];
+        // Zipped slices (no per-sample bounds test) so the window product vectorises.
+        let n = frame.len().min(self.windowed.len());
+        for ((d, &x), &w) in self.windowed[..n].iter_mut().zip(&frame[..n]).zip(&self.win) {
+            *d = x * w;
         }
+        self.windowed[n..].fill(0.0);
         self.spec.magnitude(&self.windowed, &mut self.mag);
-        for k in 0..self.mag.len() {
-            let p = self.mag[k] * self.mag[k];
-            self.pow[k] = p;
-            self.db[k] = 10.0 * p.max(1e-20).log10();
+        for (p, &m) in self.pow.iter_mut().zip(&self.mag) {
+            *p = m * m;
+        }
+        // The dB spectrum only feeds the 0–1500 Hz slopes: no log above that.
+        for (d, &p) in self.db[..self.db_bins].iter_mut().zip(&self.pow) {
+            *d = 10.0 * p.max(1e-20).log10();
         }
         let bh = self.bin_hz;
         let e = &mut out.egemaps;
@@ -176,6 +195,9 @@ impl SpectralFrontEnd {
         let mut c4 = [0.0f32; 4];
         self.mfcc4.compute(&self.bands26, &mut c4);
         e[6..10].copy_from_slice(&c4);
+        if self.lld_only {
+            return;
+        }
         self.mfcc26.compute(&self.bands26, &mut out.mfcc);
         self.mel27.apply(&self.pow, &mut self.bands27);
         for (o, &b) in out.log_mel.iter_mut().zip(&self.bands27) {

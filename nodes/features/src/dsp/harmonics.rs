@@ -95,6 +95,7 @@ impl Harmonics {
 
     /// openSMILE `freqToBin`: first bin `b >= start` with `frq[b] > freq`, rounded to the
     /// nearer of `b-1`/`b`; 0 when there is none. O(1) on the uniform axis.
+    #[inline]
     fn freq_to_bin(&self, freq: f32, start: usize) -> usize {
         let freq = freq as f64;
         let n = self.frq.len();

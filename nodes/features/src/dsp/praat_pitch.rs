@@ -273,14 +273,28 @@ impl PraatPitch {
         let left = ((t - 0.5 * self.dx) / self.dx).floor() as isize;
         let right = left + 1;
         let np = self.nsamp_period as isize;
+        // Samples outside the signal are zeros: sum only the part inside (adding +0.0 leaves a
+        // sum unchanged), in the same order, without a bounds test per sample.
         let mut mean = 0.0;
-        for i in (right - np)..=(left + np) {
-            mean += get(i);
+        let (m_lo, m_hi) = ((right - np).clamp(0, len), (left + np + 1).clamp(0, len));
+        if m_lo < m_hi {
+            for &v in &samples[m_lo as usize..m_hi as usize] {
+                mean += v as f64;
+            }
         }
         mean /= 2.0 * np as f64;
         let start = right - self.half_window as isize;
-        for j in 0..self.nsamp_window {
-            self.frame[j] = ((get(start + j as isize) - mean) * self.window[j]) as Ft;
+        let nw = self.nsamp_window as isize;
+        let (w_lo, w_hi) = (start.clamp(0, len), (start + nw).clamp(0, len));
+        if w_lo < w_hi && w_hi - w_lo == nw {
+            let src = &samples[w_lo as usize..w_hi as usize];
+            for ((d, &x), &w) in self.frame[..self.nsamp_window].iter_mut().zip(src).zip(&self.window) {
+                *d = ((x as f64 - mean) * w) as Ft;
+            }
+        } else {
+            for j in 0..self.nsamp_window {
+                self.frame[j] = ((get(start + j as isize) - mean) * self.window[j]) as Ft;
+            }
         }
         for j in self.nsamp_window..self.nfft {
             self.frame[j] = 0.0;

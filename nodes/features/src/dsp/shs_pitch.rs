@@ -118,12 +118,24 @@ impl Spectrum60 {
 
     /// `frame` holds up to 960 samples (missing samples are treated as zeros).
     pub fn process(&mut self, frame: &[f32]) {
-        let mut e = 0.0f64;
-        for i in 0..FFT60 {
-            let v = if i < FRAME60 && i < frame.len() { frame[i] * self.window[i] } else { 0.0 };
-            e += (v as f64) * (v as f64);
-            self.input[i] = v;
+        let n = frame.len().min(FRAME60);
+        for ((d, &x), &w) in self.input[..n].iter_mut().zip(&frame[..n]).zip(&self.window[..n]) {
+            *d = x * w;
         }
+        self.input[n..].fill(0.0);
+        // Four partial sums instead of one serial chain (the padding adds nothing); the order
+        // only changes the last bits of an RMS that is compared against a 0.001 gate.
+        let mut e = [0.0f64; 4];
+        let mut chunks = self.input[..n].chunks_exact(4);
+        for c in &mut chunks {
+            for j in 0..4 {
+                e[j] += (c[j] as f64) * (c[j] as f64);
+            }
+        }
+        for &v in chunks.remainder() {
+            e[0] += (v as f64) * (v as f64);
+        }
+        let e = (e[0] + e[1]) + (e[2] + e[3]);
         self.rms = (e / FRAME60 as f64).sqrt() as f32;
         if self.fft.process_with_scratch(&mut self.input, &mut self.output, &mut self.scratch).is_err() {
             self.mag.iter_mut().for_each(|m| *m = 0.0);
@@ -139,11 +151,15 @@ impl Spectrum60 {
 pub struct ShsPitch {
     // spline on the log2 axis (natural cubic spline, Numerical Recipes form)
     xk: Vec<f64>,
-    sig: Vec<f64>,
-    pinv: Vec<f64>,
+    // forward sweep u[i] = d[i]·fa[i] − fb[i]·u[i−1] (fa = 6/(x[i+1]−x[i−1])/p, fb = σ/p)
+    fa: Vec<f64>,
+    fb: Vec<f64>,
+    /// fb[i+1]·fb[i] (two-step forward sweep)
+    fg: Vec<f64>,
     y2c: Vec<f64>,
+    /// y2c[k-1]·y2c[k] (two-step back substitution)
+    cg: Vec<f64>,
     rdx: Vec<f64>,
-    r6dx2: Vec<f64>,
     // per target point: interval index, weights
     t_lo: Vec<usize>,
     t_a: Vec<f64>,
@@ -225,13 +241,18 @@ impl ShsPitch {
             .map(|i| (0.5 + (3.0 * (i as f64 + 1.0 - atan_s) / ppo).atan() / std::f64::consts::PI) as f32)
             .collect();
         let shifts = (2..=N_HARMONICS).map(|h| (ppo * (h as f64).log2()).floor() as usize).collect();
+        let fa = (0..n).map(|i| r6dx2[i] * pinv[i]).collect();
+        let fb: Vec<f64> = (0..n).map(|i| sig[i] * pinv[i]).collect();
+        let fg = (0..n).map(|i| if i + 1 < n { fb[i + 1] * fb[i] } else { 0.0 }).collect();
+        let cg = (0..n).map(|k| if k >= 1 { y2c[k - 1] * y2c[k] } else { 0.0 }).collect();
         ShsPitch {
             xk,
-            sig,
-            pinv,
+            fa,
+            fb,
+            fg,
             y2c,
+            cg,
             rdx,
-            r6dx2,
             t_lo,
             t_a,
             t_b,
@@ -244,7 +265,7 @@ impl ShsPitch {
             y: vec![0.0; n],
             y2: vec![0.0; n],
             u: vec![0.0; n],
-            posmax: vec![0; n / 2 + 2],
+            posmax: vec![0; n + 1],
             oct: vec![0.0; npt],
             ss: vec![0.0; npt],
         }
@@ -264,11 +285,12 @@ impl ShsPitch {
             pm[nmax] = 0;
             nmax += 1;
         }
+        // Branch-free peak collection (peaks of a speech spectrum are unpredictable). `pm` has
+        // room for every bin, so no capacity test is needed (the old n/2+2 bound was never hit:
+        // interior peaks are at least two bins apart).
         for i in 1..n - 1 {
-            if a[i] > a[i - 1] && a[i] >= a[i + 1] && nmax < pm.len() {
-                pm[nmax] = i;
-                nmax += 1;
-            }
+            pm[nmax] = i;
+            nmax += usize::from((a[i] > a[i - 1]) & (a[i] >= a[i + 1]));
         }
         if a[n - 1] > a[n - 2] && nmax < pm.len() {
             pm[nmax] = n - 1;
@@ -305,26 +327,52 @@ impl ShsPitch {
             aim1 = ai;
         }
         // natural spline second derivatives
-        let (x, y) = (&self.xk, &self.y);
+        let y = &self.y;
         self.y2[0] = 0.0;
         self.u[0] = 0.0;
-        let _ = x;
+        // The divided differences do not depend on the sweep: compute them first (vectorised),
+        // leaving only the recurrences below serial.
         for i in 1..n - 1 {
-            let d = (y[i + 1] - y[i]) * self.rdx[i] - (y[i] - y[i - 1]) * self.rdx[i - 1];
-            self.u[i] = (d * self.r6dx2[i] - self.sig[i] * self.u[i - 1]) * self.pinv[i];
+            self.y2[i] = ((y[i + 1] - y[i]) * self.rdx[i] - (y[i] - y[i - 1]) * self.rdx[i - 1]) * self.fa[i];
         }
-        self.y2[n - 1] = 0.0;
-        for k in (0..n - 1).rev() {
-            self.y2[k] = self.y2c[k] * self.y2[k + 1] + self.u[k];
+        // Both sweeps advance two knots per step through the two-step form of the recurrence
+        // (coefficient products precomputed), which halves the serial multiply-add chain; the
+        // values differ from the one-step sweep only in rounding.
+        let (t, fb, fg, u) = (&self.y2, &self.fb, &self.fg, &mut self.u);
+        let mut prev = 0.0f64;
+        let mut i = 1;
+        while i + 1 < n - 1 {
+            let (ti, tn) = (t[i], t[i + 1]);
+            u[i] = ti - fb[i] * prev;
+            prev = (tn - fb[i + 1] * ti) + fg[i] * prev;
+            u[i + 1] = prev;
+            i += 2;
         }
-        for i in 0..self.oct.len() {
-            let lo = self.t_lo[i];
-            let v = self.t_a[i] * y[lo]
-                + self.t_b[i] * y[lo + 1]
-                + self.t_ca[i] * self.y2[lo]
-                + self.t_cb[i] * self.y2[lo + 1];
+        if i < n - 1 {
+            prev = t[i] - fb[i] * prev;
+            u[i] = prev;
+        }
+        let (c, cg, y2) = (&self.y2c, &self.cg, &mut self.y2);
+        y2[n - 1] = 0.0;
+        let mut next = 0.0f64;
+        // `k` knots are left to fill: 0..k
+        let mut k = n - 1;
+        while k >= 2 {
+            let a = k - 1;
+            y2[a] = c[a] * next + u[a];
+            next = (c[a - 1] * u[a] + u[a - 1]) + cg[a] * next;
+            y2[a - 1] = next;
+            k -= 2;
+        }
+        if k == 1 {
+            y2[0] = c[0] * next + u[0];
+        }
+        let y2 = &self.y2;
+        let coef = self.t_a.iter().zip(&self.t_b).zip(self.t_ca.iter().zip(&self.t_cb));
+        for (((o, &lo), &w), ((&a, &b), (&ca, &cb))) in self.oct.iter_mut().zip(&self.t_lo).zip(&self.audw).zip(coef) {
+            let v = a * y[lo] + b * y[lo + 1] + ca * y2[lo] + cb * y2[lo + 1];
             let v = v as f32;
-            self.oct[i] = if v > 0.0 { v * self.audw[i] } else { 0.0 };
+            *o = if v > 0.0 { v * w } else { 0.0 };
         }
         self.shs()
     }
@@ -353,27 +401,42 @@ impl ShsPitch {
         let mut idx = [0usize; NCAND];
         let mut sc = [0f32; NCAND];
         let mut ncand = 0usize;
-        let mut ss_mean = ss[0] as f64;
+        // Collect the local maxima without branching (their positions are unpredictable), then
+        // run the insertion over that short list in the same order.
+        let pk = &mut self.posmax;
+        let mut npk = 0usize;
         for i in 1..n - 1 {
-            if ss[i - 1] < ss[i] && ss[i] > ss[i + 1] {
-                for j in 0..NCAND {
-                    if sc[j] == 0.0 || sc[j] < ss[i] {
-                        for jj in (j + 1..NCAND).rev() {
-                            sc[jj] = sc[jj - 1];
-                            idx[jj] = idx[jj - 1];
-                        }
-                        idx[j] = i;
-                        sc[j] = ss[i];
-                        if ncand < NCAND {
-                            ncand += 1;
-                        }
-                        break;
+            pk[npk] = i;
+            npk += usize::from((ss[i - 1] < ss[i]) & (ss[i] > ss[i + 1]));
+        }
+        for &i in &pk[..npk] {
+            for j in 0..NCAND {
+                if sc[j] == 0.0 || sc[j] < ss[i] {
+                    for jj in (j + 1..NCAND).rev() {
+                        sc[jj] = sc[jj - 1];
+                        idx[jj] = idx[jj - 1];
                     }
+                    idx[j] = i;
+                    sc[j] = ss[i];
+                    if ncand < NCAND {
+                        ncand += 1;
+                    }
+                    break;
                 }
             }
-            ss_mean += ss[i] as f64;
         }
-        ss_mean = (ss_mean + ss[n - 1] as f64) / n as f64;
+        // Mean in four partial sums (vectorisable; differs from a serial sum in the last bits).
+        let mut acc = [0.0f64; 4];
+        let mut chunks = ss.chunks_exact(4);
+        for c in &mut chunks {
+            for j in 0..4 {
+                acc[j] += c[j] as f64;
+            }
+        }
+        for &v in chunks.remainder() {
+            acc[0] += v as f64;
+        }
+        let ss_mean = ((acc[0] + acc[1]) + (acc[2] + acc[3])) / n as f64;
         let mut c = PitchCandidates::default();
         for i in 0..ncand {
             let j = idx[i];

@@ -62,8 +62,12 @@ impl Spectrum {
     /// Magnitude spectrum `|X[k]|`, `k = 0..=fft_len/2`, into `out` (length `n_bins()`).
     pub fn magnitude(&mut self, frame: &[f32], out: &mut [f32]) {
         let spec = self.complex(frame);
+        // |X| in double precision, rounded once to f32: what glibc's hypotf computes (checked
+        // bit for bit on 5·10⁷ random pairs), inlined and vectorised instead of a libm call
+        // per bin. The f64 squares of f32 values are exact and cannot overflow.
         for (o, c) in out.iter_mut().zip(spec) {
-            *o = c.norm();
+            let (re, im) = (c.re as f64, c.im as f64);
+            *o = (re * re + im * im).sqrt() as f32;
         }
     }
 

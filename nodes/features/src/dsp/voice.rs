@@ -361,6 +361,8 @@ pub struct JitterShimmer {
     last_shimmer: f64,
     cc: Vec<f64>,
     mat: Vec<f32>,
+    /// `mat` widened once per frame for the correlation sums.
+    matd: Vec<f64>,
 }
 
 impl Default for JitterShimmer {
@@ -369,22 +371,93 @@ impl Default for JitterShimmer {
     }
 }
 
-fn cross_corr(x: &[f32], y: &[f32]) -> f64 {
+/// Lanes of [`cross_corr_lags`]: lags evaluated side by side.
+const CC_LANES: usize = 4;
+
+/// Mean-removed normalised cross-correlation of `x[a..a+l]` with `x[a+l..a+2l]` for the
+/// `CC_LANES` consecutive lags `l = l0..l0+CC_LANES`, written to `out`.
+///
+/// Bit-identical to evaluating each lag on its own with serial sums (each lane adds its terms in
+/// the same order): a zero jitter marks a missing value in the `_sma3nz` smoothing, so even
+/// last-bit changes in a period estimate would change the output. Running the lags side by side
+/// turns one latency-bound add chain per sum into independent lanes.
+fn cross_corr_lags(x: &[f64], a: usize, l0: usize, out: &mut [f64; CC_LANES]) {
+    let xs = &x[a..];
+    let need = 2 * (l0 + CC_LANES - 1);
+    if l0 == 0 || xs.len() < need {
+        // not reached by the period search (its reads stay inside the block); kept total
+        for (j, o) in out.iter_mut().enumerate() {
+            let l = l0 + j;
+            *o = if 2 * l <= xs.len() { cross_corr(&xs[..l], &xs[l..2 * l]) } else { 0.0 };
+        }
+        return;
+    }
+    // lane j: x = xs[i], y = xs[l0 + j + i], i < l0 + j
+    let (mut sx, mut sy) = ([0.0f64; CC_LANES], [0.0f64; CC_LANES]);
+    for i in 0..l0 {
+        let xv = xs[i];
+        let yv = &xs[l0 + i..l0 + i + CC_LANES];
+        for j in 0..CC_LANES {
+            sx[j] += xv;
+            sy[j] += yv[j];
+        }
+    }
+    for j in 1..CC_LANES {
+        for i in l0..l0 + j {
+            sx[j] += xs[i];
+            sy[j] += xs[l0 + j + i];
+        }
+    }
+    let mut mx = [0.0f64; CC_LANES];
+    let mut my = [0.0f64; CC_LANES];
+    for j in 0..CC_LANES {
+        mx[j] = sx[j] / (l0 + j) as f64;
+        my[j] = sy[j] / (l0 + j) as f64;
+    }
+    let (mut cc, mut nx, mut ny) = ([0.0f64; CC_LANES], [0.0f64; CC_LANES], [0.0f64; CC_LANES]);
+    for i in 0..l0 {
+        let xv = xs[i];
+        let yv = &xs[l0 + i..l0 + i + CC_LANES];
+        for j in 0..CC_LANES {
+            let u = xv - mx[j];
+            let v = yv[j] - my[j];
+            cc[j] += u * v;
+            nx[j] += u * u;
+            ny[j] += v * v;
+        }
+    }
+    for j in 1..CC_LANES {
+        for i in l0..l0 + j {
+            let u = xs[i] - mx[j];
+            let v = xs[l0 + j + i] - my[j];
+            cc[j] += u * v;
+            nx[j] += u * u;
+            ny[j] += v * v;
+        }
+    }
+    for j in 0..CC_LANES {
+        let d = nx[j].sqrt() * ny[j].sqrt();
+        out[j] = if d > 0.0 { cc[j] / d } else { 0.0 };
+    }
+}
+
+/// One lag of [`cross_corr_lags`] (serial sums, openSMILE's order).
+fn cross_corr(x: &[f64], y: &[f64]) -> f64 {
     let n = x.len().min(y.len());
     if n == 0 {
         return 0.0;
     }
     let (mut mx, mut my) = (0.0f64, 0.0f64);
     for i in 0..n {
-        mx += x[i] as f64;
-        my += y[i] as f64;
+        mx += x[i];
+        my += y[i];
     }
     mx /= n as f64;
     my /= n as f64;
     let (mut cc, mut nx, mut ny) = (0.0f64, 0.0f64, 0.0f64);
     for i in 0..n {
-        let a = x[i] as f64 - mx;
-        let b = y[i] as f64 - my;
+        let a = x[i] - mx;
+        let b = y[i] - my;
         cc += a * b;
         nx += a * a;
         ny += b * b;
@@ -422,6 +495,7 @@ impl JitterShimmer {
             last_shimmer: 0.0,
             cc: Vec::with_capacity(64),
             mat: Vec::with_capacity(4096),
+            matd: Vec::with_capacity(4096),
         }
     }
 
@@ -443,6 +517,26 @@ impl JitterShimmer {
         }
     }
 
+    /// `out` = samples `from..from+len`, zeros outside what the ring holds (before the start or
+    /// overwritten); copied as at most two contiguous ring slices, not one modulo per sample.
+    fn read_block(&self, from: i64, len: usize, out: &mut Vec<f32>) {
+        out.clear();
+        let held_lo = self.n_wave.saturating_sub(WAVE_RING) as i64;
+        let held_hi = self.n_wave as i64;
+        let end = from.saturating_add(len as i64);
+        let (lo, hi) = (from.clamp(held_lo, held_hi), end.clamp(held_lo, held_hi));
+        out.resize((lo - from).clamp(0, len as i64) as usize, 0.0);
+        if lo < hi {
+            let (a, n) = (lo as usize % WAVE_RING, (hi - lo) as usize);
+            let first = n.min(WAVE_RING - a);
+            out.extend_from_slice(&self.wave[a..a + first]);
+            out.extend_from_slice(&self.wave[..n - first]);
+        }
+        out.resize(len, 0.0);
+    }
+
+    /// One sample by the same rule as [`Self::read_block`] (the reference its test checks).
+    #[cfg(test)]
     fn sample(&self, i: i64) -> f32 {
         if i < 0 || i as usize >= self.n_wave || self.n_wave - (i as usize) > WAVE_RING {
             0.0
@@ -478,11 +572,11 @@ impl JitterShimmer {
         }
         let _ = max_read;
         // read the waveform block
-        self.mat.clear();
-        for i in 0..to_read.max(0) {
-            let v = self.sample(self.last_idx + i);
-            self.mat.push(v);
-        }
+        let mut mat = std::mem::take(&mut self.mat);
+        self.read_block(self.last_idx, to_read.max(0) as usize, &mut mat);
+        self.mat = mat;
+        self.matd.clear();
+        self.matd.extend(self.mat.iter().map(|&v| v as f64));
         let nt = self.mat.len() as i64;
         let mut n_periods = 0.0f64;
         let mut n_local = 0.0f64;
@@ -497,10 +591,18 @@ impl JitterShimmer {
             self.cc.clear();
             self.cc.resize(nlag, 0.0);
             while start < nt - 2 * t0max_f - 1 {
-                for l in t0min_f..=t0max_f {
-                    let a = start as usize;
+                let a = start as usize;
+                let mut l = t0min_f;
+                while l + CC_LANES as i64 - 1 <= t0max_f {
+                    let mut c4 = [0.0f64; CC_LANES];
+                    cross_corr_lags(&self.matd, a, l as usize, &mut c4);
+                    let o = (l - t0min_f) as usize;
+                    self.cc[o..o + CC_LANES].copy_from_slice(&c4);
+                    l += CC_LANES as i64;
+                }
+                for l in l..=t0max_f {
                     let m = (start + l) as usize;
-                    let c = cross_corr(&self.mat[a..a + l as usize], &self.mat[m..m + l as usize]);
+                    let c = cross_corr(&self.matd[a..a + l as usize], &self.matd[m..m + l as usize]);
                     self.cc[(l - t0min_f) as usize] = c;
                 }
                 let mut max_i: i64 = -1;
@@ -596,6 +698,48 @@ mod tests {
         let mut y = [0.0; 5];
         sma3nz(&x, &mut y);
         assert_eq!(y, [0.0, 1.5, 1.5, 0.0, 4.0]);
+    }
+
+    #[test]
+    fn lane_cross_correlation_is_bit_identical_to_serial() {
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let x: Vec<f64> = (0..900)
+            .map(|_| {
+                state ^= state << 13;
+                state ^= state >> 7;
+                state ^= state << 17;
+                ((state >> 40) as f32 / 16_777_216.0 - 0.5) as f64
+            })
+            .collect();
+        for l0 in [2usize, 17, 90, 181] {
+            for a in [0usize, 3, 40] {
+                let mut lanes = [0.0f64; CC_LANES];
+                cross_corr_lags(&x, a, l0, &mut lanes);
+                for (j, &v) in lanes.iter().enumerate() {
+                    let l = l0 + j;
+                    let serial = cross_corr(&x[a..a + l], &x[a + l..a + 2 * l]);
+                    assert_eq!(v.to_bits(), serial.to_bits(), "l0 {l0} a {a} lane {j}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn block_reads_match_sample_reads() {
+        let mut js = JitterShimmer::new();
+        let x: Vec<f32> = (0..WAVE_RING + 5000).map(|i| (i as f32 * 0.01).sin()).collect();
+        let mut out = Vec::new();
+        for &n in &[100usize, WAVE_RING - 7, WAVE_RING + 5000] {
+            js.reset();
+            js.push_samples(&x[..n]);
+            for &from in &[-300i64, -5, 0, 17, n as i64 - 500, n as i64 - 3, n as i64 + 10, n as i64 - WAVE_RING as i64 - 20] {
+                for &len in &[0usize, 1, 250, 960] {
+                    js.read_block(from, len, &mut out);
+                    let expect: Vec<f32> = (0..len as i64).map(|i| js.sample(from + i)).collect();
+                    assert_eq!(out, expect, "n {n} from {from} len {len}");
+                }
+            }
+        }
     }
 
     #[test]

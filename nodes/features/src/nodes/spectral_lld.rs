@@ -118,7 +118,9 @@ impl Node for SpectralLld {
             return Err(NodeError::input(format!("spectral_lld takes mono audio, got {} channels", block.channels)));
         }
         if self.front.is_none() {
-            self.front = Some(SpectralFrontEnd::new(f64::from(block.sample_rate)).map_err(NodeError::other)?);
+            let mut front = SpectralFrontEnd::new(f64::from(block.sample_rate)).map_err(NodeError::other)?;
+            front.set_lld_only(matches!(self.set, SpectralSet::Egemaps | SpectralSet::Gemaps));
+            self.front = Some(front);
             self.rate = block.sample_rate;
         } else if block.sample_rate != self.rate {
             return Err(NodeError::input(format!("sample rate changed from {} to {} Hz", self.rate, block.sample_rate)));
