@@ -188,6 +188,7 @@ pub fn plan(rig: &Rig, clips: &[Clip], requests: &[(usize, f64)], duration: f64,
         }
         if let Some(prev) = out.placed.last_mut() {
             let prev_length = clips[prev.clip].duration();
+            let prev_end = prev.end;
             let mut fits = false;
             let mut shifted = 0.0f64;
             for _ in 0..16 {
@@ -220,6 +221,8 @@ pub fn plan(rig: &Rig, clips: &[Clip], requests: &[(usize, f64)], duration: f64,
                 next.clip_in += cut_next;
             }
             if !fits {
+                // The previous stroke keeps what it was trimmed for a stroke that is not played.
+                prev.end = prev_end;
                 out.dropped.push(request);
                 continue;
             }
