@@ -3,7 +3,8 @@
 //!
 //! Three cues are measured over the slot's speech segment (the window of SPEC §3):
 //! * **loudness** `L` — the mean loudness of the voiced frames in the segment, as a percentile
-//!   (0–1) of the voiced frames of the utterance heard so far (louder than usual → higher);
+//!   (0–1) of the voiced frames of the utterance up to the segment's end (louder than usual →
+//!   higher);
 //! * **pitch range** `R` — the 10th–90th percentile spread of F0 over the voiced frames of the
 //!   segment, in semitones, divided by 12 and clipped at 1 (an octave of excursion = 1);
 //! * **duration** `D` — the segment length divided by 2 s, clipped at 1.
@@ -74,6 +75,17 @@ impl LoudnessHistogram {
         if loudness.is_finite() {
             self.counts[Self::bin(loudness)] += 1;
             self.total += 1;
+        }
+    }
+
+    /// Undoes a [`LoudnessHistogram::push`] of the same value.
+    pub fn remove(&mut self, loudness: f32) {
+        if loudness.is_finite() {
+            let bin = &mut self.counts[Self::bin(loudness)];
+            if *bin > 0 {
+                *bin -= 1;
+                self.total -= 1;
+            }
         }
     }
 

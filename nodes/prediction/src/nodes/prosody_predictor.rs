@@ -110,9 +110,20 @@ impl ProsodyPredictorNode {
         while let Some(slot) = self.windows.pop_ready(frontier) {
             let values = match &self.columns {
                 Some(columns) => {
+                    // The loudness history up to the segment's end exactly, however late the
+                    // executor's frontier let the slot out: frames heard since are taken out.
+                    let later = self.windows.window(slot.end, END);
+                    let voiced_later = || later.column(columns.loudness).zip(later.column(columns.pitch)).filter(|&(_, p)| voiced(p));
+                    for (loud, _) in voiced_later() {
+                        self.history.remove(loud);
+                    }
                     let segment = self.windows.window(slot.start, slot.end);
                     let duration_s = slot.end.saturating_sub(slot.start) as f64 / 1e6;
-                    parameters(cues(&segment, columns, &self.history, duration_s, &mut self.scratch))
+                    let values = parameters(cues(&segment, columns, &self.history, duration_s, &mut self.scratch));
+                    for (loud, _) in voiced_later() {
+                        self.history.push(loud);
+                    }
+                    values
                 }
                 // No speech frames at all: middling gestures.
                 None => [0.5; 12],
