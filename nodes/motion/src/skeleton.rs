@@ -176,7 +176,8 @@ impl SkeletonMap {
             .filter_map(|(f, t)| SkeletonMap::from_ron(t, f).ok())
             .collect()
     }
-    /// An embedded map by name (`zeggs`, `genea2023`, `mixamo`, `mocapbank`, `cmu`, `trinity`, `beat`).
+    /// An embedded map by name (`zeggs`, `genea2023`, `mixamo`, `mocapbank`, `cmu`, `trinity`, `beat`,
+    /// `ggflow`).
     pub fn builtin_named(name: &str) -> Option<SkeletonMap> {
         SkeletonMap::builtin().into_iter().find(|m| m.name == name)
     }
