@@ -281,3 +281,22 @@ fn the_style_scale_picks_larger_faster_strokes() {
     let (calm, lively) = (mean_matched("0.4"), mean_matched("1.8"));
     assert!(lively > calm + 0.15, "matched velocity and path length: {calm:.3} at scale 0.4, {lively:.3} at 1.8");
 }
+
+#[test]
+fn silence_gives_a_resting_body_and_an_empty_timeline() {
+    let dir = tempfile::tempdir().unwrap();
+    let wav = dir.path().join("silence.wav");
+    let spec = hound::WavSpec { channels: 1, sample_rate: 16000, bits_per_sample: 16, sample_format: hound::SampleFormat::Int };
+    let mut w = hound::WavWriter::create(&wav, spec).unwrap();
+    for _ in 0..16000 * 2 {
+        w.write_sample(0i16).unwrap();
+    }
+    w.finalize().unwrap();
+    let out = dir.path().join("silence.bvh");
+    run_graph("graphs/offline.ron", &wav, &out, &[]);
+    let bvh = check_output(&out, &wav);
+    assert!(timeline(&out)["gestures"].as_array().unwrap().is_empty());
+    // Every frame is the rest pose.
+    let nc = bvh.num_channels;
+    assert!(bvh.motion.chunks_exact(nc).all(|f| f == &bvh.motion[..nc]));
+}
