@@ -45,6 +45,8 @@ struct Column {
     /// Per stroke in duration order: its sorted position (`u32::MAX` when it has no value)
     /// and its value. A slot's candidates are a contiguous run of this array, read in order.
     by_duration: Vec<(u32, f32)>,
+    /// The duration-order index of the stroke at each sorted position.
+    at: Vec<u32>,
 }
 
 /// Pre-sorted columns and durations of a set of strokes.
@@ -61,8 +63,6 @@ pub struct RankIndex {
 #[derive(Debug, Clone, Default)]
 pub struct Scratch {
     bits: Vec<u64>,
-    /// (value, candidate) at each sorted position marked for the current column.
-    parked: Vec<(f32, u32)>,
     /// (distance, candidate) of the candidates above and below the query.
     up: Vec<(f32, u32)>,
     down: Vec<(f32, u32)>,
@@ -91,7 +91,7 @@ impl RankIndex {
                 for (p, &j) in order.iter().enumerate() {
                     by_duration[j as usize].0 = p as u32;
                 }
-                Column { sorted: order.iter().map(|&j| value(j)).collect(), by_duration }
+                Column { sorted: order.iter().map(|&j| value(j)).collect(), by_duration, at: order }
             })
             .collect();
         RankIndex { len, columns, by_duration, sorted_durations }
@@ -128,23 +128,23 @@ impl RankIndex {
         scratch.score.resize(m, 0.0);
         scratch.bits.clear();
         scratch.bits.resize(self.len.div_ceil(64), 0);
-        scratch.parked.resize(self.len, (0.0, 0));
+        let first = range.start as u32;
         for (column, (&q, &w)) in self.columns.iter().zip(query.iter().zip(weights)) {
             if !q.is_finite() || w == 0.0 {
                 continue;
             }
             let mut with_value = 0usize;
-            // Mark the candidates' sorted positions and park (value, candidate) there: the walk
-            // then reads lines it has just written instead of the whole column.
-            for (j, (score, &(p, v))) in scratch.score.iter_mut().zip(&column.by_duration[range.clone()]).enumerate() {
+            // Mark the candidates' sorted positions; the walk reads them off in value order.
+            let candidates = &column.by_duration[range.clone()];
+            for (score, &(p, _)) in scratch.score.iter_mut().zip(candidates) {
                 if p == u32::MAX {
                     *score += w * m as f64;
                 } else {
                     scratch.bits[p as usize / 64] |= 1 << (p % 64);
-                    scratch.parked[p as usize] = (v, j as u32);
                     with_value += 1;
                 }
             }
+            let value_of = |j: u32| candidates.get(j as usize).map_or(f32::NAN, |c| c.1);
             let q = q as f32;
             let start = column.sorted.partition_point(|&v| v < q);
             // The candidates above and below q, nearest first, read off the bitset.
@@ -154,8 +154,8 @@ impl RankIndex {
             for (wi, &word) in scratch.bits.iter().enumerate().skip(split) {
                 let mut w = if wi == split { word & (!0u64 << (start % 64)) } else { word };
                 while w != 0 {
-                    let (v, at) = scratch.parked[wi * 64 + w.trailing_zeros() as usize];
-                    scratch.up.push((v - q, at));
+                    let at = column.at[wi * 64 + w.trailing_zeros() as usize].wrapping_sub(first);
+                    scratch.up.push((value_of(at) - q, at));
                     w &= w - 1;
                 }
             }
@@ -166,8 +166,8 @@ impl RankIndex {
                 }
                 while w != 0 {
                     let bit = 63 - w.leading_zeros();
-                    let (v, at) = scratch.parked[wi * 64 + bit as usize];
-                    scratch.down.push((q - v, at));
+                    let at = column.at[wi * 64 + bit as usize].wrapping_sub(first);
+                    scratch.down.push((q - value_of(at), at));
                     w &= !(1u64 << bit);
                 }
             }
