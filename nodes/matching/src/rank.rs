@@ -1,8 +1,8 @@
 //! Weighted rank matching (thesis §7.2, SPEC §6).
 //!
 //! For a slot with predicted parameters `q` (12 values: six per hand, normalised 0–1), every
-//! candidate stroke `g` gets, per parameter column `p`, the rank of `|q_p − g_p|` (in f32) among the
-//! candidates (1 = closest; equal distances share the lower rank; a stroke without the value
+//! candidate stroke `g` gets, per parameter column `p`, the rank of `|q_p − g_p|` (in f32) among
+//! the candidates (1 = closest; equal distances share the lower rank; a stroke without the value
 //! ranks last, at the candidate count). Its score is `Σ_p w_p · rank_p(g)`; the best strokes have
 //! the lowest score, ties going to the lower stroke index. The candidates are the strokes whose
 //! duration lies in the slot's range (the duration constraint), so ranks run from 1 to the
@@ -13,9 +13,10 @@
 //! follow from walking outward from `q`'s position in the sorted column, taking the nearer of
 //! the next value above and below. The candidates of a slot are marked in a bitset over
 //! sorted positions, read off it nearest-first on each side with bit scans, and the two sides
-//! merged by distance: O(candidates + n/64) per column, with no comparison sort. [`rank_by_sorting`] is the straightforward version (sort
-//! the candidates' distances per column); the two give identical results (tested), and
-//! `examples/bench_matcher.rs` measures them side by side.
+//! merged by distance: O(candidates + n/64) per column, with no comparison sort.
+//! [`rank_by_sorting`] is the straightforward version (sort the candidates' distances per
+//! column); the two give identical results (tested), and `examples/bench_matcher.rs` measures
+//! them side by side.
 
 use std::ops::Range;
 
