@@ -64,9 +64,6 @@ pub struct RankIndex {
 #[derive(Debug, Clone, Default)]
 pub struct Scratch {
     bits: Vec<u64>,
-    /// (distance, candidate) of the candidates above and below the query.
-    up: Vec<(f32, u32)>,
-    down: Vec<(f32, u32)>,
     score: Vec<f64>,
     order: Vec<(f64, u32)>,
 }
@@ -148,46 +145,59 @@ impl RankIndex {
             let value_of = |j: u32| candidates.get(j as usize).map_or(f32::NAN, |c| c.1);
             let q = q as f32;
             let start = column.sorted.partition_point(|&v| v < q);
-            // The candidates above and below q, nearest first, read off the bitset.
-            scratch.up.clear();
-            scratch.down.clear();
+            // Walk outward from q: the next marked position above and below, read off the
+            // bitset as needed; the nearer one is next; equal distances share the lower rank.
+            let bits = &scratch.bits[..];
+            let words = bits.len();
             let split = start / 64;
-            for (wi, &word) in scratch.bits.iter().enumerate().skip(split) {
-                let mut w = if wi == split { word & (!0u64 << (start % 64)) } else { word };
-                while w != 0 {
-                    let at = column.at[wi * 64 + w.trailing_zeros() as usize].wrapping_sub(first);
-                    scratch.up.push((value_of(at) - q, at));
-                    w &= w - 1;
+            let (mut wu, mut up_word) = (split, bits.get(split).map_or(0, |&x| x & (!0u64 << (start % 64))));
+            let (mut wd, mut down_word) = (split, bits.get(split).map_or(0, |&x| x & ((1u64 << (start % 64)) - 1)));
+            // An exhausted side reads as infinitely far (real distances are finite).
+            const NONE: (f32, u32) = (f32::INFINITY, 0);
+            let mut next_up = || -> (f32, u32) {
+                while up_word == 0 {
+                    wu += 1;
+                    if wu >= words {
+                        return NONE;
+                    }
+                    up_word = bits[wu];
                 }
-            }
-            for wi in (0..=split.min(scratch.bits.len().saturating_sub(1))).rev() {
-                let mut w = scratch.bits[wi];
-                if wi == split {
-                    w &= (1u64 << (start % 64)) - 1;
+                let p = wu * 64 + up_word.trailing_zeros() as usize;
+                up_word &= up_word - 1;
+                let at = column.at[p].wrapping_sub(first);
+                (value_of(at) - q, at)
+            };
+            let mut next_down = || -> (f32, u32) {
+                while down_word == 0 {
+                    if wd == 0 {
+                        return NONE;
+                    }
+                    wd -= 1;
+                    down_word = bits[wd];
                 }
-                while w != 0 {
-                    let bit = 63 - w.leading_zeros();
-                    let at = column.at[wi * 64 + bit as usize].wrapping_sub(first);
-                    scratch.down.push((q - value_of(at), at));
-                    w &= !(1u64 << bit);
-                }
-            }
-            // Merge the two sides by distance; equal distances share the lower rank.
-            let (up, down) = (&scratch.up, &scratch.down);
-            let (mut i, mut j) = (0usize, 0usize);
-            let (mut last_distance, mut last_rank) = (f32::NAN, 0usize);
+                let bit = 63 - down_word.leading_zeros();
+                down_word &= !(1u64 << bit);
+                let at = column.at[wd * 64 + bit as usize].wrapping_sub(first);
+                (q - value_of(at), at)
+            };
+            let (mut up, mut down) = (next_up(), next_down());
+            // `points` = w · rank, recomputed only when the rank changes.
+            let (mut last_distance, mut points) = (f32::NAN, 0.0f64);
             for emitted in 0..with_value {
-                let (du, au) = up.get(i).copied().unwrap_or((f32::INFINITY, 0));
-                let (dd, ad) = down.get(j).copied().unwrap_or((f32::INFINITY, 0));
-                let take_up = du <= dd && i < up.len();
-                let (d, at) = if take_up { (du, au) } else { (dd, ad) };
-                i += take_up as usize;
-                j += !take_up as usize;
+                let (d, at) = if up.0 <= down.0 {
+                    let head = up;
+                    up = next_up();
+                    head
+                } else {
+                    let head = down;
+                    down = next_down();
+                    head
+                };
                 if d != last_distance {
-                    last_rank = emitted + 1;
+                    points = w * (emitted + 1) as f64;
                     last_distance = d;
                 }
-                scratch.score[at as usize] += w * last_rank as f64;
+                scratch.score[at as usize] += points;
             }
             scratch.bits.fill(0);
         }
