@@ -48,7 +48,16 @@ struct Column {
     by_duration: Vec<(u32, f32)>,
     /// The duration-order index of the stroke at each sorted position.
     at: Vec<u32>,
+    /// Duration-order indices of the strokes without the value, ascending.
+    missing: Vec<u32>,
+    /// Prefix bitsets: block `k` (`words` u64 each) marks the sorted positions of the strokes
+    /// with duration-order index below `k · PREFIX_BLOCK`. A slot's candidates are then the
+    /// XOR of two of them plus the few strokes at the range's ragged ends.
+    prefix: Vec<u64>,
 }
+
+/// Strokes per prefix bitset (memory: n / PREFIX_BLOCK bitsets of n bits per column).
+const PREFIX_BLOCK: usize = 1024;
 
 /// Pre-sorted columns and durations of a set of strokes.
 #[derive(Debug, Clone)]
@@ -89,7 +98,20 @@ impl RankIndex {
                 for (p, &j) in order.iter().enumerate() {
                     by_duration[j as usize].0 = p as u32;
                 }
-                Column { sorted: order.iter().map(|&j| value(j)).collect(), by_duration, at: order }
+                let words = len.div_ceil(64);
+                let blocks = len / PREFIX_BLOCK + 1;
+                let mut prefix = vec![0u64; blocks * words];
+                let mut running = vec![0u64; words];
+                for k in 0..blocks {
+                    prefix[k * words..(k + 1) * words].copy_from_slice(&running);
+                    for &(p, _) in by_duration.iter().skip(k * PREFIX_BLOCK).take(PREFIX_BLOCK) {
+                        if p != u32::MAX {
+                            running[p as usize / 64] |= 1 << (p % 64);
+                        }
+                    }
+                }
+                let missing = (0..len as u32).filter(|&j| by_duration[j as usize].0 == u32::MAX).collect();
+                Column { sorted: order.iter().map(|&j| value(j)).collect(), by_duration, at: order, missing, prefix }
             })
             .collect();
         RankIndex { len, columns, by_duration, sorted_durations }
@@ -131,17 +153,33 @@ impl RankIndex {
             if !q.is_finite() || w == 0.0 {
                 continue;
             }
-            let mut with_value = 0usize;
-            // Mark the candidates' sorted positions; the walk reads them off in value order.
+            // Mark the candidates' sorted positions (the walk reads them off in value order):
+            // whole prefix blocks by one XOR, the ragged ends one by one.
             let candidates = &column.by_duration[range.clone()];
-            for (score, &(p, _)) in scratch.score.iter_mut().zip(candidates) {
-                if p == u32::MAX {
-                    *score += w * m as f64;
-                } else {
-                    scratch.bits[p as usize / 64] |= 1 << (p % 64);
-                    with_value += 1;
+            let words = scratch.bits.len();
+            let (ka, kb) = (range.start.div_ceil(PREFIX_BLOCK), range.end / PREFIX_BLOCK);
+            let ragged: [Range<usize>; 2] = if ka < kb {
+                let (low, high) = (&column.prefix[ka * words..(ka + 1) * words], &column.prefix[kb * words..(kb + 1) * words]);
+                for ((b, &x), &y) in scratch.bits.iter_mut().zip(low).zip(high) {
+                    *b = x ^ y;
+                }
+                [range.start..ka * PREFIX_BLOCK, kb * PREFIX_BLOCK..range.end]
+            } else {
+                [range.clone(), 0..0]
+            };
+            for part in ragged {
+                for &(p, _) in &column.by_duration[part] {
+                    if p != u32::MAX {
+                        scratch.bits[p as usize / 64] |= 1 << (p % 64);
+                    }
                 }
             }
+            let lo = column.missing.partition_point(|&j| (j as usize) < range.start);
+            let hi = column.missing.partition_point(|&j| (j as usize) < range.end);
+            for &j in &column.missing[lo..hi] {
+                scratch.score[j as usize - range.start] += w * m as f64;
+            }
+            let with_value = m - (hi - lo);
             let value_of = |j: u32| candidates.get(j as usize).map_or(f32::NAN, |c| c.1);
             let q = q as f32;
             let start = column.sorted.partition_point(|&v| v < q);
