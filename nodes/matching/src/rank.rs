@@ -51,13 +51,16 @@ struct Column {
     /// Duration-order indices of the strokes without the value, ascending.
     missing: Vec<u32>,
     /// Prefix bitsets: block `k` (`words` u64 each) marks the sorted positions of the strokes
-    /// with duration-order index below `k · PREFIX_BLOCK`. A slot's candidates are then the
+    /// with duration-order index below `k ·` [`prefix_block`]. A slot's candidates are then the
     /// XOR of two of them plus the few strokes at the range's ragged ends.
     prefix: Vec<u64>,
 }
 
-/// Strokes per prefix bitset (memory: n / PREFIX_BLOCK bitsets of n bits per column).
-const PREFIX_BLOCK: usize = 1024;
+/// Strokes per prefix bitset: at least 1,024, and large enough that a column holds at most 64
+/// bitsets (memory 64 · n bits per column: 9.6 MB for 100,000 strokes in all).
+fn prefix_block(len: usize) -> usize {
+    len.div_ceil(64).max(1024)
+}
 
 /// Pre-sorted columns and durations of a set of strokes.
 #[derive(Debug, Clone)]
@@ -99,12 +102,13 @@ impl RankIndex {
                     by_duration[j as usize].0 = p as u32;
                 }
                 let words = len.div_ceil(64);
-                let blocks = len / PREFIX_BLOCK + 1;
+                let block = prefix_block(len);
+                let blocks = len / block + 1;
                 let mut prefix = vec![0u64; blocks * words];
                 let mut running = vec![0u64; words];
                 for k in 0..blocks {
                     prefix[k * words..(k + 1) * words].copy_from_slice(&running);
-                    for &(p, _) in by_duration.iter().skip(k * PREFIX_BLOCK).take(PREFIX_BLOCK) {
+                    for &(p, _) in by_duration.iter().skip(k * block).take(block) {
                         if p != u32::MAX {
                             running[p as usize / 64] |= 1 << (p % 64);
                         }
@@ -157,13 +161,14 @@ impl RankIndex {
             // whole prefix blocks by one XOR, the ragged ends one by one.
             let candidates = &column.by_duration[range.clone()];
             let words = scratch.bits.len();
-            let (ka, kb) = (range.start.div_ceil(PREFIX_BLOCK), range.end / PREFIX_BLOCK);
+            let block = prefix_block(self.len);
+            let (ka, kb) = (range.start.div_ceil(block), range.end / block);
             let ragged: [Range<usize>; 2] = if ka < kb {
                 let (low, high) = (&column.prefix[ka * words..(ka + 1) * words], &column.prefix[kb * words..(kb + 1) * words]);
                 for ((b, &x), &y) in scratch.bits.iter_mut().zip(low).zip(high) {
                     *b = x ^ y;
                 }
-                [range.start..ka * PREFIX_BLOCK, kb * PREFIX_BLOCK..range.end]
+                [range.start..ka * block, kb * block..range.end]
             } else {
                 [range.clone(), 0..0]
             };
