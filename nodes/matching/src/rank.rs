@@ -185,7 +185,8 @@ impl RankIndex {
                 scratch.score[j as usize - range.start] += w * m as f64;
             }
             let with_value = m - (hi - lo);
-            let value_of = |j: u32| candidates.get(j as usize).map_or(f32::NAN, |c| c.1);
+            // Marked positions belong to candidates, so `j` is always inside the range.
+            let value_of = |j: u32| candidates[j as usize].1;
             let q = q as f32;
             let start = column.sorted.partition_point(|&v| v < q);
             // Walk outward from q: the next marked position above and below, read off the
