@@ -11,6 +11,7 @@ pub mod graph;
 pub mod host;
 pub mod node;
 pub mod registry;
+pub mod rng;
 pub mod ron_spanned;
 pub mod stream;
 pub mod time;

@@ -13,26 +13,24 @@
 
 use crate::math::*;
 use crate::rig::{rest_arm, shoulder, write_frame, ArmPose, Rig, FOREARM, FPS, UPPER_ARM};
+use ggflow_core::rng::SplitMix64;
 use ggflow_motion::params::Side;
 
-/// Deterministic SplitMix64: tiny, seedable, identical on every platform.
+/// The generator's random choices: SplitMix64 (deterministic on every platform) with the
+/// distributions the gesture shapes draw from.
 #[derive(Debug, Clone)]
-pub(crate) struct Rng(u64);
+pub(crate) struct Rng(SplitMix64);
 
 impl Rng {
     pub fn new(seed: u64) -> Rng {
-        Rng(seed)
+        Rng(SplitMix64::new(seed))
     }
     fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
+        self.0.next_u64()
     }
     /// Uniform in [0, 1).
     pub fn unit(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+        self.0.unit()
     }
     pub fn range(&mut self, a: f64, b: f64) -> f64 {
         a + (b - a) * self.unit()

@@ -103,7 +103,6 @@ mod data;
 mod error;
 mod model;
 mod net;
-mod rng;
 
 pub use data::{
     slot_name, training_set_from_db, Example, LldSet, TrainingSet, WindowOptions, FRAME_S, OUTPUTS,

@@ -5,7 +5,7 @@
 use crate::data::{slot_name, slot_side, Example, TrainingSet, FRAME_S, OUTPUTS};
 use crate::error::{ModelError, Result};
 use crate::net::{init_param, param_shapes, BatchBuf, BnMode, Net};
-use crate::rng::Rng;
+use ggflow_core::rng::SplitMix64 as Rng;
 use candle_core::{Device, Tensor, Var};
 use candle_nn::{AdamW, Optimizer, ParamsAdamW};
 use ggflow_motion::params::PARAM_NAMES;
@@ -326,7 +326,7 @@ fn split(set: &TrainingSet, cfg: &TrainConfig) -> Result<(Vec<usize>, Vec<usize>
     let (train, held): (Vec<usize>, Vec<usize>) = match &cfg.split {
         Split::Random { fraction } => {
             // A separate stream, so the split does not move when the network size changes.
-            let mut rng = Rng::new(cfg.seed ^ 0x5EED_5EED);
+            let mut rng = Rng::seeded(cfg.seed ^ 0x5EED_5EED);
             let mut order: Vec<usize> = (0..n).collect();
             rng.shuffle(&mut order);
             let mut k = (fraction * n as f64).round() as usize;
@@ -355,7 +355,7 @@ fn split(set: &TrainingSet, cfg: &TrainConfig) -> Result<(Vec<usize>, Vec<usize>
 fn keep_mask(rng: &mut Rng, n: usize, p: f32) -> Vec<f32> {
     let keep = 1.0 / (1.0 - p);
     (0..n)
-        .map(|_| if rng.uniform() < p { 0.0 } else { keep })
+        .map(|_| if rng.uniform_f32() < p { 0.0 } else { keep })
         .collect()
 }
 
@@ -376,7 +376,7 @@ pub fn train(set: &TrainingSet, cfg: &TrainConfig) -> Result<(ParamModel, TrainR
         let k = (cfg.validation_fraction * ids.len() as f64).round() as usize;
         if ids.len() >= 10 && k > 0 {
             // Another stream again: the validation pick must not change the held-out split.
-            Rng::new(cfg.seed ^ 0x0A11_DA7E).shuffle(&mut ids);
+            Rng::seeded(cfg.seed ^ 0x0A11_DA7E).shuffle(&mut ids);
             let mut val = ids.split_off(ids.len() - k);
             ids.sort_unstable();
             val.sort_unstable();
@@ -406,7 +406,7 @@ pub fn train(set: &TrainingSet, cfg: &TrainConfig) -> Result<(ParamModel, TrainR
     let fw = layout.width();
 
     let dev = Device::Cpu;
-    let mut rng = Rng::new(cfg.seed);
+    let mut rng = Rng::seeded(cfg.seed);
     let (d, h) = (cfg.dense, cfg.hidden);
     let mut params = BTreeMap::new();
     let mut vars = Vec::new();

@@ -11,7 +11,7 @@
 
 use crate::data::OUTPUTS;
 use crate::error::{ModelError, Result};
-use crate::rng::Rng;
+use ggflow_core::rng::SplitMix64 as Rng;
 use candle_core::{DType, Device, Tensor};
 use std::collections::BTreeMap;
 
@@ -49,11 +49,11 @@ pub(crate) fn init_param(name: &str, shape: &[usize], h: usize, rng: &mut Rng) -
             .collect(),
         "lstm.w_ih" | "lstm.w_hh" => {
             let k = 1.0 / (h as f32).sqrt();
-            (0..n).map(|_| rng.range(-k, k)).collect()
+            (0..n).map(|_| rng.range_f32(-k, k)).collect()
         }
         _ => {
             let k = (6.0 / (shape[0] + shape[shape.len() - 1]) as f32).sqrt();
-            (0..n).map(|_| rng.range(-k, k)).collect()
+            (0..n).map(|_| rng.range_f32(-k, k)).collect()
         }
     }
 }

@@ -23,7 +23,6 @@ pub mod error;
 pub mod fscore;
 pub mod labels;
 pub mod model;
-mod rng;
 pub mod sequence;
 
 pub use error::{PhasesError, Result};

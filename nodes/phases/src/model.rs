@@ -8,7 +8,7 @@
 
 use crate::error::{PhasesError, Result};
 use crate::labels::Phase;
-use crate::rng::Rng;
+use ggflow_core::rng::SplitMix64 as Rng;
 use crate::sequence::{LabelledSequence, Sequence};
 use candle_core::{DType, Device, Tensor, Var};
 use candle_nn::{AdamW, Optimizer, ParamsAdamW};
@@ -397,11 +397,11 @@ fn init_param(name: &str, shape: &[usize], h: usize, rng: &mut Rng) -> Vec<f32> 
             .collect(),
         "fw.w_ih" | "fw.w_hh" | "bw.w_ih" | "bw.w_hh" => {
             let k = 1.0 / (h as f32).sqrt();
-            (0..n).map(|_| rng.range(-k, k)).collect()
+            (0..n).map(|_| rng.range_f32(-k, k)).collect()
         }
         _ => {
             let k = (6.0 / (shape[0] + shape[1]) as f32).sqrt();
-            (0..n).map(|_| rng.range(-k, k)).collect()
+            (0..n).map(|_| rng.range_f32(-k, k)).collect()
         }
     }
 }
@@ -430,7 +430,7 @@ impl Net<'_> {
                     let n: usize = shape.iter().product();
                     let keep = 1.0 / (1.0 - *p);
                     let mask: Vec<f32> = (0..n)
-                        .map(|_| if r.uniform() < *p { 0.0 } else { keep })
+                        .map(|_| if r.uniform_f32() < *p { 0.0 } else { keep })
                         .collect();
                     Ok(t.mul(&Tensor::from_vec(mask, shape, dev)?)?)
                 }
@@ -604,7 +604,7 @@ pub fn train(data: &[LabelledSequence], config: &TrainConfig) -> Result<PhaseMod
     }
     // parameters
     let dev = Device::Cpu;
-    let mut rng = Rng::new(config.seed);
+    let mut rng = Rng::seeded(config.seed);
     let c_out = config.task.outputs();
     let mut params = BTreeMap::new();
     let mut vars = Vec::new();
@@ -643,7 +643,7 @@ pub fn train(data: &[LabelledSequence], config: &TrainConfig) -> Result<PhaseMod
                 let (si, s0) = windows[wi];
                 let p = &prepared[si];
                 let scale = if config.scale_augment > 0.0 {
-                    rng.range(1.0 - config.scale_augment, 1.0 + config.scale_augment)
+                    rng.range_f32(1.0 - config.scale_augment, 1.0 + config.scale_augment)
                 } else {
                     1.0
                 };

@@ -1,7 +1,7 @@
 //! Unit tests on synthetic data, plus data tests that read `$GGFLOW_DATA` when present.
 
 use crate::labels::*;
-use crate::rng::Rng;
+use ggflow_core::rng::SplitMix64 as Rng;
 use crate::*;
 use std::path::PathBuf;
 
@@ -273,7 +273,7 @@ fn resample_linear() {
 /// Synthetic take at 30 fps: rest segments (still, tiny noise) alternate with strokes (fast
 /// oscillation), preparations (slow drift up) and holds (still, raised).
 fn synthetic(seed: u64, seconds: f64) -> LabelledSequence {
-    let mut rng = Rng::new(seed);
+    let mut rng = Rng::seeded(seed);
     let fps = 30.0;
     let mut pos = Vec::new();
     let mut labels = Vec::new();
@@ -283,7 +283,7 @@ fn synthetic(seed: u64, seconds: f64) -> LabelledSequence {
     while t < n {
         let seg = [Phase::None, Phase::Preparation, Phase::Stroke, Phase::Hold][rng.below(4)];
         let len = 15 + rng.below(30);
-        let amp = 0.2 + 0.2 * rng.uniform();
+        let amp = 0.2 + 0.2 * rng.uniform_f32();
         for k in 0..len {
             let ph = k as f32 / fps as f32;
             let (dx, dy) = match seg {
@@ -308,7 +308,7 @@ fn synthetic(seed: u64, seconds: f64) -> LabelledSequence {
 }
 
 fn rng_noise(seed: u64, t: u64) -> f32 {
-    Rng::new(seed.wrapping_mul(1_000_003).wrapping_add(t)).uniform()
+    Rng::seeded(seed.wrapping_mul(1_000_003).wrapping_add(t)).uniform_f32()
 }
 
 fn tiny(task: Task) -> TrainConfig {

@@ -4,6 +4,7 @@
 //! slot) pairs, keeping realistic timings but breaking speech–gesture synchrony (experiment
 //! II, "random"). Swapping it for `rank_matcher` is the whole difference between the graphs.
 
+use ggflow_core::rng::SplitMix64;
 use ggflow_core::{BuildContext, ElementType, Emitter, GestureSlot, Item, Micros, Node, NodeError, NodeKind, Payload, PortSpec, Ports, Rate};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -58,26 +59,11 @@ impl Default for RandomMatcherParams {
     }
 }
 
-/// SplitMix64: small, seedable, and the same on every platform.
-struct SplitMix(u64);
-impl SplitMix {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E3779B97F4A7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58476D1CE4E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D049BB133111EB);
-        z ^ (z >> 31)
-    }
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n.max(1) as u64) as usize
-    }
-}
-
 pub struct RandomMatcherNode {
     params: RandomMatcherParams,
     catalog: Catalog,
     index: RankIndex,
-    rng: SplitMix,
+    rng: SplitMix64,
     held: Vec<GestureSlot>,
 }
 
@@ -105,7 +91,7 @@ impl NodeKind for RandomMatcherNode {
         let db = database::open(&params.db)?;
         let catalog = Catalog::new(db, &Restriction { speaker: params.speaker.clone(), take: params.take.clone() })?;
         let index = RankIndex::new(&catalog.values, &catalog.durations);
-        Ok(RandomMatcherNode { rng: SplitMix(params.seed), params, catalog, index, held: Vec::new() })
+        Ok(RandomMatcherNode { rng: SplitMix64::new(params.seed), params, catalog, index, held: Vec::new() })
     }
 }
 
