@@ -473,7 +473,7 @@ fn strip_prefix_ci<'a>(s: &'a str, p: &str) -> Option<&'a str> {
 }
 
 /// Append `v` with 6 decimals, trailing zeros trimmed.
-fn push_num(out: &mut String, v: f64) {
+pub(crate) fn push_num(out: &mut String, v: f64) {
     let start = out.len();
     let _ = write!(out, "{v:.6}");
     if out[start..].contains('.') {

@@ -1,10 +1,12 @@
 //! The motion nodes (one file each).
 
+pub mod bvh_sink;
 pub mod bvh_source;
 pub mod gesture_db_sink;
 
 /// Registers this family's node kinds.
 pub fn register(registry: &mut ggflow_core::Registry) {
     registry.add::<bvh_source::BvhSource>("motion");
+    registry.add::<bvh_sink::BvhSink>("motion");
     registry.add::<gesture_db_sink::GestureDbSink>("motion");
 }

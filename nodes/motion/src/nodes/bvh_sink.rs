@@ -8,6 +8,8 @@ use ggflow_core::{AtomicFile, BuildContext, ElementType, Emitter, Item, Micros, 
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
+use crate::bvh::push_num;
+
 #[derive(Debug, Clone, Default, Serialize, Deserialize, JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct BvhSinkParams {
@@ -47,25 +49,6 @@ impl NodeKind for BvhSink {
     }
 }
 
-/// Appends `v` with 6 decimals, trailing zeros trimmed (as the motion crate writes BVH).
-fn push_number(out: &mut String, v: f64) {
-    use std::fmt::Write as _;
-    let start = out.len();
-    let _ = write!(out, "{v:.6}");
-    if out[start..].contains('.') {
-        while out.ends_with('0') {
-            out.pop();
-        }
-        if out.ends_with('.') {
-            out.pop();
-        }
-    }
-    if &out[start..] == "-0" {
-        out.truncate(start);
-        out.push('0');
-    }
-}
-
 impl Node for BvhSink {
     fn on_item(&mut self, _: usize, item: Item, _: &mut Emitter) -> Result<(), NodeError> {
         let Payload::Motion(frame) = &item.payload else { return Ok(()) };
@@ -83,7 +66,7 @@ impl Node for BvhSink {
             if k > 0 {
                 self.rows.push(' ');
             }
-            push_number(&mut self.rows, v);
+            push_num(&mut self.rows, v);
         }
         self.rows.push('\n');
         self.frames += 1;
