@@ -11,7 +11,6 @@ use ggflow_core::{
 use ggflow_matching::catalog::stroke_endpoints;
 use ggflow_matching::database;
 use ggflow_motion::db::Database;
-use ggflow_motion::Bvh;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
@@ -124,8 +123,6 @@ impl TransitionSynthNode {
             None => db.takes().first().map(|t| t.hierarchy.clone()).ok_or_else(|| NodeError::input("the gesture database is empty"))?,
         };
         let rig = Rig::new(&db, &hierarchy)?;
-        let text = format!("{hierarchy}MOTION\nFrames: 0\nFrame Time: 0.033333\n");
-        let skeleton = Bvh::parse(&text, "database skeleton").map_err(NodeError::other)?;
         let mut clips = Vec::with_capacity(self.gestures.len());
         let mut requests = Vec::with_capacity(self.gestures.len());
         self.gestures.sort_by_key(|g| (g.start, g.slot.anchor));
@@ -144,7 +141,7 @@ impl TransitionSynthNode {
             if stroke.channels.len() != stroke.frames() * take.num_channels || stroke.frames() == 0 {
                 return Err(NodeError::input(format!("take `{}`: the database kept no motion for its strokes", take.name)));
             }
-            let (start_wrists, end_wrists) = stroke_endpoints(&skeleton, take, stroke).unwrap_or(([f64::NAN; 6], [f64::NAN; 6]));
+            let (start_wrists, end_wrists) = stroke_endpoints(&rig.skeleton, take, stroke).unwrap_or(([f64::NAN; 6], [f64::NAN; 6]));
             requests.push((clips.len(), g.start as f64 / 1e6));
             clips.push(Clip {
                 channels: &stroke.channels,
