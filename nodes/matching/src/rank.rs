@@ -9,14 +9,20 @@
 //! number of candidates — over the whole database when the range admits every stroke, as in
 //! the thesis (rank 1 … 23,700).
 //!
-//! [`RankIndex`] needs no sort per slot: each column is sorted once, and the ranks of a query
-//! follow from walking outward from `q`'s position in the sorted column, taking the nearer of
-//! the next value above and below. The candidates of a slot are marked in a bitset over
-//! sorted positions, read off it nearest-first on each side with bit scans, and the two sides
-//! merged by distance: O(candidates + n/64) per column, with no comparison sort.
+//! [`RankIndex`] needs no sort per slot. Each column is sorted once. A query is answered in
+//! two steps ([`RankIndex::top_k`]): first every candidate's distance in each column goes into
+//! one of a few thousand equal-width buckets, which bounds its rank by the counts of the
+//! nearer buckets and so bounds its score; the `k`-th smallest upper bound rules out all but
+//! a dozen or so candidates, and only those get exact ranks, from the handful of strokes that
+//! share their bucket next to them in the sorted column. That is O(candidates) per column in
+//! a few branch-free passes. Where the bounds rule out too little (many equal values), the
+//! ranks of all candidates follow from walking outward from `q`'s position in the sorted
+//! column ([`RankIndex::top_k_by_walking`]), taking the nearer of the next value above and
+//! below: the candidates are marked in a bitset over sorted positions, read off it
+//! nearest-first on each side with bit scans, and the two sides merged by distance.
 //! [`rank_by_sorting`] is the straightforward version (sort the candidates' distances per
-//! column); the two give identical results (tested), and `examples/bench_matcher.rs` measures
-//! them side by side.
+//! column); all three give identical results (tested), and `examples/bench_matcher.rs`
+//! measures them side by side.
 
 use std::ops::Range;
 
@@ -46,6 +52,11 @@ struct Column {
     /// Per stroke in duration order: its sorted position (`u32::MAX` when it has no value)
     /// and its value. A slot's candidates are a contiguous run of this array, read in order.
     by_duration: Vec<(u32, f32)>,
+    /// Every [`SAMPLE`]th sorted value: a small index searched before the sorted values, so a
+    /// binary search touches a few cache lines instead of one per step.
+    sampled: Vec<f32>,
+    /// The values alone in duration order (NaN when missing), for the bounding passes.
+    values: Vec<f32>,
     /// The duration-order index of the stroke at each sorted position.
     at: Vec<u32>,
     /// Duration-order indices of the strokes without the value, ascending.
@@ -54,6 +65,23 @@ struct Column {
     /// with duration-order index below `k ·` [`prefix_block`]. A slot's candidates are then the
     /// XOR of two of them plus the few strokes at the range's ragged ends.
     prefix: Vec<u64>,
+}
+
+/// Sorted values per entry of [`Column::sampled`].
+const SAMPLE: usize = 32;
+
+impl Column {
+    /// `sorted.partition_point(pred)` for a predicate that holds on a prefix of the sorted
+    /// values, searched first among the samples.
+    fn partition_point(&self, pred: impl Fn(f32) -> bool) -> usize {
+        let block = self.sampled.partition_point(|&v| pred(v));
+        if block == 0 {
+            return 0;
+        }
+        let from = (block - 1) * SAMPLE + 1;
+        let to = (block * SAMPLE).min(self.sorted.len());
+        from + self.sorted[from..to].partition_point(|&v| pred(v))
+    }
 }
 
 /// Strokes per prefix bitset: at least 1,024, and large enough that a column holds at most 64
@@ -78,6 +106,58 @@ pub struct Scratch {
     bits: Vec<u64>,
     score: Vec<f64>,
     order: Vec<(f64, u32)>,
+    /// Per active column and candidate: its distance bucket.
+    bucket: Vec<u16>,
+    /// Per active column: candidates in buckets below `b` (`buckets + 2` entries each).
+    below: Vec<u32>,
+    counts: Vec<u32>,
+    /// Per active column: its index, the query value, its weight and the bucket scale.
+    active: Vec<(usize, f32, f64, f32)>,
+    /// Per candidate: lower and upper bound of its score.
+    bounds: Vec<[f64; 2]>,
+    /// Per bucket: the points of the nearest and the farthest rank it may hold.
+    points: Vec<[f64; 2]>,
+    /// Candidates (local index) that may be among the best, and their exact scores.
+    survivors: Vec<u32>,
+    exact: Vec<f64>,
+    /// Per survivor: the candidates in its bucket nearer than it (one column at a time).
+    nearer: Vec<u32>,
+    /// Buckets holding a survivor, and the candidates sharing them: (bucket, distance).
+    flagged: Vec<bool>,
+    sharing: Vec<(u16, f32)>,
+    stats: Stats,
+}
+
+/// How the queries run with one [`Scratch`] were answered.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Stats {
+    /// Answered from bounds, exact ranks only for the few that could be among the best.
+    pub bounded: u64,
+    /// Answered by walking every candidate (too many could be among the best).
+    pub walked: u64,
+    /// Per column of a bounded query: nearer candidates found next to each survivor in the
+    /// sorted column, or by one pass over all candidates (long runs of one value).
+    pub columns_scanned: u64,
+    pub columns_counted: u64,
+    /// Candidates that needed exact ranks, summed over the bounded queries.
+    pub survivors: u64,
+}
+
+impl Scratch {
+    pub fn stats(&self) -> Stats {
+        self.stats
+    }
+}
+
+/// The distance bucket of value `v` for query `q`: `|v − q| · scale`, clamped to `[0, last]`
+/// and rounded to the nearest integer by adding 2²³ and reading the mantissa (exact for
+/// values below 2²², and unlike a float-to-int cast it vectorises). Rounding instead of
+/// truncating does not matter: the bounds need only a bucket that never decreases with the
+/// distance. A missing value (NaN) lands in `last` (`min` returns the other operand).
+#[inline]
+fn bucket_of(v: f32, q: f32, scale: f32, last: f32) -> u16 {
+    let y = ((v - q).abs() * scale).min(last);
+    ((y + 8_388_608.0).to_bits() & 0xffff) as u16
 }
 
 fn by_score(a: &(f64, u32), b: &(f64, u32)) -> std::cmp::Ordering {
@@ -115,7 +195,10 @@ impl RankIndex {
                     }
                 }
                 let missing = (0..len as u32).filter(|&j| by_duration[j as usize].0 == u32::MAX).collect();
-                Column { sorted: order.iter().map(|&j| value(j)).collect(), by_duration, at: order, missing, prefix }
+                let values = by_duration.iter().map(|&(p, v)| if p == u32::MAX { f32::NAN } else { v }).collect();
+                let sorted: Vec<f32> = order.iter().map(|&j| value(j)).collect();
+                let sampled = sorted.iter().step_by(SAMPLE).copied().collect();
+                Column { sorted, sampled, by_duration, values, at: order, missing, prefix }
             })
             .collect();
         RankIndex { len, columns, by_duration, sorted_durations }
@@ -144,10 +227,167 @@ impl RankIndex {
     /// The `k` best candidates of `range` for `query`: `(score, stroke)` in ascending score.
     pub fn top_k(&self, query: &[f64; 12], weights: &[f64; 12], range: Range<usize>, k: usize, scratch: &mut Scratch, out: &mut Vec<(f64, u32)>) {
         out.clear();
-        let m = range.len();
-        if m == 0 || k == 0 || range.end > self.len {
+        if range.is_empty() || k == 0 || range.end > self.len {
             return;
         }
+        if self.top_k_by_bounds(query, weights, range.clone(), k, scratch, out) {
+            scratch.stats.bounded += 1;
+            scratch.stats.survivors += scratch.survivors.len() as u64;
+        } else {
+            scratch.stats.walked += 1;
+            self.top_k_by_walking(query, weights, range, k, scratch, out);
+        }
+    }
+
+    /// Ranks bounded first, exact only where it matters. Per column, one pass puts every
+    /// candidate's distance `|q − v|` into one of `B` equal-width buckets and counts them;
+    /// a candidate in bucket `b` then has a rank between `1 + below(b)` and `below(b + 1)`,
+    /// since bucketing is monotone in the distance. Summed over the columns, these bound each
+    /// candidate's score; the `k`-th smallest upper bound `T` excludes every candidate whose
+    /// lower bound exceeds it (`k` others are certainly better). The few that remain get exact
+    /// ranks, counting only the candidates that share their bucket. Exact in floating point
+    /// too: rounding is monotone, and bounds and scores add the same terms in the same order.
+    /// Returns false, having written nothing, when too many candidates remain (many equal
+    /// values); [`RankIndex::top_k`] then walks.
+    fn top_k_by_bounds(&self, query: &[f64; 12], weights: &[f64; 12], range: Range<usize>, k: usize, scratch: &mut Scratch, out: &mut Vec<(f64, u32)>) -> bool {
+        const MAX_SURVIVORS: usize = 256;
+        let m = range.len();
+        if k >= m || k > MAX_SURVIVORS / 2 {
+            return false;
+        }
+        let buckets = (m / 8).max(self.len / 64).clamp(16, 4096);
+        let stride = buckets + 2;
+        scratch.active.clear();
+        for (c, (&q, &w)) in query.iter().zip(weights).enumerate() {
+            if !q.is_finite() || w == 0.0 {
+                continue;
+            }
+            if !w.is_finite() {
+                return false;
+            }
+            let q = q as f32;
+            let reach = match (self.columns[c].sorted.first(), self.columns[c].sorted.last()) {
+                (Some(&lo), Some(&hi)) => (hi - q).abs().max((lo - q).abs()),
+                _ => 0.0,
+            };
+            let scale = if reach > 0.0 && reach.is_finite() { buckets as f32 / reach } else { 0.0 };
+            scratch.active.push((c, q, w, scale));
+        }
+        let columns = scratch.active.len();
+        scratch.bucket.resize(columns * m, 0);
+        scratch.below.clear();
+        scratch.below.resize(columns * stride, 0);
+        scratch.bounds.clear();
+        scratch.bounds.resize(m, [0.0; 2]);
+        for (a, &(c, q, w, scale)) in scratch.active.iter().enumerate() {
+            let column = &self.columns[c];
+            let bucket = &mut scratch.bucket[a * m..(a + 1) * m];
+            let below = &mut scratch.below[a * stride..(a + 1) * stride];
+            // Counts go one place up so that the running sum leaves `below(b)` at `b`;
+            // missing values count at `buckets + 1`, outside the sum.
+            // Branch-free: a missing value (NaN) lands in the last bucket here (NaN.min is the
+            // other operand) and is moved out below.
+            let last = (buckets - 1) as f32;
+            for (id, &v) in bucket.iter_mut().zip(&column.values[range.clone()]) {
+                *id = bucket_of(v, q, scale, last);
+            }
+            // Four interleaved counters: consecutive increments of one counter array stall
+            // on each other (the processor predicts they may alias), four do not.
+            scratch.counts.clear();
+            scratch.counts.resize(4 * buckets, 0);
+            let (c0, rest) = scratch.counts.split_at_mut(buckets);
+            let (c1, rest) = rest.split_at_mut(buckets);
+            let (c2, c3) = rest.split_at_mut(buckets);
+            let quads = bucket.chunks_exact(4);
+            for &id in quads.remainder() {
+                c0[id as usize] += 1;
+            }
+            for quad in quads {
+                c0[quad[0] as usize] += 1;
+                c1[quad[1] as usize] += 1;
+                c2[quad[2] as usize] += 1;
+                c3[quad[3] as usize] += 1;
+            }
+            for (b, count) in below[1..=buckets].iter_mut().enumerate() {
+                *count = c0[b] + c1[b] + c2[b] + c3[b];
+            }
+            let lo = column.missing.partition_point(|&j| (j as usize) < range.start);
+            let hi = column.missing.partition_point(|&j| (j as usize) < range.end);
+            for &j in &column.missing[lo..hi] {
+                let id = &mut bucket[j as usize - range.start];
+                below[*id as usize + 1] -= 1;
+                below[buckets + 1] += 1;
+                *id = buckets as u16;
+            }
+            let mut running = 0;
+            for x in &mut below[..=buckets] {
+                running += *x;
+                *x = running;
+            }
+            scratch.points.clear();
+            for b in 0..buckets {
+                let (nearest, farthest) = (w * (1 + below[b]) as f64, w * below[b + 1] as f64);
+                scratch.points.push([nearest.min(farthest), nearest.max(farthest)]);
+            }
+            scratch.points.push([w * m as f64; 2]);
+            // Lower and upper bound side by side: one load and one paired add per candidate.
+            let points = &scratch.points[..];
+            for (bound, &id) in scratch.bounds.iter_mut().zip(bucket.iter()) {
+                let add = points[id as usize];
+                *bound = [bound[0] + add[0], bound[1] + add[1]];
+            }
+        }
+        // The k-th smallest upper bound (`score` is free here and serves as scratch).
+        scratch.score.clear();
+        scratch.score.extend(scratch.bounds.iter().map(|b| b[1]));
+        let (_, &mut threshold, _) = scratch.score.select_nth_unstable_by(k - 1, f64::total_cmp);
+        scratch.survivors.clear();
+        for (j, &[low, _]) in scratch.bounds.iter().enumerate() {
+            if low <= threshold {
+                if scratch.survivors.len() == MAX_SURVIVORS {
+                    return false;
+                }
+                scratch.survivors.push(j as u32);
+            }
+        }
+        scratch.exact.clear();
+        scratch.exact.resize(scratch.survivors.len(), 0.0);
+        let last = (buckets - 1) as f32;
+        for (a, &(c, q, w, scale)) in scratch.active.iter().enumerate() {
+            let column = &self.columns[c];
+            let bucket = &scratch.bucket[a * m..(a + 1) * m];
+            let below = &scratch.below[a * stride..(a + 1) * stride];
+            let layout = Buckets { q, scale, last, missing: buckets as u16 };
+            if nearer_by_scanning(column, &layout, range.clone(), bucket, &scratch.survivors, &mut scratch.nearer) {
+                scratch.stats.columns_scanned += 1;
+            } else {
+                scratch.stats.columns_counted += 1;
+                let values = &column.values[range.clone()];
+                nearer_by_sharing(values, &layout, bucket, &scratch.survivors, &mut scratch.flagged, &mut scratch.sharing, &mut scratch.nearer);
+            }
+            for ((&s, exact), &nearer) in scratch.survivors.iter().zip(scratch.exact.iter_mut()).zip(&scratch.nearer) {
+                let id = bucket[s as usize];
+                let rank = if id == layout.missing { m } else { 1 + below[id as usize] as usize + nearer as usize };
+                *exact += w * rank as f64;
+            }
+        }
+        scratch.order.clear();
+        let strokes = &self.by_duration[range];
+        scratch.order.extend(scratch.survivors.iter().zip(&scratch.exact).map(|(&s, &e)| (e, strokes[s as usize])));
+        scratch.order.sort_by(by_score);
+        scratch.order.truncate(k);
+        out.extend_from_slice(&scratch.order);
+        true
+    }
+
+    /// As [`RankIndex::top_k`], by walking outward in every column (see the module docs):
+    /// exact ranks for every candidate. `top_k` falls back to it; public for the benchmark.
+    pub fn top_k_by_walking(&self, query: &[f64; 12], weights: &[f64; 12], range: Range<usize>, k: usize, scratch: &mut Scratch, out: &mut Vec<(f64, u32)>) {
+        out.clear();
+        if range.is_empty() || k == 0 || range.end > self.len {
+            return;
+        }
+        let m = range.len();
         scratch.score.clear();
         scratch.score.resize(m, 0.0);
         scratch.bits.clear();
@@ -257,6 +497,119 @@ impl RankIndex {
     }
 }
 
+/// How the bounding pass put one column's distances into buckets for a query.
+struct Buckets {
+    q: f32,
+    scale: f32,
+    last: f32,
+    /// The bucket of the candidates without the value.
+    missing: u16,
+}
+
+impl Buckets {
+    fn of(&self, v: f32) -> u16 {
+        bucket_of(v, self.q, self.scale, self.last)
+    }
+}
+
+/// Per survivor, the candidates in its bucket strictly nearer to `q` than it, found in the
+/// sorted column: on its own side of `q` they sit next to it (past those at the same
+/// distance), on the other side next to the farthest value nearer than it (one binary
+/// search). Returns false when the scans run longer than counting over all candidates would
+/// (long runs of one value); `nearer` is then incomplete.
+fn nearer_by_scanning(column: &Column, buckets: &Buckets, range: Range<usize>, bucket: &[u16], survivors: &[u32], nearer: &mut Vec<u32>) -> bool {
+    nearer.clear();
+    let (sorted, q) = (&column.sorted[..], buckets.q);
+    let start = column.partition_point(|v| v < q);
+    let (first, m) = (range.start as u32, range.len() as u32);
+    let candidate = |p: usize| (column.at[p].wrapping_sub(first) < m) as u32;
+    let distance = |v: f32| (v - q).abs();
+    let mut budget = range.len();
+    for &s in survivors {
+        let id = bucket[s as usize];
+        if id == buckets.missing {
+            nearer.push(0);
+            continue;
+        }
+        let own = column.by_duration[range.start + s as usize].0 as usize;
+        let d = distance(sorted[own]);
+        // The strictly nearer values are the positions `down..up` (around `start`). Above q
+        // the distance grows with the value, below q it falls; on the survivor's own side the
+        // boundary is where its run of equal distances ends, usually right next to it.
+        let nearer_above = |v: f32| v < q || distance(v) < d;
+        let nearer_below = |v: f32| !(v < q && distance(v) >= d);
+        let (down, up) = if own >= start {
+            let mut p = own;
+            for _ in 0..8 {
+                if p > start && distance(sorted[p - 1]) == d {
+                    p -= 1;
+                }
+            }
+            let up = if p > start && distance(sorted[p - 1]) == d { column.partition_point(nearer_above) } else { p };
+            (column.partition_point(|v| !nearer_below(v)), up)
+        } else {
+            let mut p = own + 1;
+            for _ in 0..8 {
+                if p < start && distance(sorted[p]) == d {
+                    p += 1;
+                }
+            }
+            let down = if p < start && distance(sorted[p]) == d { column.partition_point(|v| !nearer_below(v)) } else { p };
+            (down, column.partition_point(nearer_above))
+        };
+        // Of those, the ones in the survivor's bucket are the farthest on each side.
+        let mut count = 0;
+        let mut p = up;
+        while p > start && budget > 0 && buckets.of(sorted[p - 1]) == id {
+            p -= 1;
+            budget -= 1;
+            count += candidate(p);
+        }
+        let mut p = down;
+        while p < start && budget > 0 && buckets.of(sorted[p]) == id {
+            count += candidate(p);
+            p += 1;
+            budget -= 1;
+        }
+        if budget == 0 {
+            return false;
+        }
+        nearer.push(count);
+    }
+    true
+}
+
+/// As [`nearer_by_scanning`], by one pass over all candidates' buckets: those sharing a
+/// survivor's bucket are collected, sorted, and counted by binary search.
+fn nearer_by_sharing(values: &[f32], buckets: &Buckets, bucket: &[u16], survivors: &[u32], flagged: &mut Vec<bool>, sharing: &mut Vec<(u16, f32)>, nearer: &mut Vec<u32>) {
+    let distance = |v: f32| (v - buckets.q).abs();
+    flagged.clear();
+    flagged.resize(buckets.missing as usize + 1, false);
+    for &s in survivors {
+        flagged[bucket[s as usize] as usize] = true;
+    }
+    flagged[buckets.missing as usize] = false;
+    sharing.clear();
+    for (&id, &v) in bucket.iter().zip(values) {
+        if flagged[id as usize] {
+            sharing.push((id, distance(v)));
+        }
+    }
+    sharing.sort_unstable_by(|x, y| x.0.cmp(&y.0).then(x.1.total_cmp(&y.1)));
+    nearer.clear();
+    for &s in survivors {
+        let id = bucket[s as usize];
+        let count = if id == buckets.missing {
+            0
+        } else {
+            let d = distance(values[s as usize]);
+            let first = sharing.partition_point(|x| x.0 < id);
+            sharing[first..].partition_point(|x| x.0 == id && x.1 < d)
+        };
+        nearer.push(count as u32);
+    }
+}
+
 /// The straightforward version of [`RankIndex::top_k`]: per column, sort the candidates by
 /// distance and read the ranks off the sorted order. Same results, O(m log m) per column.
 pub fn rank_by_sorting(values: &[[f64; 12]], candidates: &[u32], query: &[f64; 12], weights: &[f64; 12], k: usize) -> Vec<(f64, u32)> {
@@ -351,6 +704,60 @@ mod tests {
     }
 
     #[test]
+    fn bounds_agree_with_sorting_on_every_kind_of_data() {
+        let mut rng = Lcg(11);
+        let mut scratch = Scratch::default();
+        let mut got = Vec::new();
+        // (strokes, value levels: 0 = continuous, few levels = long runs of equal values)
+        for (n, levels) in [(2000, 0), (2000, 1000), (2000, 50), (20000, 0), (20000, 300), (20000, 7)] {
+            let values: Vec<[f64; 12]> = (0..n)
+                .map(|_| {
+                    std::array::from_fn(|c| {
+                        let v = rng.next();
+                        if c % 6 == 5 && v < 0.1 {
+                            f64::NAN
+                        } else if levels > 0 {
+                            (v * levels as f64).floor() / levels as f64
+                        } else {
+                            v
+                        }
+                    })
+                })
+                .collect();
+            let durations: Vec<f64> = (0..n).map(|_| 0.2 + 1.5 * rng.next()).collect();
+            let index = RankIndex::new(&values, &durations);
+            for trial in 0..30 {
+                let mut query: [f64; 12] = std::array::from_fn(|_| rng.next());
+                if trial % 4 == 0 {
+                    query = values[trial]; // exactly on a stroke (distance 0, and ties)
+                }
+                if trial % 5 == 1 {
+                    query[2] = f64::NAN;
+                    query[7] = 1.5; // outside the values
+                }
+                let mut weights = column_weights(if trial % 2 == 0 { &WEIGHTS_SPEECH_TIMING } else { &WEIGHTS_MOTION_TIMING });
+                if trial % 7 == 3 {
+                    weights[4] = 0.0;
+                    weights[9] = -0.7; // the library takes any finite weight
+                }
+                let from = 0.2 + 1.4 * rng.next();
+                let (lo, hi) = match trial % 3 {
+                    0 => (0.0, 10.0),
+                    1 => (from, from + 0.1),
+                    _ => (from, from + 0.02), // a few candidates among many strokes
+                };
+                let range = index.duration_range(lo, hi);
+                let want = rank_by_sorting(&values, index.candidates(range.clone()), &query, &weights, 10);
+                index.top_k(&query, &weights, range, 10, &mut scratch, &mut got);
+                assert_eq!(got, want, "n {n} levels {levels} trial {trial}");
+            }
+        }
+        // Every path was taken: bounds with both ways of counting, and the walk.
+        let stats = scratch.stats();
+        assert!(stats.bounded > 0 && stats.walked > 0 && stats.columns_scanned > 0 && stats.columns_counted > 0, "{stats:?}");
+    }
+
+    #[test]
     fn the_exact_stroke_wins_and_ranks_are_the_thesis_ranks() {
         let values: Vec<[f64; 12]> = (0..5).map(|i| [i as f64 / 4.0; 12]).collect();
         let durations = vec![1.0; 5];
@@ -364,6 +771,23 @@ mod tests {
         assert_eq!(got[1], (2.0 * total, 1));
         assert_eq!(got[2], (2.0 * total, 3));
         assert_eq!(got[3].0, 4.0 * total);
+    }
+
+    #[test]
+    fn a_best_stroke_with_exact_bounds_is_kept() {
+        // Twelve strokes, each alone in its distance bucket: their bounds are exact, and the
+        // best one's lower bound equals the threshold.
+        let values: Vec<[f64; 12]> = (0..12).map(|i| [i as f64 / 11.0; 12]).collect();
+        let index = RankIndex::new(&values, &[1.0; 12]);
+        let weights = column_weights(&WEIGHTS_SPEECH_TIMING);
+        let total: f64 = weights.iter().sum();
+        let mut scratch = Scratch::default();
+        let mut got = Vec::new();
+        index.top_k(&[0.0; 12], &weights, index.duration_range(0.0, 2.0), 1, &mut scratch, &mut got);
+        assert_eq!(got, vec![(total, 0)]);
+        index.top_k(&[0.0; 12], &weights, index.duration_range(0.0, 2.0), 3, &mut scratch, &mut got);
+        assert_eq!(got, vec![(total, 0), (2.0 * total, 1), (3.0 * total, 2)]);
+        assert_eq!(scratch.stats().bounded, 2);
     }
 
     #[test]
