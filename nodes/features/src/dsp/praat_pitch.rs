@@ -102,7 +102,8 @@ pub struct PraatPitch {
     brent_ixmax: usize,
     nfft: usize,
     window: Vec<f64>,
-    window_r: Vec<f64>,
+    /// 1 / (the window's own normalised autocorrelation), per lag.
+    inv_window_r: Vec<f64>,
     fwd: Arc<dyn RealToComplex<Ft>>,
     inv: Arc<dyn ComplexToReal<Ft>>,
     frame: Vec<Ft>,
@@ -113,6 +114,8 @@ pub struct PraatPitch {
     /// r[lag + brent_ixmax], lag = -brent_ixmax..=brent_ixmax.
     r: Vec<f64>,
     imax: Vec<usize>,
+    /// Per candidate slot: strength less the octave cost, for finding the weakest.
+    local_strength: Vec<f64>,
 }
 
 impl std::fmt::Debug for PraatPitch {
@@ -184,7 +187,7 @@ impl PraatPitch {
             brent_ixmax,
             nfft,
             window,
-            window_r: vec![0.0; nfft],
+            inv_window_r: vec![0.0; nfft],
             frame: fwd.make_input_vec(),
             spec: fwd.make_output_vec(),
             ac: inv.make_output_vec(),
@@ -194,6 +197,7 @@ impl PraatPitch {
             inv,
             r: vec![0.0; 2 * brent_ixmax + 1],
             imax: vec![0; cfg.max_candidates],
+            local_strength: vec![0.0; cfg.max_candidates],
         };
         // Normalised autocorrelation of the window.
         for i in 0..nfft {
@@ -202,7 +206,8 @@ impl PraatPitch {
         me.autocorrelate();
         let r0 = me.ac[0] as f64;
         for i in 0..nfft {
-            me.window_r[i] = if r0 != 0.0 { me.ac[i] as f64 / r0 } else { 0.0 };
+            let window_r = if r0 != 0.0 { me.ac[i] as f64 / r0 } else { 0.0 };
+            me.inv_window_r[i] = 1.0 / window_r;
         }
         Ok(me)
     }
@@ -275,13 +280,8 @@ impl PraatPitch {
         let np = self.nsamp_period as isize;
         // Samples outside the signal are zeros: sum only the part inside (adding +0.0 leaves a
         // sum unchanged), in the same order, without a bounds test per sample.
-        let mut mean = 0.0;
         let (m_lo, m_hi) = ((right - np).clamp(0, len), (left + np + 1).clamp(0, len));
-        if m_lo < m_hi {
-            for &v in &samples[m_lo as usize..m_hi as usize] {
-                mean += v as f64;
-            }
-        }
+        let mut mean = if m_lo < m_hi { sum_f32(&samples[m_lo as usize..m_hi as usize]) } else { 0.0 };
         mean /= 2.0 * np as f64;
         let start = right - self.half_window as isize;
         let nw = self.nsamp_window as isize;
@@ -317,8 +317,10 @@ impl PraatPitch {
             return;
         }
         self.r[b] = 1.0;
+        // ac[i] / (ac0 · window_r[i]), the divisions by window_r done once, at setup.
+        let inv_ac0 = 1.0 / ac0;
         for i in 1..=b {
-            let v = self.ac[i] as f64 / (ac0 * self.window_r[i]);
+            let v = self.ac[i] as f64 * inv_ac0 * self.inv_window_r[i];
             self.r[b + i] = v;
             self.r[b - i] = v;
         }
@@ -347,26 +349,28 @@ impl PraatPitch {
                 if strength > 1.0 {
                     strength = 1.0 / strength;
                 }
+                // Octave-cost-corrected strength, computed once per candidate.
+                let local = strength - oc * (floor / freq).log2();
                 let mut place = None;
                 if out.candidates.len() < maxc {
                     out.candidates.push(PitchCandidate::default());
                     place = Some(out.candidates.len() - 1);
                 } else {
                     let mut weakest = 2.0;
-                    for (iw, c) in out.candidates.iter().enumerate().skip(1) {
-                        let ls = c.strength - oc * (floor / c.frequency).log2();
+                    for (iw, &ls) in self.local_strength.iter().enumerate().take(out.candidates.len()).skip(1) {
                         if ls < weakest {
                             weakest = ls;
                             place = Some(iw);
                         }
                     }
-                    if strength - oc * (floor / freq).log2() <= weakest {
+                    if local <= weakest {
                         place = None;
                     }
                 }
                 if let Some(p) = place {
                     out.candidates[p] = PitchCandidate { frequency: freq, strength };
                     self.imax[p] = i;
+                    self.local_strength[p] = local;
                 }
             }
             i += 1;
@@ -387,6 +391,7 @@ impl PraatPitch {
 
     /// Analyses a whole signal (Praat-identical frame layout, global peak and path finder).
     pub fn compute(&mut self, samples: &[f32]) -> PitchTrack {
+
         let (n, t1) = self.frame_layout(samples.len());
         let times: Vec<f64> = (0..n).map(|i| t1 + i as f64 * self.cfg.time_step).collect();
         let gp = Self::global_peak(samples);
@@ -404,6 +409,22 @@ impl PraatPitch {
         }
         PitchTrack { times, f0: pf.finish() }
     }
+}
+
+/// The sum of `xs` in f64, in four interleaved partial sums (a single running sum waits on
+/// each addition's latency).
+fn sum_f32(xs: &[f32]) -> f64 {
+    let mut partial = [0.0f64; 4];
+    let mut quads = xs.chunks_exact(4);
+    for q in &mut quads {
+        for j in 0..4 {
+            partial[j] += q[j] as f64;
+        }
+    }
+    for (j, &x) in quads.remainder().iter().enumerate() {
+        partial[j] += x as f64;
+    }
+    (partial[0] + partial[1]) + (partial[2] + partial[3])
 }
 
 /// Praat's `NUM_interpolate_sinc` on 1-based `y` (y(k) = `y[k-1]`) at real index `x`.
@@ -482,8 +503,10 @@ pub(crate) fn interpolate_sinc(y: &[f64], x: f64, max_depth: usize) -> f64 {
 ///
 /// Praat maximises the sinc interpolant by Brent's method on `[ixmid-1, ixmid+1]` (tolerance
 /// ≈ 1.5e-8·x). Here Newton's method on the same interpolant (analytic first and second
-/// derivatives, one pass each) reaches the same maximum to ~1e-8 samples in about 2 passes;
-/// Brent is the fallback when Newton misbehaves.
+/// derivatives, one pass each) stops once a step is below 0.03 samples, which leaves it within
+/// ~1e-4 samples of the maximum (a relative lag error below 1e-6, i.e. under 0.001 Hz at
+/// speech pitches): 1.5 passes per candidate on average. Brent is the fallback when Newton
+/// misbehaves.
 fn improve_maximum(y: &[f64], ixmid: usize, depth: usize) -> (f64, f64) {
     let n = y.len();
     if ixmid <= 1 {
@@ -508,14 +531,15 @@ fn improve_maximum(y: &[f64], ixmid: usize, depth: usize) -> (f64, f64) {
         if !(xn > lo && xn < hi) {
             break;
         }
-        if step.abs() < 1e-3 {
-            // Quadratic convergence: after a step this small xn is within ~1e-8 samples of the
-            // maximum (Praat's Brent tolerance is ~1e-5); Taylor for the value.
+        if step.abs() < 3e-2 {
+            // Quadratic convergence: after a step this small xn is within ~1e-4 samples of
+            // the maximum; Taylor for the value.
             return (xn, v + 0.5 * d1 * step);
         }
         x = xn;
     }
-    let (x, fx) = minimize_brent(|x| -interpolate_sinc(y, x, depth), lo, hi, 1e-10);
+    let value = |x: f64| sinc_sym(y, x, depth, false).map_or_else(|| interpolate_sinc(y, x, depth), |(v, _, _)| v);
+    let (x, fx) = minimize_brent(|x| -value(x), lo, hi, 1e-10);
     (x, -fx)
 }
 
@@ -525,75 +549,185 @@ fn improve_maximum(y: &[f64], ixmid: usize, depth: usize) -> (f64, f64) {
 /// `ys[k]` is the k-th sample going outwards.
 #[inline]
 fn side_sums(ys: &[f64], f: f64, deriv: bool) -> (f64, f64, f64) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the processor has AVX2 and FMA (checked just above).
+        return unsafe {
+            if deriv {
+                avx2::side_sums::<true>(ys, f)
+            } else {
+                avx2::side_sums::<false>(ys, f)
+            }
+        };
+    }
     if deriv {
-        side_sums_impl::<true>(ys, f)
+        side_sums_lanes::<true>(ys, f)
     } else {
-        side_sums_impl::<false>(ys, f)
+        side_sums_lanes::<false>(ys, f)
     }
 }
 
+/// Where `L` interleaved lanes start: lane `j` takes the terms `k ≡ j (mod L)`, its window
+/// angle turned by `Lδ` per step.
+struct Lanes<const L: usize> {
+    /// cos and sin of the window angle `φ_j = (f + j) δ`.
+    cs: [f64; L],
+    sn: [f64; L],
+    /// cos and sin of `Lδ`.
+    turn: (f64, f64),
+    /// `f + j` and `D − j`.
+    u: [f64; L],
+    dk: [f64; L],
+    /// `dφ_k/df = p1 (D − k)`, `d²φ_k/df² = p2 (D − k)`.
+    p1: f64,
+    p2: f64,
+}
+
+impl<const L: usize> Lanes<L> {
+    #[inline(always)]
+    fn start(d: usize, f: f64) -> Self {
+        let pi = std::f64::consts::PI;
+        let w = f + d as f64;
+        let delta = pi / w;
+        let (s0, c0) = small_sin_cos(f * delta);
+        let (sd, cd) = small_sin_cos(delta);
+        let mut cs = [c0; L];
+        let mut sn = [s0; L];
+        for j in 1..L {
+            cs[j] = cs[j - 1] * cd - sn[j - 1] * sd;
+            sn[j] = sn[j - 1] * cd + cs[j - 1] * sd;
+        }
+        let (mut rc, mut rs) = (1.0f64, 0.0f64);
+        for _ in 0..L {
+            (rc, rs) = (rc * cd - rs * sd, rs * cd + rc * sd);
+        }
+        Lanes {
+            cs,
+            sn,
+            turn: (rc, rs),
+            u: std::array::from_fn(|j| f + j as f64),
+            dk: std::array::from_fn(|j| (d - j.min(d)) as f64),
+            p1: pi / (w * w),
+            p2: -2.0 * pi / (w * w * w),
+        }
+    }
+}
+
+/// `x.sin_cos()`, by Taylor series for the small angles of the window (|x| ≤ 0.1, as with
+/// 30 or more terms per side: error below 1e-22 with terms up to x¹³); else by the library.
 #[inline(always)]
-fn side_sums_impl<const DERIV: bool>(ys: &[f64], f: f64) -> (f64, f64, f64) {
-    let d = ys.len();
-    let pi = std::f64::consts::PI;
-    let w = f + d as f64;
-    let delta = pi / w;
-    let (s0, c0) = (f * delta).sin_cos();
-    let (sd, cd) = delta.sin_cos();
-    // φ_k = (f + k) δ ; dφ_k/df = π (D - k) / w² ; d²φ_k/df² = -2π (D - k) / w³.
-    let p1 = pi / (w * w);
-    let p2 = -2.0 * pi / (w * w * w);
-    // Two lanes (k even / k odd), each rotated by 2δ per step.
-    let mut cs = [c0, c0 * cd - s0 * sd];
-    let mut sn = [s0, s0 * cd + c0 * sd];
-    let (r2c, r2s) = (cd * cd - sd * sd, 2.0 * sd * cd);
+fn small_sin_cos(x: f64) -> (f64, f64) {
+    if x.abs() > 0.1 {
+        return x.sin_cos();
+    }
+    // Horner in x² with the coefficients 1/k! (multiplications only: a division by a
+    // constant stays a division).
+    const S: [f64; 7] = [1.0, -1.0 / 6.0, 1.0 / 120.0, -1.0 / 5040.0, 1.0 / 362_880.0, -1.0 / 39_916_800.0, 1.0 / 6_227_020_800.0];
+    const C: [f64; 7] = [1.0, -0.5, 1.0 / 24.0, -1.0 / 720.0, 1.0 / 40_320.0, -1.0 / 3_628_800.0, 1.0 / 479_001_600.0];
+    let x2 = x * x;
+    let horner = |c: &[f64; 7]| c.iter().rev().fold(0.0, |acc, &k| acc * x2 + k);
+    (x * horner(&S), horner(&C))
+}
+
+/// The side sums in two interleaved lanes (baseline x86-64 and other targets).
+#[inline(always)]
+fn side_sums_lanes<const DERIV: bool>(ys: &[f64], f: f64) -> (f64, f64, f64) {
+    let Lanes { mut cs, mut sn, turn: (rc, rs), mut u, mut dk, p1, p2 } = Lanes::<2>::start(ys.len(), f);
     let sign = [1.0f64, -1.0];
-    let mut u = [f, f + 1.0];
-    let mut dk = [d as f64, d as f64 - 1.0];
-    let mut acc0 = [0.0f64; 2];
-    let mut acc1 = [0.0f64; 2];
-    let mut acc2 = [0.0f64; 2];
+    let mut acc = [[0.0f64; 2]; 3];
+    let mut term = |j: usize, y: f64, cs: &[f64; 2], sn: &[f64; 2], u: &[f64; 2], dk: &[f64; 2]| {
+        let inv = 1.0 / u[j];
+        let yk = sign[j] * y;
+        let t0 = yk * (1.0 + cs[j]) * inv;
+        acc[0][j] += t0;
+        if DERIV {
+            let ph1 = p1 * dk[j];
+            let c1 = -sn[j] * ph1;
+            let c2 = -cs[j] * ph1 * ph1 - sn[j] * (p2 * dk[j]);
+            let e1 = (yk * c1 - t0) * inv;
+            acc[1][j] += e1;
+            acc[2][j] += (yk * c2 - 2.0 * e1) * inv;
+        }
+    };
     let mut chunks = ys.chunks_exact(2);
     for ch in &mut chunks {
+        for (j, &y) in ch.iter().enumerate() {
+            term(j, y, &cs, &sn, &u, &dk);
+        }
         for j in 0..2 {
-            let inv = 1.0 / u[j];
-            let yk = sign[j] * ch[j];
-            let c = 1.0 + cs[j];
-            let t0 = yk * c * inv;
-            acc0[j] += t0;
-            if DERIV {
-                let ph1 = p1 * dk[j];
-                let ph2 = p2 * dk[j];
-                let c1 = -sn[j] * ph1;
-                let c2 = -cs[j] * ph1 * ph1 - sn[j] * ph2;
-                let e1 = (yk * c1 - t0) * inv;
-                acc1[j] += e1;
-                acc2[j] += (yk * c2 - 2.0 * e1) * inv;
-            }
-            let nc = cs[j] * r2c - sn[j] * r2s;
-            sn[j] = sn[j] * r2c + cs[j] * r2s;
+            let nc = cs[j] * rc - sn[j] * rs;
+            sn[j] = sn[j] * rc + cs[j] * rs;
             cs[j] = nc;
             u[j] += 2.0;
             dk[j] -= 2.0;
         }
     }
-    if let Some(&yv) = chunks.remainder().first() {
-        let inv = 1.0 / u[0];
-        let yk = yv;
-        let c = 1.0 + cs[0];
-        let t0 = yk * c * inv;
-        acc0[0] += t0;
-        if DERIV {
-            let ph1 = p1 * dk[0];
-            let ph2 = p2 * dk[0];
-            let c1 = -sn[0] * ph1;
-            let c2 = -cs[0] * ph1 * ph1 - sn[0] * ph2;
-            let e1 = (yk * c1 - t0) * inv;
-            acc1[0] += e1;
-            acc2[0] += (yk * c2 - 2.0 * e1) * inv;
-        }
+    // The last term, if odd: lane 0 is at it already.
+    if let Some(&y) = chunks.remainder().first() {
+        term(0, y, &cs, &sn, &u, &dk);
     }
-    (0.5 * (acc0[0] + acc0[1]), 0.5 * (acc1[0] + acc1[1]), 0.5 * (acc2[0] + acc2[1]))
+    let [a0, a1, a2] = acc.map(|a| 0.5 * (a[0] + a[1]));
+    (a0, a1, a2)
+}
+
+/// The side sums in four lanes of one 256-bit register (AVX2 and FMA): about twice as fast
+/// as the two lanes of baseline x86-64. Sums differ from those by rounding only.
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    use std::arch::x86_64::*;
+
+    use super::Lanes;
+
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) fn side_sums<const DERIV: bool>(ys: &[f64], f: f64) -> (f64, f64, f64) {
+        let lanes = Lanes::<4>::start(ys.len(), f);
+        let v = |a: [f64; 4]| _mm256_setr_pd(a[0], a[1], a[2], a[3]);
+        let (mut cs, mut sn, mut u, mut dk) = (v(lanes.cs), v(lanes.sn), v(lanes.u), v(lanes.dk));
+        let (rc, rs) = (_mm256_set1_pd(lanes.turn.0), _mm256_set1_pd(lanes.turn.1));
+        let (p1, p2) = (_mm256_set1_pd(lanes.p1), _mm256_set1_pd(lanes.p2));
+        let (one, two, four) = (_mm256_set1_pd(1.0), _mm256_set1_pd(2.0), _mm256_set1_pd(4.0));
+        let sign = _mm256_setr_pd(1.0, -1.0, 1.0, -1.0);
+        let zero = _mm256_setzero_pd();
+        let (mut acc0, mut acc1, mut acc2) = (zero, zero, zero);
+        let mut terms = |y: __m256d, cs: __m256d, sn: __m256d, u: __m256d, dk: __m256d| {
+            let inv = _mm256_div_pd(one, u);
+            let yk = _mm256_mul_pd(sign, y);
+            let t0 = _mm256_mul_pd(_mm256_mul_pd(yk, _mm256_add_pd(one, cs)), inv);
+            acc0 = _mm256_add_pd(acc0, t0);
+            if DERIV {
+                let ph1 = _mm256_mul_pd(p1, dk);
+                let ph2 = _mm256_mul_pd(p2, dk);
+                // c1 = −sn·ph1 ; c2 = −cs·ph1² − sn·ph2
+                let c1 = _mm256_sub_pd(zero, _mm256_mul_pd(sn, ph1));
+                let c2 = _mm256_sub_pd(zero, _mm256_add_pd(_mm256_mul_pd(_mm256_mul_pd(cs, ph1), ph1), _mm256_mul_pd(sn, ph2)));
+                let e1 = _mm256_mul_pd(_mm256_sub_pd(_mm256_mul_pd(yk, c1), t0), inv);
+                acc1 = _mm256_add_pd(acc1, e1);
+                let e2 = _mm256_mul_pd(_mm256_sub_pd(_mm256_mul_pd(yk, c2), _mm256_mul_pd(two, e1)), inv);
+                acc2 = _mm256_add_pd(acc2, e2);
+            }
+        };
+        let mut chunks = ys.chunks_exact(4);
+        for ch in &mut chunks {
+            terms(_mm256_setr_pd(ch[0], ch[1], ch[2], ch[3]), cs, sn, u, dk);
+            let nc = _mm256_sub_pd(_mm256_mul_pd(cs, rc), _mm256_mul_pd(sn, rs));
+            sn = _mm256_add_pd(_mm256_mul_pd(sn, rc), _mm256_mul_pd(cs, rs));
+            cs = nc;
+            u = _mm256_add_pd(u, four);
+            dk = _mm256_sub_pd(dk, four);
+        }
+        // The last few terms: lane j is at term `done + j` already; lanes past the end get
+        // y = 0, which adds nothing.
+        let rest = chunks.remainder();
+        if !rest.is_empty() {
+            let y = |j: usize| rest.get(j).copied().unwrap_or(0.0);
+            terms(_mm256_setr_pd(y(0), y(1), y(2), y(3)), cs, sn, u, dk);
+        }
+        let sum = |a: __m256d| {
+            let pair = _mm_add_pd(_mm256_castpd256_pd128(a), _mm256_extractf128_pd::<1>(a));
+            0.5 * (_mm_cvtsd_f64(pair) + _mm_cvtsd_f64(_mm_unpackhi_pd(pair, pair)))
+        };
+        (sum(acc0), sum(acc1), sum(acc2))
+    }
 }
 
 /// Praat's sinc interpolant (`NUM_interpolate_sinc`) at 1-based `x` on a symmetric array
@@ -912,10 +1046,54 @@ mod tests {
             assert!((d1 - (fp - fm) / (2.0 * h)).abs() < 1e-6, "x {x} d1 {d1} fd {}", (fp - fm) / (2.0 * h));
             assert!((d2 - (fp - 2.0 * v + fm) / (h * h)).abs() < 1e-3, "x {x} d2 {d2} fd {}", (fp - 2.0 * v + fm) / (h * h));
         }
-        // maximum of a cosine bump
-        let (xm, _) = improve_maximum(&y, 277, 70);
-        let (xb, _) = minimize_brent(|x| -interpolate_sinc(&y, x, 70), 276.0, 278.0, 1e-10);
-        assert!((xm - xb).abs() < 1e-5, "{xm} {xb}");
+        // maximum of a cosine bump: Newton stops within ~1e-4 samples of Brent's maximum
+        let (xm, vm) = improve_maximum(&y, 277, 70);
+        let (xb, fb) = minimize_brent(|x| -interpolate_sinc(&y, x, 70), 276.0, 278.0, 1e-10);
+        assert!((xm - xb).abs() < 5e-4, "{xm} {xb}");
+        assert!((vm + fb).abs() < 1e-7, "{vm} {}", -fb);
+    }
+
+    #[test]
+    fn small_angle_sin_cos_is_exact_to_rounding() {
+        for i in -200..=200 {
+            let x = i as f64 * 0.1 / 200.0 + 1e-7;
+            let ((s, c), (ls, lc)) = (small_sin_cos(x), x.sin_cos());
+            assert!((s - ls).abs() <= 2e-17 && (c - lc).abs() <= 2.3e-16, "{x}: {s} {ls} {c} {lc}");
+        }
+        assert_eq!(small_sin_cos(0.7), 0.7f64.sin_cos());
+    }
+
+    #[test]
+    fn both_side_sum_paths_agree() {
+        // The portable two-lane sums against the four-lane AVX2 ones (when this processor has
+        // them), at every depth from 1 to 70 (odd and even remainders).
+        let ys: Vec<f64> = (0..70).map(|i| ((i as f64) * 0.37).sin() + 0.2).collect();
+        for depth in 1..=70 {
+            for &f in &[0.01, 0.25, 0.5, 0.93] {
+                let portable = side_sums_lanes::<true>(&ys[..depth], f);
+                // Σ_k (−1)^k y_k (1 + cos(π(f+k)/(f+D))) / (2(f+k)), derivatives by differences.
+                let value = |f: f64| -> f64 {
+                    let w = f + depth as f64;
+                    let pi = std::f64::consts::PI;
+                    let term = |k: usize| if k % 2 == 0 { 1.0 } else { -1.0 } * ys[k] * (1.0 + (pi * (f + k as f64) / w).cos()) / (2.0 * (f + k as f64));
+                    (0..depth).map(term).sum()
+                };
+                let h = 1e-5;
+                let reference = (value(f), (value(f + h) - value(f - h)) / (2.0 * h), (value(f + h) - 2.0 * value(f) + value(f - h)) / (h * h));
+                assert!((portable.0 - reference.0).abs() < 1e-12, "depth {depth} f {f}");
+                assert!((portable.1 - reference.1).abs() < 1e-5 * (1.0 + reference.1.abs()), "depth {depth} f {f}");
+                assert!((portable.2 - reference.2).abs() < 1e-2 * (1.0 + reference.2.abs()), "depth {depth} f {f}");
+                assert_eq!(side_sums_lanes::<false>(&ys[..depth], f).0, portable.0);
+                #[cfg(target_arch = "x86_64")]
+                if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+                    // SAFETY: checked just above.
+                    let fast = unsafe { avx2::side_sums::<true>(&ys[..depth], f) };
+                    for (x, y) in [(fast.0, portable.0), (fast.1, portable.1), (fast.2, portable.2)] {
+                        assert!((x - y).abs() <= 1e-12 * (1.0 + y.abs()), "depth {depth} f {f}: {x} vs {y}");
+                    }
+                }
+            }
+        }
     }
 
     #[test]

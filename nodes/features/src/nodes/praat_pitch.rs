@@ -75,6 +75,11 @@ impl Node for PraatPitchNode {
             return Err(NodeError::input("praat_pitch takes mono audio"));
         }
         self.rate = block.sample_rate;
+        if self.samples.capacity() == 0 {
+            // Address space for ten minutes up front: the pages are only committed as the
+            // samples arrive, and a long input is not copied at every doubling.
+            self.samples.reserve(block.sample_rate as usize * 600);
+        }
         self.samples.extend_from_slice(&block.samples);
         Ok(())
     }
