@@ -81,7 +81,9 @@ impl Node for BvhSink {
         };
         let path = file.path().to_path_buf();
         let w = file.writer();
-        let header = format!("{skeleton}MOTION\nFrames: {}\nFrame Time: {:.6}\n", self.frames, 1.0 / fps);
+        // Nine decimals: tools derive the frame rate from this (Blender reads 30.000300 fps
+        // from six).
+        let header = format!("{skeleton}MOTION\nFrames: {}\nFrame Time: {:.9}\n", self.frames, 1.0 / fps);
         w.write_all(header.as_bytes()).and_then(|_| w.write_all(self.rows.as_bytes())).map_err(|e| NodeError::io(&path, e))?;
         file.commit()
     }
