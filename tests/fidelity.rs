@@ -71,12 +71,8 @@ fn run_graph(graph: &str, input: &Path, output: &Path) {
 fn known_gap(column: &str, rate: u32) -> Option<f64> {
     let c = column.split('_').next().unwrap_or(column);
     match (c, rate) {
-        // openSMILE's spectral slopes are not reproduced yet (r 0.77–0.98 on 16 kHz speech).
-        ("slope0-500", 16000) => Some(0.85),
-        ("slope500-1500", 16000) => Some(0.76),
         // 48 kHz files: openSMILE analyses them at 48 kHz, ggflow at 16 kHz (so that every input
-        // rate gives the same features); slopes and voice descriptors are reported, not held.
-        ("slope0-500" | "slope500-1500", _) => Some(0.0),
+        // rate gives the same features); the voice descriptors are reported, not held.
         (_, r) if r != 16000 && column.ends_with("nz") => Some(f64::NEG_INFINITY),
         _ => None,
     }

@@ -20,7 +20,7 @@ use crate::dsp::loudness::Loudness;
 use crate::dsp::mel::{FreqScale, TriangularFilterbank};
 use crate::dsp::mfcc::Mfcc;
 use crate::dsp::praat_pitch::{PraatPitch, PraatPitchConfig};
-use crate::dsp::spectral::{alpha_ratio, band_bins, band_slope, hammarberg_index, SpectralFlux};
+use crate::dsp::spectral::{alpha_ratio, band_bins, hammarberg_index, opensmile_band_slope, SpectralFlux};
 use crate::dsp::spectrum::{next_pow2, Spectrum};
 use crate::dsp::voice::{voice_lld, VOICE_COLUMNS};
 use crate::dsp::window::{window_f32, WindowKind};
@@ -181,15 +181,16 @@ impl SpectralFrontEnd {
         }
         // The dB spectrum only feeds the 0–1500 Hz slopes: no log above that.
         for (d, &p) in self.db[..self.db_bins].iter_mut().zip(&self.pow) {
-            *d = 10.0 * p.max(1e-20).log10();
+            // openSMILE's log spectrum: 10·log10 of the power, floored at (1e-7)² = -140 dB.
+            *d = if p <= 1e-14 { -140.0 } else { 10.0 * p.log10() };
         }
         let bh = self.bin_hz;
         let e = &mut out.egemaps;
         e[0] = self.loud.compute(&self.pow);
         e[1] = -alpha_ratio(&self.pow, bh, (ALPHA_LO, 1000.0), (1000.0, 5000.0));
         e[2] = hammarberg_index(&self.pow, bh, (0.0, 2000.0), (2000.0, 5000.0));
-        e[3] = band_slope(&self.db, bh, bh, 500.0);
-        e[4] = band_slope(&self.db, bh, 500.0, 1500.0);
+        e[3] = opensmile_band_slope(&self.db, bh, 0.0, 500.0);
+        e[4] = opensmile_band_slope(&self.db, bh, 500.0, 1500.0);
         e[5] = self.flux.compute(&self.mag).sqrt();
         self.mel26.apply(&self.pow, &mut self.bands26);
         let mut c4 = [0.0f32; 4];

@@ -72,6 +72,59 @@ pub fn band_slope(values: &[f32], bin_hz: f64, lo_hz: f64, hi_hz: f64) -> f32 {
     }
 }
 
+/// The spectral slope of a band as openSMILE's `cSpectral` computes it (`slopes[] = lo-hi`,
+/// no frequency axis, `oldSlopeScale = 0`): bins `floor(lo/Δf) ..= floor(hi/Δf)`, the edge bins
+/// weighted by how much of them lies in the band (a weight of 0 counts as 1), and the
+/// least-squares formula with `N = hi/Δf − lo/Δf` — one less than the number of bins summed.
+/// That last quirk makes the result depend on the spectrum's level as well as its shape (a
+/// constant `c` added to every bin changes it by `−c·Σf / (N·Σf² − (Σf)²)`), which is why
+/// eGeMAPS slopes are strongly positive in quiet frames of a dB spectrum.
+pub fn opensmile_band_slope(values: &[f32], bin_hz: f64, lo_hz: f64, hi_hz: f64) -> f32 {
+    if values.is_empty() || bin_hz <= 0.0 {
+        return 0.0;
+    }
+    let last = values.len() - 1;
+    let (idx_l, idx_r) = (lo_hz / bin_hz, hi_hz / bin_hz);
+    let mut w_l = idx_l.ceil() - idx_l;
+    let mut w_r = idx_r - idx_r.floor();
+    if w_l == 0.0 {
+        w_l = 1.0;
+    }
+    if w_r == 0.0 {
+        w_r = 1.0;
+    }
+    let (mut il, mut ir) = (idx_l.floor().max(0.0) as usize, idx_r.floor().max(0.0) as usize);
+    if il > last {
+        (il, ir, w_l, w_r) = (last, last, 0.0, 0.0);
+    }
+    if ir > last {
+        (ir, w_r) = (last, 1.0);
+    }
+    let n = idx_r - idx_l;
+    let y = |k: usize| values[k] as f64;
+    let (mut sf, mut s2f) = (il as f64 * w_l, (il as f64 * w_l).powi(2));
+    let (mut sum_a, mut sum_b) = (il as f64 * w_l * y(il), w_l * y(il));
+    for k in il + 1..ir {
+        let f = k as f64;
+        s2f += f * f;
+        sf += f;
+        sum_a += f * y(k);
+        sum_b += y(k);
+    }
+    let fr = ir as f64 * w_r;
+    s2f += fr * fr;
+    sf += fr;
+    sum_a += fr * y(ir);
+    sum_b += w_r * y(ir);
+    let (s2f, sf, sum_a) = (s2f * bin_hz * bin_hz, sf * bin_hz, sum_a * bin_hz);
+    let den = n * s2f - sf * sf;
+    if den == 0.0 {
+        0.0
+    } else {
+        ((n * sum_a - sf * sum_b) / den) as f32
+    }
+}
+
 /// Spectral flux between consecutive frames: `Σ_k (X_t[k]/‖X_t‖ − X_{t−1}[k]/‖X_{t−1}‖)²`
 /// with `‖·‖` the L2 norm over the bins used (or unnormalised when `normalise` is false).
 /// The first frame gives 0. Keeps the previous spectrum; no allocation per frame.
@@ -132,6 +185,36 @@ mod tests {
         let v: Vec<f32> = (0..100).map(|k| 3.0 - 0.01 * (k as f32 * 31.25)).collect();
         let s = band_slope(&v, 31.25, 0.0, 500.0);
         assert!((s + 0.01).abs() < 1e-5, "{s}");
+    }
+
+    #[test]
+    fn opensmile_slope_counts_one_bin_less() {
+        // 0–500 Hz at 31.25 Hz: 17 bins summed, N = 16 in the formula. A flat spectrum at level
+        // c then has slope −c·Σf / (16·Σf² − (Σf)²), not 0.
+        let f: Vec<f64> = (0..=16).map(|k| k as f64 * 31.25).collect();
+        let (sf, s2f) = (f.iter().sum::<f64>(), f.iter().map(|x| x * x).sum::<f64>());
+        for c in [-60.0f32, 0.0, 20.0] {
+            let flat = vec![c; 257];
+            let want = -(c as f64) * sf / (16.0 * s2f - sf * sf);
+            let got = opensmile_band_slope(&flat, 31.25, 0.0, 500.0) as f64;
+            assert!((got - want).abs() < 1e-9, "c {c}: {got} vs {want}");
+        }
+        // A line y = 3 − 0.01 f: the same bias plus a slope near −0.01·17/16.
+        let line: Vec<f32> = (0..257).map(|k| 3.0 - 0.01 * (k as f32 * 31.25)).collect();
+        let (sy, sfy) = (f.iter().map(|x| 3.0 - 0.01 * x).sum::<f64>(), f.iter().map(|x| x * (3.0 - 0.01 * x)).sum::<f64>());
+        let want = (16.0 * sfy - sf * sy) / (16.0 * s2f - sf * sf);
+        assert!((opensmile_band_slope(&line, 31.25, 0.0, 500.0) as f64 - want).abs() < 1e-7);
+        // A band edge inside a bin weights that bin: 50 Hz is 1.6 bins, so bin 1 counts 0.4
+        // (its frequency too), and N = 16 − 1.6.
+        let mut bump = vec![0.0f32; 257];
+        bump[1] = 10.0;
+        let b = 31.25;
+        let ks = (2..16).map(|k| k as f64);
+        let sf = (0.4 + ks.clone().sum::<f64>() + 16.0) * b;
+        let s2f = (0.16 + ks.map(|k| k * k).sum::<f64>() + 256.0) * b * b;
+        let (sum_a, sum_b, n) = (0.4 * 10.0 * b, 0.4 * 10.0, 14.4);
+        let want = (n * sum_a - sf * sum_b) / (n * s2f - sf * sf);
+        assert!((opensmile_band_slope(&bump, b, 50.0, 500.0) as f64 - want).abs() < 1e-9);
     }
 
     #[test]
