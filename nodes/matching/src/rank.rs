@@ -536,26 +536,29 @@ fn nearer_by_scanning(column: &Column, buckets: &Buckets, range: Range<usize>, b
         // The strictly nearer values are the positions `down..up` (around `start`). Above q
         // the distance grows with the value, below q it falls; on the survivor's own side the
         // boundary is where its run of equal distances ends, usually right next to it.
-        let nearer_above = |v: f32| v < q || distance(v) < d;
-        let nearer_below = |v: f32| !(v < q && distance(v) >= d);
+        // `up` = first position above q at distance ≥ d; `down` = first position below q
+        // nearer than d (both predicates hold on a prefix of the sorted column).
+        let before_up = |v: f32| v < q || distance(v) < d;
+        let before_down = |v: f32| v < q && distance(v) >= d;
         let (down, up) = if own >= start {
+            // Past a few equal distances by steps, past a long run by binary search.
             let mut p = own;
-            for _ in 0..8 {
-                if p > start && distance(sorted[p - 1]) == d {
-                    p -= 1;
-                }
+            let mut steps = 0;
+            while p > start && distance(sorted[p - 1]) == d && steps < 8 {
+                p -= 1;
+                steps += 1;
             }
-            let up = if p > start && distance(sorted[p - 1]) == d { column.partition_point(nearer_above) } else { p };
-            (column.partition_point(|v| !nearer_below(v)), up)
+            let up = if p > start && distance(sorted[p - 1]) == d { column.partition_point(before_up) } else { p };
+            (column.partition_point(before_down), up)
         } else {
             let mut p = own + 1;
-            for _ in 0..8 {
-                if p < start && distance(sorted[p]) == d {
-                    p += 1;
-                }
+            let mut steps = 0;
+            while p < start && distance(sorted[p]) == d && steps < 8 {
+                p += 1;
+                steps += 1;
             }
-            let down = if p < start && distance(sorted[p]) == d { column.partition_point(|v| !nearer_below(v)) } else { p };
-            (down, column.partition_point(nearer_above))
+            let down = if p < start && distance(sorted[p]) == d { column.partition_point(before_down) } else { p };
+            (down, column.partition_point(before_up))
         };
         // Of those, the ones in the survivor's bucket are the farthest on each side.
         let mut count = 0;
