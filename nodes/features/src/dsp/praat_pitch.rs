@@ -278,8 +278,8 @@ impl PraatPitch {
         let left = ((t - 0.5 * self.dx) / self.dx).floor() as isize;
         let right = left + 1;
         let np = self.nsamp_period as isize;
-        // Samples outside the signal are zeros: sum only the part inside (adding +0.0 leaves a
-        // sum unchanged), in the same order, without a bounds test per sample.
+        // Samples outside the signal are zeros: sum only the part inside, without a bounds
+        // test per sample.
         let (m_lo, m_hi) = ((right - np).clamp(0, len), (left + np + 1).clamp(0, len));
         let mut mean = if m_lo < m_hi { sum_f32(&samples[m_lo as usize..m_hi as usize]) } else { 0.0 };
         mean /= 2.0 * np as f64;
@@ -391,7 +391,6 @@ impl PraatPitch {
 
     /// Analyses a whole signal (Praat-identical frame layout, global peak and path finder).
     pub fn compute(&mut self, samples: &[f32]) -> PitchTrack {
-
         let (n, t1) = self.frame_layout(samples.len());
         let times: Vec<f64> = (0..n).map(|i| t1 + i as f64 * self.cfg.time_step).collect();
         let gp = Self::global_peak(samples);
