@@ -531,8 +531,9 @@ fn nearer_by_scanning(column: &Column, buckets: &Buckets, range: Range<usize>, b
             nearer.push(0);
             continue;
         }
-        let own = column.by_duration[range.start + s as usize].0 as usize;
-        let d = distance(sorted[own]);
+        // Its sorted position and value (read in duration order: that stretch is in cache).
+        let (own, value) = column.by_duration[range.start + s as usize];
+        let (own, d) = (own as usize, distance(value));
         // The strictly nearer values are the positions `down..up` (around `start`). Above q
         // the distance grows with the value, below q it falls; on the survivor's own side the
         // boundary is where its run of equal distances ends, usually right next to it.
