@@ -1,5 +1,6 @@
-//! Matcher benchmark: the rank matcher (bounds, then exact ranks; and the walk outward) against the straightforward
-//! sort-per-slot version, side by side on one synthetic 100,000-stroke database.
+//! Matcher benchmark: the rank matcher (bounds, then exact ranks; and the walk outward)
+//! against the straightforward sort-per-slot version, side by side on one synthetic
+//! 100,000-stroke database.
 //!
 //! Run: `cargo run --release -p ggflow-matching --example bench_matcher [STROKES] [SLOTS] [SHAPE]`
 //! (or `bash benches/matcher.sh`). Durations follow a log-normal around 0.6 s like real
