@@ -502,10 +502,10 @@ pub(crate) fn interpolate_sinc(y: &[f64], x: f64, max_depth: usize) -> f64 {
 ///
 /// Praat maximises the sinc interpolant by Brent's method on `[ixmid-1, ixmid+1]` (tolerance
 /// ≈ 1.5e-8·x). Here Newton's method on the same interpolant (analytic first and second
-/// derivatives, one pass each) stops once a step is below 0.03 samples, which leaves it within
-/// ~1e-4 samples of the maximum (a relative lag error below 1e-6, i.e. under 0.001 Hz at
-/// speech pitches): 1.5 passes per candidate on average. Brent is the fallback when Newton
-/// misbehaves.
+/// derivatives, one pass each), started from the maximum of the quartic through five samples,
+/// stops once a step is below 0.02 samples, which leaves it within ~1e-4 samples of the
+/// maximum (a relative lag error below 1e-6, i.e. under 0.001 Hz at speech pitches): mostly
+/// one pass per candidate. Brent is the fallback when Newton misbehaves.
 fn improve_maximum(y: &[f64], ixmid: usize, depth: usize) -> (f64, f64) {
     let n = y.len();
     if ixmid <= 1 {
@@ -519,7 +519,24 @@ fn improve_maximum(y: &[f64], ixmid: usize, depth: usize) -> (f64, f64) {
     // Parabolic start.
     let (ym, y0, yp) = (y[ixmid - 2], y[ixmid - 1], y[ixmid]);
     let d2 = 2.0 * y0 - ym - yp;
-    let mut x = ixmid as f64 + if d2 > 0.0 { (0.5 * (yp - ym) / d2).clamp(-0.5, 0.5) } else { 0.0 };
+    let mut off = if d2 > 0.0 { (0.5 * (yp - ym) / d2).clamp(-0.5, 0.5) } else { 0.0 };
+    // Refined on the quartic through five samples where they exist (closer to the sinc
+    // interpolant's maximum, so that Newton's first step is usually its last).
+    if d2 > 0.0 && ixmid >= 3 && ixmid + 1 < n {
+        let (ymm, ypp) = (y[ixmid - 3], y[ixmid + 1]);
+        let a1 = (8.0 * (yp - ym) - (ypp - ymm)) / 12.0;
+        let a2 = (16.0 * (yp + ym) - 30.0 * y0 - (ypp + ymm)) / 24.0;
+        let a3 = ((ypp - ymm) - 2.0 * (yp - ym)) / 12.0;
+        let a4 = ((ypp + ymm) - 4.0 * (yp + ym) + 6.0 * y0) / 24.0;
+        for _ in 0..2 {
+            let g = a1 + off * (2.0 * a2 + off * (3.0 * a3 + off * 4.0 * a4));
+            let h = 2.0 * a2 + off * (6.0 * a3 + off * 12.0 * a4);
+            if h < 0.0 {
+                off = (off - g / h).clamp(-0.5, 0.5);
+            }
+        }
+    }
+    let mut x = ixmid as f64 + off;
     for _ in 0..10 {
         let Some((v, d1, dd)) = sinc_sym(y, x, depth, true) else { break };
         if !(dd < 0.0) {
@@ -530,7 +547,7 @@ fn improve_maximum(y: &[f64], ixmid: usize, depth: usize) -> (f64, f64) {
         if !(xn > lo && xn < hi) {
             break;
         }
-        if step.abs() < 3e-2 {
+        if step.abs() < 2e-2 {
             // Quadratic convergence: after a step this small xn is within ~1e-4 samples of
             // the maximum; Taylor for the value.
             return (xn, v + 0.5 * d1 * step);
