@@ -257,6 +257,7 @@ impl RankIndex {
         }
         let buckets = (m / 8).max(self.len / 64).clamp(16, 4096);
         let stride = buckets + 2;
+        let last = (buckets - 1) as f32;
         scratch.active.clear();
         for (c, (&q, &w)) in query.iter().zip(weights).enumerate() {
             if !q.is_finite() || w == 0.0 {
@@ -287,7 +288,6 @@ impl RankIndex {
             // missing values count at `buckets + 1`, outside the sum.
             // Branch-free: a missing value (NaN) lands in the last bucket here (NaN.min is the
             // other operand) and is moved out below.
-            let last = (buckets - 1) as f32;
             for (id, &v) in bucket.iter_mut().zip(&column.values[range.clone()]) {
                 *id = bucket_of(v, q, scale, last);
             }
@@ -352,7 +352,6 @@ impl RankIndex {
         }
         scratch.exact.clear();
         scratch.exact.resize(scratch.survivors.len(), 0.0);
-        let last = (buckets - 1) as f32;
         for (a, &(c, q, w, scale)) in scratch.active.iter().enumerate() {
             let column = &self.columns[c];
             let bucket = &scratch.bucket[a * m..(a + 1) * m];
