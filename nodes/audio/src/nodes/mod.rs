@@ -2,10 +2,12 @@
 
 mod blocks;
 pub mod pcm_source;
+pub mod resample;
 pub mod wav_source;
 
 /// Registers this family's node kinds.
 pub fn register(registry: &mut ggflow_core::Registry) {
     registry.add::<wav_source::WavSource>("audio");
     registry.add::<pcm_source::PcmSource>("audio");
+    registry.add::<resample::Resample>("audio");
 }
