@@ -59,23 +59,16 @@ fn pearson(x: &[f64], y: &[f64]) -> f64 {
     sxy / (sx * sy)
 }
 
-fn run_graph(graph: &str, input: &Path, output: &Path) {
+/// Runs a graph on `input`; `rate` sets the graph's analysis-rate argument where given.
+fn run_graph(graph: &str, input: &Path, output: &Path, rate: Option<u32>) {
     let graph = GraphFile::load(&root().join(graph)).unwrap();
-    let given = [("input".to_string(), input.display().to_string()), ("output".to_string(), output.display().to_string())].into();
+    let mut given: BTreeMap<String, String> =
+        [("input".to_string(), input.display().to_string()), ("output".to_string(), output.display().to_string())].into();
+    if let Some(rate) = rate {
+        given.insert("rate".into(), rate.to_string());
+    }
     let resolved = resolve(&graph, &ggflow::registry(), &ArgValues { given, allow_missing: false }).unwrap();
     ggflow_executors::inline::run_inline(&resolved, None).unwrap_or_else(|e| panic!("{}: {e}", input.display()));
-}
-
-/// Known gaps: columns below the target, with the floor this test holds them to so they
-/// cannot get worse (docs/fidelity.md explains each).
-fn known_gap(column: &str, rate: u32) -> Option<f64> {
-    let c = column.split('_').next().unwrap_or(column);
-    match (c, rate) {
-        // 48 kHz files: openSMILE analyses them at 48 kHz, ggflow at 16 kHz (so that every input
-        // rate gives the same features); the voice descriptors are reported, not held.
-        (_, r) if r != 16000 && column.ends_with("nz") => Some(f64::NEG_INFINITY),
-        _ => None,
-    }
 }
 
 /// The floors per column (Pearson r against openSMILE).
@@ -119,9 +112,13 @@ fn egemaps_and_praat_f0_match_the_reference_tools_on_every_wav() {
         let rate = hound::WavReader::open(&wav).map(|r| r.spec().sample_rate).unwrap_or_else(|_| {
             ggflow_audio::WavReader::open(&wav).map(|r| r.info().sample_rate).unwrap_or(0)
         });
+        // openSMILE analyses each file at its own rate and its voice descriptors depend on it
+        // (formant band limit, pitch-scale resolution): files not at 16 kHz are compared with
+        // ggflow's voice analysis at the file's rate (`rate` 0), the spectral part stays at 16 kHz.
+        let analysis_rate = if rate == 16000 { None } else { Some(0) };
         for (graph, set) in [("graphs/features.ron", "egemaps"), ("graphs/gemaps.ron", "gemaps")] {
             let ours_path = dir.path().join(format!("{stem}.{set}.csv"));
-            run_graph(graph, &wav, &ours_path);
+            run_graph(graph, &wav, &ours_path, analysis_rate);
             let ours = read_csv(&ours_path);
             let reference = read_csv(&expected.join(format!("{stem}.{set}.csv")));
             let pairs = align(&ours.times, &reference.times);
@@ -144,7 +141,7 @@ fn egemaps_and_praat_f0_match_the_reference_tools_on_every_wav() {
                 if set == "egemaps" {
                     table.entry(column.clone()).or_default().insert(stem.clone(), r);
                 }
-                let required = known_gap(column, rate).unwrap_or(floor(column));
+                let required = floor(column);
                 if !(r >= required) {
                     failures.push(format!("{stem} {set} {column}: r = {r:.4} < {required}"));
                 }
@@ -152,7 +149,7 @@ fn egemaps_and_praat_f0_match_the_reference_tools_on_every_wav() {
         }
         // F0 against Praat: voicing agreement and gross pitch errors.
         let f0_path = dir.path().join(format!("{stem}.f0.csv"));
-        run_graph("graphs/f0.ron", &wav, &f0_path);
+        run_graph("graphs/f0.ron", &wav, &f0_path, None);
         let ours = read_csv(&f0_path);
         let praat = read_csv(&expected.join(format!("{stem}.praat_f0.csv")));
         let pairs = align(&ours.times, &praat.times);
@@ -200,8 +197,8 @@ fn a_44k_stereo_copy_gives_the_same_features_as_16k_mono() {
     }
     w.finalize().unwrap();
     let (a, b) = (dir.path().join("mono.csv"), dir.path().join("stereo.csv"));
-    run_graph("graphs/features.ron", &mono, &a);
-    run_graph("graphs/features.ron", &stereo, &b);
+    run_graph("graphs/features.ron", &mono, &a, None);
+    run_graph("graphs/features.ron", &stereo, &b, None);
     let (ta, tb) = (read_csv(&a), read_csv(&b));
     let pairs = align(&ta.times, &tb.times);
     assert!(pairs.len() + 2 >= ta.times.len());

@@ -45,16 +45,28 @@ pub struct FeaturesArgs {
     /// The CSV to write (`frameTime` = frame start in seconds, then the columns).
     #[arg(short, long)]
     output: PathBuf,
+    /// Analysis rate in Hz: the input is resampled to it. `0` analyses the file at its own rate,
+    /// as openSMILE does (its formants, harmonics and pitch then depend on the file's rate; at
+    /// 16 kHz every input rate gives the same features). egemaps and gemaps only.
+    #[arg(long, default_value_t = 16000)]
+    rate: u32,
 }
 
 pub fn features(args: FeaturesArgs) -> ExitCode {
+    if args.rate != 16000 && !matches!(args.set, FeatureSet::Egemaps | FeatureSet::Gemaps) {
+        eprintln!("error: --rate applies to --set egemaps and gemaps only");
+        return ExitCode::FAILURE;
+    }
     let (name, text) = args.set.graph();
     let result = GraphFile::parse(name, text).and_then(|graph| {
-        let given: BTreeMap<String, String> = [
+        let mut given: BTreeMap<String, String> = [
             ("input".to_string(), args.input.display().to_string()),
             ("output".to_string(), args.output.display().to_string()),
         ]
         .into();
+        if graph.args.iter().any(|a| a.name == "rate") {
+            given.insert("rate".into(), args.rate.to_string());
+        }
         resolve(&graph, &ggflow::registry(), &ArgValues { given, allow_missing: false })
     });
     let graph = match result {

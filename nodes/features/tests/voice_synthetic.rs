@@ -1,13 +1,14 @@
 //! Synthetic-signal checks of the voice LLDs (no data needed).
 use ggflow_features::dsp::formants::{FormantLpc, FormantMode};
-use ggflow_features::dsp::voice::voice_lld;
+use ggflow_features::dsp::shs_pitch::VoiceGeometry;
+use ggflow_features::dsp::voice::{voice_lld, voice_lld_at};
 
 const FS: f32 = 16000.0;
 
-/// Second-order resonator (digital formant filter) with unit DC gain.
-fn resonate(x: &[f32], f: f32, bw: f32) -> Vec<f32> {
-    let r = (-std::f32::consts::PI * bw / FS).exp();
-    let th = 2.0 * std::f32::consts::PI * f / FS;
+/// Second-order resonator (digital formant filter) with unit DC gain, at `fs` Hz.
+fn resonate(x: &[f32], f: f32, bw: f32, fs: f32) -> Vec<f32> {
+    let r = (-std::f32::consts::PI * bw / fs).exp();
+    let th = 2.0 * std::f32::consts::PI * f / fs;
     let a1 = -2.0 * r * th.cos();
     let a2 = r * r;
     let g = 1.0 + a1 + a2;
@@ -22,8 +23,12 @@ fn resonate(x: &[f32], f: f32, bw: f32) -> Vec<f32> {
 
 /// Glottal-like pulse train (impulses through a double real pole at 0.95) through F1..F3.
 fn vowel(f0: f32, formants: &[(f32, f32)], secs: f32) -> Vec<f32> {
-    let n = (secs * FS) as usize;
-    let period = FS / f0;
+    vowel_at(f0, formants, secs, FS)
+}
+
+fn vowel_at(f0: f32, formants: &[(f32, f32)], secs: f32, fs: f32) -> Vec<f32> {
+    let n = (secs * fs) as usize;
+    let period = fs / f0;
     let mut x = vec![0.0f32; n];
     let mut t = 0.0f32;
     while (t as usize) < n {
@@ -39,7 +44,7 @@ fn vowel(f0: f32, formants: &[(f32, f32)], secs: f32) -> Vec<f32> {
         }
     }
     for &(f, b) in formants {
-        x = resonate(&x, f, b);
+        x = resonate(&x, f, b, fs);
     }
     let m = x.iter().fold(0.0f32, |a, &v| a.max(v.abs())).max(1e-9);
     x.iter().map(|v| 0.3 * v / m).collect()
@@ -52,6 +57,37 @@ fn median(mut v: Vec<f32>) -> f32 {
     } else {
         v[v.len() / 2]
     }
+}
+
+#[test]
+fn geometry_follows_the_rate_as_opensmile_frames_it() {
+    let g = VoiceGeometry::new(48000.0).unwrap();
+    assert_eq!((g.step, g.frame60, g.fft60, g.frame20, g.fft20), (480, 2880, 4096, 960, 1024));
+    assert_eq!(VoiceGeometry::new(16000.0), Some(VoiceGeometry::default_16k()));
+    assert!(VoiceGeometry::new(4000.0).is_none());
+}
+
+/// Analysed at the input's own rate (openSMILE's behaviour), F0 stays within 1 %, the frames
+/// keep a 10 ms step and the formant search still finds F1.
+#[test]
+fn native_rate_analysis_tracks_f0_at_44k_and_48k() {
+    for fs in [44100.0f32, 48000.0] {
+        for &f0 in &[110.0f32, 220.0] {
+            let x = vowel_at(f0, &[(700.0, 80.0), (1220.0, 90.0), (2600.0, 120.0)], 1.0, fs);
+            let v = voice_lld_at(&x, fs as f64).unwrap();
+            let g = VoiceGeometry::new(fs as f64).unwrap();
+            assert_eq!(v.len(), (x.len() - g.frame60) / g.step + 2, "{fs} Hz: frames as openSMILE counts them");
+            assert!((v.frame_time[10] - 0.1).abs() < 1e-9);
+            let voiced: Vec<f32> = v.f0_hz.iter().copied().filter(|&f| f > 0.0).collect();
+            assert!(voiced.len() as f32 > 0.8 * v.len() as f32, "{fs} Hz, f0 {f0}: {} of {} voiced", voiced.len(), v.len());
+            let m = median(voiced);
+            assert!((m - f0).abs() / f0 < 0.01, "{fs} Hz, f0 {f0}: median estimate {m}");
+            let jit = median(v.jitter_local.iter().copied().filter(|&j| j != 0.0).collect());
+            assert!(jit < 0.02, "{fs} Hz: jitter {jit}");
+            assert!(v.f1_frequency.iter().all(|f| f.is_finite() && *f >= 0.0));
+        }
+    }
+    assert!(voice_lld_at(&[0.0; 100], 1000.0).is_none());
 }
 
 #[test]

@@ -18,13 +18,13 @@
 
 #![allow(clippy::needless_range_loop)]
 
+use crate::dsp::shs_pitch::VoiceGeometry;
 use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
 use rustfft::num_complex::Complex;
 use std::sync::Arc;
 
 /// 20 ms frame at 16 kHz.
 pub const FRAME20: usize = 320;
-const FFT20: usize = 512;
 /// LPC order.
 pub const LPC_ORDER: usize = 11;
 /// Number of formants reported by the LPC stage (openSMILE `nFormants = 5`).
@@ -304,6 +304,9 @@ pub struct FormantLpc {
     rout: Vec<f32>,
     scratch_f: Vec<Complex<f32>>,
     scratch_i: Vec<Complex<f32>>,
+    /// The inverse DFT as openSMILE's `smileDsp_irdft` evaluates it, for rates where its time
+    /// base is not a whole number of points (e.g. 234.67 at 48 kHz) and no FFT fits.
+    direct: Option<DirectIrdft>,
     n_out: usize,
     n_bins: usize,
     fs: f64,
@@ -333,26 +336,72 @@ impl Default for FormantLpc {
     }
 }
 
+/// `out[i] = X[0] + Σ_{k=1}^{K-1} (Re X[k]·cos 2πki/nd + Im' X[k]·sin 2πki/nd)` with Ooura's sign
+/// convention (`Im' = −Im` of a forward FFT), in single precision and openSMILE's order.
+struct DirectIrdft {
+    /// Row `i`: cos and sin of `2πki/nd` for k = 1..K, interleaved.
+    table: Vec<f32>,
+    bins: usize,
+}
+
+impl DirectIrdft {
+    fn new(n_out: usize, bins: usize, nd: f64) -> Self {
+        let mut table = Vec::with_capacity(n_out * 2 * bins.saturating_sub(1));
+        for i in 0..n_out {
+            for k in 1..bins {
+                let a = 2.0 * std::f64::consts::PI * (k * i) as f64 / nd;
+                table.push(a.cos() as f32);
+                table.push(a.sin() as f32);
+            }
+        }
+        DirectIrdft { table, bins }
+    }
+
+    fn eval(&self, spec: &[Complex<f32>], out: &mut [f32]) {
+        let row = 2 * self.bins.saturating_sub(1);
+        for (o, cs) in out.iter_mut().zip(self.table.chunks_exact(row.max(1))) {
+            let mut acc = spec[0].re;
+            for (c, x) in cs.chunks_exact(2).zip(&spec[1..self.bins]) {
+                acc += x.re * c[0];
+                acc += -x.im * c[1];
+            }
+            *o = acc;
+        }
+    }
+}
+
 impl FormantLpc {
     pub fn new() -> Self {
         Self::with_mode(FormantMode::OpenSmile)
     }
 
     pub fn with_mode(mode: FormantMode) -> Self {
+        Self::with_geometry(&VoiceGeometry::default_16k(), mode)
+    }
+
+    /// The estimator for the 20 ms frames of `g`.
+    pub fn with_geometry(g: &VoiceGeometry, mode: FormantMode) -> Self {
         let mut planner = RealFftPlanner::<f32>::new();
-        let fwd = planner.plan_fft_forward(FFT20);
-        // openSMILE: Nin = 512 (complex field), resample ratio 11000/16000 applied to the
-        // unpadded 20 ms length: 220 output samples, time base of 352 points.
-        let nd = (FFT20 as f64 * TARGET_FS / 16000.0).round() as usize; // 352
-        let fl = FRAME20;
-        let n_out = (fl as f64 * TARGET_FS / 16000.0).round() as usize; // 220
-        let inv = planner.plan_fft_inverse(nd);
+        let fwd = planner.plan_fft_forward(g.fft20);
+        // openSMILE's cSpecResample rounds the output to whole samples of the unpadded 20 ms
+        // frame (220 at 11 kHz) and adjusts the ratio to match: the time base of its inverse
+        // DFT is then fft20 · 220 / frame20 points (352 at 16 kHz, 234.67 at 48 kHz) and the
+        // effective rate 11 kHz · (rounding).
+        let fl = g.frame20;
+        let n_out = (fl as f64 * TARGET_FS / g.fs).round().max(1.0) as usize; // 220
+        let nd_exact = g.fft20 as f64 * n_out as f64 / fl as f64;
+        let nd = nd_exact.round() as usize;
+        let whole = (nd_exact - nd as f64).abs() < 1e-9;
+        let inv = planner.plan_fft_inverse(nd.max(2));
         let tin = fwd.make_input_vec();
         let spec = fwd.make_output_vec();
         let rspec = inv.make_input_vec();
         let rout = inv.make_output_vec();
         let scratch_f = fwd.make_scratch_vec();
         let scratch_i = inv.make_scratch_vec();
+        // smileDsp_irdft with anti-aliasing sums bins below min(fft20, n_out)/2 (even-rounded)
+        let n_bins = if mode == FormantMode::OpenSmile { g.fft20.min(n_out) / 2 } else { (nd_exact / 2.0) as usize };
+        let n_bins = n_bins.min(g.fft20 / 2 + 1);
         FormantLpc {
             window: hamming_window(fl),
             fwd,
@@ -363,9 +412,10 @@ impl FormantLpc {
             rout,
             scratch_f,
             scratch_i,
+            direct: (!whole).then(|| DirectIrdft::new(n_out, n_bins, nd_exact)),
             n_out,
-            n_bins: if mode == FormantMode::OpenSmile { n_out / 2 } else { nd / 2 },
-            fs: 16000.0 * nd as f64 / FFT20 as f64,
+            n_bins,
+            fs: g.fs * nd_exact / g.fft20 as f64,
             roots: vec![Complex::new(0.0, 0.0); LPC_ORDER],
             warm: false,
             lpc: [0.0; LPC_ORDER],
@@ -373,7 +423,7 @@ impl FormantLpc {
         }
     }
 
-    /// Processes one 20 ms frame (up to 320 samples at 16 kHz; missing samples are zeros).
+    /// Processes one 20 ms frame (320 samples at 16 kHz; missing samples are zeros).
     pub fn process(&mut self, frame: &[f32]) -> Formants {
         let mut out = Formants::default();
         // openSMILE's cTransformFFT pads symmetrically by default (zeroPadSymmetric = 1): the
@@ -381,7 +431,7 @@ impl FormantLpc {
         // evaluates only the first 220 samples (20 ms) of that buffer at 11 kHz, i.e. 6 ms of
         // zeros followed by the first 14 ms of the frame.
         let wl = self.window.len();
-        let pad = if self.mode == FormantMode::OpenSmile { (FFT20 - wl) / 2 } else { 0 };
+        let pad = if self.mode == FormantMode::OpenSmile { (self.tin.len() - wl) / 2 } else { 0 };
         for v in self.tin.iter_mut() {
             *v = 0.0;
         }
@@ -394,12 +444,16 @@ impl FormantLpc {
         // openSMILE's smileDsp_irdft with anti-aliasing uses bins 1..kMax/2-1 where
         // kMax = min(512, 220) = 220, i.e. up to 109 · 31.25 Hz ≈ 3.4 kHz, and the DC bin
         // with weight 1 (a real inverse FFT counts the other bins twice, so DC is doubled here).
-        for (k, v) in self.rspec.iter_mut().enumerate() {
-            *v = if k > 0 && k < self.n_bins && k < self.spec.len() { self.spec[k] } else { Complex::new(0.0, 0.0) };
-        }
-        self.rspec[0] = Complex::new(self.spec[0].re * 2.0, 0.0);
-        if self.inv.process_with_scratch(&mut self.rspec, &mut self.rout, &mut self.scratch_i).is_err() {
-            return out;
+        if let Some(direct) = &self.direct {
+            direct.eval(&self.spec, &mut self.rout[..self.n_out]);
+        } else {
+            for (k, v) in self.rspec.iter_mut().enumerate() {
+                *v = if k > 0 && k < self.n_bins && k < self.spec.len() { self.spec[k] } else { Complex::new(0.0, 0.0) };
+            }
+            self.rspec[0] = Complex::new(self.spec[0].re * 2.0, 0.0);
+            if self.inv.process_with_scratch(&mut self.rspec, &mut self.rout, &mut self.scratch_i).is_err() {
+                return out;
+            }
         }
         if self.mode == FormantMode::Physical {
             for i in (1..self.n_out).rev() {

@@ -22,7 +22,7 @@ use crate::dsp::mfcc::Mfcc;
 use crate::dsp::praat_pitch::{PraatPitch, PraatPitchConfig};
 use crate::dsp::spectral::{alpha_ratio, band_bins, hammarberg_index, opensmile_band_slope, SpectralFlux};
 use crate::dsp::spectrum::{next_pow2, Spectrum};
-use crate::dsp::voice::{voice_lld, VOICE_COLUMNS};
+use crate::dsp::voice::{voice_lld_at, VOICE_COLUMNS};
 use crate::dsp::window::{window_f32, WindowKind};
 use std::io::Write;
 
@@ -56,8 +56,8 @@ pub enum FeatureError {
     SampleRate(f64),
     #[error("unknown feature set {0:?} (known: mfcc, mel, f0, spectral, egemaps, gemaps)")]
     UnknownSet(String),
-    #[error("the voice LLDs (egemaps, gemaps sets) need 16 kHz input, got {0} Hz: resample first")]
-    VoiceNeeds16k(f64),
+    #[error("the voice LLDs (egemaps, gemaps sets) need a sample rate of 8-192 kHz, got {0} Hz")]
+    VoiceRate(f64),
     #[error("pitch: {0}")]
     Pitch(String),
 }
@@ -231,9 +231,9 @@ pub enum FeatureSet {
     /// The eGeMAPS spectral LLDs ([`EGEMAPS_SPECTRAL_COLUMNS`]).
     Spectral,
     /// All 25 eGeMAPSv02 LLDs in openSMILE's column order: the spectral ones plus the voice
-    /// ones of [`crate::dsp::voice::voice_lld`] (16 kHz input only).
+    /// ones of [`crate::dsp::voice::voice_lld`] (at the input rate, as openSMILE).
     Egemaps,
-    /// The 18 GeMAPSv01b LLDs in openSMILE's column order (16 kHz input only).
+    /// The 18 GeMAPSv01b LLDs in openSMILE's column order.
     Gemaps,
 }
 
@@ -361,10 +361,7 @@ pub fn compute_features(samples: &[f32], sample_rate: f64, sets: &[FeatureSet]) 
         None
     };
     let voice = if full.is_some() {
-        if (sample_rate - 16000.0).abs() > 1e-6 {
-            return Err(FeatureError::VoiceNeeds16k(sample_rate));
-        }
-        Some(voice_lld(samples))
+        Some(voice_lld_at(samples, sample_rate).ok_or(FeatureError::VoiceRate(sample_rate))?)
     } else {
         None
     };
@@ -479,7 +476,9 @@ mod tests {
         let g = compute_features(&x, 16000.0, &[FeatureSet::Gemaps]).unwrap();
         assert_eq!(g.columns, GEMAPS_COLUMNS.iter().map(|s| s.to_string()).collect::<Vec<_>>());
         assert!(g.values.iter().all(|v| v.is_finite()));
-        assert!(compute_features(&x, 48000.0, &[FeatureSet::Gemaps]).is_err());
+        assert!(compute_features(&x, 4000.0, &[FeatureSet::Gemaps]).is_err());
+        let native = compute_features(&vec![0.1f32; 48000], 48000.0, &[FeatureSet::Gemaps]).unwrap();
+        assert_eq!(native.columns.len(), g.columns.len());
     }
 
     #[test]

@@ -10,7 +10,7 @@
 
 #![allow(clippy::needless_range_loop)]
 
-use crate::dsp::shs_pitch::{quad_from_3pts, FFT60, FS, NBINS60};
+use crate::dsp::shs_pitch::{quad_from_3pts, VoiceGeometry};
 use realfft::{ComplexToReal, RealFftPlanner};
 use rustfft::num_complex::Complex;
 use std::sync::Arc;
@@ -76,19 +76,25 @@ fn is_peak(x: &[f32], n: isize) -> bool {
 
 impl Harmonics {
     pub fn new() -> Self {
+        Self::with_geometry(&VoiceGeometry::default_16k())
+    }
+
+    /// The analyser for the 60 ms spectrum of `g`.
+    pub fn with_geometry(g: &VoiceGeometry) -> Self {
         let mut planner = RealFftPlanner::<f32>::new();
-        let inv = planner.plan_fft_inverse(FFT60);
+        let inv = planner.plan_fft_inverse(g.fft60);
         let pspec = inv.make_input_vec();
         let acf_t = inv.make_output_vec();
         let scratch = inv.make_scratch_vec();
-        let df = FS / FFT60 as f64;
+        let df = g.fs / g.fft60 as f64;
+        let nbins = g.nbins60();
         Harmonics {
             inv,
             pspec,
             acf_t,
             scratch,
-            acf: vec![0.0; NBINS60],
-            frq: (0..NBINS60).map(|k| k as f64 * df).collect(),
+            acf: vec![0.0; nbins],
+            frq: (0..nbins).map(|k| k as f64 * df).collect(),
             harm: vec![Harm::default(); N_HARM],
         }
     }
@@ -283,7 +289,7 @@ impl Harmonics {
         best
     }
 
-    /// All harmonic features of one frame. `mag`: 513-bin magnitude spectrum of the 60 ms
+    /// All harmonic features of one frame. `mag`: magnitude spectrum of the 60 ms
     /// Gaussian frame; `f0`: final F0 in Hz (0 = unvoiced); `formant_freq`: F1..F5 in Hz.
     pub fn process(&mut self, mag: &[f32], f0: f32, formant_freq: &[f32]) -> HarmonicFeatures {
         let mut out = HarmonicFeatures { hnr_db: self.hnr_db(mag, f0), ..Default::default() };

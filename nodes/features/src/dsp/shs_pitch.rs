@@ -18,16 +18,72 @@ use realfft::{RealFftPlanner, RealToComplex};
 use rustfft::num_complex::Complex;
 use std::sync::Arc;
 
-/// Sample rate the voice features are defined for.
+/// The default analysis rate (the rate every input is resampled to unless asked otherwise).
 pub const FS: f64 = 16000.0;
 /// 60 ms analysis frame at 16 kHz.
 pub const FRAME60: usize = 960;
-/// FFT size for the 60 ms frame (zero padded).
+/// FFT size for the 60 ms frame at 16 kHz (zero padded).
 pub const FFT60: usize = 1024;
-/// Number of magnitude bins of the 60 ms spectrum.
+/// Number of magnitude bins of the 60 ms spectrum at 16 kHz.
 pub const NBINS60: usize = FFT60 / 2 + 1;
 /// Frame step (10 ms at 16 kHz).
 pub const STEP: usize = 160;
+
+/// Frame sizes of the voice analysis at one sample rate, as openSMILE derives them from its
+/// eGeMAPS configuration (which is written in seconds): a 60 ms frame for pitch and harmonics,
+/// a 20 ms frame for the formants, a 10 ms step, each FFT zero padded to the next power of two.
+/// openSMILE analyses a file at the file's own rate, so its voice descriptors depend on the rate
+/// (the octave-scale resolution of the pitch search and the formant band limit change with it);
+/// a geometry other than 16 kHz reproduces that.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct VoiceGeometry {
+    /// Sample rate in Hz.
+    pub fs: f64,
+    /// Samples per 10 ms step.
+    pub step: usize,
+    /// Samples in the 60 ms frame.
+    pub frame60: usize,
+    /// FFT size of the 60 ms frame.
+    pub fft60: usize,
+    /// Samples in the 20 ms formant frame.
+    pub frame20: usize,
+    /// FFT size of the 20 ms frame.
+    pub fft20: usize,
+}
+
+impl VoiceGeometry {
+    /// Lowest rate the voice analysis accepts (the pitch search needs harmonics up to ~4 kHz).
+    pub const MIN_RATE: f64 = 8000.0;
+    /// Highest rate accepted.
+    pub const MAX_RATE: f64 = 192_000.0;
+
+    /// The geometry at `fs` Hz, or `None` outside [`Self::MIN_RATE`]..=[`Self::MAX_RATE`].
+    pub fn new(fs: f64) -> Option<Self> {
+        if !(Self::MIN_RATE..=Self::MAX_RATE).contains(&fs) {
+            return None;
+        }
+        let samples = |seconds: f64| (seconds * fs).round() as usize;
+        let (frame60, frame20) = (samples(0.060), samples(0.020));
+        Some(VoiceGeometry {
+            fs,
+            step: samples(0.010),
+            frame60,
+            fft60: frame60.next_power_of_two(),
+            frame20,
+            fft20: frame20.next_power_of_two(),
+        })
+    }
+
+    /// The 16 kHz geometry (960/1024-point pitch frames, 320/512-point formant frames).
+    pub fn default_16k() -> Self {
+        VoiceGeometry { fs: FS, step: STEP, frame60: FRAME60, fft60: FFT60, frame20: 320, fft20: 512 }
+    }
+
+    /// Magnitude bins of the 60 ms spectrum.
+    pub fn nbins60(&self) -> usize {
+        self.fft60 / 2 + 1
+    }
+}
 /// Number of pitch candidates per frame.
 pub const NCAND: usize = 6;
 
@@ -86,7 +142,7 @@ pub struct Spectrum60 {
     input: Vec<f32>,
     output: Vec<Complex<f32>>,
     scratch: Vec<Complex<f32>>,
-    /// Magnitudes of the last frame (513 bins, bin k at k·15.625 Hz).
+    /// Magnitudes of the last frame (at 16 kHz 513 bins, bin k at k·15.625 Hz).
     pub mag: Vec<f32>,
     /// RMS energy of the last windowed frame (openSMILE `cEnergy`, rms=1).
     pub rms: f32,
@@ -100,25 +156,30 @@ impl Default for Spectrum60 {
 
 impl Spectrum60 {
     pub fn new() -> Self {
+        Self::with_geometry(&VoiceGeometry::default_16k())
+    }
+
+    pub fn with_geometry(g: &VoiceGeometry) -> Self {
         let mut planner = RealFftPlanner::<f32>::new();
-        let fft = planner.plan_fft_forward(FFT60);
+        let fft = planner.plan_fft_forward(g.fft60);
         let input = fft.make_input_vec();
         let output = fft.make_output_vec();
         let scratch = fft.make_scratch_vec();
         Spectrum60 {
-            window: gauss_window(FRAME60, 0.4),
+            window: gauss_window(g.frame60, 0.4),
             fft,
             input,
             output,
             scratch,
-            mag: vec![0.0; NBINS60],
+            mag: vec![0.0; g.nbins60()],
             rms: 0.0,
         }
     }
 
-    /// `frame` holds up to 960 samples (missing samples are treated as zeros).
+    /// `frame` holds up to one 60 ms frame (missing samples are treated as zeros).
     pub fn process(&mut self, frame: &[f32]) {
-        let n = frame.len().min(FRAME60);
+        let frame60 = self.window.len();
+        let n = frame.len().min(frame60);
         for ((d, &x), &w) in self.input[..n].iter_mut().zip(&frame[..n]).zip(&self.window[..n]) {
             *d = x * w;
         }
@@ -136,7 +197,7 @@ impl Spectrum60 {
             e[0] += (v as f64) * (v as f64);
         }
         let e = (e[0] + e[1]) + (e[2] + e[3]);
-        self.rms = (e / FRAME60 as f64).sqrt() as f32;
+        self.rms = (e / frame60 as f64).sqrt() as f32;
         if self.fft.process_with_scratch(&mut self.input, &mut self.output, &mut self.scratch).is_err() {
             self.mag.iter_mut().for_each(|m| *m = 0.0);
             return;
@@ -187,8 +248,14 @@ impl Default for ShsPitch {
 
 impl ShsPitch {
     pub fn new() -> Self {
-        let n = NBINS60;
-        let df = FS / FFT60 as f64; // 15.625 Hz
+        Self::with_geometry(&VoiceGeometry::default_16k())
+    }
+
+    /// The detector for the 60 ms spectrum of `g` (the octave scale has as many points as the
+    /// spectrum has bins, openSMILE's `nPointsTarget = 0`, and reaches up to fs/2).
+    pub fn with_geometry(g: &VoiceGeometry) -> Self {
+        let n = g.nbins60();
+        let df = g.fs / g.fft60 as f64; // 15.625 Hz at 16 kHz
         let mut xk = vec![0.0f64; n];
         for (i, x) in xk.iter_mut().enumerate().skip(1) {
             *x = (i as f64 * df).log2();

@@ -15,9 +15,9 @@
 
 #![allow(clippy::needless_range_loop)]
 
-use crate::dsp::formants::{FormantLpc, Formants, FRAME20};
+use crate::dsp::formants::{FormantLpc, FormantMode, Formants};
 use crate::dsp::harmonics::Harmonics;
-use crate::dsp::shs_pitch::{semitone_27_5, ShsPitch, Spectrum60, ViterbiSmoother, FRAME60, NBINS60, STEP};
+use crate::dsp::shs_pitch::{semitone_27_5, ShsPitch, Spectrum60, ViterbiSmoother, VoiceGeometry};
 
 /// Column names, in openSMILE order.
 pub const VOICE_COLUMNS: [&str; 15] = [
@@ -59,9 +59,11 @@ struct Slot {
     wave: Vec<f32>,
 }
 
-/// Streaming analyser: push 16 kHz samples, receive raw [`VoiceFrame`]s in order (lag up to
-/// ~0.4 s from the Viterbi smoother). Buffers are allocated once.
+/// Streaming analyser: push samples (16 kHz unless built for another rate), receive raw
+/// [`VoiceFrame`]s in order (lag up to ~0.4 s from the Viterbi smoother). Buffers are
+/// allocated once.
 pub struct VoiceAnalyzer {
+    g: VoiceGeometry,
     spec: Spectrum60,
     shs: ShsPitch,
     vit: ViterbiSmoother,
@@ -82,17 +84,29 @@ impl Default for VoiceAnalyzer {
 }
 
 impl VoiceAnalyzer {
+    /// The analyser at 16 kHz.
     pub fn new() -> Self {
+        Self::with_geometry(VoiceGeometry::default_16k())
+    }
+
+    /// The analyser at `sample_rate` Hz (as openSMILE analyses a file at its own rate), or
+    /// `None` outside [`VoiceGeometry::MIN_RATE`]..=[`VoiceGeometry::MAX_RATE`].
+    pub fn with_rate(sample_rate: f64) -> Option<Self> {
+        VoiceGeometry::new(sample_rate).map(Self::with_geometry)
+    }
+
+    pub fn with_geometry(g: VoiceGeometry) -> Self {
         VoiceAnalyzer {
-            spec: Spectrum60::new(),
-            shs: ShsPitch::new(),
+            g,
+            spec: Spectrum60::with_geometry(&g),
+            shs: ShsPitch::with_geometry(&g),
             vit: ViterbiSmoother::new(),
-            lpc: FormantLpc::new(),
-            harm: Harmonics::new(),
-            jit: JitterShimmer::new(),
-            pending: Vec::with_capacity(4 * FRAME60),
+            lpc: FormantLpc::with_geometry(&g, FormantMode::OpenSmile),
+            harm: Harmonics::with_geometry(&g),
+            jit: JitterShimmer::with_geometry(&g),
+            pending: Vec::with_capacity(4 * g.frame60),
             ring: (0..RING)
-                .map(|_| Slot { mag: vec![0.0; NBINS60], rms: 0.0, formants: Formants::default(), wave: vec![0.0; FRAME60] })
+                .map(|_| Slot { mag: vec![0.0; g.nbins60()], rms: 0.0, formants: Formants::default(), wave: vec![0.0; g.frame60] })
                 .collect(),
             n_in: 0,
             n_out: 0,
@@ -100,17 +114,23 @@ impl VoiceAnalyzer {
         }
     }
 
+    /// The frame geometry (sample rate, step, frame sizes).
+    pub fn geometry(&self) -> &VoiceGeometry {
+        &self.g
+    }
+
     fn analyse_frame_from(&mut self, src: Option<&[f32]>, out: &mut Vec<VoiceFrame>) {
+        let VoiceGeometry { frame60, step, frame20, .. } = self.g;
         let slot = &mut self.ring[self.n_in % RING];
         let src = src.unwrap_or(&self.pending);
-        let len = src.len().min(FRAME60);
+        let len = src.len().min(frame60);
         slot.wave[..len].copy_from_slice(&src[..len]);
         slot.wave[len..].iter_mut().for_each(|v| *v = 0.0);
         // feed the jitter estimator's waveform buffer up to the end of this frame
-        let fstart = self.n_in * STEP;
+        let fstart = self.n_in * step;
         let have = self.jit.n_wave;
-        if have < fstart + FRAME60 {
-            let from = have.saturating_sub(fstart).min(FRAME60);
+        if have < fstart + frame60 {
+            let from = have.saturating_sub(fstart).min(frame60);
             if have < fstart {
                 // (cannot happen: frames are contiguous) fill the gap with zeros
                 for _ in have..fstart {
@@ -122,7 +142,7 @@ impl VoiceAnalyzer {
         self.spec.process(&slot.wave);
         slot.mag.copy_from_slice(&self.spec.mag);
         slot.rms = self.spec.rms;
-        slot.formants = self.lpc.process(&slot.wave[..FRAME20]);
+        slot.formants = self.lpc.process(&slot.wave[..frame20]);
         let cand = self.shs.process(&self.spec.mag);
         self.n_in += 1;
         self.vit.push(&cand);
@@ -162,33 +182,35 @@ impl VoiceAnalyzer {
         }
     }
 
-    /// Feeds samples (16 kHz, full scale ±1). Decided frames are appended to `out`.
+    /// Feeds samples (at the analyser's rate, full scale ±1). Decided frames are appended to
+    /// `out`.
     pub fn push(&mut self, samples: &[f32], out: &mut Vec<VoiceFrame>) {
+        let VoiceGeometry { frame60, step, .. } = self.g;
         if !samples.is_empty() {
             self.got_samples = true;
         }
         // consume frames straight from `samples` where possible (no O(N^2) buffer shifting)
         let mut pos = 0usize;
         if !self.pending.is_empty() {
-            let need = FRAME60.saturating_sub(self.pending.len()).min(samples.len());
+            let need = frame60.saturating_sub(self.pending.len()).min(samples.len());
             self.pending.extend_from_slice(&samples[..need]);
             pos = need;
-            while self.pending.len() >= FRAME60 {
+            while self.pending.len() >= frame60 {
                 self.analyse_frame_from(None, out);
-                self.pending.drain(..STEP);
-                let need = FRAME60.saturating_sub(self.pending.len()).min(samples.len() - pos);
+                self.pending.drain(..step);
+                let need = frame60.saturating_sub(self.pending.len()).min(samples.len() - pos);
                 self.pending.extend_from_slice(&samples[pos..pos + need]);
                 pos += need;
             }
-            if self.pending.len() < FRAME60 && pos >= samples.len() {
+            if self.pending.len() < frame60 && pos >= samples.len() {
                 return;
             }
             // pending is shorter than a frame but samples remain: cannot happen (need filled it)
         }
         // here pending is empty; the current frame starts at `pos` in `samples`
-        while pos + FRAME60 <= samples.len() {
-            self.analyse_frame_from(Some(&samples[pos..pos + FRAME60]), out);
-            pos += STEP;
+        while pos + frame60 <= samples.len() {
+            self.analyse_frame_from(Some(&samples[pos..pos + frame60]), out);
+            pos += step;
         }
         self.pending.extend_from_slice(&samples[pos..]);
     }
@@ -316,13 +338,23 @@ impl VoiceLld {
 /// Computes the voice LLDs of a whole 16 kHz mono signal (samples in ±1 full scale).
 /// Frame count follows openSMILE: `(N - 960) / 160 + 2` for `N >= 960`.
 pub fn voice_lld(samples_16k: &[f32]) -> VoiceLld {
-    let mut an = VoiceAnalyzer::new();
-    let mut frames = Vec::with_capacity(samples_16k.len() / STEP + 2);
-    an.push(samples_16k, &mut frames);
+    voice_lld_with(VoiceAnalyzer::new(), samples_16k)
+}
+
+/// [`voice_lld`] of a signal at `sample_rate` Hz, analysed at that rate as openSMILE does;
+/// `None` for a rate outside [`VoiceGeometry::MIN_RATE`]..=[`VoiceGeometry::MAX_RATE`].
+pub fn voice_lld_at(samples: &[f32], sample_rate: f64) -> Option<VoiceLld> {
+    VoiceAnalyzer::with_rate(sample_rate).map(|an| voice_lld_with(an, samples))
+}
+
+fn voice_lld_with(mut an: VoiceAnalyzer, samples: &[f32]) -> VoiceLld {
+    let g = an.g;
+    let mut frames = Vec::with_capacity(samples.len() / g.step + 2);
+    an.push(samples, &mut frames);
     an.finish(&mut frames);
     let n = frames.len();
     let mut out = VoiceLld {
-        frame_time: (0..n).map(|i| (i * STEP) as f64 / 16000.0).collect(),
+        frame_time: (0..n).map(|i| (i * g.step) as f64 / g.fs).collect(),
         f0_hz: frames.iter().map(|f| f.f0_hz).collect(),
         ..Default::default()
     };
@@ -340,6 +372,7 @@ pub fn voice_lld(samples_16k: &[f32]) -> VoiceLld {
 const JIT_MIN_CC: f64 = 0.5;
 const JIT_SEARCH_REL: f64 = 0.1;
 const JIT_MIN_PERIODS: i64 = 2;
+/// Waveform kept for the period search at 16 kHz (2 s); other rates keep the same duration.
 const WAVE_RING: usize = 1 << 15;
 
 /// Period-level jitter (local) and shimmer (local, dB) following openSMILE's `cPitchJitter`
@@ -350,8 +383,9 @@ const WAVE_RING: usize = 1 << 15;
 /// period when the interpolated correlation exceeds 0.5, and reports
 /// `mean|T_i − T_{i−1}| / mean T` and `20·log10(1 + mean|A_i − A_{i+1}| / mean A)`.
 /// State (last period, read position) is carried across voiced frames and reset on
-/// unvoiced frames. Samples are kept in an internal ring buffer (2 s).
+/// unvoiced frames. Samples are kept in an internal ring buffer (≥ 2 s).
 pub struct JitterShimmer {
+    g: VoiceGeometry,
     wave: Vec<f32>,
     n_wave: usize,
     last_idx: i64,
@@ -485,8 +519,14 @@ fn p2p(x: &[f32]) -> f64 {
 
 impl JitterShimmer {
     pub fn new() -> Self {
+        Self::with_geometry(&VoiceGeometry::default_16k())
+    }
+
+    pub fn with_geometry(g: &VoiceGeometry) -> Self {
+        let ring = ((WAVE_RING as f64 * g.fs / 16000.0).ceil() as usize).next_power_of_two();
         JitterShimmer {
-            wave: vec![0.0; WAVE_RING],
+            g: *g,
+            wave: vec![0.0; ring],
             n_wave: 0,
             last_idx: 0,
             last_mis: 0,
@@ -512,7 +552,8 @@ impl JitterShimmer {
     /// Appends waveform samples (16 kHz). Frames must not lag more than ~1.5 s behind.
     pub fn push_samples(&mut self, x: &[f32]) {
         for &v in x {
-            self.wave[self.n_wave % WAVE_RING] = v;
+            let mask = self.wave.len() - 1;
+            self.wave[self.n_wave & mask] = v;
             self.n_wave += 1;
         }
     }
@@ -521,14 +562,15 @@ impl JitterShimmer {
     /// overwritten); copied as at most two contiguous ring slices, not one modulo per sample.
     fn read_block(&self, from: i64, len: usize, out: &mut Vec<f32>) {
         out.clear();
-        let held_lo = self.n_wave.saturating_sub(WAVE_RING) as i64;
+        let ring = self.wave.len();
+        let held_lo = self.n_wave.saturating_sub(ring) as i64;
         let held_hi = self.n_wave as i64;
         let end = from.saturating_add(len as i64);
         let (lo, hi) = (from.clamp(held_lo, held_hi), end.clamp(held_lo, held_hi));
         out.resize((lo - from).clamp(0, len as i64) as usize, 0.0);
         if lo < hi {
-            let (a, n) = (lo as usize % WAVE_RING, (hi - lo) as usize);
-            let first = n.min(WAVE_RING - a);
+            let (a, n) = (lo as usize & (ring - 1), (hi - lo) as usize);
+            let first = n.min(ring - a);
             out.extend_from_slice(&self.wave[a..a + first]);
             out.extend_from_slice(&self.wave[..n - first]);
         }
@@ -538,20 +580,20 @@ impl JitterShimmer {
     /// One sample by the same rule as [`Self::read_block`] (the reference its test checks).
     #[cfg(test)]
     fn sample(&self, i: i64) -> f32 {
-        if i < 0 || i as usize >= self.n_wave || self.n_wave - (i as usize) > WAVE_RING {
+        if i < 0 || i as usize >= self.n_wave || self.n_wave - (i as usize) > self.wave.len() {
             0.0
         } else {
-            self.wave[i as usize % WAVE_RING]
+            self.wave[i as usize % self.wave.len()]
         }
     }
 
-    /// Processes F0 frame `index` (start `index·160`, length 960 samples) with final F0 in Hz
-    /// (0 = unvoiced). Returns (jitterLocal, shimmerLocaldB).
+    /// Processes F0 frame `index` (start `index·step`, one 60 ms frame long) with final F0 in
+    /// Hz (0 = unvoiced). Returns (jitterLocal, shimmerLocaldB).
     pub fn process_frame(&mut self, index: usize, f0: f32) -> (f32, f32) {
-        let fs = 16000.0f64;
-        let len_f: i64 = FRAME60 as i64;
-        let start_vidx = (index * STEP) as i64;
-        let pp_len = STEP as i64;
+        let fs = self.g.fs;
+        let len_f: i64 = self.g.frame60 as i64;
+        let start_vidx = (index * self.g.step) as i64;
+        let pp_len = self.g.step as i64;
         let to_read0 = pp_len + self.last_mis;
         let mut to_read = to_read0;
         let (mut tf, mut t0f, mut t0min_f, mut t0max_f) = (0.0f64, 0i64, 0i64, 0i64);

@@ -1,6 +1,8 @@
 //! `voice_lld`: the voice descriptors of eGeMAPS (F0 in semitones by subharmonic summation and
 //! Viterbi smoothing, jitter, shimmer, HNR, H1–H2, H1–A3, F1–F3 frequency, bandwidth and
-//! amplitude; `_sma3nz`), as openSMILE 2.6 computes them, every 10 ms.
+//! amplitude; `_sma3nz`), as openSMILE 2.6 computes them, every 10 ms, at the rate of the
+//! audio it is given (openSMILE analyses a file at its own rate, and its voice descriptors
+//! depend on that rate: graphs resample to 16 kHz unless asked for the file's own rate).
 
 use std::sync::Arc;
 
@@ -12,6 +14,7 @@ use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 use super::smooth::{Sma3, Smoother};
+use crate::dsp::shs_pitch::VoiceGeometry;
 use crate::dsp::voice::{VoiceAnalyzer, VoiceFrame, VOICE_COLUMNS};
 
 /// Columns GeMAPSv01b keeps (it has no F2/F3 bandwidths).
@@ -33,7 +36,8 @@ impl Default for VoiceLldParams {
 }
 
 pub struct VoiceLld {
-    analyzer: VoiceAnalyzer,
+    /// Built for the rate of the first block.
+    analyzer: Option<VoiceAnalyzer>,
     keep: Vec<usize>,
     f0_hz: bool,
     columns: Arc<[String]>,
@@ -44,8 +48,6 @@ pub struct VoiceLld {
     raw_f0: std::collections::VecDeque<f32>,
 }
 
-/// The voice analysis runs at 16 kHz: openSMILE's eGeMAPS configuration assumes it.
-const RATE: u32 = 16000;
 const STEP_US: Micros = 10_000;
 
 impl NodeKind for VoiceLld {
@@ -56,7 +58,7 @@ impl NodeKind for VoiceLld {
 
     fn ports(_: &Self::Params) -> Ports {
         Ports {
-            inputs: vec![PortSpec::new("audio", ElementType::Audio, Rate::Hz(16000.0), "mono audio at 16 kHz")],
+            inputs: vec![PortSpec::new("audio", ElementType::Audio, Rate::AsInput, "mono audio, 8-192 kHz (16 kHz as a rule)")],
             outputs: vec![PortSpec::new("features", ElementType::Features, Rate::Hz(100.0), "one row per 10 ms")],
         }
     }
@@ -81,7 +83,7 @@ impl NodeKind for VoiceLld {
             columns.push("F0_Hz".into());
         }
         Ok(VoiceLld {
-            analyzer: VoiceAnalyzer::new(),
+            analyzer: None,
             keep,
             f0_hz: params.f0_hz,
             columns: columns.into(),
@@ -116,19 +118,37 @@ impl VoiceLld {
 impl Node for VoiceLld {
     fn on_item(&mut self, _: usize, item: Item, out: &mut Emitter) -> Result<(), NodeError> {
         let Payload::Audio(block) = item.payload else { return Ok(()) };
-        if block.sample_rate != RATE || block.channels != 1 {
-            return Err(NodeError::input(format!(
-                "voice_lld takes mono 16 kHz audio, got {} channel(s) at {} Hz (set the source's sample_rate: 16000)",
-                block.channels, block.sample_rate
-            )));
+        let rate = block.sample_rate as f64;
+        if block.channels != 1 {
+            return Err(NodeError::input(format!("voice_lld takes mono audio, got {} channels", block.channels)));
         }
-        self.analyzer.push(&block.samples, &mut self.frames);
+        let analyzer = match &mut self.analyzer {
+            Some(a) if a.geometry().fs == rate => a,
+            Some(a) => {
+                return Err(NodeError::input(format!(
+                    "voice_lld: the sample rate changed from {} Hz to {} Hz within one stream",
+                    a.geometry().fs,
+                    rate
+                )))
+            }
+            None => self.analyzer.insert(VoiceAnalyzer::with_rate(rate).ok_or_else(|| {
+                NodeError::input(format!(
+                    "voice_lld analyses {}-{} Hz audio, got {} Hz (set the source's sample_rate, e.g. 16000)",
+                    VoiceGeometry::MIN_RATE,
+                    VoiceGeometry::MAX_RATE,
+                    rate
+                ))
+            })?),
+        };
+        analyzer.push(&block.samples, &mut self.frames);
         self.drain(out);
         Ok(())
     }
 
     fn finish(&mut self, out: &mut Emitter) -> Result<(), NodeError> {
-        self.analyzer.finish(&mut self.frames);
+        if let Some(analyzer) = &mut self.analyzer {
+            analyzer.finish(&mut self.frames);
+        }
         self.drain(out);
         if let Some(last) = self.smoother.finish() {
             self.emit(last, out);
