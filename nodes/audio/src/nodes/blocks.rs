@@ -1,6 +1,6 @@
 //! What the audio sources share: resampling decoded mono samples and emitting them as blocks.
 
-use ggflow_core::{time::sample_time, AudioBlock, Emitter, NodeError, Produced};
+use ggflow_core::{time::sample_time, AudioBlock, Emitter, Micros, NodeError, Produced};
 
 use crate::Resampler;
 
@@ -23,6 +23,11 @@ impl BlockEmitter {
     /// Seconds of output emitted so far.
     pub fn seconds(&self) -> f64 {
         self.emitted as f64 / f64::from(self.rate.max(1))
+    }
+
+    /// The time of the next output sample: nothing earlier will be emitted.
+    pub fn next_time(&self) -> Micros {
+        sample_time(self.emitted, f64::from(self.rate))
     }
 
     pub fn push(&mut self, samples: &[f32], out: &mut Emitter) -> Result<(), NodeError> {

@@ -41,8 +41,9 @@ impl NodeKind for Resample {
         }
     }
 
-    /// An upper bound: one internal block of input (1,024 samples, 128 ms at 8 kHz, 21 ms at
-    /// 48 kHz) plus the filter's half block.
+    /// Typical rates: one internal block of input (up to 1,024 samples: 128 ms at 8 kHz, 16 ms
+    /// at 48 kHz) plus the filter's half block. Rates with a large ratio (8001 Hz to 16 kHz)
+    /// buffer more; the node's frontier always follows what it has emitted.
     fn latency(_: &Self::Params) -> Micros {
         ms(150.0)
     }
@@ -91,8 +92,10 @@ impl Node for Resample {
     }
 
     fn output_frontier(&self, input_frontier: Micros) -> Option<Micros> {
-        // passing through: no delay
-        self.converter.is_none().then_some(input_frontier)
+        Some(match &self.converter {
+            Some((_, converter)) => converter.next_time(),
+            None => input_frontier,
+        })
     }
 }
 
