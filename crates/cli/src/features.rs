@@ -81,7 +81,12 @@ pub fn features(args: FeaturesArgs) -> ExitCode {
     match run_inline(&graph, None) {
         Ok(_) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e}");
+            let (message, input) = (e.to_string(), args.input.display().to_string());
+            if message.contains(&input) {
+                eprintln!("error: {message}");
+            } else {
+                eprintln!("error: {input}: {message}");
+            }
             ExitCode::FAILURE
         }
     }

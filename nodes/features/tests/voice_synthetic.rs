@@ -65,6 +65,9 @@ fn geometry_follows_the_rate_as_opensmile_frames_it() {
     assert_eq!((g.step, g.frame60, g.fft60, g.frame20, g.fft20), (480, 2880, 4096, 960, 1024));
     assert_eq!(VoiceGeometry::new(16000.0), Some(VoiceGeometry::default_16k()));
     assert!(VoiceGeometry::new(4000.0).is_none());
+    // 10 ms must be whole samples, or the frames would drift off the 10 ms grid
+    assert!(VoiceGeometry::new(22050.0).is_none());
+    assert_eq!(VoiceGeometry::new(44100.0).map(|g| g.step), Some(441));
 }
 
 /// Analysed at the input's own rate (openSMILE's behaviour), F0 stays within 1 %, the frames

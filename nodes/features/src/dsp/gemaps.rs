@@ -56,7 +56,7 @@ pub enum FeatureError {
     SampleRate(f64),
     #[error("unknown feature set {0:?} (known: mfcc, mel, f0, spectral, egemaps, gemaps)")]
     UnknownSet(String),
-    #[error("the voice LLDs (egemaps, gemaps sets) need a sample rate of 8-192 kHz, got {0} Hz")]
+    #[error("the voice LLDs (egemaps, gemaps sets) need a sample rate of 8-192 kHz that is a multiple of 100 Hz, got {0} Hz")]
     VoiceRate(f64),
     #[error("pitch: {0}")]
     Pitch(String),

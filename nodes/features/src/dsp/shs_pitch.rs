@@ -57,9 +57,11 @@ impl VoiceGeometry {
     /// Highest rate accepted.
     pub const MAX_RATE: f64 = 192_000.0;
 
-    /// The geometry at `fs` Hz, or `None` outside [`Self::MIN_RATE`]..=[`Self::MAX_RATE`].
+    /// The geometry at `fs` Hz, or `None` outside [`Self::MIN_RATE`]..=[`Self::MAX_RATE`] or
+    /// where 10 ms is not a whole number of samples (22,050 Hz: openSMILE would round the step
+    /// to 221 samples and its frames would drift off the 10 ms grid the other columns use).
     pub fn new(fs: f64) -> Option<Self> {
-        if !(Self::MIN_RATE..=Self::MAX_RATE).contains(&fs) {
+        if !(Self::MIN_RATE..=Self::MAX_RATE).contains(&fs) || (fs / 100.0).fract() != 0.0 {
             return None;
         }
         let samples = |seconds: f64| (seconds * fs).round() as usize;

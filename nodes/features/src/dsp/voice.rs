@@ -90,7 +90,7 @@ impl VoiceAnalyzer {
     }
 
     /// The analyser at `sample_rate` Hz (as openSMILE analyses a file at its own rate), or
-    /// `None` outside [`VoiceGeometry::MIN_RATE`]..=[`VoiceGeometry::MAX_RATE`].
+    /// `None` where [`VoiceGeometry::new`] has no geometry for the rate.
     pub fn with_rate(sample_rate: f64) -> Option<Self> {
         VoiceGeometry::new(sample_rate).map(Self::with_geometry)
     }
@@ -342,7 +342,7 @@ pub fn voice_lld(samples_16k: &[f32]) -> VoiceLld {
 }
 
 /// [`voice_lld`] of a signal at `sample_rate` Hz, analysed at that rate as openSMILE does;
-/// `None` for a rate outside [`VoiceGeometry::MIN_RATE`]..=[`VoiceGeometry::MAX_RATE`].
+/// `None` where [`VoiceGeometry::new`] has no geometry for the rate.
 pub fn voice_lld_at(samples: &[f32], sample_rate: f64) -> Option<VoiceLld> {
     VoiceAnalyzer::with_rate(sample_rate).map(|an| voice_lld_with(an, samples))
 }

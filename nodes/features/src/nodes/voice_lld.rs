@@ -58,7 +58,7 @@ impl NodeKind for VoiceLld {
 
     fn ports(_: &Self::Params) -> Ports {
         Ports {
-            inputs: vec![PortSpec::new("audio", ElementType::Audio, Rate::AsInput, "mono audio, 8-192 kHz (16 kHz as a rule)")],
+            inputs: vec![PortSpec::new("audio", ElementType::Audio, Rate::AsInput, "mono audio, 8-192 kHz in whole 100 Hz (16 kHz as a rule)")],
             outputs: vec![PortSpec::new("features", ElementType::Features, Rate::Hz(100.0), "one row per 10 ms")],
         }
     }
@@ -133,7 +133,8 @@ impl Node for VoiceLld {
             }
             None => self.analyzer.insert(VoiceAnalyzer::with_rate(rate).ok_or_else(|| {
                 NodeError::input(format!(
-                    "voice_lld analyses {}-{} Hz audio, got {} Hz (set the source's sample_rate, e.g. 16000)",
+                    "voice_lld analyses audio at {}-{} Hz in 10 ms steps of whole samples (a multiple of 100 Hz), \
+                     got {} Hz: set the source's sample_rate (e.g. 16000, or 44100 for the file's own rate)",
                     VoiceGeometry::MIN_RATE,
                     VoiceGeometry::MAX_RATE,
                     rate
