@@ -33,6 +33,7 @@ pub struct CsvSink {
     rows: u64,
     last_time: Micros,
     line: String,
+    number: ryu::Buffer,
 }
 
 impl NodeKind for CsvSink {
@@ -65,7 +66,7 @@ impl NodeKind for CsvSink {
 
     fn build(params: Self::Params, _: &BuildContext) -> Result<Self, NodeError> {
         let file = AtomicFile::create(&params.path)?;
-        Ok(CsvSink { params, file: Some(file), columns: None, rows: 0, last_time: 0, line: String::new() })
+        Ok(CsvSink { params, file: Some(file), columns: None, rows: 0, last_time: 0, line: String::new(), number: ryu::Buffer::new() })
     }
 }
 
@@ -112,8 +113,15 @@ impl Node for CsvSink {
         }
         self.line.clear();
         let _ = write!(self.line, "{}", seconds(item.time));
-        for v in &frame.values {
-            let _ = write!(self.line, "{}{v}", self.params.delimiter);
+        for &v in &frame.values {
+            self.line.push(self.params.delimiter);
+            // The shortest digits that read back as the same f32 (exponent form for very
+            // small or large values, like openSMILE's `%e`); NaN and inf as `Display` writes them.
+            if v.is_finite() {
+                self.line.push_str(self.number.format_finite(v));
+            } else {
+                let _ = write!(self.line, "{v}");
+            }
         }
         self.line.push('\n');
         self.write_line()?;
