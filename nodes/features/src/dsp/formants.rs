@@ -144,6 +144,9 @@ fn autocorr_f32(x: &[f32]) -> [f32; LPC_ORDER + 1] {
     r
 }
 
+/// Squared size of an Aberth correction below which a root counts as converged.
+const ABERTH_TOLERANCE: f64 = 1e-20;
+
 /// Roots of the monic polynomial z^n + c[0] z^(n-1) + … + c[n-1] by Aberth–Ehrlich iteration.
 /// `roots` (length n) holds the initial guesses on entry (any distinct values) and the roots
 /// on exit. Returns false when the iteration did not converge.
@@ -158,15 +161,25 @@ pub fn poly_roots_aberth(c: &[f64], roots: &mut [Complex<f64>], max_iter: usize)
     let batch = n <= HORNER_LANES;
     let mut pv = [Complex::new(0.0, 0.0); HORNER_LANES];
     let mut dpv = [Complex::new(0.0, 0.0); HORNER_LANES];
+    // A root whose correction has fallen below the tolerance is left where it is while the
+    // others converge (they still see it in their sums): about half the steps of the last
+    // sweeps, and a change in the roots far below f32 resolution.
+    let mut settled = [false; HORNER_LANES];
     for _ in 0..max_iter {
         let mut max_corr = 0.0f64;
         if batch {
             horner_batch(c, &roots[..n], &mut pv[..n], &mut dpv[..n]);
         }
         for k in 0..n {
+            if batch && settled[k] {
+                continue;
+            }
             let z = roots[k];
             let (p, dp) = if batch { (pv[k], dpv[k]) } else { horner(c, z) };
             if p.norm_sqr() == 0.0 {
+                if batch {
+                    settled[k] = true;
+                }
                 continue;
             }
             let s = if batch { inv_sum_batch(z, roots, k) } else { inv_sum(z, roots, k) };
@@ -183,8 +196,11 @@ pub fn poly_roots_aberth(c: &[f64], roots: &mut [Complex<f64>], max_iter: usize)
             if m > max_corr {
                 max_corr = m;
             }
+            if batch && m < ABERTH_TOLERANCE {
+                settled[k] = true;
+            }
         }
-        if max_corr < 1e-20 {
+        if max_corr < ABERTH_TOLERANCE {
             return true;
         }
     }
