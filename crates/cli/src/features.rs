@@ -45,9 +45,12 @@ pub struct FeaturesArgs {
     /// The CSV to write (`frameTime` = frame start in seconds, then the columns).
     #[arg(short, long)]
     output: PathBuf,
-    /// Analysis rate in Hz: the input is resampled to it. `0` analyses the file at its own rate,
-    /// as openSMILE does (its formants, harmonics and pitch then depend on the file's rate; at
-    /// 16 kHz every input rate gives the same features). egemaps and gemaps only.
+    /// Rate in Hz of the voice analysis (F0, jitter, shimmer, HNR, harmonics, formants); the
+    /// input is resampled to it. `0` analyses the voice at the file's own rate, as openSMILE
+    /// does: its voice descriptors depend on the rate, while at 16 kHz every input rate gives
+    /// the same features. The rate must be a multiple of 100 Hz (10 ms of whole samples):
+    /// a 22,050 Hz file takes e.g. `--rate 44100`. The spectral descriptors are computed at
+    /// 16 kHz either way. egemaps and gemaps only.
     #[arg(long, default_value_t = 16000)]
     rate: u32,
 }
