@@ -1,5 +1,5 @@
-//! The voice half of openSMILE 2.6 eGeMAPSv02 low-level descriptors (16 kHz mono input,
-//! 10 ms step, `frameTime` = frame start):
+//! The voice half of openSMILE 2.6 eGeMAPSv02 low-level descriptors (mono input, 16 kHz by
+//! default or any rate [`VoiceGeometry`] takes, 10 ms step, `frameTime` = frame start):
 //!
 //! `F0semitoneFrom27.5Hz_sma3nz, jitterLocal_sma3nz, shimmerLocaldB_sma3nz, HNRdBACF_sma3nz,
 //! logRelF0-H1-H2_sma3nz, logRelF0-H1-A3_sma3nz, F1frequency_sma3nz, F1bandwidth_sma3nz,
