@@ -147,7 +147,7 @@ fn autocorr_f32(x: &[f32]) -> [f32; LPC_ORDER + 1] {
 /// Squared size of an Aberth correction below which a root counts as converged.
 const ABERTH_TOLERANCE: f64 = 1e-20;
 
-/// Roots of the monic polynomial z^n + c[0] z^(n-1) + … + c[n-1] by Aberth–Ehrlich iteration.
+/// Roots of the monic polynomial `z^n + c[0] z^(n-1) + … + c[n-1]` by Aberth–Ehrlich iteration.
 /// `roots` (length n) holds the initial guesses on entry (any distinct values) and the roots
 /// on exit. Returns false when the iteration did not converge.
 pub fn poly_roots_aberth(c: &[f64], roots: &mut [Complex<f64>], max_iter: usize) -> bool {
