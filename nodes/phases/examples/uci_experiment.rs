@@ -9,35 +9,37 @@
 //! ```
 //!
 //! Data: `$GGFLOW_DATA/phases/uci/raw` (default `/work/shared/data`). Options (for
-//! exploring; the defaults are the reported configuration): `--epochs N`, `--hidden N`,
-//! `--dense N`, `--seed N`, `--lr X`, `--dropout X`, `--wd X`, `--train-hop N`, `--window N`,
-//! `--velocities-only`, `--no-per-sequence`, `--thesis-features` (velocities only),
-//! `--speeds`, `--acc`, `--smooth N`, `--class-weighting`, `--scale-augment X`, `--mirror`,
-//! `--tasks stroke|four`, `--ensemble N` (default 3), `--within` (a1, a2 → a3 and
-//! b1 → b3), `--json` (also print the full scores as JSON), `--verbose`.
+//! exploring; the defaults, `TrainConfig::default()`, are the reported configuration):
+//! `--epochs N`, `--hidden N`, `--dense N`, `--seed N`, `--lr X`, `--dropout X`, `--wd X`,
+//! `--train-hop N`, `--window N`, `--velocities-only`, `--no-per-sequence`,
+//! `--thesis-features` (velocities only), `--speeds`, `--acc`, `--smooth N`, `--rest`
+//! (rest-pose-relative features), `--rest-q X`, `--class-weighting`, `--scale-augment X`,
+//! `--mirror`, `--tempo X` (tempo augmentation, default 0.2; 0 = off), `--noise X` (input
+//! noise), `--argmax` / `--viterbi` (decoding; default Viterbi), `--prior-power X`,
+//! `--tasks stroke|four`, `--ensemble N` (default 3; the single seeds' scores are printed to
+//! stderr too), `--within` (a1, a2 → a3 and b1 → b3), `--loto` (leave-one-take-out within
+//! each direction's training user, for choosing settings without the test user), `--json`
+//! (also print the full scores as JSON), `--verbose`.
 //!
-//! Result of the default run (deterministic; ~70 s on 2 shared cores), frame-wise F:
+//! Result of the default run (deterministic; ~90 s on 2 shared cores), frame-wise F of the
+//! 3-seed ensemble:
 //!
 //! | direction | model | preparation | stroke | hold | other | no_stroke | weighted F |
 //! |---|---|---|---|---|---|---|---|
-//! | A→B | stroke (1-class) | - | 0.633 | - | - | 0.809 | 0.761 |
-//! | A→B | 4-class | 0.501 | 0.610 | 0.330 | 0.710 | - | 0.545 |
-//! | B→A | stroke (1-class) | - | 0.663 | - | - | 0.861 | 0.795 |
-//! | B→A | 4-class | 0.521 | 0.739 | 0.289 | 0.800 | - | 0.717 |
+//! | A→B | stroke (1-class) | - | 0.609 | - | - | 0.756 | 0.716 |
+//! | A→B | 4-class | 0.591 | 0.620 | 0.471 | 0.698 | - | 0.601 |
+//! | B→A | stroke (1-class) | - | 0.761 | - | - | 0.883 | 0.842 |
+//! | B→A | 4-class | 0.504 | 0.723 | 0.279 | 0.825 | - | 0.721 |
 //!
 //! The thesis targets (stroke F 0.79, weighted 4-class F 0.76) come from 220 minutes of one
 //! speaker; here each user has 1.5–4 minutes and the users' phase statistics differ strongly
 //! (B: 35 % preparation, 11 % rest; A: 13 % preparation, 38 % rest), so they are not met.
-//! Variants tried (seeds move the scores by ±0.05): thesis velocity-only input (worse:
-//! 4-class 0.43/0.39), no per-take standardisation (worse), larger nets (64 units, 30 epochs:
-//! overfits, 0.57/0.70), mirroring, class weighting, scale augmentation, dropout 0.4–0.5,
-//! smoothing, speeds and accelerations, 10 s windows, denser training windows (all within
-//! noise), 3–5 seed ensembles (+0.01–0.03).
+//! See `docs/phases.md` for the variants tried and how the settings were chosen.
 
 #![allow(clippy::field_reassign_with_default)]
 
 use ggflow_phases::labels::read_uci_raw;
-use ggflow_phases::{train, FScores, FeatureConfig, LabelledSequence, Task, TrainConfig};
+use ggflow_phases::{train, Decode, FScores, PhaseModel, FeatureConfig, LabelledSequence, Task, TrainConfig};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -60,13 +62,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .cloned()
     };
     let flag = |k: &str| args.iter().any(|a| a == k);
-    // reported configuration: a small net (dense 16, BiLSTM 16 per direction), 10 epochs,
-    // velocities + positions standardised per take, mean of 3 seeds
-    let mut base = TrainConfig {
-        dense: 16,
-        hidden: 16,
-        ..TrainConfig::default()
-    };
+    // reported configuration (the library default): a small net (dense 16, BiLSTM 16 per
+    // direction), 10 epochs, velocities + positions standardised per take, tempo augmentation,
+    // Viterbi decoding; 3-seed ensemble
+    let mut base = TrainConfig::default();
     if flag("--thesis-features") {
         base.features = FeatureConfig::thesis();
     }
@@ -102,6 +101,27 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     base.mirror_augment = flag("--mirror");
     base.features.speeds = flag("--speeds");
     base.features.accelerations = flag("--acc");
+    if flag("--rest") {
+        base.features.rest_relative = true;
+    }
+    if let Some(v) = val("--rest-q") {
+        base.features.rest_quantile = v.parse()?;
+    }
+    if flag("--viterbi") {
+        base.decode = Decode::Viterbi;
+    }
+    if flag("--argmax") {
+        base.decode = Decode::Argmax;
+    }
+    if let Some(v) = val("--prior-power") {
+        base.prior_power = v.parse()?;
+    }
+    if let Some(v) = val("--tempo") {
+        base.tempo_augment = v.parse()?;
+    }
+    if let Some(v) = val("--noise") {
+        base.input_noise = v.parse()?;
+    }
     if let Some(v) = val("--smooth") {
         base.features.smooth = v.parse()?;
     }
@@ -146,57 +166,98 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     println!("config: {}", serde_json::to_string(&base)?);
     let t_all = Instant::now();
+    // (name, folds): each fold is (training takes, test takes). The cross-user experiment has
+    // one fold per direction; `--loto` instead scores each direction's TRAINING user by
+    // leave-one-take-out (train on the other takes, test on the held-out one, frames pooled
+    // over folds), for choosing settings without the test user.
+    type Fold = (Vec<LabelledSequence>, Vec<LabelledSequence>);
+    let loto = |takes: &[LabelledSequence]| -> Vec<Fold> {
+        (0..takes.len())
+            .map(|i| {
+                let tr = takes
+                    .iter()
+                    .enumerate()
+                    .filter(|(k, _)| *k != i)
+                    .map(|(_, t)| t.clone())
+                    .collect();
+                (tr, vec![takes[i].clone()])
+            })
+            .collect()
+    };
+    let runs: Vec<(String, Vec<Fold>)> = if flag("--loto") {
+        vec![
+            (format!("{} LOTO", names[0]), loto(&a)),
+            (format!("{} LOTO", names[1]), loto(&b1)),
+        ]
+    } else {
+        vec![
+            (names[0].to_string(), vec![(a.clone(), b.clone())]),
+            (names[1].to_string(), vec![(b1.clone(), b3.clone())]),
+        ]
+    };
     let mut table: Vec<(String, Task, FScores)> = Vec::new();
-    for (dname, tr, te) in [(names[0], &a, &b), (names[1], &b1, &b3)] {
+    for (dname, folds) in &runs {
         for &task in &tasks {
             let cfg = TrainConfig {
                 task,
                 ..base.clone()
             };
             let t0 = Instant::now();
-            let models = (0..ensemble)
-                .map(|k| {
-                    train(
-                        tr,
-                        &TrainConfig {
-                            seed: cfg.seed + 1000 * k,
-                            ..cfg.clone()
-                        },
-                    )
-                })
-                .collect::<Result<Vec<_>, _>>()?;
-            let mut truth = Vec::new();
-            let mut pred = Vec::new();
-            for s in te {
-                truth.extend(task.labels(&s.labels));
-                // mean class probabilities of the ensemble (one model by default)
-                let mut acc: Vec<Vec<f32>> = Vec::new();
-                for m in &models {
-                    let p = m.predict_proba(&s.seq)?;
-                    if acc.is_empty() {
-                        acc = p;
-                    } else {
-                        for (r, q) in acc.iter_mut().zip(&p) {
-                            r.iter_mut().zip(q).for_each(|(x, y)| *x += y);
+            let classes = task.classes();
+            // truth, ensemble prediction, single-seed predictions; pooled over folds
+            let mut truth: Vec<String> = Vec::new();
+            let mut pred: Vec<String> = Vec::new();
+            let mut single: Vec<Vec<String>> = vec![Vec::new(); ensemble as usize];
+            for (tr, te) in folds {
+                let models = (0..ensemble)
+                    .map(|k| {
+                        train(
+                            tr,
+                            &TrainConfig {
+                                seed: cfg.seed + 1000 * k,
+                                ..cfg.clone()
+                            },
+                        )
+                    })
+                    .collect::<Result<Vec<_>, _>>()?;
+                for s in te {
+                    truth.extend(task.labels(&s.labels));
+                    // mean model-rate class probabilities of the ensemble, then decoded
+                    let idx = PhaseModel::predict_ensemble(&models, &s.seq)?;
+                    pred.extend(idx.iter().map(|&i| classes[i].to_string()));
+                    if models.len() > 1 {
+                        for (k, m) in models.iter().enumerate() {
+                            let idx = m.predict_indices(&s.seq)?;
+                            single[k].extend(idx.iter().map(|&i| classes[i].to_string()));
                         }
                     }
                 }
-                let classes = task.classes();
-                pred.extend(acc.iter().map(|r| {
-                    let best = r
-                        .iter()
-                        .enumerate()
-                        .fold((0, f32::MIN), |b, (i, &v)| if v > b.1 { (i, v) } else { b })
-                        .0;
-                    classes[best].to_string()
-                }));
             }
             let f = FScores::compute(&truth, &pred)?;
+            if ensemble > 1 {
+                let key = if task == Task::Stroke { "stroke" } else { "weighted" };
+                let v = single
+                    .iter()
+                    .map(|p| {
+                        let f = FScores::compute(&truth, p)?;
+                        Ok(if task == Task::Stroke {
+                            f.f_scores.get("stroke").copied().unwrap_or(0.0)
+                        } else {
+                            f.weighted_f
+                        })
+                    })
+                    .collect::<Result<Vec<f64>, ggflow_phases::PhasesError>>()?;
+                eprintln!(
+                    "{dname} {task:?}: single-seed {key} F {:?}, mean {:.3}",
+                    v.iter().map(|x| (x * 1000.0).round() / 1000.0).collect::<Vec<_>>(),
+                    v.iter().sum::<f64>() / v.len() as f64
+                );
+            }
             eprintln!(
                 "{dname} {task:?}: trained+scored in {:.1} s",
                 t0.elapsed().as_secs_f64()
             );
-            table.push((dname.to_string(), task, f));
+            table.push((dname.clone(), task, f));
         }
     }
     println!();

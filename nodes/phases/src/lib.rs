@@ -28,7 +28,7 @@ pub mod sequence;
 pub use error::{PhasesError, Result};
 pub use fscore::FScores;
 pub use labels::{Interval, Phase};
-pub use model::{train, FeatureConfig, PhaseModel, Task, TrainConfig, TrainReport};
+pub use model::{train, Decode, FeatureConfig, LabelStats, PhaseModel, Task, TrainConfig, TrainReport};
 pub use sequence::{labelled_bvh, LabelledSequence, Sequence};
 
 #[cfg(test)]

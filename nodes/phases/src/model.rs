@@ -2,7 +2,10 @@
 //! 5 s windows (100 steps) → dense (relu) → bidirectional LSTM → per-frame output: a 1-class
 //! stroke model (sigmoid) or a 4-class model (preparation, stroke, hold, other; softmax).
 //! Trained with AdamW; seeded (own RNG for init, dropout, shuffling), so runs reproduce.
-//! Weights, feature normalisation and configuration are stored in one safetensors file.
+//! By default training adds 0.8×/1.2× tempo copies of every take, and labels are read off by
+//! Viterbi decoding over a transition matrix and class prior counted on the training labels.
+//! Weights, feature normalisation, label statistics and configuration are stored in one
+//! safetensors file.
 
 #![allow(clippy::needless_range_loop)]
 
@@ -81,6 +84,15 @@ pub struct FeatureConfig {
     /// Standardise each feature per sequence (mean 0, std 1 over the sequence) before the
     /// model's stored normalisation: removes speaker/body-size scale differences.
     pub per_sequence: bool,
+    /// Also the positions relative to the take's rest pose (per joint, the median position
+    /// over the take's slowest frames, see `rest_quantile`), the distance from it and that
+    /// distance's rate of change (away from / back to rest), per joint. Not standardised per
+    /// take (positions are body-scale normalised by the readers), so the extent of a
+    /// movement is kept.
+    pub rest_relative: bool,
+    /// Fraction of the take's frames, slowest first (summed joint speed), whose median
+    /// position is the rest pose.
+    pub rest_quantile: f32,
 }
 
 impl Default for FeatureConfig {
@@ -94,6 +106,8 @@ impl Default for FeatureConfig {
             smooth: 0,
             accelerations: false,
             per_sequence: true,
+            rest_relative: false,
+            rest_quantile: 0.25,
         }
     }
 }
@@ -108,6 +122,8 @@ impl FeatureConfig {
             smooth: 0,
             accelerations: false,
             per_sequence: false,
+            rest_relative: false,
+            rest_quantile: 0.25,
         }
     }
 }
@@ -143,9 +159,25 @@ pub struct TrainConfig {
     pub mirror_augment: bool,
     /// Lateral axis for `mirror_augment` (0 = x, as in Kinect/UCI data).
     pub mirror_axis: usize,
+    /// Also train on copies played `1 - a` and `1 + a` times as fast (speaker tempo); 0 = off.
+    pub tempo_augment: f32,
+    /// Standard deviation of Gaussian noise added to the normalised training inputs; 0 = off.
+    pub input_noise: f32,
     pub seed: u64,
+    /// How per-frame labels are read off the class probabilities. Files written before this
+    /// field existed read as [`Decode::Argmax`] (they hold no label statistics).
+    #[serde(default)]
+    pub decode: Decode,
+    /// Hybrid-HMM emission scores are `log p(c|x) - prior_power · log p(c)` (the training
+    /// prior): 1 turns posteriors into scaled likelihoods, 0 keeps the posteriors.
+    #[serde(default = "one")]
+    pub prior_power: f32,
     /// Print the loss per epoch to stderr.
     pub verbose: bool,
+}
+
+fn one() -> f32 {
+    1.0
 }
 
 impl Default for TrainConfig {
@@ -156,8 +188,8 @@ impl Default for TrainConfig {
             window: 100,
             train_hop: 10,
             features: FeatureConfig::default(),
-            dense: 32,
-            hidden: 32,
+            dense: 16,
+            hidden: 16,
             dropout: 0.2,
             epochs: 10,
             batch_size: 16,
@@ -167,7 +199,11 @@ impl Default for TrainConfig {
             scale_augment: 0.0,
             mirror_augment: false,
             mirror_axis: 0,
+            tempo_augment: 0.2,
+            input_noise: 0.0,
             seed: 1,
+            decode: Decode::Viterbi,
+            prior_power: 1.0,
             verbose: false,
         }
     }
@@ -179,6 +215,96 @@ impl TrainConfig {
             task,
             ..TrainConfig::default()
         }
+    }
+}
+
+/// Decoding of per-frame class probabilities into labels.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Decode {
+    /// Most probable class per frame.
+    #[default]
+    Argmax,
+    /// Most probable label sequence under an HMM whose transition matrix and class prior were
+    /// counted on the training labels at the model rate (stored with the model).
+    Viterbi,
+}
+
+/// Label statistics of the training data at the model rate, for [`Decode::Viterbi`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct LabelStats {
+    /// `trans[i][j]` = P(class j at step t+1 | class i at step t) (rows sum to 1).
+    pub trans: Vec<Vec<f32>>,
+    /// Class frequencies (sum to 1).
+    pub prior: Vec<f32>,
+}
+
+impl LabelStats {
+    /// Counts transitions and frequencies of class sequences (one per take), with add-½
+    /// smoothing of the counts so that no transition is impossible.
+    pub fn count(seqs: &[Vec<usize>], nclass: usize) -> LabelStats {
+        let mut t = vec![vec![0.5f64; nclass]; nclass];
+        let mut p = vec![0.5f64; nclass];
+        for s in seqs {
+            for w in s.windows(2) {
+                t[w[0]][w[1]] += 1.0;
+            }
+            for &c in s {
+                p[c] += 1.0;
+            }
+        }
+        let norm = |v: &[f64]| -> Vec<f32> {
+            let z: f64 = v.iter().sum();
+            v.iter().map(|x| (x / z) as f32).collect()
+        };
+        LabelStats {
+            trans: t.iter().map(|r| norm(r)).collect(),
+            prior: norm(&p),
+        }
+    }
+
+    /// The most probable class sequence given per-step posteriors `probs` (rows over classes):
+    /// emissions `log p(c|x) - prior_power · log prior(c)`.
+    pub fn viterbi(&self, probs: &[Vec<f32>], prior_power: f32) -> Vec<usize> {
+        let n = probs.len();
+        let c = self.prior.len();
+        if n == 0 || c == 0 {
+            return vec![];
+        }
+        let lt: Vec<Vec<f32>> = self
+            .trans
+            .iter()
+            .map(|r| r.iter().map(|x| x.max(1e-12).ln()).collect())
+            .collect();
+        let lp: Vec<f32> = self.prior.iter().map(|x| x.max(1e-12).ln()).collect();
+        let em = |t: usize, k: usize| {
+            probs[t].get(k).copied().unwrap_or(0.0).max(1e-9).ln() - prior_power * lp[k]
+        };
+        let mut score: Vec<f32> = (0..c).map(|k| lp[k] + em(0, k)).collect();
+        let mut back = vec![0usize; n * c];
+        for t in 1..n {
+            let mut next = vec![f32::NEG_INFINITY; c];
+            for j in 0..c {
+                let (mut best, mut arg) = (f32::NEG_INFINITY, 0);
+                for i in 0..c {
+                    let v = score[i] + lt[i][j];
+                    if v > best {
+                        best = v;
+                        arg = i;
+                    }
+                }
+                next[j] = best + em(t, j);
+                back[t * c + j] = arg;
+            }
+            score = next;
+        }
+        let mut k = (0..c).fold(0, |b, i| if score[i] > score[b] { i } else { b });
+        let mut out = vec![0usize; n];
+        for t in (0..n).rev() {
+            out[t] = k;
+            k = back[t * c + k];
+        }
+        out
     }
 }
 
@@ -211,6 +337,8 @@ pub struct PhaseModel {
     params: BTreeMap<String, Tensor>,
     mean: Vec<f32>,
     std: Vec<f32>,
+    /// Training label statistics (absent in models written before they were stored).
+    stats: Option<LabelStats>,
     /// Present on a freshly trained model.
     pub train_report: Option<TrainReport>,
 }
@@ -244,11 +372,13 @@ fn raw_features(seq: &Sequence, fc: &FeatureConfig, fps: f64) -> (Vec<f32>, usiz
     } else {
         seq
     };
-    let f = nj
+    let f0 = nj
         * (3 * fc.velocities as usize
             + 3 * fc.positions as usize
             + fc.speeds as usize
             + 3 * fc.accelerations as usize);
+    let fr = if fc.rest_relative { 5 * nj } else { 0 };
+    let f = f0 + fr;
     let mut out = Vec::with_capacity(n * f);
     let fps = fps as f32;
     for t in 0..n {
@@ -298,16 +428,86 @@ fn raw_features(seq: &Sequence, fc: &FeatureConfig, fps: f64) -> (Vec<f32>, usiz
                 out.push((v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt());
             }
         }
+        out.extend(std::iter::repeat_n(0.0, fr));
     }
-    if fc.per_sequence && n > 1 && f > 0 {
+    if fc.per_sequence && n > 1 && f0 > 0 {
         let (m, s) = mean_std(&out, f);
         for row in out.chunks_mut(f) {
-            for k in 0..f {
+            for k in 0..f0 {
                 row[k] = (row[k] - m[k]) / s[k];
             }
         }
     }
+    if fr > 0 && n > 0 {
+        rest_features(seq, fc.rest_quantile, fps, &mut out, f0, f);
+    }
     (out, f)
+}
+
+/// The take's rest pose: per joint and coordinate, the median position over the
+/// `quantile` slowest frames (summed joint speed).
+fn rest_pose(seq: &Sequence, quantile: f32) -> Vec<[f32; 3]> {
+    let n = seq.num_frames();
+    let nj = seq.num_joints();
+    let speed: Vec<f32> = (0..n)
+        .map(|t| {
+            let (a, b) = if t == 0 { (0, 1.min(n - 1)) } else { (t - 1, t) };
+            (0..nj)
+                .map(|j| {
+                    let (p, q) = (seq.get(a, j), seq.get(b, j));
+                    ((q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2) + (q[2] - p[2]).powi(2)).sqrt()
+                })
+                .sum()
+        })
+        .collect();
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&a, &b| speed[a].total_cmp(&speed[b]).then(a.cmp(&b)));
+    let k = ((n as f32 * quantile.clamp(0.0, 1.0)).round() as usize).clamp(1, n);
+    let slow = &order[..k];
+    (0..nj)
+        .map(|j| {
+            let mut r = [0f32; 3];
+            for (ax, v) in r.iter_mut().enumerate() {
+                let mut xs: Vec<f32> = slow.iter().map(|&t| seq.get(t, j)[ax]).collect();
+                xs.sort_by(|a, b| a.total_cmp(b));
+                *v = xs[xs.len() / 2];
+            }
+            r
+        })
+        .collect()
+}
+
+/// Fills columns `f0..f` of every row of `out` (`f` wide): per joint, position minus the rest
+/// pose (3), distance from it (1) and the distance's rate of change (1, units/s).
+fn rest_features(seq: &Sequence, quantile: f32, fps: f32, out: &mut [f32], f0: usize, f: usize) {
+    let n = seq.num_frames();
+    let nj = seq.num_joints();
+    let rest = rest_pose(seq, quantile);
+    let dist = |t: usize, j: usize| {
+        let p = seq.get(t, j);
+        let r = rest[j];
+        ((p[0] - r[0]).powi(2) + (p[1] - r[1]).powi(2) + (p[2] - r[2]).powi(2)).sqrt()
+    };
+    for t in 0..n {
+        let row = &mut out[t * f + f0..(t + 1) * f];
+        let (a, b) = if t == 0 { (0, 1.min(n - 1)) } else { (t - 1, t) };
+        for j in 0..nj {
+            let p = seq.get(t, j);
+            let r = rest[j];
+            row[5 * j] = p[0] - r[0];
+            row[5 * j + 1] = p[1] - r[1];
+            row[5 * j + 2] = p[2] - r[2];
+            row[5 * j + 3] = dist(t, j);
+            row[5 * j + 4] = (dist(b, j) - dist(a, j)) * fps;
+        }
+    }
+}
+
+/// A standard normal draw (Box–Muller).
+fn gauss(rng: &mut Rng) -> f32 {
+    let u = rng.uniform_f32().max(1e-7);
+    let v = rng.uniform_f32();
+    (-2.0 * u.ln()).sqrt() * (std::f32::consts::TAU * v).cos()
 }
 
 fn mean_std(data: &[f32], f: usize) -> (Vec<f32>, Vec<f32>) {
@@ -520,7 +720,20 @@ pub fn train(data: &[LabelledSequence], config: &TrainConfig) -> Result<PhaseMod
     } else {
         vec![]
     };
-    for ls in data.iter().chain(&mirrored) {
+    let mut tempo: Vec<LabelledSequence> = Vec::new();
+    if config.tempo_augment > 0.0 {
+        for ls in data.iter().chain(&mirrored) {
+            for k in [1.0 - config.tempo_augment, 1.0 + config.tempo_augment] {
+                if k > 0.0 {
+                    // played k times as fast: every time divided by k
+                    let mut c = ls.clone();
+                    c.seq.times.iter_mut().for_each(|t| *t /= k as f64);
+                    tempo.push(c);
+                }
+            }
+        }
+    }
+    for ls in data.iter().chain(&mirrored).chain(&tempo) {
         if ls.seq.joint_names != joint_names {
             return Err(PhasesError::Invalid(format!(
                 "train: sequence {} has joints {:?}, the first has {:?}",
@@ -657,6 +870,11 @@ pub fn train(data: &[LabelledSequence], config: &TrainConfig) -> Result<PhaseMod
                     for (d, s) in dst.iter_mut().zip(src) {
                         *d = s * scale;
                     }
+                    if config.input_noise > 0.0 {
+                        for d in dst.iter_mut() {
+                            *d += config.input_noise * gauss(&mut rng);
+                        }
+                    }
                     let cls = p.targets[fr];
                     let wt = cw[cls];
                     match config.task {
@@ -736,6 +954,10 @@ pub fn train(data: &[LabelledSequence], config: &TrainConfig) -> Result<PhaseMod
         params,
         mean,
         std,
+        stats: Some(LabelStats::count(
+            &prepared.iter().take(data.len()).map(|p| p.targets.clone()).collect::<Vec<_>>(),
+            nclass,
+        )),
         train_report: Some(TrainReport {
             epoch_loss,
             windows: windows.len(),
@@ -746,6 +968,13 @@ pub fn train(data: &[LabelledSequence], config: &TrainConfig) -> Result<PhaseMod
 }
 
 // ------------------------------------------------------------------ model
+
+fn argmax(r: &[f32]) -> usize {
+    r.iter()
+        .enumerate()
+        .fold((0, f32::MIN), |b, (i, &v)| if v > b.1 { (i, v) } else { b })
+        .0
+}
 
 impl PhaseModel {
     pub fn config(&self) -> &TrainConfig {
@@ -767,6 +996,22 @@ impl PhaseModel {
     /// stroke model `[p(stroke), 1 - p(stroke)]`). Windows of `window` steps with 50 %
     /// overlap, averaged with a tapered weight.
     pub fn predict_proba(&self, seq: &Sequence) -> Result<Vec<Vec<f32>>> {
+        let (probs, at) = self.step_proba(seq)?;
+        let nclass = self.classes().len();
+        Ok(at
+            .iter()
+            .map(|&i| {
+                probs
+                    .get(i)
+                    .cloned()
+                    .unwrap_or_else(|| vec![1.0 / nclass as f32; nclass])
+            })
+            .collect())
+    }
+
+    /// Class probabilities at the model rate (`fps` of the configuration) over the span of
+    /// `seq`, and for each frame of `seq` the index of its model-rate step.
+    pub fn step_proba(&self, seq: &Sequence) -> Result<(Vec<Vec<f32>>, Vec<usize>)> {
         seq.validate()?;
         if seq.joint_names != self.meta.joint_names {
             return Err(PhasesError::Invalid(format!(
@@ -777,7 +1022,7 @@ impl PhaseModel {
         let cfg = &self.meta.config;
         let nclass = cfg.task.classes().len();
         if seq.num_frames() == 0 {
-            return Ok(vec![]);
+            return Ok((vec![], vec![]));
         }
         let r = seq.resample(cfg.fps);
         let n = r.num_frames();
@@ -856,33 +1101,59 @@ impl PhaseModel {
                 .collect()
         };
         let t0 = r.times.first().copied().unwrap_or(0.0);
-        Ok(seq
+        let at = seq
             .times
             .iter()
             .map(|&t| {
-                let i = (((t - t0) * cfg.fps).round().max(0.0) as usize)
-                    .min(probs20.len().saturating_sub(1));
-                probs20
-                    .get(i)
-                    .cloned()
-                    .unwrap_or_else(|| vec![1.0 / nclass as f32; nclass])
+                (((t - t0) * cfg.fps).round().max(0.0) as usize)
+                    .min(probs20.len().saturating_sub(1))
             })
-            .collect())
+            .collect();
+        Ok((probs20, at))
     }
 
-    /// Per-frame class indices for the frames of `seq` (argmax; for the stroke model
-    /// `p(stroke) >= 0.5` → 0).
+    /// The training label statistics stored with the model (`None` for older files).
+    pub fn label_stats(&self) -> Option<&LabelStats> {
+        self.stats.as_ref()
+    }
+
+    /// Labels (class indices) of model-rate probabilities by the configured [`Decode`].
+    pub fn decode(&self, probs: &[Vec<f32>]) -> Vec<usize> {
+        let cfg = &self.meta.config;
+        match (cfg.decode, &self.stats) {
+            (Decode::Viterbi, Some(st)) => st.viterbi(probs, cfg.prior_power),
+            _ => probs.iter().map(|r| argmax(r)).collect(),
+        }
+    }
+
+    /// Per-frame class indices for the frames of `seq`: the model-rate probabilities decoded
+    /// by the configured [`Decode`] (argmax: for the stroke model `p(stroke) > 0.5` → 0).
     pub fn predict_indices(&self, seq: &Sequence) -> Result<Vec<usize>> {
-        Ok(self
-            .predict_proba(seq)?
-            .iter()
-            .map(|row| {
-                row.iter()
-                    .enumerate()
-                    .fold((0, f32::MIN), |b, (i, &v)| if v > b.1 { (i, v) } else { b })
-                    .0
-            })
-            .collect())
+        PhaseModel::predict_ensemble(std::slice::from_ref(self), seq)
+    }
+
+    /// Per-frame class indices of an ensemble: the model-rate probabilities of `models` (same
+    /// task and rate) averaged, then decoded as the first model's configuration says.
+    pub fn predict_ensemble(models: &[PhaseModel], seq: &Sequence) -> Result<Vec<usize>> {
+        let Some(first) = models.first() else {
+            return Err(PhasesError::Invalid("an ensemble of no models".into()));
+        };
+        let (mut acc, at) = first.step_proba(seq)?;
+        for m in &models[1..] {
+            if m.task() != first.task() || m.config().fps != first.config().fps {
+                return Err(PhasesError::Invalid(
+                    "ensemble members differ in task or rate".into(),
+                ));
+            }
+            let (p, _) = m.step_proba(seq)?;
+            for (r, q) in acc.iter_mut().zip(&p) {
+                r.iter_mut().zip(q).for_each(|(x, y)| *x += y);
+            }
+        }
+        let k = models.len() as f32;
+        acc.iter_mut().for_each(|r| r.iter_mut().for_each(|x| *x /= k));
+        let lab = first.decode(&acc);
+        Ok(at.iter().map(|&i| lab.get(i).copied().unwrap_or(0)).collect())
     }
 
     /// Per-frame class names (see [`Task::classes`]) for the frames of `seq`.
@@ -911,6 +1182,20 @@ impl PhaseModel {
                 k.clone(),
                 t.dims().to_vec(),
                 v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+            ));
+        }
+        if let Some(st) = &self.stats {
+            let nc = st.prior.len();
+            let flat: Vec<f32> = st.trans.iter().flatten().copied().collect();
+            blobs.push((
+                "hmm.trans".into(),
+                vec![nc, nc],
+                flat.iter().flat_map(|x| x.to_le_bytes()).collect(),
+            ));
+            blobs.push((
+                "hmm.prior".into(),
+                vec![nc],
+                st.prior.iter().flat_map(|x| x.to_le_bytes()).collect(),
             ));
         }
         for (k, v) in [("norm.mean", &self.mean), ("norm.std", &self.std)] {
@@ -988,6 +1273,24 @@ impl PhaseModel {
             let v = read(name, &shape)?;
             params.insert(name.to_string(), Tensor::from_vec(v, shape, &Device::Cpu)?);
         }
+        let nc = cfg.task.classes().len();
+        let stats = match (st.tensor("hmm.trans"), st.tensor("hmm.prior")) {
+            (Ok(_), Ok(_)) => {
+                let t = read("hmm.trans", &[nc, nc])?;
+                Some(LabelStats {
+                    trans: t.chunks(nc).map(|r| r.to_vec()).collect(),
+                    prior: read("hmm.prior", &[nc])?,
+                })
+            }
+            _ => None,
+        };
+        if cfg.decode == Decode::Viterbi && stats.is_none() {
+            return Err(merr(
+                "the configuration asks for Viterbi decoding but the file holds no \
+                 `hmm.trans` / `hmm.prior`"
+                    .into(),
+            ));
+        }
         let mean = read("norm.mean", &[meta.feature_dim])?;
         let std = read("norm.std", &[meta.feature_dim])?;
         if std.iter().any(|s| !s.is_finite() || *s <= 0.0) {
@@ -998,6 +1301,7 @@ impl PhaseModel {
             params,
             mean,
             std,
+            stats,
             train_report: None,
         })
     }

@@ -358,6 +358,13 @@ fn stroke_model_learns_velocity() {
         back.predict_proba(&test.seq).expect("p"),
         model.predict_proba(&test.seq).expect("p")
     );
+    assert_eq!(model.config().decode, Decode::Viterbi);
+    assert!(model.label_stats().is_some());
+    assert_eq!(back.label_stats(), model.label_stats());
+    assert_eq!(
+        back.predict(&test.seq).expect("p"),
+        model.predict(&test.seq).expect("p")
+    );
     // not a model
     std::fs::write(dir.join("junk.safetensors"), b"junk").expect("write");
     assert!(matches!(
@@ -440,4 +447,34 @@ fn bvh_arm_joints() {
         ls.labels.iter().filter(|p| **p == Phase::Stroke).count(),
         30
     );
+}
+
+#[test]
+fn viterbi_smooths_flicker() {
+    // sticky 2-state chain: a one-step dip of the posterior does not switch the state
+    let st = LabelStats::count(&[vec![0; 50].into_iter().chain(vec![1; 50]).collect()], 2);
+    assert!((st.prior.iter().sum::<f32>() - 1.0).abs() < 1e-6);
+    assert!(st.trans.iter().all(|r| (r.iter().sum::<f32>() - 1.0).abs() < 1e-6));
+    assert!(st.trans[0][0] > 0.9 && st.trans[1][1] > 0.9);
+    let mut probs: Vec<Vec<f32>> = (0..40)
+        .map(|t| if t < 20 { vec![0.8, 0.2] } else { vec![0.2, 0.8] })
+        .collect();
+    probs[10] = vec![0.4, 0.6];
+    let path = st.viterbi(&probs, 1.0);
+    let want: Vec<usize> = (0..40).map(|t| usize::from(t >= 20)).collect();
+    assert_eq!(path, want);
+    assert!(st.viterbi(&[], 1.0).is_empty());
+}
+
+#[test]
+fn old_config_json_decodes_by_argmax() {
+    // model files written before `decode` existed hold no label statistics: they must read
+    // as argmax decoding, not as the current default (Viterbi)
+    let mut v = serde_json::to_value(TrainConfig::default()).expect("json");
+    let o = v.as_object_mut().expect("object");
+    o.remove("decode");
+    o.remove("prior_power");
+    let c: TrainConfig = serde_json::from_value(v).expect("config");
+    assert_eq!(c.decode, Decode::Argmax);
+    assert_eq!(c.prior_power, 1.0);
 }
