@@ -58,7 +58,7 @@ impl NodeKind for VoiceLld {
 
     fn ports(_: &Self::Params) -> Ports {
         Ports {
-            inputs: vec![PortSpec::new("audio", ElementType::Audio, Rate::AsInput, "mono audio, 8-192 kHz in whole 100 Hz (16 kHz as a rule)")],
+            inputs: vec![PortSpec::new("audio", ElementType::Audio, Rate::AsInput, "mono audio, 8-192 kHz, a multiple of 100 Hz (16 kHz as a rule)")],
             outputs: vec![PortSpec::new("features", ElementType::Features, Rate::Hz(100.0), "one row per 10 ms")],
         }
     }
