@@ -86,6 +86,7 @@ impl VoiceGeometry {
         self.fft60 / 2 + 1
     }
 }
+
 /// Number of pitch candidates per frame.
 pub const NCAND: usize = 6;
 
