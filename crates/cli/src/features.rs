@@ -84,12 +84,7 @@ pub fn features(args: FeaturesArgs) -> ExitCode {
     match run_inline(&graph, None) {
         Ok(_) => ExitCode::SUCCESS,
         Err(e) => {
-            let (message, input) = (e.to_string(), args.input.display().to_string());
-            if message.contains(&input) {
-                eprintln!("error: {message}");
-            } else {
-                eprintln!("error: {input}: {message}");
-            }
+            eprintln!("error: {e}");
             ExitCode::FAILURE
         }
     }

@@ -200,7 +200,10 @@ impl Progress {
         self.media += outcome.media_seconds;
         if let Status::Failed(message) = &outcome.status {
             self.failed += 1;
-            eprintln!("{}error: {}: {message}", if self.tty { "\r\x1b[K" } else { "" }, outcome.input.display());
+            let input = outcome.input.display().to_string();
+            // a node's error already names the file (see `RunError`)
+            let prefix = if message.contains(&input) { String::new() } else { format!("{input}: ") };
+            eprintln!("{}error: {prefix}{message}", if self.tty { "\r\x1b[K" } else { "" });
         }
         if self.tty {
             let wall = self.started.elapsed().as_secs_f64().max(1e-9);

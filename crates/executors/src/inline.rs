@@ -14,9 +14,10 @@ pub(crate) fn build_hosts(graph: &ResolvedGraph, live: bool, realtime: bool) -> 
     graph
         .nodes
         .iter()
-        .map(|n| {
+        .enumerate()
+        .map(|(i, n)| {
             let ctx = BuildContext { node_id: n.id.clone(), live, realtime };
-            let node = n.configured.build(&ctx).map_err(|error| RunError { node: n.id.clone(), kind: n.kind.clone(), error })?;
+            let node = n.configured.build(&ctx).map_err(|error| RunError::new(graph, i, error))?;
             let mut host = NodeHost::new(node, &n.configured);
             for (port, edge) in n.inputs.iter().enumerate() {
                 if edge.is_none() {
@@ -37,7 +38,7 @@ pub fn run_inline(graph: &ResolvedGraph, stop: Option<&AtomicBool>) -> Result<Ru
         graph.nodes.iter().map(|n| n.configured.ports.outputs.iter().map(|_| Vec::new()).collect()).collect();
     let mut stats: Vec<NodeStats> =
         graph.nodes.iter().map(|n| NodeStats { id: n.id.clone(), kind: n.kind.clone(), ..Default::default() }).collect();
-    let fail = |i: usize, error| RunError { node: graph.nodes[i].id.clone(), kind: graph.nodes[i].kind.clone(), error };
+    let fail = |i: usize, error| RunError::new(graph, i, error);
     let mut interrupted = false;
     while hosts.iter().any(|h| !h.is_finished()) {
         let stopping = stop.is_some_and(|s| s.load(Ordering::Relaxed));

@@ -108,11 +108,7 @@ pub fn run_live(graph: &ResolvedGraph, options: &LiveOptions, stop: Arc<AtomicBo
                 std::thread::Builder::new()
                     .name(format!("ggflow:{}", node.id))
                     .spawn_scoped(scope, move || {
-                        run_node(host, ins, outs, &stop, &media).map_err(|error| RunError {
-                            node: node.id.clone(),
-                            kind: node.kind.clone(),
-                            error,
-                        })
+                        run_node(host, ins, outs, &stop, &media).map_err(|error| RunError::new(graph, i, error))
                     })
                     .expect("spawning a node thread")
             })
