@@ -551,8 +551,8 @@ impl JitterShimmer {
 
     /// Appends waveform samples (16 kHz). Frames must not lag more than ~1.5 s behind.
     pub fn push_samples(&mut self, x: &[f32]) {
+        let mask = self.wave.len() - 1;
         for &v in x {
-            let mask = self.wave.len() - 1;
             self.wave[self.n_wave & mask] = v;
             self.n_wave += 1;
         }
