@@ -62,6 +62,21 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .cloned()
     };
     let flag = |k: &str| args.iter().any(|a| a == k);
+    // `--key VALUE` parsed into `dst` when given
+    fn parse_into<T: std::str::FromStr>(value: Option<String>, dst: &mut T, key: &str) -> Result<(), String>
+    where
+        T::Err: std::fmt::Display,
+    {
+        if let Some(v) = value {
+            *dst = v.parse().map_err(|e| format!("{key} {v}: {e}"))?;
+        }
+        Ok(())
+    }
+    macro_rules! set {
+        ($dst:expr, $key:literal) => {
+            parse_into(val($key), &mut $dst, $key)?
+        };
+    }
     // reported configuration (the library default): a small net (dense 16, BiLSTM 16 per
     // direction), 10 epochs, velocities + positions standardised per take, tempo augmentation,
     // Viterbi decoding; 3-seed ensemble
@@ -77,67 +92,37 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     base.class_weighting = flag("--class-weighting");
     base.verbose = flag("--verbose");
-    if let Some(v) = val("--epochs") {
-        base.epochs = v.parse()?;
-    }
-    if let Some(v) = val("--hidden") {
-        base.hidden = v.parse()?;
-    }
-    if let Some(v) = val("--dense") {
-        base.dense = v.parse()?;
-    }
-    if let Some(v) = val("--seed") {
-        base.seed = v.parse()?;
-    }
-    if let Some(v) = val("--lr") {
-        base.learning_rate = v.parse()?;
-    }
-    if let Some(v) = val("--dropout") {
-        base.dropout = v.parse()?;
-    }
-    if let Some(v) = val("--scale-augment") {
-        base.scale_augment = v.parse()?;
-    }
+    set!(base.epochs, "--epochs");
+    set!(base.hidden, "--hidden");
+    set!(base.dense, "--dense");
+    set!(base.seed, "--seed");
+    set!(base.learning_rate, "--lr");
+    set!(base.dropout, "--dropout");
+    set!(base.scale_augment, "--scale-augment");
     base.mirror_augment = flag("--mirror");
     base.features.speeds = flag("--speeds");
     base.features.accelerations = flag("--acc");
     if flag("--rest") {
         base.features.rest_relative = true;
     }
-    if let Some(v) = val("--rest-q") {
-        base.features.rest_quantile = v.parse()?;
-    }
+    set!(base.features.rest_quantile, "--rest-q");
     if flag("--viterbi") {
         base.decode = Decode::Viterbi;
     }
     if flag("--argmax") {
         base.decode = Decode::Argmax;
     }
-    if let Some(v) = val("--prior-power") {
-        base.prior_power = v.parse()?;
-    }
-    if let Some(v) = val("--tempo") {
-        base.tempo_augment = v.parse()?;
-    }
-    if let Some(v) = val("--noise") {
-        base.input_noise = v.parse()?;
-    }
-    if let Some(v) = val("--smooth") {
-        base.features.smooth = v.parse()?;
-    }
+    set!(base.prior_power, "--prior-power");
+    set!(base.tempo_augment, "--tempo");
+    set!(base.input_noise, "--noise");
+    set!(base.features.smooth, "--smooth");
     let ensemble: u64 = val("--ensemble")
         .map(|v| v.parse())
         .transpose()?
         .unwrap_or(3);
-    if let Some(v) = val("--train-hop") {
-        base.train_hop = v.parse()?;
-    }
-    if let Some(v) = val("--window") {
-        base.window = v.parse()?;
-    }
-    if let Some(v) = val("--wd") {
-        base.weight_decay = v.parse()?;
-    }
+    set!(base.train_hop, "--train-hop");
+    set!(base.window, "--window");
+    set!(base.weight_decay, "--wd");
     let tasks: Vec<Task> = match val("--tasks").as_deref() {
         Some("stroke") => vec![Task::Stroke],
         Some("four") => vec![Task::FourClass],
