@@ -282,8 +282,8 @@ impl LabelStats {
         };
         let mut score: Vec<f32> = (0..c).map(|k| lp[k] + em(0, k)).collect();
         let mut back = vec![0usize; n * c];
+        let mut next = vec![0f32; c];
         for t in 1..n {
-            let mut next = vec![f32::NEG_INFINITY; c];
             for j in 0..c {
                 let (mut best, mut arg) = (f32::NEG_INFINITY, 0);
                 for i in 0..c {
@@ -296,7 +296,7 @@ impl LabelStats {
                 next[j] = best + em(t, j);
                 back[t * c + j] = arg;
             }
-            score = next;
+            std::mem::swap(&mut score, &mut next);
         }
         let mut k = (0..c).fold(0, |b, i| if score[i] > score[b] { i } else { b });
         let mut out = vec![0usize; n];
