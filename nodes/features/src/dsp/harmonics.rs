@@ -201,7 +201,16 @@ impl Harmonics {
         let last0 = self.freq_to_bin(0.5 * f0, 1);
         let first_bin = self.freq_to_bin(0.5 * f0, last0) as isize;
         let mut last_bin = last0;
+        let top = self.frq[nbins.max(1) - 1];
         for i in 0..N_HARM {
+            if last_bin == 0 && i > 0 && (((i as f32 + 0.5) * f0) as f64) > top {
+                // The search window lies wholly above the last bin, so this harmonic and every
+                // later one lands on bin 0 like the one before it and is removed as its
+                // duplicate below: the same entries as running the search, at a fraction of
+                // the cost (most of the 100 harmonics lie above fs/2).
+                self.harm[i..].fill(Harm { bin: 0, log_rel: -201.0, ..Default::default() });
+                break;
+            }
             let cand = self.freq_to_bin((i as f32 + 1.0) * f0, last_bin);
             let mut h = Harm { bin: -1, log_rel: -201.0, ..Default::default() };
             if cand >= nbins {

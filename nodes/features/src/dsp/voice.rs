@@ -56,7 +56,6 @@ struct Slot {
     mag: Vec<f32>,
     rms: f32,
     formants: Formants,
-    wave: Vec<f32>,
 }
 
 /// Streaming analyser: push samples (16 kHz unless built for another rate), receive raw
@@ -71,6 +70,7 @@ pub struct VoiceAnalyzer {
     harm: Harmonics,
     jit: JitterShimmer,
     pending: Vec<f32>,
+    straddle: Vec<f32>,
     ring: Vec<Slot>,
     n_in: usize,
     n_out: usize,
@@ -105,8 +105,9 @@ impl VoiceAnalyzer {
             harm: Harmonics::with_geometry(&g),
             jit: JitterShimmer::with_geometry(&g),
             pending: Vec::with_capacity(4 * g.frame60),
+            straddle: Vec::with_capacity(g.frame60),
             ring: (0..RING)
-                .map(|_| Slot { mag: vec![0.0; g.nbins60()], rms: 0.0, formants: Formants::default(), wave: vec![0.0; g.frame60] })
+                .map(|_| Slot { mag: vec![0.0; g.nbins60()], rms: 0.0, formants: Formants::default() })
                 .collect(),
             n_in: 0,
             n_out: 0,
@@ -119,13 +120,21 @@ impl VoiceAnalyzer {
         &self.g
     }
 
+    /// Analyses the frame `src` (the held tail when `None`; a short frame is zero-padded).
     fn analyse_frame_from(&mut self, src: Option<&[f32]>, out: &mut Vec<VoiceFrame>) {
         let VoiceGeometry { frame60, step, frame20, .. } = self.g;
-        let slot = &mut self.ring[self.n_in % RING];
-        let src = src.unwrap_or(&self.pending);
-        let len = src.len().min(frame60);
-        slot.wave[..len].copy_from_slice(&src[..len]);
-        slot.wave[len..].iter_mut().for_each(|v| *v = 0.0);
+        let mut padded = std::mem::take(&mut self.straddle);
+        let wave = match src {
+            Some(src) if src.len() >= frame60 => &src[..frame60],
+            _ => {
+                let src = src.unwrap_or(&self.pending);
+                let len = src.len().min(frame60);
+                padded.clear();
+                padded.extend_from_slice(&src[..len]);
+                padded.resize(frame60, 0.0);
+                &padded[..]
+            }
+        };
         // feed the jitter estimator's waveform buffer up to the end of this frame
         let fstart = self.n_in * step;
         let have = self.jit.n_wave;
@@ -137,13 +146,16 @@ impl VoiceAnalyzer {
                     self.jit.push_samples(&[0.0]);
                 }
             }
-            self.jit.push_samples(&slot.wave[from..]);
+            self.jit.push_samples(&wave[from..]);
         }
-        self.spec.process(&slot.wave);
-        slot.mag.copy_from_slice(&self.spec.mag);
+        self.spec.process(wave);
+        let slot = &mut self.ring[self.n_in % RING];
+        // The slot takes the spectrum's buffer (every bin is rewritten by the next frame).
+        std::mem::swap(&mut slot.mag, &mut self.spec.mag);
         slot.rms = self.spec.rms;
-        slot.formants = self.lpc.process(&slot.wave[..frame20]);
-        let cand = self.shs.process(&self.spec.mag);
+        slot.formants = self.lpc.process(&wave[..frame20]);
+        let cand = self.shs.process(&slot.mag);
+        self.straddle = padded;
         self.n_in += 1;
         self.vit.push(&cand);
         self.drain(out);
@@ -189,30 +201,33 @@ impl VoiceAnalyzer {
         if !samples.is_empty() {
             self.got_samples = true;
         }
-        // consume frames straight from `samples` where possible (no O(N^2) buffer shifting)
-        let mut pos = 0usize;
-        if !self.pending.is_empty() {
-            let need = frame60.saturating_sub(self.pending.len()).min(samples.len());
-            self.pending.extend_from_slice(&samples[..need]);
-            pos = need;
-            while self.pending.len() >= frame60 {
-                self.analyse_frame_from(None, out);
-                self.pending.drain(..step);
-                let need = frame60.saturating_sub(self.pending.len()).min(samples.len() - pos);
-                self.pending.extend_from_slice(&samples[pos..pos + need]);
-                pos += need;
+        // Frames run over `pending` (the unconsumed tail of earlier blocks) followed by
+        // `samples`: those inside `samples` are read in place, the few that straddle the two are
+        // assembled in `straddle`, and only the new tail is kept (no per-frame buffer shifting).
+        let held = self.pending.len();
+        let total = held + samples.len();
+        let mut start = 0usize;
+        while start + frame60 <= total {
+            if start >= held {
+                let s = start - held;
+                self.analyse_frame_from(Some(&samples[s..s + frame60]), out);
+            } else {
+                let mut frame = std::mem::take(&mut self.straddle);
+                frame.clear();
+                frame.extend_from_slice(&self.pending[start..]);
+                frame.extend_from_slice(&samples[..frame60 - (held - start)]);
+                self.analyse_frame_from(Some(&frame), out);
+                self.straddle = frame;
             }
-            if self.pending.len() < frame60 && pos >= samples.len() {
-                return;
-            }
-            // pending is shorter than a frame but samples remain: cannot happen (need filled it)
+            start += step;
         }
-        // here pending is empty; the current frame starts at `pos` in `samples`
-        while pos + frame60 <= samples.len() {
-            self.analyse_frame_from(Some(&samples[pos..pos + frame60]), out);
-            pos += step;
+        if start >= held {
+            self.pending.clear();
+            self.pending.extend_from_slice(&samples[start - held..]);
+        } else {
+            self.pending.drain(..start);
+            self.pending.extend_from_slice(samples);
         }
-        self.pending.extend_from_slice(&samples[pos..]);
     }
 
     /// Ends the input: analyses the final zero-padded frame (as openSMILE does) and flushes
@@ -781,6 +796,33 @@ mod tests {
                     assert_eq!(out, expect, "n {n} from {from} len {len}");
                 }
             }
+        }
+    }
+
+    #[test]
+    fn frames_do_not_depend_on_the_block_size() {
+        // a voiced-looking signal (glide from 120 to 180 Hz with harmonics) over 1.3 s
+        let x: Vec<f32> = (0..20_800)
+            .map(|i| {
+                let t = i as f32 / 16_000.0;
+                let phase = 2.0 * std::f32::consts::PI * (120.0 * t + 23.0 * t * t);
+                0.3 * phase.sin() + 0.1 * (2.0 * phase).sin() + 0.05 * (3.0 * phase).sin()
+            })
+            .collect();
+        let run = |block: usize| {
+            let mut an = VoiceAnalyzer::new();
+            let mut frames = Vec::new();
+            for chunk in x.chunks(block) {
+                an.push(chunk, &mut frames);
+            }
+            an.finish(&mut frames);
+            frames
+        };
+        let whole = run(x.len());
+        assert_eq!(whole.len(), 126);
+        assert!(whole.iter().any(|f| f.f0_hz > 0.0));
+        for block in [1usize, 7, 160, 959, 960, 961, 1600, 5000] {
+            assert_eq!(run(block), whole, "block {block}");
         }
     }
 
