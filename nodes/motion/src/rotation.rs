@@ -33,16 +33,7 @@ impl Quat {
 
     /// Composes Euler angles in listed order: `axes[0]` outermost (`R = R0 · R1 · R2`).
     pub fn from_euler(axes: &[usize], degrees: &[f64]) -> Quat {
-        axes.iter().zip(degrees).fold(Quat::IDENTITY, |q, (&a, &d)| q.mul(Quat::about_axis(a, d)))
-    }
-
-    pub fn mul(self, o: Quat) -> Quat {
-        Quat {
-            w: self.w * o.w - self.x * o.x - self.y * o.y - self.z * o.z,
-            x: self.w * o.x + self.x * o.w + self.y * o.z - self.z * o.y,
-            y: self.w * o.y - self.x * o.z + self.y * o.w + self.z * o.x,
-            z: self.w * o.z + self.x * o.y - self.y * o.x + self.z * o.w,
-        }
+        axes.iter().zip(degrees).fold(Quat::IDENTITY, |q, (&a, &d)| q * Quat::about_axis(a, d))
     }
 
     pub fn conj(self) -> Quat {
@@ -66,7 +57,7 @@ impl Quat {
     pub fn angle_to(self, o: Quat) -> f64 {
         // atan2 of the relative rotation's parts stays accurate for tiny angles, where
         // acos(dot) loses half the digits.
-        let r = self.conj().mul(o);
+        let r = self.conj() * o;
         let v = (r.x * r.x + r.y * r.y + r.z * r.z).sqrt();
         2.0 * v.atan2(r.w.abs()).to_degrees()
     }
@@ -142,6 +133,20 @@ pub fn unwrap_degrees(angles: &mut [f64], previous: &[f64]) {
         }
         while *a - *p < -180.0 {
             *a += 360.0;
+        }
+    }
+}
+
+/// The Hamilton product `self · o` (rotation `o` first, then `self`).
+impl std::ops::Mul for Quat {
+    type Output = Quat;
+
+    fn mul(self, o: Quat) -> Quat {
+        Quat {
+            w: self.w * o.w - self.x * o.x - self.y * o.y - self.z * o.z,
+            x: self.w * o.x + self.x * o.w + self.y * o.z - self.z * o.y,
+            y: self.w * o.y - self.x * o.z + self.y * o.w + self.z * o.x,
+            z: self.w * o.z + self.x * o.y - self.y * o.x + self.z * o.w,
         }
     }
 }

@@ -325,7 +325,7 @@ fn segments(planner: &Planner, placed: &[Placed], duration: f64) -> Vec<Segment>
         segments.push(Segment::Play { t0: p.start, t1: p.end, placed: i });
         cursor = p.end;
     }
-    if let Some((i, q)) = placed.iter().enumerate().last() {
+    if let Some((i, q)) = placed.iter().enumerate().next_back() {
         let qclip = &planner.clips[q.clip];
         let end_pose = planner.end_pose(q);
         let from = Key::Stroke { placed: i, at: q.end };
@@ -419,8 +419,9 @@ pub fn joint_speeds(rig: &Rig, values: &[f64], fps: f64) -> Vec<f64> {
     for frame in values.chunks_exact(nc) {
         let pose = rig.pose_of(frame, None);
         if let Some(prev) = &previous {
-            for j in 1..nj {
-                speeds[j] = speeds[j].max(prev.rotations[j].angle_to(pose.rotations[j]) * fps);
+            let turns = prev.rotations.iter().zip(&pose.rotations).map(|(a, b)| a.angle_to(*b) * fps);
+            for (s, turn) in speeds.iter_mut().zip(turns).skip(1) {
+                *s = s.max(turn);
             }
         }
         previous = Some(pose);

@@ -105,7 +105,7 @@ pub struct SpectralFrontEnd {
 impl SpectralFrontEnd {
     /// A front end for `sample_rate` Hz (any rate; 20 ms frames, 10 ms hop).
     pub fn new(sample_rate: f64) -> Result<Self, FeatureError> {
-        if !(sample_rate >= 1000.0) || !sample_rate.is_finite() {
+        if !sample_rate.is_finite() || sample_rate < 1000.0 {
             return Err(FeatureError::SampleRate(sample_rate));
         }
         let frame_len = (0.020 * sample_rate).round() as usize;

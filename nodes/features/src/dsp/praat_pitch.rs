@@ -12,6 +12,10 @@
 //! the frames are centred in the signal). [`PraatPitch::compute`] analyses a whole signal;
 //! [`PraatPitch::analyze_frame`] + [`PathFinder`] allow frame-at-a-time use.
 
+// Tests such as `!(x > 0.0)` are meant to be true for NaN as well: they reject bad
+// parameters and values in one comparison.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use realfft::num_complex::Complex;
 use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
 use std::sync::Arc;
@@ -756,7 +760,7 @@ fn sinc_sym(y: &[f64], x: f64, max_depth: usize, deriv: bool) -> Option<(f64, f6
     }
     let midleft = x.floor() as isize;
     let f = x - midleft as f64;
-    if f < 1e-9 || f > 1.0 - 1e-9 {
+    if !(1e-9..=1.0 - 1e-9).contains(&f) {
         return None;
     }
     let midright = midleft + 1;

@@ -56,9 +56,9 @@ pub fn band_slope(values: &[f32], bin_hz: f64, lo_hz: f64, hi_hz: f64) -> f32 {
         return 0.0;
     }
     let (mut sx, mut sy, mut sxx, mut sxy) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
-    for k in a..=b {
+    for (k, &v) in values.iter().enumerate().take(b + 1).skip(a) {
         let x = k as f64 * bin_hz;
-        let y = values[k] as f64;
+        let y = v as f64;
         sx += x;
         sy += y;
         sxx += x * x;

@@ -9,17 +9,11 @@ use ggflow_core::{
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
-#[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize, JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct RmsEnergyParams {
     /// Also emit the log energy in dB (`pcm_RMSenergy_dB`, floor −100 dB).
     pub db: bool,
-}
-
-impl Default for RmsEnergyParams {
-    fn default() -> Self {
-        RmsEnergyParams { db: false }
-    }
 }
 
 pub struct RmsEnergy {

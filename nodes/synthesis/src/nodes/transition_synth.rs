@@ -193,11 +193,9 @@ impl Node for TransitionSynthNode {
     fn on_item(&mut self, port: usize, item: Item, _: &mut Emitter) -> Result<(), NodeError> {
         match (port, item.payload) {
             (0, Payload::ChosenGesture(g)) => self.gestures.push(g),
-            (1, Payload::Audio(block)) => {
-                if block.sample_rate > 0 {
-                    let end = (block.first_sample + block.frames() as u64) as f64 / block.sample_rate as f64;
-                    self.duration = self.duration.max(end);
-                }
+            (1, Payload::Audio(block)) if block.sample_rate > 0 => {
+                let end = (block.first_sample + block.frames() as u64) as f64 / block.sample_rate as f64;
+                self.duration = self.duration.max(end);
             }
             _ => {}
         }
