@@ -628,9 +628,13 @@ impl JitterShimmer {
             max_read = max_read.min(len_f);
         }
         let _ = max_read;
-        // read the waveform block
+        let searched = f0 > 0.0 && t0min_f >= 2;
+        // read the waveform block (only the period search below looks at it)
         let mut mat = std::mem::take(&mut self.mat);
-        self.read_block(self.last_idx, to_read.max(0) as usize, &mut mat);
+        mat.clear();
+        if searched {
+            self.read_block(self.last_idx, to_read.max(0) as usize, &mut mat);
+        }
         self.mat = mat;
         self.matd.clear();
         self.matd.extend(self.mat.iter().map(|&v| v as f64));
@@ -642,7 +646,7 @@ impl JitterShimmer {
         let mut avg_amp = 0.0f64;
         let mut avg_amp_diff = 0.0f64;
         let mut last_period = 0i64;
-        if f0 > 0.0 && t0min_f >= 2 {
+        if searched {
             let mut start = 0i64;
             let nlag = (t0max_f - t0min_f + 1) as usize;
             self.cc.clear();
