@@ -19,17 +19,22 @@
 //! `--tasks stroke|four`, `--ensemble N` (default 3; the single seeds' scores are printed to
 //! stderr too), `--within` (a1, a2 → a3 and b1 → b3), `--loto` (leave-one-take-out within
 //! each direction's training user, for choosing settings without the test user), `--json`
-//! (also print the full scores as JSON), `--verbose`.
+//! (also print the full scores as JSON), `--verbose`; `--conv K` (input layer as a temporal
+//! convolution over K steps), `--layers N` (stacked biLSTM layers), `--label-smoothing X`,
+//! `--min-duration N` (Viterbi minimum segment length, model-rate steps), `--va3 add|only`
+//! (Madeo's processed `*_va3.csv` features next to / instead of the raw joints),
+//! `--self-train` (retrain on the training takes plus the TEST takes pseudo-labelled by the
+//! first ensemble: uses the test user's unlabelled motion; off by default).
 //!
-//! Result of the default run (deterministic; ~90 s on 2 shared cores), frame-wise F of the
+//! Result of the default run (deterministic; ~3.5 min on one core), frame-wise F of the
 //! 3-seed ensemble:
 //!
 //! | direction | model | preparation | stroke | hold | other | no_stroke | weighted F |
 //! |---|---|---|---|---|---|---|---|
-//! | A→B | stroke (1-class) | - | 0.609 | - | - | 0.756 | 0.716 |
-//! | A→B | 4-class | 0.591 | 0.620 | 0.471 | 0.698 | - | 0.601 |
-//! | B→A | stroke (1-class) | - | 0.761 | - | - | 0.883 | 0.842 |
-//! | B→A | 4-class | 0.504 | 0.723 | 0.279 | 0.825 | - | 0.721 |
+//! | A→B | stroke (1-class) | - | 0.628 | - | - | 0.751 | 0.718 |
+//! | A→B | 4-class | 0.540 | 0.588 | 0.468 | 0.697 | - | 0.574 |
+//! | B→A | stroke (1-class) | - | 0.774 | - | - | 0.879 | 0.844 |
+//! | B→A | 4-class | 0.509 | 0.734 | 0.256 | 0.852 | - | 0.737 |
 //!
 //! The thesis targets (stroke F 0.79, weighted 4-class F 0.76) come from 220 minutes of one
 //! speaker; here each user has 1.5–4 minutes and the users' phase statistics differ strongly
@@ -39,7 +44,9 @@
 #![allow(clippy::field_reassign_with_default)]
 
 use ggflow_phases::labels::read_uci_raw;
-use ggflow_phases::{train, Decode, FScores, PhaseModel, FeatureConfig, LabelledSequence, Task, TrainConfig};
+use ggflow_phases::{
+    train, Decode, FScores, FeatureConfig, LabelledSequence, Phase, PhaseModel, Task, TrainConfig,
+};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -79,7 +86,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     // reported configuration (the library default): a small net (dense 16, BiLSTM 16 per
     // direction), 10 epochs, velocities + positions standardised per take, tempo augmentation,
-    // Viterbi decoding; 3-seed ensemble
+    // label smoothing 0.1, Viterbi decoding; 3-seed ensemble
     let mut base = TrainConfig::default();
     if flag("--thesis-features") {
         base.features = FeatureConfig::thesis();
@@ -116,6 +123,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     set!(base.tempo_augment, "--tempo");
     set!(base.input_noise, "--noise");
     set!(base.features.smooth, "--smooth");
+    set!(base.conv_kernel, "--conv");
+    set!(base.lstm_layers, "--layers");
+    set!(base.label_smoothing, "--label-smoothing");
+    set!(base.min_duration, "--min-duration");
+    // Madeo's processed features (`processed/*_va3.csv`): `add` (extra pseudo-joints next to
+    // the raw joints) or `only` (instead of them, used as they are: no differences taken)
+    let va3 = val("--va3");
+    match va3.as_deref() {
+        None | Some("add") => {}
+        Some("only") => base.features.velocities = false,
+        Some(v) => return Err(format!("--va3 {v}: expected add or only").into()),
+    }
+    // self-training on the test takes' unlabelled motion (see `self_train`)
+    let self_train = flag("--self-train");
     let ensemble: u64 = val("--ensemble")
         .map(|v| v.parse())
         .transpose()?
@@ -128,10 +149,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         Some("four") => vec![Task::FourClass],
         _ => vec![Task::Stroke, Task::FourClass],
     };
-    let load = |names: &[&str]| -> Result<Vec<LabelledSequence>, ggflow_phases::PhasesError> {
+    let va3_dir = dir.join("../processed");
+    let load = |names: &[&str]| -> Result<Vec<LabelledSequence>, Box<dyn std::error::Error>> {
         names
             .iter()
-            .map(|n| read_uci_raw(dir.join(format!("{n}_raw.csv"))))
+            .map(|n| {
+                let ls = read_uci_raw(dir.join(format!("{n}_raw.csv")))?;
+                match va3.as_deref() {
+                    Some(mode) => {
+                        let path = va3_dir.join(format!("{n}_va3.csv"));
+                        with_va3(ls, &path, mode == "only")
+                    }
+                    None => Ok(ls),
+                }
+            })
             .collect()
     };
     let (a, b, names) = if flag("--within") {
@@ -194,17 +225,28 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let mut pred: Vec<String> = Vec::new();
             let mut single: Vec<Vec<String>> = vec![Vec::new(); ensemble as usize];
             for (tr, te) in folds {
-                let models = (0..ensemble)
-                    .map(|k| {
-                        train(
-                            tr,
-                            &TrainConfig {
-                                seed: cfg.seed + 1000 * k,
-                                ..cfg.clone()
-                            },
-                        )
-                    })
-                    .collect::<Result<Vec<_>, _>>()?;
+                let train_ensemble = |data: &[LabelledSequence]| {
+                    (0..ensemble)
+                        .map(|k| {
+                            train(
+                                data,
+                                &TrainConfig {
+                                    seed: cfg.seed + 1000 * k,
+                                    ..cfg.clone()
+                                },
+                            )
+                        })
+                        .collect::<Result<Vec<_>, _>>()
+                };
+                let mut models = train_ensemble(tr)?;
+                if self_train {
+                    // uses the test takes' motion, never their labels
+                    let mut data = tr.clone();
+                    for s in te {
+                        data.push(pseudo_labelled(&models, s, task)?);
+                    }
+                    models = train_ensemble(&data)?;
+                }
                 for s in te {
                     truth.extend(task.labels(&s.labels));
                     // mean model-rate class probabilities of the ensemble, then decoded
@@ -277,4 +319,95 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     println!("\ntotal {:.1} s", t_all.elapsed().as_secs_f64());
     Ok(())
+}
+
+/// The take `s` labelled by the ensemble's decoded predictions (its own labels are not
+/// read): classes mapped back to a representative phase (other → rest, no_stroke → rest).
+fn pseudo_labelled(
+    models: &[PhaseModel],
+    s: &LabelledSequence,
+    task: Task,
+) -> Result<LabelledSequence, ggflow_phases::PhasesError> {
+    let idx = PhaseModel::predict_ensemble(models, &s.seq)?;
+    let phases: &[Phase] = match task {
+        Task::Stroke => &[Phase::Stroke, Phase::None],
+        Task::FourClass => &[Phase::Preparation, Phase::Stroke, Phase::Hold, Phase::None],
+    };
+    let labels = idx
+        .iter()
+        .map(|&i| phases.get(i).copied().unwrap_or(Phase::None))
+        .collect();
+    let mut seq = s.seq.clone();
+    seq.name = format!("{}-pseudo", seq.name);
+    LabelledSequence::new(seq, labels)
+}
+
+/// Adds Madeo's processed features (`*_va3.csv`: 32 columns, vectorial velocities and
+/// accelerations of the four joints at a 3-frame displacement, then their magnitudes) to a
+/// raw take, as 11 pseudo-joints of 3 values each (the last padded with 0), next to the raw
+/// joints or (`only`) instead of them. The file has 4 rows fewer than the raw file: its row
+/// `i` is raw frame `i + 4` (checked on the phase letters); frames 0–3 repeat row 0.
+fn with_va3(
+    ls: LabelledSequence,
+    path: &std::path::Path,
+    only: bool,
+) -> Result<LabelledSequence, Box<dyn std::error::Error>> {
+    const SKIP: usize = 4;
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{file}: {e}"))?;
+    // the files mix \r and \r\n line ends
+    let rows: Vec<&str> = text
+        .split(['\r', '\n'])
+        .filter(|l| !l.trim().is_empty())
+        .skip(1)
+        .collect();
+    ls.seq.validate()?;
+    let n = ls.seq.num_frames();
+    if rows.len() + SKIP != n {
+        let (got, want) = (rows.len(), n.saturating_sub(SKIP));
+        return Err(format!("{file}: {got} rows for {n} raw frames (expected {want})").into());
+    }
+    let letter = |p: Phase| match p {
+        Phase::Preparation => "P",
+        Phase::Stroke => "S",
+        Phase::Hold => "H",
+        Phase::Retract | Phase::PartialRetract => "R",
+        Phase::None => "D",
+    };
+    let mut vals: Vec<[f32; 33]> = Vec::with_capacity(rows.len());
+    for (i, r) in rows.iter().enumerate() {
+        let cols: Vec<&str> = r.split(',').map(str::trim).collect();
+        if cols.len() != 33 {
+            let k = cols.len();
+            return Err(format!("{file}: row {}: {k} columns, expected 33", i + 2).into());
+        }
+        if ls.labels.get(i + SKIP).map(|&p| letter(p)) != Some(cols[32]) {
+            let (row, ph, fr) = (i + 2, cols[32], i + SKIP);
+            return Err(format!("{file}: row {row}: phase {ph} does not match frame {fr}").into());
+        }
+        let mut v = [0f32; 33];
+        for (k, c) in cols[..32].iter().enumerate() {
+            v[k] = c
+                .parse::<f32>()
+                .ok()
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| format!("{file}: row {}: {c:?} is not a number", i + 2))?;
+        }
+        vals.push(v);
+    }
+    let nj_raw = if only { 0 } else { ls.seq.num_joints() };
+    let mut names: Vec<String> = if only { vec![] } else { ls.seq.joint_names.clone() };
+    names.extend((0..11).map(|k| format!("va3_{k}")));
+    let mut positions = Vec::with_capacity(n * names.len());
+    for t in 0..n {
+        positions.extend_from_slice(&ls.seq.positions[t * ls.seq.num_joints()..][..nj_raw]);
+        let v = &vals[t.saturating_sub(SKIP)];
+        positions.extend(v.chunks(3).map(|c| [c[0], c[1], c[2]]));
+    }
+    let seq = ggflow_phases::Sequence {
+        joint_names: names,
+        positions,
+        ..ls.seq
+    };
+    Ok(LabelledSequence::new(seq, ls.labels)?)
 }

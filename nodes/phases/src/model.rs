@@ -2,8 +2,9 @@
 //! 5 s windows (100 steps) → dense (relu) → bidirectional LSTM → per-frame output: a 1-class
 //! stroke model (sigmoid) or a 4-class model (preparation, stroke, hold, other; softmax).
 //! Trained with AdamW; seeded (own RNG for init, dropout, shuffling), so runs reproduce.
-//! By default training adds 0.8×/1.2× tempo copies of every take, and labels are read off by
-//! Viterbi decoding over a transition matrix and class prior counted on the training labels.
+//! By default training adds 0.8×/1.2× tempo copies of every take and smooths the targets
+//! (label smoothing 0.1), and labels are read off by Viterbi decoding over a transition
+//! matrix and class prior counted on the training labels.
 //! Weights, feature normalisation, label statistics and configuration are stored in one
 //! safetensors file.
 
@@ -163,6 +164,24 @@ pub struct TrainConfig {
     pub tempo_augment: f32,
     /// Standard deviation of Gaussian noise added to the normalised training inputs; 0 = off.
     pub input_noise: f32,
+    /// Width (model-rate steps, odd) of the input layer as a temporal convolution: each
+    /// step's first layer sees the features of `conv_kernel` neighbouring steps (zero-padded
+    /// at window edges); 1 = a per-step dense layer (files written before this field existed).
+    #[serde(default = "one_usize")]
+    pub conv_kernel: usize,
+    /// Stacked bidirectional LSTM layers (files written before this field existed: 1).
+    #[serde(default = "one_usize")]
+    pub lstm_layers: usize,
+    /// Label smoothing ε: training targets `(1 - ε)·one-hot + ε / classes`; 0 = off. The
+    /// default, 0.1, won the leave-one-take-out comparison in `docs/phases.md`. Training only:
+    /// files written before this field existed read as 0.
+    #[serde(default)]
+    pub label_smoothing: f32,
+    /// Viterbi decoding only: every segment after the first lasts at least this many
+    /// model-rate steps (an explicit minimum duration on top of the HMM's geometric
+    /// durations); 0 or 1 = none.
+    #[serde(default)]
+    pub min_duration: usize,
     pub seed: u64,
     /// How per-frame labels are read off the class probabilities. Files written before this
     /// field existed read as [`Decode::Argmax`] (they hold no label statistics).
@@ -178,6 +197,10 @@ pub struct TrainConfig {
 
 fn one() -> f32 {
     1.0
+}
+
+fn one_usize() -> usize {
+    1
 }
 
 impl Default for TrainConfig {
@@ -201,6 +224,10 @@ impl Default for TrainConfig {
             mirror_axis: 0,
             tempo_augment: 0.2,
             input_noise: 0.0,
+            conv_kernel: 1,
+            lstm_layers: 1,
+            label_smoothing: 0.1,
+            min_duration: 0,
             seed: 1,
             decode: Decode::Viterbi,
             prior_power: 1.0,
@@ -215,6 +242,21 @@ impl TrainConfig {
             task,
             ..TrainConfig::default()
         }
+    }
+
+    /// Checks the network shape fields (for training and for configurations read from model
+    /// files): positive sizes, an odd `conv_kernel`, at least one LSTM layer.
+    pub fn check_architecture(&self) -> std::result::Result<(), String> {
+        if self.hidden == 0 || self.dense == 0 {
+            return Err("hidden and dense must be positive".into());
+        }
+        if self.conv_kernel.is_multiple_of(2) {
+            return Err(format!("conv_kernel {} is not odd", self.conv_kernel));
+        }
+        if self.lstm_layers == 0 {
+            return Err("lstm_layers must be at least 1".into());
+        }
+        Ok(())
     }
 }
 
@@ -263,6 +305,13 @@ impl LabelStats {
         }
     }
 
+    /// Log transition matrix and log prior (floored at 1e-12 so that unseen moves stay finite).
+    fn log_probs(&self) -> (Vec<Vec<f32>>, Vec<f32>) {
+        let lt = self.trans.iter().map(|r| r.iter().map(|x| x.max(1e-12).ln()).collect()).collect();
+        let lp = self.prior.iter().map(|x| x.max(1e-12).ln()).collect();
+        (lt, lp)
+    }
+
     /// The most probable class sequence given per-step posteriors `probs` (rows over classes):
     /// emissions `log p(c|x) - prior_power · log prior(c)`.
     pub fn viterbi(&self, probs: &[Vec<f32>], prior_power: f32) -> Vec<usize> {
@@ -271,12 +320,7 @@ impl LabelStats {
         if n == 0 || c == 0 {
             return vec![];
         }
-        let lt: Vec<Vec<f32>> = self
-            .trans
-            .iter()
-            .map(|r| r.iter().map(|x| x.max(1e-12).ln()).collect())
-            .collect();
-        let lp: Vec<f32> = self.prior.iter().map(|x| x.max(1e-12).ln()).collect();
+        let (lt, lp) = self.log_probs();
         let em = |t: usize, k: usize| {
             probs[t].get(k).copied().unwrap_or(0.0).max(1e-9).ln() - prior_power * lp[k]
         };
@@ -303,6 +347,76 @@ impl LabelStats {
         for t in (0..n).rev() {
             out[t] = k;
             k = back[t * c + k];
+        }
+        out
+    }
+
+    /// [`LabelStats::viterbi`] with an explicit minimum duration: every segment except the
+    /// first (which may have begun before the sequence) and the last lasts at least
+    /// `min_duration` steps. Each class becomes a chain of `min_duration` states: the first
+    /// `min_duration - 1` advance with certainty, the last loops with the counted
+    /// self-transition and leaves with the counted transitions. `min_duration` ≤ 1 is the
+    /// plain decoder.
+    pub fn viterbi_min_duration(
+        &self,
+        probs: &[Vec<f32>],
+        prior_power: f32,
+        min_duration: usize,
+    ) -> Vec<usize> {
+        let d = min_duration;
+        let n = probs.len();
+        let c = self.prior.len();
+        if d <= 1 || n == 0 || c == 0 {
+            return self.viterbi(probs, prior_power);
+        }
+        let (lt, lp) = self.log_probs();
+        let em = |t: usize, k: usize| {
+            probs[t].get(k).copied().unwrap_or(0.0).max(1e-9).ln() - prior_power * lp[k]
+        };
+        // state (class j, steps so far k) = j * d + k; k = d - 1 means "at least d"
+        let s_n = c * d;
+        let last = |j: usize| j * d + d - 1;
+        let mut score = vec![f32::NEG_INFINITY; s_n];
+        for j in 0..c {
+            score[last(j)] = lp[j] + em(0, j);
+        }
+        let mut back = vec![0usize; n * s_n];
+        let mut next = vec![f32::NEG_INFINITY; s_n];
+        for t in 1..n {
+            for j in 0..c {
+                let e = em(t, j);
+                // entering class j from the end of another class's chain
+                let (mut best, mut arg) = (f32::NEG_INFINITY, last(j));
+                for i in (0..c).filter(|&i| i != j) {
+                    let v = score[last(i)] + lt[i][j];
+                    if v > best {
+                        best = v;
+                        arg = last(i);
+                    }
+                }
+                next[j * d] = best + e;
+                back[t * s_n + j * d] = arg;
+                for k in 1..d {
+                    let s = j * d + k;
+                    let (mut best, mut arg) = (score[s - 1], s - 1);
+                    if k == d - 1 {
+                        let stay = score[s] + lt[j][j];
+                        if stay > best {
+                            best = stay;
+                            arg = s;
+                        }
+                    }
+                    next[s] = best + e;
+                    back[t * s_n + s] = arg;
+                }
+            }
+            std::mem::swap(&mut score, &mut next);
+        }
+        let mut s = (0..s_n).fold(0, |b, i| if score[i] > score[b] { i } else { b });
+        let mut out = vec![0usize; n];
+        for t in (0..n).rev() {
+            out[t] = s / d;
+            s = back[t * s_n + s];
         }
         out
     }
@@ -573,45 +687,74 @@ fn mirror(ls: &LabelledSequence, axis: usize) -> Result<LabelledSequence> {
 
 // ------------------------------------------------------------------ network
 
-fn param_shapes(f: usize, d: usize, h: usize, c: usize) -> Vec<(&'static str, Vec<usize>)> {
-    vec![
-        ("in.w", vec![f, d]),
-        ("in.b", vec![d]),
-        ("fw.w_ih", vec![d, 4 * h]),
-        ("fw.w_hh", vec![h, 4 * h]),
-        ("fw.b", vec![4 * h]),
-        ("bw.w_ih", vec![d, 4 * h]),
-        ("bw.w_hh", vec![h, 4 * h]),
-        ("bw.b", vec![4 * h]),
-        ("out.w", vec![2 * h, c]),
-        ("out.b", vec![c]),
-    ]
+/// Parameter-name prefixes of the forward and backward LSTM of layer `l` (0-based): `fw` /
+/// `bw` for the first (the names of single-layer files), `fw2` / `bw2`, ... above it.
+fn lstm_prefixes(l: usize) -> (String, String) {
+    if l == 0 {
+        ("fw".into(), "bw".into())
+    } else {
+        (format!("fw{}", l + 1), format!("bw{}", l + 1))
+    }
+}
+
+/// Parameter names and shapes for `f` input features, in initialisation order.
+fn param_shapes(f: usize, cfg: &TrainConfig) -> Vec<(String, Vec<usize>)> {
+    let (d, h, c) = (cfg.dense, cfg.hidden, cfg.task.outputs());
+    let mut v = vec![
+        ("in.w".to_string(), vec![cfg.conv_kernel.max(1) * f, d]),
+        ("in.b".to_string(), vec![d]),
+    ];
+    for l in 0..cfg.lstm_layers.max(1) {
+        let input = if l == 0 { d } else { 2 * h };
+        let (fw, bw) = lstm_prefixes(l);
+        for pre in [fw, bw] {
+            v.push((format!("{pre}.w_ih"), vec![input, 4 * h]));
+            v.push((format!("{pre}.w_hh"), vec![h, 4 * h]));
+            v.push((format!("{pre}.b"), vec![4 * h]));
+        }
+    }
+    v.push(("out.w".to_string(), vec![2 * h, c]));
+    v.push(("out.b".to_string(), vec![c]));
+    v
 }
 
 fn init_param(name: &str, shape: &[usize], h: usize, rng: &mut Rng) -> Vec<f32> {
     let n: usize = shape.iter().product();
-    match name {
-        "in.b" | "out.b" => vec![0.0; n],
-        "fw.b" | "bw.b" => (0..n)
+    let lstm = name.starts_with("fw") || name.starts_with("bw");
+    if name == "in.b" || name == "out.b" {
+        vec![0.0; n]
+    } else if lstm && name.ends_with(".b") {
+        // forget-gate bias 1
+        (0..n)
             .map(|i| if i >= h && i < 2 * h { 1.0 } else { 0.0 })
-            .collect(),
-        "fw.w_ih" | "fw.w_hh" | "bw.w_ih" | "bw.w_hh" => {
-            let k = 1.0 / (h as f32).sqrt();
-            (0..n).map(|_| rng.range_f32(-k, k)).collect()
-        }
-        _ => {
-            let k = (6.0 / (shape[0] + shape[1]) as f32).sqrt();
-            (0..n).map(|_| rng.range_f32(-k, k)).collect()
-        }
+            .collect()
+    } else if lstm {
+        let k = 1.0 / (h as f32).sqrt();
+        (0..n).map(|_| rng.range_f32(-k, k)).collect()
+    } else {
+        let k = (6.0 / (shape[0] + shape[1]) as f32).sqrt();
+        (0..n).map(|_| rng.range_f32(-k, k)).collect()
     }
 }
 
 struct Net<'a> {
     p: &'a BTreeMap<String, Tensor>,
     hidden: usize,
+    /// Temporal width of the input layer (odd; 1 = per-step dense).
+    kernel: usize,
+    layers: usize,
 }
 
-impl Net<'_> {
+impl<'a> Net<'a> {
+    fn new(p: &'a BTreeMap<String, Tensor>, cfg: &TrainConfig) -> Net<'a> {
+        Net {
+            p,
+            hidden: cfg.hidden,
+            kernel: cfg.conv_kernel.max(1),
+            layers: cfg.lstm_layers.max(1),
+        }
+    }
+
     fn get(&self, k: &str) -> Result<&Tensor> {
         self.p
             .get(k)
@@ -638,45 +781,79 @@ impl Net<'_> {
             }
         };
         let (w_in, b_in) = (self.get("in.w")?, self.get("in.b")?);
-        let mut dense = Vec::with_capacity(t_len);
-        for t in 0..t_len {
-            let d = x.get(t)?.matmul(w_in)?.broadcast_add(b_in)?.relu()?;
-            dense.push(drop(d, &mut dropout)?);
-        }
-        let run = |pre: &str, reverse: bool| -> Result<Vec<Tensor>> {
-            let (w_ih, w_hh, bias) = (
-                self.get(&format!("{pre}.w_ih"))?,
-                self.get(&format!("{pre}.w_hh"))?,
-                self.get(&format!("{pre}.b"))?,
-            );
-            let mut hs: Vec<Option<Tensor>> = vec![None; t_len];
-            let mut hcur = Tensor::zeros((b, h), DType::F32, dev)?;
-            let mut ccur = Tensor::zeros((b, h), DType::F32, dev)?;
-            for k in 0..t_len {
-                let t = if reverse { t_len - 1 - k } else { k };
-                let g = dense[t]
-                    .matmul(w_ih)?
-                    .add(&hcur.matmul(w_hh)?)?
-                    .broadcast_add(bias)?;
-                let i = candle_nn::ops::sigmoid(&g.narrow(1, 0, h)?)?;
-                let f = candle_nn::ops::sigmoid(&g.narrow(1, h, h)?)?;
-                let gg = g.narrow(1, 2 * h, h)?.tanh()?;
-                let o = candle_nn::ops::sigmoid(&g.narrow(1, 3 * h, h)?)?;
-                ccur = f.mul(&ccur)?.add(&i.mul(&gg)?)?;
-                hcur = o.mul(&ccur.tanh()?)?;
-                hs[t] = Some(hcur.clone());
-            }
-            Ok(hs.into_iter().flatten().collect())
+        let steps: Vec<Tensor> = (0..t_len).map(|t| x.get(t)).collect::<candle_core::Result<_>>()?;
+        let r = self.kernel / 2;
+        let zero = if r > 0 {
+            Some(Tensor::zeros(x.get(0)?.dims(), DType::F32, dev)?)
+        } else {
+            None
         };
-        let fw = run("fw", false)?;
-        let bw = run("bw", true)?;
-        let (w_out, b_out) = (self.get("out.w")?, self.get("out.b")?);
-        let mut out = Vec::with_capacity(t_len);
-        for (a, bb) in fw.iter().zip(&bw) {
-            let hcat = drop(Tensor::cat(&[a, bb], 1)?, &mut dropout)?;
-            out.push(hcat.matmul(w_out)?.broadcast_add(b_out)?);
+        let mut layer_in = Vec::with_capacity(t_len);
+        for t in 0..t_len {
+            let inp = match &zero {
+                None => steps[t].clone(),
+                // temporal convolution: the features of steps t-r..=t+r side by side
+                Some(z) => {
+                    let parts: Vec<&Tensor> = (0..2 * r + 1)
+                        .map(|k| (t + k).checked_sub(r).and_then(|u| steps.get(u)).unwrap_or(z))
+                        .collect();
+                    Tensor::cat(&parts, 1)?
+                }
+            };
+            let d = inp.matmul(w_in)?.broadcast_add(b_in)?.relu()?;
+            layer_in.push(drop(d, &mut dropout)?);
         }
-        Ok(out)
+        for l in 0..self.layers.max(1) {
+            let (fw, bw) = lstm_prefixes(l);
+            let fw = self.lstm(&fw, false, &layer_in, b, h)?;
+            let bw = self.lstm(&bw, true, &layer_in, b, h)?;
+            layer_in = fw
+                .iter()
+                .zip(&bw)
+                .map(|(a, bb)| drop(Tensor::cat(&[a, bb], 1)?, &mut dropout))
+                .collect::<Result<_>>()?;
+        }
+        let (w_out, b_out) = (self.get("out.w")?, self.get("out.b")?);
+        layer_in
+            .iter()
+            .map(|hcat| Ok(hcat.matmul(w_out)?.broadcast_add(b_out)?))
+            .collect()
+    }
+
+    /// One direction of an LSTM layer over `input` (T entries of (B, in)): T outputs (B, h).
+    fn lstm(
+        &self,
+        pre: &str,
+        reverse: bool,
+        input: &[Tensor],
+        b: usize,
+        h: usize,
+    ) -> Result<Vec<Tensor>> {
+        let (w_ih, w_hh, bias) = (
+            self.get(&format!("{pre}.w_ih"))?,
+            self.get(&format!("{pre}.w_hh"))?,
+            self.get(&format!("{pre}.b"))?,
+        );
+        let t_len = input.len();
+        let dev = w_ih.device();
+        let mut hs: Vec<Option<Tensor>> = vec![None; t_len];
+        let mut hcur = Tensor::zeros((b, h), DType::F32, dev)?;
+        let mut ccur = Tensor::zeros((b, h), DType::F32, dev)?;
+        for k in 0..t_len {
+            let t = if reverse { t_len - 1 - k } else { k };
+            let g = input[t]
+                .matmul(w_ih)?
+                .add(&hcur.matmul(w_hh)?)?
+                .broadcast_add(bias)?;
+            let i = candle_nn::ops::sigmoid(&g.narrow(1, 0, h)?)?;
+            let f = candle_nn::ops::sigmoid(&g.narrow(1, h, h)?)?;
+            let gg = g.narrow(1, 2 * h, h)?.tanh()?;
+            let o = candle_nn::ops::sigmoid(&g.narrow(1, 3 * h, h)?)?;
+            ccur = f.mul(&ccur)?.add(&i.mul(&gg)?)?;
+            hcur = o.mul(&ccur.tanh()?)?;
+            hs[t] = Some(hcur.clone());
+        }
+        Ok(hs.into_iter().flatten().collect())
     }
 }
 
@@ -711,6 +888,14 @@ pub fn train(data: &[LabelledSequence], config: &TrainConfig) -> Result<PhaseMod
             "train: dropout must be in [0, 1)".into(),
         ));
     }
+    if !(0.0..1.0).contains(&config.label_smoothing) {
+        return Err(PhasesError::Invalid(
+            "train: label_smoothing must be in [0, 1)".into(),
+        ));
+    }
+    config
+        .check_architecture()
+        .map_err(|e| PhasesError::Invalid(format!("train: {e}")))?;
     let mut prepared = Vec::new();
     let mut feature_dim = 0;
     let mirrored: Vec<LabelledSequence> = if config.mirror_augment {
@@ -818,13 +1003,12 @@ pub fn train(data: &[LabelledSequence], config: &TrainConfig) -> Result<PhaseMod
     // parameters
     let dev = Device::Cpu;
     let mut rng = Rng::seeded(config.seed);
-    let c_out = config.task.outputs();
     let mut params = BTreeMap::new();
     let mut vars = Vec::new();
-    for (name, shape) in param_shapes(feature_dim, config.dense, config.hidden, c_out) {
-        let v = init_param(name, &shape, config.hidden, &mut rng);
+    for (name, shape) in param_shapes(feature_dim, config) {
+        let v = init_param(&name, &shape, config.hidden, &mut rng);
         let var = Var::from_tensor(&Tensor::from_vec(v, shape, &dev)?)?;
-        params.insert(name.to_string(), var.as_tensor().clone());
+        params.insert(name, var.as_tensor().clone());
         vars.push(var);
     }
     let mut opt = AdamW::new(
@@ -835,10 +1019,7 @@ pub fn train(data: &[LabelledSequence], config: &TrainConfig) -> Result<PhaseMod
             ..ParamsAdamW::default()
         },
     )?;
-    let net = Net {
-        p: &params,
-        hidden: config.hidden,
-    };
+    let net = Net::new(&params, config);
     let mut epoch_loss = Vec::new();
     let mut steps = 0;
     let bsz = config.batch_size;
@@ -877,12 +1058,19 @@ pub fn train(data: &[LabelledSequence], config: &TrainConfig) -> Result<PhaseMod
                     }
                     let cls = p.targets[fr];
                     let wt = cw[cls];
+                    // smoothed target: (1 - ε)·one-hot + ε / classes
+                    let eps = config.label_smoothing;
+                    let (on, off) = (1.0 - eps + eps / nclass as f32, eps / nclass as f32);
                     match config.task {
                         Task::Stroke => {
-                            yb[t * b + bi] = if cls == 0 { 1.0 } else { 0.0 };
-                            wb[t * b + bi] = wt;
+                            yb[t * b + bi] = if cls == 0 { on } else { off };
                         }
-                        Task::FourClass => tw[(t * b + bi) * nclass + cls] = wt,
+                        Task::FourClass => {
+                            for c in 0..nclass {
+                                let y = if c == cls { on } else { off };
+                                tw[(t * b + bi) * nclass + c] = wt * y;
+                            }
+                        }
                     }
                     wb[t * b + bi] = wt;
                 }
@@ -1052,10 +1240,7 @@ impl PhaseModel {
                 .collect();
             let mut acc = vec![0f32; n * nclass];
             let mut wsum = vec![0f32; n];
-            let net = Net {
-                p: &self.params,
-                hidden: cfg.hidden,
-            };
+            let net = Net::new(&self.params, cfg);
             for batch in starts.chunks(64) {
                 let b = batch.len();
                 let mut x = vec![0f32; w * b * f];
@@ -1121,7 +1306,9 @@ impl PhaseModel {
     pub fn decode(&self, probs: &[Vec<f32>]) -> Vec<usize> {
         let cfg = &self.meta.config;
         match (cfg.decode, &self.stats) {
-            (Decode::Viterbi, Some(st)) => st.viterbi(probs, cfg.prior_power),
+            (Decode::Viterbi, Some(st)) => {
+                st.viterbi_min_duration(probs, cfg.prior_power, cfg.min_duration)
+            }
             _ => probs.iter().map(|r| argmax(r)).collect(),
         }
     }
@@ -1266,12 +1453,11 @@ impl PhaseModel {
                 .collect())
         };
         let cfg = &meta.config;
+        cfg.check_architecture().map_err(|e| merr(format!("configuration: {e}")))?;
         let mut params = BTreeMap::new();
-        for (name, shape) in
-            param_shapes(meta.feature_dim, cfg.dense, cfg.hidden, cfg.task.outputs())
-        {
-            let v = read(name, &shape)?;
-            params.insert(name.to_string(), Tensor::from_vec(v, shape, &Device::Cpu)?);
+        for (name, shape) in param_shapes(meta.feature_dim, cfg) {
+            let v = read(&name, &shape)?;
+            params.insert(name, Tensor::from_vec(v, shape, &Device::Cpu)?);
         }
         let nc = cfg.task.classes().len();
         let stats = match (st.tensor("hmm.trans"), st.tensor("hmm.prior")) {

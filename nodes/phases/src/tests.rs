@@ -478,3 +478,76 @@ fn old_config_json_decodes_by_argmax() {
     assert_eq!(c.decode, Decode::Argmax);
     assert_eq!(c.prior_power, 1.0);
 }
+
+#[test]
+fn viterbi_minimum_duration() {
+    // weakly sticky chain: a 2-step excursion survives plain decoding, not a minimum of 4
+    let st = LabelStats {
+        trans: vec![vec![0.7, 0.3], vec![0.3, 0.7]],
+        prior: vec![0.5, 0.5],
+    };
+    let mut probs: Vec<Vec<f32>> = vec![vec![0.97, 0.03]; 30];
+    for p in &mut probs[10..12] {
+        *p = vec![0.05, 0.95];
+    }
+    let plain = st.viterbi(&probs, 1.0);
+    assert_eq!(plain[10..12], [1, 1]);
+    assert_eq!(st.viterbi_min_duration(&probs, 1.0, 1), plain);
+    assert_eq!(st.viterbi_min_duration(&probs, 1.0, 0), plain);
+    let min4 = st.viterbi_min_duration(&probs, 1.0, 4);
+    assert!(min4.iter().all(|&c| c == 0), "{min4:?}");
+    // a long excursion is kept, and every inner segment lasts at least 4 steps
+    for p in &mut probs[12..20] {
+        *p = vec![0.05, 0.95];
+    }
+    let min4 = st.viterbi_min_duration(&probs, 1.0, 4);
+    assert_eq!(min4[10..20], [1; 10]);
+    assert!(st.viterbi_min_duration(&[], 1.0, 4).is_empty());
+}
+
+#[test]
+fn old_config_json_keeps_architecture() {
+    // files written before the convolution / layer / smoothing / duration fields existed
+    // read as the architecture they were trained with
+    let mut v = serde_json::to_value(TrainConfig::default()).expect("json");
+    let o = v.as_object_mut().expect("object");
+    for k in ["conv_kernel", "lstm_layers", "label_smoothing", "min_duration"] {
+        o.remove(k);
+    }
+    let c: TrainConfig = serde_json::from_value(v).expect("config");
+    assert_eq!((c.conv_kernel, c.lstm_layers), (1, 1));
+    assert_eq!((c.label_smoothing, c.min_duration), (0.0, 0));
+}
+
+#[test]
+fn conv_front_and_stacked_lstm_round_trip() {
+    let train_set = vec![synthetic(5, 20.0)];
+    let test = synthetic(6, 10.0);
+    let mut cfg = tiny(Task::FourClass);
+    cfg.epochs = 2;
+    cfg.conv_kernel = 5;
+    cfg.lstm_layers = 2;
+    cfg.label_smoothing = 0.1;
+    cfg.min_duration = 3;
+    let model = train(&train_set, &cfg).expect("train");
+    let dir = std::env::temp_dir().join(format!("ggflow-phases-conv-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("tmp");
+    let path = dir.join("conv.safetensors");
+    model.save(&path).expect("save");
+    let back = PhaseModel::load(&path).expect("load");
+    let _ = std::fs::remove_dir_all(&dir);
+    assert_eq!(back.config(), model.config());
+    assert_eq!(
+        back.predict_proba(&test.seq).expect("p"),
+        model.predict_proba(&test.seq).expect("p")
+    );
+    assert_eq!(model.predict(&test.seq).expect("p").len(), test.seq.num_frames());
+    // invalid shapes are typed errors
+    for bad in [
+        TrainConfig { conv_kernel: 4, ..cfg.clone() },
+        TrainConfig { lstm_layers: 0, ..cfg.clone() },
+        TrainConfig { label_smoothing: 1.0, ..cfg.clone() },
+    ] {
+        assert!(matches!(train(&train_set, &bad), Err(PhasesError::Invalid(_))));
+    }
+}
