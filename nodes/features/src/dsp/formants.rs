@@ -146,8 +146,8 @@ fn autocorr_f32(x: &[f32]) -> [f32; LPC_ORDER + 1] {
 
 /// Squared size of an Aberth correction below which a root counts as converged. Near a simple
 /// root the iteration converges cubically, so a correction under 1e-6 leaves an error far below
-/// f32 resolution: the reported formants are bit-identical to those at 1e-20 on a minute of
-/// speech, with 7 % fewer sweeps.
+/// f32 resolution: the reported formants are bit-identical to those at 1e-20 on every WAV of
+/// the shared data, with 7 % fewer sweeps.
 const ABERTH_TOLERANCE: f64 = 1e-12;
 
 /// Roots of the monic polynomial `z^n + c[0] z^(n-1) + … + c[n-1]` by Aberth–Ehrlich iteration.
