@@ -2,7 +2,7 @@
 //! usage: cargo run --release -p ggflow-features --example voice_bench -- IN.wav
 use ggflow_features::dsp::formants::FormantLpc;
 use ggflow_features::dsp::harmonics::Harmonics;
-use ggflow_features::dsp::shs_pitch::{ShsPitch, Spectrum60};
+use ggflow_features::dsp::shs_pitch::{PitchCandidates, ShsPitch, Spectrum60, SHS_LANES};
 use ggflow_features::dsp::voice::{voice_lld, JitterShimmer};
 use std::time::Instant;
 
@@ -28,10 +28,21 @@ fn main() {
         sp.process(&x[i * 160..i * 160 + 960]);
     }
     let t_spec = t.elapsed().as_secs_f64();
+    // SHS runs on batches of frames, as the voice analyser runs it (the spectra's copies are
+    // counted in its time)
+    let mut mags = vec![vec![0.0f32; sp.mag.len()]; SHS_LANES];
+    let mut cands = [PitchCandidates::default(); SHS_LANES];
     let t = Instant::now();
-    for i in 0..nf {
-        sp.process(&x[i * 160..i * 160 + 960]);
-        std::hint::black_box(shs.process(&sp.mag));
+    for i in (0..nf).step_by(SHS_LANES) {
+        let k = SHS_LANES.min(nf - i);
+        for (j, m) in mags.iter_mut().enumerate().take(k) {
+            let f = (i + j) * 160;
+            sp.process(&x[f..f + 960]);
+            m.copy_from_slice(&sp.mag);
+        }
+        let refs: Vec<&[f32]> = mags[..k].iter().map(|m| &m[..]).collect();
+        shs.process_batch(&refs, &mut cands[..k]);
+        std::hint::black_box(&cands);
     }
     let t_shs = t.elapsed().as_secs_f64() - t_spec;
     let t = Instant::now();

@@ -232,16 +232,27 @@ pub struct ShsPitch {
     t_cb: Vec<f64>,
     audw: Vec<f32>,
     shifts: Vec<usize>,
+    /// Weight of harmonic h = 2..=15: COMPRESSION^(h-1), by repeated f32 multiplication.
+    scales: Vec<f32>,
     fmin_t: f64,
     fstep_t: f64,
-    // work buffers
+    // work buffers: one frame's spectrum for the peak enhancement, then the frames of a batch
+    // side by side (`yb[bin][lane]`) for the spline
     y: Vec<f64>,
-    y2: Vec<f64>,
-    u: Vec<f64>,
+    yb: Vec<[f64; SHS_LANES]>,
+    y2b: Vec<[f64; SHS_LANES]>,
+    ub: Vec<[f64; SHS_LANES]>,
     posmax: Vec<usize>,
-    oct: Vec<f32>,
+    octs: [Vec<f32>; SHS_LANES],
     ss: Vec<f32>,
 }
+
+/// Frames whose octave spectra [`ShsPitch::process_batch`] computes together. The spline's
+/// two sweeps are serial chains of multiply-adds within a frame; four frames' chains side by
+/// side fill the SIMD lanes and hide the latency, and the target points' gathers load four
+/// frames at once. Every lane performs exactly the single-frame operations, so the candidates
+/// do not depend on how frames are batched.
+pub const SHS_LANES: usize = 4;
 
 impl Default for ShsPitch {
     fn default() -> Self {
@@ -310,7 +321,8 @@ impl ShsPitch {
         let audw = (0..npt)
             .map(|i| (0.5 + (3.0 * (i as f64 + 1.0 - atan_s) / ppo).atan() / std::f64::consts::PI) as f32)
             .collect();
-        let shifts = (2..=N_HARMONICS).map(|h| (ppo * (h as f64).log2()).floor() as usize).collect();
+        let shifts: Vec<usize> = (2..=N_HARMONICS).map(|h| (ppo * (h as f64).log2()).floor() as usize).collect();
+        let scales = std::iter::successors(Some(COMPRESSION), |s| Some(s * COMPRESSION)).take(shifts.len()).collect();
         let fa = (0..n).map(|i| r6dx2[i] * pinv[i]).collect();
         let fb: Vec<f64> = (0..n).map(|i| sig[i] * pinv[i]).collect();
         let fg = (0..n).map(|i| if i + 1 < n { fb[i + 1] * fb[i] } else { 0.0 }).collect();
@@ -330,20 +342,23 @@ impl ShsPitch {
             t_cb,
             audw,
             shifts,
+            scales,
             fmin_t,
             fstep_t,
             y: vec![0.0; n],
-            y2: vec![0.0; n],
-            u: vec![0.0; n],
+            yb: vec![[0.0; SHS_LANES]; n],
+            y2b: vec![[0.0; SHS_LANES]; n],
+            ub: vec![[0.0; SHS_LANES]; n],
             posmax: vec![0; n + 1],
-            oct: vec![0.0; npt],
+            octs: std::array::from_fn(|_| vec![0.0; npt]),
             ss: vec![0.0; npt],
         }
     }
 
-    /// Octave-scaled, enhanced, auditory-weighted spectrum of the last call (for inspection).
+    /// Octave-scaled, enhanced, auditory-weighted spectrum of the first frame of the last
+    /// call (for inspection).
     pub fn octave_spectrum(&self) -> &[f32] {
-        &self.oct
+        &self.octs[0]
     }
 
     fn enhance(&mut self) {
@@ -384,82 +399,148 @@ impl ShsPitch {
 
     /// Runs SHS on a 513-bin magnitude spectrum and returns the candidates.
     pub fn process(&mut self, mag: &[f32]) -> PitchCandidates {
+        let mut out = [PitchCandidates::default()];
+        self.process_batch(&[mag], &mut out);
+        out[0]
+    }
+
+    /// Runs SHS on up to [`SHS_LANES`] magnitude spectra (one per frame); `out[i]` receives
+    /// the candidates of `mags[i]`, exactly as [`Self::process`] would return them.
+    pub fn process_batch(&mut self, mags: &[&[f32]], out: &mut [PitchCandidates]) {
+        let frames = mags.len().min(out.len()).min(SHS_LANES);
+        if frames == 0 {
+            return;
+        }
         let n = self.xk.len();
-        for i in 0..n {
-            self.y[i] = mag.get(i).copied().unwrap_or(0.0) as f64;
+        for lane in 0..frames {
+            let mag = mags[lane];
+            for i in 0..n {
+                self.y[i] = mag.get(i).copied().unwrap_or(0.0) as f64;
+            }
+            self.enhance();
+            for (b, &v) in self.yb.iter_mut().zip(&self.y) {
+                b[lane] = v;
+            }
         }
-        self.enhance();
+        // idle lanes repeat the first frame (their results are not read)
+        for b in self.yb.iter_mut() {
+            for lane in frames..SHS_LANES {
+                b[lane] = b[0];
+            }
+        }
+        self.octave_scale();
+        for (lane, o) in out.iter_mut().enumerate().take(frames) {
+            *o = self.shs(lane);
+        }
+    }
+
+    /// Smoothing, natural-spline second derivatives and the octave-scale interpolation of the
+    /// enhanced spectra in `yb`, every lane by the single-frame operations; writes `octs`.
+    fn octave_scale(&mut self) {
+        const L: usize = SHS_LANES;
+        let n = self.xk.len();
+        let y = &mut self.yb;
         // 3-tap smoothing (in place, using the original left neighbour)
-        let mut aim1 = 0.0f64;
+        let mut aim1 = [0.0f64; L];
         for i in 0..n - 1 {
-            let ai = self.y[i];
-            self.y[i] = (aim1 + 2.0 * ai + self.y[i + 1]) / 4.0;
-            aim1 = ai;
+            let next = y[i + 1];
+            let yi = &mut y[i];
+            for j in 0..L {
+                let ai = yi[j];
+                yi[j] = (aim1[j] + 2.0 * ai + next[j]) / 4.0;
+                aim1[j] = ai;
+            }
         }
-        // natural spline second derivatives
-        let y = &self.y;
-        self.y2[0] = 0.0;
-        self.u[0] = 0.0;
+        let y = &self.yb;
+        let (y2, u) = (&mut self.y2b, &mut self.ub);
+        y2[0] = [0.0; L];
+        u[0] = [0.0; L];
         // The divided differences do not depend on the sweep: compute them first (vectorised),
         // leaving only the recurrences below serial.
         for i in 1..n - 1 {
-            self.y2[i] = ((y[i + 1] - y[i]) * self.rdx[i] - (y[i] - y[i - 1]) * self.rdx[i - 1]) * self.fa[i];
+            let (r, rm, fa) = (self.rdx[i], self.rdx[i - 1], self.fa[i]);
+            let (yp, yc, yn) = (y[i - 1], y[i], y[i + 1]);
+            for j in 0..L {
+                y2[i][j] = ((yn[j] - yc[j]) * r - (yc[j] - yp[j]) * rm) * fa;
+            }
         }
         // Both sweeps advance two knots per step through the two-step form of the recurrence
         // (coefficient products precomputed), which halves the serial multiply-add chain; the
         // values differ from the one-step sweep only in rounding.
-        let (t, fb, fg, u) = (&self.y2, &self.fb, &self.fg, &mut self.u);
-        let mut prev = 0.0f64;
+        let (t, fb, fg) = (&*y2, &self.fb, &self.fg);
+        let mut prev = [0.0f64; L];
         let mut i = 1;
         while i + 1 < n - 1 {
             let (ti, tn) = (t[i], t[i + 1]);
-            u[i] = ti - fb[i] * prev;
-            prev = (tn - fb[i + 1] * ti) + fg[i] * prev;
+            let (b0, b1, g) = (fb[i], fb[i + 1], fg[i]);
+            for j in 0..L {
+                u[i][j] = ti[j] - b0 * prev[j];
+                prev[j] = (tn[j] - b1 * ti[j]) + g * prev[j];
+            }
             u[i + 1] = prev;
             i += 2;
         }
         if i < n - 1 {
-            prev = t[i] - fb[i] * prev;
+            let (ti, b0) = (t[i], fb[i]);
+            for j in 0..L {
+                prev[j] = ti[j] - b0 * prev[j];
+            }
             u[i] = prev;
         }
-        let (c, cg, y2) = (&self.y2c, &self.cg, &mut self.y2);
-        y2[n - 1] = 0.0;
-        let mut next = 0.0f64;
+        let (c, cg) = (&self.y2c, &self.cg);
+        y2[n - 1] = [0.0; L];
+        let mut next = [0.0f64; L];
         // `k` knots are left to fill: 0..k
         let mut k = n - 1;
         while k >= 2 {
             let a = k - 1;
-            y2[a] = c[a] * next + u[a];
-            next = (c[a - 1] * u[a] + u[a - 1]) + cg[a] * next;
+            let (ua, ub) = (u[a], u[a - 1]);
+            let (ca, cb, g) = (c[a], c[a - 1], cg[a]);
+            let mut ya = [0.0f64; L];
+            for j in 0..L {
+                ya[j] = ca * next[j] + ua[j];
+                next[j] = (cb * ua[j] + ub[j]) + g * next[j];
+            }
+            y2[a] = ya;
             y2[a - 1] = next;
             k -= 2;
         }
         if k == 1 {
-            y2[0] = c[0] * next + u[0];
+            let u0 = u[0];
+            for j in 0..L {
+                y2[0][j] = c[0] * next[j] + u0[j];
+            }
         }
-        let y2 = &self.y2;
+        let y2 = &self.y2b;
+        let [o0, o1, o2, o3] = &mut self.octs;
         let coef = self.t_a.iter().zip(&self.t_b).zip(self.t_ca.iter().zip(&self.t_cb));
-        for (((o, &lo), &w), ((&a, &b), (&ca, &cb))) in self.oct.iter_mut().zip(&self.t_lo).zip(&self.audw).zip(coef) {
-            let v = a * y[lo] + b * y[lo + 1] + ca * y2[lo] + cb * y2[lo + 1];
-            let v = v as f32;
-            *o = if v > 0.0 { v * w } else { 0.0 };
+        let points = self.t_lo.iter().zip(&self.audw).zip(coef);
+        for (t, ((&lo, &w), ((&a, &b), (&ca, &cb)))) in points.enumerate() {
+            let (ylo, yhi, dlo, dhi) = (y[lo], y[lo + 1], y2[lo], y2[lo + 1]);
+            let mut v = [0.0f32; L];
+            for j in 0..L {
+                let x = (a * ylo[j] + b * yhi[j] + ca * dlo[j] + cb * dhi[j]) as f32;
+                v[j] = if x > 0.0 { x * w } else { 0.0 };
+            }
+            o0[t] = v[0];
+            o1[t] = v[1];
+            o2[t] = v[2];
+            o3[t] = v[3];
         }
-        self.shs()
     }
 
-    fn shs(&mut self) -> PitchCandidates {
-        let n = self.oct.len();
-        let inp = &self.oct;
+    /// Subharmonic summation and candidate picking on the octave spectrum of `lane`.
+    fn shs(&mut self, lane: usize) -> PitchCandidates {
+        let inp = &self.octs[lane];
+        let n = inp.len();
         let ss = &mut self.ss;
-        ss.copy_from_slice(inp);
-        let mut scale = COMPRESSION;
-        for &shift in &self.shifts {
+        ss.copy_from_slice(&inp[..n]);
+        for (&shift, &scale) in self.shifts.iter().zip(&self.scales) {
             if shift < n {
-                for (d, &v) in ss[..n - shift].iter_mut().zip(inp[shift..].iter()) {
+                for (d, &v) in ss[..n - shift].iter_mut().zip(inp[shift..n].iter()) {
                     *d += v * scale;
                 }
             }
-            scale *= COMPRESSION;
         }
         for v in ss.iter_mut() {
             *v /= N_HARMONICS as f32;
@@ -480,6 +561,10 @@ impl ShsPitch {
             npk += usize::from((ss[i - 1] < ss[i]) & (ss[i] > ss[i + 1]));
         }
         for &i in &pk[..npk] {
+            // a full list of non-zero scores takes only a score above its last one
+            if sc[NCAND - 1] != 0.0 && sc[NCAND - 1] >= ss[i] {
+                continue;
+            }
             for j in 0..NCAND {
                 if sc[j] == 0.0 || sc[j] < ss[i] {
                     for jj in (j + 1..NCAND).rev() {
@@ -818,5 +903,46 @@ mod tests {
         assert!(c.n > 0);
         assert!((c.f0[0] - f0).abs() / f0 < 0.01, "f0 {:?}", c);
         assert!(c.voicing[0] > 0.7);
+    }
+
+    #[test]
+    fn batched_frames_give_the_single_frame_candidates() {
+        // harmonic tones of several pitches with a little noise, and silence
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut noise = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 40) as f32 / 16_777_216.0 - 0.5
+        };
+        let mut sp = Spectrum60::new();
+        let mags: Vec<Vec<f32>> = [95.0f32, 140.0, 0.0, 210.0, 330.0, 120.0, 480.0]
+            .iter()
+            .map(|&f0| {
+                let sig: Vec<f32> = (0..FRAME60)
+                    .map(|n| {
+                        let t = n as f32 / FS as f32;
+                        let tone: f32 = (1..8).map(|h| (2.0 * std::f32::consts::PI * f0 * h as f32 * t).sin() / h as f32).sum();
+                        0.1 * tone + 0.01 * noise()
+                    })
+                    .collect();
+                sp.process(&sig);
+                sp.mag.clone()
+            })
+            .collect();
+        let mut single = ShsPitch::new();
+        let expect: Vec<PitchCandidates> = mags.iter().map(|m| single.process(m)).collect();
+        let mut batched = ShsPitch::new();
+        for size in 1..=SHS_LANES {
+            for start in 0..mags.len() {
+                let refs: Vec<&[f32]> = mags.iter().cycle().skip(start).take(size).map(|m| &m[..]).collect();
+                let mut got = vec![PitchCandidates::default(); size];
+                batched.process_batch(&refs, &mut got);
+                for (k, c) in got.iter().enumerate() {
+                    assert_eq!(*c, expect[(start + k) % mags.len()], "batch of {size} from {start}, lane {k}");
+                }
+            }
+        }
+        assert!(expect.iter().filter(|c| c.n > 0).count() >= 5);
     }
 }

@@ -17,7 +17,7 @@
 
 use crate::dsp::formants::{FormantLpc, FormantMode, Formants};
 use crate::dsp::harmonics::Harmonics;
-use crate::dsp::shs_pitch::{semitone_27_5, ShsPitch, Spectrum60, ViterbiSmoother, VoiceGeometry};
+use crate::dsp::shs_pitch::{semitone_27_5, PitchCandidates, ShsPitch, Spectrum60, ViterbiSmoother, VoiceGeometry, SHS_LANES};
 
 /// Column names, in openSMILE order.
 pub const VOICE_COLUMNS: [&str; 15] = [
@@ -39,7 +39,9 @@ pub const VOICE_COLUMNS: [&str; 15] = [
 ];
 
 const ENERGY_THRESHOLD: f32 = 0.001;
+/// Frames held: the Viterbi smoother's 40 frames of lag plus a batch waiting for SHS.
 const RING: usize = 48;
+const _: () = assert!(RING > 40 + SHS_LANES);
 
 /// Raw (unsmoothed) voice LLDs of one frame, in [`VOICE_COLUMNS`] order.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -73,6 +75,8 @@ pub struct VoiceAnalyzer {
     straddle: Vec<f32>,
     ring: Vec<Slot>,
     n_in: usize,
+    /// Frames analysed whose pitch candidates are not computed yet (at most one batch).
+    n_shs_pending: usize,
     n_out: usize,
     got_samples: bool,
 }
@@ -110,6 +114,7 @@ impl VoiceAnalyzer {
                 .map(|_| Slot { mag: vec![0.0; g.nbins60()], rms: 0.0, formants: Formants::default() })
                 .collect(),
             n_in: 0,
+            n_shs_pending: 0,
             n_out: 0,
             got_samples: false,
         }
@@ -154,11 +159,27 @@ impl VoiceAnalyzer {
         std::mem::swap(&mut slot.mag, &mut self.spec.mag);
         slot.rms = self.spec.rms;
         slot.formants = self.lpc.process(&wave[..frame20]);
-        let cand = self.shs.process(&slot.mag);
         self.straddle = padded;
         self.n_in += 1;
-        self.vit.push(&cand);
-        self.drain(out);
+        self.n_shs_pending += 1;
+        if self.n_shs_pending == SHS_LANES {
+            self.pitch_candidates();
+            self.drain(out);
+        }
+    }
+
+    /// SHS on the pending frames (one batch) and their candidates into the smoother.
+    fn pitch_candidates(&mut self) {
+        let k = self.n_shs_pending;
+        let first = self.n_in - k;
+        let ring = &self.ring;
+        let mags: [&[f32]; SHS_LANES] = std::array::from_fn(|j| &ring[(first + j.min(k - 1)) % RING].mag[..]);
+        let mut cands = [PitchCandidates::default(); SHS_LANES];
+        self.shs.process_batch(&mags[..k], &mut cands[..k]);
+        for c in &cands[..k] {
+            self.vit.push(c);
+        }
+        self.n_shs_pending = 0;
     }
 
     fn drain(&mut self, out: &mut Vec<VoiceFrame>) {
@@ -236,12 +257,16 @@ impl VoiceAnalyzer {
         if self.got_samples {
             self.analyse_frame_from(None, out);
         }
+        if self.n_shs_pending > 0 {
+            self.pitch_candidates();
+        }
         self.vit.flush();
         self.drain(out);
         self.vit.reset();
         self.jit.reset();
         self.pending.clear();
         self.n_in = 0;
+        self.n_shs_pending = 0;
         self.n_out = 0;
         self.got_samples = false;
     }
