@@ -15,7 +15,8 @@
 //! `--thesis-features` (velocities only), `--speeds`, `--acc`, `--smooth N`, `--rest`
 //! (rest-pose-relative features), `--rest-q X`, `--class-weighting`, `--scale-augment X`,
 //! `--mirror`, `--tempo X` (tempo augmentation, default 0.2; 0 = off), `--noise X` (input
-//! noise), `--argmax` / `--viterbi` (decoding; default Viterbi), `--prior-power X`,
+//! noise), `--argmax` / `--viterbi` / `--hsmm` (decoding; default Viterbi; `--hsmm`: explicit
+//! segment durations learnt from the training labels), `--prior-power X`,
 //! `--tasks stroke|four`, `--ensemble N` (default 3; the single seeds' scores are printed to
 //! stderr too), `--within` (a1, a2 → a3 and b1 → b3), `--loto` (leave-one-take-out within
 //! each direction's training user, for choosing settings without the test user), `--json`
@@ -24,7 +25,9 @@
 //! `--min-duration N` (Viterbi minimum segment length, model-rate steps), `--va3 add|only`
 //! (Madeo's processed `*_va3.csv` features next to / instead of the raw joints),
 //! `--self-train` (retrain on the training takes plus the TEST takes pseudo-labelled by the
-//! first ensemble: uses the test user's unlabelled motion; off by default).
+//! first ensemble: uses the test user's unlabelled motion; off by default), `--per-user`
+//! (per-user instead of per-take standardisation: the training takes standardised together,
+//! the test takes together; in `--loto` the held-out take alone).
 //!
 //! Result of the default run (deterministic; ~3.5 min on one core), frame-wise F of the
 //! 3-seed ensemble:
@@ -45,7 +48,7 @@
 
 use ggflow_phases::labels::read_uci_raw;
 use ggflow_phases::{
-    train, Decode, FScores, FeatureConfig, LabelledSequence, Phase, PhaseModel, Task, TrainConfig,
+    train, train_grouped, Decode, FScores, FeatureConfig, LabelledSequence, Phase, PhaseModel, Task, TrainConfig,
 };
 use std::path::PathBuf;
 use std::time::Instant;
@@ -119,6 +122,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if flag("--argmax") {
         base.decode = Decode::Argmax;
     }
+    if flag("--hsmm") {
+        base.decode = Decode::Hsmm;
+    }
     set!(base.prior_power, "--prior-power");
     set!(base.tempo_augment, "--tempo");
     set!(base.input_noise, "--noise");
@@ -137,6 +143,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     // self-training on the test takes' unlabelled motion (see `self_train`)
     let self_train = flag("--self-train");
+    // per-user standardisation: the training takes (all of one user) standardised together,
+    // and the test takes together (see `predict`)
+    let per_user = flag("--per-user");
+    if per_user && self_train {
+        return Err("--per-user with --self-train is not supported".into());
+    }
     let ensemble: u64 = val("--ensemble")
         .map(|v| v.parse())
         .transpose()?
@@ -228,13 +240,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 let train_ensemble = |data: &[LabelledSequence]| {
                     (0..ensemble)
                         .map(|k| {
-                            train(
-                                data,
-                                &TrainConfig {
-                                    seed: cfg.seed + 1000 * k,
-                                    ..cfg.clone()
-                                },
-                            )
+                            let c = TrainConfig {
+                                seed: cfg.seed + 1000 * k,
+                                ..cfg.clone()
+                            };
+                            if per_user {
+                                train_grouped(data, &vec![0; data.len()], &c)
+                            } else {
+                                train(data, &c)
+                            }
                         })
                         .collect::<Result<Vec<_>, _>>()
                 };
@@ -249,12 +263,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 }
                 for s in te {
                     truth.extend(task.labels(&s.labels));
-                    // mean model-rate class probabilities of the ensemble, then decoded
-                    let idx = PhaseModel::predict_ensemble(&models, &s.seq)?;
+                }
+                // mean model-rate class probabilities of the ensemble, then decoded
+                for idx in predict(&models, te, per_user)? {
                     pred.extend(idx.iter().map(|&i| classes[i].to_string()));
-                    if models.len() > 1 {
-                        for (k, m) in models.iter().enumerate() {
-                            let idx = m.predict_indices(&s.seq)?;
+                }
+                if models.len() > 1 {
+                    for (k, m) in models.iter().enumerate() {
+                        for idx in predict(std::slice::from_ref(m), te, per_user)? {
                             single[k].extend(idx.iter().map(|&i| classes[i].to_string()));
                         }
                     }
@@ -319,6 +335,21 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     println!("\ntotal {:.1} s", t_all.elapsed().as_secs_f64());
     Ok(())
+}
+
+/// Per-frame class indices of the ensemble for each test take: each take standardised on
+/// its own, or (`per_user`) all of them together, as one user's takes.
+fn predict(
+    models: &[PhaseModel],
+    te: &[LabelledSequence],
+    per_user: bool,
+) -> Result<Vec<Vec<usize>>, ggflow_phases::PhasesError> {
+    if per_user {
+        let seqs: Vec<ggflow_phases::Sequence> = te.iter().map(|s| s.seq.clone()).collect();
+        PhaseModel::predict_ensemble_grouped(models, &seqs)
+    } else {
+        te.iter().map(|s| PhaseModel::predict_ensemble(models, &s.seq)).collect()
+    }
 }
 
 /// The take `s` labelled by the ensemble's decoded predictions (its own labels are not

@@ -11,6 +11,10 @@
 //!   ([`PhaseModel::predict`] → per-frame class names, [`PhaseModel::predict_proba`],
 //!   [`PhaseModel::save`] / [`PhaseModel::load`], one safetensors file holding weights,
 //!   normalisation and configuration);
+//! - decoding ([`Decode`]): argmax, hybrid-HMM Viterbi over [`LabelStats`], or the hidden
+//!   semi-Markov decoder of [`hsmm`] over [`DurationStats`] (explicit segment durations);
+//! - per-user instead of per-take standardisation (all of a user's takes at once):
+//!   [`train_grouped`], [`PhaseModel::predict_ensemble_grouped`];
 //! - scoring: [`FScores::compute`] (frame-wise per-class P/R/F, support-weighted F).
 //!
 //! Tasks ([`Task`]): the 1-class stroke model (`stroke` / `no_stroke`) and the 4-class model
@@ -21,14 +25,16 @@
 
 pub mod error;
 pub mod fscore;
+pub mod hsmm;
 pub mod labels;
 pub mod model;
 pub mod sequence;
 
 pub use error::{PhasesError, Result};
 pub use fscore::FScores;
+pub use hsmm::DurationStats;
 pub use labels::{Interval, Phase};
-pub use model::{train, Decode, FeatureConfig, LabelStats, PhaseModel, Task, TrainConfig, TrainReport};
+pub use model::{train, train_grouped, Decode, FeatureConfig, LabelStats, PhaseModel, Task, TrainConfig, TrainReport};
 pub use sequence::{labelled_bvh, LabelledSequence, Sequence};
 
 #[cfg(test)]

@@ -5,12 +5,14 @@
 //! By default training adds 0.8×/1.2× tempo copies of every take and smooths the targets
 //! (label smoothing 0.1), and labels are read off by Viterbi decoding over a transition
 //! matrix and class prior counted on the training labels.
-//! Weights, feature normalisation, label statistics and configuration are stored in one
+//! Weights, feature normalisation, label statistics (transition matrix, class prior and the
+//! segment-duration distributions of [`crate::hsmm`]) and configuration are stored in one
 //! safetensors file.
 
 #![allow(clippy::needless_range_loop)]
 
 use crate::error::{PhasesError, Result};
+use crate::hsmm::DurationStats;
 use crate::labels::Phase;
 use ggflow_core::rng::SplitMix64 as Rng;
 use crate::sequence::{LabelledSequence, Sequence};
@@ -270,6 +272,11 @@ pub enum Decode {
     /// Most probable label sequence under an HMM whose transition matrix and class prior were
     /// counted on the training labels at the model rate (stored with the model).
     Viterbi,
+    /// Most probable label sequence under a hidden semi-Markov model: the HMM's class prior
+    /// and class-to-class transitions (self-transitions removed) with explicit per-class
+    /// segment-duration distributions counted on the training labels (stored with the model
+    /// as `hsmm.dur`; see [`crate::hsmm`]). `min_duration` does not apply.
+    Hsmm,
 }
 
 /// Label statistics of the training data at the model rate, for [`Decode::Viterbi`].
@@ -303,6 +310,29 @@ impl LabelStats {
             trans: t.iter().map(|r| norm(r)).collect(),
             prior: norm(&p),
         }
+    }
+
+    /// Checks stats read from a file: an `nclass` × `nclass` transition matrix and `nclass`
+    /// prior entries, finite and non-negative, the prior and every row summing to 1.
+    pub fn check(&self, nclass: usize) -> std::result::Result<(), String> {
+        if self.prior.len() != nclass
+            || self.trans.len() != nclass
+            || self.trans.iter().any(|r| r.len() != nclass)
+        {
+            return Err(format!("hmm.trans / hmm.prior do not match {nclass} classes"));
+        }
+        for (name, row) in std::iter::once(("hmm.prior", &self.prior))
+            .chain(self.trans.iter().map(|r| ("hmm.trans row", r)))
+        {
+            if row.iter().any(|p| !p.is_finite() || *p < 0.0) {
+                return Err(format!("{name} holds a negative or non-finite value"));
+            }
+            let z: f64 = row.iter().map(|&p| f64::from(p)).sum();
+            if (z - 1.0).abs() > 1e-3 {
+                return Err(format!("{name} sums to {z}, not 1"));
+            }
+        }
+        Ok(())
     }
 
     /// Log transition matrix and log prior (floored at 1e-12 so that unseen moves stay finite).
@@ -443,6 +473,11 @@ struct ModelMeta {
 
 const FORMAT: &str = "ggflow-phases/1";
 const META_KEY: &str = "ggflow_phases";
+/// Tensor of the duration distributions ([`DurationStats::pmf`], classes × max steps).
+const DUR_KEY: &str = "hsmm.dur";
+/// Largest duration table accepted from a file (steps; 10 s at 1 kHz): bounds the decoder's
+/// work and memory for a corrupt file.
+const MAX_DUR_STEPS: usize = 10_000;
 
 /// A trained phase classifier.
 #[derive(Debug, Clone)]
@@ -453,14 +488,84 @@ pub struct PhaseModel {
     std: Vec<f32>,
     /// Training label statistics (absent in models written before they were stored).
     stats: Option<LabelStats>,
+    /// Training segment-duration distributions for [`Decode::Hsmm`] (absent in models
+    /// written before they were stored).
+    durations: Option<DurationStats>,
     /// Present on a freshly trained model.
     pub train_report: Option<TrainReport>,
 }
 
 // ------------------------------------------------------------------ features
 
-/// Per-frame features of a sequence already at the model rate: `(data [T×F], F)`.
-fn raw_features(seq: &Sequence, fc: &FeatureConfig, fps: f64) -> (Vec<f32>, usize) {
+/// Per-feature mean and standard deviation used by the per-sequence standardisation
+/// ([`FeatureConfig::per_sequence`]) of the standardised block (the first `f0` columns).
+#[derive(Debug, Clone, PartialEq)]
+struct SeqNorm {
+    mean: Vec<f32>,
+    std: Vec<f32>,
+}
+
+/// Per-frame features of a sequence already at the model rate: `(data [T×F], F)`,
+/// standardised per sequence over `norm` when given (a group of takes, e.g. one user's),
+/// else over the sequence itself.
+fn raw_features(
+    seq: &Sequence,
+    fc: &FeatureConfig,
+    fps: f64,
+    norm: Option<&SeqNorm>,
+) -> (Vec<f32>, usize) {
+    let (mut out, f, f0) = unstandardised_features(seq, fc, fps);
+    if fc.per_sequence && seq.num_frames() > 1 && f0 > 0 {
+        let own;
+        let nm = match norm {
+            Some(nm) => nm,
+            None => {
+                own = seq_norm(std::iter::once(out.as_slice()), f);
+                &own
+            }
+        };
+        standardise(&mut out, f, f0, nm);
+    }
+    (out, f)
+}
+
+/// Standardises the first `f0` columns of every `f`-wide row of `out` by `nm`.
+fn standardise(out: &mut [f32], f: usize, f0: usize, nm: &SeqNorm) {
+    for row in out.chunks_mut(f) {
+        for k in 0..f0 {
+            row[k] = (row[k] - nm.mean[k]) / nm.std[k];
+        }
+    }
+}
+
+/// Mean and standard deviation of every feature over the rows of several `f`-wide feature
+/// blocks (one per take of a group).
+fn seq_norm<'a>(blocks: impl Iterator<Item = &'a [f32]>, f: usize) -> SeqNorm {
+    let all: Vec<f32> = blocks.flat_map(|b| b.iter().copied()).collect();
+    let (mean, std) = mean_std(&all, f);
+    SeqNorm { mean, std }
+}
+
+/// The per-sequence standardisation statistics over a group of sequences (resampled to the
+/// model rate; at least 2 frames each to count, as in the per-take standardisation).
+fn group_norm<'a>(seqs: impl Iterator<Item = &'a Sequence>, cfg: &TrainConfig) -> Option<SeqNorm> {
+    let mut f = 0;
+    let feats: Vec<Vec<f32>> = seqs
+        .map(|s| s.resample(cfg.fps))
+        .filter(|r| r.num_frames() > 1)
+        .map(|r| {
+            let (v, ff, _) = unstandardised_features(&r, &cfg.features, cfg.fps);
+            f = ff;
+            v
+        })
+        .collect();
+    (!feats.is_empty() && f > 0).then(|| seq_norm(feats.iter().map(Vec::as_slice), f))
+}
+
+/// Per-frame features of a sequence already at the model rate before the per-sequence
+/// standardisation: `(data [T×F], F, F0)`, the first `F0` columns being the ones it applies
+/// to (the rest-pose columns after them are kept as they are).
+fn unstandardised_features(seq: &Sequence, fc: &FeatureConfig, fps: f64) -> (Vec<f32>, usize, usize) {
     let n = seq.num_frames();
     let nj = seq.num_joints();
     let smoothed;
@@ -544,18 +649,10 @@ fn raw_features(seq: &Sequence, fc: &FeatureConfig, fps: f64) -> (Vec<f32>, usiz
         }
         out.extend(std::iter::repeat_n(0.0, fr));
     }
-    if fc.per_sequence && n > 1 && f0 > 0 {
-        let (m, s) = mean_std(&out, f);
-        for row in out.chunks_mut(f) {
-            for k in 0..f0 {
-                row[k] = (row[k] - m[k]) / s[k];
-            }
-        }
-    }
     if fr > 0 && n > 0 {
         rest_features(seq, fc.rest_quantile, fps, &mut out, f0, f);
     }
-    (out, f)
+    (out, f, f0)
 }
 
 /// The take's rest pose: per joint and coordinate, the median position over the
@@ -865,13 +962,52 @@ struct Prepared {
     frames: usize,
 }
 
+/// The per-sequence standardisation of training copies: the copies with equal keys are
+/// standardised over all their frames together.
+fn standardise_groups(prepared: &mut [Prepared], keys: &[(usize, usize)], f: usize, f0: usize) {
+    let mut distinct: Vec<(usize, usize)> = keys.to_vec();
+    distinct.sort_unstable();
+    distinct.dedup();
+    for key in distinct {
+        let members = || prepared.iter().zip(keys).filter(|(_, k)| **k == key);
+        let nm = seq_norm(members().map(|(p, _)| p.feats.as_slice()), f);
+        for (p, _) in prepared.iter_mut().zip(keys).filter(|(_, k)| **k == key) {
+            standardise(&mut p.feats, f, f0, &nm);
+        }
+    }
+}
+
 /// Trains a phase classifier on labelled sequences (any frame rate; resampled to
-/// `config.fps`). All sequences must have the same joints.
+/// `config.fps`). All sequences must have the same joints. Each take is standardised on its
+/// own ([`FeatureConfig::per_sequence`]).
 pub fn train(data: &[LabelledSequence], config: &TrainConfig) -> Result<PhaseModel> {
+    let groups: Vec<usize> = (0..data.len()).collect();
+    train_grouped(data, &groups, config)
+}
+
+/// [`train`] with the per-sequence standardisation taken over groups of takes instead of
+/// each take: takes with equal `groups` entries (one per take; e.g. a user's id) are
+/// standardised together, over all their frames (per-user standardisation; it needs all of
+/// a group's takes at once). Augmented copies form groups of their own per kind (mirrored,
+/// each tempo), as each take's copies are standardised on their own in [`train`]. The
+/// stored model does not record the grouping: apply it to a group of takes with
+/// [`PhaseModel::predict_ensemble_grouped`]. With one group per take this is [`train`].
+pub fn train_grouped(
+    data: &[LabelledSequence],
+    groups: &[usize],
+    config: &TrainConfig,
+) -> Result<PhaseModel> {
     let start = Instant::now();
     let Some(first) = data.first() else {
         return Err(PhasesError::Invalid("train: no sequences".into()));
     };
+    if groups.len() != data.len() {
+        return Err(PhasesError::Invalid(format!(
+            "train: {} group entries for {} sequences",
+            groups.len(),
+            data.len()
+        )));
+    }
     let joint_names = first.seq.joint_names.clone();
     if config.window == 0
         || config.batch_size == 0
@@ -896,8 +1032,6 @@ pub fn train(data: &[LabelledSequence], config: &TrainConfig) -> Result<PhaseMod
     config
         .check_architecture()
         .map_err(|e| PhasesError::Invalid(format!("train: {e}")))?;
-    let mut prepared = Vec::new();
-    let mut feature_dim = 0;
     let mirrored: Vec<LabelledSequence> = if config.mirror_augment {
         data.iter()
             .map(|ls| mirror(ls, config.mirror_axis))
@@ -905,20 +1039,31 @@ pub fn train(data: &[LabelledSequence], config: &TrainConfig) -> Result<PhaseMod
     } else {
         vec![]
     };
+    // standardisation group of every copy: (group of its take, kind of copy)
+    let n = data.len();
+    let mut keys: Vec<(usize, usize)> = (0..n).map(|i| (groups[i], 0)).collect();
+    keys.extend((0..mirrored.len()).map(|i| (groups[i], 1)));
     let mut tempo: Vec<LabelledSequence> = Vec::new();
     if config.tempo_augment > 0.0 {
-        for ls in data.iter().chain(&mirrored) {
-            for k in [1.0 - config.tempo_augment, 1.0 + config.tempo_augment] {
+        for (si, ls) in data.iter().chain(&mirrored).enumerate() {
+            for (ki, k) in [1.0 - config.tempo_augment, 1.0 + config.tempo_augment]
+                .into_iter()
+                .enumerate()
+            {
                 if k > 0.0 {
                     // played k times as fast: every time divided by k
                     let mut c = ls.clone();
                     c.seq.times.iter_mut().for_each(|t| *t /= k as f64);
                     tempo.push(c);
+                    keys.push((groups[si % n], 2 + 2 * (si / n) + ki));
                 }
             }
         }
     }
-    for ls in data.iter().chain(&mirrored).chain(&tempo) {
+    let mut prepared = Vec::new();
+    let mut prepared_keys = Vec::new();
+    let (mut feature_dim, mut standardised) = (0, 0);
+    for (ls, &key) in data.iter().chain(&mirrored).chain(&tempo).zip(&keys) {
         if ls.seq.joint_names != joint_names {
             return Err(PhasesError::Invalid(format!(
                 "train: sequence {} has joints {:?}, the first has {:?}",
@@ -938,19 +1083,23 @@ pub fn train(data: &[LabelledSequence], config: &TrainConfig) -> Result<PhaseMod
         if r.seq.num_frames() < 2 {
             continue;
         }
-        let (feats, f) = raw_features(&r.seq, &config.features, config.fps);
-        feature_dim = f;
+        let (feats, f, f0) = unstandardised_features(&r.seq, &config.features, config.fps);
+        (feature_dim, standardised) = (f, f0);
         let targets = r.labels.iter().map(|&p| config.task.class_of(p)).collect();
         prepared.push(Prepared {
             feats,
             targets,
             frames: r.seq.num_frames(),
         });
+        prepared_keys.push(key);
     }
     if prepared.is_empty() || feature_dim == 0 {
         return Err(PhasesError::Invalid(
             "train: no usable frames (or no features selected)".into(),
         ));
+    }
+    if config.features.per_sequence && standardised > 0 {
+        standardise_groups(&mut prepared, &prepared_keys, feature_dim, standardised);
     }
     let all: Vec<f32> = prepared
         .iter()
@@ -1127,6 +1276,12 @@ pub fn train(data: &[LabelledSequence], config: &TrainConfig) -> Result<PhaseMod
         }
         epoch_loss.push(el);
     }
+    // label statistics of the original takes (not the augmented copies)
+    let original: Vec<Vec<usize>> =
+        prepared.iter().take(data.len()).map(|p| p.targets.clone()).collect();
+    let stats = LabelStats::count(&original, nclass);
+    let durations =
+        DurationStats::count(&original, nclass, DurationStats::max_steps(config.fps), &stats);
     // detach parameters from the optimiser's variables
     let params = params
         .into_iter()
@@ -1142,10 +1297,8 @@ pub fn train(data: &[LabelledSequence], config: &TrainConfig) -> Result<PhaseMod
         params,
         mean,
         std,
-        stats: Some(LabelStats::count(
-            &prepared.iter().take(data.len()).map(|p| p.targets.clone()).collect::<Vec<_>>(),
-            nclass,
-        )),
+        stats: Some(stats),
+        durations: Some(durations),
         train_report: Some(TrainReport {
             epoch_loss,
             windows: windows.len(),
@@ -1156,6 +1309,13 @@ pub fn train(data: &[LabelledSequence], config: &TrainConfig) -> Result<PhaseMod
 }
 
 // ------------------------------------------------------------------ model
+
+/// The first member of an ensemble, or the error for an empty one.
+fn ensemble_first(models: &[PhaseModel]) -> Result<&PhaseModel> {
+    models
+        .first()
+        .ok_or_else(|| PhasesError::Invalid("an ensemble of no models".into()))
+}
 
 fn argmax(r: &[f32]) -> usize {
     r.iter()
@@ -1200,6 +1360,16 @@ impl PhaseModel {
     /// Class probabilities at the model rate (`fps` of the configuration) over the span of
     /// `seq`, and for each frame of `seq` the index of its model-rate step.
     pub fn step_proba(&self, seq: &Sequence) -> Result<(Vec<Vec<f32>>, Vec<usize>)> {
+        self.step_proba_with(seq, None)
+    }
+
+    /// [`PhaseModel::step_proba`] with the per-sequence standardisation over `norm` (a
+    /// group's statistics) instead of `seq`'s own.
+    fn step_proba_with(
+        &self,
+        seq: &Sequence,
+        norm: Option<&SeqNorm>,
+    ) -> Result<(Vec<Vec<f32>>, Vec<usize>)> {
         seq.validate()?;
         if seq.joint_names != self.meta.joint_names {
             return Err(PhasesError::Invalid(format!(
@@ -1217,7 +1387,7 @@ impl PhaseModel {
         let probs20: Vec<Vec<f32>> = if n < 2 {
             vec![vec![1.0 / nclass as f32; nclass]; n]
         } else {
-            let (mut feats, f) = raw_features(&r, &cfg.features, cfg.fps);
+            let (mut feats, f) = raw_features(&r, &cfg.features, cfg.fps, norm);
             if f != self.meta.feature_dim {
                 return Err(PhasesError::Invalid(
                     "feature size differs from the model's".into(),
@@ -1302,11 +1472,19 @@ impl PhaseModel {
         self.stats.as_ref()
     }
 
+    /// The training segment-duration distributions stored with the model (`None` for files
+    /// written before they were stored).
+    pub fn duration_stats(&self) -> Option<&DurationStats> {
+        self.durations.as_ref()
+    }
+
     /// Labels (class indices) of model-rate probabilities by the configured [`Decode`].
     pub fn decode(&self, probs: &[Vec<f32>]) -> Vec<usize> {
         let cfg = &self.meta.config;
-        match (cfg.decode, &self.stats) {
-            (Decode::Viterbi, Some(st)) => {
+        match (cfg.decode, &self.stats, &self.durations) {
+            (Decode::Hsmm, Some(st), Some(du)) => du.decode(st, probs, cfg.prior_power),
+            // (Hsmm without durations cannot be loaded; a model built in memory has both)
+            (Decode::Viterbi | Decode::Hsmm, Some(st), _) => {
                 st.viterbi_min_duration(probs, cfg.prior_power, cfg.min_duration)
             }
             _ => probs.iter().map(|r| argmax(r)).collect(),
@@ -1322,17 +1500,24 @@ impl PhaseModel {
     /// Per-frame class indices of an ensemble: the model-rate probabilities of `models` (same
     /// task and rate) averaged, then decoded as the first model's configuration says.
     pub fn predict_ensemble(models: &[PhaseModel], seq: &Sequence) -> Result<Vec<usize>> {
-        let Some(first) = models.first() else {
-            return Err(PhasesError::Invalid("an ensemble of no models".into()));
-        };
-        let (mut acc, at) = first.step_proba(seq)?;
+        let first = ensemble_first(models)?;
+        if models.iter().any(|m| m.task() != first.task() || m.config().fps != first.config().fps) {
+            return Err(PhasesError::Invalid("ensemble members differ in task or rate".into()));
+        }
+        PhaseModel::ensemble_labels(models, seq, None)
+    }
+
+    /// The ensemble's decoded per-frame labels of `seq` (members checked by the caller),
+    /// standardised per sequence over `norm` when given.
+    fn ensemble_labels(
+        models: &[PhaseModel],
+        seq: &Sequence,
+        norm: Option<&SeqNorm>,
+    ) -> Result<Vec<usize>> {
+        let first = ensemble_first(models)?;
+        let (mut acc, at) = first.step_proba_with(seq, norm)?;
         for m in &models[1..] {
-            if m.task() != first.task() || m.config().fps != first.config().fps {
-                return Err(PhasesError::Invalid(
-                    "ensemble members differ in task or rate".into(),
-                ));
-            }
-            let (p, _) = m.step_proba(seq)?;
+            let (p, _) = m.step_proba_with(seq, norm)?;
             for (r, q) in acc.iter_mut().zip(&p) {
                 r.iter_mut().zip(q).for_each(|(x, y)| *x += y);
             }
@@ -1341,6 +1526,43 @@ impl PhaseModel {
         acc.iter_mut().for_each(|r| r.iter_mut().for_each(|x| *x /= k));
         let lab = first.decode(&acc);
         Ok(at.iter().map(|&i| lab.get(i).copied().unwrap_or(0)).collect())
+    }
+
+    /// Per-frame class indices of an ensemble for each of the takes `seqs`, which are
+    /// standardised together over all their frames (per-user standardisation: for a model
+    /// trained by [`train_grouped`] on users' takes, `seqs` are all takes of the user to
+    /// label). Otherwise as [`PhaseModel::predict_ensemble`]; members must share the task,
+    /// rate and features.
+    pub fn predict_ensemble_grouped(
+        models: &[PhaseModel],
+        seqs: &[Sequence],
+    ) -> Result<Vec<Vec<usize>>> {
+        let cfg = ensemble_first(models)?.config();
+        let differs = |m: &PhaseModel| {
+            m.task() != cfg.task || m.config().fps != cfg.fps || m.config().features != cfg.features
+        };
+        if models.iter().any(differs) {
+            return Err(PhasesError::Invalid(
+                "ensemble members differ in task, rate or features".into(),
+            ));
+        }
+        for s in seqs {
+            s.validate()?;
+            if s.joint_names != *models[0].joint_names() {
+                return Err(PhasesError::Invalid(format!(
+                    "sequence {} has joints {:?}; the model expects {:?}",
+                    s.name,
+                    s.joint_names,
+                    models[0].joint_names()
+                )));
+            }
+        }
+        // the group's statistics (none if no take has 2 model-rate frames: each then
+        // standardises itself, as it would alone)
+        let norm = group_norm(seqs.iter(), cfg);
+        seqs.iter()
+            .map(|s| PhaseModel::ensemble_labels(models, s, norm.as_ref()))
+            .collect()
     }
 
     /// Per-frame class names (see [`Task::classes`]) for the frames of `seq`.
@@ -1383,6 +1605,13 @@ impl PhaseModel {
                 "hmm.prior".into(),
                 vec![nc],
                 st.prior.iter().flat_map(|x| x.to_le_bytes()).collect(),
+            ));
+        }
+        if let Some(du) = &self.durations {
+            blobs.push((
+                DUR_KEY.into(),
+                vec![du.pmf.len(), du.max()],
+                du.pmf.iter().flatten().flat_map(|x| x.to_le_bytes()).collect(),
             ));
         }
         for (k, v) in [("norm.mean", &self.mean), ("norm.std", &self.std)] {
@@ -1470,12 +1699,38 @@ impl PhaseModel {
             }
             _ => None,
         };
-        if cfg.decode == Decode::Viterbi && stats.is_none() {
-            return Err(merr(
-                "the configuration asks for Viterbi decoding but the file holds no \
-                 `hmm.trans` / `hmm.prior`"
-                    .into(),
-            ));
+        if let Some(s) = &stats {
+            s.check(nc).map_err(&merr)?;
+        }
+        let durations = match st.tensor(DUR_KEY) {
+            Ok(v) => {
+                let shape = v.shape().to_vec();
+                if shape.len() != 2 || shape[0] != nc || shape[1] == 0 || shape[1] > MAX_DUR_STEPS
+                {
+                    return Err(merr(format!(
+                        "{DUR_KEY}: shape {shape:?}, expected [{nc}, 1..={MAX_DUR_STEPS}]"
+                    )));
+                }
+                let flat = read(DUR_KEY, &shape)?;
+                let du = DurationStats {
+                    pmf: flat.chunks(shape[1]).map(<[f32]>::to_vec).collect(),
+                };
+                du.check(nc).map_err(|e| merr(format!("{DUR_KEY}: {e}")))?;
+                Some(du)
+            }
+            Err(_) => None,
+        };
+        if matches!(cfg.decode, Decode::Viterbi | Decode::Hsmm) && stats.is_none() {
+            return Err(merr(format!(
+                "the configuration asks for {:?} decoding but the file holds no \
+                 `hmm.trans` / `hmm.prior`",
+                cfg.decode
+            )));
+        }
+        if cfg.decode == Decode::Hsmm && durations.is_none() {
+            return Err(merr(format!(
+                "the configuration asks for HSMM decoding but the file holds no `{DUR_KEY}`"
+            )));
         }
         let mean = read("norm.mean", &[meta.feature_dim])?;
         let std = read("norm.std", &[meta.feature_dim])?;
@@ -1488,6 +1743,7 @@ impl PhaseModel {
             mean,
             std,
             stats,
+            durations,
             train_report: None,
         })
     }

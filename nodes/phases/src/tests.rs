@@ -551,3 +551,236 @@ fn conv_front_and_stacked_lstm_round_trip() {
         assert!(matches!(train(&train_set, &bad), Err(PhasesError::Invalid(_))));
     }
 }
+
+// ------------------------------------------------------------------ explicit durations
+
+/// Alternating segments of class 0 and 1, each `len` steps, `segments` of them.
+fn alternating(len: usize, segments: usize) -> Vec<usize> {
+    (0..segments).flat_map(|s| std::iter::repeat_n(s % 2, len)).collect()
+}
+
+#[test]
+fn duration_stats_count_complete_segments() {
+    // complete segments: class 0 lasts 10, class 1 lasts 30; the cut first and last
+    // segments (4 and 2 steps) must not count
+    let mut s = vec![1; 4];
+    for _ in 0..6 {
+        s.extend(std::iter::repeat_n(0, 10));
+        s.extend(std::iter::repeat_n(1, 30));
+    }
+    s.extend(std::iter::repeat_n(0, 2));
+    let hmm = LabelStats::count(std::slice::from_ref(&s), 3);
+    let du = DurationStats::count(&[s], 3, 200, &hmm);
+    assert_eq!(du.max(), 200);
+    du.check(3).expect("valid");
+    let mode = |r: &[f32]| r.iter().enumerate().fold(0, |b, (i, &p)| if p > r[b] { i } else { b }) + 1;
+    assert_eq!(mode(&du.pmf[0]), 10);
+    assert_eq!(mode(&du.pmf[1]), 30);
+    assert!(du.pmf[0][1] < 0.01 * du.pmf[0][9], "a cut 2-step segment must not count");
+    // class 2 never occurs: the geometric distribution of its (smoothed) self-transition
+    assert!(du.pmf[2].windows(2).take(198).all(|w| w[1] <= w[0]));
+    // malformed stats are rejected
+    assert!(du.check(2).is_err());
+    let mut bad = du.clone();
+    bad.pmf[1][0] += 0.5;
+    assert!(bad.check(3).is_err());
+    bad.pmf[1][0] = f32::NAN;
+    assert!(bad.check(3).is_err());
+    bad.pmf[1] = vec![1.0];
+    assert!(bad.check(3).is_err());
+}
+
+#[test]
+fn hsmm_keeps_segments_the_hmm_breaks_up() {
+    // truth: segments of 20 steps; the posteriors point strongly the wrong way for 3 steps
+    // in the middle of every segment. The HMM's geometric durations make two short extra
+    // segments cheap; the learnt durations (all 20) make them very unlikely.
+    let truth = alternating(20, 12);
+    let hmm = LabelStats::count(std::slice::from_ref(&truth), 2);
+    let du = DurationStats::count(std::slice::from_ref(&truth), 2, 200, &hmm);
+    let probs: Vec<Vec<f32>> = truth
+        .iter()
+        .enumerate()
+        .map(|(t, &c)| {
+            // the true class at 0.85, or during the excursion the other class at 0.95
+            let p0 = match ((9..12).contains(&(t % 20)), c == 0) {
+                (false, true) => 0.85,
+                (false, false) => 0.15,
+                (true, true) => 0.05,
+                (true, false) => 0.95,
+            };
+            vec![p0, 1.0 - p0]
+        })
+        .collect();
+    let plain = hmm.viterbi(&probs, 1.0);
+    assert_ne!(plain, truth, "the HMM should break the segments up");
+    assert_eq!(du.decode(&hmm, &probs, 1.0), truth);
+    // a genuinely long segment is not cut into 20-step pieces: the tail state continues it
+    let long: Vec<Vec<f32>> = vec![vec![0.9, 0.1]; 500];
+    assert!(du.decode(&hmm, &long, 1.0).iter().all(|&c| c == 0));
+    assert!(du.decode(&hmm, &[], 1.0).is_empty());
+}
+
+#[test]
+fn hsmm_with_one_duration_state_is_the_hmm() {
+    // max 1: every step is the tail state, which loops with the self-transition and leaves
+    // with the others, so the chain is exactly the HMM
+    let hmm = LabelStats {
+        trans: vec![vec![0.8, 0.15, 0.05], vec![0.1, 0.7, 0.2], vec![0.3, 0.1, 0.6]],
+        prior: vec![0.5, 0.3, 0.2],
+    };
+    let du = DurationStats { pmf: vec![vec![1.0]; 3] };
+    let mut rng = Rng::seeded(3);
+    let probs: Vec<Vec<f32>> = (0..300)
+        .map(|_| {
+            let v: Vec<f32> = (0..3).map(|_| 0.05 + rng.uniform_f32()).collect();
+            let z: f32 = v.iter().sum();
+            v.iter().map(|x| x / z).collect()
+        })
+        .collect();
+    assert_eq!(du.decode(&hmm, &probs, 1.0), hmm.viterbi(&probs, 1.0));
+}
+
+/// Rewrites a safetensors model file: tensors in `drop` left out, `set` tensors added or
+/// replaced, `edit` applied to the configuration JSON.
+fn rewrite_model(
+    src: &std::path::Path,
+    dst: &std::path::Path,
+    drop: &[&str],
+    set: &[(&str, Vec<usize>, Vec<f32>)],
+    edit: impl Fn(&mut serde_json::Value),
+) {
+    let bytes = std::fs::read(src).expect("read");
+    let st = safetensors::SafeTensors::deserialize(&bytes).expect("safetensors");
+    let (_, md) = safetensors::SafeTensors::read_metadata(&bytes).expect("metadata");
+    let mut md = md.metadata().clone().expect("has metadata");
+    let mut meta: serde_json::Value = serde_json::from_str(&md["ggflow_phases"]).expect("json");
+    edit(&mut meta);
+    md.insert("ggflow_phases".into(), meta.to_string());
+    let mut blobs: Vec<(String, Vec<usize>, Vec<u8>)> = st
+        .tensors()
+        .into_iter()
+        .filter(|(k, _)| !drop.contains(&k.as_str()) && !set.iter().any(|s| s.0 == k))
+        .map(|(k, v)| (k, v.shape().to_vec(), v.data().to_vec()))
+        .collect();
+    for (k, shape, v) in set {
+        blobs.push((k.to_string(), shape.clone(), v.iter().flat_map(|x| x.to_le_bytes()).collect()));
+    }
+    let views: Vec<(String, safetensors::tensor::TensorView)> = blobs
+        .iter()
+        .map(|(k, s, b)| {
+            let v = safetensors::tensor::TensorView::new(safetensors::Dtype::F32, s.clone(), b);
+            (k.clone(), v.expect("view"))
+        })
+        .collect();
+    safetensors::serialize_to_file(views, Some(md), dst).expect("write");
+}
+
+#[test]
+fn hsmm_model_file_round_trip_and_old_files() {
+    let train_set = vec![synthetic(8, 30.0)];
+    let test = synthetic(9, 15.0);
+    let mut cfg = tiny(Task::FourClass);
+    cfg.epochs = 1;
+    let model = train(&train_set, &cfg).expect("train");
+    let du = model.duration_stats().expect("durations").clone();
+    du.check(4).expect("valid");
+    assert_eq!(du.max(), DurationStats::max_steps(cfg.fps));
+    let dir = std::env::temp_dir().join(format!("ggflow-phases-hsmm-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("tmp");
+    let path = dir.join("m.safetensors");
+    model.save(&path).expect("save");
+    let back = PhaseModel::load(&path).expect("load");
+    assert_eq!(back.duration_stats(), Some(&du));
+
+    // HSMM decoding through the configuration, after a round trip
+    let set_decode = |d: &'static str| move |v: &mut serde_json::Value| v["config"]["decode"] = d.into();
+    let hsmm_path = dir.join("hsmm.safetensors");
+    rewrite_model(&path, &hsmm_path, &[], &[], set_decode("hsmm"));
+    let hs = PhaseModel::load(&hsmm_path).expect("load hsmm");
+    assert_eq!(hs.config().decode, Decode::Hsmm);
+    let (probs, at) = hs.step_proba(&test.seq).expect("p");
+    let want = du.decode(model.label_stats().expect("stats"), &probs, 1.0);
+    let got = hs.predict_indices(&test.seq).expect("predict");
+    assert_eq!(got, at.iter().map(|&i| want[i]).collect::<Vec<_>>());
+
+    // a file written before the durations were stored loads and decodes as before
+    let old = dir.join("old.safetensors");
+    rewrite_model(&path, &old, &["hsmm.dur"], &[], |_| {});
+    let o = PhaseModel::load(&old).expect("old file loads");
+    assert!(o.duration_stats().is_none());
+    assert_eq!(o.config().decode, Decode::Viterbi);
+    assert_eq!(o.predict(&test.seq).expect("p"), model.predict(&test.seq).expect("p"));
+    // ... but cannot be decoded by HSMM
+    let old_hsmm = dir.join("old-hsmm.safetensors");
+    rewrite_model(&path, &old_hsmm, &["hsmm.dur"], &[], set_decode("hsmm"));
+    assert!(matches!(PhaseModel::load(&old_hsmm), Err(PhasesError::ModelFile { .. })));
+
+    // malformed or inconsistent duration tables are typed errors
+    let d = du.max();
+    let mut unnormalised: Vec<f32> = du.pmf.iter().flatten().copied().collect();
+    unnormalised[0] += 0.5;
+    let mut nan = unnormalised.clone();
+    nan[0] = f32::NAN;
+    let bad: Vec<(&str, Vec<usize>, Vec<f32>)> = vec![
+        ("hsmm.dur", vec![3, d], vec![1.0 / d as f32; 3 * d]),
+        ("hsmm.dur", vec![4 * d], vec![0.25 / d as f32; 4 * d]),
+        ("hsmm.dur", vec![4, 0], vec![]),
+        ("hsmm.dur", vec![4, d], unnormalised),
+        ("hsmm.dur", vec![4, d], nan),
+        ("hmm.prior", vec![4], vec![0.5, 0.5, 0.5, 0.5]),
+    ];
+    for (k, shape, v) in bad {
+        let p = dir.join("bad.safetensors");
+        rewrite_model(&path, &p, &[], &[(k, shape.clone(), v)], |_| {});
+        assert!(
+            matches!(PhaseModel::load(&p), Err(PhasesError::ModelFile { .. })),
+            "{k} {shape:?} accepted"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+// ------------------------------------------------------------------ per-user standardisation
+
+#[test]
+fn grouped_standardisation() {
+    let takes = vec![synthetic(10, 12.0), synthetic(11, 12.0)];
+    let mut cfg = tiny(Task::Stroke);
+    cfg.epochs = 1;
+    // one group per take is the per-take standardisation of `train`
+    let per_take = train(&takes, &cfg).expect("train");
+    let same = train_grouped(&takes, &[0, 1], &cfg).expect("train");
+    let test = synthetic(12, 8.0);
+    assert_eq!(
+        same.predict_proba(&test.seq).expect("p"),
+        per_take.predict_proba(&test.seq).expect("p")
+    );
+    // a group of one take is that take standardised on its own
+    let one = PhaseModel::predict_ensemble_grouped(
+        std::slice::from_ref(&per_take),
+        std::slice::from_ref(&test.seq),
+    )
+    .expect("grouped");
+    assert_eq!(one, vec![per_take.predict_indices(&test.seq).expect("p")]);
+    // standardising the two takes together changes the model
+    let user = train_grouped(&takes, &[0, 0], &cfg).expect("train");
+    assert_ne!(
+        user.predict_proba(&test.seq).expect("p"),
+        per_take.predict_proba(&test.seq).expect("p")
+    );
+    // a takes' group: one label sequence per take, of its length
+    let mut quiet = synthetic(13, 8.0);
+    quiet.seq.positions.iter_mut().for_each(|p| p.iter_mut().for_each(|x| *x *= 0.2));
+    let seqs = vec![test.seq.clone(), quiet.seq.clone()];
+    let both = PhaseModel::predict_ensemble_grouped(std::slice::from_ref(&user), &seqs)
+        .expect("grouped");
+    assert_eq!(both.len(), 2);
+    assert!(both.iter().zip(&seqs).all(|(l, s)| l.len() == s.num_frames()));
+    // errors: wrong group count, no models, wrong joints
+    assert!(matches!(train_grouped(&takes, &[0], &cfg), Err(PhasesError::Invalid(_))));
+    assert!(PhaseModel::predict_ensemble_grouped(&[], &seqs).is_err());
+    let mut other = test.seq.clone();
+    other.joint_names = vec!["x".into(), "y".into()];
+    assert!(PhaseModel::predict_ensemble_grouped(std::slice::from_ref(&user), &[other]).is_err());
+}
