@@ -37,7 +37,8 @@ struct Harm {
     freq_interp: f32,
     mag: f32,
     mag_interp: f32,
-    log_rel: f32,
+    /// Removed as a duplicate of the harmonic before it (openSMILE then reports -201 dB).
+    removed: bool,
 }
 
 /// Streaming harmonics analyser (one call per frame, buffers reused).
@@ -49,6 +50,8 @@ pub struct Harmonics {
     acf: Vec<f32>,
     frq: Vec<f64>,
     harm: Vec<Harm>,
+    /// log10 of the first harmonic's peak magnitude (`None` when it is 0) of the last frame.
+    log_h1: Option<f64>,
 }
 
 impl Default for Harmonics {
@@ -96,6 +99,7 @@ impl Harmonics {
             acf: vec![0.0; nbins],
             frq: (0..nbins).map(|k| k as f64 * df).collect(),
             harm: vec![Harm::default(); N_HARM],
+            log_h1: None,
         }
     }
 
@@ -208,11 +212,11 @@ impl Harmonics {
                 // later one lands on bin 0 like the one before it and is removed as its
                 // duplicate below: the same entries as running the search, at a fraction of
                 // the cost (most of the 100 harmonics lie above fs/2).
-                self.harm[i..].fill(Harm { bin: 0, log_rel: -201.0, ..Default::default() });
+                self.harm[i..].fill(Harm { bin: 0, ..Default::default() });
                 break;
             }
             let cand = self.freq_to_bin((i as f32 + 1.0) * f0, last_bin);
-            let mut h = Harm { bin: -1, log_rel: -201.0, ..Default::default() };
+            let mut h = Harm { bin: -1, ..Default::default() };
             if cand >= nbins {
                 self.harm[i] = h;
                 continue;
@@ -262,25 +266,31 @@ impl Harmonics {
             self.harm[i] = h;
             last_bin = cand;
         }
-        // post-processing: log magnitudes relative to H1, remove duplicates
+        // post-processing: remove duplicates; the levels relative to H1 are computed by
+        // `log_rel` for the few harmonics the descriptors read
         let m0 = self.harm[0].mag;
-        let log_ok = m0 != 0.0;
-        let lm0 = if log_ok { (m0 as f64).log10() } else { 0.0 };
-        self.harm[0].log_rel = 0.0;
+        self.log_h1 = (m0 != 0.0).then(|| (m0 as f64).log10());
         for i in 1..N_HARM {
-            if log_ok {
-                let mi = self.harm[i].mag_interp;
-                self.harm[i].log_rel = if mi > 0.0 {
-                    ((20.0 * ((mi as f64).log10() - lm0)) as f32).max(-200.0)
-                } else {
-                    -200.0
-                };
-            } else {
-                self.harm[i].log_rel = -201.0;
-            }
             if self.harm[i].bin == self.harm[i - 1].bin {
-                self.harm[i] = Harm { bin: 0, log_rel: -201.0, ..Default::default() };
+                self.harm[i] = Harm { bin: 0, removed: true, ..Default::default() };
             }
+        }
+    }
+
+    /// Level of harmonic `i` in dB relative to the first (openSMILE's `cHarmonics` post-
+    /// processing): 0 for the first, -201 for a removed duplicate or when the first has no
+    /// magnitude, -200 for a harmonic without an interpolated peak, else
+    /// `20·(log10 m_i − log10 m_0)` floored at -200.
+    fn log_rel(&self, i: usize) -> f32 {
+        if i == 0 {
+            return 0.0;
+        }
+        let h = &self.harm[i];
+        match self.log_h1 {
+            Some(_) if h.removed => -201.0,
+            Some(lm0) if h.mag_interp > 0.0 => ((20.0 * ((h.mag_interp as f64).log10() - lm0)) as f32).max(-200.0),
+            Some(_) => -200.0,
+            None => -201.0,
         }
     }
 
@@ -311,19 +321,19 @@ impl Harmonics {
         // openSMILE parses "H1-H2" as harmonic indices 1 and 2 of its 0-based array (i.e. the
         // 2nd and 3rd peaks, levels relative to the 1st peak), and "H1-A3" as index 1 vs. the
         // F3 amplitude; we reproduce that.
-        out.h1_h2 = clip(self.harm[1].log_rel - self.harm[2].log_rel);
+        out.h1_h2 = clip(self.log_rel(1) - self.log_rel(2));
         let fa: [Option<usize>; 3] = [
             formant_freq.first().and_then(|&f| self.formant_harmonic(f)),
             formant_freq.get(1).and_then(|&f| self.formant_harmonic(f)),
             formant_freq.get(2).and_then(|&f| self.formant_harmonic(f)),
         ];
         out.h1_a3 = match fa[2] {
-            Some(h) => clip(self.harm[1].log_rel - self.harm[h].log_rel),
-            None => clip(self.harm[1].log_rel - 201.0),
+            Some(h) => clip(self.log_rel(1) - self.log_rel(h)),
+            None => clip(self.log_rel(1) - 201.0),
         };
         for k in 0..3 {
             out.formant_amp[k] = match fa[k] {
-                Some(h) => self.harm[h].log_rel,
+                Some(h) => self.log_rel(h),
                 None => 0.0,
             };
         }
