@@ -63,9 +63,10 @@ impl NodeKind for VoiceLld {
         }
     }
 
-    /// The 60 ms analysis window, the Viterbi smoother's decision lag and the 3-frame average.
+    /// The 60 ms analysis window, the Viterbi smoother's decision lag, the pitch search's
+    /// batch of four frames (up to 30 ms) and the 3-frame average.
     fn latency(_: &Self::Params) -> Micros {
-        ms(60.0 + 400.0 + 10.0)
+        ms(60.0 + 400.0 + 30.0 + 10.0)
     }
 
     fn check(params: &Self::Params) -> Vec<(&'static str, String)> {
