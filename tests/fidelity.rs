@@ -142,7 +142,7 @@ fn egemaps_and_praat_f0_match_the_reference_tools_on_every_wav() {
                     table.entry(column.clone()).or_default().insert(stem.clone(), r);
                 }
                 let required = floor(column);
-                if !(r >= required) {
+                if r.is_nan() || r < required {
                     failures.push(format!("{stem} {set} {column}: r = {r:.4} < {required}"));
                 }
             }
@@ -209,7 +209,7 @@ fn a_44k_stereo_copy_gives_the_same_features_as_16k_mono() {
         let (x, y): (Vec<f64>, Vec<f64>) =
             pairs.iter().map(|&(i, j)| (x_all[i], y_all[j])).filter(|(p, q)| !nz || (*p != 0.0 && *q != 0.0)).unzip();
         let r = pearson(&x, &y);
-        if !(r >= floor(column)) {
+        if r.is_nan() || r < floor(column) {
             failures.push(format!("{column}: r = {r:.4}"));
         }
     }

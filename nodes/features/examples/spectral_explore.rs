@@ -99,13 +99,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         push("loud_mag", loud.compute(&mag));
         fbm.apply(&pow, &mut mel);
         mf.compute(&mel, &mut cep);
-        for i in 0..4 {
-            push(&format!("mfcc{}_pow", i + 1), cep[i]);
+        for (i, &c) in cep.iter().take(4).enumerate() {
+            push(&format!("mfcc{}_pow", i + 1), c);
         }
         fbm.apply(&mag, &mut mel);
         mf.compute(&mel, &mut cep);
-        for i in 0..4 {
-            push(&format!("mfcc{}_mag", i + 1), cep[i]);
+        for (i, &c) in cep.iter().take(4).enumerate() {
+            push(&format!("mfcc{}_mag", i + 1), c);
         }
         push("alpha_pow", alpha_ratio(&pow, bin_hz, (50.0, 1000.0), (1000.0, 5000.0)));
         push("alpha_mag", alpha_ratio(&mag, bin_hz, (50.0, 1000.0), (1000.0, 5000.0)));

@@ -69,7 +69,7 @@ fn egemaps_spectral_matches_opensmile_on_16k_wavs() {
             let theirs: Vec<f64> = rows[..n].iter().map(|r| r[ci]).collect();
             let r = pearson(&ours, &theirs);
             eprintln!("{stem:45} {col:22} r={r:.4}");
-            if !(r >= min_r) {
+            if r.is_nan() || r < min_r {
                 failures.push(format!("{stem} {col}: r={r:.4} < {min_r}"));
             }
         }

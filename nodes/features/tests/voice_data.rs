@@ -105,8 +105,8 @@ fn agrees_with_opensmile_egemaps() {
         let f0_ref = head.iter().position(|h| h == VOICE_COLUMNS[0]);
         let mut agree = 0usize;
         if let Some(ci) = f0_ref {
-            for i in 0..n {
-                agree += ((rows[i][ci] == 0.0) == (cols[0].1[i] == 0.0)) as usize;
+            for (row, &ours) in rows.iter().zip(cols[0].1).take(n) {
+                agree += ((row[ci] == 0.0) == (ours == 0.0)) as usize;
             }
         }
         let voicing = agree as f64 / n.max(1) as f64;
@@ -127,7 +127,7 @@ fn agrees_with_opensmile_egemaps() {
             }
             let r = pearson(&xs, &ys);
             line.push_str(&format!(" {:.3}", r));
-            if !(r >= MIN_R[c]) {
+            if r.is_nan() || r < MIN_R[c] {
                 failures.push(format!("{stem} {name}: r={r:.3} < {}", MIN_R[c]));
             }
         }

@@ -123,8 +123,8 @@ fn pulse_train_formants_within_5_percent() {
     let mut i = 0;
     while i + 320 <= x.len() {
         let fr = lpc.process(&x[i..i + 320]);
-        for k in 0..3 {
-            f[k].push(fr.freq[k]);
+        for (fk, &v) in f.iter_mut().zip(&fr.freq) {
+            fk.push(v);
         }
         i += 160;
     }

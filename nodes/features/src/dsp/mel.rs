@@ -160,8 +160,8 @@ mod tests {
             }
         }
         let (c0, c1) = (fb.centres_hz()[0] / 31.25, fb.centres_hz()[25] / 31.25);
-        for k in (c0.ceil() as usize)..=(c1.floor() as usize) {
-            assert!((total[k] - 1.0).abs() < 1e-5, "bin {k}: {}", total[k]);
+        for (k, t) in total.iter().enumerate().take(c1.floor() as usize + 1).skip(c0.ceil() as usize) {
+            assert!((t - 1.0).abs() < 1e-5, "bin {k}: {t}");
         }
     }
 }

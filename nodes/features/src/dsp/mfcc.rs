@@ -99,10 +99,10 @@ mod tests {
                 continue;
             }
             let z = mel_of(fk);
-            for b in 0..26 {
+            for (b, d) in direct.iter_mut().enumerate() {
                 let (l, c, h) = (edge(b), edge(b + 1), edge(b + 2));
                 let w = if z > l && z <= c { (z - l) / (c - l) } else if z > c && z < h { (h - z) / (h - c) } else { 0.0 };
-                direct[b] += w * p;
+                *d += w * p;
             }
         }
         let peak = direct.iter().cloned().fold(0.0, f64::max);
@@ -117,14 +117,14 @@ mod tests {
         let mut m = Mfcc::new(26, 0, 12, 22.0, 1e-8);
         let mut cep = vec![0.0f32; 13];
         m.compute(&mel, &mut cep);
-        for i in 0..13 {
+        for (i, &ci) in cep.iter().enumerate() {
             let lift = 1.0 + 11.0 * (std::f64::consts::PI * i as f64 / 22.0).sin();
             let d: f64 = (0..26)
                 .map(|j| direct[j].max(1e-8).ln() * (std::f64::consts::PI * i as f64 * (j as f64 + 0.5) / 26.0).cos())
                 .sum::<f64>()
                 * (2.0f64 / 26.0).sqrt()
                 * lift;
-            assert!((cep[i] as f64 - d).abs() < 1e-2 * (1.0 + d.abs()), "c{i}: {} vs {d}", cep[i]);
+            assert!((ci as f64 - d).abs() < 1e-2 * (1.0 + d.abs()), "c{i}: {ci} vs {d}");
         }
     }
 }

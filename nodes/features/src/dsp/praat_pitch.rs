@@ -1095,7 +1095,7 @@ mod tests {
                 let value = |f: f64| -> f64 {
                     let w = f + depth as f64;
                     let pi = std::f64::consts::PI;
-                    let term = |k: usize| if k % 2 == 0 { 1.0 } else { -1.0 } * ys[k] * (1.0 + (pi * (f + k as f64) / w).cos()) / (2.0 * (f + k as f64));
+                    let term = |k: usize| if k.is_multiple_of(2) { 1.0 } else { -1.0 } * ys[k] * (1.0 + (pi * (f + k as f64) / w).cos()) / (2.0 * (f + k as f64));
                     (0..depth).map(term).sum()
                 };
                 let h = 1e-5;
