@@ -27,7 +27,9 @@
 //! `--self-train` (retrain on the training takes plus the TEST takes pseudo-labelled by the
 //! first ensemble: uses the test user's unlabelled motion; off by default), `--per-user`
 //! (per-user instead of per-take standardisation: the training takes standardised together,
-//! the test takes together; in `--loto` the held-out take alone).
+//! the test takes together; in `--loto` the held-out take alone), `--tta X` (test-time tempo
+//! augmentation: prediction also at 1 − X and 1 + X times the tempo, averaged),
+//! `--hand-invariant` (left/right joint pairs as order-free sums and absolute differences).
 //!
 //! Result of the default run (deterministic; ~3.5 min on one core), frame-wise F of the
 //! 3-seed ensemble:
@@ -133,6 +135,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     set!(base.lstm_layers, "--layers");
     set!(base.label_smoothing, "--label-smoothing");
     set!(base.min_duration, "--min-duration");
+    // test-time tempo augmentation (prediction also at 1 - X and 1 + X times the tempo)
+    set!(base.test_tempo, "--tta");
+    // hand-swap-invariant features (left/right pairs → sum and |difference|)
+    base.features.hand_invariant = flag("--hand-invariant");
     // Madeo's processed features (`processed/*_va3.csv`): `add` (extra pseudo-joints next to
     // the raw joints) or `only` (instead of them, used as they are: no differences taken)
     let va3 = val("--va3");

@@ -15,6 +15,9 @@
 //!   semi-Markov decoder of [`hsmm`] over [`DurationStats`] (explicit segment durations);
 //! - per-user instead of per-take standardisation (all of a user's takes at once):
 //!   [`train_grouped`], [`PhaseModel::predict_ensemble_grouped`];
+//! - options tried in `docs/phases.md`'s fourth round, off by default: test-time tempo
+//!   augmentation ([`TrainConfig::test_tempo`], [`PhaseModel::set_test_tempo`]) and
+//!   hand-swap-invariant features ([`FeatureConfig::hand_invariant`]);
 //! - scoring: [`FScores::compute`] (frame-wise per-class P/R/F, support-weighted F).
 //!
 //! Tasks ([`Task`]): the 1-class stroke model (`stroke` / `no_stroke`) and the 4-class model

@@ -96,6 +96,21 @@ pub struct FeatureConfig {
     /// Fraction of the take's frames, slowest first (summed joint speed), whose median
     /// position is the rest pose.
     pub rest_quantile: f32,
+    /// Hand-swap-invariant features: for every pair of joints named `left_X` / `right_X`,
+    /// each per-joint feature (velocity, position, acceleration and rest-pose coordinates,
+    /// speed, rest distance and its rate) is replaced by the pair's sum (in the `left_X`
+    /// column) and absolute difference (in the `right_X` column); on the `lateral_axis`
+    /// coordinate of the 3-vectors the sum's absolute value is taken as well. Per
+    /// coordinate, (sum, |difference|) is the pair's (max, min) up to a linear map, i.e. all
+    /// that is left of the two values once their order is forgotten. The features are then
+    /// exactly the same when the two hands' tracks are swapped, and when the take is
+    /// mirrored (swapped and the lateral coordinate negated: a left-handed speaker as the
+    /// mirror image of a right-handed one). Joints without a partner keep their features,
+    /// except that their lateral coordinates become absolute values (which the mirror image
+    /// negates). Files written before this field existed read as `false`.
+    pub hand_invariant: bool,
+    /// Lateral (left–right) coordinate for `hand_invariant` (0 = x, as in Kinect/UCI data).
+    pub lateral_axis: usize,
 }
 
 impl Default for FeatureConfig {
@@ -111,6 +126,8 @@ impl Default for FeatureConfig {
             per_sequence: true,
             rest_relative: false,
             rest_quantile: 0.25,
+            hand_invariant: false,
+            lateral_axis: 0,
         }
     }
 }
@@ -127,6 +144,8 @@ impl FeatureConfig {
             per_sequence: false,
             rest_relative: false,
             rest_quantile: 0.25,
+            hand_invariant: false,
+            lateral_axis: 0,
         }
     }
 }
@@ -184,6 +203,13 @@ pub struct TrainConfig {
     /// durations); 0 or 1 = none.
     #[serde(default)]
     pub min_duration: usize,
+    /// Test-time tempo augmentation `a`: prediction also runs the model on the sequence
+    /// played `1 - a` and `1 + a` times as fast (the time scaling of `tempo_augment`), maps
+    /// those model-rate probabilities back onto the original model-rate steps by time (linear
+    /// interpolation) and averages the three before decoding; 0 = off (files written before
+    /// this field existed). Prediction only; must be in [0, 1).
+    #[serde(default)]
+    pub test_tempo: f32,
     pub seed: u64,
     /// How per-frame labels are read off the class probabilities. Files written before this
     /// field existed read as [`Decode::Argmax`] (they hold no label statistics).
@@ -230,6 +256,7 @@ impl Default for TrainConfig {
             lstm_layers: 1,
             label_smoothing: 0.1,
             min_duration: 0,
+            test_tempo: 0.0,
             seed: 1,
             decode: Decode::Viterbi,
             prior_power: 1.0,
@@ -257,6 +284,15 @@ impl TrainConfig {
         }
         if self.lstm_layers == 0 {
             return Err("lstm_layers must be at least 1".into());
+        }
+        if self.features.lateral_axis > 2 {
+            return Err(format!(
+                "features.lateral_axis {} is not 0, 1 or 2",
+                self.features.lateral_axis
+            ));
+        }
+        if !(0.0..1.0).contains(&self.test_tempo) {
+            return Err(format!("test_tempo {} is not in [0, 1)", self.test_tempo));
         }
         Ok(())
     }
@@ -652,6 +688,22 @@ fn unstandardised_features(seq: &Sequence, fc: &FeatureConfig, fps: f64) -> (Vec
     if fr > 0 && n > 0 {
         rest_features(seq, fc.rest_quantile, fps, &mut out, f0, f);
     }
+    if fc.hand_invariant {
+        let lat = Some(fc.lateral_axis);
+        let mut blocks = Vec::new();
+        for (on, w, l) in [
+            (fc.velocities, 3, lat),
+            (fc.positions, 3, lat),
+            (fc.accelerations, 3, lat),
+            (fc.speeds, 1, None),
+            (fc.rest_relative, 5, lat),
+        ] {
+            if on {
+                blocks.push((w, l));
+            }
+        }
+        hand_invariant(&mut out, f, &seq.joint_names, &blocks);
+    }
     (out, f, f0)
 }
 
@@ -743,17 +795,10 @@ fn mean_std(data: &[f32], f: usize) -> (Vec<f32>, Vec<f32>) {
     (m.iter().map(|&x| x as f32).collect(), s)
 }
 
-/// Left/right mirror: `left_*` and `right_*` joints swap, the `axis` coordinate is negated.
-fn mirror(ls: &LabelledSequence, axis: usize) -> Result<LabelledSequence> {
-    if axis > 2 {
-        return Err(PhasesError::Invalid(format!(
-            "mirror_axis {axis} is not 0, 1 or 2"
-        )));
-    }
-    ls.seq.validate()?;
-    let names = &ls.seq.joint_names;
-    let nj = names.len();
-    let partner: Vec<usize> = names
+/// For every joint the index of its left/right partner (`left_X` ↔ `right_X`), or its own
+/// index where there is none.
+fn partners(names: &[String]) -> Vec<usize> {
+    names
         .iter()
         .enumerate()
         .map(|(j, n)| {
@@ -766,7 +811,58 @@ fn mirror(ls: &LabelledSequence, axis: usize) -> Result<LabelledSequence> {
             };
             names.iter().position(|m| *m == other).unwrap_or(j)
         })
+        .collect()
+}
+
+/// [`FeatureConfig::hand_invariant`] on the rows of `out` (`f` wide, the per-joint blocks of
+/// [`unstandardised_features`] in order: `(per-joint width, lateral component)` each).
+fn hand_invariant(out: &mut [f32], f: usize, names: &[String], blocks: &[(usize, Option<usize>)]) {
+    let partner = partners(names);
+    let nj = names.len();
+    // (left, right) index pairs, each once
+    let pairs: Vec<(usize, usize)> = (0..nj)
+        .filter(|&j| partner[j] != j && names[j].starts_with("left_"))
+        .map(|j| (j, partner[j]))
         .collect();
+    let single: Vec<usize> = (0..nj).filter(|&j| partner[j] == j).collect();
+    for row in out.chunks_mut(f) {
+        let mut off = 0;
+        for &(w, lateral) in blocks {
+            // unpaired joints: the mirror image negates their lateral coordinate
+            if let Some(c) = lateral {
+                for &j in &single {
+                    if let Some(v) = row.get_mut(off + j * w + c) {
+                        *v = v.abs();
+                    }
+                }
+            }
+            for &(l, r) in &pairs {
+                for c in 0..w {
+                    let (il, ir) = (off + l * w + c, off + r * w + c);
+                    if ir >= row.len() || il >= row.len() {
+                        continue;
+                    }
+                    let (a, b) = (row[il], row[ir]);
+                    let sum = a + b;
+                    row[il] = if lateral == Some(c) { sum.abs() } else { sum };
+                    row[ir] = (a - b).abs();
+                }
+            }
+            off += w * nj;
+        }
+    }
+}
+
+/// Left/right mirror: `left_*` and `right_*` joints swap, the `axis` coordinate is negated.
+fn mirror(ls: &LabelledSequence, axis: usize) -> Result<LabelledSequence> {
+    if axis > 2 {
+        return Err(PhasesError::Invalid(format!(
+            "mirror_axis {axis} is not 0, 1 or 2"
+        )));
+    }
+    ls.seq.validate()?;
+    let nj = ls.seq.joint_names.len();
+    let partner = partners(&ls.seq.joint_names);
     let mut seq = ls.seq.clone();
     for f in 0..seq.num_frames() {
         for j in 0..nj {
@@ -1317,6 +1413,39 @@ fn ensemble_first(models: &[PhaseModel]) -> Result<&PhaseModel> {
         .ok_or_else(|| PhasesError::Invalid("an ensemble of no models".into()))
 }
 
+/// Model-rate rows `p` of a sequence played `k` times as fast, mapped back onto the `n`
+/// model-rate steps of the original by time: original step `i` (time `i / fps` after the
+/// start) lies at step `i / k` of the copy; rows are interpolated linearly between the two
+/// nearest steps (the last one beyond the copy's end). Empty for an empty `p`.
+pub(crate) fn tempo_steps_back(p: &[Vec<f32>], n: usize, k: f64) -> Vec<Vec<f32>> {
+    let Some(last) = p.len().checked_sub(1) else {
+        return vec![];
+    };
+    (0..n)
+        .map(|i| {
+            let x = i as f64 / k;
+            let j0 = (x.floor().max(0.0) as usize).min(last);
+            let j1 = (j0 + 1).min(last);
+            let w = (x - j0 as f64).clamp(0.0, 1.0) as f32;
+            p[j0]
+                .iter()
+                .zip(&p[j1])
+                .map(|(a, b)| (1.0 - w) * a + w * b)
+                .collect()
+        })
+        .collect()
+}
+
+/// `seq` played `k` times as fast (every time divided by `k`, as the training tempo copies);
+/// `k = 1` is `seq` itself.
+fn time_scaled(seq: &Sequence, k: f64) -> Sequence {
+    let mut s = seq.clone();
+    if k != 1.0 {
+        s.times.iter_mut().for_each(|t| *t /= k);
+    }
+    s
+}
+
 fn argmax(r: &[f32]) -> usize {
     r.iter()
         .enumerate()
@@ -1358,13 +1487,69 @@ impl PhaseModel {
     }
 
     /// Class probabilities at the model rate (`fps` of the configuration) over the span of
-    /// `seq`, and for each frame of `seq` the index of its model-rate step.
+    /// `seq`, and for each frame of `seq` the index of its model-rate step. With
+    /// [`TrainConfig::test_tempo`] they are the mean over the tempos of
+    /// [`PhaseModel::prediction_tempos`].
     pub fn step_proba(&self, seq: &Sequence) -> Result<(Vec<Vec<f32>>, Vec<usize>)> {
-        self.step_proba_with(seq, None)
+        let tempos = self.prediction_tempos();
+        self.step_proba_tta(seq, &tempos, &vec![None; tempos.len()])
     }
 
-    /// [`PhaseModel::step_proba`] with the per-sequence standardisation over `norm` (a
-    /// group's statistics) instead of `seq`'s own.
+    /// The tempos prediction runs at: 1, then (with [`TrainConfig::test_tempo`] `a` > 0)
+    /// `1 - a` and `1 + a`.
+    pub fn prediction_tempos(&self) -> Vec<f64> {
+        // in f32 first, as the training copies' factors
+        let a = self.meta.config.test_tempo;
+        if a > 0.0 && a < 1.0 {
+            vec![1.0, (1.0 - a) as f64, (1.0 + a) as f64]
+        } else {
+            vec![1.0]
+        }
+    }
+
+    /// Sets the test-time tempo augmentation ([`TrainConfig::test_tempo`]; a prediction
+    /// setting, so it can be changed on a trained or loaded model).
+    pub fn set_test_tempo(&mut self, a: f32) -> Result<()> {
+        if !(0.0..1.0).contains(&a) {
+            return Err(PhasesError::Invalid(format!("test_tempo {a} is not in [0, 1)")));
+        }
+        self.meta.config.test_tempo = a;
+        Ok(())
+    }
+
+    /// Model-rate probabilities of `seq` averaged over `tempos` (the first must be 1): the
+    /// sequence played `k` times as fast is predicted (standardised over `norms[i]` when
+    /// given) and its steps are mapped back by time, original step `i` lying at step `i / k`
+    /// (linear interpolation between the two nearest steps).
+    fn step_proba_tta(
+        &self,
+        seq: &Sequence,
+        tempos: &[f64],
+        norms: &[Option<SeqNorm>],
+    ) -> Result<(Vec<Vec<f32>>, Vec<usize>)> {
+        let norm = |i: usize| norms.get(i).and_then(Option::as_ref);
+        let (mut acc, at) = self.step_proba_with(seq, norm(0))?;
+        if tempos.len() < 2 || acc.is_empty() {
+            return Ok((acc, at));
+        }
+        for (ti, &k) in tempos.iter().enumerate().skip(1) {
+            let (p, _) = self.step_proba_with(&time_scaled(seq, k), norm(ti))?;
+            if p.is_empty() {
+                continue;
+            }
+            let back = tempo_steps_back(&p, acc.len(), k);
+            for (r, q) in acc.iter_mut().zip(&back) {
+                r.iter_mut().zip(q).for_each(|(x, y)| *x += y);
+            }
+        }
+        let k = tempos.len() as f32;
+        acc.iter_mut().for_each(|r| r.iter_mut().for_each(|x| *x /= k));
+        Ok((acc, at))
+    }
+
+    /// One pass of the network over `seq` ([`PhaseModel::step_proba`] without test-time
+    /// tempo augmentation), with the per-sequence standardisation over `norm` (a group's
+    /// statistics) instead of `seq`'s own.
     fn step_proba_with(
         &self,
         seq: &Sequence,
@@ -1504,20 +1689,23 @@ impl PhaseModel {
         if models.iter().any(|m| m.task() != first.task() || m.config().fps != first.config().fps) {
             return Err(PhasesError::Invalid("ensemble members differ in task or rate".into()));
         }
-        PhaseModel::ensemble_labels(models, seq, None)
+        let tempos = first.prediction_tempos();
+        PhaseModel::ensemble_labels(models, seq, &tempos, &vec![None; tempos.len()])
     }
 
-    /// The ensemble's decoded per-frame labels of `seq` (members checked by the caller),
-    /// standardised per sequence over `norm` when given.
+    /// The ensemble's decoded per-frame labels of `seq` (members checked by the caller) at
+    /// the first member's prediction tempos, standardised per sequence over `norms[i]` (the
+    /// group's statistics at tempo `i`) when given.
     fn ensemble_labels(
         models: &[PhaseModel],
         seq: &Sequence,
-        norm: Option<&SeqNorm>,
+        tempos: &[f64],
+        norms: &[Option<SeqNorm>],
     ) -> Result<Vec<usize>> {
         let first = ensemble_first(models)?;
-        let (mut acc, at) = first.step_proba_with(seq, norm)?;
+        let (mut acc, at) = first.step_proba_tta(seq, tempos, norms)?;
         for m in &models[1..] {
-            let (p, _) = m.step_proba_with(seq, norm)?;
+            let (p, _) = m.step_proba_tta(seq, tempos, norms)?;
             for (r, q) in acc.iter_mut().zip(&p) {
                 r.iter_mut().zip(q).for_each(|(x, y)| *x += y);
             }
@@ -1532,7 +1720,8 @@ impl PhaseModel {
     /// standardised together over all their frames (per-user standardisation: for a model
     /// trained by [`train_grouped`] on users' takes, `seqs` are all takes of the user to
     /// label). Otherwise as [`PhaseModel::predict_ensemble`]; members must share the task,
-    /// rate and features.
+    /// rate and features. With test-time tempo augmentation each tempo's copies of the takes
+    /// are standardised together.
     pub fn predict_ensemble_grouped(
         models: &[PhaseModel],
         seqs: &[Sequence],
@@ -1559,9 +1748,16 @@ impl PhaseModel {
         }
         // the group's statistics (none if no take has 2 model-rate frames: each then
         // standardises itself, as it would alone)
-        let norm = group_norm(seqs.iter(), cfg);
+        let tempos = models[0].prediction_tempos();
+        let norms: Vec<Option<SeqNorm>> = tempos
+            .iter()
+            .map(|&k| {
+                let scaled: Vec<Sequence> = seqs.iter().map(|s| time_scaled(s, k)).collect();
+                group_norm(scaled.iter(), cfg)
+            })
+            .collect();
         seqs.iter()
-            .map(|s| PhaseModel::ensemble_labels(models, s, norm.as_ref()))
+            .map(|s| PhaseModel::ensemble_labels(models, s, &tempos, &norms))
             .collect()
     }
 

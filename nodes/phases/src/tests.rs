@@ -784,3 +784,211 @@ fn grouped_standardisation() {
     other.joint_names = vec!["x".into(), "y".into()];
     assert!(PhaseModel::predict_ensemble_grouped(std::slice::from_ref(&user), &[other]).is_err());
 }
+
+// ------------------------------------------------------------------ test-time tempo, hand swap
+
+#[test]
+fn tempo_steps_back_maps_by_time() {
+    // the copy played k times as fast has its step j at original time j·k/fps: rows holding
+    // that time map back to the original steps' own times i/fps
+    let fps = 20.0;
+    for k in [0.8f64, 1.2] {
+        let m = (100.0 / k).floor() as usize + 1;
+        let p: Vec<Vec<f32>> = (0..m).map(|j| vec![(j as f64 * k / fps) as f32, 1.0]).collect();
+        let back = crate::model::tempo_steps_back(&p, 100, k);
+        assert_eq!(back.len(), 100);
+        for (i, r) in back.iter().enumerate() {
+            let want = i as f32 / fps as f32;
+            assert!((r[0] - want).abs() < 1e-5, "k {k} step {i}: {} vs {want}", r[0]);
+            assert!((r[1] - 1.0).abs() < 1e-6);
+        }
+    }
+    assert!(crate::model::tempo_steps_back(&[], 10, 0.8).is_empty());
+}
+
+#[test]
+fn tta_with_tempo_independent_model_keeps_labels() {
+    let train_set = vec![synthetic(14, 20.0)];
+    let test = synthetic(15, 12.0);
+    let mut cfg = tiny(Task::FourClass);
+    cfg.epochs = 1;
+    let model = train(&train_set, &cfg).expect("train");
+    let dir = std::env::temp_dir().join(format!("ggflow-phases-tta-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("tmp");
+    let path = dir.join("m.safetensors");
+    model.save(&path).expect("save");
+    // output weights 0: the output is the bias whatever the input, so also at any tempo
+    let c = 2 * cfg.hidden;
+    let flat = dir.join("flat.safetensors");
+    let bias = vec![0.4, -0.3, 0.2, 0.1];
+    rewrite_model(
+        &path,
+        &flat,
+        &[],
+        &[("out.w", vec![c, 4], vec![0.0; c * 4]), ("out.b", vec![4], bias)],
+        |_| {},
+    );
+    let mut m = PhaseModel::load(&flat).expect("load");
+    let (p1, at1) = m.step_proba(&test.seq).expect("p");
+    let l1 = m.predict_indices(&test.seq).expect("labels");
+    assert_eq!(m.prediction_tempos(), vec![1.0]);
+    m.set_test_tempo(0.2).expect("set");
+    assert_eq!(m.prediction_tempos().len(), 3);
+    let (p2, at2) = m.step_proba(&test.seq).expect("p");
+    assert_eq!(at1, at2);
+    assert_eq!(p1.len(), p2.len());
+    for (a, b) in p1.iter().zip(&p2) {
+        assert!(a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-6), "{a:?} {b:?}");
+    }
+    assert_eq!(m.predict_indices(&test.seq).expect("labels"), l1);
+    // ensembles and groups take the setting too
+    let two = vec![m.clone(), m.clone()];
+    assert_eq!(PhaseModel::predict_ensemble(&two, &test.seq).expect("ens"), l1);
+    let g = PhaseModel::predict_ensemble_grouped(&two, std::slice::from_ref(&test.seq))
+        .expect("grouped");
+    assert_eq!(g, vec![l1]);
+
+    // a trained model: TTA changes the probabilities, keeps shapes and row sums
+    let mut t = model.clone();
+    let (q1, _) = t.step_proba(&test.seq).expect("p");
+    t.set_test_tempo(0.2).expect("set");
+    let (q2, _) = t.step_proba(&test.seq).expect("p");
+    assert_eq!(q1.len(), q2.len());
+    assert_ne!(q1, q2);
+    assert!(q2.iter().all(|r| (r.iter().sum::<f32>() - 1.0).abs() < 1e-4));
+    assert_eq!(t.predict(&test.seq).expect("p").len(), test.seq.num_frames());
+    // the setting is stored
+    let tp = dir.join("tta.safetensors");
+    t.save(&tp).expect("save");
+    assert_eq!(PhaseModel::load(&tp).expect("load").config().test_tempo, 0.2);
+    // out of range: typed errors, in memory and in files
+    assert!(matches!(t.set_test_tempo(1.0), Err(PhasesError::Invalid(_))));
+    assert!(matches!(t.set_test_tempo(-0.1), Err(PhasesError::Invalid(_))));
+    assert!(matches!(t.set_test_tempo(f32::NAN), Err(PhasesError::Invalid(_))));
+    let mut bad_cfg = cfg.clone();
+    bad_cfg.test_tempo = 1.5;
+    assert!(matches!(train(&train_set, &bad_cfg), Err(PhasesError::Invalid(_))));
+    for (k, v) in [("test_tempo", serde_json::json!(1.5)), ("test_tempo", serde_json::json!(-0.5))] {
+        let bad = dir.join("bad.safetensors");
+        rewrite_model(&path, &bad, &[], &[], |m| m["config"][k] = v.clone());
+        assert!(matches!(PhaseModel::load(&bad), Err(PhasesError::ModelFile { .. })));
+    }
+    let bad = dir.join("bad-axis.safetensors");
+    rewrite_model(&path, &bad, &[], &[], |m| m["config"]["features"]["lateral_axis"] = 3.into());
+    assert!(matches!(PhaseModel::load(&bad), Err(PhasesError::ModelFile { .. })));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `ls` with joints named as two hands and an unpaired joint (the hands' tracks of
+/// [`synthetic`], a head that drifts).
+fn two_handed(ls: &LabelledSequence) -> LabelledSequence {
+    let mut pos = Vec::new();
+    for (f, p) in ls.seq.positions.chunks(2).enumerate() {
+        pos.extend_from_slice(p);
+        pos.push([0.01 * (f as f32 * 0.1).sin(), 0.5, 0.02]);
+    }
+    let seq = Sequence {
+        joint_names: vec!["left_hand".into(), "right_hand".into(), "head".into()],
+        positions: pos,
+        ..ls.seq.clone()
+    };
+    LabelledSequence::new(seq, ls.labels.clone()).expect("labelled")
+}
+
+/// `seq` with its left/right tracks swapped (joint names kept), the lateral x negated too
+/// when `mirror`.
+fn swapped(seq: &Sequence, mirror: bool) -> Sequence {
+    let mut s = seq.clone();
+    for row in s.positions.chunks_mut(3) {
+        row.swap(0, 1);
+        if mirror {
+            row.iter_mut().for_each(|p| p[0] = -p[0]);
+        }
+    }
+    s
+}
+
+#[test]
+fn hand_invariant_features_ignore_which_hand() {
+    let train_set = vec![two_handed(&synthetic(16, 20.0))];
+    let test = two_handed(&synthetic(17, 12.0)).seq;
+    let mut cfg = tiny(Task::FourClass);
+    cfg.epochs = 1;
+    cfg.features.speeds = true;
+    cfg.features.accelerations = true;
+    let plain = train(&train_set, &cfg).expect("train");
+    cfg.features.hand_invariant = true;
+    let inv = train(&train_set, &cfg).expect("train");
+    let p = inv.predict_proba(&test).expect("p");
+    // exactly the same when the hands' tracks swap, and for the mirror image
+    assert_eq!(inv.predict_proba(&swapped(&test, false)).expect("p"), p);
+    assert_eq!(inv.predict_proba(&swapped(&test, true)).expect("p"), p);
+    assert_eq!(
+        inv.predict(&swapped(&test, true)).expect("p"),
+        inv.predict(&test).expect("p")
+    );
+    // training on the swapped take gives the same model
+    let sw = LabelledSequence::new(swapped(&train_set[0].seq, false), train_set[0].labels.clone())
+        .expect("labelled");
+    let inv_sw = train(&[sw], &cfg).expect("train");
+    assert_eq!(inv_sw.predict_proba(&test).expect("p"), p);
+    // ... which the per-hand features are not
+    assert_ne!(plain.predict_proba(&swapped(&test, false)).expect("p"), plain.predict_proba(&test).expect("p"));
+    // the setting is stored; without pairs (other joint names) only the lateral coordinates
+    // become absolute values: nothing changes where they are never negative (z here)
+    let dir = std::env::temp_dir().join(format!("ggflow-phases-hand-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("tmp");
+    let path = dir.join("inv.safetensors");
+    inv.save(&path).expect("save");
+    let back = PhaseModel::load(&path).expect("load");
+    assert!(back.config().features.hand_invariant);
+    assert_eq!(back.predict_proba(&test).expect("p"), p);
+    let unpaired = vec![synthetic(16, 20.0)];
+    let mut c2 = tiny(Task::FourClass);
+    c2.epochs = 1;
+    let a = train(&unpaired, &c2).expect("train");
+    c2.features.hand_invariant = true;
+    c2.features.lateral_axis = 2;
+    let b = train(&unpaired, &c2).expect("train");
+    let t = synthetic(17, 12.0).seq;
+    assert_eq!(a.predict_proba(&t).expect("p"), b.predict_proba(&t).expect("p"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn old_files_without_tta_and_hand_fields_load_as_before() {
+    // configuration JSON of files written before the fields existed
+    let mut v = serde_json::to_value(TrainConfig::default()).expect("json");
+    let o = v.as_object_mut().expect("object");
+    o.remove("test_tempo");
+    let f = o.get_mut("features").and_then(|f| f.as_object_mut()).expect("features");
+    f.remove("hand_invariant");
+    f.remove("lateral_axis");
+    let c: TrainConfig = serde_json::from_value(v).expect("config");
+    assert_eq!(c.test_tempo, 0.0);
+    assert!(!c.features.hand_invariant);
+    assert_eq!(c.features.lateral_axis, 0);
+    // a model file without them loads and predicts as the file it was made from
+    let train_set = vec![synthetic(18, 20.0)];
+    let test = synthetic(19, 10.0);
+    let mut cfg = tiny(Task::Stroke);
+    cfg.epochs = 1;
+    let model = train(&train_set, &cfg).expect("train");
+    let dir = std::env::temp_dir().join(format!("ggflow-phases-oldtta-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("tmp");
+    let path = dir.join("m.safetensors");
+    model.save(&path).expect("save");
+    let old = dir.join("old.safetensors");
+    rewrite_model(&path, &old, &[], &[], |m| {
+        let c = m["config"].as_object_mut().expect("config");
+        c.remove("test_tempo");
+        let f = c.get_mut("features").and_then(|f| f.as_object_mut()).expect("features");
+        f.remove("hand_invariant");
+        f.remove("lateral_axis");
+    });
+    let o = PhaseModel::load(&old).expect("old file loads");
+    assert_eq!(o.config(), model.config());
+    assert_eq!(o.prediction_tempos(), vec![1.0]);
+    assert_eq!(o.predict_proba(&test.seq).expect("p"), model.predict_proba(&test.seq).expect("p"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
