@@ -13,7 +13,7 @@
 //! starts in its stationary distribution (class prior × residual duration), so the first is
 //! too. Cost O(T · C · max); back-pointers O(T · C).
 
-use crate::model::LabelStats;
+use crate::model::{check_distribution, LabelStats};
 
 /// The longest segment duration modelled explicitly, in seconds (longer ones continue in the
 /// geometric tail state).
@@ -97,13 +97,7 @@ impl DurationStats {
             return Err("duration rows are empty or of different lengths".into());
         }
         for (c, r) in self.pmf.iter().enumerate() {
-            if r.iter().any(|p| !p.is_finite() || *p < 0.0) {
-                return Err(format!("duration row {c} holds a negative or non-finite value"));
-            }
-            let z: f64 = r.iter().map(|&p| f64::from(p)).sum();
-            if (z - 1.0).abs() > 1e-3 {
-                return Err(format!("duration row {c} sums to {z}, not 1"));
-            }
+            check_distribution(&format!("duration row {c}"), r)?;
         }
         Ok(())
     }

@@ -315,6 +315,19 @@ pub enum Decode {
     Hsmm,
 }
 
+/// Checks a probability distribution read from a file: finite, non-negative entries summing
+/// to 1 (to 1e-3); the error names it as `name`.
+pub(crate) fn check_distribution(name: &str, row: &[f32]) -> std::result::Result<(), String> {
+    if row.iter().any(|p| !p.is_finite() || *p < 0.0) {
+        return Err(format!("{name} holds a negative or non-finite value"));
+    }
+    let z: f64 = row.iter().map(|&p| f64::from(p)).sum();
+    if (z - 1.0).abs() > 1e-3 {
+        return Err(format!("{name} sums to {z}, not 1"));
+    }
+    Ok(())
+}
+
 /// Label statistics of the training data at the model rate, for [`Decode::Viterbi`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct LabelStats {
@@ -357,18 +370,8 @@ impl LabelStats {
         {
             return Err(format!("hmm.trans / hmm.prior do not match {nclass} classes"));
         }
-        for (name, row) in std::iter::once(("hmm.prior", &self.prior))
-            .chain(self.trans.iter().map(|r| ("hmm.trans row", r)))
-        {
-            if row.iter().any(|p| !p.is_finite() || *p < 0.0) {
-                return Err(format!("{name} holds a negative or non-finite value"));
-            }
-            let z: f64 = row.iter().map(|&p| f64::from(p)).sum();
-            if (z - 1.0).abs() > 1e-3 {
-                return Err(format!("{name} sums to {z}, not 1"));
-            }
-        }
-        Ok(())
+        check_distribution("hmm.prior", &self.prior)?;
+        self.trans.iter().try_for_each(|r| check_distribution("hmm.trans row", r))
     }
 
     /// Log transition matrix and log prior (floored at 1e-12 so that unseen moves stay finite).

@@ -311,6 +311,16 @@ fn rng_noise(seed: u64, t: u64) -> f32 {
     Rng::seeded(seed.wrapping_mul(1_000_003).wrapping_add(t)).uniform_f32()
 }
 
+/// Saves `model` as `<file>.safetensors` in a fresh per-process temporary directory
+/// `ggflow-phases-<tag>-<pid>`; returns (directory, file).
+fn saved_in_temp(model: &PhaseModel, tag: &str, file: &str) -> (std::path::PathBuf, std::path::PathBuf) {
+    let dir = std::env::temp_dir().join(format!("ggflow-phases-{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("tmp");
+    let path = dir.join(format!("{file}.safetensors"));
+    model.save(&path).expect("save");
+    (dir, path)
+}
+
 fn tiny(task: Task) -> TrainConfig {
     TrainConfig {
         task,
@@ -348,10 +358,7 @@ fn stroke_model_learns_velocity() {
     assert!(f.f_scores["stroke"] > 0.9, "{f:?}");
 
     // save / load round trip gives identical probabilities
-    let dir = std::env::temp_dir().join(format!("ggflow-phases-test-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("tmp");
-    let path = dir.join("stroke.safetensors");
-    model.save(&path).expect("save");
+    let (dir, path) = saved_in_temp(&model, "test", "stroke");
     let back = PhaseModel::load(&path).expect("load");
     assert_eq!(back.config(), model.config());
     assert_eq!(
@@ -530,10 +537,7 @@ fn conv_front_and_stacked_lstm_round_trip() {
     cfg.label_smoothing = 0.1;
     cfg.min_duration = 3;
     let model = train(&train_set, &cfg).expect("train");
-    let dir = std::env::temp_dir().join(format!("ggflow-phases-conv-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("tmp");
-    let path = dir.join("conv.safetensors");
-    model.save(&path).expect("save");
+    let (dir, path) = saved_in_temp(&model, "conv", "conv");
     let back = PhaseModel::load(&path).expect("load");
     let _ = std::fs::remove_dir_all(&dir);
     assert_eq!(back.config(), model.config());
@@ -686,10 +690,7 @@ fn hsmm_model_file_round_trip_and_old_files() {
     let du = model.duration_stats().expect("durations").clone();
     du.check(4).expect("valid");
     assert_eq!(du.max(), DurationStats::max_steps(cfg.fps));
-    let dir = std::env::temp_dir().join(format!("ggflow-phases-hsmm-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("tmp");
-    let path = dir.join("m.safetensors");
-    model.save(&path).expect("save");
+    let (dir, path) = saved_in_temp(&model, "hsmm", "m");
     let back = PhaseModel::load(&path).expect("load");
     assert_eq!(back.duration_stats(), Some(&du));
 
@@ -813,10 +814,7 @@ fn tta_with_tempo_independent_model_keeps_labels() {
     let mut cfg = tiny(Task::FourClass);
     cfg.epochs = 1;
     let model = train(&train_set, &cfg).expect("train");
-    let dir = std::env::temp_dir().join(format!("ggflow-phases-tta-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("tmp");
-    let path = dir.join("m.safetensors");
-    model.save(&path).expect("save");
+    let (dir, path) = saved_in_temp(&model, "tta", "m");
     // output weights 0: the output is the bias whatever the input, so also at any tempo
     let c = 2 * cfg.hidden;
     let flat = dir.join("flat.safetensors");
@@ -936,10 +934,7 @@ fn hand_invariant_features_ignore_which_hand() {
     assert_ne!(plain.predict_proba(&swapped(&test, false)).expect("p"), plain.predict_proba(&test).expect("p"));
     // the setting is stored; without pairs (other joint names) only the lateral coordinates
     // become absolute values: nothing changes where they are never negative (z here)
-    let dir = std::env::temp_dir().join(format!("ggflow-phases-hand-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("tmp");
-    let path = dir.join("inv.safetensors");
-    inv.save(&path).expect("save");
+    let (dir, path) = saved_in_temp(&inv, "hand", "inv");
     let back = PhaseModel::load(&path).expect("load");
     assert!(back.config().features.hand_invariant);
     assert_eq!(back.predict_proba(&test).expect("p"), p);
@@ -974,10 +969,7 @@ fn old_files_without_tta_and_hand_fields_load_as_before() {
     let mut cfg = tiny(Task::Stroke);
     cfg.epochs = 1;
     let model = train(&train_set, &cfg).expect("train");
-    let dir = std::env::temp_dir().join(format!("ggflow-phases-oldtta-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("tmp");
-    let path = dir.join("m.safetensors");
-    model.save(&path).expect("save");
+    let (dir, path) = saved_in_temp(&model, "oldtta", "m");
     let old = dir.join("old.safetensors");
     rewrite_model(&path, &old, &[], &[], |m| {
         let c = m["config"].as_object_mut().expect("config");

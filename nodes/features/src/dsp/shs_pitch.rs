@@ -641,7 +641,7 @@ pub fn voicing_cutoff() -> f32 {
 }
 
 const NSTATES: usize = NCAND + 1;
-const BUFLEN: usize = 40;
+pub(crate) const BUFLEN: usize = 40;
 const W_LOCAL: f64 = 2.0;
 const W_TVV: f64 = 10.0;
 const W_TVVD: f64 = 10.0; // openSMILE's setWeights() copies wTvv into wTvvd

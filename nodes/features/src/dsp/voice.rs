@@ -17,7 +17,7 @@
 
 use crate::dsp::formants::{FormantLpc, FormantMode, Formants};
 use crate::dsp::harmonics::Harmonics;
-use crate::dsp::shs_pitch::{semitone_27_5, PitchCandidates, ShsPitch, Spectrum60, ViterbiSmoother, VoiceGeometry, SHS_LANES};
+use crate::dsp::shs_pitch::{semitone_27_5, PitchCandidates, ShsPitch, Spectrum60, ViterbiSmoother, VoiceGeometry, BUFLEN, SHS_LANES};
 
 /// Column names, in openSMILE order.
 pub const VOICE_COLUMNS: [&str; 15] = [
@@ -41,7 +41,7 @@ pub const VOICE_COLUMNS: [&str; 15] = [
 const ENERGY_THRESHOLD: f32 = 0.001;
 /// Frames held: the Viterbi smoother's 40 frames of lag plus a batch waiting for SHS.
 const RING: usize = 48;
-const _: () = assert!(RING > 40 + SHS_LANES);
+const _: () = assert!(RING > BUFLEN + SHS_LANES);
 
 /// Raw (unsmoothed) voice LLDs of one frame, in [`VOICE_COLUMNS`] order.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
