@@ -307,6 +307,16 @@ fn train_phases_and_segment_score_against_the_uci_labels() {
     assert!(scores["weighted_f"].as_f64().unwrap() >= 0.0);
     assert!(scores["frames"].as_u64().unwrap() > 1000);
 
+    // The default is an ensemble of three in one file; a single model is one option away.
+    let bytes = std::fs::read(&model).unwrap();
+    assert!(String::from_utf8_lossy(&bytes[..bytes.len().min(4096)]).contains("ggflow_phases_ensemble"));
+    let single = dir.path().join("single.safetensors");
+    let out = ggflow().args(["train-phases", "--task", "stroke", "--epochs", "1", "--ensemble", "1", "-o"]).arg(&single).arg(uci.join("a1_raw.csv")).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(std::fs::metadata(&single).unwrap().len() * 2 < bytes.len() as u64);
+    let out = ggflow().args(["train-phases", "--ensemble", "0", "-o"]).arg(&single).arg(uci.join("a1_raw.csv")).output().unwrap();
+    assert!(!out.status.success());
+
     // The kinematic segmenter on a BVH take writes start,end,label intervals.
     let out = ggflow().arg("segment").arg(data.join("paired/zeggs-067/067_Speech_2_x_1_0.bvh")).output().unwrap();
     let text = String::from_utf8_lossy(&out.stdout);

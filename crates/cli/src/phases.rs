@@ -9,7 +9,7 @@ use ggflow_motion::skeleton::{detect, RolePositions, SkeletonMap};
 use ggflow_motion::Bvh;
 use ggflow_phases::labels::{frames_to_intervals, read_elan, read_interval_csv, read_uci_raw, write_interval_csv, Interval};
 use ggflow_phases::labels::label_sequence;
-use ggflow_phases::{train, FScores, LabelledSequence, PhaseModel, Sequence, Task, TrainConfig};
+use ggflow_phases::{train_ensemble, FScores, LabelledSequence, PhaseEnsemble, Sequence, Task, TrainConfig};
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum TaskArg {
@@ -34,16 +34,20 @@ pub struct TrainPhasesArgs {
     /// Training epochs (default: the library's).
     #[arg(long)]
     epochs: Option<usize>,
-    /// Random seed (training is deterministic for a seed).
+    /// Random seed (training is deterministic for a seed); ensemble member k uses seed + 1000·k.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// Models trained with different seeds and stored in one file; their probabilities are
+    /// averaged (the reported UCI figures are of 3). 1 writes a single model.
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u64).range(1..=32))]
+    ensemble: u64,
 }
 
 #[derive(Args)]
 pub struct SegmentArgs {
     /// A BVH file or a UCI gesture-phase CSV.
     motion: PathBuf,
-    /// A phase model from `ggflow train-phases` (default: the kinematic segmenter).
+    /// A phase model (or ensemble) from `ggflow train-phases` (default: the kinematic segmenter).
     #[arg(long)]
     model: Option<PathBuf>,
     /// True phases to score against: `start,end,label` CSV or ELAN `.eaf` (UCI files carry theirs).
@@ -119,10 +123,11 @@ pub fn train_phases(args: TrainPhasesArgs) -> ExitCode {
             config.epochs = e;
         }
         let started = std::time::Instant::now();
-        let model = train(&data, &config).map_err(err)?;
+        let model = train_ensemble(&data, &config, args.ensemble as usize).map_err(err)?;
         model.save(&args.output).map_err(err)?;
         let frames: usize = data.iter().map(|d| d.labels.len()).sum();
-        eprintln!("{}: trained on {} sequences ({frames} frames) in {:.1} s", args.output.display(), data.len(), started.elapsed().as_secs_f64());
+        let (out, n, secs) = (args.output.display(), args.ensemble, started.elapsed().as_secs_f64());
+        eprintln!("{out}: {n} model(s) trained on {} sequences ({frames} frames) in {secs:.1} s", data.len());
         Ok(())
     };
     exit_code(run())
@@ -160,7 +165,7 @@ pub fn segment_command(args: SegmentArgs) -> ExitCode {
         let truth_seq = if uci { Some(read_uci_raw(&args.motion).map_err(err)?) } else { None };
         let (predicted, times, task): (Vec<String>, Vec<f64>, Option<Task>) = match &args.model {
             Some(model_path) => {
-                let model = PhaseModel::load(model_path).map_err(err)?;
+                let model = PhaseEnsemble::load(model_path).map_err(err)?;
                 let seq = match &truth_seq {
                     Some(l) => l.seq.clone(),
                     None => Sequence::from_bvh(&args.motion).map_err(err)?,

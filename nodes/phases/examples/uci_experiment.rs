@@ -29,7 +29,9 @@
 //! (per-user instead of per-take standardisation: the training takes standardised together,
 //! the test takes together; in `--loto` the held-out take alone), `--tta X` (test-time tempo
 //! augmentation: prediction also at 1 − X and 1 + X times the tempo, averaged),
-//! `--hand-invariant` (left/right joint pairs as order-free sums and absolute differences).
+//! `--hand-invariant` (left/right joint pairs as order-free sums and absolute differences),
+//! `--with-test-takes` (a reference, not a result: each test take is predicted by a model that
+//! also trained on the test user's other takes, labels included).
 //!
 //! Result of the default run (deterministic; ~3.5 min on one core), frame-wise F of the
 //! 3-seed ensemble:
@@ -218,7 +220,24 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             })
             .collect()
     };
-    let runs: Vec<(String, Vec<Fold>)> = if flag("--loto") {
+    // `--with-test-takes`: a reference, not a result. Each of the test user's takes is held out
+    // in turn and the model trains on the training user plus the test user's OTHER takes, with
+    // their labels: how far the same model gets once it has seen the test user's own labelling.
+    let with_test_takes = |train_user: &[LabelledSequence], test_user: &[LabelledSequence]| -> Vec<Fold> {
+        (0..test_user.len())
+            .map(|i| {
+                let mut tr = train_user.to_vec();
+                tr.extend(test_user.iter().enumerate().filter(|(k, _)| *k != i).map(|(_, t)| t.clone()));
+                (tr, vec![test_user[i].clone()])
+            })
+            .collect()
+    };
+    let runs: Vec<(String, Vec<Fold>)> = if flag("--with-test-takes") {
+        vec![
+            (format!("{} +test user's other takes", names[0]), with_test_takes(&a, &b)),
+            (format!("{} +test user's other takes", names[1]), with_test_takes(&b1, &b3)),
+        ]
+    } else if flag("--loto") {
         vec![
             (format!("{} LOTO", names[0]), loto(&a)),
             (format!("{} LOTO", names[1]), loto(&b1)),

@@ -26,6 +26,7 @@
 //! Candle runs on the CPU. Its matrices here are small; `RAYON_NUM_THREADS=1` avoids
 //! thread-pool overhead on a loaded machine (the `uci_experiment` example sets it).
 
+pub mod ensemble;
 pub mod error;
 pub mod fscore;
 pub mod hsmm;
@@ -33,6 +34,7 @@ pub mod labels;
 pub mod model;
 pub mod sequence;
 
+pub use ensemble::{train_ensemble, PhaseEnsemble};
 pub use error::{PhasesError, Result};
 pub use fscore::FScores;
 pub use hsmm::DurationStats;

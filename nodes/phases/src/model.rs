@@ -503,7 +503,7 @@ pub struct TrainReport {
 
 /// What is stored with the weights.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-struct ModelMeta {
+pub(crate) struct ModelMeta {
     format: String,
     config: TrainConfig,
     joint_names: Vec<String>,
@@ -512,6 +512,36 @@ struct ModelMeta {
 
 const FORMAT: &str = "ggflow-phases/1";
 const META_KEY: &str = "ggflow_phases";
+/// Metadata key of an ensemble file: the members' metadata as a JSON list.
+pub(crate) const ENSEMBLE_KEY: &str = "ggflow_phases_ensemble";
+
+/// A [`PhasesError::ModelFile`] naming `path`.
+pub(crate) fn model_file_err(path: &Path, e: impl std::fmt::Display) -> PhasesError {
+    PhasesError::ModelFile { file: path.display().to_string(), msg: e.to_string() }
+}
+
+/// A tensor to write: name, shape, little-endian F32 bytes.
+pub(crate) type TensorBlob = (String, Vec<usize>, Vec<u8>);
+
+/// Writes F32 tensors and one metadata entry as safetensors, atomically.
+pub(crate) fn write_safetensors(
+    path: &Path,
+    blobs: Vec<TensorBlob>,
+    key: &str,
+    meta: String,
+) -> Result<()> {
+    let mut views = Vec::with_capacity(blobs.len());
+    for (k, shape, bytes) in &blobs {
+        let view = safetensors::tensor::TensorView::new(safetensors::Dtype::F32, shape.clone(), bytes)
+            .map_err(|e| model_file_err(path, e))?;
+        views.push((k.clone(), view));
+    }
+    let md = HashMap::from([(key.to_string(), meta)]);
+    let bytes = safetensors::serialize(views, Some(md)).map_err(|e| model_file_err(path, e))?;
+    let mut file = ggflow_core::AtomicFile::create(path).map_err(|e| model_file_err(path, e))?;
+    std::io::Write::write_all(file.writer(), &bytes).map_err(|e| crate::error::io_err(path, e))?;
+    file.commit().map_err(|e| model_file_err(path, e))
+}
 /// Tensor of the duration distributions ([`DurationStats::pmf`], classes × max steps).
 const DUR_KEY: &str = "hsmm.dur";
 /// Largest duration table accepted from a file (steps; 10 s at 1 kHz): bounds the decoder's
@@ -1457,6 +1487,9 @@ fn argmax(r: &[f32]) -> usize {
 }
 
 impl PhaseModel {
+    pub(crate) fn meta(&self) -> &ModelMeta {
+        &self.meta
+    }
     pub fn config(&self) -> &TrainConfig {
         &self.meta.config
     }
@@ -1775,62 +1808,36 @@ impl PhaseModel {
     }
 
     /// Writes weights, normalisation (`norm.mean`, `norm.std`) and configuration (JSON in the
-    /// safetensors metadata under `ggflow_phases`).
+    /// safetensors metadata under `ggflow_phases`). The file appears under its name only when
+    /// complete.
     pub fn save(&self, path: impl AsRef<Path>) -> Result<()> {
         let path = path.as_ref();
-        let file = path.display().to_string();
-        let merr = |m: String| PhasesError::ModelFile {
-            file: file.clone(),
-            msg: m,
-        };
-        let mut blobs: Vec<(String, Vec<usize>, Vec<u8>)> = Vec::new();
+        let meta = serde_json::to_string(&self.meta).map_err(|e| model_file_err(path, e))?;
+        write_safetensors(path, self.tensor_blobs("")?, META_KEY, meta)
+    }
+
+    /// This model's tensors (little-endian F32), named with `prefix`.
+    pub(crate) fn tensor_blobs(&self, prefix: &str) -> Result<Vec<TensorBlob>> {
+        let f32_bytes = |v: &mut dyn Iterator<Item = f32>| v.flat_map(f32::to_le_bytes).collect::<Vec<u8>>();
+        let mut blobs: Vec<TensorBlob> = Vec::new();
         for (k, t) in &self.params {
             let v = t.flatten_all()?.to_vec1::<f32>()?;
-            blobs.push((
-                k.clone(),
-                t.dims().to_vec(),
-                v.iter().flat_map(|x| x.to_le_bytes()).collect(),
-            ));
+            blobs.push((format!("{prefix}{k}"), t.dims().to_vec(), f32_bytes(&mut v.into_iter())));
         }
         if let Some(st) = &self.stats {
             let nc = st.prior.len();
-            let flat: Vec<f32> = st.trans.iter().flatten().copied().collect();
-            blobs.push((
-                "hmm.trans".into(),
-                vec![nc, nc],
-                flat.iter().flat_map(|x| x.to_le_bytes()).collect(),
-            ));
-            blobs.push((
-                "hmm.prior".into(),
-                vec![nc],
-                st.prior.iter().flat_map(|x| x.to_le_bytes()).collect(),
-            ));
+            let trans = f32_bytes(&mut st.trans.iter().flatten().copied());
+            blobs.push((format!("{prefix}hmm.trans"), vec![nc, nc], trans));
+            blobs.push((format!("{prefix}hmm.prior"), vec![nc], f32_bytes(&mut st.prior.iter().copied())));
         }
         if let Some(du) = &self.durations {
-            blobs.push((
-                DUR_KEY.into(),
-                vec![du.pmf.len(), du.max()],
-                du.pmf.iter().flatten().flat_map(|x| x.to_le_bytes()).collect(),
-            ));
+            let pmf = f32_bytes(&mut du.pmf.iter().flatten().copied());
+            blobs.push((format!("{prefix}{DUR_KEY}"), vec![du.pmf.len(), du.max()], pmf));
         }
         for (k, v) in [("norm.mean", &self.mean), ("norm.std", &self.std)] {
-            blobs.push((
-                k.to_string(),
-                vec![v.len()],
-                v.iter().flat_map(|x| x.to_le_bytes()).collect(),
-            ));
+            blobs.push((format!("{prefix}{k}"), vec![v.len()], f32_bytes(&mut v.iter().copied())));
         }
-        let mut views = Vec::new();
-        for (k, shape, bytes) in &blobs {
-            let view =
-                safetensors::tensor::TensorView::new(safetensors::Dtype::F32, shape.clone(), bytes)
-                    .map_err(|e| merr(e.to_string()))?;
-            views.push((k.clone(), view));
-        }
-        let meta = serde_json::to_string(&self.meta).map_err(|e| merr(e.to_string()))?;
-        let mut md = HashMap::new();
-        md.insert(META_KEY.to_string(), meta);
-        safetensors::serialize_to_file(views, Some(md), path).map_err(|e| merr(e.to_string()))
+        Ok(blobs)
     }
 
     /// Reads a model written by [`PhaseModel::save`].
@@ -1840,7 +1847,8 @@ impl PhaseModel {
         PhaseModel::from_bytes(&bytes, &path.display().to_string())
     }
 
-    /// [`PhaseModel::load`] from bytes; `source` names the input in errors.
+    /// [`PhaseModel::load`] from bytes; `source` names the input in errors. An ensemble file
+    /// (from [`PhaseEnsemble::save`]) is an error here: read it with [`PhaseEnsemble::from_bytes`].
     pub fn from_bytes(bytes: &[u8], source: &str) -> Result<PhaseModel> {
         let merr = |m: String| PhasesError::ModelFile {
             file: source.to_string(),
@@ -1849,17 +1857,29 @@ impl PhaseModel {
         let st = safetensors::SafeTensors::deserialize(bytes).map_err(|e| merr(e.to_string()))?;
         let (_, md) =
             safetensors::SafeTensors::read_metadata(bytes).map_err(|e| merr(e.to_string()))?;
-        let meta_json = md
-            .metadata()
-            .as_ref()
-            .and_then(|m| m.get(META_KEY))
-            .ok_or_else(|| {
-                merr(format!(
-                    "no `{META_KEY}` metadata: not a ggflow phase model"
-                ))
-            })?;
+        let md = md.metadata().as_ref();
+        if md.is_some_and(|m| m.contains_key(ENSEMBLE_KEY)) {
+            return Err(merr("an ensemble of phase models: read it as an ensemble".into()));
+        }
+        let meta_json = md.and_then(|m| m.get(META_KEY)).ok_or_else(|| {
+            merr(format!("no `{META_KEY}` metadata: not a ggflow phase model"))
+        })?;
         let meta: ModelMeta =
             serde_json::from_str(meta_json).map_err(|e| merr(format!("metadata: {e}")))?;
+        PhaseModel::from_tensors(&st, meta, "", source)
+    }
+
+    /// The model stored under `prefix` in `st`, described by `meta`.
+    pub(crate) fn from_tensors(
+        st: &safetensors::SafeTensors,
+        meta: ModelMeta,
+        prefix: &str,
+        source: &str,
+    ) -> Result<PhaseModel> {
+        let merr = |m: String| PhasesError::ModelFile {
+            file: source.to_string(),
+            msg: m,
+        };
         if meta.format != FORMAT {
             return Err(merr(format!(
                 "format {:?}, expected {FORMAT:?}",
@@ -1867,7 +1887,8 @@ impl PhaseModel {
             )));
         }
         let read = |k: &str, shape: &[usize]| -> Result<Vec<f32>> {
-            let v = st.tensor(k).map_err(|e| merr(format!("{k}: {e}")))?;
+            let k = format!("{prefix}{k}");
+            let v = st.tensor(&k).map_err(|e| merr(format!("{k}: {e}")))?;
             if v.dtype() != safetensors::Dtype::F32 || v.shape() != shape {
                 return Err(merr(format!(
                     "{k}: {:?} {:?}, expected F32 {shape:?}",
@@ -1880,6 +1901,7 @@ impl PhaseModel {
                 .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
                 .collect())
         };
+        let has = |k: &str| st.tensor(&format!("{prefix}{k}"));
         let cfg = &meta.config;
         cfg.check_architecture().map_err(|e| merr(format!("configuration: {e}")))?;
         let mut params = BTreeMap::new();
@@ -1888,7 +1910,7 @@ impl PhaseModel {
             params.insert(name, Tensor::from_vec(v, shape, &Device::Cpu)?);
         }
         let nc = cfg.task.classes().len();
-        let stats = match (st.tensor("hmm.trans"), st.tensor("hmm.prior")) {
+        let stats = match (has("hmm.trans"), has("hmm.prior")) {
             (Ok(_), Ok(_)) => {
                 let t = read("hmm.trans", &[nc, nc])?;
                 Some(LabelStats {
@@ -1901,7 +1923,7 @@ impl PhaseModel {
         if let Some(s) = &stats {
             s.check(nc).map_err(&merr)?;
         }
-        let durations = match st.tensor(DUR_KEY) {
+        let durations = match has(DUR_KEY) {
             Ok(v) => {
                 let shape = v.shape().to_vec();
                 if shape.len() != 2 || shape[0] != nc || shape[1] == 0 || shape[1] > MAX_DUR_STEPS

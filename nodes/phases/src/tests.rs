@@ -984,3 +984,59 @@ fn old_files_without_tta_and_hand_fields_load_as_before() {
     assert_eq!(o.predict_proba(&test.seq).expect("p"), model.predict_proba(&test.seq).expect("p"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn ensemble_file_round_trip_and_plain_files() {
+    let train_set = vec![synthetic(11, 30.0)];
+    let test = synthetic(12, 15.0);
+    let mut cfg = tiny(Task::FourClass);
+    cfg.epochs = 2;
+    let ens = train_ensemble(&train_set, &cfg, 2).expect("train");
+    assert_eq!(ens.members().len(), 2);
+    assert_eq!(ens.members()[1].config().seed, cfg.seed + ensemble::SEED_STEP);
+    // the members differ (different seeds), and the ensemble is their averaged decoding
+    let (p0, p1) = (ens.members()[0].predict_proba(&test.seq).expect("p"), ens.members()[1].predict_proba(&test.seq).expect("p"));
+    assert_ne!(p0, p1);
+    let labels = ens.predict_indices(&test.seq).expect("predict");
+    assert_eq!(labels, PhaseModel::predict_ensemble(ens.members(), &test.seq).expect("predict"));
+
+    let (dir, plain) = saved_in_temp(&ens.members()[0], "ensemble", "one");
+    let path = dir.join("two.safetensors");
+    ens.save(&path).expect("save");
+    let back = PhaseEnsemble::load(&path).expect("load");
+    assert_eq!(back.members().len(), 2);
+    for (a, b) in back.members().iter().zip(ens.members()) {
+        assert_eq!(a.config(), b.config());
+        assert_eq!(a.predict_proba(&test.seq).expect("p"), b.predict_proba(&test.seq).expect("p"));
+    }
+    assert_eq!(back.predict(&test.seq).expect("p"), ens.predict(&test.seq).expect("p"));
+    // nothing but the file itself is left in the directory (the write is atomic)
+    let names: Vec<String> = std::fs::read_dir(&dir).expect("dir").map(|e| e.expect("entry").file_name().to_string_lossy().into_owned()).collect();
+    assert_eq!(names.len(), 2, "{names:?}");
+
+    // a plain model file reads as an ensemble of one; an ensemble of one is written as one
+    let one = PhaseEnsemble::load(&plain).expect("load plain");
+    assert_eq!(one.members().len(), 1);
+    assert_eq!(one.predict(&test.seq).expect("p"), ens.members()[0].predict(&test.seq).expect("p"));
+    let single = dir.join("single.safetensors");
+    PhaseEnsemble::new(vec![ens.members()[0].clone()]).expect("one").save(&single).expect("save");
+    assert!(PhaseModel::load(&single).is_ok());
+    // an ensemble file is not a single model, and says so
+    match PhaseModel::load(&path) {
+        Err(PhasesError::ModelFile { msg, .. }) => assert!(msg.contains("ensemble"), "{msg}"),
+        other => panic!("expected a model-file error, got {other:?}"),
+    }
+    // a member whose tensors are missing is an error naming the tensor
+    let bytes = std::fs::read(&path).expect("read");
+    let st = safetensors::SafeTensors::deserialize(&bytes).expect("safetensors");
+    let (_, md) = safetensors::SafeTensors::read_metadata(&bytes).expect("metadata");
+    let kept: Vec<(String, safetensors::tensor::TensorView)> = st.tensors().into_iter().filter(|(k, _)| !k.starts_with("m1.norm.std")).collect();
+    let cut = dir.join("cut.safetensors");
+    safetensors::serialize_to_file(kept, md.metadata().clone(), &cut).expect("write");
+    match PhaseEnsemble::load(&cut) {
+        Err(PhasesError::ModelFile { msg, .. }) => assert!(msg.contains("m1.norm.std"), "{msg}"),
+        other => panic!("expected a model-file error, got {other:?}"),
+    }
+    assert!(train_ensemble(&train_set, &cfg, 0).is_err());
+    let _ = std::fs::remove_dir_all(&dir);
+}
