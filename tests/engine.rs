@@ -307,6 +307,25 @@ fn train_phases_and_segment_score_against_the_uci_labels() {
     assert!(scores["weighted_f"].as_f64().unwrap() >= 0.0);
     assert!(scores["frames"].as_u64().unwrap() > 1000);
 
+    // Several files: per-file scores and the pooled ones, phases into a directory.
+    let phases_dir = dir.path().join("phases");
+    let out = ggflow().args(["segment", "--json", "-o"]).arg(&phases_dir).arg("--model").arg(&model).arg(uci.join("b1_raw.csv")).arg(uci.join("b3_raw.csv")).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let pooled: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let files = pooled["files"].as_array().unwrap();
+    assert_eq!(files.len(), 2);
+    assert_eq!(files[0]["frames"], scores["frames"]);
+    assert_eq!(files[0]["f_scores"], scores["f_scores"]);
+    let per_file: u64 = files.iter().map(|f| f["frames"].as_u64().unwrap()).sum();
+    assert_eq!(pooled["frames"].as_u64().unwrap(), per_file);
+    for stem in ["b1_raw", "b3_raw"] {
+        let text = std::fs::read_to_string(phases_dir.join(format!("{stem}.phases.csv"))).unwrap();
+        assert!(text.starts_with("start,end,label\n"), "{text}");
+    }
+    let out = ggflow().args(["segment", "--model"]).arg(&model).arg(uci.join("b1_raw.csv")).arg(uci.join("b3_raw.csv")).args(["--labels", "x.csv"]).output().unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("one per motion file"));
+
     // The default is an ensemble of three in one file; a single model is one option away.
     let bytes = std::fs::read(&model).unwrap();
     assert!(String::from_utf8_lossy(&bytes[..bytes.len().min(4096)]).contains("ggflow_phases_ensemble"));

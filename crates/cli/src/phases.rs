@@ -45,18 +45,23 @@ pub struct TrainPhasesArgs {
 
 #[derive(Args)]
 pub struct SegmentArgs {
-    /// A BVH file or a UCI gesture-phase CSV.
-    motion: PathBuf,
+    /// BVH files or UCI gesture-phase CSVs. With several, the F-scores are pooled over all
+    /// their frames (each file's own are in the JSON too).
+    #[arg(required = true)]
+    motion: Vec<PathBuf>,
     /// A phase model (or ensemble) from `ggflow train-phases` (default: the kinematic segmenter).
     #[arg(long)]
     model: Option<PathBuf>,
-    /// True phases to score against: `start,end,label` CSV or ELAN `.eaf` (UCI files carry theirs).
+    /// True phases to score against: `start,end,label` CSV or ELAN `.eaf` (UCI files carry
+    /// theirs). Given once per motion file, in the same order.
     #[arg(long)]
-    labels: Option<PathBuf>,
-    /// Write the phases (`start,end,label` CSV) here instead of standard output.
+    labels: Vec<PathBuf>,
+    /// Write the phases (`start,end,label` CSV) here instead of standard output; with several
+    /// motion files, a directory that receives `<stem>.phases.csv` for each.
     #[arg(short, long)]
     output: Option<PathBuf>,
-    /// Print the F-scores as JSON: `{"f_scores": {..}, "weighted_f": f, "frames": n}`.
+    /// Print the F-scores as JSON: `{"f_scores": {..}, "weighted_f": f, "frames": n}` (with
+    /// several files pooled, plus `"files": [{"file": .., "f_scores": .., ..}]`).
     #[arg(long)]
     json: bool,
 }
@@ -159,60 +164,167 @@ fn kinematic(path: &Path) -> Result<(Vec<String>, f64), String> {
     Ok((seg.phases.iter().map(|p| name(p).to_string()).collect(), fps))
 }
 
+/// One motion file's predicted phases, their intervals and (where known) the true phases.
+struct Segmented {
+    predicted: Vec<String>,
+    intervals: Vec<Interval>,
+    truth: Option<Vec<String>>,
+}
+
+fn segment_file(path: &Path, model: Option<&PhaseEnsemble>, labels: Option<&Path>) -> Result<Segmented, String> {
+    let uci = is_uci(path);
+    let truth_seq = if uci { Some(read_uci_raw(path).map_err(err)?) } else { None };
+    let (predicted, times, task): (Vec<String>, Vec<f64>, Option<Task>) = match model {
+        Some(model) => {
+            let seq = match &truth_seq {
+                Some(l) => l.seq.clone(),
+                None => Sequence::from_bvh(path).map_err(err)?,
+            };
+            let predicted = model.predict(&seq).map_err(|e| format!("{}: {e}", path.display()))?;
+            (predicted, seq.times.clone(), Some(model.task()))
+        }
+        None if uci => {
+            return Err(format!("{}: the kinematic segmenter needs a BVH take; give --model for UCI files", path.display()))
+        }
+        None => {
+            let (phases, fps) = kinematic(path)?;
+            let times = (0..phases.len()).map(|i| i as f64 / fps).collect();
+            (phases, times, None)
+        }
+    };
+    let fps = if times.len() > 1 { (times.len() - 1) as f64 / (times[times.len() - 1] - times[0]).max(1e-9) } else { 30.0 };
+    let intervals = frames_to_intervals(&predicted, fps);
+    let name = |p: ggflow_phases::Phase| task.map_or(p.name().to_string(), |t| t.label(p).to_string());
+    // Ground truth: given, or inside a UCI file.
+    let truth = match (labels, &truth_seq) {
+        (Some(lpath), _) => {
+            let intervals = read_labels(lpath)?;
+            let seq = Sequence::uniform("truth", fps, vec!["t".into()], vec![[0.0; 3]; times.len()]).map_err(err)?;
+            let l = label_sequence(seq, &intervals, &lpath.display().to_string()).map_err(err)?;
+            Some(l.labels.iter().map(|&p| name(p)).collect())
+        }
+        (None, Some(l)) => Some(l.labels.iter().map(|&p| name(p)).collect()),
+        (None, None) => None,
+    };
+    Ok(Segmented { predicted, intervals, truth })
+}
+
+fn print_scores(scores: &FScores) {
+    eprintln!("frames: {}", scores.frames);
+    for (class, f) in &scores.f_scores {
+        eprintln!("  F {class:<12} {f:.3}");
+    }
+    eprintln!("  weighted F   {:.3}", scores.weighted_f);
+}
+
+fn intervals_json(intervals: &[Interval]) -> serde_json::Value {
+    intervals.iter().map(|i| serde_json::json!({"start": i.start, "end": i.end, "label": i.label})).collect()
+}
+
 pub fn segment_command(args: SegmentArgs) -> ExitCode {
     let run = || -> Result<(), String> {
-        let uci = is_uci(&args.motion);
-        let truth_seq = if uci { Some(read_uci_raw(&args.motion).map_err(err)?) } else { None };
-        let (predicted, times, task): (Vec<String>, Vec<f64>, Option<Task>) = match &args.model {
-            Some(model_path) => {
-                let model = PhaseEnsemble::load(model_path).map_err(err)?;
-                let seq = match &truth_seq {
-                    Some(l) => l.seq.clone(),
-                    None => Sequence::from_bvh(&args.motion).map_err(err)?,
-                };
-                (model.predict(&seq).map_err(err)?, seq.times.clone(), Some(model.task()))
-            }
-            None if uci => return Err("the kinematic segmenter needs a BVH take; give --model for UCI files".into()),
-            None => {
-                let (phases, fps) = kinematic(&args.motion)?;
-                let times = (0..phases.len()).map(|i| i as f64 / fps).collect();
-                (phases, times, None)
-            }
-        };
-        let fps = if times.len() > 1 { (times.len() - 1) as f64 / (times[times.len() - 1] - times[0]).max(1e-9) } else { 30.0 };
-        let intervals = frames_to_intervals(&predicted, fps);
-        let csv = write_interval_csv(&intervals);
-        match &args.output {
-            Some(o) => std::fs::write(o, csv).map_err(|e| format!("{}: {e}", o.display()))?,
-            None if !args.json => print!("{csv}"),
-            None => {}
+        if !args.labels.is_empty() && args.labels.len() != args.motion.len() {
+            let (l, m) = (args.labels.len(), args.motion.len());
+            return Err(format!("{l} --labels for {m} motion files: give one per motion file, in the same order"));
         }
-        // Ground truth: given, or inside a UCI file.
-        let truth: Option<Vec<String>> = match (&args.labels, &truth_seq) {
-            (Some(path), _) => {
-                let intervals = read_labels(path)?;
-                let seq = Sequence::uniform("truth", fps, vec!["t".into()], vec![[0.0; 3]; times.len()]).map_err(err)?;
-                let l = label_sequence(seq, &intervals, &path.display().to_string()).map_err(err)?;
-                Some(l.labels.iter().map(|&p| task.map_or(p.name().to_string(), |t| t.label(p).to_string())).collect())
-            }
-            (None, Some(l)) => Some(l.labels.iter().map(|&p| task.map_or(p.name().to_string(), |t| t.label(p).to_string())).collect()),
-            (None, None) => None,
-        };
-        if let Some(truth) = truth {
-            let scores = FScores::compute(&truth, &predicted).map_err(err)?;
-            if args.json {
-                println!("{}", scores.to_json());
-            } else {
-                eprintln!("frames: {}", scores.frames);
-                for (class, f) in &scores.f_scores {
-                    eprintln!("  F {class:<12} {f:.3}");
+        let model = args.model.as_deref().map(PhaseEnsemble::load).transpose().map_err(err)?;
+        let several = args.motion.len() > 1;
+        if let (true, Some(dir)) = (several, &args.output) {
+            std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        }
+        let mut files = Vec::with_capacity(args.motion.len());
+        for (i, path) in args.motion.iter().enumerate() {
+            let seg = segment_file(path, model.as_ref(), args.labels.get(i).map(PathBuf::as_path))?;
+            let csv = write_interval_csv(&seg.intervals);
+            let target = match &args.output {
+                Some(dir) if several => {
+                    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+                    Some(dir.join(format!("{stem}.phases.csv")))
                 }
-                eprintln!("  weighted F   {:.3}", scores.weighted_f);
+                other => other.clone(),
+            };
+            match target {
+                Some(o) => write_atomic(&o, &csv)?,
+                None if args.json => {}
+                // several files on standard output: one table with a file column
+                None if several => {
+                    let file = path.display().to_string().replace(',', "_");
+                    for (k, line) in csv.lines().enumerate() {
+                        match (k, i) {
+                            (0, 0) => println!("file,{line}"),
+                            (0, _) => {}
+                            _ => println!("{file},{line}"),
+                        }
+                    }
+                }
+                None => print!("{csv}"),
             }
+            files.push((path, seg));
+        }
+        let scored: Vec<&(&PathBuf, Segmented)> = files.iter().filter(|(_, s)| s.truth.is_some()).collect();
+        if !scored.is_empty() && scored.len() < files.len() {
+            let missing: Vec<String> = files.iter().filter(|(_, s)| s.truth.is_none()).map(|(p, _)| p.display().to_string()).collect();
+            return Err(format!("no true phases for {} (give --labels for every BVH take to score)", missing.join(", ")));
+        }
+        if scored.is_empty() {
+            if args.json {
+                let value = if several {
+                    let per: Vec<serde_json::Value> = files
+                        .iter()
+                        .map(|(p, s)| serde_json::json!({"file": p.display().to_string(), "phases": intervals_json(&s.intervals)}))
+                        .collect();
+                    serde_json::json!({ "files": per })
+                } else {
+                    serde_json::json!({ "phases": intervals_json(&files[0].1.intervals) })
+                };
+                println!("{value}");
+            }
+            return Ok(());
+        }
+        let mut per_file = Vec::with_capacity(files.len());
+        let (mut all_truth, mut all_pred) = (Vec::new(), Vec::new());
+        for (path, seg) in &files {
+            let truth = seg.truth.as_deref().unwrap_or_default();
+            let scores = FScores::compute(truth, &seg.predicted).map_err(|e| format!("{}: {e}", path.display()))?;
+            all_truth.extend_from_slice(truth);
+            all_pred.extend_from_slice(&seg.predicted);
+            per_file.push((path, scores));
+        }
+        let pooled = FScores::compute(&all_truth, &all_pred).map_err(err)?;
+        if args.json && !several {
+            println!("{}", pooled.to_json());
         } else if args.json {
-            println!("{}", serde_json::json!({ "phases": intervals.iter().map(|i| serde_json::json!({"start": i.start, "end": i.end, "label": i.label})).collect::<Vec<_>>() }));
+            let mut value = serde_json::to_value(&pooled).map_err(err)?;
+            {
+                let per: Vec<serde_json::Value> = per_file
+                    .iter()
+                    .map(|(p, f)| {
+                        let mut v = serde_json::to_value(f).unwrap_or_default();
+                        v["file"] = serde_json::Value::String(p.display().to_string());
+                        v
+                    })
+                    .collect();
+                value["files"] = serde_json::Value::Array(per);
+            }
+            println!("{}", serde_json::to_string_pretty(&value).map_err(err)?);
+        } else {
+            if several {
+                for (path, scores) in &per_file {
+                    eprintln!("{}:", path.display());
+                    print_scores(scores);
+                }
+                eprintln!("all {} files pooled:", per_file.len());
+            }
+            print_scores(&pooled);
         }
         Ok(())
     };
     exit_code(run())
+}
+
+/// Writes `text` to `path` so that it appears only when complete.
+fn write_atomic(path: &Path, text: &str) -> Result<(), String> {
+    let mut file = ggflow_core::AtomicFile::create(path).map_err(err)?;
+    std::io::Write::write_all(file.writer(), text.as_bytes()).map_err(|e| format!("{}: {e}", path.display()))?;
+    file.commit().map_err(err)
 }
