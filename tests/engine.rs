@@ -288,6 +288,58 @@ fn db_build_add_and_info_on_real_takes() {
 }
 
 #[test]
+fn db_build_takes_strokes_from_label_files_or_a_phase_model() {
+    let Some(data) = data_dir() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let corpus = dir.path().join("speaker");
+    std::fs::create_dir_all(&corpus).unwrap();
+    std::fs::copy(data.join("paired/zeggs-067/067_Speech_2_x_1_0.bvh"), corpus.join("take.bvh")).unwrap();
+    std::fs::copy(data.join("motion/genea2023/sample1.bvh"), corpus.join("unlabelled.bvh")).unwrap();
+    // three strokes, spelled as annotators do; the hold is not one
+    std::fs::write(corpus.join("take.phases.csv"), "start,end,label\n1.0,1.6,Stroke\n1.6,2.0,hold\n3.0,3.5,stroke\n10,11.2,S\n").unwrap();
+    let strokes = |db: &Path| -> Vec<(String, u64)> {
+        let out = ggflow().args(["db", "info", "--json"]).arg(db).output().unwrap();
+        let info: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        info["per_take"].as_array().unwrap().iter().map(|t| (t["name"].as_str().unwrap().to_string(), t["strokes"].as_u64().unwrap())).collect()
+    };
+    // the take without a label file is reported and the other one built
+    let db = dir.path().join("labelled.safetensors");
+    let out = ggflow().args(["db", "build", "--labels", "--time-warp", "2", "-o"]).arg(&db).arg(&corpus).output().unwrap();
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("unlabelled.bvh") && stderr.contains("no label file"), "{stderr}");
+    assert_eq!(strokes(&db), [("take".to_string(), 3), ("take+warp2".to_string(), 3)]);
+    // an ELAN file whose phase tier cannot be told is an error naming its tiers
+    std::fs::copy(data.join("phases/elan/Test_Video.eaf"), corpus.join("unlabelled.eaf")).unwrap();
+    let out = ggflow().args(["db", "build", "--labels", "-o"]).arg(&db).arg(corpus.join("unlabelled.bvh")).output().unwrap();
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("unlabelled.eaf") && stderr.contains("gesture_id"), "{stderr}");
+
+    // strokes from a learned model: the intervals `segment` reports as strokes
+    let model = dir.path().join("phases.safetensors");
+    let out = ggflow().args(["train-phases", "--task", "stroke", "--epochs", "2", "--ensemble", "1", "-o"]).arg(&model).arg(corpus.join("take.bvh")).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = ggflow().args(["segment", "--model"]).arg(&model).arg(corpus.join("take.bvh")).output().unwrap();
+    let bvh = std::fs::read_to_string(corpus.join("take.bvh")).unwrap();
+    let frame_time: f64 = bvh.lines().find_map(|l| l.trim().strip_prefix("Frame Time:")).unwrap().trim().parse().unwrap();
+    let predicted = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .filter(|l| l.ends_with(",stroke"))
+        .filter(|l| {
+            let f: Vec<f64> = l.split(',').take(2).map(|v| v.parse().unwrap()).collect();
+            ((f[1] - f[0]) / frame_time).round() >= 2.0
+        })
+        .count() as u64;
+    let db = dir.path().join("learned.safetensors");
+    let out = ggflow().args(["db", "build", "--phase-model"]).arg(&model).arg("-o").arg(&db).arg(corpus.join("take.bvh")).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // (strokes of a single frame are left out)
+    assert!(predicted >= 1, "the model labels no stroke");
+    assert_eq!(strokes(&db), [("take".to_string(), predicted)]);
+}
+
+#[test]
 fn train_phases_and_segment_score_against_the_uci_labels() {
     let Some(data) = data_dir() else { return };
     let uci = data.join("phases/uci/raw");

@@ -11,6 +11,10 @@ use ggflow_core::{AtomicFile, GraphFile};
 use ggflow_executors::batch::{run_batch, ClusterConfig, Status, WorkItem};
 use ggflow_motion::db::Database;
 
+use ggflow_phases::labels::write_interval_csv;
+use ggflow_phases::PhaseEnsemble;
+
+use crate::phases;
 use crate::run::{file_processor, install_interrupt, list_inputs};
 
 /// The graph `db build` and `db add` run on every take (overridable with `--graph`).
@@ -43,12 +47,23 @@ pub struct TakeOptions {
     /// Augmentation: also add a left/right mirrored copy of every take.
     #[arg(long)]
     mirror: bool,
-    /// Augmentation: also add copies played this many times faster (repeatable, e.g. 0.9 1.1).
+    /// Augmentation: also add copies stretched in time by this factor (above 1 slower, below 1
+    /// faster; repeatable, e.g. 0.9 1.1).
     #[arg(long = "time-warp", value_name = "FACTOR")]
     time_warp: Vec<f64>,
     /// Augmentation: also add copies scaled spatially by this factor (repeatable).
     #[arg(long, value_name = "FACTOR")]
     scale: Vec<f64>,
+    /// Strokes from a label file beside each take instead of the kinematic segmenter:
+    /// `TAKE.phases.csv` (`start,end,label`, seconds) or `TAKE.eaf` (ELAN: the tier whose name
+    /// speaks of phases, else the first); its stroke intervals are the strokes. A take without
+    /// one is reported as failed.
+    #[arg(long, conflicts_with = "phase_model")]
+    labels: bool,
+    /// Strokes from a learned phase model or ensemble (`ggflow train-phases`) instead of the
+    /// kinematic segmenter: the frames it labels `stroke`, as intervals (thesis ch. 5).
+    #[arg(long, value_name = "MODEL")]
+    phase_model: Option<PathBuf>,
 }
 
 impl TakeOptions {
@@ -153,18 +168,58 @@ fn build(paths: &[PathBuf], output: &Path, mut db: Database, options: &TakeOptio
     };
     let graph = GraphFile::parse(&name, &text).map_err(|errs| errs.iter().map(ToString::to_string).collect::<Vec<_>>().join("\n"))?;
     let scratch = tempfile::tempdir().map_err(|e| format!("cannot create a temporary directory: {e}"))?;
+    // Stroke intervals from labels or a phase model, one CSV per take for the graph's `labels`;
+    // a take whose strokes cannot be had is reported and left out, the others go on.
+    let model = options.phase_model.as_deref().map(PhaseEnsemble::load).transpose().map_err(|e| e.to_string())?;
+    let mut unlabelled: Vec<(PathBuf, String)> = Vec::new();
+    let mut takes: Vec<(PathBuf, Option<PathBuf>)> = Vec::with_capacity(files.len());
+    for (i, f) in files.iter().enumerate() {
+        let strokes = if options.labels {
+            phases::stroke_labels_beside(f).map(Some)
+        } else if let Some(model) = &model {
+            phases::predicted_strokes(f, model).map(Some)
+        } else {
+            Ok(None)
+        };
+        let csv = strokes.and_then(|s| {
+            s.map(|s| {
+                let path = scratch.path().join(format!("{i}.strokes.csv"));
+                std::fs::write(&path, write_interval_csv(&s)).map_err(|e| format!("{}: {e}", path.display()))?;
+                Ok(path)
+            })
+            .transpose()
+        });
+        match csv {
+            Ok(csv) => takes.push((f.clone(), csv)),
+            Err(e) => unlabelled.push((f.clone(), e)),
+        }
+    }
+    for (f, e) in &unlabelled {
+        let file = f.display().to_string();
+        if e.contains(&file) {
+            eprintln!("failed: {e}");
+        } else {
+            eprintln!("failed: {file}: {e}");
+        }
+    }
+    if takes.is_empty() {
+        return Err("no take left to build".into());
+    }
     let variants = options.variants();
-    let items: Vec<WorkItem> = files
+    let items: Vec<WorkItem> = takes
         .iter()
-        .flat_map(|f| variants.iter().map(move |v| (f, v)))
+        .flat_map(|t| variants.iter().map(move |v| (t, v)))
         .enumerate()
-        .map(|(i, (f, (suffix, extra)))| {
+        .map(|(i, ((f, labels), (suffix, extra)))| {
             let speaker = options.speaker.clone().unwrap_or_else(|| {
                 f.parent().and_then(|p| p.file_name()).map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "speaker".into())
             });
             let stem = f.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
             let mut args = vec![("speaker".to_string(), speaker), ("take".to_string(), format!("{stem}{suffix}"))];
             args.extend(extra.iter().cloned());
+            if let Some(l) = labels {
+                args.push(("labels".to_string(), l.display().to_string()));
+            }
             WorkItem { index: i as u64, input: f.clone(), output: scratch.path().join(format!("{i}.safetensors")), args }
         })
         .collect();
@@ -185,7 +240,7 @@ fn build(paths: &[PathBuf], output: &Path, mut db: Database, options: &TakeOptio
     let mut file = AtomicFile::create(output).map_err(|e| e.to_string())?;
     file.writer().write_all(&bytes).map_err(|e| format!("{}: {e}", output.display()))?;
     file.commit().map_err(|e| e.to_string())?;
-    let failed = summary.failed();
+    let failed = summary.failed() + unlabelled.len();
     for o in summary.outcomes.iter().filter(|o| matches!(o.status, Status::Failed(_))) {
         eprintln!("failed: {}", o.input.display());
     }

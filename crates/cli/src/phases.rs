@@ -7,7 +7,8 @@ use clap::{Args, ValueEnum};
 use ggflow_motion::segment::{segment, SegmenterParams};
 use ggflow_motion::skeleton::{detect, RolePositions, SkeletonMap};
 use ggflow_motion::Bvh;
-use ggflow_phases::labels::{frames_to_intervals, read_elan, read_interval_csv, read_uci_raw, write_interval_csv, Interval};
+use ggflow_phases::labels::{frames_to_intervals, intervals_to_phases, read_elan, read_interval_csv, read_uci_raw, write_interval_csv, Interval};
+use ggflow_phases::Phase;
 use ggflow_phases::labels::label_sequence;
 use ggflow_phases::{train_ensemble, FScores, LabelledSequence, PhaseEnsemble, Sequence, Task, TrainConfig};
 
@@ -84,16 +85,69 @@ fn exit_code(result: Result<(), String>) -> ExitCode {
 fn read_labels(path: &Path) -> Result<Vec<Interval>, String> {
     if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("eaf")) {
         let doc = read_elan(path).map_err(err)?;
-        // The tier whose name speaks of phases, else the first one.
-        let tier = doc
-            .tiers
-            .iter()
-            .find(|t| t.id.to_lowercase().contains("phase"))
-            .or_else(|| doc.tiers.first())
-            .ok_or_else(|| format!("{}: no tiers", path.display()))?;
-        Ok(tier.intervals.clone())
+        // The tier whose name speaks of phases, else the only tier with annotations.
+        if let Some(tier) = doc.tiers.iter().find(|t| t.id.to_lowercase().contains("phase")) {
+            return Ok(tier.intervals.clone());
+        }
+        let annotated: Vec<&str> = doc.tiers.iter().filter(|t| !t.intervals.is_empty()).map(|t| t.id.as_str()).collect();
+        match annotated[..] {
+            [one] => Ok(doc.tiers.iter().find(|t| t.id == one).map(|t| t.intervals.clone()).unwrap_or_default()),
+            [] => Err(format!("{}: no tier has annotations", path.display())),
+            _ => Err(format!(
+                "{}: no tier is named for phases and {} have annotations ({}); name the phase tier `phases`",
+                path.display(),
+                annotated.len(),
+                annotated.join(", ")
+            )),
+        }
     } else {
         read_interval_csv(path).map_err(err)
+    }
+}
+
+/// The label file beside a BVH take: `TAKE.phases.csv` or `TAKE.eaf`, whichever exists first.
+fn label_file_beside(path: &Path) -> Result<PathBuf, String> {
+    let stem = path.with_extension("");
+    let candidates = [stem.with_extension("phases.csv"), stem.with_extension("eaf")];
+    candidates.iter().find(|c| c.is_file()).cloned().ok_or_else(|| {
+        let (csv, eaf) = (candidates[0].display(), candidates[1].display());
+        format!("{}: no label file beside it (expected {csv} or {eaf})", path.display())
+    })
+}
+
+/// Only the stroke intervals, labelled `stroke`.
+fn strokes_only(intervals: Vec<Interval>, source: &str) -> Result<Vec<Interval>, String> {
+    let phases = intervals_to_phases(&intervals, source).map_err(err)?;
+    let strokes = phases.into_iter().filter(|(_, _, p)| *p == Phase::Stroke);
+    Ok(strokes.map(|(start, end, _)| Interval { start, end, label: Phase::Stroke.name().to_string() }).collect())
+}
+
+/// The stroke intervals of the label file beside a BVH take (see [`label_file_beside`]).
+pub(crate) fn stroke_labels_beside(path: &Path) -> Result<Vec<Interval>, String> {
+    let labels = label_file_beside(path)?;
+    let strokes = strokes_only(read_labels(&labels)?, &labels.display().to_string())?;
+    if strokes.is_empty() {
+        eprintln!("warning: {}: no stroke intervals", labels.display());
+    }
+    Ok(strokes)
+}
+
+/// The intervals a phase model labels `stroke` in a BVH take, in the take's seconds; those
+/// of a single frame are left out (a stroke needs two frames for its parameters).
+pub(crate) fn predicted_strokes(path: &Path, model: &PhaseEnsemble) -> Result<Vec<Interval>, String> {
+    let seq = Sequence::from_bvh(path).map_err(err)?;
+    let predicted = model.predict(&seq).map_err(|e| format!("{}: {e}", path.display()))?;
+    let fps = sequence_fps(&seq.times);
+    let intervals = frames_to_intervals(&predicted, fps);
+    let long_enough = |i: &Interval| ((i.end - i.start) * fps).round() >= 2.0;
+    Ok(intervals.into_iter().filter(|i| i.label == Phase::Stroke.name() && long_enough(i)).collect())
+}
+
+/// Frames per second of a sequence's frame times (30 for fewer than two frames).
+fn sequence_fps(times: &[f64]) -> f64 {
+    match times {
+        [first, .., last] => (times.len() - 1) as f64 / (last - first).max(1e-9),
+        _ => 30.0,
     }
 }
 
@@ -105,14 +159,9 @@ fn labelled(path: &Path) -> Result<LabelledSequence, String> {
     if is_uci(path) {
         return read_uci_raw(path).map_err(err);
     }
-    let stem = path.with_extension("");
-    let candidates = [stem.with_extension("phases.csv"), stem.with_extension("eaf")];
-    let labels = candidates
-        .iter()
-        .find(|c| c.is_file())
-        .ok_or_else(|| format!("{}: no label file beside it (expected {} or {})", path.display(), candidates[0].display(), candidates[1].display()))?;
+    let labels = label_file_beside(path)?;
     let seq = Sequence::from_bvh(path).map_err(err)?;
-    label_sequence(seq, &read_labels(labels)?, &labels.display().to_string()).map_err(err)
+    label_sequence(seq, &read_labels(&labels)?, &labels.display().to_string()).map_err(err)
 }
 
 pub fn train_phases(args: TrainPhasesArgs) -> ExitCode {
@@ -192,9 +241,9 @@ fn segment_file(path: &Path, model: Option<&PhaseEnsemble>, labels: Option<&Path
             (phases, times, None)
         }
     };
-    let fps = if times.len() > 1 { (times.len() - 1) as f64 / (times[times.len() - 1] - times[0]).max(1e-9) } else { 30.0 };
+    let fps = sequence_fps(&times);
     let intervals = frames_to_intervals(&predicted, fps);
-    let name = |p: ggflow_phases::Phase| task.map_or(p.name().to_string(), |t| t.label(p).to_string());
+    let name = |p: Phase| task.map_or(p.name().to_string(), |t| t.label(p).to_string());
     // Ground truth: given, or inside a UCI file.
     let truth = match (labels, &truth_seq) {
         (Some(lpath), _) => {

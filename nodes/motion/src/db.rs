@@ -51,8 +51,9 @@ pub struct TakeInfo {
 pub enum StrokeSource {
     /// The kinematic segmenter ([`crate::segment`]).
     Segment(SegmenterParams),
-    /// Given intervals `(start_s, end_s)` (e.g. a label file); active hands are set by the
-    /// segmenter's `active_fraction` rule on the smoothed wrist speed.
+    /// Given intervals `(start_s, end_s)` (e.g. a label file) in seconds of the take as
+    /// recorded: a time-warped copy takes the same frames as strokes. Active hands are set by
+    /// the segmenter's `active_fraction` rule on the smoothed wrist speed.
     Labels(Vec<(f64, f64)>),
 }
 
@@ -213,13 +214,15 @@ pub fn strokes_from_take(bvh: &Bvh, info: &TakeInfo, map: &SkeletonMap, cfg: &Bu
             let sp = SegmenterParams::default();
             let sl = lw.map(|t| crate::segment::smoothed_speed(t, fps, sp.smooth_s));
             let sr = rw.map(|t| crate::segment::smoothed_speed(t, fps, sp.smooth_s));
+            // frames per second of the recording: the labels' time base, whatever the warp
+            let label_fps = fps * cfg.augmentation.time_warp;
             let mut v = Vec::with_capacity(iv.len());
             for &(a, b) in iv {
                 if !(a.is_finite() && b.is_finite()) || b <= a || a < 0.0 {
                     return Err(MotionError::Invalid { file: bvh.source.clone(), msg: format!("bad stroke interval {a}..{b} s") });
                 }
-                let s = (a * fps).round() as usize;
-                let e = ((b * fps).round() as usize).min(n);
+                let s = (a * label_fps).round() as usize;
+                let e = ((b * label_fps).round() as usize).min(n);
                 if s + 2 > e {
                     return Err(MotionError::Invalid { file: bvh.source.clone(), msg: format!("stroke interval {a}..{b} s is outside the take or shorter than 2 frames") });
                 }

@@ -98,11 +98,13 @@ fn mirrored_take_swaps_hands() {
     let db = Database::from_takes([t, mt]);
     assert_eq!(db.info().takes, 2);
     assert!(db.range(Side::Left, 0).is_some());
-    // time warp 2x: half the speed
-    let cfg = BuildConfig { augmentation: Augmentation { time_warp: 2.0, ..Default::default() }, source: StrokeSource::Labels(vec![(0.0, 2.0)]), ..BuildConfig::new() };
+    // time warp 2x: half the speed, on the same frames (labels are in the recording's seconds)
+    let cfg = BuildConfig { augmentation: Augmentation { time_warp: 2.0, ..Default::default() }, source: StrokeSource::Labels(vec![(0.0, 1.0)]), ..BuildConfig::new() };
     let slow = strokes_from_take(&b, &info, m, &cfg).expect("warp");
     let cfg1 = BuildConfig { source: StrokeSource::Labels(vec![(0.0, 1.0)]), ..BuildConfig::new() };
     let fast = strokes_from_take(&b, &info, m, &cfg1).expect("fast");
-    let (v2, v1) = (slow.strokes[0].right.velocity.unwrap_or(0.0), fast.strokes[0].right.velocity.unwrap_or(0.0));
+    let (s2, s1) = (&slow.strokes[0], &fast.strokes[0]);
+    assert_eq!((s2.start_frame, s2.end_frame), (s1.start_frame, s1.end_frame));
+    let (v2, v1) = (s2.right.velocity.unwrap_or(0.0), s1.right.velocity.unwrap_or(0.0));
     assert!((v2 - v1 / 2.0).abs() < 1e-9, "{v2} {v1}");
 }

@@ -35,12 +35,13 @@ pub struct GestureDbSinkParams {
     pub speed: String,
     /// Kinematic segmenter settings.
     pub segmenter: SegmenterParams,
-    /// A label file (CSV `start,end,label`, seconds) whose `stroke` rows give the strokes
-    /// instead of the segmenter; empty = segment.
+    /// A label file (CSV `start,end,label`, seconds of the take as recorded) whose `stroke`
+    /// rows give the strokes instead of the segmenter; empty = segment.
     pub labels: String,
     /// Augmentation: mirror the take left/right before segmenting (recorded in the metadata).
     pub mirror: bool,
-    /// Augmentation: play the take this many times faster (1 = unchanged).
+    /// Augmentation: stretch the take in time by this factor (every frame time × the factor:
+    /// above 1 slower, below 1 faster; 1 = unchanged). Labels stay in the recording's seconds.
     #[schemars(range(min = 0.25, max = 4.0))]
     pub time_warp: f64,
     /// Augmentation: scale the skeleton's motion spatially (1 = unchanged).
