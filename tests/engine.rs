@@ -340,6 +340,57 @@ fn db_build_takes_strokes_from_label_files_or_a_phase_model() {
 }
 
 #[test]
+fn a_skeleton_map_of_ones_own_serves_db_build_segment_and_eval() {
+    let Some(data) = data_dir() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let original = data.join("paired/zeggs-067/067_Speech_2_x_1_0.bvh");
+    // the ZeroEGGS take with every joint renamed, which no built-in map knows
+    let text = std::fs::read_to_string(&original).unwrap();
+    let renamed: String = text
+        .lines()
+        .map(|l| {
+            let t = l.trim_start();
+            let indent = &l[..l.len() - t.len()];
+            match t.split_once(' ') {
+                Some((kw @ ("ROOT" | "JOINT"), name)) => format!("{indent}{kw} rig_{name}\n"),
+                _ => format!("{l}\n"),
+            }
+        })
+        .collect();
+    let take = dir.path().join("rig.bvh");
+    std::fs::write(&take, renamed).unwrap();
+    // and a map for it: the built-in ZeroEGGS map with the names renamed alike
+    let zeggs = std::fs::read_to_string(root().join("nodes/motion/skeletons/zeggs.ron")).unwrap();
+    let map: String = zeggs
+        .lines()
+        .map(|l| if l.contains(": [") { l.replace("[\"", "[\"rig_").replace(", \"", ", \"rig_") } else { l.replace("name: \"zeggs\"", "name: \"myrig\"") })
+        .collect::<Vec<_>>()
+        .join("\n");
+    let map_file = dir.path().join("myrig.ron");
+    std::fs::write(&map_file, map).unwrap();
+
+    let db = dir.path().join("db.safetensors");
+    let out = ggflow().args(["db", "build", "-o"]).arg(&db).arg(&take).output().unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--skeleton-map"), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = ggflow().args(["db", "build", "--skeleton-map"]).arg(&map_file).arg("-o").arg(&db).arg(&take).arg(data.join("motion/genea2023/sample1.bvh")).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = ggflow().args(["db", "info", "--json"]).arg(&db).output().unwrap();
+    let info: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(info["skeletons"]["myrig"], 1);
+    assert_eq!(info["skeletons"]["genea2023"], 1);
+    // the same strokes as the original take gives with the built-in map
+    let out = ggflow().arg("segment").arg("--skeleton-map").arg(&map_file).arg(&take).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let theirs = ggflow().arg("segment").arg(&original).output().unwrap();
+    assert_eq!(out.stdout, theirs.stdout);
+    let out = ggflow().args(["eval", "--json", "--skeleton-map"]).arg(&map_file).arg(&take).arg("--reference").arg(&original).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(report["velocity_median"], report["reference_velocity_median"]);
+}
+
+#[test]
 fn train_phases_and_segment_score_against_the_uci_labels() {
     let Some(data) = data_dir() else { return };
     let uci = data.join("phases/uci/raw");

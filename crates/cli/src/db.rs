@@ -64,6 +64,10 @@ pub struct TakeOptions {
     /// kinematic segmenter: the frames it labels `stroke`, as intervals (thesis ch. 5).
     #[arg(long, value_name = "MODEL")]
     phase_model: Option<PathBuf>,
+    /// A skeleton map (RON, as in `nodes/motion/skeletons/`) for takes of a skeleton the
+    /// built-in maps do not know, detected along with them (tried first).
+    #[arg(long, value_name = "FILE")]
+    skeleton_map: Option<PathBuf>,
 }
 
 impl TakeOptions {
@@ -171,13 +175,14 @@ fn build(paths: &[PathBuf], output: &Path, mut db: Database, options: &TakeOptio
     // Stroke intervals from labels or a phase model, one CSV per take for the graph's `labels`;
     // a take whose strokes cannot be had is reported and left out, the others go on.
     let model = options.phase_model.as_deref().map(PhaseEnsemble::load).transpose().map_err(|e| e.to_string())?;
+    let maps = phases::skeleton_maps(options.skeleton_map.as_deref())?;
     let mut unlabelled: Vec<(PathBuf, String)> = Vec::new();
     let mut takes: Vec<(PathBuf, Option<PathBuf>)> = Vec::with_capacity(files.len());
     for (i, f) in files.iter().enumerate() {
         let strokes = if options.labels {
             phases::stroke_labels_beside(f).map(Some)
         } else if let Some(model) = &model {
-            phases::predicted_strokes(f, model).map(Some)
+            phases::predicted_strokes(f, model, &maps).map(Some)
         } else {
             Ok(None)
         };
@@ -219,6 +224,9 @@ fn build(paths: &[PathBuf], output: &Path, mut db: Database, options: &TakeOptio
             args.extend(extra.iter().cloned());
             if let Some(l) = labels {
                 args.push(("labels".to_string(), l.display().to_string()));
+            }
+            if let Some(m) = &options.skeleton_map {
+                args.push(("skeleton_map".to_string(), m.display().to_string()));
             }
             WorkItem { index: i as u64, input: f.clone(), output: scratch.path().join(format!("{i}.safetensors")), args }
         })

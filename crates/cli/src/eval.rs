@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Args;
-use ggflow_eval::{evaluate, EvalOptions, EvalReport};
+use ggflow_eval::{evaluate_with_maps, EvalOptions, EvalReport};
 
 #[derive(Args)]
 pub struct EvalArgs {
@@ -19,6 +19,10 @@ pub struct EvalArgs {
     /// Print the report as JSON.
     #[arg(long)]
     pub json: bool,
+    /// A skeleton map (RON, as in `nodes/motion/skeletons/`) for a take of a skeleton the
+    /// built-in maps do not know; tried first.
+    #[arg(long, value_name = "FILE")]
+    pub skeleton_map: Option<PathBuf>,
 }
 
 fn number(v: Option<f64>, digits: usize) -> String {
@@ -44,7 +48,14 @@ fn print_table(r: &EvalReport) {
 }
 
 pub fn eval(args: EvalArgs) -> ExitCode {
-    match evaluate(&args.generated, args.reference.as_deref(), args.audio.as_deref(), &EvalOptions::default()) {
+    let maps = match crate::phases::skeleton_maps(args.skeleton_map.as_deref()) {
+        Ok(maps) => maps,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    match evaluate_with_maps(&args.generated, args.reference.as_deref(), args.audio.as_deref(), &EvalOptions::default(), &maps) {
         Ok(report) => {
             if args.json {
                 match serde_json::to_string_pretty(&report) {

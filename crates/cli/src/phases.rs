@@ -35,6 +35,10 @@ pub struct TrainPhasesArgs {
     /// Training epochs (default: the library's).
     #[arg(long)]
     epochs: Option<usize>,
+    /// A skeleton map (RON, as in `nodes/motion/skeletons/`) for BVH takes of a skeleton the
+    /// built-in maps do not know; tried first.
+    #[arg(long, value_name = "FILE")]
+    skeleton_map: Option<PathBuf>,
     /// Random seed (training is deterministic for a seed); ensemble member k uses seed + 1000·k.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -65,6 +69,10 @@ pub struct SegmentArgs {
     /// several files pooled, plus `"files": [{"file": .., "f_scores": .., ..}]`).
     #[arg(long)]
     json: bool,
+    /// A skeleton map (RON, as in `nodes/motion/skeletons/`) for BVH takes of a skeleton the
+    /// built-in maps do not know; tried first.
+    #[arg(long, value_name = "FILE")]
+    skeleton_map: Option<PathBuf>,
 }
 
 fn err(e: impl std::fmt::Display) -> String {
@@ -134,13 +142,22 @@ pub(crate) fn stroke_labels_beside(path: &Path) -> Result<Vec<Interval>, String>
 
 /// The intervals a phase model labels `stroke` in a BVH take, in the take's seconds; those
 /// of a single frame are left out (a stroke needs two frames for its parameters).
-pub(crate) fn predicted_strokes(path: &Path, model: &PhaseEnsemble) -> Result<Vec<Interval>, String> {
-    let seq = Sequence::from_bvh(path).map_err(err)?;
+pub(crate) fn predicted_strokes(path: &Path, model: &PhaseEnsemble, maps: &[SkeletonMap]) -> Result<Vec<Interval>, String> {
+    let seq = Sequence::from_bvh_with_maps(path, maps).map_err(err)?;
     let predicted = model.predict(&seq).map_err(|e| format!("{}: {e}", path.display()))?;
     let fps = sequence_fps(&seq.times);
     let intervals = frames_to_intervals(&predicted, fps);
     let long_enough = |i: &Interval| ((i.end - i.start) * fps).round() >= 2.0;
     Ok(intervals.into_iter().filter(|i| i.label == Phase::Stroke.name() && long_enough(i)).collect())
+}
+
+/// The skeleton maps to detect among: the user's map (first), then the built-in ones.
+pub(crate) fn skeleton_maps(path: Option<&Path>) -> Result<Vec<SkeletonMap>, String> {
+    let mut maps = SkeletonMap::builtin();
+    if let Some(p) = path {
+        maps.insert(0, SkeletonMap::load(p).map_err(err)?);
+    }
+    Ok(maps)
 }
 
 /// Frames per second of a sequence's frame times (30 for fewer than two frames).
@@ -155,18 +172,19 @@ fn is_uci(path: &Path) -> bool {
     path.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv"))
 }
 
-fn labelled(path: &Path) -> Result<LabelledSequence, String> {
+fn labelled(path: &Path, maps: &[SkeletonMap]) -> Result<LabelledSequence, String> {
     if is_uci(path) {
         return read_uci_raw(path).map_err(err);
     }
     let labels = label_file_beside(path)?;
-    let seq = Sequence::from_bvh(path).map_err(err)?;
+    let seq = Sequence::from_bvh_with_maps(path, maps).map_err(err)?;
     label_sequence(seq, &read_labels(&labels)?, &labels.display().to_string()).map_err(err)
 }
 
 pub fn train_phases(args: TrainPhasesArgs) -> ExitCode {
     let run = || -> Result<(), String> {
-        let data = args.labelled.iter().map(|p| labelled(p)).collect::<Result<Vec<_>, _>>()?;
+        let maps = skeleton_maps(args.skeleton_map.as_deref())?;
+        let data = args.labelled.iter().map(|p| labelled(p, &maps)).collect::<Result<Vec<_>, _>>()?;
         let task = match args.task {
             TaskArg::Stroke => Task::Stroke,
             TaskArg::Four => Task::FourClass,
@@ -188,11 +206,10 @@ pub fn train_phases(args: TrainPhasesArgs) -> ExitCode {
 }
 
 /// Kinematic segmentation of a BVH take: per-frame phase names at the take's frame rate.
-fn kinematic(path: &Path) -> Result<(Vec<String>, f64), String> {
+fn kinematic(path: &Path, maps: &[SkeletonMap]) -> Result<(Vec<String>, f64), String> {
     let bvh = Bvh::read(path).map_err(err)?;
-    let maps = SkeletonMap::builtin();
-    let (_, skel) = detect(&bvh, &maps).map_err(err)?;
-    let (roles, _) = RolePositions::from_bvh(&bvh, &skel, None).map_err(err)?;
+    let (map, skel) = detect(&bvh, maps).map_err(err)?;
+    let (roles, _) = RolePositions::from_bvh(&bvh, &skel, map.units).map_err(err)?;
     let (left, right) = (roles.left.wrist.as_deref(), roles.right.wrist.as_deref());
     if left.is_none() && right.is_none() {
         return Err(format!("{}: the skeleton has no wrists", path.display()));
@@ -220,14 +237,14 @@ struct Segmented {
     truth: Option<Vec<String>>,
 }
 
-fn segment_file(path: &Path, model: Option<&PhaseEnsemble>, labels: Option<&Path>) -> Result<Segmented, String> {
+fn segment_file(path: &Path, model: Option<&PhaseEnsemble>, labels: Option<&Path>, maps: &[SkeletonMap]) -> Result<Segmented, String> {
     let uci = is_uci(path);
     let truth_seq = if uci { Some(read_uci_raw(path).map_err(err)?) } else { None };
     let (predicted, times, task): (Vec<String>, Vec<f64>, Option<Task>) = match model {
         Some(model) => {
             let seq = match &truth_seq {
                 Some(l) => l.seq.clone(),
-                None => Sequence::from_bvh(path).map_err(err)?,
+                None => Sequence::from_bvh_with_maps(path, maps).map_err(err)?,
             };
             let predicted = model.predict(&seq).map_err(|e| format!("{}: {e}", path.display()))?;
             (predicted, seq.times.clone(), Some(model.task()))
@@ -236,7 +253,7 @@ fn segment_file(path: &Path, model: Option<&PhaseEnsemble>, labels: Option<&Path
             return Err(format!("{}: the kinematic segmenter needs a BVH take; give --model for UCI files", path.display()))
         }
         None => {
-            let (phases, fps) = kinematic(path)?;
+            let (phases, fps) = kinematic(path, maps)?;
             let times = (0..phases.len()).map(|i| i as f64 / fps).collect();
             (phases, times, None)
         }
@@ -277,13 +294,14 @@ pub fn segment_command(args: SegmentArgs) -> ExitCode {
             return Err(format!("{l} --labels for {m} motion files: give one per motion file, in the same order"));
         }
         let model = args.model.as_deref().map(PhaseEnsemble::load).transpose().map_err(err)?;
+        let maps = skeleton_maps(args.skeleton_map.as_deref())?;
         let several = args.motion.len() > 1;
         if let (true, Some(dir)) = (several, &args.output) {
             std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
         }
         let mut files = Vec::with_capacity(args.motion.len());
         for (i, path) in args.motion.iter().enumerate() {
-            let seg = segment_file(path, model.as_ref(), args.labels.get(i).map(PathBuf::as_path))?;
+            let seg = segment_file(path, model.as_ref(), args.labels.get(i).map(PathBuf::as_path), &maps)?;
             let csv = write_interval_csv(&seg.intervals);
             let target = match &args.output {
                 Some(dir) if several => {

@@ -27,10 +27,11 @@ pub enum EvalError {
         #[source]
         source: MotionError,
     },
-    /// None of the builtin skeleton maps recognises the joint names.
+    /// None of the skeleton maps recognises the joint names.
     #[error(
-        "{}: no recognisable skeleton (best builtin map: {best}, score {score:.2}, needs {min:.2}); \
-         supported: zeggs, genea2023, mixamo, mocapbank, cmu, trinity, beat",
+        "{}: no recognisable skeleton (best map: {best}, score {score:.2}, needs {min:.2}); \
+         built in: zeggs, genea2023, mixamo, mocapbank, cmu, trinity, beat; for another, \
+         describe it in a skeleton map (RON) and pass that with --skeleton-map",
         file.display()
     )]
     UnknownSkeleton {

@@ -80,6 +80,7 @@ mod measures;
 use std::path::Path;
 
 use ggflow_motion::segment::{segment, SegmenterParams};
+use ggflow_motion::skeleton::SkeletonMap;
 use serde::{Deserialize, Serialize};
 
 pub use beats::{
@@ -543,13 +544,24 @@ pub fn evaluate(
     audio: Option<&Path>,
     options: &EvalOptions,
 ) -> Result<EvalReport, EvalError> {
+    evaluate_with_maps(generated, reference, audio, options, &SkeletonMap::builtin())
+}
+
+/// [`evaluate`] with both takes' skeletons detected among `maps`.
+pub fn evaluate_with_maps(
+    generated: &Path,
+    reference: Option<&Path>,
+    audio: Option<&Path>,
+    options: &EvalOptions,
+    maps: &[SkeletonMap],
+) -> Result<EvalReport, EvalError> {
     // Options first: a typo in the settings should not cost a file read.
     options.validate()?;
-    let g = Motion::read(generated)?;
+    let g = Motion::read_with_maps(generated, maps)?;
     let r = match reference {
         // Evaluating a take against itself is a common sanity check; parse it once.
         Some(p) if p == generated => Some(g.clone()),
-        Some(p) => Some(Motion::read(p)?),
+        Some(p) => Some(Motion::read_with_maps(p, maps)?),
         None => None,
     };
     let s = audio.map(Speech::read).transpose()?;

@@ -30,6 +30,11 @@ pub struct Motion {
 impl Motion {
     /// Read and check a BVH file (skeleton detected among the builtin maps).
     pub fn read(path: &Path) -> Result<Motion, EvalError> {
+        Motion::read_with_maps(path, &SkeletonMap::builtin())
+    }
+
+    /// [`Motion::read`] with the skeleton detected among `maps`.
+    pub fn read_with_maps(path: &Path, maps: &[SkeletonMap]) -> Result<Motion, EvalError> {
         let bytes = std::fs::read(path).map_err(|source| EvalError::Io {
             file: path.to_path_buf(),
             source,
@@ -38,11 +43,16 @@ impl Motion {
             file: path.to_path_buf(),
             reason: "binary data, not text".into(),
         })?;
-        Motion::parse(&text, path)
+        Motion::parse_with_maps(&text, path, maps)
     }
 
     /// Parse BVH text; `source` names it in errors.
     pub fn parse(text: &str, source: &Path) -> Result<Motion, EvalError> {
+        Motion::parse_with_maps(text, source, &SkeletonMap::builtin())
+    }
+
+    /// [`Motion::parse`] with the skeleton detected among `maps`.
+    pub fn parse_with_maps(text: &str, source: &Path, maps: &[SkeletonMap]) -> Result<Motion, EvalError> {
         // Checked here so that a random text file gets "not a BVH file" rather than a
         // syntax error about its first word.
         let body = text.strip_prefix('\u{feff}').unwrap_or(text).trim_start();
@@ -58,7 +68,7 @@ impl Motion {
             file: source.to_path_buf(),
             source: e,
         })?;
-        Motion::from_bvh(&bvh, source, &SkeletonMap::builtin())
+        Motion::from_bvh(&bvh, source, maps)
     }
 
     /// From a parsed BVH, with the skeleton detected among `maps`.

@@ -32,7 +32,7 @@ pub enum MotionError {
     #[error("skeleton map {file}: {msg}")]
     SkeletonMap { file: String, msg: String },
     /// No skeleton map matches a file well enough.
-    #[error("{file}: no skeleton map recognises this skeleton (best: {best} with score {score:.2})")]
+    #[error("{file}: no skeleton map recognises this skeleton (best: {best} with score {score:.2}); describe it in a skeleton map (RON, as in nodes/motion/skeletons/) and pass that with --skeleton-map (node parameter `skeleton_map`)")]
     UnknownSkeleton { file: String, best: String, score: f64 },
     /// The skeleton height gives no plausible unit.
     #[error("{file}: cannot detect units from skeleton height {height}; declare them")]

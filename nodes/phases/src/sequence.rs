@@ -218,11 +218,16 @@ impl Sequence {
     /// Reads a BVH, detects its skeleton among ggflow-motion's built-in maps, and takes the arm
     /// joints via [`Sequence::from_role_positions`] (metres, hips-relative).
     pub fn from_bvh(path: impl AsRef<Path>) -> Result<Sequence> {
+        Sequence::from_bvh_with_maps(path, &ggflow_motion::skeleton::SkeletonMap::builtin())
+    }
+
+    /// [`Sequence::from_bvh`] with the skeleton detected among `maps` (e.g. one map of the
+    /// user's own, [`ggflow_motion::skeleton::SkeletonMap::load`]).
+    pub fn from_bvh_with_maps(path: impl AsRef<Path>, maps: &[ggflow_motion::skeleton::SkeletonMap]) -> Result<Sequence> {
         let path = path.as_ref();
         let bvh = Bvh::read(path)?;
-        let maps = ggflow_motion::skeleton::SkeletonMap::builtin();
-        let (_, skel) = ggflow_motion::skeleton::detect(&bvh, &maps)?;
-        let (rp, _) = RolePositions::from_bvh(&bvh, &skel, None)?;
+        let (map, skel) = ggflow_motion::skeleton::detect(&bvh, maps)?;
+        let (rp, _) = RolePositions::from_bvh(&bvh, &skel, map.units)?;
         let name = path
             .file_stem()
             .map(|s| s.to_string_lossy().to_string())

@@ -29,7 +29,8 @@ pub struct GestureDbSinkParams {
     pub source: String,
     /// The speaker the take belongs to.
     pub speaker: String,
-    /// A skeleton map file (RON); empty = detect among the built-in maps.
+    /// A skeleton map file (RON), detected along with the built-in maps (tried first); empty =
+    /// the built-in maps only.
     pub skeleton_map: String,
     /// Wrist speed measure: `l1` (|Δx|+|Δy|+|Δz|, the thesis's Eq. 6.1) or `euclidean`.
     pub speed: String,
@@ -127,11 +128,10 @@ impl NodeKind for GestureDbSink {
     }
 
     fn build(params: Self::Params, _: &BuildContext) -> Result<Self, NodeError> {
-        let maps = if params.skeleton_map.is_empty() {
-            SkeletonMap::builtin()
-        } else {
-            vec![SkeletonMap::load(&params.skeleton_map).map_err(NodeError::other)?]
-        };
+        let mut maps = SkeletonMap::builtin();
+        if !params.skeleton_map.is_empty() {
+            maps.insert(0, SkeletonMap::load(&params.skeleton_map).map_err(NodeError::other)?);
+        }
         let file = AtomicFile::create(&params.path)?;
         Ok(GestureDbSink { params, maps, file: Some(file), hierarchy: None, fps: 0.0, motion: Vec::new(), frames: 0 })
     }
