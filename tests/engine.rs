@@ -443,7 +443,17 @@ fn train_phases_and_segment_score_against_the_uci_labels() {
     let out = ggflow().arg("segment").arg(data.join("paired/zeggs-067/067_Speech_2_x_1_0.bvh")).output().unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.starts_with("start,end,label"), "{text}");
-    assert!(text.lines().filter(|l| l.ends_with(",stroke")).count() >= 20);
+    let strokes = text.lines().filter(|l| l.ends_with(",stroke")).count();
+    assert!(strokes >= 20);
+    // its settings from the command line: a higher minimum peak speed keeps fewer strokes
+    let bvh = data.join("paired/zeggs-067/067_Speech_2_x_1_0.bvh");
+    let out = ggflow().args(["segment", "--segmenter", "(min_peak_speed: 1.0)"]).arg(&bvh).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let fewer = String::from_utf8_lossy(&out.stdout).lines().filter(|l| l.ends_with(",stroke")).count();
+    assert!(fewer < strokes, "{fewer} vs {strokes}");
+    let out = ggflow().args(["segment", "--segmenter", "(min_peak_sped: 1.0)"]).arg(&bvh).output().unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("min_peak_sped"));
     // A UCI file without a model is a clear error.
     let out = ggflow().arg("segment").arg(uci.join("b1_raw.csv")).output().unwrap();
     assert!(!out.status.success());

@@ -73,6 +73,11 @@ pub struct SegmentArgs {
     /// built-in maps do not know; tried first.
     #[arg(long, value_name = "FILE")]
     skeleton_map: Option<PathBuf>,
+    /// Kinematic segmenter settings as RON, the fields to change (the others keep their
+    /// defaults), e.g. `"(hold_speed: 0.05, min_stroke_s: 0.3)"`. Fields and defaults:
+    /// `ggflow nodes gesture_db_sink` (its `segmenter`); what they mean: docs/motion.md.
+    #[arg(long, value_name = "RON", conflicts_with = "model")]
+    segmenter: Option<String>,
 }
 
 fn err(e: impl std::fmt::Display) -> String {
@@ -206,7 +211,7 @@ pub fn train_phases(args: TrainPhasesArgs) -> ExitCode {
 }
 
 /// Kinematic segmentation of a BVH take: per-frame phase names at the take's frame rate.
-fn kinematic(path: &Path, maps: &[SkeletonMap]) -> Result<(Vec<String>, f64), String> {
+fn kinematic(path: &Path, maps: &[SkeletonMap], params: &SegmenterParams) -> Result<(Vec<String>, f64), String> {
     let bvh = Bvh::read(path).map_err(err)?;
     let (map, skel) = detect(&bvh, maps).map_err(err)?;
     let (roles, _) = RolePositions::from_bvh(&bvh, &skel, map.units).map_err(err)?;
@@ -215,7 +220,7 @@ fn kinematic(path: &Path, maps: &[SkeletonMap]) -> Result<(Vec<String>, f64), St
         return Err(format!("{}: the skeleton has no wrists", path.display()));
     }
     let fps = bvh.fps();
-    let seg = segment(left, right, fps, &SegmenterParams::default());
+    let seg = segment(left, right, fps, params);
     // Named as the label readers name phases, so the two can be scored against each other.
     let name = |p: &ggflow_motion::segment::Phase| {
         use ggflow_motion::segment::Phase as K;
@@ -237,7 +242,13 @@ struct Segmented {
     truth: Option<Vec<String>>,
 }
 
-fn segment_file(path: &Path, model: Option<&PhaseEnsemble>, labels: Option<&Path>, maps: &[SkeletonMap]) -> Result<Segmented, String> {
+fn segment_file(
+    path: &Path,
+    model: Option<&PhaseEnsemble>,
+    labels: Option<&Path>,
+    maps: &[SkeletonMap],
+    segmenter: &SegmenterParams,
+) -> Result<Segmented, String> {
     let uci = is_uci(path);
     let truth_seq = if uci { Some(read_uci_raw(path).map_err(err)?) } else { None };
     let (predicted, times, task): (Vec<String>, Vec<f64>, Option<Task>) = match model {
@@ -253,7 +264,7 @@ fn segment_file(path: &Path, model: Option<&PhaseEnsemble>, labels: Option<&Path
             return Err(format!("{}: the kinematic segmenter needs a BVH take; give --model for UCI files", path.display()))
         }
         None => {
-            let (phases, fps) = kinematic(path, maps)?;
+            let (phases, fps) = kinematic(path, maps, segmenter)?;
             let times = (0..phases.len()).map(|i| i as f64 / fps).collect();
             (phases, times, None)
         }
@@ -295,13 +306,17 @@ pub fn segment_command(args: SegmentArgs) -> ExitCode {
         }
         let model = args.model.as_deref().map(PhaseEnsemble::load).transpose().map_err(err)?;
         let maps = skeleton_maps(args.skeleton_map.as_deref())?;
+        let segmenter: SegmenterParams = match &args.segmenter {
+            Some(text) => ron::from_str(text).map_err(|e| format!("--segmenter {text:?}: {e}"))?,
+            None => SegmenterParams::default(),
+        };
         let several = args.motion.len() > 1;
         if let (true, Some(dir)) = (several, &args.output) {
             std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
         }
         let mut files = Vec::with_capacity(args.motion.len());
         for (i, path) in args.motion.iter().enumerate() {
-            let seg = segment_file(path, model.as_ref(), args.labels.get(i).map(PathBuf::as_path), &maps)?;
+            let seg = segment_file(path, model.as_ref(), args.labels.get(i).map(PathBuf::as_path), &maps, &segmenter)?;
             let csv = write_interval_csv(&seg.intervals);
             let target = match &args.output {
                 Some(dir) if several => {

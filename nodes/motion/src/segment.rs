@@ -23,7 +23,7 @@ use std::ops::Range;
 
 /// Tunable parameters of the segmenter (serde; missing fields take the defaults).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct SegmenterParams {
     /// Moving-average window on the speed (s).
     pub smooth_s: f64,
