@@ -134,6 +134,9 @@ impl Bvh {
     /// Parse BVH text; `source` names the file in errors.
     pub fn parse(text: &str, source: &str) -> Result<Bvh> {
         let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+        if text.trim().is_empty() {
+            return Err(MotionError::Invalid { file: source.to_string(), msg: "empty file, not a BVH".into() });
+        }
         let mut lines = text.lines().enumerate().map(|(i, l)| (i + 1, l));
         let mut joints: Vec<Joint> = Vec::new();
         let mut stack: Vec<usize> = Vec::new();
@@ -679,5 +682,10 @@ mod tests {
 
         let e = Bvh::parse("HIERARCHY\nROOT a\n{\nOFFSET 0 0\n}\n", "g.bvh").unwrap_err();
         assert!(e.to_string().starts_with("g.bvh:4:"), "{e}");
+
+        for empty in ["", "\u{feff}", " \r\n\n"] {
+            let e = Bvh::parse(empty, "e.bvh").unwrap_err();
+            assert_eq!(e.to_string(), "e.bvh: empty file, not a BVH");
+        }
     }
 }
