@@ -73,8 +73,7 @@ impl NodeKind for CsvSink {
 impl CsvSink {
     fn write_line(&mut self) -> Result<(), NodeError> {
         let Some(file) = self.file.as_mut() else { return Ok(()) };
-        let path = file.path().to_path_buf();
-        file.writer().write_all(self.line.as_bytes()).map_err(|e| NodeError::io(path, e))
+        file.writer().write_all(self.line.as_bytes()).map_err(|e| NodeError::io(file.path(), e))
     }
 
     fn write_header(&mut self, columns: &[String]) -> Result<(), NodeError> {

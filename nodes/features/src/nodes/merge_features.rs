@@ -61,15 +61,13 @@ impl MergeFeatures {
             if dropped {
                 continue;
             }
-            let rows: Vec<FeatureFrame> = inputs
-                .iter()
-                .filter_map(|&p| match self.pending[p].pop_front().map(|i| i.payload) {
-                    Some(Payload::Features(f)) => Some(f),
-                    _ => None,
-                })
-                .collect();
+            let rows: [Option<FeatureFrame>; 2] = inputs.map(|p| match self.pending[p].pop_front().map(|i| i.payload) {
+                Some(Payload::Features(f)) => Some(f),
+                _ => None,
+            });
+            let rows = rows.iter().flatten();
             if self.layout.is_none() {
-                let all: Vec<String> = rows.iter().flat_map(|r| r.columns.iter().cloned()).collect();
+                let all: Vec<String> = rows.clone().flat_map(|r| r.columns.iter().cloned()).collect();
                 let picks: Vec<usize> = if self.select.is_empty() {
                     (0..all.len()).collect()
                 } else {
@@ -82,8 +80,17 @@ impl MergeFeatures {
                 self.layout = Some((names.into(), picks));
             }
             let Some((columns, picks)) = &self.layout else { return Ok(()) };
-            let all: Vec<f32> = rows.iter().flat_map(|r| r.values.iter().copied()).collect();
-            let values = picks.iter().map(|&i| all.get(i).copied().unwrap_or(f32::NAN)).collect();
+            // column `i` of the rows side by side
+            let value = |mut i: usize| {
+                for r in rows.clone() {
+                    match r.values.get(i) {
+                        Some(&v) => return v,
+                        None => i -= r.values.len(),
+                    }
+                }
+                f32::NAN
+            };
+            let values = picks.iter().map(|&i| value(i)).collect();
             out.emit(0, newest, FeatureFrame { columns: Arc::clone(columns), values });
         }
     }

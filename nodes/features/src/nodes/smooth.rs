@@ -21,30 +21,41 @@ impl Smoother {
         Smoother { kind, prev: None, current: None }
     }
 
+    /// One smoothed value from a value and its neighbours (where they exist).
+    fn value(&self, before: Option<f32>, v: f32, after: Option<f32>) -> f32 {
+        if self.kind == Sma3::NonZero && v == 0.0 {
+            return 0.0;
+        }
+        let mut sum = v;
+        let mut n = 1.0f32;
+        for s in [before, after].into_iter().flatten() {
+            if self.kind == Sma3::All || s != 0.0 {
+                sum += s;
+                n += 1.0;
+            }
+        }
+        sum / n
+    }
+
     fn smooth(&self, before: Option<&[f32]>, x: &[f32], after: Option<&[f32]>) -> Vec<f32> {
-        x.iter()
-            .enumerate()
-            .map(|(c, &v)| {
-                if self.kind == Sma3::NonZero && v == 0.0 {
-                    return 0.0;
-                }
-                let mut sum = v;
-                let mut n = 1.0f32;
-                for side in [before, after].into_iter().flatten() {
-                    let s = side[c];
-                    if self.kind == Sma3::All || s != 0.0 {
-                        sum += s;
-                        n += 1.0;
-                    }
-                }
-                sum / n
-            })
-            .collect()
+        let at = |side: Option<&[f32]>, c: usize| side.and_then(|s| s.get(c).copied());
+        x.iter().enumerate().map(|(c, &v)| self.value(at(before, c), v, at(after, c))).collect()
     }
 
     /// Adds a raw frame; returns the smoothed frame before it, once that is final.
     pub fn push(&mut self, frame: Vec<f32>) -> Option<Vec<f32>> {
-        let out = self.current.as_ref().map(|cur| self.smooth(self.prev.as_deref(), cur, Some(&frame)));
+        let out = match (self.prev.take(), &self.current) {
+            // Each smoothed value reads only its own column, so it can overwrite the frame
+            // before it, which is not needed afterwards: no allocation per frame.
+            (Some(mut before), Some(cur)) if before.len() == cur.len() && frame.len() == cur.len() => {
+                for ((b, &v), &a) in before.iter_mut().zip(cur).zip(&frame) {
+                    *b = self.value(Some(*b), v, Some(a));
+                }
+                Some(before)
+            }
+            (before, Some(cur)) => Some(self.smooth(before.as_deref(), cur, Some(&frame))),
+            (_, None) => None,
+        };
         self.prev = self.current.take();
         self.current = Some(frame);
         out
