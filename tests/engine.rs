@@ -425,6 +425,14 @@ fn train_phases_and_segment_score_against_the_uci_labels() {
         let text = std::fs::read_to_string(phases_dir.join(format!("{stem}.phases.csv"))).unwrap();
         assert!(text.starts_with("start,end,label\n"), "{text}");
     }
+    // a bad file among several is reported, the others are scored, and the run fails
+    let empty = dir.path().join("empty.bvh");
+    std::fs::write(&empty, "").unwrap();
+    let out = ggflow().args(["segment", "--json", "--model"]).arg(&model).arg(uci.join("b1_raw.csv")).arg(&empty).arg(uci.join("b3_raw.csv")).output().unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("1 of 3 files failed"), "{}", String::from_utf8_lossy(&out.stderr));
+    let rest: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(rest["frames"], pooled["frames"]);
     let out = ggflow().args(["segment", "--model"]).arg(&model).arg(uci.join("b1_raw.csv")).arg(uci.join("b3_raw.csv")).args(["--labels", "x.csv"]).output().unwrap();
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("one per motion file"));

@@ -56,8 +56,8 @@ pub struct TakeOptions {
     scale: Vec<f64>,
     /// Strokes from a label file beside each take instead of the kinematic segmenter:
     /// `TAKE.phases.csv` (`start,end,label`, seconds) or `TAKE.eaf` (ELAN: the tier whose name
-    /// speaks of phases, else the first); its stroke intervals are the strokes. A take without
-    /// one is reported as failed.
+    /// speaks of phases, else the only tier with annotations); its stroke intervals are the
+    /// strokes. A take without one is reported as failed.
     #[arg(long, conflicts_with = "phase_model")]
     labels: bool,
     /// Strokes from a learned phase model or ensemble (`ggflow train-phases`) instead of the

@@ -315,8 +315,19 @@ pub fn segment_command(args: SegmentArgs) -> ExitCode {
             std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
         }
         let mut files = Vec::with_capacity(args.motion.len());
+        // With several files a bad one is reported and the others go on (scored without it).
+        let mut failed: Vec<String> = Vec::new();
+        let mut header_done = false;
         for (i, path) in args.motion.iter().enumerate() {
-            let seg = segment_file(path, model.as_ref(), args.labels.get(i).map(PathBuf::as_path), &maps, &segmenter)?;
+            let seg = match segment_file(path, model.as_ref(), args.labels.get(i).map(PathBuf::as_path), &maps, &segmenter) {
+                Ok(seg) => seg,
+                Err(e) if several => {
+                    eprintln!("error: {e}");
+                    failed.push(path.display().to_string());
+                    continue;
+                }
+                Err(e) => return Err(e),
+            };
             let csv = write_interval_csv(&seg.intervals);
             let target = match &args.output {
                 Some(dir) if several => {
@@ -332,16 +343,24 @@ pub fn segment_command(args: SegmentArgs) -> ExitCode {
                 None if several => {
                     let file = path.display().to_string().replace(',', "_");
                     for (k, line) in csv.lines().enumerate() {
-                        match (k, i) {
-                            (0, 0) => println!("file,{line}"),
-                            (0, _) => {}
-                            _ => println!("{file},{line}"),
+                        if k > 0 {
+                            println!("{file},{line}");
+                        } else if !header_done {
+                            println!("file,{line}");
+                            header_done = true;
                         }
                     }
                 }
                 None => print!("{csv}"),
             }
             files.push((path, seg));
+        }
+        let outcome = || match failed.len() {
+            0 => Ok(()),
+            n => Err(format!("{n} of {} files failed: {}", args.motion.len(), failed.join(", "))),
+        };
+        if files.is_empty() {
+            return outcome();
         }
         let scored: Vec<&(&PathBuf, Segmented)> = files.iter().filter(|(_, s)| s.truth.is_some()).collect();
         if !scored.is_empty() && scored.len() < files.len() {
@@ -361,7 +380,7 @@ pub fn segment_command(args: SegmentArgs) -> ExitCode {
                 };
                 println!("{value}");
             }
-            return Ok(());
+            return outcome();
         }
         let mut per_file = Vec::with_capacity(files.len());
         let (mut all_truth, mut all_pred) = (Vec::new(), Vec::new());
@@ -395,11 +414,11 @@ pub fn segment_command(args: SegmentArgs) -> ExitCode {
                     eprintln!("{}:", path.display());
                     print_scores(scores);
                 }
-                eprintln!("all {} files pooled:", per_file.len());
+                eprintln!("{} files pooled:", per_file.len());
             }
             print_scores(&pooled);
         }
-        Ok(())
+        outcome()
     };
     exit_code(run())
 }
