@@ -462,6 +462,16 @@ fn train_phases_and_segment_score_against_the_uci_labels() {
     let out = ggflow().args(["segment", "--segmenter", "(min_peak_sped: 1.0)"]).arg(&bvh).output().unwrap();
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("min_peak_sped"));
+    // the same settings for a database: the same strokes
+    let tuned = dir.path().join("tuned.safetensors");
+    let out = ggflow().args(["db", "build", "--segmenter", "(min_peak_speed: 1.0)", "-o"]).arg(&tuned).arg(&bvh).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = ggflow().args(["db", "info", "--json"]).arg(&tuned).output().unwrap();
+    let info: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(info["strokes"].as_u64().unwrap(), fewer as u64);
+    let out = ggflow().args(["db", "build", "--segmenter", "(min_peak_sped: 1.0)", "-o"]).arg(&tuned).arg(&bvh).output().unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("min_peak_sped"));
     // A UCI file without a model is a clear error.
     let out = ggflow().arg("segment").arg(uci.join("b1_raw.csv")).output().unwrap();
     assert!(!out.status.success());

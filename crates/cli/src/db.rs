@@ -68,6 +68,10 @@ pub struct TakeOptions {
     /// built-in maps do not know, detected along with them (tried first).
     #[arg(long, value_name = "FILE")]
     skeleton_map: Option<PathBuf>,
+    /// Kinematic segmenter settings as RON, the fields to change, e.g.
+    /// `"(hold_speed: 0.05, min_stroke_s: 0.3)"` (docs/motion.md lists them).
+    #[arg(long, value_name = "RON", conflicts_with_all = ["labels", "phase_model"])]
+    segmenter: Option<String>,
 }
 
 impl TakeOptions {
@@ -174,6 +178,10 @@ fn build(paths: &[PathBuf], output: &Path, mut db: Database, options: &TakeOptio
     let scratch = tempfile::tempdir().map_err(|e| format!("cannot create a temporary directory: {e}"))?;
     // Stroke intervals from labels or a phase model, one CSV per take for the graph's `labels`;
     // a take whose strokes cannot be had is reported and left out, the others go on.
+    if let Some(text) = &options.segmenter {
+        // checked once here rather than reported by every take
+        ron::from_str::<ggflow_motion::segment::SegmenterParams>(text).map_err(|e| format!("--segmenter {text:?}: {e}"))?;
+    }
     let model = options.phase_model.as_deref().map(PhaseEnsemble::load).transpose().map_err(|e| e.to_string())?;
     let maps = phases::skeleton_maps(options.skeleton_map.as_deref())?;
     let mut unlabelled: Vec<(PathBuf, String)> = Vec::new();
@@ -227,6 +235,9 @@ fn build(paths: &[PathBuf], output: &Path, mut db: Database, options: &TakeOptio
             }
             if let Some(m) = &options.skeleton_map {
                 args.push(("skeleton_map".to_string(), m.display().to_string()));
+            }
+            if let Some(text) = &options.segmenter {
+                args.push(("segmenter".to_string(), text.clone()));
             }
             WorkItem { index: i as u64, input: f.clone(), output: scratch.path().join(format!("{i}.safetensors")), args }
         })

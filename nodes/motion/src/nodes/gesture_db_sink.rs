@@ -34,7 +34,9 @@ pub struct GestureDbSinkParams {
     pub skeleton_map: String,
     /// Wrist speed measure: `l1` (|Δx|+|Δy|+|Δz|, the thesis's Eq. 6.1) or `euclidean`.
     pub speed: String,
-    /// Kinematic segmenter settings.
+    /// Kinematic segmenter settings: a struct, or the RON text of one (fields not named keep
+    /// their defaults), so that a graph argument can carry them; `""` = the defaults.
+    #[serde(deserialize_with = "segmenter_or_ron")]
     pub segmenter: SegmenterParams,
     /// A label file (CSV `start,end,label`, seconds of the take as recorded) whose `stroke`
     /// rows give the strokes instead of the segmenter; empty = segment.
@@ -65,6 +67,15 @@ impl Default for GestureDbSinkParams {
             time_warp: 1.0,
             scale: 1.0,
         }
+    }
+}
+
+fn segmenter_or_ron<'de, D: serde::Deserializer<'de>>(d: D) -> Result<SegmenterParams, D::Error> {
+    use serde::de::Error;
+    match serde_json::Value::deserialize(d)? {
+        serde_json::Value::String(text) if text.trim().is_empty() => Ok(SegmenterParams::default()),
+        serde_json::Value::String(text) => ron::from_str(&text).map_err(|e| D::Error::custom(format!("{text:?}: {e}"))),
+        value => serde_json::from_value(value).map_err(D::Error::custom),
     }
 }
 
