@@ -388,6 +388,23 @@ fn a_skeleton_map_of_ones_own_serves_db_build_segment_and_eval() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(report["velocity_median"], report["reference_velocity_median"]);
+    // ground-truth timing from the renamed take: the original take's gesture slots
+    let wav = data.join("paired/zeggs-067/067_Speech_2_x_1_0.wav");
+    let slots = |reference: &Path, map: Option<&Path>, stem: &str| -> Vec<serde_json::Value> {
+        let bvh = dir.path().join(format!("{stem}.bvh"));
+        let mut cmd = ggflow();
+        cmd.args(["run", "graphs/groundtruth-timing.ron", "-i"]).arg(&wav).arg("-o").arg(&bvh).arg("--arg").arg(format!("reference={}", reference.display()));
+        if let Some(m) = map {
+            cmd.arg("--arg").arg(format!("skeleton_map={}", m.display()));
+        }
+        let out = cmd.output().unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let timeline: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.path().join(format!("{stem}.timeline.json"))).unwrap()).unwrap();
+        timeline["gestures"].as_array().unwrap().iter().map(|g| g["slot"].clone()).collect()
+    };
+    let theirs = slots(&original, None, "gt-original");
+    assert!(!theirs.is_empty());
+    assert_eq!(slots(&take, Some(&map_file), "gt-renamed"), theirs);
 }
 
 #[test]

@@ -25,6 +25,9 @@ pub struct ReferenceSlotsParams {
     pub path: String,
     /// ELAN tier holding the phases (needed when the file has several).
     pub tier: String,
+    /// A skeleton map file (RON) for a BVH take of a skeleton the built-in maps do not know,
+    /// detected along with them (tried first); empty = the built-in maps only.
+    pub skeleton_map: String,
     /// Fraction of the stroke done at the slot's anchor.
     #[schemars(range(min = 0.0, max = 1.0))]
     pub completion: f64,
@@ -32,7 +35,12 @@ pub struct ReferenceSlotsParams {
 
 impl Default for ReferenceSlotsParams {
     fn default() -> Self {
-        ReferenceSlotsParams { path: String::new(), tier: String::new(), completion: crate::slots::STROKE_COMPLETION_AT_PEAK }
+        ReferenceSlotsParams {
+            path: String::new(),
+            tier: String::new(),
+            skeleton_map: String::new(),
+            completion: crate::slots::STROKE_COMPLETION_AT_PEAK,
+        }
     }
 }
 
@@ -44,12 +52,16 @@ fn micros(s: f64) -> Micros {
     (s.max(0.0) * 1e6).round() as Micros
 }
 
-/// Stroke intervals (s) of the reference.
-pub fn reference_strokes(path: &Path, tier: Option<&str>) -> Result<Vec<(f64, f64)>, NodeError> {
+/// Stroke intervals (s) of the reference; a BVH's skeleton is detected among `skeleton_map`
+/// (when given) and the built-in maps.
+pub fn reference_strokes(path: &Path, tier: Option<&str>, skeleton_map: Option<&Path>) -> Result<Vec<(f64, f64)>, NodeError> {
     let is_bvh = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("bvh"));
     if is_bvh {
         let bvh = Bvh::read(path).map_err(NodeError::other)?;
-        let maps = SkeletonMap::builtin();
+        let mut maps = SkeletonMap::builtin();
+        if let Some(m) = skeleton_map {
+            maps.insert(0, SkeletonMap::load(m).map_err(NodeError::other)?);
+        }
         let (map, skeleton) = detect(&bvh, &maps).map_err(NodeError::other)?;
         let (roles, _) = RolePositions::from_bvh(&bvh, &skeleton, map.units).map_err(NodeError::other)?;
         let fps = bvh.fps();
@@ -88,7 +100,8 @@ impl NodeKind for ReferenceSlotsNode {
             return Err(NodeError::input("reference_slots: `path` must name a BVH take or a label file"));
         }
         let tier = (!params.tier.is_empty()).then_some(params.tier.as_str());
-        let strokes = reference_strokes(Path::new(&params.path), tier)?;
+        let map = (!params.skeleton_map.is_empty()).then(|| Path::new(&params.skeleton_map));
+        let strokes = reference_strokes(Path::new(&params.path), tier, map)?;
         let mut slots = Vec::with_capacity(strokes.len());
         for (start, end) in strokes {
             if !(start.is_finite() && end.is_finite() && end > start) {
