@@ -463,6 +463,20 @@ fn train_phases_and_segment_score_against_the_uci_labels() {
     assert!(std::fs::metadata(&single).unwrap().len() * 2 < bytes.len() as u64);
     let out = ggflow().args(["train-phases", "--ensemble", "0", "-o"]).arg(&single).arg(uci.join("a1_raw.csv")).output().unwrap();
     assert!(!out.status.success());
+    // any training setting from the command line, stored with the model; a misspelt one is an error
+    let config = r#"(decode: "hsmm", features: (accelerations: true))"#;
+    let out = ggflow().args(["train-phases", "--epochs", "1", "--ensemble", "1", "--config", config, "-o"]).arg(&single).arg(uci.join("a1_raw.csv")).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let bytes = std::fs::read(&single).unwrap();
+    let header_len = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
+    let header: serde_json::Value = serde_json::from_slice(&bytes[8..8 + header_len]).unwrap();
+    let meta: serde_json::Value = serde_json::from_str(header["__metadata__"]["ggflow_phases"].as_str().unwrap()).unwrap();
+    assert_eq!(meta["config"]["decode"], "hsmm");
+    assert_eq!(meta["config"]["features"]["accelerations"], true);
+    assert_eq!(meta["config"]["epochs"], 1);
+    let out = ggflow().args(["train-phases", "--config", "(features: (accel: true))", "-o"]).arg(&single).arg(uci.join("a1_raw.csv")).output().unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("features.accel"));
 
     // The kinematic segmenter on a BVH take writes start,end,label intervals.
     let out = ggflow().arg("segment").arg(data.join("paired/zeggs-067/067_Speech_2_x_1_0.bvh")).output().unwrap();

@@ -46,6 +46,54 @@ pub struct TrainPhasesArgs {
     /// averaged (the reported UCI figures are of 3). 1 writes a single model.
     #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u64).range(1..=32))]
     ensemble: u64,
+    /// Training settings to change, as RON (or JSON): the library's `TrainConfig` fields, e.g.
+    /// `'(decode: "hsmm", tempo_augment: 0.3, features: (accelerations: true))'`. Fields not
+    /// named keep their defaults; task and seed come from `--task` / `--seed`, and `--epochs`,
+    /// when given, wins over `epochs` here.
+    #[arg(long, value_name = "RON")]
+    config: Option<String>,
+}
+
+/// `base` with the fields named in `text` (RON or JSON) replaced; a field `base` lacks is an
+/// error naming the ones it has. Objects merge field by field (e.g. `features`).
+fn config_with(base: &TrainConfig, text: &str) -> Result<TrainConfig, String> {
+    fn merge(into: &mut serde_json::Value, given: serde_json::Value, path: &str) -> Result<(), String> {
+        match (into, given) {
+            (serde_json::Value::Object(into), serde_json::Value::Object(given)) => {
+                for (k, v) in given {
+                    let here = if path.is_empty() { k.clone() } else { format!("{path}.{k}") };
+                    let Some(slot) = into.get_mut(&k) else {
+                        let known: Vec<&str> = into.keys().map(String::as_str).collect();
+                        return Err(format!("no setting `{here}` (there are: {})", known.join(", ")));
+                    };
+                    merge(slot, v, &here)?;
+                }
+                Ok(())
+            }
+            (slot, v) => {
+                *slot = v;
+                Ok(())
+            }
+        }
+    }
+    let given: serde_json::Value = ron::from_str(text).map_err(|e| format!("--config {text:?}: {e}"))?;
+    if !given.is_object() {
+        return Err(format!("--config {text:?}: expected named settings, e.g. \"(epochs: 20)\""));
+    }
+    for fixed in ["task", "seed"] {
+        if given.get(fixed).is_some() {
+            return Err(format!("--config: give `{fixed}` with --{fixed}"));
+        }
+    }
+    let mut value = serde_json::to_value(base).map_err(err)?;
+    merge(&mut value, given, "").map_err(|e| format!("--config: {e}"))?;
+    let config: TrainConfig = serde_json::from_value(value).map_err(|e| {
+        // RON reads a bare name (`decode: hsmm`) as a unit value
+        let hint = if e.to_string().contains("null") { " (names go in quotes: decode: \"hsmm\")" } else { "" };
+        format!("--config: {e}{hint}")
+    })?;
+    config.check_architecture().map_err(|e| format!("--config: {e}"))?;
+    Ok(config)
 }
 
 #[derive(Args)]
@@ -194,7 +242,10 @@ pub fn train_phases(args: TrainPhasesArgs) -> ExitCode {
             TaskArg::Stroke => Task::Stroke,
             TaskArg::Four => Task::FourClass,
         };
-        let mut config = TrainConfig::new(task);
+        let mut config = match &args.config {
+            Some(text) => config_with(&TrainConfig::new(task), text)?,
+            None => TrainConfig::new(task),
+        };
         config.seed = args.seed;
         if let Some(e) = args.epochs {
             config.epochs = e;
