@@ -206,11 +206,7 @@ pub(crate) fn predicted_strokes(path: &Path, model: &PhaseEnsemble, maps: &[Skel
 
 /// The skeleton maps to detect among: the user's map (first), then the built-in ones.
 pub(crate) fn skeleton_maps(path: Option<&Path>) -> Result<Vec<SkeletonMap>, String> {
-    let mut maps = SkeletonMap::builtin();
-    if let Some(p) = path {
-        maps.insert(0, SkeletonMap::load(p).map_err(err)?);
-    }
-    Ok(maps)
+    SkeletonMap::builtin_and(path).map_err(err)
 }
 
 /// Frames per second of a sequence's frame times (30 for fewer than two frames).

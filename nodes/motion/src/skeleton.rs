@@ -176,6 +176,15 @@ impl SkeletonMap {
             .filter_map(|(f, t)| SkeletonMap::from_ron(t, f).ok())
             .collect()
     }
+    /// The maps to detect among: a user's map file (tried first, so that a corpus may mix it
+    /// with the built-in skeletons), then the embedded ones.
+    pub fn builtin_and(user: Option<&Path>) -> Result<Vec<SkeletonMap>> {
+        let mut maps = SkeletonMap::builtin();
+        if let Some(p) = user {
+            maps.insert(0, SkeletonMap::load(p)?);
+        }
+        Ok(maps)
+    }
     /// An embedded map by name (`zeggs`, `genea2023`, `mixamo`, `mocapbank`, `cmu`, `trinity`, `beat`,
     /// `ggflow`).
     pub fn builtin_named(name: &str) -> Option<SkeletonMap> {
@@ -415,6 +424,22 @@ mod tests {
             assert_eq!(m, back);
         }
         assert_eq!(SkeletonMap::builtin().len(), BUILTIN_RON.len());
+    }
+
+    #[test]
+    fn a_users_map_comes_first() {
+        assert_eq!(SkeletonMap::builtin_and(None).expect("builtin").len(), BUILTIN_RON.len());
+        let dir = std::env::temp_dir().join(format!("ggflow-skeleton-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("dir");
+        let path = dir.join("mine.ron");
+        let mine = BUILTIN_RON[0].1.replacen(&format!("name: \"{}\"", SkeletonMap::builtin()[0].name), "name: \"mine\"", 1);
+        std::fs::write(&path, mine).expect("write");
+        let maps = SkeletonMap::builtin_and(Some(&path)).expect("maps");
+        assert_eq!((maps.len(), maps[0].name.as_str()), (BUILTIN_RON.len() + 1, "mine"));
+        let missing = dir.join("missing.ron");
+        let e = SkeletonMap::builtin_and(Some(&missing)).expect_err("missing file");
+        assert!(e.to_string().contains("missing.ron"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

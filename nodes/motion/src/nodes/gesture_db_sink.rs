@@ -139,10 +139,8 @@ impl NodeKind for GestureDbSink {
     }
 
     fn build(params: Self::Params, _: &BuildContext) -> Result<Self, NodeError> {
-        let mut maps = SkeletonMap::builtin();
-        if !params.skeleton_map.is_empty() {
-            maps.insert(0, SkeletonMap::load(&params.skeleton_map).map_err(NodeError::other)?);
-        }
+        let user = (!params.skeleton_map.is_empty()).then(|| std::path::Path::new(&params.skeleton_map));
+        let maps = SkeletonMap::builtin_and(user).map_err(NodeError::other)?;
         let file = AtomicFile::create(&params.path)?;
         Ok(GestureDbSink { params, maps, file: Some(file), hierarchy: None, fps: 0.0, motion: Vec::new(), frames: 0 })
     }

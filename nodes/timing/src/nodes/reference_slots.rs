@@ -58,10 +58,7 @@ pub fn reference_strokes(path: &Path, tier: Option<&str>, skeleton_map: Option<&
     let is_bvh = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("bvh"));
     if is_bvh {
         let bvh = Bvh::read(path).map_err(NodeError::other)?;
-        let mut maps = SkeletonMap::builtin();
-        if let Some(m) = skeleton_map {
-            maps.insert(0, SkeletonMap::load(m).map_err(NodeError::other)?);
-        }
+        let maps = SkeletonMap::builtin_and(skeleton_map).map_err(NodeError::other)?;
         let (map, skeleton) = detect(&bvh, &maps).map_err(NodeError::other)?;
         let (roles, _) = RolePositions::from_bvh(&bvh, &skeleton, map.units).map_err(NodeError::other)?;
         let fps = bvh.fps();
