@@ -51,8 +51,9 @@
 #![allow(clippy::field_reassign_with_default)]
 
 use ggflow_phases::labels::read_uci_raw;
+use ggflow_phases::ensemble::SEED_STEP;
 use ggflow_phases::{
-    train, train_grouped, Decode, FScores, FeatureConfig, LabelledSequence, Phase, PhaseModel, Task, TrainConfig,
+    train_ensemble, train_grouped, Decode, FScores, FeatureConfig, LabelledSequence, Phase, PhaseModel, Task, TrainConfig,
 };
 use std::path::PathBuf;
 use std::time::Instant;
@@ -262,29 +263,26 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let mut pred: Vec<String> = Vec::new();
             let mut single: Vec<Vec<String>> = vec![Vec::new(); ensemble as usize];
             for (tr, te) in folds {
-                let train_ensemble = |data: &[LabelledSequence]| {
+                // the seeds of `ggflow train-phases`' ensembles
+                let members = |data: &[LabelledSequence]| -> Result<Vec<PhaseModel>, ggflow_phases::PhasesError> {
+                    if !per_user {
+                        return Ok(train_ensemble(data, &cfg, ensemble as usize)?.into_members());
+                    }
                     (0..ensemble)
                         .map(|k| {
-                            let c = TrainConfig {
-                                seed: cfg.seed + 1000 * k,
-                                ..cfg.clone()
-                            };
-                            if per_user {
-                                train_grouped(data, &vec![0; data.len()], &c)
-                            } else {
-                                train(data, &c)
-                            }
+                            let c = TrainConfig { seed: cfg.seed + SEED_STEP * k, ..cfg.clone() };
+                            train_grouped(data, &vec![0; data.len()], &c)
                         })
-                        .collect::<Result<Vec<_>, _>>()
+                        .collect()
                 };
-                let mut models = train_ensemble(tr)?;
+                let mut models = members(tr)?;
                 if self_train {
                     // uses the test takes' motion, never their labels
                     let mut data = tr.clone();
                     for s in te {
                         data.push(pseudo_labelled(&models, s, task)?);
                     }
-                    models = train_ensemble(&data)?;
+                    models = members(&data)?;
                 }
                 for s in te {
                     truth.extend(task.labels(&s.labels));

@@ -55,6 +55,10 @@ impl PhaseEnsemble {
         &self.members
     }
 
+    pub fn into_members(self) -> Vec<PhaseModel> {
+        self.members
+    }
+
     pub fn task(&self) -> Task {
         self.members[0].task()
     }
