@@ -11,7 +11,8 @@ use crate::time::{Micros, END};
 
 pub struct NodeHost {
     node: Box<dyn Node>,
-    latency: Micros,
+    /// Per input: the declared latency with respect to it.
+    latencies: Vec<Micros>,
     queues: Vec<VecDeque<Item>>,
     /// Per input: no element earlier than this will be pushed any more.
     frontiers: Vec<Micros>,
@@ -29,7 +30,7 @@ impl NodeHost {
         let inputs = configured.ports.inputs.len();
         NodeHost {
             node,
-            latency: configured.latency,
+            latencies: (0..inputs).map(|p| configured.input_latency.get(p).copied().unwrap_or(configured.latency)).collect(),
             queues: (0..inputs).map(|_| VecDeque::new()).collect(),
             frontiers: vec![0; inputs],
             delivered: 0,
@@ -108,13 +109,10 @@ impl NodeHost {
             let Some(item) = self.queues[port].pop_front() else { break };
             self.node.on_item(port, item, &mut self.emitter)?;
         }
-        let input_frontier = self
-            .queues
-            .iter()
-            .zip(&self.frontiers)
-            .map(|(q, &f)| q.front().map_or(f, |head| head.time.min(f)))
-            .min()
-            .unwrap_or(END);
+        let port_frontiers = self.queues.iter().zip(&self.frontiers).map(|(q, &f)| q.front().map_or(f, |head| head.time.min(f)));
+        let input_frontier = port_frontiers.clone().min().unwrap_or(END);
+        // What the declared latencies promise; a node may promise more, never less.
+        let declared = port_frontiers.zip(&self.latencies).map(|(f, &l)| f.saturating_sub(l)).min().unwrap_or(END);
         if input_frontier > self.delivered && input_frontier != END {
             self.delivered = input_frontier;
             self.node.on_frontier(input_frontier, &mut self.emitter)?;
@@ -126,7 +124,7 @@ impl NodeHost {
         let next = if all_done {
             END
         } else {
-            self.node.output_frontier(input_frontier).unwrap_or(input_frontier.saturating_sub(self.latency))
+            self.node.output_frontier(input_frontier).map_or(declared, |own| own.max(declared))
         };
         self.collect(outputs)?;
         self.output_frontier = self.output_frontier.max(next);

@@ -4,11 +4,13 @@
 //! - [`node`]: the one node API every executor runs; [`registry`]: node kinds by name.
 //! - [`graph`]: RON graph files; [`validate`]: checking a graph before it runs, and its latency.
 //! - [`host`]: input ordering and frontier tracking, shared by the executors.
+//! - [`lookahead`]: bounded lookahead for live runs, and its share per gesture stage.
 //! - [`atomic`]: output files that only appear complete.
 
 pub mod atomic;
 pub mod graph;
 pub mod host;
+pub mod lookahead;
 pub mod node;
 pub mod registry;
 pub mod rng;
@@ -20,6 +22,7 @@ pub mod validate;
 pub use atomic::AtomicFile;
 pub use graph::{Diagnostic, GraphFile, Overflow};
 pub use host::NodeHost;
+pub use lookahead::{GestureBudget, Lookahead};
 pub use node::{BuildContext, Emitter, Node, NodeError, NodeKind, PortSpec, Ports, Produced};
 pub use registry::{Configured, NodeDescriptor, NodeFactory, ParamInfo, Registry};
 pub use stream::*;

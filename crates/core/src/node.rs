@@ -76,6 +76,15 @@ pub trait NodeKind: Node + Sized + 'static {
     /// concerns `t`.
     fn latency(params: &Self::Params) -> Micros;
 
+    /// The latency with respect to input `port` alone, for nodes whose inputs arrive with
+    /// different delays (a predictor reads speech past a slot's peak, but takes the slot as it
+    /// comes). The engine holds the node to it: its output frontier is never behind
+    /// `min over ports (port frontier − input_latency)`. Defaults to [`NodeKind::latency`].
+    fn input_latency(params: &Self::Params, port: usize) -> Micros {
+        let _ = port;
+        Self::latency(params)
+    }
+
     /// Checks beyond the schema's types and ranges: `(parameter, message)` for each problem.
     fn check(_params: &Self::Params) -> Vec<(&'static str, String)> {
         Vec::new()
