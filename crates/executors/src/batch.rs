@@ -3,11 +3,12 @@
 //! Work items (one per input file) enter on worker 0 and are exchanged by index across all
 //! workers of all processes (`--workers N`, and timely's `--processes N --process I --hostfile F`);
 //! each worker runs the whole node graph for a file in its own thread (see [`crate::inline`]) and
-//! sends the outcome to worker 0, which reports progress and the summary. A failing file is
-//! reported with its cause and the run goes on.
+//! sends the outcome to worker 0, which reports progress and the summary. A failing file (a node
+//! that returns an error or panics) is reported with its cause and the run goes on.
 
 use std::cell::RefCell;
 use std::io::IsTerminal;
+use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::PathBuf;
 use std::rc::Rc;
 use std::sync::{Arc, Mutex};
@@ -18,6 +19,8 @@ use timely::dataflow::channels::pact::Exchange;
 use timely::dataflow::operators::generic::Operator;
 use timely::dataflow::operators::{Input, Inspect, Probe};
 use timely::dataflow::{InputHandle, ProbeHandle};
+
+use crate::NodePanic;
 
 /// One input file to process.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
@@ -130,9 +133,14 @@ where
                         });
                         if let Some((cap, item)) = queue.pop_front() {
                             let t0 = Instant::now();
-                            let (status, media_seconds) = match process(&item) {
-                                Ok(seconds) => (Status::Done, seconds),
-                                Err(message) => (Status::Failed(message), 0.0),
+                            // A node's panic is already an error of the file's graph (see
+                            // `inline`); this catches one outside the nodes (resolving the graph,
+                            // a node's drop). Uncaught, it would end this worker and with it the
+                            // whole run, the files of other workers too.
+                            let (status, media_seconds) = match catch_unwind(AssertUnwindSafe(|| process(&item))) {
+                                Ok(Ok(seconds)) => (Status::Done, seconds),
+                                Ok(Err(message)) => (Status::Failed(message), 0.0),
+                                Err(payload) => (Status::Failed(NodePanic::from_payload(&*payload).to_string()), 0.0),
                             };
                             output.session(&cap).give(Outcome {
                                 index: item.index,

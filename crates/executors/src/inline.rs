@@ -7,7 +7,7 @@ use std::time::Instant;
 use ggflow_core::{BuildContext, Item, NodeHost, ResolvedGraph};
 
 use crate::stats::{NodeStats, RunReport};
-use crate::RunError;
+use crate::{guarded, RunError};
 
 /// Builds every node of `graph` (in graph order) and wraps it in a host.
 pub(crate) fn build_hosts(graph: &ResolvedGraph, live: bool, realtime: bool) -> Result<Vec<NodeHost>, RunError> {
@@ -17,8 +17,9 @@ pub(crate) fn build_hosts(graph: &ResolvedGraph, live: bool, realtime: bool) -> 
         .enumerate()
         .map(|(i, n)| {
             let ctx = BuildContext { node_id: n.id.clone(), live, realtime };
-            let node = n.configured.build(&ctx).map_err(|error| RunError::new(graph, i, error))?;
-            let mut host = NodeHost::new(node, &n.configured);
+            // Building runs the node's own code (opening files, loading models), so it may panic.
+            let mut host = guarded(|| Ok(NodeHost::new(n.configured.build(&ctx)?, &n.configured)))
+                .map_err(|error| RunError::new(graph, i, error))?;
             for (port, edge) in n.inputs.iter().enumerate() {
                 if edge.is_none() {
                     host.close(port);
@@ -47,16 +48,20 @@ pub fn run_inline(graph: &ResolvedGraph, stop: Option<&AtomicBool>) -> Result<Ru
                 continue;
             }
             let t0 = Instant::now();
-            let frontier = if hosts[i].is_source() {
-                if stopping {
-                    interrupted = true;
-                    hosts[i].stop(&mut outputs[i])
+            // A panic here is node `i`'s: caught now, it fails the run with the node's name
+            // instead of unwinding through the caller (a batch worker, which it would take down).
+            let frontier = guarded(|| {
+                if hosts[i].is_source() {
+                    if stopping {
+                        interrupted = true;
+                        hosts[i].stop(&mut outputs[i])
+                    } else {
+                        hosts[i].produce(&mut outputs[i])
+                    }
                 } else {
-                    hosts[i].produce(&mut outputs[i])
+                    hosts[i].step(&mut outputs[i])
                 }
-            } else {
-                hosts[i].step(&mut outputs[i])
-            }
+            })
             .map_err(|e| fail(i, e))?;
             stats[i].processing.record(t0.elapsed());
             for (port, items) in outputs[i].iter_mut().enumerate() {
@@ -64,7 +69,8 @@ pub fn run_inline(graph: &ResolvedGraph, stop: Option<&AtomicBool>) -> Result<Ru
                 for (k, &e) in edges.iter().enumerate() {
                     let edge = graph.edges[e];
                     let batch: Vec<Item> = if k + 1 == edges.len() { std::mem::take(items) } else { items.clone() };
-                    hosts[edge.to_node].push(edge.to_port, batch, frontier).map_err(|err| fail(edge.to_node, err))?;
+                    guarded(|| hosts[edge.to_node].push(edge.to_port, batch, frontier))
+                        .map_err(|err| fail(edge.to_node, err))?;
                 }
                 items.clear();
             }

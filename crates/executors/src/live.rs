@@ -12,11 +12,11 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use crossbeam_channel::{bounded, Receiver, Select, Sender, TrySendError};
-use ggflow_core::{Item, Micros, NodeHost, Overflow, ResolvedGraph, END};
+use ggflow_core::{Item, Micros, NodeError, NodeHost, Overflow, ResolvedGraph, END};
 
 use crate::inline::build_hosts;
 use crate::stats::{EdgeDrops, Latencies, NodeStats, RunReport};
-use crate::RunError;
+use crate::{guarded, NodePanic, RunError};
 
 struct Batch {
     items: Vec<Item>,
@@ -29,6 +29,10 @@ struct EdgeSender {
     tx: Sender<Batch>,
     /// For `DropOldest`: the queue's own receiver, to take the oldest batch out.
     oldest: Option<Receiver<Batch>>,
+    /// Set when the consuming thread has ended. `oldest` keeps the channel connected, so
+    /// without it a `DropOldest` producer would never learn that its consumer failed and would
+    /// run on (forever, on a live input) while the run is already lost.
+    consumer_gone: Arc<AtomicBool>,
     dropped_batches: Arc<AtomicU64>,
     dropped_items: Arc<AtomicU64>,
 }
@@ -37,6 +41,9 @@ impl EdgeSender {
     /// Sends; returns false when the receiver is gone.
     fn send(&self, mut batch: Batch) -> bool {
         let Some(oldest) = &self.oldest else { return self.tx.send(batch).is_ok() };
+        if self.consumer_gone.load(Ordering::Acquire) {
+            return false;
+        }
         loop {
             match self.tx.try_send(batch) {
                 Ok(()) => return true,
@@ -62,6 +69,16 @@ pub struct LiveOptions {
     pub realtime: bool,
 }
 
+/// Held by a consuming thread for each of its input edges; dropping it (the thread ended,
+/// also by unwinding) tells the producer, as a closed channel does for `Block` edges.
+struct ConsumerAlive(Arc<AtomicBool>);
+
+impl Drop for ConsumerAlive {
+    fn drop(&mut self) {
+        self.0.store(true, Ordering::Release);
+    }
+}
+
 enum Exit {
     Finished(NodeStats, Latencies),
     /// Upstream failed: this node stopped without finishing.
@@ -76,9 +93,12 @@ pub fn run_live(graph: &ResolvedGraph, options: &LiveOptions, stop: Arc<AtomicBo
         graph.nodes.iter().map(|n| n.outputs.iter().map(|_| Vec::new()).collect()).collect();
     let mut receivers: Vec<Vec<Option<Receiver<Batch>>>> =
         graph.nodes.iter().map(|n| n.inputs.iter().map(|_| None).collect()).collect();
+    let mut alive: Vec<Vec<ConsumerAlive>> = graph.nodes.iter().map(|_| Vec::new()).collect();
     let mut drop_counters = Vec::new();
     for e in &graph.edges {
         let (tx, rx) = bounded(e.capacity);
+        let consumer_gone = Arc::new(AtomicBool::new(false));
+        alive[e.to_node].push(ConsumerAlive(Arc::clone(&consumer_gone)));
         let batches = Arc::new(AtomicU64::new(0));
         let items = Arc::new(AtomicU64::new(0));
         let oldest = (e.overflow == Overflow::DropOldest).then(|| rx.clone());
@@ -91,7 +111,13 @@ pub fn run_live(graph: &ResolvedGraph, options: &LiveOptions, stop: Arc<AtomicBo
             );
             drop_counters.push((name, Arc::clone(&batches), Arc::clone(&items)));
         }
-        senders[e.from_node][e.from_port].push(EdgeSender { tx, oldest, dropped_batches: batches, dropped_items: items });
+        senders[e.from_node][e.from_port].push(EdgeSender {
+            tx,
+            oldest,
+            consumer_gone,
+            dropped_batches: batches,
+            dropped_items: items,
+        });
         receivers[e.to_node][e.to_port] = Some(rx);
     }
     let media = Arc::new(AtomicU64::new(0));
@@ -100,20 +126,37 @@ pub fn run_live(graph: &ResolvedGraph, options: &LiveOptions, stop: Arc<AtomicBo
             .into_iter()
             .zip(senders)
             .zip(receivers)
+            .zip(alive)
             .enumerate()
-            .map(|(i, ((host, outs), ins))| {
+            .map(|(i, (((host, outs), ins), alive))| {
                 let node = &graph.nodes[i];
                 let stop = Arc::clone(&stop);
                 let media = Arc::clone(&media);
                 std::thread::Builder::new()
                     .name(format!("ggflow:{}", node.id))
                     .spawn_scoped(scope, move || {
-                        run_node(host, ins, outs, &stop, &media).map_err(|error| RunError::new(graph, i, error))
+                        // Dropped when this thread ends, however it ends.
+                        let _alive = alive;
+                        // The panic is caught here, in the node's thread, so it reaches the run as
+                        // this node's error with its message. Unwinding has dropped the node's
+                        // channels by then: downstream sees its inputs close without an end of
+                        // stream and aborts, upstream sees its outputs close and stops.
+                        guarded(|| run_node(host, ins, outs, &stop, &media))
+                            .map_err(|error| RunError::new(graph, i, error))
                     })
                     .expect("spawning a node thread")
             })
             .collect();
-        handles.into_iter().map(|h| h.join().unwrap_or_else(|_| Ok(Exit::Aborted))).collect()
+        handles
+            .into_iter()
+            .enumerate()
+            .map(|(i, h)| {
+                // Only a panic outside the node's own work gets here; it still fails the run.
+                h.join().unwrap_or_else(|payload| {
+                    Err(RunError::new(graph, i, NodeError::other(NodePanic::from_payload(&*payload))))
+                })
+            })
+            .collect()
     });
     let mut report = RunReport { wall: started.elapsed(), interrupted: stop.load(Ordering::Relaxed), ..Default::default() };
     let mut first_error = None;
@@ -148,7 +191,7 @@ fn run_node(
     outputs: Vec<Vec<EdgeSender>>,
     stop: &AtomicBool,
     media: &AtomicU64,
-) -> Result<Exit, ggflow_core::NodeError> {
+) -> Result<Exit, NodeError> {
     let mut stats = NodeStats::default();
     let mut sink_latency = Latencies::default();
     let mut buffers: Vec<Vec<Item>> = outputs.iter().map(|_| Vec::new()).collect();
@@ -270,6 +313,7 @@ mod tests {
         let sender = EdgeSender {
             tx,
             oldest: Some(rx.clone()),
+            consumer_gone: Arc::new(AtomicBool::new(false)),
             dropped_batches: Arc::new(AtomicU64::new(0)),
             dropped_items: Arc::new(AtomicU64::new(0)),
         };
@@ -286,12 +330,36 @@ mod tests {
     #[test]
     fn block_loses_nothing() {
         let (tx, rx) = bounded(1);
-        let sender = EdgeSender { tx, oldest: None, dropped_batches: Default::default(), dropped_items: Default::default() };
+        let sender = EdgeSender {
+            tx,
+            oldest: None,
+            consumer_gone: Default::default(),
+            dropped_batches: Default::default(),
+            dropped_items: Default::default(),
+        };
         let consumer = std::thread::spawn(move || rx.iter().map(|b: Batch| b.frontier).collect::<Vec<_>>());
         for f in 0..100 {
             assert!(sender.send(Batch { items: Vec::new(), frontier: f, origin: None }));
         }
         drop(sender);
         assert_eq!(consumer.join().unwrap(), (0..100).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn drop_oldest_stops_sending_once_its_consumer_is_gone() {
+        let (tx, rx) = bounded(2);
+        let consumer_gone = Arc::new(AtomicBool::new(false));
+        let sender = EdgeSender {
+            tx,
+            oldest: Some(rx.clone()),
+            consumer_gone: Arc::clone(&consumer_gone),
+            dropped_batches: Default::default(),
+            dropped_items: Default::default(),
+        };
+        let consumer = ConsumerAlive(consumer_gone);
+        assert!(sender.send(Batch { items: Vec::new(), frontier: 1, origin: None }));
+        drop(consumer);
+        drop(rx);
+        assert!(!sender.send(Batch { items: Vec::new(), frontier: 2, origin: None }));
     }
 }
