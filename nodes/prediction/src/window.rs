@@ -103,6 +103,19 @@ impl SlotWindows {
         }
     }
 
+    /// Forgets the frames before `time` (a live predictor keeps a bounded history). The
+    /// storage is compacted only once the forgotten part is the larger, so each frame is moved
+    /// at most once on average.
+    pub fn forget_before(&mut self, time: Micros) {
+        let old = self.times.partition_point(|&t| t < time);
+        if old == 0 || old * 2 < self.times.len() {
+            return;
+        }
+        let width = self.columns.as_ref().map_or(0, |c| c.len());
+        self.times.drain(..old);
+        self.values.drain(..old * width);
+    }
+
     /// Every frame seen so far.
     pub fn all(&self) -> Window<'_> {
         self.window(0, Micros::MAX)

@@ -375,21 +375,30 @@ impl Frame {
     }
 }
 
-/// Renders `plan` at `fps` for `frames` frames into channel values (frames × channels).
-pub fn render(rig: &Rig, clips: &[Clip], plan: &Plan, fps: f64, frames: usize) -> Vec<f64> {
-    let nc = rig.num_channels();
-    let mut out = Vec::with_capacity(frames * nc);
-    let mut previous: Vec<f64> = Vec::with_capacity(nc);
-    let mut channels = Vec::with_capacity(nc);
-    let rest = || rig.rest.clone();
-    let mut f = Frame { from: rest(), to: rest(), scratch: rest(), partial: rest(), pose: rest() };
-    let mut segment = 0usize;
-    for k in 0..frames {
-        let t = k as f64 / fps;
-        while segment + 1 < plan.segments.len() && t >= plan.segments[segment].end() {
-            segment += 1;
+/// Poses of a plan at increasing times, one frame after another.
+pub struct Sampler {
+    frame: Frame,
+    segment: usize,
+}
+
+impl Sampler {
+    pub fn new(rig: &Rig) -> Self {
+        let rest = || rig.rest.clone();
+        Sampler { frame: Frame { from: rest(), to: rest(), scratch: rest(), partial: rest(), pose: rest() }, segment: 0 }
+    }
+
+    /// Starts again from the plan's first segment (for a new plan).
+    pub fn restart(&mut self) {
+        self.segment = 0;
+    }
+
+    /// The pose of `plan` at time `t` (s); times must not decrease between restarts.
+    pub fn pose_at(&mut self, rig: &Rig, clips: &[Clip], plan: &Plan, t: f64) -> &Pose {
+        let f = &mut self.frame;
+        while self.segment + 1 < plan.segments.len() && t >= plan.segments[self.segment].end() {
+            self.segment += 1;
         }
-        match plan.segments.get(segment) {
+        match plan.segments.get(self.segment) {
             None => f.pose.clone_from(&rig.rest),
             Some(&Segment::Still { key, .. }) => Frame::key_into(rig, clips, plan, key, &mut f.scratch, &mut f.partial, &mut f.pose),
             Some(&Segment::Play { placed, .. }) => {
@@ -403,11 +412,83 @@ pub fn render(rig: &Rig, clips: &[Clip], plan: &Plan, fps: f64, frames: usize) -
                 rig.blend_into(&f.from, &f.to, s, &mut f.pose);
             }
         }
-        rig.write_channels(&f.pose, if k == 0 { None } else { Some(&previous) }, &mut channels);
+        &f.pose
+    }
+}
+
+/// Renders `plan` at `fps` for `frames` frames into channel values (frames × channels).
+pub fn render(rig: &Rig, clips: &[Clip], plan: &Plan, fps: f64, frames: usize) -> Vec<f64> {
+    let nc = rig.num_channels();
+    let mut out = Vec::with_capacity(frames * nc);
+    let mut previous: Vec<f64> = Vec::with_capacity(nc);
+    let mut channels = Vec::with_capacity(nc);
+    let mut sampler = Sampler::new(rig);
+    for k in 0..frames {
+        let t = k as f64 / fps;
+        let pose = sampler.pose_at(rig, clips, plan, t);
+        rig.write_channels(pose, if k == 0 { None } else { Some(&previous) }, &mut channels);
         out.extend_from_slice(&channels);
         previous.clone_from(&channels);
     }
     out
+}
+
+/// Places one more stroke after `previous` for live synthesis, where what has been rendered
+/// cannot change: the previous stroke may be trimmed for the next one as in [`plan`], but not to
+/// end before `earliest` (the output clock plus a preparation), and the new stroke starts no
+/// earlier than `earliest`, losing up to `1 − min_keep` of its beginning for that. Returns the
+/// previous stroke's new end and the new stroke, or `None` when the new stroke does not fit
+/// (the previous one is then left as it was).
+pub fn place_next(rig: &Rig, clips: &[Clip], previous: Option<&Placed>, request: usize, clip: usize, start: f64, earliest: f64, options: PlanOptions) -> Option<(f64, Placed)> {
+    let planner = Planner { rig, clips, options };
+    let length = clips.get(clip)?.duration();
+    let mut next = Placed { request, clip, start, end: start + length, clip_in: 0.0 };
+    if next.start < earliest {
+        next.clip_in = earliest - next.start;
+        next.start = earliest;
+    }
+    if next.end - next.start < options.min_keep * length || next.end <= next.start {
+        return None;
+    }
+    let Some(previous) = previous else { return Some((f64::NAN, next)) };
+    let mut prev = *previous;
+    let prev_length = clips.get(prev.clip)?.duration();
+    let prev_floor = earliest.max(prev.start + options.min_keep * prev_length);
+    let mut shifted = 0.0f64;
+    for _ in 0..16 {
+        let need = rig.required_time(&planner.end_pose(&prev), &planner.start_pose(&next));
+        let gap = next.start - prev.end;
+        if gap >= need {
+            return Some((prev.end, next));
+        }
+        let short = (need - gap) * 1.2 + 1e-3;
+        let prev_room = prev.end - prev_floor;
+        let next_room = (next.end - next.start) - options.min_keep * length;
+        let cut_prev = (short / 2.0).min(prev_room.max(0.0));
+        let cut_next = (short - cut_prev).min(next_room.max(0.0));
+        if cut_prev + cut_next <= 1e-6 {
+            let late = (need - gap) + 1e-3;
+            if shifted + late > options.max_delay_s {
+                return None;
+            }
+            shifted += late;
+            next.start += late;
+            next.end += late;
+            continue;
+        }
+        prev.end -= cut_prev;
+        next.start += cut_next;
+        next.clip_in += cut_next;
+    }
+    None
+}
+
+/// The timeline of strokes already placed (by [`place_next`]), open-ended: after the last
+/// stroke the body retracts and rests, as if the speech went on.
+pub fn open_timeline(rig: &Rig, clips: &[Clip], placed: Vec<Placed>, options: PlanOptions) -> Plan {
+    let planner = Planner { rig, clips, options };
+    let segments = segments(&planner, &placed, f64::INFINITY);
+    Plan { placed, dropped: Vec::new(), segments }
 }
 
 /// The fastest any joint turns between consecutive frames of `values` (degrees/s, per joint).

@@ -2,7 +2,9 @@
 //! among the strokes of similar duration, the ten best, then the best of those that the
 //! previous gesture's wrists can reach at a realistic speed in the time between them.
 
-use ggflow_core::{BuildContext, ElementType, Emitter, Item, Micros, Node, NodeError, NodeKind, Payload, PortSpec, Ports, Rate};
+use ggflow_core::{
+    BuildContext, ElementType, Emitter, GestureBudget, Item, Lookahead, Micros, Node, NodeError, NodeKind, Payload, PortSpec, Ports, Rate,
+};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
@@ -56,6 +58,13 @@ pub struct RankMatcherParams {
     /// Fraction of the stroke done at the slot's anchor.
     #[schemars(range(min = 0.0, max = 1.0))]
     pub completion: f64,
+    /// Unbounded (offline): any stroke. A number (ms): live, only strokes that fit the time
+    /// still ahead of the output clock when the slot is decided (the budget's `reach`, less a
+    /// preparation), the synthesis cutting at most `1 − min_keep` of their beginning.
+    pub lookahead_ms: Lookahead,
+    /// Live: the share of a stroke the synthesis must keep (as `transition_synth`'s `min_keep`).
+    #[schemars(range(min = 0.1, max = 1.0))]
+    pub min_keep: f64,
 }
 
 impl Default for RankMatcherParams {
@@ -72,6 +81,8 @@ impl Default for RankMatcherParams {
             speaker: String::new(),
             take: String::new(),
             completion: 0.55,
+            lookahead_ms: Lookahead::Unbounded,
+            min_keep: 0.6,
         }
     }
 }
@@ -85,6 +96,23 @@ pub struct RankMatcherNode {
     best: Vec<(f64, u32)>,
     /// The previous choice: its stroke and placed end.
     previous: Option<(usize, Micros)>,
+    /// Live: the longest stroke that fits the lookahead (s).
+    longest: f64,
+    /// Live: slots seen, and those no stroke fitted.
+    slots: usize,
+    unfitted: usize,
+}
+
+/// The longest stroke whose kept part before the anchor fits in `reach` after a preparation:
+/// `(completion − (1 − min_keep)) · d ≤ reach − preparation`.
+pub fn longest_live_stroke(budget: &GestureBudget, completion: f64, min_keep: f64) -> f64 {
+    let room = (budget.reach.saturating_sub(GestureBudget::MIN_PREPARATION)) as f64 / 1e6;
+    let before = completion - (1.0 - min_keep);
+    if before <= 1e-9 {
+        f64::INFINITY
+    } else {
+        room / before
+    }
 }
 
 impl NodeKind for RankMatcherNode {
@@ -122,6 +150,7 @@ impl NodeKind for RankMatcherNode {
             WeightSet::Speech => WEIGHTS_SPEECH_TIMING,
             WeightSet::Motion => WEIGHTS_MOTION_TIMING,
         });
+        let longest = params.lookahead_ms.budget().map_or(f64::INFINITY, |b| longest_live_stroke(&b, params.completion, params.min_keep));
         Ok(RankMatcherNode {
             weights: column_weights(&weights),
             params,
@@ -130,6 +159,9 @@ impl NodeKind for RankMatcherNode {
             scratch: Scratch::default(),
             best: Vec::new(),
             previous: None,
+            longest,
+            slots: 0,
+            unfitted: 0,
         })
     }
 }
@@ -153,7 +185,18 @@ impl Node for RankMatcherNode {
         let slot = predicted.slot.clone();
         let window_s = slot.end.saturating_sub(slot.start) as f64 / 1e6;
         let q = query(&predicted.left, &predicted.right, self.params.scale);
-        let range = candidate_range(&self.index, window_s, self.params.min_duration_ratio, self.params.min_candidates);
+        let range = if self.longest.is_finite() {
+            let range = candidate_range(&self.index, window_s.min(self.longest), self.params.min_duration_ratio, self.params.min_candidates);
+            // Strokes that cannot be placed in time are never candidates: none left, no gesture.
+            range.start..range.end.min(self.index.duration_range(0.0, self.longest).end)
+        } else {
+            candidate_range(&self.index, window_s, self.params.min_duration_ratio, self.params.min_candidates)
+        };
+        self.slots += 1;
+        if range.is_empty() {
+            self.unfitted += 1;
+            return Ok(());
+        }
         self.index.top_k(&q, &self.weights, range, self.params.top, &mut self.scratch, &mut self.best);
         let Some(&(_, first)) = self.best.first() else { return Ok(()) };
         let mut pick = first as usize;
@@ -178,6 +221,16 @@ impl Node for RankMatcherNode {
         let gesture = chosen(&self.catalog, pick, slot, Some(predicted), self.params.completion);
         self.previous = Some((pick, gesture.end));
         out.emit(0, item.time, gesture);
+        Ok(())
+    }
+
+    fn finish(&mut self, _: &mut Emitter) -> Result<(), NodeError> {
+        if self.longest.is_finite() {
+            eprintln!(
+                "rank_matcher: {} of {} slots had no stroke short enough for the lookahead (strokes up to {:.2} s fit)",
+                self.unfitted, self.slots, self.longest
+            );
+        }
         Ok(())
     }
 }

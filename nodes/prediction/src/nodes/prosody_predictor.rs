@@ -1,12 +1,17 @@
 //! `prosody_predictor`: the default gesture-parameter predictor (no training data needed):
 //! loudness, pitch range and length of each slot's speech segment mapped monotonically to the
 //! five parameters per hand (see [`crate::prosody`] for the mapping).
+//!
+//! Offline a slot waits for the speech of its whole segment. Live (`lookahead_ms` a number) a
+//! slot arrives when it is decided, already past its peak, and is answered at once from the
+//! speech heard up to then: the segment up to its end or up to the slot's arrival, whichever
+//! is earlier. The loudness percentiles are over the speech heard before, in both modes.
 
 use std::sync::Arc;
 
 use ggflow_core::{
-    BuildContext, ElementType, Emitter, GestureParams, Item, Micros, Node, NodeError, NodeKind, Payload, PortSpec,
-    Ports, Rate, END,
+    BuildContext, ElementType, Emitter, GestureParams, GestureSlot, Item, Lookahead, Micros, Node, NodeError, NodeKind, Payload,
+    PortSpec, Ports, Rate, END,
 };
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -23,13 +28,19 @@ pub struct ProsodyPredictorParams {
     /// F0 column: Hz (`F0_Hz` from `praat_pitch`) or semitones (a name containing `semitone`,
     /// e.g. eGeMAPS' `F0semitoneFrom27.5Hz_sma3nz`); 0 = unvoiced.
     pub pitch_column: String,
+    /// Unbounded (offline): each slot waits for its whole speech segment. A number (ms): live,
+    /// a slot is answered when it arrives, from the speech heard so far.
+    pub lookahead_ms: Lookahead,
 }
 
 impl Default for ProsodyPredictorParams {
     fn default() -> Self {
-        ProsodyPredictorParams { loudness_column: "Loudness_sma3".into(), pitch_column: "F0_Hz".into() }
+        ProsodyPredictorParams { loudness_column: "Loudness_sma3".into(), pitch_column: "F0_Hz".into(), lookahead_ms: Lookahead::Unbounded }
     }
 }
+
+/// How much speech a live predictor keeps: more than any slot's segment reaches back.
+const LIVE_HISTORY: Micros = 30_000_000;
 
 pub struct ProsodyPredictorNode {
     params: ProsodyPredictorParams,
@@ -61,9 +72,14 @@ impl NodeKind for ProsodyPredictorNode {
         }
     }
 
-    /// A slot's parameters are known once its segment has been heard: up to the longest slot.
-    fn latency(_: &Self::Params) -> Micros {
-        END
+    /// Offline, a slot's parameters are known once its segment has been heard: up to the
+    /// longest slot. Live, a slot is answered at once.
+    fn latency(p: &Self::Params) -> Micros {
+        if p.lookahead_ms.is_bounded() {
+            0
+        } else {
+            END
+        }
     }
 
     fn check(p: &Self::Params) -> Vec<(&'static str, String)> {
@@ -108,31 +124,37 @@ impl ProsodyPredictorNode {
 
     fn emit_ready(&mut self, frontier: Micros, out: &mut Emitter) {
         while let Some(slot) = self.windows.pop_ready(frontier) {
-            let values = match &self.columns {
-                Some(columns) => {
-                    // The loudness history up to the segment's end exactly, however late the
-                    // executor's frontier let the slot out: frames heard since are taken out.
-                    let later = self.windows.window(slot.end, END);
-                    let voiced_later = || later.column(columns.loudness).zip(later.column(columns.pitch)).filter(|&(_, p)| voiced(p));
-                    for (loud, _) in voiced_later() {
-                        self.history.remove(loud);
-                    }
-                    let segment = self.windows.window(slot.start, slot.end);
-                    let duration_s = slot.end.saturating_sub(slot.start) as f64 / 1e6;
-                    let values = parameters(cues(&segment, columns, &self.history, duration_s, &mut self.scratch));
-                    for (loud, _) in voiced_later() {
-                        self.history.push(loud);
-                    }
-                    values
-                }
-                // No speech frames at all: middling gestures.
-                None => [0.5; 12],
-            };
             let anchor = slot.anchor;
-            let params =
-                GestureParams { slot, names: self.names.clone(), left: values[..6].to_vec(), right: values[6..].to_vec() };
-            out.emit(0, anchor, params);
+            let end = slot.end;
+            self.answer(slot, end, anchor, out);
         }
+    }
+
+    /// Emits the parameters of `slot` at `time` from its speech before `heard`.
+    fn answer(&mut self, slot: GestureSlot, heard: Micros, time: Micros, out: &mut Emitter) {
+        let values = match &self.columns {
+            Some(columns) => {
+                // The loudness history up to the segment's end exactly, however late the
+                // executor's frontier let the slot out: frames heard since are taken out.
+                let end = slot.end.min(heard);
+                let later = self.windows.window(end, END);
+                let voiced_later = || later.column(columns.loudness).zip(later.column(columns.pitch)).filter(|&(_, p)| voiced(p));
+                for (loud, _) in voiced_later() {
+                    self.history.remove(loud);
+                }
+                let segment = self.windows.window(slot.start, end);
+                let duration_s = slot.end.saturating_sub(slot.start) as f64 / 1e6;
+                let values = parameters(cues(&segment, columns, &self.history, duration_s, &mut self.scratch));
+                for (loud, _) in voiced_later() {
+                    self.history.push(loud);
+                }
+                values
+            }
+            // No speech frames at all: middling gestures.
+            None => [0.5; 12],
+        };
+        let params = GestureParams { slot, names: self.names.clone(), left: values[..6].to_vec(), right: values[6..].to_vec() };
+        out.emit(0, time, params);
     }
 }
 
@@ -152,8 +174,15 @@ impl Node for ProsodyPredictorNode {
                     }
                 }
                 self.windows.push_frame(item.time, &frame)?;
-                self.emit_ready(item.time, out);
+                if self.params.lookahead_ms.is_bounded() {
+                    self.windows.forget_before(item.time.saturating_sub(LIVE_HISTORY));
+                } else {
+                    self.emit_ready(item.time, out);
+                }
             }
+            // Live: every frame before the slot's arrival has been delivered (inputs come in
+            // time order), which is all the speech there is to hear.
+            (1, Payload::GestureSlot(slot)) if self.params.lookahead_ms.is_bounded() => self.answer(slot, item.time, item.time, out),
             (1, Payload::GestureSlot(slot)) => self.windows.push_slot(slot),
             _ => {}
         }

@@ -1,12 +1,20 @@
 //! `transition_synth`: places the chosen strokes at their slots and joins them with
 //! preparation, retraction, holds and rest (see [`crate::plan`]), as BVH frames on the
 //! database's skeleton at a chosen frame rate, as long as the audio.
+//!
+//! Offline (`lookahead_ms: "unbounded"`) the whole timeline is planned at the end, as the
+//! thesis does. Live, each frame goes out as soon as the input is the lookahead past it: a
+//! gesture is taken into the plan (revealed) `reach` before its peak (the budget's share, see
+//! `ggflow_core::GestureBudget`), placed for good — losing up to `1 − min_keep` of its beginning
+//! if its preparation would otherwise start in the past — and the motion crossfades from the
+//! plan it had to the plan with the new stroke.
 
+use std::collections::VecDeque;
 use std::sync::Arc;
 
 use ggflow_core::{
-    BuildContext, ChosenGesture, ElementType, Emitter, Item, Micros, MotionFrame, Node, NodeError, NodeKind, Payload, PortSpec,
-    Ports, Rate, END,
+    BuildContext, ChosenGesture, ElementType, Emitter, GestureBudget, Item, Lookahead, Micros, MotionFrame, Node, NodeError,
+    NodeKind, Payload, PortSpec, Ports, Rate, END,
 };
 use ggflow_matching::catalog::stroke_endpoints;
 use ggflow_matching::database;
@@ -14,8 +22,8 @@ use ggflow_motion::db::Database;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
-use crate::plan::{plan, render, Clip, PlanOptions};
-use crate::rig::Rig;
+use crate::plan::{open_timeline, place_next, plan, render, Clip, Placed, Plan, PlanOptions, Sampler};
+use crate::rig::{ease, Pose, Rig};
 
 #[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
 #[serde(default, deny_unknown_fields)]
@@ -41,6 +49,9 @@ pub struct TransitionSynthParams {
     /// How late (s) a crowded stroke may start before it is dropped.
     #[schemars(range(min = 0.0, max = 5.0))]
     pub max_delay_s: f64,
+    /// Unbounded (offline): the whole timeline planned at the end. A number (ms): live, each
+    /// frame emitted once the input is this far past it.
+    pub lookahead_ms: Lookahead,
 }
 
 impl Default for TransitionSynthParams {
@@ -54,6 +65,7 @@ impl Default for TransitionSynthParams {
             max_hold_s: p.max_hold_s,
             min_keep: p.min_keep,
             max_delay_s: p.max_delay_s,
+            lookahead_ms: Lookahead::Unbounded,
         }
     }
 }
@@ -64,6 +76,16 @@ pub struct TransitionSynthNode {
     gestures: Vec<ChosenGesture>,
     /// Audio length so far (s).
     duration: f64,
+    live: Option<Live>,
+}
+
+/// How long the motion takes to crossfade to a plan with a newly revealed stroke (s).
+const CROSSFADE_S: f64 = 0.25;
+
+/// The latency of a live synthesiser: gestures come stamped when their slot was decided (the
+/// slots' share after the peak), and are revealed `reach` before their peak.
+fn live_latency(budget: &GestureBudget) -> Micros {
+    budget.reach + budget.slots
 }
 
 impl NodeKind for TransitionSynthNode {
@@ -85,13 +107,17 @@ impl NodeKind for TransitionSynthNode {
         }
     }
 
-    fn latency(_: &Self::Params) -> Micros {
-        END
+    fn latency(p: &Self::Params) -> Micros {
+        p.lookahead_ms.budget().map_or(END, |b| live_latency(&b))
     }
 
     fn build(params: Self::Params, _: &BuildContext) -> Result<Self, NodeError> {
         let db = database::open(&params.db)?;
-        Ok(TransitionSynthNode { params, db, gestures: Vec::new(), duration: 0.0 })
+        let live = match params.lookahead_ms.budget() {
+            Some(budget) => Some(Live::new(&db, &params, &budget)?),
+            None => None,
+        };
+        Ok(TransitionSynthNode { params, db, gestures: Vec::new(), duration: 0.0, live })
     }
 }
 
@@ -110,6 +136,237 @@ fn mean_wrist_speed(wrists: &[[f32; 6]], fps: f64) -> f64 {
         }
     }
     best
+}
+
+fn plan_options(p: &TransitionSynthParams) -> PlanOptions {
+    PlanOptions { speed_ratio: p.speed_ratio, min_rest_s: p.min_rest_s, max_hold_s: p.max_hold_s, min_keep: p.min_keep, max_delay_s: p.max_delay_s }
+}
+
+/// A stroke placed by the live synthesiser.
+struct LiveStroke {
+    gesture: ChosenGesture,
+    stroke: usize,
+    take: usize,
+    mean_speed: f64,
+    start_wrists: [f64; 6],
+    end_wrists: [f64; 6],
+}
+
+impl LiveStroke {
+    fn clip<'a>(&self, db: &'a Database) -> Clip<'a> {
+        let stroke = &db.strokes()[self.stroke];
+        let take = &db.takes()[self.take];
+        Clip {
+            channels: &stroke.channels,
+            fps: take.fps,
+            frames: stroke.frames(),
+            mean_speed: self.mean_speed,
+            start_wrists: self.start_wrists,
+            end_wrists: self.end_wrists,
+        }
+    }
+}
+
+/// A plan over the placed strokes from `base` on (its clip indices count from `base`).
+struct WindowPlan {
+    base: usize,
+    plan: Plan,
+}
+
+/// The live synthesiser's state: strokes placed for good, the plan they make, and the plan
+/// being faded out.
+struct Live {
+    rig: Rig,
+    skeleton: Arc<str>,
+    options: PlanOptions,
+    fps: f64,
+    /// How long before its peak a gesture is revealed (s).
+    reach: f64,
+    latency: Micros,
+    pending: VecDeque<(f64, ChosenGesture)>,
+    strokes: Vec<LiveStroke>,
+    placed: Vec<Placed>,
+    current: WindowPlan,
+    fading: Option<(WindowPlan, f64, f64)>,
+    sampler: Sampler,
+    fading_sampler: Sampler,
+    blended: Pose,
+    channels: Vec<f64>,
+    previous: Vec<f64>,
+    next_frame: u64,
+    dropped: usize,
+    /// Placed strokes emitted on `placed` so far (a stroke is final when the next is placed or
+    /// once it has ended).
+    announced: usize,
+}
+
+impl Live {
+    fn new(db: &Database, params: &TransitionSynthParams, budget: &GestureBudget) -> Result<Live, NodeError> {
+        // Frames go out before any gesture is known, so the skeleton is the database's first.
+        let hierarchy = db.takes().first().map(|t| t.hierarchy.clone()).ok_or_else(|| NodeError::input("the gesture database is empty"))?;
+        let rig = Rig::new(db, &hierarchy)?;
+        let options = plan_options(params);
+        let current = WindowPlan { base: 0, plan: open_timeline(&rig, &[], Vec::new(), options) };
+        Ok(Live {
+            skeleton: Arc::from(hierarchy.as_str()),
+            sampler: Sampler::new(&rig),
+            fading_sampler: Sampler::new(&rig),
+            blended: rig.rest.clone(),
+            channels: Vec::with_capacity(rig.num_channels()),
+            previous: Vec::with_capacity(rig.num_channels()),
+            rig,
+            options,
+            fps: params.fps,
+            reach: budget.reach as f64 / 1e6,
+            latency: live_latency(budget),
+            pending: VecDeque::new(),
+            strokes: Vec::new(),
+            placed: Vec::new(),
+            current,
+            fading: None,
+            next_frame: 0,
+            dropped: 0,
+            announced: 0,
+        })
+    }
+
+    /// Queues a gesture: it is revealed at the first frame at or after `anchor − reach`, or,
+    /// for one stamped later than that allows, the first frame its stamp lets out.
+    fn push(&mut self, time: Micros, g: ChosenGesture) {
+        let by_anchor = g.slot.anchor as f64 / 1e6 - self.reach;
+        let by_stamp = time.saturating_sub(self.latency) as f64 / 1e6;
+        self.pending.push_back((by_anchor.max(by_stamp), g));
+    }
+
+    fn frame_time(&self, k: u64) -> Micros {
+        (k as f64 / self.fps * 1e6).round() as Micros
+    }
+
+    /// Emits every frame before `until` (µs) and before frame `max_frames`.
+    fn advance(&mut self, db: &Database, until: Micros, max_frames: u64, out: &mut Emitter) -> Result<(), NodeError> {
+        let mut clips = self.clips(db);
+        while self.next_frame < max_frames {
+            let k = self.next_frame;
+            let time = self.frame_time(k);
+            if time >= until {
+                break;
+            }
+            let t = k as f64 / self.fps;
+            while self.pending.front().is_some_and(|(at, _)| *at <= t) {
+                if let Some((_, g)) = self.pending.pop_front() {
+                    drop(clips);
+                    self.reveal(db, g, t, time, out)?;
+                    clips = self.clips(db);
+                }
+            }
+            if self.placed.last().is_some_and(|p| p.end <= t) {
+                self.announce(time, out);
+            }
+            let low = self.fading.as_ref().map_or(self.current.base, |(f, _, _)| f.base.min(self.current.base));
+            let window = |base: usize| &clips[base - low..];
+            let new_pose = self.sampler.pose_at(&self.rig, window(self.current.base), &self.current.plan, t);
+            let pose = match &self.fading {
+                Some((old, t0, t1)) if t < *t1 => {
+                    let old_pose = self.fading_sampler.pose_at(&self.rig, window(old.base), &old.plan, t);
+                    self.rig.blend_into(old_pose, new_pose, ease((t - t0) / (t1 - t0)), &mut self.blended);
+                    &self.blended
+                }
+                _ => new_pose,
+            };
+            self.rig.write_channels(pose, if k == 0 { None } else { Some(&self.previous) }, &mut self.channels);
+            std::mem::swap(&mut self.previous, &mut self.channels);
+            if self.fading.as_ref().is_some_and(|(_, _, t1)| t >= *t1) {
+                self.fading = None;
+                clips = self.clips(db);
+            }
+            out.emit(0, time, MotionFrame { skeleton: self.skeleton.clone(), fps: self.fps, index: k, channels: self.previous.clone() });
+            self.next_frame += 1;
+        }
+        Ok(())
+    }
+
+    /// The clips of every stroke a plan in use refers to, from the lowest window base on.
+    fn clips<'a>(&self, db: &'a Database) -> Vec<Clip<'a>> {
+        let low = self.fading.as_ref().map_or(self.current.base, |(f, _, _)| f.base.min(self.current.base));
+        self.strokes[low..].iter().map(|s| s.clip(db)).collect()
+    }
+
+    /// Places gesture `g` at frame time `t` (or counts it as dropped).
+    fn reveal(&mut self, db: &Database, g: ChosenGesture, t: f64, time: Micros, out: &mut Emitter) -> Result<(), NodeError> {
+        let stroke = db.strokes().get(g.stroke_id as usize).ok_or_else(|| mismatch(&g))?;
+        let take = &db.takes()[stroke.take];
+        if take.name != g.take {
+            return Err(mismatch(&g));
+        }
+        if take.hierarchy.as_str() != &*self.skeleton {
+            return Err(NodeError::input(format!(
+                "stroke {} (take `{}`) is not on the database's first skeleton, which a live run animates; restrict the matcher to one skeleton",
+                g.stroke_id, take.name
+            )));
+        }
+        if stroke.channels.len() != stroke.frames() * take.num_channels || stroke.frames() == 0 {
+            return Err(NodeError::input(format!("take `{}`: the database kept no motion for its strokes", take.name)));
+        }
+        let (start_wrists, end_wrists) = stroke_endpoints(&self.rig.skeleton, take, stroke).unwrap_or(([f64::NAN; 6], [f64::NAN; 6]));
+        let candidate = LiveStroke {
+            stroke: g.stroke_id as usize,
+            take: stroke.take,
+            mean_speed: mean_wrist_speed(&stroke.wrists, take.fps),
+            start_wrists,
+            end_wrists,
+            gesture: g,
+        };
+        let index = self.strokes.len();
+        let previous = self.placed.last().copied();
+        let mut pair: Vec<Clip> = Vec::with_capacity(2);
+        let previous_rel = previous.map(|p| {
+            pair.push(self.strokes[p.clip].clip(db));
+            Placed { clip: 0, ..p }
+        });
+        pair.push(candidate.clip(db));
+        let start = candidate.gesture.start as f64 / 1e6;
+        // Before the first frame nothing has been shown: the motion may begin in the stroke.
+        let earliest = if self.next_frame == 0 { t } else { t + GestureBudget::MIN_PREPARATION as f64 / 1e6 };
+        let Some((previous_end, placed)) = place_next(&self.rig, &pair, previous_rel.as_ref(), index, pair.len() - 1, start, earliest, self.options)
+        else {
+            self.dropped += 1;
+            return Ok(());
+        };
+        if let Some(last) = self.placed.last_mut() {
+            last.end = previous_end;
+        }
+        // The previous stroke is final now: no later stroke trims it.
+        self.announce(time, out);
+        let placed = Placed { clip: index, ..placed };
+        self.strokes.push(candidate);
+        self.placed.push(placed);
+        // Strokes that ended before the one before the clock no longer shape what is ahead.
+        let first_ahead = self.placed.iter().position(|p| p.end > t).unwrap_or(self.placed.len() - 1);
+        let base = first_ahead.saturating_sub(1);
+        let clips: Vec<Clip> = self.strokes[base..].iter().map(|s| s.clip(db)).collect();
+        let window: Vec<Placed> = self.placed[base..].iter().map(|p| Placed { clip: p.clip - base, ..*p }).collect();
+        let plan = WindowPlan { base, plan: open_timeline(&self.rig, &clips, window, self.options) };
+        let old = std::mem::replace(&mut self.current, plan);
+        std::mem::swap(&mut self.sampler, &mut self.fading_sampler);
+        self.sampler.restart();
+        let t1 = t + CROSSFADE_S.min((placed.start - t).max(0.0));
+        self.fading = (t1 > t).then_some((old, t, t1));
+        Ok(())
+    }
+
+    /// Emits the last placed stroke on `placed` (once): its placement is final.
+    fn announce(&mut self, time: Micros, out: &mut Emitter) {
+        let index = self.placed.len();
+        if self.announced >= index {
+            return;
+        }
+        let (p, s) = (&self.placed[index - 1], &self.strokes[index - 1]);
+        let mut event = s.gesture.clone();
+        event.start = (p.start * 1e6).round() as Micros;
+        event.end = (p.end * 1e6).round() as Micros;
+        out.emit(1, time, event);
+        self.announced = index;
+    }
 }
 
 impl TransitionSynthNode {
@@ -152,13 +409,7 @@ impl TransitionSynthNode {
                 end_wrists,
             });
         }
-        let options = PlanOptions {
-            speed_ratio: self.params.speed_ratio,
-            min_rest_s: self.params.min_rest_s,
-            max_hold_s: self.params.max_hold_s,
-            min_keep: self.params.min_keep,
-            max_delay_s: self.params.max_delay_s,
-        };
+        let options = plan_options(&self.params);
         let fps = self.params.fps;
         let frames = (self.duration * fps).ceil() as usize;
         let timeline = plan(&rig, &clips, &requests, frames as f64 / fps, options);
@@ -192,7 +443,10 @@ fn mismatch(g: &ChosenGesture) -> NodeError {
 impl Node for TransitionSynthNode {
     fn on_item(&mut self, port: usize, item: Item, _: &mut Emitter) -> Result<(), NodeError> {
         match (port, item.payload) {
-            (0, Payload::ChosenGesture(g)) => self.gestures.push(g),
+            (0, Payload::ChosenGesture(g)) => match &mut self.live {
+                Some(live) => live.push(item.time, g),
+                None => self.gestures.push(g),
+            },
             (1, Payload::Audio(block)) if block.sample_rate > 0 => {
                 let end = (block.first_sample + block.frames() as u64) as f64 / block.sample_rate as f64;
                 self.duration = self.duration.max(end);
@@ -202,11 +456,40 @@ impl Node for TransitionSynthNode {
         Ok(())
     }
 
+    fn on_frontier(&mut self, frontier: Micros, out: &mut Emitter) -> Result<(), NodeError> {
+        let db = Arc::clone(&self.db);
+        if let Some(live) = &mut self.live {
+            // The audio heard so far reaches the frontier, so every frame before it is in the
+            // motion whatever the final length.
+            live.advance(&db, frontier.saturating_sub(live.latency), u64::MAX, out)?;
+        }
+        Ok(())
+    }
+
     fn finish(&mut self, out: &mut Emitter) -> Result<(), NodeError> {
-        self.synthesize(out)
+        let db = Arc::clone(&self.db);
+        match &mut self.live {
+            Some(live) => {
+                let frames = (self.duration * self.params.fps).ceil() as u64;
+                live.advance(&db, END, frames, out)?;
+                // The motion ends with the speech, and so does the last stroke's event.
+                let end = frames as f64 / self.params.fps;
+                if let Some(last) = live.placed.last_mut() {
+                    last.end = last.end.min(end);
+                }
+                let last = live.frame_time(live.next_frame);
+                live.announce(last, out);
+                if live.dropped > 0 {
+                    eprintln!("transition_synth: {} gestures did not fit the lookahead and were left out", live.dropped);
+                }
+                Ok(())
+            }
+            None => self.synthesize(out),
+        }
     }
 
     fn output_frontier(&self, _: Micros) -> Option<Micros> {
-        Some(0)
+        // Live: the declared latency is the promise (the engine holds the node to it).
+        self.live.is_none().then_some(0)
     }
 }
