@@ -10,7 +10,10 @@
 //!
 //! Frame `i` is centred at `t1 + i * time_step` seconds (Praat's `Sampled_shortTermAnalysis`:
 //! the frames are centred in the signal). [`PraatPitch::compute`] analyses a whole signal;
-//! [`PraatPitch::analyze_frame`] + [`PathFinder`] allow frame-at-a-time use.
+//! [`PraatPitch::analyze_frame`] + [`PathFinder`] allow frame-at-a-time use, and
+//! [`PraatPitch::analyze_frame_in`] (a sliding buffer), [`RunningPeak`] (the peak of what has
+//! been heard) and [`PathFinder::with_lag`] (a fixed-lag Viterbi) streaming use with bounded
+//! memory and delay (the `praat_pitch` node's live mode).
 
 // Tests such as `!(x > 0.0)` are meant to be true for NaN as well: they reject bad
 // parameters and values in one comparison.
@@ -265,11 +268,35 @@ impl PraatPitch {
         }
     }
 
+    /// The 0-based index of the sample left of (or at) time `t`, the frame centre (Praat:
+    /// `leftSample = floor((t - x1) / dx) + 1`, 1-based).
+    fn left_sample(&self, t: f64) -> i64 {
+        ((t - 0.5 * self.dx) / self.dx).floor() as i64
+    }
+
+    /// The samples `[start, end)` that [`analyze_frame`](Self::analyze_frame) reads for the
+    /// frame centred at `t` (the window and the local-mean span; the window is the longer).
+    /// A streaming caller analyses a frame once it has all of them.
+    pub fn frame_span(&self, t: f64) -> (i64, i64) {
+        let right = self.left_sample(t) + 1;
+        let half = self.half_window.max(self.nsamp_period) as i64;
+        // Window: right - half_window .. right + half_window; mean: right - np ..= left + np.
+        (right - half, right + half)
+    }
+
     /// Analyses the frame centred at time `t` (seconds, time 0 = start of `samples`, sample `i`
     /// at `(i + 0.5) / sample_rate` as in Praat) and writes its candidates into `out`
     /// (capacity reused). `global_peak` is [`global_peak`](Self::global_peak) of the whole signal
     /// (or a running estimate when streaming). Samples outside `samples` count as zero.
     pub fn analyze_frame(&mut self, samples: &[f32], t: f64, global_peak: f64, out: &mut PitchFrame) {
+        self.analyze_frame_in(samples, 0, t, global_peak, out);
+    }
+
+    /// [`analyze_frame`](Self::analyze_frame) on a piece of a longer signal: `samples[0]` is
+    /// sample `first` of the signal and `t` is the time in the whole signal. The frame's
+    /// position is computed from `t` alone, never from where the piece starts, so a streaming
+    /// caller that keeps a sliding buffer gets the same result as one holding the whole signal.
+    pub fn analyze_frame_in(&mut self, samples: &[f32], first: u64, t: f64, global_peak: f64, out: &mut PitchFrame) {
         let len = samples.len() as isize;
         let get = |i: isize| -> f64 {
             if i >= 0 && i < len {
@@ -278,8 +305,7 @@ impl PraatPitch {
                 0.0
             }
         };
-        // Praat: leftSample = floor((t - x1) / dx) + 1 (1-based); 0-based here.
-        let left = ((t - 0.5 * self.dx) / self.dx).floor() as isize;
+        let left = (self.left_sample(t) - first as i64) as isize;
         let right = left + 1;
         let np = self.nsamp_period as isize;
         // Samples outside the signal are zeros: sum only the part inside, without a bounds
@@ -857,9 +883,61 @@ fn minimize_brent<F: Fn(f64) -> f64>(f: F, mut a: f64, mut b: f64, tol: f64) -> 
     (x, fx)
 }
 
+/// Praat's global peak ([`PraatPitch::global_peak`]: the largest absolute deviation from the
+/// mean) of a growing prefix of a signal, for streaming. Fed sample by sample in order, so the
+/// value for a prefix does not depend on how the signal was cut into blocks.
+#[derive(Debug, Clone, Default)]
+pub struct RunningPeak {
+    count: u64,
+    sum: f64,
+    max: f64,
+    min: f64,
+}
+
+impl RunningPeak {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Samples of the prefix so far.
+    pub fn count(&self) -> u64 {
+        self.count
+    }
+
+    /// Extends the prefix by `samples`.
+    pub fn extend(&mut self, samples: &[f32]) {
+        for &v in samples {
+            let v = v as f64;
+            if self.count == 0 {
+                self.max = v;
+                self.min = v;
+            } else {
+                self.max = self.max.max(v);
+                self.min = self.min.min(v);
+            }
+            self.sum += v;
+            self.count += 1;
+        }
+    }
+
+    /// The peak of the prefix: max |x − mean| is reached at the largest or the smallest sample.
+    pub fn peak(&self) -> f64 {
+        if self.count == 0 {
+            return 0.0;
+        }
+        let mean = self.sum / self.count as f64;
+        (self.max - mean).max(mean - self.min)
+    }
+}
+
 /// Praat's `Pitch_pathFinder` (Viterbi through the candidates), fed one frame at a time.
-/// Memory grows with the number of frames (candidate frequencies and back-pointers, stored
-/// flat); the path is decided at [`finish`](Self::finish) as in Praat.
+///
+/// Two ways to keep the frames: [`new`](Self::new) keeps all of them and decides the whole
+/// path at [`finish`](Self::finish), as Praat does; [`with_lag`](Self::with_lag) keeps a ring
+/// of the last `lag + 1` frames (memory bounded whatever the input's length) and decides each
+/// frame, once `lag` more have followed it, by backtracking from the best state of the newest
+/// frame ([`decide_lagged`](Self::decide_lagged)): a fixed-lag Viterbi. Both run the same
+/// forward pass.
 #[derive(Debug, Clone)]
 pub struct PathFinder {
     silence_threshold: f64,
@@ -869,6 +947,10 @@ pub struct PathFinder {
     vu_cost: f64,
     ceiling: f64,
     stride: usize,
+    /// `Some(n)`: the frames are kept in a ring of `n` slots.
+    ring: Option<usize>,
+    pushed: usize,
+    /// Per slot: the number of candidates, then `stride` frequencies and back-pointers.
     counts: Vec<usize>,
     freqs: Vec<f64>,
     psi: Vec<u32>,
@@ -879,6 +961,26 @@ pub struct PathFinder {
 impl PathFinder {
     /// A path finder for pitch `cfg` with effective `ceiling` (Hz); `capacity` frames expected.
     pub fn new(cfg: &PraatPitchConfig, ceiling: f64, capacity: usize) -> Self {
+        let stride = cfg.max_candidates.max(1);
+        let mut me = Self::empty(cfg, ceiling, None);
+        me.counts.reserve(capacity);
+        me.freqs.reserve(capacity * stride);
+        me.psi.reserve(capacity * stride);
+        me
+    }
+
+    /// A fixed-lag path finder: frame `i` is decided once frame `i + lag` has been pushed.
+    /// Holds `lag + 1` frames, allocated here once.
+    pub fn with_lag(cfg: &PraatPitchConfig, ceiling: f64, lag: usize) -> Self {
+        let slots = lag + 1;
+        let mut me = Self::empty(cfg, ceiling, Some(slots));
+        me.counts = vec![0; slots];
+        me.freqs = vec![0.0; slots * me.stride];
+        me.psi = vec![0; slots * me.stride];
+        me
+    }
+
+    fn empty(cfg: &PraatPitchConfig, ceiling: f64, ring: Option<usize>) -> Self {
         let tsc = 0.01 / cfg.time_step;
         let stride = cfg.max_candidates.max(1);
         Self {
@@ -889,9 +991,11 @@ impl PathFinder {
             vu_cost: cfg.voiced_unvoiced_cost * tsc,
             ceiling,
             stride,
-            counts: Vec::with_capacity(capacity),
-            freqs: Vec::with_capacity(capacity * stride),
-            psi: Vec::with_capacity(capacity * stride),
+            ring,
+            pushed: 0,
+            counts: Vec::new(),
+            freqs: Vec::new(),
+            psi: Vec::new(),
             prev_delta: vec![0.0; stride],
             cur_delta: vec![0.0; stride],
         }
@@ -902,14 +1006,28 @@ impl PathFinder {
         f > 0.0 && f < ceiling
     }
 
+    /// Where frame `i` is stored.
+    #[inline]
+    fn slot(&self, i: usize) -> usize {
+        match self.ring {
+            Some(n) => i % n,
+            None => i,
+        }
+    }
+
+    /// The decision lag of a fixed-lag path finder (`None` when it keeps every frame).
+    pub fn lag(&self) -> Option<usize> {
+        self.ring.map(|n| n - 1)
+    }
+
     /// Number of frames pushed so far.
     pub fn len(&self) -> usize {
-        self.counts.len()
+        self.pushed
     }
 
     /// Whether no frame was pushed.
     pub fn is_empty(&self) -> bool {
-        self.counts.is_empty()
+        self.pushed == 0
     }
 
     /// Adds the next frame (candidates beyond `max_candidates` are ignored).
@@ -922,9 +1040,14 @@ impl PathFinder {
         };
         let unvoiced = self.voicing_threshold + unvoiced.max(0.0);
         let nc = frame.candidates.len().min(self.stride);
-        let base = self.freqs.len();
-        self.freqs.resize(base + self.stride, 0.0);
-        self.psi.resize(base + self.stride, 0);
+        let i = self.pushed;
+        let s = self.slot(i);
+        if self.ring.is_none() {
+            self.counts.push(0);
+            self.freqs.resize((s + 1) * self.stride, 0.0);
+            self.psi.resize((s + 1) * self.stride, 0);
+        }
+        let base = s * self.stride;
         for (ic, c) in frame.candidates[..nc].iter().enumerate() {
             self.freqs[base + ic] = c.frequency;
             self.cur_delta[ic] = if Self::voiced(ceiling, c.frequency) {
@@ -933,8 +1056,10 @@ impl PathFinder {
                 unvoiced
             };
         }
-        if let Some(&np) = self.counts.last() {
-            let pbase = base - self.stride;
+        if i > 0 {
+            let ps = self.slot(i - 1);
+            let np = self.counts[ps];
+            let pbase = ps * self.stride;
             for ic in 0..nc {
                 let f2 = self.freqs[base + ic];
                 let cur_v = Self::voiced(ceiling, f2);
@@ -959,31 +1084,72 @@ impl PathFinder {
             }
         }
         std::mem::swap(&mut self.prev_delta, &mut self.cur_delta);
-        self.counts.push(nc);
+        self.counts[s] = nc;
+        self.pushed += 1;
     }
 
-    /// Backtracks the best path; returns F0 per frame (0 = unvoiced or above the ceiling).
-    pub fn finish(&self) -> Vec<f64> {
-        let n = self.counts.len();
-        let mut out = vec![0.0; n];
-        if n == 0 {
-            return out;
-        }
+    /// The best state of the newest frame (Praat: the first of equal maxima).
+    fn best_last(&self) -> usize {
+        let Some(last) = self.pushed.checked_sub(1) else { return 0 };
         let mut place = 0usize;
         let mut maximum = f64::NEG_INFINITY;
-        for (i, &d) in self.prev_delta[..self.counts[n - 1]].iter().enumerate() {
+        for (i, &d) in self.prev_delta[..self.counts[self.slot(last)]].iter().enumerate() {
             if d > maximum {
                 maximum = d;
                 place = i;
             }
         }
-        for i in (0..n).rev() {
-            let base = i * self.stride;
+        place
+    }
+
+    /// Backtracks from the best state of the newest frame down to frame `from`, calling
+    /// `visit(frame, f0)` newest first (f0 = 0 when unvoiced or above the ceiling). A ring
+    /// holds only its last frames: `from` is raised to the oldest one still held.
+    fn backtrack(&self, from: usize, mut visit: impl FnMut(usize, f64)) {
+        if self.pushed == 0 {
+            return;
+        }
+        let oldest = self.ring.map_or(0, |n| self.pushed.saturating_sub(n));
+        let mut place = self.best_last();
+        for i in (from.max(oldest)..self.pushed).rev() {
+            let base = self.slot(i) * self.stride;
             let p = place.min(self.stride - 1);
             let f = self.freqs[base + p];
-            out[i] = if Self::voiced(self.ceiling, f) { f } else { 0.0 };
+            visit(i, if Self::voiced(self.ceiling, f) { f } else { 0.0 });
             place = self.psi[base + p] as usize;
         }
+    }
+
+    /// Fixed-lag decision: once frame `i + lag` is the newest, frame `i`'s F0 on the best path
+    /// ending there, as `(i, f0)`. `None` before `lag + 1` frames, or without a lag.
+    pub fn decide_lagged(&self) -> Option<(usize, f64)> {
+        let lag = self.lag()?;
+        let i = self.pushed.checked_sub(lag + 1)?;
+        let mut decided = 0.0;
+        self.backtrack(i, |frame, f0| {
+            if frame == i {
+                decided = f0;
+            }
+        });
+        Some((i, decided))
+    }
+
+    /// The end of the input for a fixed-lag path finder: F0 of the frames from `from` on (at
+    /// most the `lag + 1` still held), by backtracking from the newest frame, written into `out`
+    /// (`out[k]` is frame `from + k`; `out` is cleared first).
+    pub fn decide_rest(&self, from: usize, out: &mut Vec<f64>) {
+        out.clear();
+        let oldest = self.ring.map_or(0, |n| self.pushed.saturating_sub(n));
+        let from = from.max(oldest);
+        out.resize(self.pushed.saturating_sub(from), 0.0);
+        self.backtrack(from, |i, f0| out[i - from] = f0);
+    }
+
+    /// Backtracks the best path; returns F0 per frame (0 = unvoiced or above the ceiling).
+    /// With a lag, only the frames still held are returned (see [`decide_rest`](Self::decide_rest)).
+    pub fn finish(&self) -> Vec<f64> {
+        let mut out = Vec::new();
+        self.decide_rest(0, &mut out);
         out
     }
 }
@@ -1023,6 +1189,80 @@ mod tests {
                 assert!((f - f0).abs() < 0.01 * f0, "f0 {f0}: got {f}");
             }
         }
+    }
+
+    #[test]
+    fn running_peak_is_the_global_peak_of_the_prefix() {
+        let x: Vec<f32> = (0..5000).map(|i| ((i as f32) * 0.013).sin() * (1.0 + i as f32 / 1000.0) + 0.1).collect();
+        let mut run = RunningPeak::new();
+        assert_eq!(run.peak(), 0.0);
+        let mut at = 0;
+        for n in [1, 7, 100, 1999, 5000] {
+            run.extend(&x[at..n]);
+            at = n;
+            let exact = PraatPitch::global_peak(&x[..n]);
+            assert!((run.peak() - exact).abs() <= 1e-12 * exact.max(1.0), "{n}: {} vs {exact}", run.peak());
+        }
+    }
+
+    /// Frames of a signal with voiced and unvoiced parts and a pitch jump, for the path finder.
+    fn frames_of_test_signal(p: &mut PraatPitch) -> Vec<PitchFrame> {
+        let mut x = pulse_train(110.0, 16000.0, 0.5);
+        x.extend(std::iter::repeat_n(0.0, 3000));
+        x.extend(pulse_train(230.0, 16000.0, 0.4));
+        x.extend(pulse_train(115.0, 16000.0, 0.3));
+        let gp = PraatPitch::global_peak(&x);
+        let (n, t1) = p.frame_layout(x.len());
+        (0..n)
+            .map(|i| {
+                let mut f = PitchFrame::default();
+                p.analyze_frame(&x, t1 + i as f64 * 0.01, gp, &mut f);
+                f
+            })
+            .collect()
+    }
+
+    #[test]
+    fn fixed_lag_decisions_are_the_best_path_to_the_newest_frame() {
+        let mut p = PraatPitch::new(16000.0, PraatPitchConfig::default()).unwrap();
+        let frames = frames_of_test_signal(&mut p);
+        let cfg = *p.config();
+        for lag in [0usize, 1, 4, 10] {
+            let mut ring = PathFinder::with_lag(&cfg, 600.0, lag);
+            let mut full = PathFinder::new(&cfg, 600.0, frames.len());
+            let mut decided = Vec::new();
+            for (m, f) in frames.iter().enumerate() {
+                ring.push(f);
+                full.push(f);
+                match ring.decide_lagged() {
+                    Some((i, f0)) => {
+                        assert_eq!(i + lag, m);
+                        // The whole path's backtrack from frame m, at frame m − lag.
+                        assert_eq!(f0.to_bits(), full.finish()[i].to_bits(), "lag {lag}, frame {i}");
+                        decided.push(f0);
+                    }
+                    None => assert!(m < lag),
+                }
+            }
+            let mut rest = Vec::new();
+            ring.decide_rest(decided.len(), &mut rest);
+            assert_eq!(rest.len(), lag.min(frames.len()));
+            decided.extend(rest);
+            // The last lag + 1 frames are decided as the whole path is.
+            let whole = full.finish();
+            let tail = frames.len() - lag - 1;
+            assert_eq!(&decided[tail..], &whole[tail..], "lag {lag}");
+            assert_eq!(decided.len(), whole.len());
+        }
+        // A lag longer than the input: the ring decides at the end exactly as Praat.
+        let mut ring = PathFinder::with_lag(&cfg, 600.0, frames.len() + 3);
+        let mut full = PathFinder::new(&cfg, 600.0, frames.len());
+        for f in &frames {
+            ring.push(f);
+            full.push(f);
+            assert!(ring.decide_lagged().is_none());
+        }
+        assert_eq!(ring.finish(), full.finish());
     }
 
     #[test]
