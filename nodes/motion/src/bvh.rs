@@ -467,6 +467,51 @@ impl Bvh {
     }
 }
 
+/// A BVH file built frame by frame, for sinks that receive motion as a stream: each row is
+/// formatted as it comes (6 decimals, trailing zeros trimmed, as [`Bvh::to_bvh_string`]) and
+/// the file is written at the end, because the MOTION header needs the frame count first.
+/// `bvh_sink` and `live_sink` both write through it, so their files are byte-identical.
+#[derive(Debug, Clone, Default)]
+pub struct BvhWriter {
+    /// The MOTION rows so far, one line each.
+    rows: String,
+    frames: u64,
+}
+
+impl BvhWriter {
+    pub fn new() -> BvhWriter {
+        BvhWriter::default()
+    }
+
+    /// Appends one frame's channel values. BVH has no spelling for NaN or infinity: callers
+    /// reject non-finite values before.
+    pub fn push_row(&mut self, channels: &[f64]) {
+        for (k, &v) in channels.iter().enumerate() {
+            if k > 0 {
+                self.rows.push(' ');
+            }
+            push_num(&mut self.rows, v);
+        }
+        self.rows.push('\n');
+        self.frames += 1;
+    }
+
+    /// Frames pushed so far.
+    pub fn frames(&self) -> u64 {
+        self.frames
+    }
+
+    /// Writes the whole file: `hierarchy` (the HIERARCHY text, ending in a newline), the MOTION
+    /// header, then the rows.
+    pub fn write_to(&self, hierarchy: &str, fps: f64, w: &mut impl std::io::Write) -> std::io::Result<()> {
+        // Nine decimals: tools derive the frame rate from this (Blender reads 30.000300 fps
+        // from six).
+        let header = format!("{hierarchy}MOTION\nFrames: {}\nFrame Time: {:.9}\n", self.frames, 1.0 / fps);
+        w.write_all(header.as_bytes())?;
+        w.write_all(self.rows.as_bytes())
+    }
+}
+
 fn strip_prefix_ci<'a>(s: &'a str, p: &str) -> Option<&'a str> {
     if s.len() >= p.len() && s.is_char_boundary(p.len()) && s[..p.len()].eq_ignore_ascii_case(p) {
         Some(&s[p.len()..])

@@ -34,9 +34,51 @@ pub fn timeline_path(params: &TimelineSinkParams) -> Option<PathBuf> {
 }
 
 pub struct TimelineSink {
-    file: Option<AtomicFile>,
-    events: Vec<Value>,
+    recording: Option<TimelineRecording>,
     last_time: Micros,
+}
+
+/// A timeline file being recorded: the events in arrival order, written atomically by
+/// [`TimelineRecording::commit`]. `live_sink` records its timeline with it too, so a live run's
+/// timeline and an offline run's are byte-identical.
+pub struct TimelineRecording {
+    file: AtomicFile,
+    events: Vec<Value>,
+}
+
+impl TimelineRecording {
+    /// Opens the temporary file now, so that a bad path fails when the graph is built.
+    pub fn create(path: impl AsRef<Path>) -> Result<Self, NodeError> {
+        Ok(TimelineRecording { file: AtomicFile::create(path)?, events: Vec::new() })
+    }
+
+    /// The final path.
+    pub fn path(&self) -> &Path {
+        self.file.path()
+    }
+
+    /// Adds one event, as made by [`gesture_event`].
+    pub fn push(&mut self, event: Value) {
+        self.events.push(event);
+    }
+
+    pub fn len(&self) -> usize {
+        self.events.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.events.is_empty()
+    }
+
+    /// Writes the document and renames the file into place.
+    pub fn commit(self) -> Result<(), NodeError> {
+        let TimelineRecording { mut file, events } = self;
+        let doc = json!({ "format": "ggflow-timeline", "version": 1, "gestures": events });
+        let path = file.path().to_path_buf();
+        let text = serde_json::to_string_pretty(&doc).map_err(NodeError::other)?;
+        file.writer().write_all(text.as_bytes()).map_err(|e| NodeError::io(&path, e))?;
+        file.commit()
+    }
 }
 
 impl NodeKind for TimelineSink {
@@ -55,7 +97,7 @@ impl NodeKind for TimelineSink {
     fn build(params: Self::Params, _: &BuildContext) -> Result<Self, NodeError> {
         let path = timeline_path(&params)
             .ok_or_else(|| NodeError::input("timeline_sink: give `path`, or `beside` with the main output's file name"))?;
-        Ok(TimelineSink { file: Some(AtomicFile::create(path)?), events: Vec::new(), last_time: 0 })
+        Ok(TimelineSink { recording: Some(TimelineRecording::create(path)?), last_time: 0 })
     }
 }
 
@@ -71,7 +113,9 @@ fn named(names: &[String], values: &[f32]) -> Value {
     Value::Object(m)
 }
 
-fn event(g: &ChosenGesture) -> Value {
+/// The JSON of one gesture event, as the timeline lists it; `live_sink` streams the same
+/// object (plus `"type": "gesture"`), so the two never disagree.
+pub fn gesture_event(g: &ChosenGesture) -> Value {
     json!({
         "slot": { "anchor_s": seconds(g.slot.anchor), "start_s": seconds(g.slot.start), "end_s": seconds(g.slot.end) },
         "start_s": seconds(g.start),
@@ -88,19 +132,17 @@ fn event(g: &ChosenGesture) -> Value {
 impl Node for TimelineSink {
     fn on_item(&mut self, _: usize, item: Item, _: &mut Emitter) -> Result<(), NodeError> {
         if let Payload::ChosenGesture(g) = &item.payload {
-            self.events.push(event(g));
+            if let Some(recording) = self.recording.as_mut() {
+                recording.push(gesture_event(g));
+            }
             self.last_time = item.time;
         }
         Ok(())
     }
 
     fn finish(&mut self, _: &mut Emitter) -> Result<(), NodeError> {
-        let Some(mut file) = self.file.take() else { return Ok(()) };
-        let doc = json!({ "format": "ggflow-timeline", "version": 1, "gestures": self.events });
-        let path = file.path().to_path_buf();
-        let text = serde_json::to_string_pretty(&doc).map_err(NodeError::other)?;
-        file.writer().write_all(text.as_bytes()).map_err(|e| NodeError::io(&path, e))?;
-        file.commit()
+        let Some(recording) = self.recording.take() else { return Ok(()) };
+        recording.commit()
     }
 
     fn media_seconds(&self) -> Option<f64> {

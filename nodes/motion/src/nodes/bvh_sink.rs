@@ -1,14 +1,20 @@
 //! `bvh_sink`: writes motion frames as a BVH file (the skeleton's hierarchy, then one line of
 //! channel values per frame), atomically: the file appears only once complete.
+//!
+//! The recording itself is [`BvhRecording`], which `live_sink` uses too: one writer, so a live
+//! run's recording and an offline run's file are byte-identical for the same motion.
 
-use std::io::Write;
+use std::path::Path;
 use std::sync::Arc;
 
-use ggflow_core::{AtomicFile, BuildContext, ElementType, Emitter, Item, Micros, Node, NodeError, NodeKind, Payload, PortSpec, Ports, Rate};
+use ggflow_core::{
+    AtomicFile, BuildContext, ElementType, Emitter, Item, Micros, MotionFrame, Node, NodeError, NodeKind, Payload,
+    PortSpec, Ports, Rate,
+};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
-use crate::bvh::push_num;
+use crate::bvh::BvhWriter;
 
 #[derive(Debug, Clone, Default, Serialize, Deserialize, JsonSchema)]
 #[serde(default, deny_unknown_fields)]
@@ -17,12 +23,67 @@ pub struct BvhSinkParams {
     pub path: String,
 }
 
+/// Checks that `frame` has its stream's skeleton and frame rate; the first frame sets them
+/// (a BVH file, and a live client, have one layout).
+pub fn check_layout(layout: &mut Option<(Arc<str>, f64)>, frame: &MotionFrame) -> Result<(), NodeError> {
+    match layout {
+        None => *layout = Some((frame.skeleton.clone(), frame.fps)),
+        Some((skeleton, fps)) if !Arc::ptr_eq(skeleton, &frame.skeleton) && **skeleton != *frame.skeleton || *fps != frame.fps => {
+            return Err(NodeError::input(format!("the skeleton or frame rate changed at frame {}", frame.index)));
+        }
+        Some(_) => {}
+    }
+    Ok(())
+}
+
+/// A BVH file being recorded from a motion stream: each frame is checked (one skeleton and
+/// frame rate, finite values) and kept as a formatted row; [`BvhRecording::commit`] writes the
+/// file atomically.
+pub struct BvhRecording {
+    file: AtomicFile,
+    layout: Option<(Arc<str>, f64)>,
+    writer: BvhWriter,
+}
+
+impl BvhRecording {
+    /// Opens the temporary file now, so that a bad path fails when the graph is built.
+    pub fn create(path: impl AsRef<Path>) -> Result<Self, NodeError> {
+        Ok(BvhRecording { file: AtomicFile::create(path)?, layout: None, writer: BvhWriter::new() })
+    }
+
+    /// The final path.
+    pub fn path(&self) -> &Path {
+        self.file.path()
+    }
+
+    pub fn frames(&self) -> u64 {
+        self.writer.frames()
+    }
+
+    pub fn push(&mut self, frame: &MotionFrame) -> Result<(), NodeError> {
+        check_layout(&mut self.layout, frame)?;
+        if frame.channels.iter().any(|v| !v.is_finite()) {
+            return Err(NodeError::Bug(format!("frame {} has a non-finite channel value", frame.index)));
+        }
+        self.writer.push_row(&frame.channels);
+        Ok(())
+    }
+
+    /// Writes and renames the file into place. Without a frame there is no skeleton to write:
+    /// an error that names `sink`.
+    pub fn commit(self, sink: &str) -> Result<(), NodeError> {
+        let BvhRecording { mut file, layout, writer } = self;
+        let Some((skeleton, fps)) = &layout else {
+            return Err(NodeError::input(format!("no motion frames reached the {sink}: nothing to write")));
+        };
+        let path = file.path().to_path_buf();
+        writer.write_to(skeleton, *fps, file.writer()).map_err(|e| NodeError::io(&path, e))?;
+        file.commit()
+    }
+}
+
 pub struct BvhSink {
-    file: Option<AtomicFile>,
-    skeleton: Option<(Arc<str>, f64)>,
-    /// The MOTION rows so far (the header needs the frame count first).
-    rows: String,
-    frames: u64,
+    recording: Option<BvhRecording>,
     last_time: Micros,
 }
 
@@ -44,48 +105,23 @@ impl NodeKind for BvhSink {
         if params.path.is_empty() {
             return Err(NodeError::input("bvh_sink: `path` must name the file to write"));
         }
-        let file = AtomicFile::create(&params.path)?;
-        Ok(BvhSink { file: Some(file), skeleton: None, rows: String::new(), frames: 0, last_time: 0 })
+        Ok(BvhSink { recording: Some(BvhRecording::create(&params.path)?), last_time: 0 })
     }
 }
 
 impl Node for BvhSink {
     fn on_item(&mut self, _: usize, item: Item, _: &mut Emitter) -> Result<(), NodeError> {
         let Payload::Motion(frame) = &item.payload else { return Ok(()) };
-        match &self.skeleton {
-            None => self.skeleton = Some((frame.skeleton.clone(), frame.fps)),
-            Some((skeleton, fps)) if !Arc::ptr_eq(skeleton, &frame.skeleton) && **skeleton != *frame.skeleton || *fps != frame.fps => {
-                return Err(NodeError::input(format!("the skeleton or frame rate changed at frame {}", frame.index)));
-            }
-            Some(_) => {}
+        if let Some(recording) = self.recording.as_mut() {
+            recording.push(frame)?;
         }
-        if frame.channels.iter().any(|v| !v.is_finite()) {
-            return Err(NodeError::Bug(format!("frame {} has a non-finite channel value", frame.index)));
-        }
-        for (k, &v) in frame.channels.iter().enumerate() {
-            if k > 0 {
-                self.rows.push(' ');
-            }
-            push_num(&mut self.rows, v);
-        }
-        self.rows.push('\n');
-        self.frames += 1;
         self.last_time = item.time;
         Ok(())
     }
 
     fn finish(&mut self, _: &mut Emitter) -> Result<(), NodeError> {
-        let Some(mut file) = self.file.take() else { return Ok(()) };
-        let Some((skeleton, fps)) = &self.skeleton else {
-            return Err(NodeError::input("no motion frames reached the BVH sink: nothing to write"));
-        };
-        let path = file.path().to_path_buf();
-        let w = file.writer();
-        // Nine decimals: tools derive the frame rate from this (Blender reads 30.000300 fps
-        // from six).
-        let header = format!("{skeleton}MOTION\nFrames: {}\nFrame Time: {:.9}\n", self.frames, 1.0 / fps);
-        w.write_all(header.as_bytes()).and_then(|_| w.write_all(self.rows.as_bytes())).map_err(|e| NodeError::io(&path, e))?;
-        file.commit()
+        let Some(recording) = self.recording.take() else { return Ok(()) };
+        recording.commit("BVH sink")
     }
 
     fn media_seconds(&self) -> Option<f64> {
