@@ -136,11 +136,11 @@ impl JsonSchema for Lookahead {
 /// |---|---|---|
 /// | pitch | 12 % of `L`, 40–120 ms | half an analysis window and the Viterbi's decision lag |
 /// | peaks | 20 % of `L` | the prominence window's right half (`wlen`) |
-/// | slots | 20 % of `L` | how long a slot waits for a nearer next peak |
+/// | slots | 15 % of `L` | how long a slot waits for a nearer next peak |
 /// | reach | the rest | how long before its peak a gesture may begin (preparation + the stroke's first 55 %) |
 ///
-/// The prosody predictor reads the slot's speech up to the peak plus the peaks' and slots'
-/// shares (audio it has already heard when the slot arrives), and the matcher only considers
+/// A slot is stamped when it is decided (its peak plus the slots' share), so the prosody
+/// predictor answers it at once from the speech heard by then, and the matcher only considers
 /// strokes that fit into `reach`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct GestureBudget {
@@ -154,7 +154,7 @@ pub struct GestureBudget {
 impl GestureBudget {
     /// The shortest preparation a live gesture is given: it is revealed no later than this
     /// before it starts (a stroke loses its beginning rather than jump into place).
-    pub const MIN_PREPARATION: Micros = 120_000;
+    pub const MIN_PREPARATION: Micros = 100_000;
 
     /// The smallest lookahead the split is defined for.
     pub const MIN_TOTAL: Micros = 150_000;
@@ -163,14 +163,9 @@ impl GestureBudget {
         let total = total.max(Self::MIN_TOTAL);
         let pitch = (total * 12 / 100).clamp(40_000, 120_000);
         let peaks = total / 5;
-        let slots = total / 5;
+        let slots = total * 15 / 100;
         let reach = total - pitch - peaks - slots;
         GestureBudget { total, pitch, peaks, slots, reach }
-    }
-
-    /// How far past a slot's anchor the predictor reads speech.
-    pub fn prosody_future(&self) -> Micros {
-        self.peaks + self.slots
     }
 }
 
@@ -207,6 +202,6 @@ mod tests {
             assert!(b.reach > 0);
         }
         let b = GestureBudget::split(500_000);
-        assert_eq!((b.pitch, b.peaks, b.slots, b.reach), (60_000, 100_000, 100_000, 240_000));
+        assert_eq!((b.pitch, b.peaks, b.slots, b.reach), (60_000, 100_000, 75_000, 265_000));
     }
 }

@@ -102,6 +102,9 @@ pub struct BuildContext {
     pub live: bool,
     /// Pace file sources to real time (live executor only).
     pub realtime: bool,
+    /// Set once the run is asked to stop early (Ctrl-C), so that a sink can say its output ends
+    /// early; `None` where nothing can stop the run.
+    pub stop: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
 }
 
 /// What a source reports after [`Node::produce`].

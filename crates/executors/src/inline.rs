@@ -2,6 +2,7 @@
 //! topological order; repeat until every node has finished.
 
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::Instant;
 
 use ggflow_core::{BuildContext, Item, NodeHost, ResolvedGraph};
@@ -10,13 +11,13 @@ use crate::stats::{NodeStats, RunReport};
 use crate::{guarded, RunError};
 
 /// Builds every node of `graph` (in graph order) and wraps it in a host.
-pub(crate) fn build_hosts(graph: &ResolvedGraph, live: bool, realtime: bool) -> Result<Vec<NodeHost>, RunError> {
+pub(crate) fn build_hosts(graph: &ResolvedGraph, live: bool, realtime: bool, stop: Option<&Arc<AtomicBool>>) -> Result<Vec<NodeHost>, RunError> {
     graph
         .nodes
         .iter()
         .enumerate()
         .map(|(i, n)| {
-            let ctx = BuildContext { node_id: n.id.clone(), live, realtime };
+            let ctx = BuildContext { node_id: n.id.clone(), live, realtime, stop: stop.cloned() };
             // Building runs the node's own code (opening files, loading models), so it may panic.
             let mut host = guarded(|| Ok(NodeHost::new(n.configured.build(&ctx)?, &n.configured)))
                 .map_err(|error| RunError::new(graph, i, error))?;
@@ -34,7 +35,7 @@ pub(crate) fn build_hosts(graph: &ResolvedGraph, live: bool, realtime: bool) -> 
 /// of the graph still drains and every sink flushes.
 pub fn run_inline(graph: &ResolvedGraph, stop: Option<&AtomicBool>) -> Result<RunReport, RunError> {
     let started = Instant::now();
-    let mut hosts = build_hosts(graph, false, false)?;
+    let mut hosts = build_hosts(graph, false, false, None)?;
     let mut outputs: Vec<Vec<Vec<Item>>> =
         graph.nodes.iter().map(|n| n.configured.ports.outputs.iter().map(|_| Vec::new()).collect()).collect();
     let mut stats: Vec<NodeStats> =

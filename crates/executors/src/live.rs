@@ -88,7 +88,7 @@ enum Exit {
 /// Runs `graph` with one thread per node until every sink has finished.
 pub fn run_live(graph: &ResolvedGraph, options: &LiveOptions, stop: Arc<AtomicBool>) -> Result<RunReport, RunError> {
     let started = Instant::now();
-    let hosts = build_hosts(graph, true, options.realtime)?;
+    let hosts = build_hosts(graph, true, options.realtime, Some(&stop))?;
     let mut senders: Vec<Vec<Vec<EdgeSender>>> =
         graph.nodes.iter().map(|n| n.outputs.iter().map(|_| Vec::new()).collect()).collect();
     let mut receivers: Vec<Vec<Option<Receiver<Batch>>>> =

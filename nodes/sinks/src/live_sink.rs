@@ -239,6 +239,8 @@ pub struct LiveSink {
     frames: u64,
     gestures: u64,
     last_time: Micros,
+    /// The run's stop flag: the `end` message says whether Ctrl-C cut the stream short.
+    stop: Option<Arc<std::sync::atomic::AtomicBool>>,
 }
 
 impl NodeKind for LiveSink {
@@ -268,7 +270,7 @@ impl NodeKind for LiveSink {
         plan(params).err().into_iter().collect()
     }
 
-    fn build(params: Self::Params, _: &BuildContext) -> Result<Self, NodeError> {
+    fn build(params: Self::Params, ctx: &BuildContext) -> Result<Self, NodeError> {
         let plan = plan(&params).map_err(|(param, message)| NodeError::input(format!("live_sink: `{param}`: {message}")))?;
         let capacity = params.pose_queue;
         let recording = match &plan.recording {
@@ -334,6 +336,7 @@ impl NodeKind for LiveSink {
             frames: 0,
             gestures: 0,
             last_time: 0,
+            stop: ctx.stop.clone(),
         })
     }
 }
@@ -444,16 +447,17 @@ impl Node for LiveSink {
         let stream_dropped = if self.stream_is_file { 0 } else { self.stream.as_ref().map_or(0, |s| s.outbox.dropped().0) };
         let total = stream_dropped + self.ws.as_ref().map_or(0, WsServer::dropped);
         let (frames, gestures) = (self.frames, self.gestures);
+        let interrupted = self.stop.as_ref().map(|s| s.load(std::sync::atomic::Ordering::Relaxed));
         // No motion came, so no skeleton: the held gestures go out before the end all the same.
         for msg in std::mem::take(&mut self.held) {
             self.send(msg);
         }
         if let Some(stream) = &self.stream {
-            stream.outbox.push(Msg::Control(messages::end(frames, gestures, total, stream_dropped).into()));
+            stream.outbox.push(Msg::Control(messages::end(frames, gestures, total, stream_dropped, interrupted).into()));
             stream.outbox.close();
         }
         if let Some(ws) = self.ws.as_mut() {
-            ws.end(|own| messages::end(frames, gestures, total, own));
+            ws.end(|own| messages::end(frames, gestures, total, own, interrupted));
         }
         // The recordings, while the consumers drain.
         if let Some(r) = self.recording.take() {

@@ -222,10 +222,10 @@ struct EndMessage {
     interrupted: Option<bool>,
 }
 
-/// The last message. `interrupted` is `None` (`null`): the executor does not tell sinks
-/// whether Ctrl-C ended the run.
-pub(crate) fn end(frames: u64, gestures: u64, dropped_poses: u64, dropped_poses_here: u64) -> String {
-    let m = EndMessage { kind: "end", frames, gestures, dropped_poses, dropped_poses_here, interrupted: None };
+/// The last message. `interrupted` is whether Ctrl-C ended the run (`None`, `null`, where the
+/// executor cannot be stopped).
+pub(crate) fn end(frames: u64, gestures: u64, dropped_poses: u64, dropped_poses_here: u64, interrupted: Option<bool>) -> String {
+    let m = EndMessage { kind: "end", frames, gestures, dropped_poses, dropped_poses_here, interrupted };
     // Plain integers and a null: serialising cannot fail.
     serde_json::to_string(&m).unwrap_or_else(|_| String::from("{\"type\":\"end\"}"))
 }
