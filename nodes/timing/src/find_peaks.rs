@@ -169,20 +169,33 @@ fn select_by_distance(x: &[f64], peaks: &[usize], distance: usize) -> Vec<usize>
 
 /// scipy's `_peak_prominences` for one peak (`peak < x.len()`), `wlen` already rounded up.
 fn prominence_at(x: &[f64], peak: usize, wlen: Option<usize>) -> Peak {
+    prominence_in(|i| x[i], x.len() - 1, peak, wlen.map(|w| w / 2))
+}
+
+/// scipy's `_peak_prominences` for one peak of a signal read through `x` (indices `0..=last`,
+/// `peak <= last`), the window's half length `half` (`wlen / 2`, integer division, as scipy)
+/// or no window. The streaming detector ([`crate::streaming_peaks`]) runs the same loop on its
+/// ring buffer, so that its prominences are scipy's to the bit.
+pub(crate) fn prominence_in(
+    x: impl Fn(usize) -> f64,
+    last: usize,
+    peak: usize,
+    half: Option<usize>,
+) -> Peak {
     let mut i_min = 0usize;
-    let mut i_max = x.len() - 1;
-    if let Some(w) = wlen {
-        i_min = peak.saturating_sub(w / 2);
-        i_max = i_max.min(peak + w / 2);
+    let mut i_max = last;
+    if let Some(h) = half {
+        i_min = peak.saturating_sub(h);
+        i_max = i_max.min(peak + h);
     }
-    let xp = x[peak];
+    let xp = x(peak);
     // Left base in [i_min, peak].
     let mut left_base = peak;
     let mut left_min = xp;
     let mut i = peak as isize;
-    while i >= i_min as isize && x[i as usize] <= xp {
-        if x[i as usize] < left_min {
-            left_min = x[i as usize];
+    while i >= i_min as isize && x(i as usize) <= xp {
+        if x(i as usize) < left_min {
+            left_min = x(i as usize);
             left_base = i as usize;
         }
         i -= 1;
@@ -191,9 +204,9 @@ fn prominence_at(x: &[f64], peak: usize, wlen: Option<usize>) -> Peak {
     let mut right_base = peak;
     let mut right_min = xp;
     let mut i = peak;
-    while i <= i_max && x[i] <= xp {
-        if x[i] < right_min {
-            right_min = x[i];
+    while i <= i_max && x(i) <= xp {
+        if x(i) < right_min {
+            right_min = x(i);
             right_base = i;
         }
         i += 1;

@@ -1,16 +1,38 @@
-//! `pitch_peaks`: peaks of an F0 column picked with `scipy.signal.find_peaks` semantics. The
-//! prominence is either given or calibrated on the whole track to a target gesture rate, so the
-//! node decides at the end of its input (offline).
+//! `pitch_peaks`: peaks of an F0 column picked with `scipy.signal.find_peaks` semantics.
+//!
+//! Offline (`lookahead_ms` unbounded, the thesis system) the prominence is given or calibrated
+//! on the whole track to a target gesture rate, so the node decides at the end of its input.
+//! Live (`lookahead_ms` a number) it decides each peak within its share of the lookahead
+//! ([`GestureBudget::peaks`]): the prominence is scipy's within a window of that half length
+//! (`wlen`), and the threshold, unless given, is calibrated on the past candidates
+//! ([`crate::streaming_peaks`]). Live output depends only on the frames, never on how they were
+//! batched.
 
 use ggflow_core::{
-    BuildContext, ElementType, Emitter, Item, Micros, Node, NodeError, NodeKind, Payload,
-    PitchPeak, PortSpec, Ports, Rate, END,
+    BuildContext, ElementType, Emitter, GestureBudget, Item, Lookahead, Micros, Node, NodeError,
+    NodeKind, Payload, PitchPeak, PortSpec, Ports, Rate, END,
 };
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 use crate::find_peaks::{find_peaks, PeakOptions};
 use crate::slots::{calibrate_prominence_with, DEFAULT_GESTURE_RATE_PER_S};
+use crate::streaming_peaks::{
+    CalibrationOptions, Decision, StreamError, StreamingOptions, StreamingPeaks, Threshold,
+};
+
+/// The frame step `check` assumes to turn `wlen` (frames) into time: the features nodes' 10 ms
+/// hop. The node checks again with the actual step of its input.
+const NOMINAL_STEP_US: Micros = 10_000;
+
+/// The live threshold before there are past candidates, in Hz of F0 (the default column): the
+/// median (80.0 Hz) of the whole-file thresholds, calibrated with the 500 ms lookahead's window
+/// (wlen 21), of the shared speech clips (docs/live-timing.md). Unvoiced frames are 0, so the
+/// candidates next to a pause have prominences of the order of F0 itself.
+pub const DEFAULT_PRIOR_PROMINENCE: f64 = 80.0;
+/// Over how many seconds the prior fades out (linearly): from then on the threshold is the
+/// past's alone, however far off the prior was (docs/live-timing.md compares 1, 2 and 4 s).
+pub const PRIOR_FADE_S: f64 = 2.0;
 
 #[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
 #[serde(default, deny_unknown_fields)]
@@ -20,16 +42,28 @@ pub struct PitchPeaksParams {
     /// Minimum peak height (scipy `height`); none by default.
     pub height: Option<f64>,
     /// Minimum prominence (scipy `prominence`); when absent it is calibrated so that the peak
-    /// rate matches `target_rate_per_s`.
+    /// rate matches `target_rate_per_s` (live: on the past candidates).
     pub prominence: Option<f64>,
     /// Minimum distance between peaks in frames (scipy `distance`, at least 1); none by default.
+    /// Offline only (scipy's selection is a greedy over the whole file).
     #[schemars(range(min = 1.0))]
     pub distance: Option<f64>,
-    /// Window for the prominence in frames (scipy `wlen`, above 1); none by default.
+    /// Window for the prominence in frames (scipy `wlen`, above 1); none by default (live: the
+    /// window the lookahead allows, 2·(peaks share in frames)+1).
     pub wlen: Option<f64>,
     /// Peaks per second aimed at when `prominence` is absent (default one per 1.5 s).
     #[schemars(range(min = 0.001, max = 100.0))]
     pub target_rate_per_s: f64,
+    /// Unbounded (offline): decided at the end of the input, as the thesis. A number: live,
+    /// with this node's share of the lookahead (ggflow_core::GestureBudget).
+    pub lookahead_ms: Lookahead,
+    /// Live calibration: only the candidates of the last this many seconds count.
+    #[schemars(range(min = 1.0, max = 3600.0))]
+    pub calibration_window_s: f64,
+    /// Live calibration: the threshold assumed before there are past candidates, in the
+    /// column's units (Hz for F0); it fades out over the first 2 s.
+    #[schemars(range(min = 0.0))]
+    pub prior_prominence: f64,
 }
 
 impl Default for PitchPeaksParams {
@@ -41,27 +75,42 @@ impl Default for PitchPeaksParams {
             distance: None,
             wlen: None,
             target_rate_per_s: DEFAULT_GESTURE_RATE_PER_S,
+            lookahead_ms: Lookahead::Unbounded,
+            calibration_window_s: 60.0,
+            prior_prominence: DEFAULT_PRIOR_PROMINENCE,
         }
     }
 }
 
 pub struct PitchPeaksNode {
     params: PitchPeaksParams,
-    times: Vec<Micros>,
-    values: Vec<f64>,
+    mode: Mode,
 }
 
-impl PitchPeaksNode {
-    fn options(&self) -> PeakOptions {
-        PitchPeaksNode::options_of(&self.params)
-    }
+enum Mode {
+    /// The whole track, decided in `finish`.
+    Offline {
+        times: Vec<Micros>,
+        values: Vec<f64>,
+    },
+    /// Boxed: the detector is much larger than the offline vectors.
+    Live(Box<Live>),
+}
+
+/// The live state: the first frame waits for the second (their step sets the window in
+/// frames), then every frame goes through the streaming detector.
+struct Live {
+    /// This node's share of the lookahead: a peak is emitted within it.
+    latency: Micros,
+    first: Option<(Micros, f64)>,
+    detector: Option<StreamingPeaks>,
 }
 
 impl NodeKind for PitchPeaksNode {
     type Params = PitchPeaksParams;
     const KIND: &'static str = "pitch_peaks";
     const DOC: &'static str =
-        "Peaks of an F0 column (scipy find_peaks semantics); prominence given or calibrated to a gesture rate; decides at the end of the input.";
+        "Peaks of an F0 column (scipy find_peaks semantics); prominence given or calibrated to a gesture rate; offline at the end of the input, live within its share of lookahead_ms.";
 
     fn ports(_: &Self::Params) -> Ports {
         Ports {
@@ -80,8 +129,8 @@ impl NodeKind for PitchPeaksNode {
         }
     }
 
-    fn latency(_: &Self::Params) -> Micros {
-        END
+    fn latency(params: &Self::Params) -> Micros {
+        params.lookahead_ms.budget().map_or(END, |b| b.peaks)
     }
 
     fn check(params: &Self::Params) -> Vec<(&'static str, String)> {
@@ -99,6 +148,15 @@ impl NodeKind for PitchPeaksNode {
         if !(params.target_rate_per_s.is_finite() && params.target_rate_per_s > 0.0) {
             errors.push(("target_rate_per_s", "must be > 0".to_string()));
         }
+        if !(params.calibration_window_s.is_finite() && params.calibration_window_s > 0.0) {
+            errors.push(("calibration_window_s", "must be > 0".to_string()));
+        }
+        if !(params.prior_prominence.is_finite() && params.prior_prominence >= 0.0) {
+            errors.push(("prior_prominence", "must be finite and >= 0".to_string()));
+        }
+        if let Some(budget) = params.lookahead_ms.budget() {
+            errors.extend(live_problems(params, &budget));
+        }
         errors
     }
 
@@ -106,12 +164,57 @@ impl NodeKind for PitchPeaksNode {
         PitchPeaksNode::options_of(&params)
             .validate()
             .map_err(NodeError::other)?;
-        Ok(PitchPeaksNode {
-            params,
-            times: Vec::new(),
-            values: Vec::new(),
-        })
+        let mode = match params.lookahead_ms.budget() {
+            None => Mode::Offline {
+                times: Vec::new(),
+                values: Vec::new(),
+            },
+            Some(budget) => {
+                if let Some((param, message)) = live_problems(&params, &budget).into_iter().next() {
+                    return Err(NodeError::input(format!("pitch_peaks: {param}: {message}")));
+                }
+                Mode::Live(Box::new(Live {
+                    latency: budget.peaks,
+                    first: None,
+                    detector: None,
+                }))
+            }
+        };
+        Ok(PitchPeaksNode { params, mode })
     }
+}
+
+/// What live mode cannot do with these parameters.
+fn live_problems(params: &PitchPeaksParams, budget: &GestureBudget) -> Vec<(&'static str, String)> {
+    let mut errors = Vec::new();
+    if params.distance.is_some() {
+        errors.push((
+            "distance",
+            format!(
+                "cannot be used with lookahead_ms = {}: scipy's distance selection ranks every \
+                 peak against all higher ones in the file, which no bounded lookahead decides",
+                params.lookahead_ms
+            ),
+        ));
+    }
+    if let Some(w) = params.wlen.filter(|w| *w > 1.0) {
+        let half = (w.ceil() as u64) / 2;
+        let allowed = budget.peaks / NOMINAL_STEP_US;
+        if half > allowed {
+            errors.push((
+                "wlen",
+                format!(
+                    "{w} frames looks {half} frames past a peak ({} ms at the 10 ms hop), more than \
+                     lookahead_ms = {} gives pitch_peaks ({} ms, at most wlen {})",
+                    half * NOMINAL_STEP_US / 1000,
+                    params.lookahead_ms,
+                    budget.peaks / 1000,
+                    2 * allowed + 1
+                ),
+            ));
+        }
+    }
+    errors
 }
 
 impl PitchPeaksNode {
@@ -125,8 +228,97 @@ impl PitchPeaksNode {
     }
 }
 
+/// The live detector the node runs for `p` with a lookahead share of `latency` on frames
+/// `step` apart (public for measurements: examples/live_peaks.rs).
+pub fn live_detector(
+    p: &PitchPeaksParams,
+    latency: Micros,
+    step: Micros,
+) -> Result<StreamingPeaks, NodeError> {
+    if step == 0 {
+        return Err(NodeError::input("pitch_peaks: frame times do not advance"));
+    }
+    let allowed = (latency / step) as usize;
+    let half = match p.wlen.filter(|w| *w > 1.0) {
+        Some(w) => (w.ceil() as usize) / 2,
+        None => allowed,
+    };
+    if half < 1 || half > allowed {
+        return Err(NodeError::input(format!(
+            "pitch_peaks: a prominence window of {half} frames each side does not fit the \
+             {} ms lookahead share at this input's {step} µs frame step ({allowed} frames)",
+            latency / 1000
+        )));
+    }
+    let threshold = match p.prominence {
+        Some(v) => Threshold::Fixed(v),
+        None => Threshold::Running(CalibrationOptions {
+            target_rate_per_s: p.target_rate_per_s,
+            window_s: p.calibration_window_s,
+            prior_prominence: p.prior_prominence,
+            prior_fade_s: PRIOR_FADE_S,
+        }),
+    };
+    StreamingPeaks::new(StreamingOptions {
+        height: p.height,
+        half_window: half,
+        threshold,
+        horizon_us: Some(latency),
+    })
+    .map_err(NodeError::other)
+}
+
+fn stream_error(e: StreamError) -> NodeError {
+    NodeError::input(format!("pitch_peaks: {e}"))
+}
+
+impl Live {
+    fn push(
+        &mut self,
+        params: &PitchPeaksParams,
+        time: Micros,
+        value: f64,
+        out: &mut Emitter,
+    ) -> Result<(), NodeError> {
+        let detector = match &mut self.detector {
+            Some(d) => d,
+            None => {
+                let Some((t0, x0)) = self.first else {
+                    self.first = Some((time, value));
+                    return Ok(());
+                };
+                if time <= t0 {
+                    return Err(NodeError::input("pitch_peaks: frame times do not advance"));
+                }
+                let mut d = live_detector(params, self.latency, time - t0)?;
+                d.push(t0, x0, &mut emit_kept(out)).map_err(stream_error)?;
+                self.detector.insert(d)
+            }
+        };
+        detector
+            .push(time, value, &mut emit_kept(out))
+            .map_err(stream_error)
+    }
+}
+
+/// Emits a decided candidate if it is selected.
+fn emit_kept(out: &mut Emitter) -> impl FnMut(Decision) + '_ {
+    |d: Decision| {
+        if d.kept {
+            out.emit(
+                0,
+                d.time,
+                PitchPeak {
+                    value: d.value as f32,
+                    prominence: d.prominence as f32,
+                },
+            );
+        }
+    }
+}
+
 impl Node for PitchPeaksNode {
-    fn on_item(&mut self, _: usize, item: Item, _: &mut Emitter) -> Result<(), NodeError> {
+    fn on_item(&mut self, _: usize, item: Item, out: &mut Emitter) -> Result<(), NodeError> {
         let Payload::Features(frame) = &item.payload else {
             return Ok(());
         };
@@ -137,30 +329,43 @@ impl Node for PitchPeaksNode {
                 frame.columns.join(", ")
             )));
         };
-        self.times.push(item.time);
-        self.values.push(f64::from(v));
+        let value = f64::from(v);
+        match &mut self.mode {
+            Mode::Offline { times, values } => {
+                times.push(item.time);
+                values.push(value);
+            }
+            Mode::Live(live) => live.push(&self.params, item.time, value, out)?,
+        }
         Ok(())
     }
 
     fn finish(&mut self, out: &mut Emitter) -> Result<(), NodeError> {
-        if self.values.len() < 3 {
+        let (times, values) = match &mut self.mode {
+            Mode::Offline { times, values } => (times, values),
+            Mode::Live(live) => {
+                if let Some(detector) = live.detector.as_mut() {
+                    detector.finish(&mut emit_kept(out));
+                }
+                return Ok(());
+            }
+        };
+        if values.len() < 3 {
             return Ok(());
         }
-        let mut opts = self.options();
+        let mut opts = PitchPeaksNode::options_of(&self.params);
         if opts.prominence.is_none() {
-            let (first, last) = (self.times[0], self.times[self.times.len() - 1]);
+            let (first, last) = (times[0], times[times.len() - 1]);
             if last <= first {
                 return Err(NodeError::input("pitch_peaks: frame times do not advance"));
             }
-            let fps = (self.times.len() - 1) as f64 / ((last - first) as f64 / 1e6);
-            let p =
-                calibrate_prominence_with(&self.values, fps, self.params.target_rate_per_s, &opts)
-                    .map_err(NodeError::other)?;
+            let fps = (times.len() - 1) as f64 / ((last - first) as f64 / 1e6);
+            let p = calibrate_prominence_with(values, fps, self.params.target_rate_per_s, &opts)
+                .map_err(NodeError::other)?;
             opts.prominence = Some(p);
         }
-        for peak in find_peaks(&self.values, &opts) {
-            let (Some(&time), Some(&value)) =
-                (self.times.get(peak.index), self.values.get(peak.index))
+        for peak in find_peaks(values, &opts) {
+            let (Some(&time), Some(&value)) = (times.get(peak.index), values.get(peak.index))
             else {
                 continue;
             };
@@ -176,8 +381,18 @@ impl Node for PitchPeaksNode {
         Ok(())
     }
 
-    fn output_frontier(&self, _: Micros) -> Option<Micros> {
-        Some(0)
+    fn output_frontier(&self, input_frontier: Micros) -> Option<Micros> {
+        match &self.mode {
+            Mode::Offline { .. } => Some(0),
+            // Nothing is emitted before the oldest undecided candidate; with none, a peak can
+            // only come from frames not delivered yet, at or after the input frontier.
+            Mode::Live(live) => Some(
+                live.detector
+                    .as_ref()
+                    .and_then(StreamingPeaks::earliest_pending)
+                    .map_or(input_frontier, |t| t.min(input_frontier)),
+            ),
+        }
     }
 }
 
