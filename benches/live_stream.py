@@ -26,9 +26,12 @@ def speech_clips():
     clips += sorted((ROOT / "tests" / "fixtures").glob("*.wav"))
     out = []
     for c in clips:
-        with wave.open(str(c)) as w:
-            if w.getnchannels() == 1 and w.getsampwidth() == 2 and w.getframerate() == 16000:
-                out.append(w.readframes(w.getnframes()))
+        try:
+            with wave.open(str(c)) as w:
+                if w.getnchannels() == 1 and w.getsampwidth() == 2 and w.getframerate() == 16000:
+                    out.append(w.readframes(w.getnframes()))
+        except wave.Error:
+            pass  # float WAVs: the 16-bit clips are enough
     return out
 
 

@@ -2,8 +2,9 @@
 
 use std::time::Duration;
 
-/// Durations in microseconds, kept to report percentiles. Stores at most `MAX` samples,
-/// sampling uniformly once full so memory stays bounded on long live runs.
+/// Durations in microseconds, kept to report percentiles. Stores at most `MAX` samples (128 KB;
+/// five minutes of 10 ms blocks), sampling uniformly once full, so that a live run's memory
+/// is flat after its first minutes.
 #[derive(Debug, Clone, Default)]
 pub struct Latencies {
     samples: Vec<u32>,
@@ -11,7 +12,7 @@ pub struct Latencies {
 }
 
 impl Latencies {
-    const MAX: usize = 1 << 20;
+    const MAX: usize = 1 << 15;
 
     pub fn record(&mut self, d: Duration) {
         let us = d.as_micros().min(u128::from(u32::MAX)) as u32;

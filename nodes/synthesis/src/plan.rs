@@ -434,12 +434,25 @@ pub fn render(rig: &Rig, clips: &[Clip], plan: &Plan, fps: f64, frames: usize) -
 }
 
 /// Places one more stroke after `previous` for live synthesis, where what has been rendered
-/// cannot change: the previous stroke may be trimmed for the next one as in [`plan`], but not to
-/// end before `earliest` (the output clock plus a preparation), and the new stroke starts no
-/// earlier than `earliest`, losing up to `1 − min_keep` of its beginning for that. Returns the
+/// cannot change: the previous stroke may be cut short for the next one, as a speaker breaks
+/// off a gesture for the next beat, but not before `keep_until` (at least the output clock;
+/// the node passes the previous stroke's peak too), and the new stroke starts no earlier than
+/// `earliest` (the clock plus a preparation), losing up to `1 − min_keep` of its beginning for
+/// that; delays and drops are [`plan`]'s. Returns the
 /// previous stroke's new end and the new stroke, or `None` when the new stroke does not fit
 /// (the previous one is then left as it was).
-pub fn place_next(rig: &Rig, clips: &[Clip], previous: Option<&Placed>, request: usize, clip: usize, start: f64, earliest: f64, options: PlanOptions) -> Option<(f64, Placed)> {
+#[allow(clippy::too_many_arguments)]
+pub fn place_next(
+    rig: &Rig,
+    clips: &[Clip],
+    previous: Option<&Placed>,
+    request: usize,
+    clip: usize,
+    start: f64,
+    keep_until: f64,
+    earliest: f64,
+    options: PlanOptions,
+) -> Option<(f64, Placed)> {
     let planner = Planner { rig, clips, options };
     let length = clips.get(clip)?.duration();
     let mut next = Placed { request, clip, start, end: start + length, clip_in: 0.0 };
@@ -452,8 +465,7 @@ pub fn place_next(rig: &Rig, clips: &[Clip], previous: Option<&Placed>, request:
     }
     let Some(previous) = previous else { return Some((f64::NAN, next)) };
     let mut prev = *previous;
-    let prev_length = clips.get(prev.clip)?.duration();
-    let prev_floor = earliest.max(prev.start + options.min_keep * prev_length);
+    let prev_floor = keep_until.max(prev.start);
     let mut shifted = 0.0f64;
     for _ in 0..16 {
         let need = rig.required_time(&planner.end_pose(&prev), &planner.start_pose(&next));

@@ -198,6 +198,8 @@ struct Live {
     /// Placed strokes emitted on `placed` so far (a stroke is final when the next is placed or
     /// once it has ended).
     announced: usize,
+    /// How many strokes the last [`Live::forget`] dropped.
+    forgotten_now: usize,
 }
 
 impl Live {
@@ -227,6 +229,7 @@ impl Live {
             next_frame: 0,
             dropped: 0,
             announced: 0,
+            forgotten_now: 0,
         })
     }
 
@@ -253,9 +256,9 @@ impl Live {
             }
             let t = k as f64 / self.fps;
             while self.pending.front().is_some_and(|(at, _)| *at <= t) {
-                if let Some((_, g)) = self.pending.pop_front() {
+                if let Some((at, g)) = self.pending.pop_front() {
                     drop(clips);
-                    self.reveal(db, g, t, time, out)?;
+                    self.reveal(db, g, at, t, time, out)?;
                     clips = self.clips(db);
                 }
             }
@@ -291,8 +294,8 @@ impl Live {
         self.strokes[low..].iter().map(|s| s.clip(db)).collect()
     }
 
-    /// Places gesture `g` at frame time `t` (or counts it as dropped).
-    fn reveal(&mut self, db: &Database, g: ChosenGesture, t: f64, time: Micros, out: &mut Emitter) -> Result<(), NodeError> {
+    /// Places gesture `g`, due at `revealed_at`, at frame time `t` (or counts it as dropped).
+    fn reveal(&mut self, db: &Database, g: ChosenGesture, revealed_at: f64, t: f64, time: Micros, out: &mut Emitter) -> Result<(), NodeError> {
         let stroke = db.strokes().get(g.stroke_id as usize).ok_or_else(|| mismatch(&g))?;
         let take = &db.takes()[stroke.take];
         if take.name != g.take {
@@ -318,6 +321,8 @@ impl Live {
         };
         let index = self.strokes.len();
         let previous = self.placed.last().copied();
+        // The previous stroke keeps what has been shown and its peak.
+        let keep_until = self.strokes.last().map_or(t, |s| t.max(s.gesture.slot.anchor as f64 / 1e6));
         let mut pair: Vec<Clip> = Vec::with_capacity(2);
         let previous_rel = previous.map(|p| {
             pair.push(self.strokes[p.clip].clip(db));
@@ -326,8 +331,9 @@ impl Live {
         pair.push(candidate.clip(db));
         let start = candidate.gesture.start as f64 / 1e6;
         // Before the first frame nothing has been shown: the motion may begin in the stroke.
-        let earliest = if self.next_frame == 0 { t } else { t + GestureBudget::MIN_PREPARATION as f64 / 1e6 };
-        let Some((previous_end, placed)) = place_next(&self.rig, &pair, previous_rel.as_ref(), index, pair.len() - 1, start, earliest, self.options)
+        // Otherwise the preparation counts from the reveal time itself, not the frame after it.
+        let earliest = if self.next_frame == 0 { t } else { t.max(revealed_at + GestureBudget::MIN_PREPARATION as f64 / 1e6) };
+        let Some((previous_end, placed)) = place_next(&self.rig, &pair, previous_rel.as_ref(), index, pair.len() - 1, start, keep_until, earliest, self.options)
         else {
             self.dropped += 1;
             return Ok(());
@@ -347,11 +353,30 @@ impl Live {
         let window: Vec<Placed> = self.placed[base..].iter().map(|p| Placed { clip: p.clip - base, ..*p }).collect();
         let plan = WindowPlan { base, plan: open_timeline(&self.rig, &clips, window, self.options) };
         let old = std::mem::replace(&mut self.current, plan);
+        self.forget(old.base.min(self.current.base));
+        let old = WindowPlan { base: old.base - self.forgotten_now, plan: old.plan };
         std::mem::swap(&mut self.sampler, &mut self.fading_sampler);
         self.sampler.restart();
         let t1 = t + CROSSFADE_S.min((placed.start - t).max(0.0));
         self.fading = (t1 > t).then_some((old, t, t1));
         Ok(())
+    }
+
+    /// Drops the strokes before `base` once there are enough of them: no plan refers to them,
+    /// and a live run must not grow with its length.
+    fn forget(&mut self, base: usize) {
+        self.forgotten_now = 0;
+        if base < 64 || self.announced < base {
+            return;
+        }
+        self.strokes.drain(..base);
+        self.placed.drain(..base);
+        for p in &mut self.placed {
+            p.clip -= base;
+        }
+        self.current.base -= base;
+        self.announced -= base;
+        self.forgotten_now = base;
     }
 
     /// Emits the last placed stroke on `placed` (once): its placement is final.
