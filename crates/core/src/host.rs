@@ -11,8 +11,7 @@ use crate::time::{Micros, END};
 
 pub struct NodeHost {
     node: Box<dyn Node>,
-    /// Per input: the declared latency with respect to it.
-    latencies: Vec<Micros>,
+    latency: Micros,
     queues: Vec<VecDeque<Item>>,
     /// Per input: no element earlier than this will be pushed any more.
     frontiers: Vec<Micros>,
@@ -30,7 +29,7 @@ impl NodeHost {
         let inputs = configured.ports.inputs.len();
         NodeHost {
             node,
-            latencies: (0..inputs).map(|p| configured.input_latency.get(p).copied().unwrap_or(configured.latency)).collect(),
+            latency: configured.latency,
             queues: (0..inputs).map(|_| VecDeque::new()).collect(),
             frontiers: vec![0; inputs],
             delivered: 0,
@@ -109,10 +108,15 @@ impl NodeHost {
             let Some(item) = self.queues[port].pop_front() else { break };
             self.node.on_item(port, item, &mut self.emitter)?;
         }
-        let port_frontiers = self.queues.iter().zip(&self.frontiers).map(|(q, &f)| q.front().map_or(f, |head| head.time.min(f)));
-        let input_frontier = port_frontiers.clone().min().unwrap_or(END);
-        // What the declared latencies promise; a node may promise more, never less.
-        let declared = port_frontiers.zip(&self.latencies).map(|(f, &l)| f.saturating_sub(l)).min().unwrap_or(END);
+        let input_frontier = self
+            .queues
+            .iter()
+            .zip(&self.frontiers)
+            .map(|(q, &f)| q.front().map_or(f, |head| head.time.min(f)))
+            .min()
+            .unwrap_or(END);
+        // What the declared latency promises; a node may promise more, never less.
+        let declared = input_frontier.saturating_sub(self.latency);
         if input_frontier > self.delivered && input_frontier != END {
             self.delivered = input_frontier;
             self.node.on_frontier(input_frontier, &mut self.emitter)?;
@@ -272,5 +276,58 @@ mod tests {
         let mut h = host();
         h.push(0, [frame(10)], 10).unwrap();
         assert!(h.push(0, [frame(5)], 10).is_err());
+    }
+
+    /// Holds what it gets for 10 µs of input, but claims it may emit everything at once.
+    struct Late {
+        held: Vec<Item>,
+    }
+
+    impl NodeKind for Late {
+        type Params = NoParams;
+        const KIND: &'static str = "late";
+        const DOC: &'static str = "test";
+        fn ports(_: &NoParams) -> Ports {
+            let p = |n| PortSpec::new(n, ElementType::Features, Rate::Irregular, "");
+            Ports { inputs: vec![p("a")], outputs: vec![p("out")] }
+        }
+        fn latency(_: &NoParams) -> Micros {
+            5
+        }
+        fn build(_: NoParams, _: &BuildContext) -> Result<Self, NodeError> {
+            Ok(Late { held: Vec::new() })
+        }
+    }
+
+    impl Node for Late {
+        fn on_item(&mut self, _: usize, item: Item, out: &mut Emitter) -> Result<(), NodeError> {
+            let due: Vec<Item> = self.held.drain(..).collect();
+            for i in due {
+                out.emit(0, i.time, i.payload);
+            }
+            self.held.push(item);
+            Ok(())
+        }
+        fn output_frontier(&self, _: Micros) -> Option<Micros> {
+            Some(0)
+        }
+    }
+
+    #[test]
+    fn a_node_is_held_to_its_declared_latency_whatever_frontier_it_claims() {
+        let mut r = Registry::new();
+        r.add::<Late>("test");
+        let c = r.get("late").unwrap().configure(&serde_json::Value::Null).unwrap();
+        let mut h = NodeHost::new(c.build(&BuildContext::default()).unwrap(), &c);
+        let mut out = vec![Vec::new()];
+        h.push(0, [frame(10)], 10).unwrap();
+        h.step(&mut out).unwrap();
+        // The element at 10 is held; time moves to 30, so the node has promised nothing
+        // before 25 (its own claim of 0 does not count) and may not emit it any more.
+        h.push(0, [], 30).unwrap();
+        h.step(&mut out).unwrap();
+        h.push(0, [frame(40)], 40).unwrap();
+        let err = h.step(&mut out).unwrap_err();
+        assert!(err.to_string().contains("declared latency"), "{err}");
     }
 }

@@ -73,17 +73,9 @@ pub trait NodeKind: Node + Sized + 'static {
     fn ports(params: &Self::Params) -> Ports;
 
     /// Algorithmic latency: how much input past time `t` the node needs before emitting what
-    /// concerns `t`.
+    /// concerns `t`. The engine holds the node to it: after each step its output frontier is at
+    /// least the input frontier minus this, and an element emitted earlier stops the run.
     fn latency(params: &Self::Params) -> Micros;
-
-    /// The latency with respect to input `port` alone, for nodes whose inputs arrive with
-    /// different delays (a predictor reads speech past a slot's peak, but takes the slot as it
-    /// comes). The engine holds the node to it: its output frontier is never behind
-    /// `min over ports (port frontier − input_latency)`. Defaults to [`NodeKind::latency`].
-    fn input_latency(params: &Self::Params, port: usize) -> Micros {
-        let _ = port;
-        Self::latency(params)
-    }
 
     /// Checks beyond the schema's types and ranges: `(parameter, message)` for each problem.
     fn check(_params: &Self::Params) -> Vec<(&'static str, String)> {

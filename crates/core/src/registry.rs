@@ -47,10 +47,7 @@ type BuildFn = dyn Fn(&BuildContext) -> Result<Box<dyn Node>, NodeError> + Send 
 #[derive(Clone)]
 pub struct Configured {
     pub ports: Ports,
-    /// The node's own latency (for sources, the delay of what they emit).
     pub latency: Micros,
-    /// Per input port: the latency with respect to that input.
-    pub input_latency: Vec<Micros>,
     build: Arc<BuildFn>,
 }
 
@@ -65,7 +62,6 @@ impl std::fmt::Debug for Configured {
         f.debug_struct("Configured")
             .field("ports", &self.ports)
             .field("latency", &self.latency)
-            .field("input_latency", &self.input_latency)
             .finish()
     }
 }
@@ -103,10 +99,9 @@ impl<K: NodeKind> NodeFactory for Factory<K> {
         }
         let ports = K::ports(&typed);
         let latency = K::latency(&typed);
-        let input_latency = (0..ports.inputs.len()).map(|port| K::input_latency(&typed, port)).collect();
         let build: Arc<BuildFn> =
             Arc::new(move |ctx| K::build(typed.clone(), ctx).map(|node| Box::new(node) as Box<dyn Node>));
-        Ok(Configured { ports, latency, input_latency, build })
+        Ok(Configured { ports, latency, build })
     }
 }
 

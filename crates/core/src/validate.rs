@@ -253,19 +253,8 @@ pub fn resolve(graph: &GraphFile, registry: &Registry, args: &ArgValues) -> Resu
     let nodes: Vec<ResolvedNode> = nodes.into_iter().flatten().collect();
     let mut finish_time = vec![0 as Micros; n];
     for &i in &order {
-        let configured = &nodes[i].configured;
-        let mut incoming = edges.iter().filter(|e| e.to_node == i).peekable();
-        finish_time[i] = if incoming.peek().is_none() {
-            configured.latency
-        } else {
-            incoming
-                .map(|e| {
-                    let own = configured.input_latency.get(e.to_port).copied().unwrap_or(configured.latency);
-                    finish_time[e.from_node].saturating_add(own)
-                })
-                .max()
-                .unwrap_or(0)
-        };
+        let start = edges.iter().filter(|e| e.to_node == i).map(|e| finish_time[e.from_node]).max().unwrap_or(0);
+        finish_time[i] = start.saturating_add(nodes[i].configured.latency);
     }
     let latency = finish_time.iter().copied().max().unwrap_or(0);
     Ok(ResolvedGraph { file: file.to_string(), nodes, edges, order, latency, args: arg_text })
