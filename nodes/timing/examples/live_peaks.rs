@@ -19,8 +19,11 @@ use ggflow_core::{
     Registry, END,
 };
 use ggflow_features::dsp::praat_pitch::{PraatPitch, PraatPitchConfig};
-use ggflow_timing::nodes::pitch_peaks::{live_detector, PitchPeaksParams};
+use ggflow_timing::nodes::pitch_peaks::{
+    live_detector, live_detector_with, live_prominence, PitchPeaksParams,
+};
 use ggflow_timing::slots::DEFAULT_GESTURE_RATE_PER_S;
+use ggflow_timing::streaming_peaks::{Prominence, UnboundedOptions};
 use ggflow_timing::{
     calibrate_prominence_with, find_peaks, slots_from_peaks, PeakOptions, SlotOptions,
 };
@@ -150,6 +153,56 @@ struct Row {
     win_recall_off: f64,
     precision_off: f64,
     slots_exact: [(usize, usize); 2],
+    /// Per decision rule ([`variants`]): peaks/s, offline peaks found, live peaks near an
+    /// offline one, share of candidates exact at their horizon.
+    variants: Vec<[f64; 4]>,
+}
+
+/// The decision rules compared (name, prominence, threshold: running or the oracle).
+fn variants(step: Micros) -> Vec<(String, Prominence, Oracle)> {
+    let mut v = vec![
+        (
+            "windowed (wlen 2h+1), running".to_string(),
+            Prominence::Windowed,
+            Oracle::No,
+        ),
+        (
+            "windowed, whole-file wlen thr".to_string(),
+            Prominence::Windowed,
+            Oracle::Window,
+        ),
+    ];
+    let memory_frames = (30_000_000 / step) as usize;
+    for guess in [0.0, 0.5, 1.0] {
+        for (name, on_final, oracle) in [
+            ("running on decided", false, Oracle::No),
+            ("running on decided, rate feedback", false, Oracle::Feedback),
+            ("running on final", true, Oracle::No),
+            ("oracle: offline whole-file thr", false, Oracle::Offline),
+        ] {
+            v.push((
+                format!("unbounded, guess {guess}, {name}"),
+                Prominence::Unbounded(UnboundedOptions {
+                    memory_frames,
+                    guess,
+                    calibrate_on_final: on_final,
+                }),
+                oracle,
+            ));
+        }
+    }
+    v
+}
+
+#[derive(Clone, Copy, PartialEq)]
+enum Oracle {
+    No,
+    /// Running, with `rate_feedback`.
+    Feedback,
+    /// The whole-file threshold with the window.
+    Window,
+    /// The offline whole-file threshold.
+    Offline,
 }
 
 fn measure(path: &Path, lookahead_ms: f64) -> Result<Option<Row>, Box<dyn Error>> {
@@ -228,7 +281,10 @@ fn measure(path: &Path, lookahead_ms: f64) -> Result<Option<Row>, Box<dyn Error>
         )
         .into());
     }
-    let within = |t: f64| (t - thr_win).abs() <= 0.1 * thr_win;
+    // The live node's prominence (no `wlen`): offline's, so its calibration estimates the
+    // offline whole-file threshold.
+    let live_def = PeakOptions::default();
+    let within = |t: f64| (t - thr_off).abs() <= 0.1 * thr_off;
     // The first time from which every later threshold is within 10 % of the whole-file one.
     let t10 = match decisions.iter().rposition(|d| !within(d.threshold)) {
         None => Some(0.0),
@@ -239,7 +295,7 @@ fn measure(path: &Path, lookahead_ms: f64) -> Result<Option<Row>, Box<dyn Error>
     // frames before each candidate (the running threshold's own estimation error).
     let within_past = |d: &ggflow_timing::streaming_peaks::Decision| {
         let upto = (d.time / STEP_US) as usize;
-        match calibrate_prominence_with(&f0[..upto.max(3)], fps, rate, &wlen) {
+        match calibrate_prominence_with(&f0[..upto.max(3)], fps, rate, &live_def) {
             Ok(p) if p > 0.0 => (d.threshold - p).abs() <= 0.1 * p,
             _ => false,
         }
@@ -251,7 +307,7 @@ fn measure(path: &Path, lookahead_ms: f64) -> Result<Option<Row>, Box<dyn Error>
         .filter_map(|&c| {
             let d = decisions.iter().find(|d| d.time as f64 / 1e6 >= c)?;
             let upto = (d.time / STEP_US) as usize;
-            let past = calibrate_prominence_with(&f0[..upto.max(3)], fps, rate, &wlen).ok()?;
+            let past = calibrate_prominence_with(&f0[..upto.max(3)], fps, rate, &live_def).ok()?;
             Some((c, d.threshold, past))
         })
         .collect();
@@ -263,13 +319,13 @@ fn measure(path: &Path, lookahead_ms: f64) -> Result<Option<Row>, Box<dyn Error>
     // In rate terms: the rate the live threshold would give over the whole file, against the
     // rate of the whole-file threshold (well conditioned where few candidates lie near the
     // threshold and its value jumps).
-    let mut pool: Vec<f64> = find_peaks(&f0, &wlen)
+    let mut pool: Vec<f64> = find_peaks(&f0, &live_def)
         .iter()
         .map(|p| p.prominence)
         .collect();
     pool.sort_by(f64::total_cmp);
     let above = |thr: f64| (pool.len() - pool.partition_point(|&p| p < thr)) as f64;
-    let reference = above(thr_win);
+    let reference = above(thr_off);
     let rate_ok = |d: &ggflow_timing::streaming_peaks::Decision| {
         (above(d.threshold) - reference).abs() <= 0.1 * reference
     };
@@ -294,7 +350,46 @@ fn measure(path: &Path, lookahead_ms: f64) -> Result<Option<Row>, Box<dyn Error>
         slots_exact[n] = (same, offline.len());
     }
 
+    // The decision rules side by side, the peaks share possibly overridden (PEAKS_MS).
+    let peaks_share = std::env::var("PEAKS_MS")
+        .ok()
+        .and_then(|v| v.parse::<f64>().ok())
+        .map_or(budget.peaks, |ms| (ms * 1000.0).round() as Micros);
+    let mut rows = Vec::new();
+    for (_, prominence, oracle) in variants(STEP_US) {
+        let mut p = params.clone();
+        p.prominence = match oracle {
+            Oracle::No | Oracle::Feedback => None,
+            Oracle::Window => Some(thr_win),
+            Oracle::Offline => Some(thr_off),
+        };
+        p.rate_feedback = oracle == Oracle::Feedback;
+        if let Ok(prior) = std::env::var("PRIOR") {
+            p.prior_prominence = prior.parse()?;
+        }
+        let mut det = live_detector_with(&p, peaks_share, STEP_US, prominence)?;
+        let mut ds = Vec::new();
+        for (k, &v) in f0.iter().enumerate() {
+            det.push(k as Micros * STEP_US, v, &mut |d| ds.push(d))?;
+        }
+        det.finish(&mut |d| ds.push(d));
+        let got: Vec<Micros> = ds.iter().filter(|d| d.kept).map(|d| d.time).collect();
+        let exact = ds.iter().filter(|d| d.exact).count() as f64 / ds.len().max(1) as f64;
+        let prec = recall(&got, &off, 100_000);
+        rows.push([
+            got.len() as f64 / dur,
+            recall(&off, &got, 100_000),
+            if prec.is_nan() { 0.0 } else { prec },
+            exact,
+        ]);
+    }
+    debug_assert!(matches!(
+        live_prominence(&params, STEP_US),
+        Prominence::Unbounded(_)
+    ));
+
     Ok(Some(Row {
+        variants: rows,
         dur,
         thr_off,
         thr_win,
@@ -402,7 +497,7 @@ fn main() -> Result<(), Box<dyn Error>> {
         let cells: Vec<String> = CHECKPOINTS_S
             .iter()
             .map(|&c| match r.checkpoints.iter().find(|x| x.0 == c) {
-                Some(&(_, live, past)) => format!("{live:.0} / {past:.0} / {:.0}", r.thr_win),
+                Some(&(_, live, past)) => format!("{live:.0} / {past:.0} / {:.0}", r.thr_off),
                 None => String::new(),
             })
             .collect();
@@ -450,7 +545,20 @@ fn main() -> Result<(), Box<dyn Error>> {
         100.0 * w(&|r| r.recall_off),
         100.0 * w(&|r| if r.precision_off.is_nan() { 0.0 } else { r.precision_off }),
     );
-    let mut thr: Vec<f64> = all.iter().map(|r| r.thr_win).collect();
+    let peaks_ms = std::env::var("PEAKS_MS").unwrap_or_else(|_| format!("{}", b.peaks / 1000));
+    println!("\nDecision rules (peaks share {peaks_ms} ms), all files, duration-weighted:\n");
+    println!("| rule | peaks/s (offline {:.3}) | offline peaks found live | live peaks near an offline one | candidates exact at the horizon |", w(&|r| r.rate_off));
+    println!("|---|---|---|---|---|");
+    for (n, (name, _, _)) in variants(STEP_US).iter().enumerate() {
+        println!(
+            "| {name} | {:.3} | {:.0} % | {:.0} % | {:.0} % |",
+            w(&|r| r.variants[n][0]),
+            100.0 * w(&|r| r.variants[n][1]),
+            100.0 * w(&|r| r.variants[n][2]),
+            100.0 * w(&|r| r.variants[n][3]),
+        );
+    }
+    let mut thr: Vec<f64> = all.iter().map(|r| r.thr_off).collect();
     thr.sort_by(f64::total_cmp);
     if let Some(m) = thr.get(thr.len() / 2) {
         println!("median whole-file threshold with the live window: {m:.2}");

@@ -2,7 +2,23 @@
 //! frame at a time, each peak decided as soon as the frames its prominence window needs are
 //! known, and the prominence threshold calibrated on the past ([`RunningCalibration`]).
 //!
-//! **Decision rule.** With the window's half length `h` (scipy's `wlen // 2`), the candidate
+//! Two prominences ([`Prominence`]): scipy's within `wlen = 2h + 1` (below), or offline's,
+//! with no window, **exact when resolved**. Without a window the left base (the minimum
+//! between the peak and the nearest higher frame to the left, or the start) needs only the
+//! past: it is searched in the last `memory_frames` frames (beyond them, only within them: the
+//! prominence can only come out lower, and for F0 only when no unvoiced frame lies in the
+//! memory). The right base is final once a higher frame (or NaN) stops its search, or once the
+//! right minimum is at or below the left base (from then on `max(left, right)` is the left
+//! base whatever follows; for F0, an unvoiced 0 does it): the prominence is then offline's to
+//! the bit. Until then the prominence so far only falls as frames arrive, between the
+//! pessimistic value (so far) and the optimistic one (`peak − left base`). A candidate is
+//! decided at frame `i + h` (or at the end of the input) with its exact prominence when
+//! resolved, else with `pessimistic + guess · (optimistic − pessimistic)`; anything certain
+//! (prominence so far above the threshold) is therefore kept under every guess. Decisions
+//! depend only on frames `≤ i + h` (and, with `calibrate_on_final`, earlier candidates' later
+//! resolutions, also frame-driven).
+//!
+//! **Decision rule (windowed).** With the window's half length `h` (scipy's `wlen // 2`), the candidate
 //! peak at frame `i` is decided when frame `i + h` arrives (or at the end of the input), from
 //! frames `i − h ..= i + h` only, with exactly scipy's definitions (local maxima, plateau
 //! middles rounded down, `height`, prominence within `wlen`). Its result therefore depends only
@@ -49,6 +65,36 @@ pub struct CalibrationOptions {
     /// `a · prior + (1 − a) · empirical` with `a = max(0, 1 − T / prior_fade_s)`, so it is the
     /// past's alone from `prior_fade_s` on. `>= 0` (0: the prior only until the first candidate).
     pub prior_fade_s: f64,
+    /// Rate feedback: the count aimed at among the past candidates is `2·target − kept` (at
+    /// least 0), `kept` the candidates actually kept in the window, so that a threshold that
+    /// kept too many (it lagged, or the past was short) is raised until the kept count over the
+    /// window is back at the target.
+    pub feedback: bool,
+}
+
+/// Which prominence the detector computes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Prominence {
+    /// scipy's within `wlen = 2·half_window + 1` (module doc): final at the horizon.
+    Windowed,
+    /// scipy's without a window, as offline (`wlen` none), "exact when resolved" (module doc).
+    Unbounded(UnboundedOptions),
+}
+
+/// Options of [`Prominence::Unbounded`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UnboundedOptions {
+    /// Frames of past contour kept for the left bases (`>= 2·half_window + 2`): a left base
+    /// further back than this is searched only within them.
+    pub memory_frames: usize,
+    /// For a candidate still unresolved at its horizon: `pessimistic + guess · (optimistic −
+    /// pessimistic)`, in `[0, 1]`; pessimistic is the prominence so far (a lower bound of the
+    /// final one), optimistic `peak − left base` (an upper bound: the right minimum falls to
+    /// the left base before anything higher comes).
+    pub guess: f64,
+    /// The calibration pool holds each candidate's final prominence once it is resolved (after
+    /// its decision, within `memory_frames`) instead of the value it was decided with.
+    pub calibrate_on_final: bool,
 }
 
 /// Options of [`StreamingPeaks`].
@@ -56,9 +102,11 @@ pub struct CalibrationOptions {
 pub struct StreamingOptions {
     /// Minimum peak height (scipy `height`).
     pub height: Option<f64>,
-    /// Half the prominence window in frames (scipy `wlen // 2`), `>= 1`: the decision horizon.
+    /// Frames after a candidate at which it is decided, `>= 1` (with [`Prominence::Windowed`]
+    /// also half the prominence window, scipy `wlen // 2`).
     pub half_window: usize,
     pub threshold: Threshold,
+    pub prominence: Prominence,
     /// When set, frames `k − half_window ..= k` must span at most this long: the caller's
     /// promise (its declared latency) that a peak is decided within this time of its frame.
     pub horizon_us: Option<Micros>,
@@ -83,6 +131,8 @@ pub enum StreamError {
     },
     #[error("calibration: {0}")]
     Calibration(&'static str),
+    #[error("unbounded prominence: {0}")]
+    Unbounded(&'static str),
 }
 
 /// One candidate peak, once decided.
@@ -98,6 +148,9 @@ pub struct Decision {
     pub threshold: f64,
     /// `threshold <= prominence`: the peak is selected.
     pub kept: bool,
+    /// The prominence is final (windowed: always; unbounded: the right base was resolved by
+    /// the horizon, so it is offline's), not a guess.
+    pub exact: bool,
 }
 
 /// The running prominence threshold: for a candidate at time `t`, the past candidates of the
@@ -116,6 +169,8 @@ pub struct RunningCalibration {
     fifo: VecDeque<(Micros, f64)>,
     /// The same prominences, ascending, for the rank.
     sorted: Vec<f64>,
+    /// Times of the kept candidates (feedback).
+    kept: VecDeque<Micros>,
 }
 
 /// The smallest float above `x` (`x >= 0`): "strictly more prominent than `x`" as a threshold.
@@ -156,6 +211,7 @@ impl RunningCalibration {
             start: None,
             fifo: VecDeque::with_capacity(POOL_CAPACITY),
             sorted: Vec::with_capacity(POOL_CAPACITY),
+            kept: VecDeque::new(),
         })
     }
 
@@ -180,10 +236,16 @@ impl RunningCalibration {
                 self.sorted.remove(at);
             }
         }
+        while self.kept.front().is_some_and(|&time| time < oldest) {
+            self.kept.pop_front();
+        }
         let start = self.start.unwrap_or(t);
         let elapsed_us = t.saturating_sub(start).min(self.window_us);
         let elapsed_s = elapsed_us as f64 / 1e6;
-        let target = self.opts.target_rate_per_s * elapsed_s;
+        let mut target = self.opts.target_rate_per_s * elapsed_s;
+        if self.opts.feedback {
+            target = (2.0 * target - self.kept.len() as f64).max(0.0);
+        }
         let n = self.sorted.len();
         // What `calibrate_prominence_with` returns on these candidates: the bisection ends at
         // the prominence `s_m` of the `m`-th most prominent, `m = floor(target) + 1`, and keeps
@@ -216,6 +278,29 @@ impl RunningCalibration {
         }
     }
 
+    /// Replaces the prominence recorded for the candidate at `t` (if still in the window).
+    pub fn replace(&mut self, t: Micros, old: f64, new: f64) {
+        let Some(entry) = self
+            .fifo
+            .iter_mut()
+            .find(|(time, p)| *time == t && p.total_cmp(&old).is_eq())
+        else {
+            return;
+        };
+        entry.1 = new;
+        let at = self.sorted.partition_point(|q| q.total_cmp(&old).is_lt());
+        if at < self.sorted.len() {
+            self.sorted.remove(at);
+        }
+        let at = self.sorted.partition_point(|q| q.total_cmp(&new).is_lt());
+        self.sorted.insert(at, new);
+    }
+
+    /// Records that the candidate at `t` was kept (feedback).
+    pub fn kept(&mut self, t: Micros) {
+        self.kept.push_back(t);
+    }
+
     /// Records a decided candidate (kept or not) for the later thresholds.
     pub fn add(&mut self, t: Micros, prominence: f64) {
         self.fifo.push_back((t, prominence));
@@ -226,8 +311,9 @@ impl RunningCalibration {
     }
 }
 
-/// The streaming detector (see the module doc). Memory is fixed by the window: a ring of
-/// `2·half_window + 2` frames and at most `half_window + 1` pending candidates.
+/// The streaming detector (see the module doc). Memory is fixed: a ring of `2·half_window + 2`
+/// frames (windowed) or `memory_frames` (unbounded), at most `half_window + 1` pending
+/// candidates, and (unbounded, `calibrate_on_final`) the decided candidates still unresolved.
 #[derive(Debug, Clone)]
 pub struct StreamingPeaks {
     height: Option<f64>,
@@ -235,14 +321,58 @@ pub struct StreamingPeaks {
     horizon_us: Option<Micros>,
     fixed: Option<f64>,
     calibration: Option<RunningCalibration>,
+    unbounded: Option<UnboundedOptions>,
     ring_t: Vec<Micros>,
     ring_x: Vec<f64>,
     /// Frames pushed so far; the newest is `n − 1`.
     n: usize,
     /// The plateau a rise opened and no differing frame has closed yet: its first frame, value.
     plateau: Option<(usize, f64)>,
-    /// Candidates (frame indices, ascending) waiting for frame `index + half`.
-    pending: VecDeque<usize>,
+    /// Candidates (ascending frame indices) waiting for frame `index + half`.
+    pending: VecDeque<Candidate>,
+    /// Unbounded, `calibrate_on_final`: decided candidates whose right base is still open,
+    /// with the prominence they entered the calibration with.
+    tracked: VecDeque<(Candidate, f64)>,
+}
+
+/// A candidate peak and (unbounded) its prominence search so far.
+#[derive(Debug, Clone, Copy)]
+struct Candidate {
+    index: usize,
+    time: Micros,
+    value: f64,
+    /// The left base's value (scipy's `left_min`, within the memory).
+    left_min: f64,
+    /// The lowest frame right of the peak so far (scipy's `right_min` while the search runs).
+    right_min: f64,
+    /// More frames can still lower the prominence: no higher frame (nor NaN) has stopped the
+    /// right search and the right minimum is still above the left base.
+    open: bool,
+}
+
+impl Candidate {
+    /// scipy's final expression, on the bases found so far.
+    fn prominence(&self) -> f64 {
+        self.value - self.left_min.max(self.right_min)
+    }
+
+    /// The right search takes frame `x` (the loop of `prominence_in`).
+    fn extend(&mut self, x: f64) {
+        if !self.open {
+            return;
+        }
+        if x <= self.value {
+            if x < self.right_min {
+                self.right_min = x;
+            }
+            // From here on `max(left_min, right_min)` is `left_min` whatever follows.
+            if self.right_min <= self.left_min {
+                self.open = false;
+            }
+        } else {
+            self.open = false;
+        }
+    }
 }
 
 impl StreamingPeaks {
@@ -254,18 +384,35 @@ impl StreamingPeaks {
             Threshold::Fixed(p) => (Some(p), None),
             Threshold::Running(c) => (None, Some(RunningCalibration::new(c)?)),
         };
-        let cap = 2 * opts.half_window + 2;
+        let mut cap = 2 * opts.half_window + 2;
+        let unbounded = match opts.prominence {
+            Prominence::Windowed => None,
+            Prominence::Unbounded(u) => {
+                if u.memory_frames < cap {
+                    return Err(StreamError::Unbounded(
+                        "the memory must hold at least 2·half_window + 2 frames",
+                    ));
+                }
+                if !(0.0..=1.0).contains(&u.guess) {
+                    return Err(StreamError::Unbounded("the guess must be in [0, 1]"));
+                }
+                cap = u.memory_frames;
+                Some(u)
+            }
+        };
         Ok(StreamingPeaks {
             height: opts.height,
             half: opts.half_window,
             horizon_us: opts.horizon_us,
             fixed,
             calibration,
+            unbounded,
             ring_t: vec![0; cap],
             ring_x: vec![0.0; cap],
             n: 0,
             plateau: None,
             pending: VecDeque::with_capacity(opts.half_window + 1),
+            tracked: VecDeque::new(),
         })
     }
 
@@ -280,7 +427,7 @@ impl StreamingPeaks {
         let at = |i: usize| self.ring_t[i % self.ring_t.len()];
         self.pending
             .front()
-            .map(|&i| at(i))
+            .map(|c| c.time)
             .or_else(|| self.plateau.map(|(left, _)| at(left)))
     }
 
@@ -319,6 +466,29 @@ impl StreamingPeaks {
         self.ring_x[k % cap] = x;
         self.n += 1;
 
+        // The right searches of the open candidates take the new frame (a candidate opened
+        // below has already seen it).
+        if self.unbounded.is_some() {
+            for c in self.pending.iter_mut() {
+                c.extend(x);
+            }
+            if let Some(cal) = self.calibration.as_mut() {
+                for (c, _) in self.tracked.iter_mut() {
+                    c.extend(x);
+                }
+                // Resolved: the pool gets the final prominence. Past the memory: kept as is.
+                let oldest = (k + 1).saturating_sub(cap);
+                self.tracked.retain(|(c, used)| {
+                    if !c.open {
+                        cal.replace(c.time, *used, c.prominence());
+                        false
+                    } else {
+                        c.index >= oldest
+                    }
+                });
+            }
+        }
+
         // scipy's `_local_maxima_1d`, one frame at a time: a rise opens a plateau; the first
         // differing frame closes it, a peak (its middle) when that frame is lower.
         if let Some((left, v)) = self.plateau {
@@ -332,7 +502,8 @@ impl StreamingPeaks {
                     let middle = (left + k - 1) / 2;
                     // Comparisons with NaN are false, as in scipy.
                     if self.height.is_none_or(|h| h <= v) {
-                        self.pending.push_back(middle);
+                        let c = self.open_candidate(middle, k);
+                        self.pending.push_back(c);
                     }
                 }
                 self.plateau = None;
@@ -341,14 +512,44 @@ impl StreamingPeaks {
         if prev_x.is_some_and(|p| p < x) {
             self.plateau = Some((k, x));
         }
-        while let Some(&m) = self.pending.front() {
-            if m + self.half > k {
+        while let Some(&c) = self.pending.front() {
+            if c.index + self.half > k {
                 break;
             }
             self.pending.pop_front();
-            self.decide(m, k, on_decided);
+            self.decide(c, k, on_decided);
         }
         Ok(())
+    }
+
+    /// A candidate at `m` found at frame `k`: (unbounded) its left search over the memory and
+    /// its right search over frames `m + 1 ..= k`, as `prominence_in`.
+    fn open_candidate(&self, m: usize, k: usize) -> Candidate {
+        let cap = self.ring_x.len();
+        let x = |i: usize| self.ring_x[i % cap];
+        let value = x(m);
+        let mut c = Candidate {
+            index: m,
+            time: self.ring_t[m % cap],
+            value,
+            left_min: value,
+            right_min: value,
+            open: true,
+        };
+        if self.unbounded.is_some() {
+            let oldest = (k + 1).saturating_sub(cap);
+            let mut i = m as isize;
+            while i >= oldest as isize && x(i as usize) <= value {
+                if x(i as usize) < c.left_min {
+                    c.left_min = x(i as usize);
+                }
+                i -= 1;
+            }
+            for i in m + 1..=k {
+                c.extend(x(i));
+            }
+        }
+        c
     }
 
     /// The input has ended: decides the pending candidates with the frames there are (scipy
@@ -358,31 +559,52 @@ impl StreamingPeaks {
         let Some(last) = self.n.checked_sub(1) else {
             return;
         };
-        while let Some(m) = self.pending.pop_front() {
-            self.decide(m, last, on_decided);
+        while let Some(mut c) = self.pending.pop_front() {
+            // The right search ends at the last frame, as scipy's: the prominence is final.
+            c.open = false;
+            self.decide(c, last, on_decided);
         }
+        self.tracked.clear();
     }
 
-    fn decide(&mut self, m: usize, last: usize, on_decided: &mut impl FnMut(Decision)) {
-        let cap = self.ring_x.len();
-        let ring = &self.ring_x;
-        let peak = prominence_in(|i| ring[i % cap], last, m, Some(self.half));
-        let time = self.ring_t[m % cap];
+    fn decide(&mut self, c: Candidate, last: usize, on_decided: &mut impl FnMut(Decision)) {
+        let (prominence, exact) = match self.unbounded {
+            None => {
+                let cap = self.ring_x.len();
+                let ring = &self.ring_x;
+                let peak = prominence_in(|i| ring[i % cap], last, c.index, Some(self.half));
+                (peak.prominence, true)
+            }
+            Some(_) if !c.open => (c.prominence(), true),
+            Some(u) => {
+                let low = c.prominence();
+                let high = c.value - c.left_min;
+                (low + u.guess * (high - low), false)
+            }
+        };
+        let time = c.time;
         let threshold = match (self.fixed, self.calibration.as_mut()) {
             (Some(p), _) => p,
-            (None, Some(c)) => c.threshold(time),
+            (None, Some(cal)) => cal.threshold(time),
             (None, None) => 0.0,
         };
-        if let Some(c) = self.calibration.as_mut() {
-            c.add(time, peak.prominence);
+        if let Some(cal) = self.calibration.as_mut() {
+            cal.add(time, prominence);
+            if threshold <= prominence {
+                cal.kept(time);
+            }
+            if !exact && self.unbounded.is_some_and(|u| u.calibrate_on_final) {
+                self.tracked.push_back((c, prominence));
+            }
         }
         on_decided(Decision {
-            index: m,
+            index: c.index,
             time,
-            value: self.ring_x[m % cap],
-            prominence: peak.prominence,
+            value: c.value,
+            prominence,
             threshold,
-            kept: threshold <= peak.prominence,
+            kept: threshold <= prominence,
+            exact,
         });
     }
 }
@@ -398,6 +620,7 @@ mod tests {
             half_window: half,
             threshold,
             horizon_us: None,
+            prominence: Prominence::Windowed,
         })
         .unwrap();
         let mut out = Vec::new();
@@ -517,6 +740,7 @@ mod tests {
             half_window: 3,
             threshold: Threshold::Fixed(1.0),
             horizon_us: Some(30_000),
+            prominence: Prominence::Windowed,
         })
         .unwrap();
         let mut out = Vec::new();
@@ -532,6 +756,7 @@ mod tests {
             half_window: 2,
             threshold: Threshold::Fixed(1.0),
             horizon_us: Some(20_000),
+            prominence: Prominence::Windowed,
         })
         .unwrap();
         let mut sink = |_: Decision| {};
@@ -554,6 +779,7 @@ mod tests {
             window_s: 10.0,
             prior_prominence: 7.0,
             prior_fade_s: 0.0,
+            feedback: false,
         };
         let mut c = RunningCalibration::new(opts).unwrap();
         c.start_at(0);
@@ -575,5 +801,54 @@ mod tests {
             ..opts
         })
         .is_err());
+    }
+
+    #[test]
+    fn unbounded_is_offline_when_resolved_and_bracketed_otherwise() {
+        for x in signals() {
+            let offline = find_peaks(
+                &x,
+                &PeakOptions {
+                    prominence: Some(0.0),
+                    ..Default::default()
+                },
+            );
+            let final_of = |i: usize| offline.iter().find(|p| p.index == i).map(|p| p.prominence);
+            for half in [1usize, 3, 10] {
+                let mut by_guess = Vec::new();
+                for guess in [0.0, 1.0] {
+                    let mut s = StreamingPeaks::new(StreamingOptions {
+                        height: None,
+                        half_window: half,
+                        threshold: Threshold::Fixed(0.0),
+                        horizon_us: None,
+                        prominence: Prominence::Unbounded(UnboundedOptions {
+                            memory_frames: 1000,
+                            guess,
+                            calibrate_on_final: false,
+                        }),
+                    })
+                    .unwrap();
+                    let mut out = Vec::new();
+                    for (k, &v) in x.iter().enumerate() {
+                        s.push(k as Micros * 10_000, v, &mut |d| out.push(d))
+                            .unwrap();
+                    }
+                    s.finish(&mut |d| out.push(d));
+                    by_guess.push(out);
+                }
+                for (low, high) in by_guess[0].iter().zip(&by_guess[1]) {
+                    assert_eq!((low.index, low.exact), (high.index, high.exact));
+                    // Plateaus of 2·half frames or more are dropped (module doc); the rest are
+                    // offline's candidates.
+                    let f = final_of(low.index).expect("an offline candidate");
+                    if low.exact {
+                        assert_eq!((low.prominence, high.prominence), (f, f), "{x:?}");
+                    } else {
+                        assert!(low.prominence <= f && f <= high.prominence, "{x:?}");
+                    }
+                }
+            }
+        }
     }
 }

@@ -10,7 +10,7 @@ use ggflow_core::{
     Payload, PitchPeak, Registry, END,
 };
 use ggflow_timing::streaming_peaks::{
-    CalibrationOptions, StreamingOptions, StreamingPeaks, Threshold,
+    CalibrationOptions, Prominence, StreamingOptions, StreamingPeaks, Threshold, UnboundedOptions,
 };
 use ggflow_timing::{
     calibrate_prominence_with, find_peaks, slots_from_peaks, PeakOptions, SlotOptions,
@@ -274,12 +274,13 @@ fn bounded_pitch_peaks_do_not_depend_on_the_delivery() {
 
 #[test]
 fn a_fixed_prominence_gives_scipy_with_the_window() {
-    // With a given prominence, live = scipy find_peaks(wlen = 2·(peaks share in frames) + 1),
-    // up to plateaus of 2·half frames (prominence 0 there, below any positive threshold).
+    // With a given prominence and wlen, live = scipy find_peaks(wlen = 2·(peaks share in
+    // frames) + 1), up to plateaus of 2·half frames (prominence 0 there, below any positive
+    // threshold).
     let x = contour(60.0, 21);
     let (mut h, latency) = host(
         "pitch_peaks",
-        json!({"lookahead_ms": 500, "prominence": 10.0}),
+        json!({"lookahead_ms": 500, "prominence": 10.0, "wlen": 21}),
     );
     let got = peaks_of(&drive(&mut h, latency, &frames(&x), Delivery::Batches(1)));
     let f32_x: Vec<f64> = x.iter().map(|&v| f64::from(v as f32)).collect();
@@ -373,12 +374,35 @@ fn the_running_calibration_converges_in_seconds() {
         window_s: 60.0,
         prior_prominence: 160.0,
         prior_fade_s: 2.0,
+        feedback: false,
     };
+    // Windowed, and unbounded: every bump's right side is back at the flat line (its left
+    // base) 8 frames after its top, within the horizon, so both give the bump's height.
+    for prominence in [
+        Prominence::Windowed,
+        Prominence::Unbounded(UnboundedOptions {
+            memory_frames: 3000,
+            guess: 1.0,
+            calibrate_on_final: false,
+        }),
+    ] {
+        converges(&x, &heights, n, opts, prominence);
+    }
+}
+
+fn converges(
+    x: &[f64],
+    heights: &[(usize, f64)],
+    n: usize,
+    opts: CalibrationOptions,
+    prominence: Prominence,
+) {
     let mut s = StreamingPeaks::new(StreamingOptions {
         height: None,
         half_window: 10,
         threshold: Threshold::Running(opts),
         horizon_us: Some(100_000),
+        prominence,
     })
     .unwrap();
     let mut decisions = Vec::new();
@@ -388,8 +412,9 @@ fn the_running_calibration_converges_in_seconds() {
     }
     s.finish(&mut |d| decisions.push(d));
     assert_eq!(decisions.len(), heights.len());
-    for (d, &(c, h)) in decisions.iter().zip(&heights) {
+    for (d, &(c, h)) in decisions.iter().zip(heights) {
         assert_eq!(d.index, c);
+        assert!(d.exact);
         assert!((d.prominence - h).abs() < 1e-9);
     }
     let converged_by = decisions
@@ -586,4 +611,81 @@ fn slots_carry_the_slot_payload() {
             ..
         })
     ));
+}
+
+#[test]
+fn exact_when_resolved_live_equals_offline() {
+    // Voiced stretches of at most h frames (10 at 500 ms) between unvoiced zeros: every right
+    // base is resolved within the horizon (the contour is back at 0, at or below any left
+    // base), so live (no wlen) gives offline's peaks and prominences for the same threshold.
+    let mut rng = Lcg(41);
+    let mut x = Vec::new();
+    while x.len() < 6000 {
+        let voiced = 3 + (rng.next() * 7.0) as usize;
+        let mut f0 = 100.0 + rng.next() * 150.0;
+        for _ in 0..voiced {
+            f0 += ((rng.next() - 0.5) * 40.0).round();
+            x.push(f0);
+        }
+        x.extend(std::iter::repeat_n(0.0, 2 + (rng.next() * 30.0) as usize));
+    }
+    let f32_x: Vec<f64> = x.iter().map(|&v| f64::from(v as f32)).collect();
+    let fps = 100.0;
+    let thr = calibrate_prominence_with(&f32_x, fps, 1.0 / 1.5, &PeakOptions::default()).unwrap();
+    let expected: Vec<(Micros, f32, f32)> = find_peaks(
+        &f32_x,
+        &PeakOptions {
+            prominence: Some(thr),
+            ..Default::default()
+        },
+    )
+    .iter()
+    .map(|p| {
+        (
+            p.index as Micros * STEP,
+            f32_x[p.index] as f32,
+            p.prominence as f32,
+        )
+    })
+    .collect();
+    assert!(expected.len() > 20);
+    for how in DELIVERIES {
+        let (mut h, latency) = host(
+            "pitch_peaks",
+            json!({"lookahead_ms": 500, "prominence": thr}),
+        );
+        let got = peaks_of(&drive(&mut h, latency, &frames(&x), how));
+        assert_eq!(got, expected, "{how:?}");
+    }
+    // The detector says so: every decision was exact at its horizon.
+    let mut s = StreamingPeaks::new(StreamingOptions {
+        height: None,
+        half_window: 10,
+        threshold: Threshold::Fixed(thr),
+        horizon_us: Some(100_000),
+        prominence: Prominence::Unbounded(UnboundedOptions {
+            memory_frames: 3000,
+            guess: 1.0,
+            calibrate_on_final: false,
+        }),
+    })
+    .unwrap();
+    let mut all_exact = true;
+    for (k, &v) in f32_x.iter().enumerate() {
+        s.push(k as Micros * STEP, v, &mut |d| all_exact &= d.exact)
+            .unwrap();
+    }
+    assert!(all_exact);
+}
+
+#[test]
+fn the_live_rate_converges_to_the_target() {
+    // A stationary speech-like contour of 10 minutes: after the first minute the default live
+    // node keeps the target rate (one per 1.5 s) within 15 %.
+    let x = contour(600.0, 77);
+    let (mut h, latency) = host("pitch_peaks", json!({"lookahead_ms": 500}));
+    let got = peaks_of(&drive(&mut h, latency, &frames(&x), Delivery::AllAtOnce));
+    let late = got.iter().filter(|p| p.0 >= 60_000_000).count() as f64 / 540.0;
+    println!("kept rate after 60 s: {late:.3}/s");
+    assert!((late - 1.0 / 1.5).abs() <= 0.15 / 1.5, "rate {late}");
 }

@@ -3,9 +3,10 @@
 //! Offline (`lookahead_ms` unbounded, the thesis system) the prominence is given or calibrated
 //! on the whole track to a target gesture rate, so the node decides at the end of its input.
 //! Live (`lookahead_ms` a number) it decides each peak within its share of the lookahead
-//! ([`GestureBudget::peaks`]): the prominence is scipy's within a window of that half length
-//! (`wlen`), and the threshold, unless given, is calibrated on the past candidates
-//! ([`crate::streaming_peaks`]). Live output depends only on the frames, never on how they were
+//! ([`GestureBudget::peaks`]): the prominence is offline's (no window), exact whenever its right
+//! base is resolved within the share and otherwise decided optimistically; with a `wlen` it is
+//! scipy's within that window. The threshold, unless given, is calibrated on the past
+//! candidates ([`crate::streaming_peaks`]). Live output depends only on the frames, never on how they were
 //! batched.
 
 use ggflow_core::{
@@ -18,7 +19,8 @@ use serde::{Deserialize, Serialize};
 use crate::find_peaks::{find_peaks, PeakOptions};
 use crate::slots::{calibrate_prominence_with, DEFAULT_GESTURE_RATE_PER_S};
 use crate::streaming_peaks::{
-    CalibrationOptions, Decision, StreamError, StreamingOptions, StreamingPeaks, Threshold,
+    CalibrationOptions, Decision, Prominence, StreamError, StreamingOptions, StreamingPeaks,
+    Threshold, UnboundedOptions,
 };
 
 /// The frame step `check` assumes to turn `wlen` (frames) into time: the features nodes' 10 ms
@@ -26,13 +28,20 @@ use crate::streaming_peaks::{
 const NOMINAL_STEP_US: Micros = 10_000;
 
 /// The live threshold before there are past candidates, in Hz of F0 (the default column): the
-/// median (80.0 Hz) of the whole-file thresholds, calibrated with the 500 ms lookahead's window
-/// (wlen 21), of the shared speech clips (docs/live-timing.md). Unvoiced frames are 0, so the
-/// candidates next to a pause have prominences of the order of F0 itself.
-pub const DEFAULT_PRIOR_PROMINENCE: f64 = 80.0;
+/// median (188.35 Hz) of the offline whole-file thresholds (no `wlen`, the prominence the live
+/// node estimates) of the shared speech clips (docs/live-timing.md). Unvoiced frames are 0, so
+/// the maxima of voiced stretches have prominences of the order of F0 itself.
+pub const DEFAULT_PRIOR_PROMINENCE: f64 = 188.0;
 /// Over how many seconds the prior fades out (linearly): from then on the threshold is the
 /// past's alone, however far off the prior was (docs/live-timing.md compares 1, 2 and 4 s).
 pub const PRIOR_FADE_S: f64 = 2.0;
+/// Live without `wlen`: seconds of past contour kept for the left bases (docs/live-timing.md).
+pub const LIVE_MEMORY_S: f64 = 30.0;
+/// Live without `wlen`: where between the prominence so far (0) and the optimistic one (1) an
+/// unresolved candidate is decided (docs/live-timing.md compares 0, 0.5 and 1).
+pub const LIVE_GUESS: f64 = 1.0;
+/// Live without `wlen`: the calibration ranks the candidates' final prominences once known.
+pub const LIVE_CALIBRATE_ON_FINAL: bool = false;
 
 #[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
 #[serde(default, deny_unknown_fields)]
@@ -64,6 +73,10 @@ pub struct PitchPeaksParams {
     /// column's units (Hz for F0); it fades out over the first 2 s.
     #[schemars(range(min = 0.0))]
     pub prior_prominence: f64,
+    /// Live calibration: aim at `2·target − kept` among the past candidates, so that the kept
+    /// rate is pulled back to the target (fewer extra peaks, fewer offline peaks found:
+    /// docs/live-timing.md); off by default.
+    pub rate_feedback: bool,
 }
 
 impl Default for PitchPeaksParams {
@@ -78,6 +91,7 @@ impl Default for PitchPeaksParams {
             lookahead_ms: Lookahead::Unbounded,
             calibration_window_s: 60.0,
             prior_prominence: DEFAULT_PRIOR_PROMINENCE,
+            rate_feedback: false,
         }
     }
 }
@@ -228,12 +242,35 @@ impl PitchPeaksNode {
     }
 }
 
+/// The prominence the live node computes for `p` on frames `step` apart: scipy's within
+/// `wlen` when one is given, else offline's (no window), exact when resolved within the share.
+pub fn live_prominence(p: &PitchPeaksParams, step: Micros) -> Prominence {
+    match p.wlen.filter(|w| *w > 1.0) {
+        Some(_) => Prominence::Windowed,
+        None => Prominence::Unbounded(UnboundedOptions {
+            memory_frames: ((LIVE_MEMORY_S * 1e6) as Micros / step.max(1)) as usize,
+            guess: LIVE_GUESS,
+            calibrate_on_final: LIVE_CALIBRATE_ON_FINAL,
+        }),
+    }
+}
+
 /// The live detector the node runs for `p` with a lookahead share of `latency` on frames
 /// `step` apart (public for measurements: examples/live_peaks.rs).
 pub fn live_detector(
     p: &PitchPeaksParams,
     latency: Micros,
     step: Micros,
+) -> Result<StreamingPeaks, NodeError> {
+    live_detector_with(p, latency, step, live_prominence(p, step))
+}
+
+/// [`live_detector`] with another prominence rule (measurements).
+pub fn live_detector_with(
+    p: &PitchPeaksParams,
+    latency: Micros,
+    step: Micros,
+    prominence: Prominence,
 ) -> Result<StreamingPeaks, NodeError> {
     if step == 0 {
         return Err(NodeError::input("pitch_peaks: frame times do not advance"));
@@ -257,12 +294,21 @@ pub fn live_detector(
             window_s: p.calibration_window_s,
             prior_prominence: p.prior_prominence,
             prior_fade_s: PRIOR_FADE_S,
+            feedback: p.rate_feedback,
         }),
     };
     StreamingPeaks::new(StreamingOptions {
         height: p.height,
         half_window: half,
         threshold,
+        prominence: match prominence {
+            // The memory holds at least the window the horizon needs.
+            Prominence::Unbounded(u) => Prominence::Unbounded(UnboundedOptions {
+                memory_frames: u.memory_frames.max(2 * half + 2),
+                ..u
+            }),
+            w => w,
+        },
         horizon_us: Some(latency),
     })
     .map_err(NodeError::other)
