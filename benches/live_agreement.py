@@ -47,7 +47,7 @@ def timeline(bvh):
 def evaluate(ggflow, bvh, wav):
     r = run([ggflow, "eval", bvh, "--audio", wav, "--json"])
     doc = json.loads(r.stdout)
-    return doc["beat_alignment"], doc["velocity_median"]
+    return doc["beat_alignment"], doc["velocity_median"], doc["speech_beats"]
 
 
 def percentile(xs, q):
@@ -73,17 +73,20 @@ def main():
         out = work / f"{wav.stem}.offline.bvh"
         run([args.ggflow, "run", "-q", "graphs/offline.ron", "-i", wav, "-o", out])
         g = timeline(out)
-        ba, vel = evaluate(args.ggflow, out, wav)
+        ba, vel, beats = evaluate(args.ggflow, out, wav)
         frames = int(re.search(r"Frames:\s*(\d+)", out.read_text()).group(1))
-        offline[wav] = dict(anchors=[e["slot"]["anchor_s"] for e in g], durations=[e["duration_s"] for e in g], ba=ba, vel=vel, seconds=frames / 30.0)
+        offline[wav] = dict(anchors=[e["slot"]["anchor_s"] for e in g], durations=[e["duration_s"] for e in g], ba=ba, vel=vel, beats=beats, seconds=frames / 30.0)
     print(f"{len(wavs)} WAVs, {sum(o['seconds'] for o in offline.values()):.1f} s of speech; offline: "
           f"{sum(len(o['anchors']) for o in offline.values())} gestures\n")
-    print("| lookahead | anchors within ±100 ms | gesture rate live/offline | beat alignment |Δ| max (mean) | wrist velocity median live/offline (range) | slots matched | stroke duration median / p90 live (offline) |")
-    print("|---|---|---|---|---|---|---|")
+    beats = sum(o["beats"] for o in offline.values())
+    pooled_off = sum(o["ba"] * o["beats"] for o in offline.values()) / max(beats, 1)
+    print(f"offline beat alignment pooled over the files' speech beats: {pooled_off:.3f}\n")
+    print("| lookahead | anchors within ±100 ms | gesture rate live/offline | beat alignment pooled (Δ) | beat alignment per file |Δ| max (mean) | wrist velocity median live/offline (range) | slots matched | stroke duration median / p90 live (offline) |")
+    print("|---|---|---|---|---|---|---|---|")
     for la in lookaheads:
         hit = total = 0
         n_live = n_off = 0
-        ba_diffs, vel_ratios, durations, slots, placed = [], [], [], 0, 0
+        ba_diffs, vel_ratios, durations, slots, placed, pooled = [], [], [], 0, 0, 0.0
         for wav in wavs:
             out = work / f"{wav.stem}.live{la}.bvh"
             r = run([args.ggflow, "run", "-q", "graphs/live.ron", "-i", wav, "-o", out, "--arg", f"lookahead_ms={la}"])
@@ -95,8 +98,9 @@ def main():
             n_live += len(anchors)
             n_off += len(off["anchors"])
             durations += [e["duration_s"] for e in g]
-            ba, vel = evaluate(args.ggflow, out, wav)
+            ba, vel, _ = evaluate(args.ggflow, out, wav)
             ba_diffs.append(abs(ba - off["ba"]))
+            pooled += ba * off["beats"] / max(beats, 1)
             if off["vel"] > 0:
                 vel_ratios.append(vel / off["vel"])
             m = re.search(r"rank_matcher: (\d+) of (\d+) slots", r.stderr)
@@ -110,7 +114,7 @@ def main():
         matched = (n_live / seen) if seen else float("nan")
         off_d = [d for o in offline.values() for d in o["durations"]]
         print(f"| {la} ms | {100 * hit / max(total, 1):.1f} % ({hit}/{total}) | {n_live / max(n_off, 1):.3f} ({n_live}/{n_off}) "
-              f"| {max(ba_diffs):.3f} ({statistics.mean(ba_diffs):.3f}) "
+              f"| {pooled:.3f} ({pooled - pooled_off:+.3f}) | {max(ba_diffs):.3f} ({statistics.mean(ba_diffs):.3f}) "
               f"| {statistics.median(vel_ratios):.3f} ({min(vel_ratios):.2f}–{max(vel_ratios):.2f}) "
               f"| {100 * matched:.1f} % ({n_live}/{seen}) "
               f"| {percentile(durations, 0.5):.2f} / {percentile(durations, 0.9):.2f} s ({percentile(off_d, 0.5):.2f} / {percentile(off_d, 0.9):.2f} s) |")

@@ -154,7 +154,7 @@ pub struct GestureBudget {
 impl GestureBudget {
     /// The shortest preparation a live gesture is given: it is revealed no later than this
     /// before it starts (a stroke loses its beginning rather than jump into place).
-    pub const MIN_PREPARATION: Micros = 100_000;
+    pub const MIN_PREPARATION: Micros = 200_000;
 
     /// The smallest lookahead the split is defined for.
     pub const MIN_TOTAL: Micros = 150_000;

@@ -321,8 +321,12 @@ impl Live {
         };
         let index = self.strokes.len();
         let previous = self.placed.last().copied();
-        // The previous stroke keeps what has been shown and its peak.
-        let keep_until = self.strokes.last().map_or(t, |s| t.max(s.gesture.slot.anchor as f64 / 1e6));
+        // The previous stroke keeps what has been shown, its peak, and `min_keep` of its
+        // placement: a new gesture that would cut it shorter is left out instead.
+        let keep_until = match (self.strokes.last(), previous) {
+            (Some(s), Some(p)) => t.max(s.gesture.slot.anchor as f64 / 1e6).max(p.start + self.options.min_keep * (p.end - p.start)),
+            _ => t,
+        };
         let mut pair: Vec<Clip> = Vec::with_capacity(2);
         let previous_rel = previous.map(|p| {
             pair.push(self.strokes[p.clip].clip(db));
