@@ -88,7 +88,7 @@ def lateness(wav, extra):
           f"(from process start): p50 {q(0.5) * 1000:.1f} ms, p99 {q(0.99) * 1000:.1f} ms, max {late[-1] * 1000:.1f} ms "
           f"(one output frame = 33.3 ms)")
     for line in err.splitlines():
-        if "end to end" in line or "live_sink" in line or "drops" in line:
+        if "end-to-end" in line or "live_sink" in line or "drops" in line or "node " in line:
             print("  " + line.strip())
 
 

@@ -1,6 +1,6 @@
 //! `live_sink`: the sink of a live speech-to-gesture graph. It streams the skeleton, one pose
 //! per motion frame and each gesture as soon as it is placed, as JSON messages (see
-//! `docs/live-messages.md`) to standard output, a `.jsonl` file and/or WebSocket clients; it can
+//! `docs/live.md`) to standard output, a `.jsonl` file and/or WebSocket clients; it can
 //! record the same BVH and timeline files as `graphs/offline.ron` (with the same writers,
 //! [`BvhRecording`] and [`TimelineRecording`]), and play the input audio along with the poses.
 //!

@@ -1,7 +1,7 @@
 //! `live_sink`: the message schema, the recordings against the offline sinks, and a slow
 //! WebSocket client that must never hold up the node.
 //!
-//! The examples in `docs/live-messages.md` come from `messages_follow_the_schema`:
+//! The examples in `docs/live.md` come from `messages_follow_the_schema`:
 //! `cargo test --release -p ggflow-sinks --test live_sink messages_follow_the_schema -- --nocapture`.
 
 use std::net::{TcpListener, TcpStream};
@@ -286,7 +286,7 @@ fn messages_follow_the_schema() {
     close(&pose["rotations"][1], &row[6..9]);
     close(&pose["positions"]["2"], &row[9..12]);
     close(&pose["rotations"][2], &row[12..15]);
-    // The examples of docs/live-messages.md.
+    // The examples of docs/live.md.
     let first_gesture = messages.iter().position(|m| m["type"] == "gesture").unwrap();
     let pose_37 = messages.iter().position(|m| m["frame"] == 37).unwrap();
     for i in [0, pose_37, first_gesture, messages.len() - 1] {

@@ -8,7 +8,7 @@
 //! Per file: the offline Praat F0 (10 ms rows, as the `praat_pitch` node), the thesis peaks
 //! (`pitch_peaks` offline: prominence over the whole track, calibrated on the whole file), the
 //! same calibration with the live window (`wlen`), and the live node's peaks (driven through
-//! `NodeHost`). Prints a Markdown table (docs/live-timing.md).
+//! `NodeHost`). Prints a Markdown table (docs/live.md).
 
 use std::error::Error;
 use std::path::{Path, PathBuf};

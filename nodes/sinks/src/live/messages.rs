@@ -1,4 +1,4 @@
-//! The JSON messages of `live_sink` (documented in `docs/live-messages.md`).
+//! The JSON messages of `live_sink` (documented in `docs/live.md`).
 //!
 //! The skeleton, gesture and end messages are rare and go through serde; a pose message is
 //! formatted by hand into a reused buffer (30 or more a second, per stream).

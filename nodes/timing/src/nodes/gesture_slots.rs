@@ -22,7 +22,7 @@ use crate::slots::{
 
 /// Default cap of a live slot whose next peak did not come within the wait: twice the lone
 /// peak's duration, i.e. what offline gives a peak whose nearest neighbour is at the thesis
-/// speakers' mean gap (1.5 s). See docs/live-timing.md for how often it matters.
+/// speakers' mean gap (1.5 s). See docs/live.md for how often it matters.
 pub const DEFAULT_MAX_SLOT_S: f64 = 2.0 * DEFAULT_SINGLE_PEAK_DURATION_S;
 
 #[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]

@@ -29,16 +29,16 @@ const NOMINAL_STEP_US: Micros = 10_000;
 
 /// The live threshold before there are past candidates, in Hz of F0 (the default column): the
 /// median (188.35 Hz) of the offline whole-file thresholds (no `wlen`, the prominence the live
-/// node estimates) of the shared speech clips (docs/live-timing.md). Unvoiced frames are 0, so
+/// node estimates) of the shared speech clips (docs/live.md). Unvoiced frames are 0, so
 /// the maxima of voiced stretches have prominences of the order of F0 itself.
 pub const DEFAULT_PRIOR_PROMINENCE: f64 = 188.0;
 /// Over how many seconds the prior fades out (linearly): from then on the threshold is the
-/// past's alone, however far off the prior was (docs/live-timing.md compares 1, 2 and 4 s).
+/// past's alone, however far off the prior was (docs/live.md compares 1, 2 and 4 s).
 pub const PRIOR_FADE_S: f64 = 2.0;
-/// Live without `wlen`: seconds of past contour kept for the left bases (docs/live-timing.md).
+/// Live without `wlen`: seconds of past contour kept for the left bases (docs/live.md).
 pub const LIVE_MEMORY_S: f64 = 30.0;
 /// Live without `wlen`: where between the prominence so far (0) and the optimistic one (1) an
-/// unresolved candidate is decided (docs/live-timing.md compares 0, 0.5 and 1).
+/// unresolved candidate is decided (docs/live.md compares 0, 0.5 and 1).
 pub const LIVE_GUESS: f64 = 1.0;
 /// Live without `wlen`: the calibration ranks the candidates' final prominences once known.
 pub const LIVE_CALIBRATE_ON_FINAL: bool = false;
@@ -75,7 +75,7 @@ pub struct PitchPeaksParams {
     pub prior_prominence: f64,
     /// Live calibration: aim at `2·target − kept` among the past candidates, so that the kept
     /// rate is pulled back to the target (fewer extra peaks, fewer offline peaks found:
-    /// docs/live-timing.md); off by default.
+    /// docs/live.md); off by default.
     pub rate_feedback: bool,
 }
 
