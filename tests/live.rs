@@ -254,7 +254,7 @@ fn a_websocket_client_that_pauses_for_ten_seconds_loses_only_poses() {
         }
     };
     let mut received = Vec::new();
-    let mut read = |ws: &mut tungstenite::WebSocket<TcpStream>| -> Option<serde_json::Value> {
+    let read = |ws: &mut tungstenite::WebSocket<TcpStream>| -> Option<serde_json::Value> {
         loop {
             match ws.read() {
                 Ok(tungstenite::Message::Text(t)) => return Some(serde_json::from_str(t.as_str()).unwrap()),

@@ -260,7 +260,11 @@ impl RunningCalibration {
             // 1 <= m <= n because n > target >= 0.
             let m = (target.floor() as usize + 1).min(n);
             let s_m = self.sorted[n - m];
-            let keep_m = (m as f64 - target) < (target - (m as f64 - 1.0));
+            // Ties at `s_m` move both counts, as they do the bisection's: compare the counts
+            // the two thresholds really keep.
+            let at_least = n - self.sorted.partition_point(|q| q.total_cmp(&s_m).is_lt());
+            let above = n - self.sorted.partition_point(|q| q.total_cmp(&s_m).is_le());
+            let keep_m = (at_least as f64 - target).abs() < (target - above as f64).abs();
             Some(if keep_m { s_m } else { just_above(s_m) })
         };
         let fade = self.opts.prior_fade_s;
@@ -632,35 +636,24 @@ mod tests {
         out
     }
 
-    /// Deterministic pseudo-random numbers in [0, 1).
-    struct Lcg(u64);
-    impl Lcg {
-        fn next(&mut self) -> f64 {
-            self.0 = self
-                .0
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (self.0 >> 11) as f64 / (1u64 << 53) as f64
-        }
-    }
 
     /// Quantised random walks with zero runs (unvoiced) and plateaus of every length.
     fn signals() -> Vec<Vec<f64>> {
-        let mut rng = Lcg(7);
+        let mut rng = ggflow_core::rng::SplitMix64::new(7);
         (0..200)
             .map(|trial| {
-                let n = 20 + (rng.next() * 400.0) as usize;
+                let n = 20 + (rng.unit() * 400.0) as usize;
                 let step = [1.0, 3.0, 10.0][trial % 3];
                 let mut v = 100.0;
                 (0..n)
                     .map(|_| {
-                        let r = rng.next();
+                        let r = rng.unit();
                         if r < 0.05 {
                             v = 0.0;
                         } else if r < 0.1 {
                             v = 120.0;
                         } else if r > 0.45 {
-                            v += ((rng.next() - 0.5) * 4.0).round() * step;
+                            v += ((rng.unit() - 0.5) * 4.0).round() * step;
                         }
                         v
                     })
