@@ -199,26 +199,10 @@ pub fn plan(rig: &Rig, clips: &[Clip], requests: &[(usize, f64)], duration: f64,
                     fits = true;
                     break;
                 }
-                // Trim a little more than the shortfall: the new seam poses need their own time.
-                let short = (need - gap) * 1.2 + 1e-3;
                 let prev_room = (prev.end - prev.start) - options.min_keep * prev_length;
-                let next_room = (next.end - next.start) - options.min_keep * length;
-                let cut_prev = (short / 2.0).min(prev_room.max(0.0));
-                let cut_next = (short - cut_prev).min(next_room.max(0.0));
-                if cut_prev + cut_next <= 1e-6 {
-                    // No more to trim: play the next stroke a little late rather than drop it.
-                    let late = (need - gap) + 1e-3;
-                    if shifted + late > options.max_delay_s || next.end + late > duration {
-                        break;
-                    }
-                    shifted += late;
-                    next.start += late;
-                    next.end += late;
-                    continue;
+                if !separate(prev, &mut next, need - gap, prev_room, length, &mut shifted, options, duration) {
+                    break;
                 }
-                prev.end -= cut_prev;
-                next.start += cut_next;
-                next.clip_in += cut_next;
             }
             if !fits {
                 // The previous stroke keeps what it was trimmed for a stroke that is not played.
@@ -473,26 +457,40 @@ pub fn place_next(
         if gap >= need {
             return Some((prev.end, next));
         }
-        let short = (need - gap) * 1.2 + 1e-3;
         let prev_room = prev.end - prev_floor;
-        let next_room = (next.end - next.start) - options.min_keep * length;
-        let cut_prev = (short / 2.0).min(prev_room.max(0.0));
-        let cut_next = (short - cut_prev).min(next_room.max(0.0));
-        if cut_prev + cut_next <= 1e-6 {
-            let late = (need - gap) + 1e-3;
-            if shifted + late > options.max_delay_s {
-                return None;
-            }
-            shifted += late;
-            next.start += late;
-            next.end += late;
-            continue;
+        if !separate(&mut prev, &mut next, need - gap, prev_room, length, &mut shifted, options, f64::INFINITY) {
+            return None;
         }
-        prev.end -= cut_prev;
-        next.start += cut_next;
-        next.clip_in += cut_next;
     }
     None
+}
+
+/// One step apart for two crowded strokes, `shortfall` seconds too close for the speed limit:
+/// trim the end of `prev` (by at most `prev_room`) and the start of `next` (keeping `min_keep`
+/// of its clip of `length` s) by a little more than the shortfall, as the new seam poses need
+/// their own time; when neither can give more, play `next` a little late (at most
+/// `max_delay_s` in all, counted in `shifted`, and not past `duration`). False when no step is
+/// left.
+#[allow(clippy::too_many_arguments)]
+fn separate(prev: &mut Placed, next: &mut Placed, shortfall: f64, prev_room: f64, length: f64, shifted: &mut f64, options: PlanOptions, duration: f64) -> bool {
+    let short = shortfall * 1.2 + 1e-3;
+    let next_room = (next.end - next.start) - options.min_keep * length;
+    let cut_prev = (short / 2.0).min(prev_room.max(0.0));
+    let cut_next = (short - cut_prev).min(next_room.max(0.0));
+    if cut_prev + cut_next <= 1e-6 {
+        let late = shortfall + 1e-3;
+        if *shifted + late > options.max_delay_s || next.end + late > duration {
+            return false;
+        }
+        *shifted += late;
+        next.start += late;
+        next.end += late;
+        return true;
+    }
+    prev.end -= cut_prev;
+    next.start += cut_next;
+    next.clip_in += cut_next;
+    true
 }
 
 /// The timeline of strokes already placed (by [`place_next`]), open-ended: after the last
