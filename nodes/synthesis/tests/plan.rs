@@ -113,3 +113,94 @@ fn placed_gestures_come_out_in_time_order_even_when_their_anchors_are_not() {
     assert!(placed.windows(2).all(|w| w[0].time <= w[1].time));
     assert!(placed.iter().all(|i| matches!(&i.payload, Payload::ChosenGesture(g) if g.start == i.time)));
 }
+
+/// Live synthesis through the engine's host: frames go out as soon as the input is the
+/// lookahead past them (not at the end), the output does not depend on how the input is
+/// delivered, every gesture with room is placed, and the host's latency check holds throughout.
+#[test]
+fn live_frames_go_out_with_the_input_whatever_the_delivery() {
+    use ggflow_core::{Micros, NodeHost, Registry, END};
+    let db = database::open("default").unwrap();
+    let fitting: Vec<usize> = (0..db.len()).filter(|&i| db.strokes()[i].frames() as f64 / db.takes()[db.strokes()[i].take].fps < 0.4).take(6).collect();
+    assert!(fitting.len() >= 3);
+    let gestures: Vec<(Micros, ChosenGesture)> = fitting
+        .iter()
+        .enumerate()
+        .map(|(k, &id)| {
+            let s = &db.strokes()[id];
+            let take = &db.takes()[s.take];
+            let length = (s.frames() as f64 / take.fps * 1e6) as Micros;
+            let anchor = 1_000_000 + k as Micros * 1_300_000;
+            let start = anchor - length * 55 / 100;
+            let g = ChosenGesture {
+                slot: GestureSlot { anchor, start: anchor - 400_000, end: anchor + 300_000 },
+                stroke_id: id as u64,
+                take: take.name.clone(),
+                speaker: take.speaker.clone(),
+                start,
+                end: start + length,
+                predicted: None,
+                names: Vec::new().into(),
+                matched_left: Vec::new(),
+                matched_right: Vec::new(),
+            };
+            // Stamped when the slot was decided: its anchor plus the slots' share.
+            (anchor + 75_000, g)
+        })
+        .collect();
+    let mut registry = Registry::new();
+    ggflow_synthesis::nodes::register(&mut registry);
+    let configured = registry.get("transition_synth").unwrap().configure(&serde_json::json!({"lookahead_ms": 500})).unwrap();
+    assert_eq!(configured.latency, 340_000, "the slots' share and the reach");
+    let seconds = 9.0;
+    let run = |block_ms: u64, all_at_once: bool| {
+        let mut host = NodeHost::new(configured.build(&BuildContext::default()).unwrap(), &configured);
+        let mut out = vec![Vec::new(), Vec::new()];
+        let block = (16 * block_ms) as usize;
+        let total = (16000.0 * seconds) as usize;
+        let mut progress = Vec::new();
+        let mut pending = gestures.iter().peekable();
+        let mut first = 0;
+        while first < total {
+            let n = block.min(total - first);
+            let time = first as Micros * 1_000_000 / 16000;
+            let end = (first + n) as Micros * 1_000_000 / 16000;
+            let mut items = Vec::new();
+            while let Some((t, g)) = pending.peek() {
+                if *t >= end {
+                    break;
+                }
+                items.push(Item::new(*t, g.clone()));
+                pending.next();
+            }
+            let audio = Item::new(time, AudioBlock { sample_rate: 16000, channels: 1, first_sample: first as u64, samples: vec![0.0; n] });
+            host.push(0, items, if all_at_once { 0 } else { end }).unwrap();
+            host.push(1, [audio], if all_at_once { 0 } else { end }).unwrap();
+            if !all_at_once {
+                host.step(&mut out).unwrap();
+                progress.push((end, out[0].len()));
+            }
+            first += n;
+        }
+        host.close(0);
+        host.close(1);
+        assert_eq!(host.step(&mut out).unwrap(), END);
+        (out, progress)
+    };
+    let (streamed, progress) = run(10, false);
+    let (other, _) = run(100, false);
+    let (whole, _) = run(10, true);
+    let frames = |o: &Vec<Vec<Item>>| o[0].iter().map(|i| (i.time, format!("{:?}", i.payload))).collect::<Vec<_>>();
+    let placed = |o: &Vec<Vec<Item>>| o[1].iter().map(|i| format!("{:?}", i.payload)).collect::<Vec<_>>();
+    assert_eq!(streamed[0].len(), (seconds * 30.0) as usize);
+    assert!(frames(&streamed) == frames(&other) && frames(&streamed) == frames(&whole), "frames depend on the delivery");
+    assert_eq!(placed(&streamed), placed(&other));
+    assert_eq!(placed(&streamed), placed(&whole));
+    assert_eq!(streamed[1].len(), gestures.len(), "every gesture fits");
+    // Once the input reaches F, every frame before F − 340 ms is out.
+    for &(input, emitted) in &progress {
+        let due = input.saturating_sub(340_000);
+        let expected = (0..).take_while(|&k: &u64| (((k as f64 / 30.0) * 1e6).round() as Micros) < due).count();
+        assert_eq!(emitted, expected, "at input {input} µs");
+    }
+}
