@@ -679,7 +679,7 @@ fn the_live_rate_on_a_speech_like_contour_stays_near_the_target() {
     let got = peaks_of(&drive(&mut h, latency, &frames(&x), Delivery::AllAtOnce));
     let late = got.iter().filter(|p| p.0 >= 60_000_000).count() as f64 / 540.0;
     println!("kept rate after 60 s: {late:.3}/s");
-    assert!(late >= 0.85 / 1.5 && late <= 1.4 / 1.5, "rate {late}");
+    assert!((0.85 / 1.5..=1.4 / 1.5).contains(&late), "rate {late}");
 }
 
 /// The running calibration alone keeps the target rate of exchangeable candidates once the past
