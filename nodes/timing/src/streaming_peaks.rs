@@ -619,7 +619,7 @@ mod tests {
     use crate::find_peaks::{find_peaks, PeakOptions};
 
     fn run(x: &[f64], half: usize, threshold: Threshold, height: Option<f64>) -> Vec<Decision> {
-        let mut s = StreamingPeaks::new(StreamingOptions {
+        let s = StreamingPeaks::new(StreamingOptions {
             height,
             half_window: half,
             threshold,
@@ -627,10 +627,14 @@ mod tests {
             prominence: Prominence::Windowed,
         })
         .unwrap();
+        decisions(s, x)
+    }
+
+    /// Every decision of `s` on `x` (10 ms frames), the end of the input included.
+    fn decisions(mut s: StreamingPeaks, x: &[f64]) -> Vec<Decision> {
         let mut out = Vec::new();
         for (k, &v) in x.iter().enumerate() {
-            s.push(k as Micros * 10_000, v, &mut |d| out.push(d))
-                .unwrap();
+            s.push(k as Micros * 10_000, v, &mut |d| out.push(d)).unwrap();
         }
         s.finish(&mut |d| out.push(d));
         out
@@ -810,7 +814,7 @@ mod tests {
             for half in [1usize, 3, 10] {
                 let mut by_guess = Vec::new();
                 for guess in [0.0, 1.0] {
-                    let mut s = StreamingPeaks::new(StreamingOptions {
+                    let s = StreamingPeaks::new(StreamingOptions {
                         height: None,
                         half_window: half,
                         threshold: Threshold::Fixed(0.0),
@@ -822,13 +826,7 @@ mod tests {
                         }),
                     })
                     .unwrap();
-                    let mut out = Vec::new();
-                    for (k, &v) in x.iter().enumerate() {
-                        s.push(k as Micros * 10_000, v, &mut |d| out.push(d))
-                            .unwrap();
-                    }
-                    s.finish(&mut |d| out.push(d));
-                    by_guess.push(out);
+                    by_guess.push(decisions(s, &x));
                 }
                 for (low, high) in by_guess[0].iter().zip(&by_guess[1]) {
                     assert_eq!((low.index, low.exact), (high.index, high.exact));

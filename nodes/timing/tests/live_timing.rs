@@ -186,16 +186,7 @@ fn unbounded_pitch_peaks_are_the_whole_file_calibration() {
             opts.prominence =
                 Some(calibrate_prominence_with(&f32_x, fps, 1.0 / 1.5, &opts).unwrap());
         }
-        let expected: Vec<(Micros, f32, f32)> = find_peaks(&f32_x, &opts)
-            .iter()
-            .map(|p| {
-                (
-                    p.index as Micros * STEP,
-                    f32_x[p.index] as f32,
-                    p.prominence as f32,
-                )
-            })
-            .collect();
+        let expected = offline_peaks(&f32_x, &opts);
         assert!(!expected.is_empty());
         assert_eq!(got, expected, "{params}");
     }
@@ -273,23 +264,7 @@ fn a_fixed_prominence_gives_scipy_with_the_window() {
     );
     let got = peaks_of(&drive(&mut h, latency, &frames(&x), Delivery::Batches(1)));
     let f32_x: Vec<f64> = x.iter().map(|&v| f64::from(v as f32)).collect();
-    let expected: Vec<(Micros, f32, f32)> = find_peaks(
-        &f32_x,
-        &PeakOptions {
-            prominence: Some(10.0),
-            wlen: Some(21.0),
-            ..Default::default()
-        },
-    )
-    .iter()
-    .map(|p| {
-        (
-            p.index as Micros * STEP,
-            f32_x[p.index] as f32,
-            p.prominence as f32,
-        )
-    })
-    .collect();
+    let expected = offline_peaks(&f32_x, &PeakOptions { prominence: Some(10.0), wlen: Some(21.0), ..Default::default() });
     assert_eq!(got, expected);
 }
 
@@ -621,22 +596,7 @@ fn exact_when_resolved_live_equals_offline() {
     let f32_x: Vec<f64> = x.iter().map(|&v| f64::from(v as f32)).collect();
     let fps = 100.0;
     let thr = calibrate_prominence_with(&f32_x, fps, 1.0 / 1.5, &PeakOptions::default()).unwrap();
-    let expected: Vec<(Micros, f32, f32)> = find_peaks(
-        &f32_x,
-        &PeakOptions {
-            prominence: Some(thr),
-            ..Default::default()
-        },
-    )
-    .iter()
-    .map(|p| {
-        (
-            p.index as Micros * STEP,
-            f32_x[p.index] as f32,
-            p.prominence as f32,
-        )
-    })
-    .collect();
+    let expected = offline_peaks(&f32_x, &PeakOptions { prominence: Some(thr), ..Default::default() });
     assert!(expected.len() > 20);
     for how in DELIVERIES {
         let (mut h, latency) = host(
@@ -701,4 +661,9 @@ fn the_running_calibration_keeps_the_target_rate() {
     }
     let rate = kept as f64 / 540.0;
     assert!((rate - 1.0 / 1.5).abs() <= 0.05 / 1.5, "rate {rate}");
+}
+
+/// scipy's peaks of `x` (10 ms frames) as the node emits them: time, value, prominence.
+fn offline_peaks(x: &[f64], opts: &PeakOptions) -> Vec<(Micros, f32, f32)> {
+    find_peaks(x, opts).iter().map(|p| (p.index as Micros * STEP, x[p.index] as f32, p.prominence as f32)).collect()
 }
