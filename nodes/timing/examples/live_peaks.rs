@@ -178,6 +178,7 @@ fn variants(step: Micros) -> Vec<(String, Prominence, Oracle)> {
             ("running on decided", false, Oracle::No),
             ("running on decided, rate feedback", false, Oracle::Feedback),
             ("running on final", true, Oracle::No),
+            ("running on final, rate feedback", true, Oracle::Feedback),
             ("oracle: offline whole-file thr", false, Oracle::Offline),
         ] {
             v.push((
