@@ -10,16 +10,15 @@ mod common;
 use common::{data_dir, root};
 use ggflow_core::{resolve, ArgValues, GraphFile};
 
-
 fn ggflow() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_ggflow"));
     c.current_dir(root());
     c
 }
 
-
 fn write_wav(path: &Path, seconds: f32, rate: u32, f0: f32) {
-    let spec = hound::WavSpec { channels: 1, sample_rate: rate, bits_per_sample: 16, sample_format: hound::SampleFormat::Int };
+    let spec =
+        hound::WavSpec { channels: 1, sample_rate: rate, bits_per_sample: 16, sample_format: hound::SampleFormat::Int };
     let mut w = hound::WavWriter::create(path, spec).unwrap();
     let n = (seconds * rate as f32) as usize;
     for i in 0..n {
@@ -80,7 +79,10 @@ fn a_broken_graph_reports_every_error_with_its_position() {
     };
     let unknown = find("unknown node kind `framr`");
     assert!(unknown["message"].as_str().unwrap().contains("did you mean `framer`"));
-    assert_eq!((unknown["line"].as_u64(), unknown["column"].as_u64(), unknown["node"].as_str()), (Some(5), Some(34), Some("frames")));
+    assert_eq!(
+        (unknown["line"].as_u64(), unknown["column"].as_u64(), unknown["node"].as_str()),
+        (Some(5), Some(34), Some("frames"))
+    );
     let range = find("out of range");
     assert_eq!((range["line"].as_u64(), range["node"].as_str()), (Some(7), Some("b")));
     let mismatch = find("type mismatch");
@@ -168,14 +170,21 @@ fn a_bad_file_is_reported_and_the_others_complete() {
     write_wav(&inputs.join("good.wav"), 0.5, 16000, 200.0);
     std::fs::write(inputs.join("bad.wav"), b"ID3\x04\x00\x00\x00\x00\x00\x00 not audio").unwrap();
     std::fs::write(inputs.join("notes.txt"), b"hello").unwrap();
-    let out = ggflow().args(["run", "graphs/features.ron", "-w", "2", "-i"]).arg(&inputs).arg("-o").arg(dir.path().join("out")).output().unwrap();
+    let out = ggflow()
+        .args(["run", "graphs/features.ron", "-w", "2", "-i"])
+        .arg(&inputs)
+        .arg("-o")
+        .arg(dir.path().join("out"))
+        .output()
+        .unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{stderr}");
     assert!(stderr.contains("bad.wav") && stderr.contains("MP3"), "{stderr}");
     assert!(stderr.contains("1 done, 1 failed, 1 skipped"), "{stderr}");
     assert!(dir.path().join("out/good.csv").exists());
     assert!(!dir.path().join("out/bad.csv").exists());
-    let leftovers: Vec<_> = std::fs::read_dir(dir.path().join("out")).unwrap().map(|e| e.unwrap().file_name()).collect();
+    let leftovers: Vec<_> =
+        std::fs::read_dir(dir.path().join("out")).unwrap().map(|e| e.unwrap().file_name()).collect();
     assert_eq!(leftovers.len(), 1, "no temporary files are left: {leftovers:?}");
 }
 
@@ -187,7 +196,8 @@ fn an_interrupted_live_run_still_writes_a_complete_file() {
     let out = dir.path().join("out.csv");
     let registry = ggflow::registry();
     let graph = GraphFile::load(&root().join("graphs/energy.ron")).unwrap();
-    let given = [("input".to_string(), wav.display().to_string()), ("output".to_string(), out.display().to_string())].into();
+    let given =
+        [("input".to_string(), wav.display().to_string()), ("output".to_string(), out.display().to_string())].into();
     let resolved = resolve(&graph, &registry, &ArgValues { given, allow_missing: false }).unwrap();
     let stop = Arc::new(AtomicBool::new(false));
     let flag = Arc::clone(&stop);
@@ -195,7 +205,9 @@ fn an_interrupted_live_run_still_writes_a_complete_file() {
         std::thread::sleep(std::time::Duration::from_millis(600));
         flag.store(true, std::sync::atomic::Ordering::SeqCst);
     });
-    let report = ggflow_executors::live::run_live(&resolved, &ggflow_executors::live::LiveOptions { realtime: true }, stop).unwrap();
+    let report =
+        ggflow_executors::live::run_live(&resolved, &ggflow_executors::live::LiveOptions { realtime: true }, stop)
+            .unwrap();
     timer.join().unwrap();
     assert!(report.interrupted);
     let text = std::fs::read_to_string(&out).unwrap();
@@ -211,8 +223,13 @@ fn features_graph_on_real_speech_and_the_librivox_corpus() {
     let Some(data) = data_dir() else { return };
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("a0007.csv");
-    let status =
-        ggflow().args(["run", "-q", "graphs/features.ron", "-i"]).arg(data.join("speech/arctic/arctic_a0007.wav")).arg("-o").arg(&out).status().unwrap();
+    let status = ggflow()
+        .args(["run", "-q", "graphs/features.ron", "-i"])
+        .arg(data.join("speech/arctic/arctic_a0007.wav"))
+        .arg("-o")
+        .arg(&out)
+        .status()
+        .unwrap();
     assert!(status.success());
     let text = std::fs::read_to_string(&out).unwrap();
     // 4.0 s at a 10 ms step: 396 rows, as openSMILE writes.
@@ -221,7 +238,13 @@ fn features_graph_on_real_speech_and_the_librivox_corpus() {
 
     let corpus = data.join("speech/librivox");
     let batch = dir.path().join("batch");
-    let status = ggflow().args(["run", "graphs/features.ron", "--workers", "2", "-i"]).arg(&corpus).arg("-o").arg(&batch).status().unwrap();
+    let status = ggflow()
+        .args(["run", "graphs/features.ron", "--workers", "2", "-i"])
+        .arg(&corpus)
+        .arg("-o")
+        .arg(&batch)
+        .status()
+        .unwrap();
     assert!(status.success());
     let mut n = 0;
     for entry in std::fs::read_dir(&corpus).unwrap() {
@@ -231,7 +254,14 @@ fn features_graph_on_real_speech_and_the_librivox_corpus() {
         }
         let stem = wav.file_stem().unwrap().to_string_lossy().into_owned();
         let alone = dir.path().join(format!("{stem}.live.csv"));
-        assert!(ggflow().args(["run", "-q", "graphs/features.ron", "-i"]).arg(&wav).arg("-o").arg(&alone).status().unwrap().success());
+        assert!(ggflow()
+            .args(["run", "-q", "graphs/features.ron", "-i"])
+            .arg(&wav)
+            .arg("-o")
+            .arg(&alone)
+            .status()
+            .unwrap()
+            .success());
         assert_eq!(std::fs::read(&alone).unwrap(), std::fs::read(batch.join(format!("{stem}.csv"))).unwrap(), "{stem}");
         n += 1;
     }
@@ -260,7 +290,12 @@ fn db_build_add_and_info_on_real_takes() {
     let db = dir.path().join("db.safetensors");
     let out = ggflow().args(["db", "build"]).arg(data.join("motion")).arg("-o").arg(&db).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let out = ggflow().args(["db", "add"]).arg(&db).arg(data.join("paired/zeggs-067/067_Speech_2_x_1_0.bvh")).output().unwrap();
+    let out = ggflow()
+        .args(["db", "add"])
+        .arg(&db)
+        .arg(data.join("paired/zeggs-067/067_Speech_2_x_1_0.bvh"))
+        .output()
+        .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let out = ggflow().args(["db", "info", "--json"]).arg(&db).output().unwrap();
     let info: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
@@ -296,33 +331,50 @@ fn db_build_takes_strokes_from_label_files_or_a_phase_model() {
     std::fs::copy(data.join("paired/zeggs-067/067_Speech_2_x_1_0.bvh"), corpus.join("take.bvh")).unwrap();
     std::fs::copy(data.join("motion/genea2023/sample1.bvh"), corpus.join("unlabelled.bvh")).unwrap();
     // three strokes, spelled as annotators do; the hold is not one
-    std::fs::write(corpus.join("take.phases.csv"), "start,end,label\n1.0,1.6,Stroke\n1.6,2.0,hold\n3.0,3.5,stroke\n10,11.2,S\n").unwrap();
+    std::fs::write(
+        corpus.join("take.phases.csv"),
+        "start,end,label\n1.0,1.6,Stroke\n1.6,2.0,hold\n3.0,3.5,stroke\n10,11.2,S\n",
+    )
+    .unwrap();
     let strokes = |db: &Path| -> Vec<(String, u64)> {
         let out = ggflow().args(["db", "info", "--json"]).arg(db).output().unwrap();
         let info: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-        info["per_take"].as_array().unwrap().iter().map(|t| (t["name"].as_str().unwrap().to_string(), t["strokes"].as_u64().unwrap())).collect()
+        info["per_take"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|t| (t["name"].as_str().unwrap().to_string(), t["strokes"].as_u64().unwrap()))
+            .collect()
     };
     // the take without a label file is reported and the other one built
     let db = dir.path().join("labelled.safetensors");
-    let out = ggflow().args(["db", "build", "--labels", "--time-warp", "2", "-o"]).arg(&db).arg(&corpus).output().unwrap();
+    let out =
+        ggflow().args(["db", "build", "--labels", "--time-warp", "2", "-o"]).arg(&db).arg(&corpus).output().unwrap();
     assert!(!out.status.success());
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("unlabelled.bvh") && stderr.contains("no label file"), "{stderr}");
     assert_eq!(strokes(&db), [("take".to_string(), 3), ("take+warp2".to_string(), 3)]);
     // an ELAN file whose phase tier cannot be told is an error naming its tiers
     std::fs::copy(data.join("phases/elan/Test_Video.eaf"), corpus.join("unlabelled.eaf")).unwrap();
-    let out = ggflow().args(["db", "build", "--labels", "-o"]).arg(&db).arg(corpus.join("unlabelled.bvh")).output().unwrap();
+    let out =
+        ggflow().args(["db", "build", "--labels", "-o"]).arg(&db).arg(corpus.join("unlabelled.bvh")).output().unwrap();
     assert!(!out.status.success());
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("unlabelled.eaf") && stderr.contains("gesture_id"), "{stderr}");
 
     // strokes from a learned model: the intervals `segment` reports as strokes
     let model = dir.path().join("phases.safetensors");
-    let out = ggflow().args(["train-phases", "--task", "stroke", "--epochs", "2", "--ensemble", "1", "-o"]).arg(&model).arg(corpus.join("take.bvh")).output().unwrap();
+    let out = ggflow()
+        .args(["train-phases", "--task", "stroke", "--epochs", "2", "--ensemble", "1", "-o"])
+        .arg(&model)
+        .arg(corpus.join("take.bvh"))
+        .output()
+        .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let out = ggflow().args(["segment", "--model"]).arg(&model).arg(corpus.join("take.bvh")).output().unwrap();
     let bvh = std::fs::read_to_string(corpus.join("take.bvh")).unwrap();
-    let frame_time: f64 = bvh.lines().find_map(|l| l.trim().strip_prefix("Frame Time:")).unwrap().trim().parse().unwrap();
+    let frame_time: f64 =
+        bvh.lines().find_map(|l| l.trim().strip_prefix("Frame Time:")).unwrap().trim().parse().unwrap();
     let predicted = String::from_utf8_lossy(&out.stdout)
         .lines()
         .filter(|l| l.ends_with(",stroke"))
@@ -332,7 +384,14 @@ fn db_build_takes_strokes_from_label_files_or_a_phase_model() {
         })
         .count() as u64;
     let db = dir.path().join("learned.safetensors");
-    let out = ggflow().args(["db", "build", "--phase-model"]).arg(&model).arg("-o").arg(&db).arg(corpus.join("take.bvh")).output().unwrap();
+    let out = ggflow()
+        .args(["db", "build", "--phase-model"])
+        .arg(&model)
+        .arg("-o")
+        .arg(&db)
+        .arg(corpus.join("take.bvh"))
+        .output()
+        .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     // (strokes of a single frame are left out)
     assert!(predicted >= 1, "the model labels no stroke");
@@ -363,7 +422,13 @@ fn a_skeleton_map_of_ones_own_serves_db_build_segment_and_eval() {
     let zeggs = std::fs::read_to_string(root().join("nodes/motion/skeletons/zeggs.ron")).unwrap();
     let map: String = zeggs
         .lines()
-        .map(|l| if l.contains(": [") { l.replace("[\"", "[\"rig_").replace(", \"", ", \"rig_") } else { l.replace("name: \"zeggs\"", "name: \"myrig\"") })
+        .map(|l| {
+            if l.contains(": [") {
+                l.replace("[\"", "[\"rig_").replace(", \"", ", \"rig_")
+            } else {
+                l.replace("name: \"zeggs\"", "name: \"myrig\"")
+            }
+        })
         .collect::<Vec<_>>()
         .join("\n");
     let map_file = dir.path().join("myrig.ron");
@@ -372,8 +437,20 @@ fn a_skeleton_map_of_ones_own_serves_db_build_segment_and_eval() {
     let db = dir.path().join("db.safetensors");
     let out = ggflow().args(["db", "build", "-o"]).arg(&db).arg(&take).output().unwrap();
     assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("--skeleton-map"), "{}", String::from_utf8_lossy(&out.stderr));
-    let out = ggflow().args(["db", "build", "--skeleton-map"]).arg(&map_file).arg("-o").arg(&db).arg(&take).arg(data.join("motion/genea2023/sample1.bvh")).output().unwrap();
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("--skeleton-map"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let out = ggflow()
+        .args(["db", "build", "--skeleton-map"])
+        .arg(&map_file)
+        .arg("-o")
+        .arg(&db)
+        .arg(&take)
+        .arg(data.join("motion/genea2023/sample1.bvh"))
+        .output()
+        .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let out = ggflow().args(["db", "info", "--json"]).arg(&db).output().unwrap();
     let info: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
@@ -384,7 +461,14 @@ fn a_skeleton_map_of_ones_own_serves_db_build_segment_and_eval() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let theirs = ggflow().arg("segment").arg(&original).output().unwrap();
     assert_eq!(out.stdout, theirs.stdout);
-    let out = ggflow().args(["eval", "--json", "--skeleton-map"]).arg(&map_file).arg(&take).arg("--reference").arg(&original).output().unwrap();
+    let out = ggflow()
+        .args(["eval", "--json", "--skeleton-map"])
+        .arg(&map_file)
+        .arg(&take)
+        .arg("--reference")
+        .arg(&original)
+        .output()
+        .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(report["velocity_median"], report["reference_velocity_median"]);
@@ -393,13 +477,20 @@ fn a_skeleton_map_of_ones_own_serves_db_build_segment_and_eval() {
     let slots = |reference: &Path, map: Option<&Path>, stem: &str| -> Vec<serde_json::Value> {
         let bvh = dir.path().join(format!("{stem}.bvh"));
         let mut cmd = ggflow();
-        cmd.args(["run", "graphs/groundtruth-timing.ron", "-i"]).arg(&wav).arg("-o").arg(&bvh).arg("--arg").arg(format!("reference={}", reference.display()));
+        cmd.args(["run", "graphs/groundtruth-timing.ron", "-i"])
+            .arg(&wav)
+            .arg("-o")
+            .arg(&bvh)
+            .arg("--arg")
+            .arg(format!("reference={}", reference.display()));
         if let Some(m) = map {
             cmd.arg("--arg").arg(format!("skeleton_map={}", m.display()));
         }
         let out = cmd.output().unwrap();
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-        let timeline: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.path().join(format!("{stem}.timeline.json"))).unwrap()).unwrap();
+        let timeline: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.path().join(format!("{stem}.timeline.json"))).unwrap())
+                .unwrap();
         timeline["gestures"].as_array().unwrap().iter().map(|g| g["slot"].clone()).collect()
     };
     let theirs = slots(&original, None, "gt-original");
@@ -429,7 +520,15 @@ fn train_phases_and_segment_score_against_the_uci_labels() {
 
     // Several files: per-file scores and the pooled ones, phases into a directory.
     let phases_dir = dir.path().join("phases");
-    let out = ggflow().args(["segment", "--json", "-o"]).arg(&phases_dir).arg("--model").arg(&model).arg(uci.join("b1_raw.csv")).arg(uci.join("b3_raw.csv")).output().unwrap();
+    let out = ggflow()
+        .args(["segment", "--json", "-o"])
+        .arg(&phases_dir)
+        .arg("--model")
+        .arg(&model)
+        .arg(uci.join("b1_raw.csv"))
+        .arg(uci.join("b3_raw.csv"))
+        .output()
+        .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let pooled: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let files = pooled["files"].as_array().unwrap();
@@ -445,12 +544,30 @@ fn train_phases_and_segment_score_against_the_uci_labels() {
     // a bad file among several is reported, the others are scored, and the run fails
     let empty = dir.path().join("empty.bvh");
     std::fs::write(&empty, "").unwrap();
-    let out = ggflow().args(["segment", "--json", "--model"]).arg(&model).arg(uci.join("b1_raw.csv")).arg(&empty).arg(uci.join("b3_raw.csv")).output().unwrap();
+    let out = ggflow()
+        .args(["segment", "--json", "--model"])
+        .arg(&model)
+        .arg(uci.join("b1_raw.csv"))
+        .arg(&empty)
+        .arg(uci.join("b3_raw.csv"))
+        .output()
+        .unwrap();
     assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("1 of 3 files failed"), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("1 of 3 files failed"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let rest: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(rest["frames"], pooled["frames"]);
-    let out = ggflow().args(["segment", "--model"]).arg(&model).arg(uci.join("b1_raw.csv")).arg(uci.join("b3_raw.csv")).args(["--labels", "x.csv"]).output().unwrap();
+    let out = ggflow()
+        .args(["segment", "--model"])
+        .arg(&model)
+        .arg(uci.join("b1_raw.csv"))
+        .arg(uci.join("b3_raw.csv"))
+        .args(["--labels", "x.csv"])
+        .output()
+        .unwrap();
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("one per motion file"));
 
@@ -458,23 +575,44 @@ fn train_phases_and_segment_score_against_the_uci_labels() {
     let bytes = std::fs::read(&model).unwrap();
     assert!(String::from_utf8_lossy(&bytes[..bytes.len().min(4096)]).contains("ggflow_phases_ensemble"));
     let single = dir.path().join("single.safetensors");
-    let out = ggflow().args(["train-phases", "--task", "stroke", "--epochs", "1", "--ensemble", "1", "-o"]).arg(&single).arg(uci.join("a1_raw.csv")).output().unwrap();
+    let out = ggflow()
+        .args(["train-phases", "--task", "stroke", "--epochs", "1", "--ensemble", "1", "-o"])
+        .arg(&single)
+        .arg(uci.join("a1_raw.csv"))
+        .output()
+        .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert!(std::fs::metadata(&single).unwrap().len() * 2 < bytes.len() as u64);
-    let out = ggflow().args(["train-phases", "--ensemble", "0", "-o"]).arg(&single).arg(uci.join("a1_raw.csv")).output().unwrap();
+    let out = ggflow()
+        .args(["train-phases", "--ensemble", "0", "-o"])
+        .arg(&single)
+        .arg(uci.join("a1_raw.csv"))
+        .output()
+        .unwrap();
     assert!(!out.status.success());
     // any training setting from the command line, stored with the model; a misspelt one is an error
     let config = r#"(decode: "hsmm", features: (accelerations: true))"#;
-    let out = ggflow().args(["train-phases", "--epochs", "1", "--ensemble", "1", "--config", config, "-o"]).arg(&single).arg(uci.join("a1_raw.csv")).output().unwrap();
+    let out = ggflow()
+        .args(["train-phases", "--epochs", "1", "--ensemble", "1", "--config", config, "-o"])
+        .arg(&single)
+        .arg(uci.join("a1_raw.csv"))
+        .output()
+        .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let bytes = std::fs::read(&single).unwrap();
     let header_len = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
     let header: serde_json::Value = serde_json::from_slice(&bytes[8..8 + header_len]).unwrap();
-    let meta: serde_json::Value = serde_json::from_str(header["__metadata__"]["ggflow_phases"].as_str().unwrap()).unwrap();
+    let meta: serde_json::Value =
+        serde_json::from_str(header["__metadata__"]["ggflow_phases"].as_str().unwrap()).unwrap();
     assert_eq!(meta["config"]["decode"], "hsmm");
     assert_eq!(meta["config"]["features"]["accelerations"], true);
     assert_eq!(meta["config"]["epochs"], 1);
-    let out = ggflow().args(["train-phases", "--config", "(features: (accel: true))", "-o"]).arg(&single).arg(uci.join("a1_raw.csv")).output().unwrap();
+    let out = ggflow()
+        .args(["train-phases", "--config", "(features: (accel: true))", "-o"])
+        .arg(&single)
+        .arg(uci.join("a1_raw.csv"))
+        .output()
+        .unwrap();
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("features.accel"));
 
@@ -495,12 +633,22 @@ fn train_phases_and_segment_score_against_the_uci_labels() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("min_peak_sped"));
     // the same settings for a database: the same strokes
     let tuned = dir.path().join("tuned.safetensors");
-    let out = ggflow().args(["db", "build", "--segmenter", "(min_peak_speed: 1.0)", "-o"]).arg(&tuned).arg(&bvh).output().unwrap();
+    let out = ggflow()
+        .args(["db", "build", "--segmenter", "(min_peak_speed: 1.0)", "-o"])
+        .arg(&tuned)
+        .arg(&bvh)
+        .output()
+        .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let out = ggflow().args(["db", "info", "--json"]).arg(&tuned).output().unwrap();
     let info: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(info["strokes"].as_u64().unwrap(), fewer as u64);
-    let out = ggflow().args(["db", "build", "--segmenter", "(min_peak_sped: 1.0)", "-o"]).arg(&tuned).arg(&bvh).output().unwrap();
+    let out = ggflow()
+        .args(["db", "build", "--segmenter", "(min_peak_sped: 1.0)", "-o"])
+        .arg(&tuned)
+        .arg(&bvh)
+        .output()
+        .unwrap();
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("min_peak_sped"));
     // A UCI file without a model is a clear error.

@@ -12,8 +12,6 @@ mod common;
 use common::{data_dir, root};
 use ggflow_core::{resolve, ArgValues, GraphFile};
 
-
-
 struct Table {
     times: Vec<f64>,
     columns: BTreeMap<String, Vec<f64>>,
@@ -63,7 +61,8 @@ fn pearson(x: &[f64], y: &[f64]) -> f64 {
 fn run_graph(graph: &str, input: &Path, output: &Path, rate: Option<u32>) {
     let graph = GraphFile::load(&root().join(graph)).unwrap();
     let mut given: BTreeMap<String, String> =
-        [("input".to_string(), input.display().to_string()), ("output".to_string(), output.display().to_string())].into();
+        [("input".to_string(), input.display().to_string()), ("output".to_string(), output.display().to_string())]
+            .into();
     if let Some(rate) = rate {
         given.insert("rate".into(), rate.to_string());
     }
@@ -75,8 +74,17 @@ fn run_graph(graph: &str, input: &Path, output: &Path, rate: Option<u32>) {
 fn floor(column: &str) -> f64 {
     let c = column.split('_').next().unwrap_or(column);
     match c {
-        "Loudness" | "mfcc1" | "mfcc2" | "mfcc3" | "mfcc4" | "spectralFlux" | "alphaRatio" | "hammarbergIndex" | "slope0-500"
-        | "slope500-1500" | "F0semitoneFrom27.5Hz" => 0.95,
+        "Loudness"
+        | "mfcc1"
+        | "mfcc2"
+        | "mfcc3"
+        | "mfcc4"
+        | "spectralFlux"
+        | "alphaRatio"
+        | "hammarbergIndex"
+        | "slope0-500"
+        | "slope500-1500"
+        | "F0semitoneFrom27.5Hz" => 0.95,
         "F1frequency" | "F2frequency" | "F3frequency" | "HNRdBACF" | "logRelF0-H1-H2" | "logRelF0-H1-A3" => 0.80,
         _ => 0.60,
     }
@@ -109,9 +117,9 @@ fn egemaps_and_praat_f0_match_the_reference_tools_on_every_wav() {
     let mut f0_rows = Vec::new();
     for wav in wavs(&data) {
         let stem = wav.file_stem().unwrap().to_string_lossy().into_owned();
-        let rate = hound::WavReader::open(&wav).map(|r| r.spec().sample_rate).unwrap_or_else(|_| {
-            ggflow_audio::WavReader::open(&wav).map(|r| r.info().sample_rate).unwrap_or(0)
-        });
+        let rate = hound::WavReader::open(&wav)
+            .map(|r| r.spec().sample_rate)
+            .unwrap_or_else(|_| ggflow_audio::WavReader::open(&wav).map(|r| r.info().sample_rate).unwrap_or(0));
         // openSMILE analyses each file at its own rate and its voice descriptors depend on it
         // (formant band limit, pitch-scale resolution): files not at 16 kHz are compared with
         // ggflow's voice analysis at the file's rate (`rate` 0), the spectral part stays at 16 kHz.
@@ -122,7 +130,12 @@ fn egemaps_and_praat_f0_match_the_reference_tools_on_every_wav() {
             let ours = read_csv(&ours_path);
             let reference = read_csv(&expected.join(format!("{stem}.{set}.csv")));
             let pairs = align(&ours.times, &reference.times);
-            assert!(pairs.len() + 2 >= reference.times.len(), "{stem} {set}: {} of {} rows aligned", pairs.len(), reference.times.len());
+            assert!(
+                pairs.len() + 2 >= reference.times.len(),
+                "{stem} {set}: {} of {} rows aligned",
+                pairs.len(),
+                reference.times.len()
+            );
             for (column, ref_values) in &reference.columns {
                 let Some(our_values) = ours.columns.get(column) else {
                     failures.push(format!("{stem} {set}: column {column} missing"));
@@ -155,7 +168,8 @@ fn egemaps_and_praat_f0_match_the_reference_tools_on_every_wav() {
         let pairs = align(&ours.times, &praat.times);
         let (a, b) = (&ours.columns["F0_Hz"], &praat.columns["f0_hz"]);
         let agree = pairs.iter().filter(|&&(i, j)| (a[i] > 0.0) == (b[j] > 0.0)).count() as f64 / pairs.len() as f64;
-        let both: Vec<(f64, f64)> = pairs.iter().map(|&(i, j)| (a[i], b[j])).filter(|(x, y)| *x > 0.0 && *y > 0.0).collect();
+        let both: Vec<(f64, f64)> =
+            pairs.iter().map(|&(i, j)| (a[i], b[j])).filter(|(x, y)| *x > 0.0 && *y > 0.0).collect();
         let gross = both.iter().filter(|(x, y)| (x - y).abs() > 0.2 * y).count() as f64 / both.len().max(1) as f64;
         if agree < 0.90 || gross > 0.02 {
             failures.push(format!("{stem} f0: voicing agreement {agree:.3}, gross errors {:.2} %", gross * 100.0));
@@ -166,7 +180,8 @@ fn egemaps_and_praat_f0_match_the_reference_tools_on_every_wav() {
     println!("| column (Pearson r vs openSMILE) | {} |", stems.join(" | "));
     println!("|---|{}", "---|".repeat(stems.len()));
     for (column, per_file) in &table {
-        let cells: Vec<String> = stems.iter().map(|s| per_file.get(s).map_or("–".into(), |r| format!("{r:.3}"))).collect();
+        let cells: Vec<String> =
+            stems.iter().map(|s| per_file.get(s).map_or("–".into(), |r| format!("{r:.3}"))).collect();
         println!("| {column} | {} |", cells.join(" | "));
     }
     println!();
@@ -188,7 +203,12 @@ fn a_44k_stereo_copy_gives_the_same_features_as_16k_mono() {
     assert_eq!(info.sample_rate, 16000);
     let up = ggflow_audio::Resampler::resample_all(16000, 44100, &samples).unwrap();
     let stereo = dir.path().join("stereo44k.wav");
-    let spec = hound::WavSpec { channels: 2, sample_rate: 44100, bits_per_sample: 16, sample_format: hound::SampleFormat::Int };
+    let spec = hound::WavSpec {
+        channels: 2,
+        sample_rate: 44100,
+        bits_per_sample: 16,
+        sample_format: hound::SampleFormat::Int,
+    };
     let mut w = hound::WavWriter::create(&stereo, spec).unwrap();
     for &x in &up {
         let v = (x.clamp(-1.0, 1.0) * 32767.0).round() as i16;

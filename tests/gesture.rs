@@ -102,7 +102,12 @@ fn no_seam_turns_a_joint_faster_than_the_source_motion() {
             let bvh = Bvh::read(&out).unwrap();
             let speeds = ggflow_synthesis::plan::joint_speeds(&rig, &bvh.motion, bvh.fps());
             for (j, (&speed, &limit)) in speeds.iter().zip(&rig.limits).enumerate() {
-                assert!(speed <= limit * 1.001 + 1e-6, "{graph} on {}: joint {} turns at {speed:.1}°/s, the source at most {limit:.1}°/s", wav.display(), bvh.joints[j].name);
+                assert!(
+                    speed <= limit * 1.001 + 1e-6,
+                    "{graph} on {}: joint {} turns at {speed:.1}°/s, the source at most {limit:.1}°/s",
+                    wav.display(),
+                    bvh.joints[j].name
+                );
             }
         }
     }
@@ -123,18 +128,35 @@ fn the_baselines_and_the_ground_truth_timing_graph_run() {
     }
     // Ground-truth timing from a reference take: the generated motion itself, re-segmented.
     let out = dir.path().join("gt.bvh");
-    run_graph("graphs/groundtruth-timing.ron", &fixture(), &out, &["--arg", &format!("reference={}", offline.display())]);
+    run_graph(
+        "graphs/groundtruth-timing.ron",
+        &fixture(),
+        &out,
+        &["--arg", &format!("reference={}", offline.display())],
+    );
     check_output(&out, &fixture());
     // And from a label file.
     let labels = dir.path().join("labels.csv");
     std::fs::write(&labels, "start,end,label\n0.5,1.1,stroke\n2.0,2.6,stroke\n").unwrap();
     let out = dir.path().join("labels.bvh");
-    run_graph("graphs/groundtruth-timing.ron", &fixture(), &out, &["--arg", &format!("reference={}", labels.display())]);
+    run_graph(
+        "graphs/groundtruth-timing.ron",
+        &fixture(),
+        &out,
+        &["--arg", &format!("reference={}", labels.display())],
+    );
     check_output(&out, &fixture());
-    let starts: Vec<f64> =
-        timeline(&out)["gestures"].as_array().unwrap().iter().map(|g| g["slot"]["anchor_s"].as_f64().unwrap()).collect();
+    let starts: Vec<f64> = timeline(&out)["gestures"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|g| g["slot"]["anchor_s"].as_f64().unwrap())
+        .collect();
     assert_eq!(starts.len(), 2);
-    assert!((starts[0] - (0.5 + 0.55 * 0.6)).abs() < 1e-6 && (starts[1] - (2.0 + 0.55 * 0.6)).abs() < 1e-6, "{starts:?}");
+    assert!(
+        (starts[0] - (0.5 + 0.55 * 0.6)).abs() < 1e-6 && (starts[1] - (2.0 + 0.55 * 0.6)).abs() < 1e-6,
+        "{starts:?}"
+    );
 }
 
 #[test]
@@ -176,7 +198,16 @@ fn the_offline_graph_runs_on_every_wav_in_the_data() {
 }
 
 fn eval(generated: &Path, reference: &Path, audio: &Path) -> serde_json::Value {
-    let out = ggflow().arg("eval").arg(generated).arg("--reference").arg(reference).arg("--audio").arg(audio).arg("--json").output().unwrap();
+    let out = ggflow()
+        .arg("eval")
+        .arg(generated)
+        .arg("--reference")
+        .arg(reference)
+        .arg("--audio")
+        .arg(audio)
+        .arg("--json")
+        .output()
+        .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     serde_json::from_slice(&out.stdout).unwrap()
 }
@@ -193,11 +224,15 @@ fn on_the_zeroeggs_take_the_system_beats_random_on_beat_alignment_and_is_not_dam
     let random = dir.path().join("random.bvh");
     run_graph("graphs/baseline-random.ron", &wav, &random, &[]);
     let (f, r) = (eval(&full, &reference, &wav), eval(&random, &reference, &wav));
-    for key in ["velocity_median", "reference_velocity_median", "velocity_hellinger", "gesture_rate", "beat_alignment"] {
+    for key in ["velocity_median", "reference_velocity_median", "velocity_hellinger", "gesture_rate", "beat_alignment"]
+    {
         assert!(f[key].is_number(), "{key}: {f}");
     }
     let (fb, rb) = (f["beat_alignment"].as_f64().unwrap(), r["beat_alignment"].as_f64().unwrap());
-    eprintln!("beat alignment: full {fb:.3}, random {rb:.3}; velocity median {} vs real {}", f["velocity_median"], f["reference_velocity_median"]);
+    eprintln!(
+        "beat alignment: full {fb:.3}, random {rb:.3}; velocity median {} vs real {}",
+        f["velocity_median"], f["reference_velocity_median"]
+    );
     assert!(fb > rb + 0.1, "full {fb:.3} vs random {rb:.3}");
     // Not damped: the median wrist velocity within ±30 % of the real take's.
     let (v, real) = (f["velocity_median"].as_f64().unwrap(), f["reference_velocity_median"].as_f64().unwrap());
@@ -208,7 +243,13 @@ fn on_the_zeroeggs_take_the_system_beats_random_on_beat_alignment_and_is_not_dam
 fn a_batch_run_over_a_folder_writes_the_same_files_as_single_runs() {
     let dir = tempfile::tempdir().unwrap();
     let batch = dir.path().join("batch");
-    let out = ggflow().args(["run", "graphs/offline.ron", "--workers", "2", "-i"]).arg(root().join("tests/fixtures")).arg("-o").arg(&batch).output().unwrap();
+    let out = ggflow()
+        .args(["run", "graphs/offline.ron", "--workers", "2", "-i"])
+        .arg(root().join("tests/fixtures"))
+        .arg("-o")
+        .arg(&batch)
+        .output()
+        .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     for stem in ["arctic_a0007", "librivox_0870"] {
         let alone = dir.path().join(format!("{stem}.bvh"));
@@ -224,7 +265,8 @@ fn train_then_run_the_learned_graph_on_the_paired_take() {
     let take = data.join("paired/zeggs-067");
     let dir = tempfile::tempdir().unwrap();
     let db = dir.path().join("zeggs.safetensors");
-    let out = ggflow().args(["db", "build"]).arg(take.join("067_Speech_2_x_1_0.bvh")).arg("-o").arg(&db).output().unwrap();
+    let out =
+        ggflow().args(["db", "build"]).arg(take.join("067_Speech_2_x_1_0.bvh")).arg("-o").arg(&db).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let model = dir.path().join("predictor.safetensors");
     let out = ggflow()
@@ -244,16 +286,43 @@ fn train_then_run_the_learned_graph_on_the_paired_take() {
     assert!(params.iter().all(|p| p["random_mae"].is_number()), "{report}");
     let bvh = dir.path().join("learned.bvh");
     let wav = take.join("067_Speech_2_x_1_0.wav");
-    run_graph("graphs/learned.ron", &wav, &bvh, &["--arg", &format!("model={}", model.display()), "--arg", &format!("db={}", db.display())]);
+    run_graph(
+        "graphs/learned.ron",
+        &wav,
+        &bvh,
+        &["--arg", &format!("model={}", model.display()), "--arg", &format!("db={}", db.display())],
+    );
     check_output(&bvh, &wav);
     // Without a corpus, the WAV recorded beside the take's BVH at build time.
-    let out = ggflow().arg("train").arg("--db").arg(&db).arg("-o").arg(dir.path().join("m1")).args(["--epochs", "1", "--heldout", "0.2"]).output().unwrap();
+    let out = ggflow()
+        .arg("train")
+        .arg("--db")
+        .arg(&db)
+        .arg("-o")
+        .arg(dir.path().join("m1"))
+        .args(["--epochs", "1", "--heldout", "0.2"])
+        .output()
+        .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     // Takes without speech are a clear error that names them.
     let silent = dir.path().join("genea.safetensors");
-    let out = ggflow().args(["db", "build"]).arg(data.join("motion/genea2023/sample1.bvh")).arg("-o").arg(&silent).output().unwrap();
+    let out = ggflow()
+        .args(["db", "build"])
+        .arg(data.join("motion/genea2023/sample1.bvh"))
+        .arg("-o")
+        .arg(&silent)
+        .output()
+        .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let out = ggflow().arg("train").arg(root().join("tests/fixtures")).arg("--db").arg(&silent).arg("-o").arg(dir.path().join("m2")).output().unwrap();
+    let out = ggflow()
+        .arg("train")
+        .arg(root().join("tests/fixtures"))
+        .arg("--db")
+        .arg(&silent)
+        .arg("-o")
+        .arg(dir.path().join("m2"))
+        .output()
+        .unwrap();
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("sample1"), "{}", String::from_utf8_lossy(&out.stderr));
 }
@@ -266,7 +335,12 @@ fn the_style_scale_picks_larger_faster_strokes() {
         let mut n = 0;
         for stem in ["arctic_a0007", "librivox_0870"] {
             let out = dir.path().join(format!("{stem}-{scale}.bvh"));
-            run_graph("graphs/offline.ron", &root().join(format!("tests/fixtures/{stem}.wav")), &out, &["--arg", &format!("scale={scale}")]);
+            run_graph(
+                "graphs/offline.ron",
+                &root().join(format!("tests/fixtures/{stem}.wav")),
+                &out,
+                &["--arg", &format!("scale={scale}")],
+            );
             for g in timeline(&out)["gestures"].as_array().unwrap() {
                 for hand in ["left", "right"] {
                     for key in ["velocity", "path_length"] {
@@ -286,7 +360,12 @@ fn the_style_scale_picks_larger_faster_strokes() {
 fn silence_gives_a_resting_body_and_an_empty_timeline() {
     let dir = tempfile::tempdir().unwrap();
     let wav = dir.path().join("silence.wav");
-    let spec = hound::WavSpec { channels: 1, sample_rate: 16000, bits_per_sample: 16, sample_format: hound::SampleFormat::Int };
+    let spec = hound::WavSpec {
+        channels: 1,
+        sample_rate: 16000,
+        bits_per_sample: 16,
+        sample_format: hound::SampleFormat::Int,
+    };
     let mut w = hound::WavWriter::create(&wav, spec).unwrap();
     for _ in 0..16000 * 2 {
         w.write_sample(0i16).unwrap();

@@ -40,7 +40,11 @@ fn read(path: &Path) -> Vec<u8> {
 fn ends(g: &GraphFile) -> BTreeSet<String> {
     let fed: BTreeSet<&str> = g.edges.iter().map(|e| e.to.node.as_str()).collect();
     let feeding: BTreeSet<&str> = g.edges.iter().map(|e| e.from.node.as_str()).collect();
-    g.nodes.iter().filter(|n| !fed.contains(n.id.as_str()) || !feeding.contains(n.id.as_str())).map(|n| n.id.clone()).collect()
+    g.nodes
+        .iter()
+        .filter(|n| !fed.contains(n.id.as_str()) || !feeding.contains(n.id.as_str()))
+        .map(|n| n.id.clone())
+        .collect()
 }
 
 #[test]
@@ -76,7 +80,11 @@ fn the_live_graph_is_the_offline_graph_but_for_its_source_and_sinks() {
     assert_eq!(source(&offline, &off_ends), vec!["wav".to_string()]);
     assert_eq!(source(&live, &live_ends), vec!["wav".to_string()]);
     let lookahead = |g: &GraphFile| {
-        g.args.iter().find(|a| a.name == "lookahead_ms").and_then(|a| a.default.as_ref()).map(|d| d.to_json().to_string())
+        g.args
+            .iter()
+            .find(|a| a.name == "lookahead_ms")
+            .and_then(|a| a.default.as_ref())
+            .map(|d| d.to_json().to_string())
     };
     assert_eq!(lookahead(&offline).as_deref(), Some("\"unbounded\""));
     assert_eq!(lookahead(&live).as_deref(), Some("500"));
@@ -88,7 +96,15 @@ fn the_unbounded_offline_graph_keeps_its_output_byte_for_byte() {
     let dir = tempfile::tempdir().unwrap();
     for clip in ["arctic_a0007", "librivox_0870"] {
         let out = dir.path().join(format!("{clip}.bvh"));
-        run_ok(&["run", "-q", "graphs/offline.ron", "-i", fixture(&format!("{clip}.wav")).to_str().unwrap(), "-o", out.to_str().unwrap()]);
+        run_ok(&[
+            "run",
+            "-q",
+            "graphs/offline.ron",
+            "-i",
+            fixture(&format!("{clip}.wav")).to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ]);
         let expected = fixture(&format!("offline/{clip}.bvh"));
         assert!(read(&out) == read(&expected), "{clip}: the BVH changed");
         assert!(read(&timeline_of(&out)) == read(&timeline_of(&expected)), "{clip}: the timeline changed");
@@ -141,7 +157,13 @@ fn raw_pcm_on_stdin_streams_messages_on_stdout() {
     // The fixture is 16 kHz mono s16: its data chunk is the raw stream.
     let data = wav.windows(4).position(|w| w == b"data").expect("a data chunk") + 8;
     let pcm = wav[data..].to_vec();
-    let mut child = ggflow().args(["run", "-q", "graphs/live.ron", "-o", "-"]).stdin(Stdio::piped()).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
+    let mut child = ggflow()
+        .args(["run", "-q", "graphs/live.ron", "-o", "-"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
     let mut stdin = child.stdin.take().unwrap();
     let writer = std::thread::spawn(move || {
         for chunk in pcm.chunks(320) {
@@ -151,7 +173,12 @@ fn raw_pcm_on_stdin_streams_messages_on_stdout() {
     let out = child.wait_with_output().unwrap();
     writer.join().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let lines: Vec<serde_json::Value> = out.stdout.split(|&b| b == b'\n').filter(|l| !l.is_empty()).map(|l| serde_json::from_slice(l).unwrap()).collect();
+    let lines: Vec<serde_json::Value> = out
+        .stdout
+        .split(|&b| b == b'\n')
+        .filter(|l| !l.is_empty())
+        .map(|l| serde_json::from_slice(l).unwrap())
+        .collect();
     assert_eq!(lines[0]["type"], "skeleton", "{}", lines[0]);
     let joints = lines[0]["joints"].as_array().unwrap().len();
     assert!(joints > 10);
@@ -206,7 +233,12 @@ fn a_websocket_client_that_pauses_for_ten_seconds_loses_only_poses() {
     let dir = tempfile::tempdir().unwrap();
     // 16 s of speech: the fixtures, repeated.
     let wav = dir.path().join("speech.wav");
-    let spec = hound::WavSpec { channels: 1, sample_rate: 16000, bits_per_sample: 16, sample_format: hound::SampleFormat::Int };
+    let spec = hound::WavSpec {
+        channels: 1,
+        sample_rate: 16000,
+        bits_per_sample: 16,
+        sample_format: hound::SampleFormat::Int,
+    };
     let mut w = hound::WavWriter::create(&wav, spec).unwrap();
     let mut clips = Vec::new();
     for name in ["arctic_a0007.wav", "librivox_0870.wav"] {
@@ -276,11 +308,14 @@ fn a_websocket_client_that_pauses_for_ten_seconds_loses_only_poses() {
     assert!(wall < 16.0 + 4.0, "the run kept time: {wall:.1} s for 16 s of speech");
     let recorded: Vec<serde_json::Value> =
         std::fs::read_to_string(&stream).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
-    let gestures = |ms: &[serde_json::Value]| ms.iter().filter(|m| m["type"] == "gesture").map(|m| m["start_s"].to_string()).collect::<Vec<_>>();
+    let gestures = |ms: &[serde_json::Value]| {
+        ms.iter().filter(|m| m["type"] == "gesture").map(|m| m["start_s"].to_string()).collect::<Vec<_>>()
+    };
     assert!(!gestures(&recorded).is_empty());
     assert_eq!(gestures(&received), gestures(&recorded), "every gesture event reaches the paused client");
     let frames = recorded.iter().filter(|m| m["type"] == "pose").count();
-    let poses: Vec<u64> = received.iter().filter(|m| m["type"] == "pose").map(|m| m["frame"].as_u64().unwrap()).collect();
+    let poses: Vec<u64> =
+        received.iter().filter(|m| m["type"] == "pose").map(|m| m["frame"].as_u64().unwrap()).collect();
     assert!(poses.len() < frames, "poses were dropped while the client paused");
     assert_eq!(poses.last().copied(), Some(frames as u64 - 1), "the client gets current frames again");
     let after_pause = poses.iter().filter(|&&f| f as f64 / 30.0 > 11.0).count();

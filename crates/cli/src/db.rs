@@ -174,13 +174,15 @@ fn build(paths: &[PathBuf], output: &Path, mut db: Database, options: &TakeOptio
         Some(g) => (g.display().to_string(), std::fs::read_to_string(g).map_err(|e| format!("{}: {e}", g.display()))?),
         None => ("graphs/build-db.ron".to_string(), BUILD_GRAPH.to_string()),
     };
-    let graph = GraphFile::parse(&name, &text).map_err(|errs| errs.iter().map(ToString::to_string).collect::<Vec<_>>().join("\n"))?;
+    let graph = GraphFile::parse(&name, &text)
+        .map_err(|errs| errs.iter().map(ToString::to_string).collect::<Vec<_>>().join("\n"))?;
     let scratch = tempfile::tempdir().map_err(|e| format!("cannot create a temporary directory: {e}"))?;
     // Stroke intervals from labels or a phase model, one CSV per take for the graph's `labels`;
     // a take whose strokes cannot be had is reported and left out, the others go on.
     if let Some(text) = &options.segmenter {
         // checked once here rather than reported by every take
-        ron::from_str::<ggflow_motion::segment::SegmenterParams>(text).map_err(|e| format!("--segmenter {text:?}: {e}"))?;
+        ron::from_str::<ggflow_motion::segment::SegmenterParams>(text)
+            .map_err(|e| format!("--segmenter {text:?}: {e}"))?;
     }
     let model = options.phase_model.as_deref().map(PhaseEnsemble::load).transpose().map_err(|e| e.to_string())?;
     let maps = phases::skeleton_maps(options.skeleton_map.as_deref())?;
@@ -225,7 +227,10 @@ fn build(paths: &[PathBuf], output: &Path, mut db: Database, options: &TakeOptio
         .enumerate()
         .map(|(i, ((f, labels), (suffix, extra)))| {
             let speaker = options.speaker.clone().unwrap_or_else(|| {
-                f.parent().and_then(|p| p.file_name()).map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "speaker".into())
+                f.parent()
+                    .and_then(|p| p.file_name())
+                    .map(|n| n.to_string_lossy().into_owned())
+                    .unwrap_or_else(|| "speaker".into())
             });
             let stem = f.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
             let mut args = vec![("speaker".to_string(), speaker), ("take".to_string(), format!("{stem}{suffix}"))];
@@ -239,7 +244,12 @@ fn build(paths: &[PathBuf], output: &Path, mut db: Database, options: &TakeOptio
             if let Some(text) = &options.segmenter {
                 args.push(("segmenter".to_string(), text.clone()));
             }
-            WorkItem { index: i as u64, input: f.clone(), output: scratch.path().join(format!("{i}.safetensors")), args }
+            WorkItem {
+                index: i as u64,
+                input: f.clone(),
+                output: scratch.path().join(format!("{i}.safetensors")),
+                args,
+            }
         })
         .collect();
     let given: BTreeMap<String, String> = [("speed".to_string(), options.speed.clone())].into();
@@ -296,12 +306,19 @@ fn info(path: &Path, json: bool) -> Result<ExitCode, String> {
     let value = serde_json::to_value(&info).map_err(|e| e.to_string())?;
     if let Some(takes) = value.get("per_take").and_then(|t| t.as_array()) {
         for t in takes {
-            println!("  take {}: {} strokes/min", t["name"].as_str().unwrap_or("?"), t["strokes_per_minute"].as_f64().map_or("?".into(), |v| format!("{v:.1}")));
+            println!(
+                "  take {}: {} strokes/min",
+                t["name"].as_str().unwrap_or("?"),
+                t["strokes_per_minute"].as_f64().map_or("?".into(), |v| format!("{v:.1}"))
+            );
         }
     }
     println!("{:<22} {:>16} {:>16}", "parameter (mean ± sd)", "left", "right");
     for (name, stats) in &info.params {
-        let cell = |v: &serde_json::Value| match (v.get("mean").and_then(|m| m.as_f64()), v.get("sd").and_then(|m| m.as_f64())) {
+        let cell = |v: &serde_json::Value| match (
+            v.get("mean").and_then(|m| m.as_f64()),
+            v.get("sd").and_then(|m| m.as_f64()),
+        ) {
             (Some(m), Some(s)) => format!("{m:.3} ± {s:.3}"),
             _ => "n/a".to_string(),
         };

@@ -55,7 +55,13 @@ pub fn eval(args: EvalArgs) -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
-    match evaluate_with_maps(&args.generated, args.reference.as_deref(), args.audio.as_deref(), &EvalOptions::default(), &maps) {
+    match evaluate_with_maps(
+        &args.generated,
+        args.reference.as_deref(),
+        args.audio.as_deref(),
+        &EvalOptions::default(),
+        &maps,
+    ) {
         Ok(report) => {
             if args.json {
                 match serde_json::to_string_pretty(&report) {

@@ -2,12 +2,12 @@
 
 mod db;
 mod eval;
-mod train;
 mod features;
+mod nodes;
 mod phases;
 mod run;
+mod train;
 mod validate;
-mod nodes;
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;

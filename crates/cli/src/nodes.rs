@@ -8,7 +8,9 @@ use crate::NodesArgs;
 
 fn describe(factory: &dyn NodeFactory, json: bool) -> Result<String, String> {
     let d = factory.descriptor();
-    let configured = factory.configure(&serde_json::Value::Null).map_err(|p| format!("{}: defaults do not validate: {p:?}", d.kind))?;
+    let configured = factory
+        .configure(&serde_json::Value::Null)
+        .map_err(|p| format!("{}: defaults do not validate: {p:?}", d.kind))?;
     let ports = |list: &[ggflow_core::PortSpec]| {
         list.iter()
             .map(|p| serde_json::json!({"name": p.name, "type": p.element.name(), "rate": p.rate.to_string(), "doc": p.doc, "optional": p.optional}))

@@ -7,9 +7,11 @@ use clap::{Args, ValueEnum};
 use ggflow_motion::segment::{segment, SegmenterParams};
 use ggflow_motion::skeleton::{detect, RolePositions, SkeletonMap};
 use ggflow_motion::Bvh;
-use ggflow_phases::labels::{frames_to_intervals, intervals_to_phases, read_elan, read_interval_csv, read_uci_raw, write_interval_csv, Interval};
-use ggflow_phases::Phase;
 use ggflow_phases::labels::label_sequence;
+use ggflow_phases::labels::{
+    frames_to_intervals, intervals_to_phases, read_elan, read_interval_csv, read_uci_raw, write_interval_csv, Interval,
+};
+use ggflow_phases::Phase;
 use ggflow_phases::{train_ensemble, FScores, LabelledSequence, PhaseEnsemble, Sequence, Task, TrainConfig};
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -150,7 +152,8 @@ fn read_labels(path: &Path) -> Result<Vec<Interval>, String> {
         if let Some(tier) = doc.tiers.iter().find(|t| t.id.to_lowercase().contains("phase")) {
             return Ok(tier.intervals.clone());
         }
-        let annotated: Vec<&str> = doc.tiers.iter().filter(|t| !t.intervals.is_empty()).map(|t| t.id.as_str()).collect();
+        let annotated: Vec<&str> =
+            doc.tiers.iter().filter(|t| !t.intervals.is_empty()).map(|t| t.id.as_str()).collect();
         match annotated[..] {
             [one] => Ok(doc.tiers.iter().find(|t| t.id == one).map(|t| t.intervals.clone()).unwrap_or_default()),
             [] => Err(format!("{}: no tier has annotations", path.display())),
@@ -195,7 +198,11 @@ pub(crate) fn stroke_labels_beside(path: &Path) -> Result<Vec<Interval>, String>
 
 /// The intervals a phase model labels `stroke` in a BVH take, in the take's seconds; those
 /// of a single frame are left out (a stroke needs two frames for its parameters).
-pub(crate) fn predicted_strokes(path: &Path, model: &PhaseEnsemble, maps: &[SkeletonMap]) -> Result<Vec<Interval>, String> {
+pub(crate) fn predicted_strokes(
+    path: &Path,
+    model: &PhaseEnsemble,
+    maps: &[SkeletonMap],
+) -> Result<Vec<Interval>, String> {
     let seq = Sequence::from_bvh_with_maps(path, maps).map_err(err)?;
     let predicted = model.predict(&seq).map_err(|e| format!("{}: {e}", path.display()))?;
     let fps = sequence_fps(&seq.times);
@@ -308,7 +315,10 @@ fn segment_file(
             (predicted, seq.times.clone(), Some(model.task()))
         }
         None if uci => {
-            return Err(format!("{}: the kinematic segmenter needs a BVH take; give --model for UCI files", path.display()))
+            return Err(format!(
+                "{}: the kinematic segmenter needs a BVH take; give --model for UCI files",
+                path.display()
+            ))
         }
         None => {
             let (phases, fps) = kinematic(path, maps, segmenter)?;
@@ -366,15 +376,16 @@ pub fn segment_command(args: SegmentArgs) -> ExitCode {
         let mut failed: Vec<String> = Vec::new();
         let mut header_done = false;
         for (i, path) in args.motion.iter().enumerate() {
-            let seg = match segment_file(path, model.as_ref(), args.labels.get(i).map(PathBuf::as_path), &maps, &segmenter) {
-                Ok(seg) => seg,
-                Err(e) if several => {
-                    eprintln!("error: {e}");
-                    failed.push(path.display().to_string());
-                    continue;
-                }
-                Err(e) => return Err(e),
-            };
+            let seg =
+                match segment_file(path, model.as_ref(), args.labels.get(i).map(PathBuf::as_path), &maps, &segmenter) {
+                    Ok(seg) => seg,
+                    Err(e) if several => {
+                        eprintln!("error: {e}");
+                        failed.push(path.display().to_string());
+                        continue;
+                    }
+                    Err(e) => return Err(e),
+                };
             let csv = write_interval_csv(&seg.intervals);
             let target = match &args.output {
                 Some(dir) if several => {
@@ -411,8 +422,12 @@ pub fn segment_command(args: SegmentArgs) -> ExitCode {
         }
         let scored: Vec<&(&PathBuf, Segmented)> = files.iter().filter(|(_, s)| s.truth.is_some()).collect();
         if !scored.is_empty() && scored.len() < files.len() {
-            let missing: Vec<String> = files.iter().filter(|(_, s)| s.truth.is_none()).map(|(p, _)| p.display().to_string()).collect();
-            return Err(format!("no true phases for {} (give --labels for every BVH take to score)", missing.join(", ")));
+            let missing: Vec<String> =
+                files.iter().filter(|(_, s)| s.truth.is_none()).map(|(p, _)| p.display().to_string()).collect();
+            return Err(format!(
+                "no true phases for {} (give --labels for every BVH take to score)",
+                missing.join(", ")
+            ));
         }
         if scored.is_empty() {
             if args.json {

@@ -63,7 +63,10 @@ pub fn run(args: RunArgs) -> ExitCode {
     match executor {
         ExecutorKind::Live => {
             if input_is_dir {
-                eprintln!("error: the live executor runs one input; `{}` is a directory (use --executor batch)", given["input"]);
+                eprintln!(
+                    "error: the live executor runs one input; `{}` is a directory (use --executor batch)",
+                    given["input"]
+                );
                 return ExitCode::from(2);
             }
             match run_live(&checked, &LiveOptions { realtime: args.realtime }, stop) {
@@ -94,9 +97,11 @@ fn output_extension(graph: &GraphFile, checked: &ResolvedGraph, registry: &ggflo
         .map(str::to_string)
         .next()
         .or_else(|| {
-            graph.arg("output").and_then(|a| a.default.as_ref()).and_then(|d| d.as_str()).and_then(|s| {
-                Path::new(s).extension().map(|e| e.to_string_lossy().into_owned())
-            })
+            graph
+                .arg("output")
+                .and_then(|a| a.default.as_ref())
+                .and_then(|d| d.as_str())
+                .and_then(|s| Path::new(s).extension().map(|e| e.to_string_lossy().into_owned()))
         })
 }
 

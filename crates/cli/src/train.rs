@@ -71,7 +71,12 @@ fn wavs_by_stem(paths: &[PathBuf]) -> Result<BTreeMap<String, PathBuf>, String> 
 fn print_report(report: &TrainReport) {
     println!(
         "{} strokes for training, {} for choosing the epoch, {} held out; {} epochs in {:.1} s (best {})",
-        report.train_examples, report.validation_examples, report.heldout_examples, report.epochs, report.seconds, report.best_epoch
+        report.train_examples,
+        report.validation_examples,
+        report.heldout_examples,
+        report.epochs,
+        report.seconds,
+        report.best_epoch
     );
     println!("held-out mean absolute error (0–1 units) and its reduction (thesis Table 6.2):");
     println!(
@@ -127,7 +132,8 @@ fn run(args: &TrainArgs) -> Result<(), String> {
     if !unpaired.is_empty() {
         eprintln!("note: no speech for {} take(s), left out: {}", unpaired.len(), unpaired.join(", "));
     }
-    let options = WindowOptions { set: if args.egemaps { LldSet::Egemaps } else { LldSet::Gemaps }, ..WindowOptions::default() };
+    let options =
+        WindowOptions { set: if args.egemaps { LldSet::Egemaps } else { LldSet::Gemaps }, ..WindowOptions::default() };
     let set = training_set_from_db(&db, &pairs, &options).map_err(|e| e.to_string())?;
     let config = TrainConfig {
         epochs: args.epochs,

@@ -45,7 +45,12 @@ pub fn validate(args: ValidateArgs) -> ExitCode {
                 for e in errors {
                     eprintln!("error: {e}");
                 }
-                eprintln!("{}: {} error{}", args.graph.display(), errors.len(), if errors.len() == 1 { "" } else { "s" });
+                eprintln!(
+                    "{}: {} error{}",
+                    args.graph.display(),
+                    errors.len(),
+                    if errors.len() == 1 { "" } else { "s" }
+                );
             }
         }
     }

@@ -145,7 +145,12 @@ impl GraphFile {
         };
         for (name, pos, _) in fields {
             if !matches!(name.as_str(), "args" | "nodes" | "edges" | "name" | "doc") {
-                err(&mut errors, *pos, None, format!("unknown field `{name}`: a graph has `args`, `nodes` and `edges`"));
+                err(
+                    &mut errors,
+                    *pos,
+                    None,
+                    format!("unknown field `{name}`: a graph has `args`, `nodes` and `edges`"),
+                );
             }
         }
         if let Some(args) = root.field("args") {
@@ -242,7 +247,12 @@ fn parse_node(file: &str, node: &Spanned, errors: &mut Vec<Diagnostic>) -> Optio
     let id = node.field("id").and_then(Spanned::as_str);
     for (name, pos, _) in fields {
         if !matches!(name.as_str(), "id" | "kind" | "params") {
-            errors.push(Diagnostic::new(file, *pos, id, format!("unknown field `{name}`: a node has `id`, `kind` and `params`")));
+            errors.push(Diagnostic::new(
+                file,
+                *pos,
+                id,
+                format!("unknown field `{name}`: a node has `id`, `kind` and `params`"),
+            ));
         }
     }
     let Some(id) = id else {
@@ -258,7 +268,12 @@ fn parse_node(file: &str, node: &Spanned, errors: &mut Vec<Diagnostic>) -> Optio
         return None;
     };
     let Some(kind_name) = kind.as_str() else {
-        errors.push(Diagnostic::new(file, kind.pos, Some(id), format!("`kind` must be a string, found {}", kind.kind())));
+        errors.push(Diagnostic::new(
+            file,
+            kind.pos,
+            Some(id),
+            format!("`kind` must be a string, found {}", kind.kind()),
+        ));
         return None;
     };
     Some(NodeDecl {
@@ -285,7 +300,12 @@ fn parse_edge(file: &str, edge: &Spanned, errors: &mut Vec<Diagnostic>) -> Optio
     match &edge.value {
         Value::Str(text) => {
             let Some((from, to)) = text.split_once("->") else {
-                errors.push(Diagnostic::new(file, edge.pos, None, format!("edge `{text}` must look like `\"a.out -> b.in\"`")));
+                errors.push(Diagnostic::new(
+                    file,
+                    edge.pos,
+                    None,
+                    format!("edge `{text}` must look like `\"a.out -> b.in\"`"),
+                ));
                 return None;
             };
             let (Some(from_ep), Some(to_ep)) = (parse_endpoint(from), parse_endpoint(to)) else {
@@ -293,7 +313,13 @@ fn parse_edge(file: &str, edge: &Spanned, errors: &mut Vec<Diagnostic>) -> Optio
                 bad_endpoint(errors, edge.pos, bad.trim());
                 return None;
             };
-            Some(EdgeDecl { from: from_ep, to: to_ep, overflow: Overflow::Block, capacity: DEFAULT_CAPACITY, pos: edge.pos })
+            Some(EdgeDecl {
+                from: from_ep,
+                to: to_ep,
+                overflow: Overflow::Block,
+                capacity: DEFAULT_CAPACITY,
+                pos: edge.pos,
+            })
         }
         Value::Struct { fields, .. } => {
             let mut from = None;
@@ -321,14 +347,24 @@ fn parse_edge(file: &str, edge: &Spanned, errors: &mut Vec<Diagnostic>) -> Optio
             }
         }
         _ => {
-            errors.push(Diagnostic::new(file, edge.pos, None, format!("an edge is `\"a.out -> b.in\"` or `Edge(from: .., to: ..)`, found {}", edge.kind())));
+            errors.push(Diagnostic::new(
+                file,
+                edge.pos,
+                None,
+                format!("an edge is `\"a.out -> b.in\"` or `Edge(from: .., to: ..)`, found {}", edge.kind()),
+            ));
             None
         }
     }
 }
 
 /// Substitutes graph arguments into a parameter value. Returns the names of arguments used.
-pub(crate) fn substitute(value: &mut Spanned, lookup: &dyn Fn(&str) -> Option<Spanned>, used: &mut Vec<String>, unknown: &mut Vec<(String, Pos)>) {
+pub(crate) fn substitute(
+    value: &mut Spanned,
+    lookup: &dyn Fn(&str) -> Option<Spanned>,
+    used: &mut Vec<String>,
+    unknown: &mut Vec<(String, Pos)>,
+) {
     match &mut value.value {
         Value::Str(s) => {
             if let Some(name) = s.strip_prefix('$').filter(|n| is_arg_name(n)) {

@@ -58,7 +58,12 @@ impl NodeHost {
 
     /// Queues elements that arrived on input `port` and records the port's new frontier
     /// ([`END`] once its upstream has finished). Elements must come in time order per port.
-    pub fn push(&mut self, port: usize, items: impl IntoIterator<Item = Item>, frontier: Micros) -> Result<(), NodeError> {
+    pub fn push(
+        &mut self,
+        port: usize,
+        items: impl IntoIterator<Item = Item>,
+        frontier: Micros,
+    ) -> Result<(), NodeError> {
         let Some(queue) = self.queues.get_mut(port) else {
             return Err(NodeError::Bug(format!("input {port} does not exist")));
         };
@@ -236,7 +241,13 @@ mod tests {
     }
 
     fn delivered(out: &[Vec<Item>]) -> Vec<(Micros, f32)> {
-        out[0].iter().map(|i| match &i.payload { Payload::Features(f) => (i.time, f.values[1]), _ => unreachable!() }).collect()
+        out[0]
+            .iter()
+            .map(|i| match &i.payload {
+                Payload::Features(f) => (i.time, f.values[1]),
+                _ => unreachable!(),
+            })
+            .collect()
     }
 
     #[test]

@@ -81,7 +81,9 @@ impl<'de> Deserialize<'de> for Lookahead {
                     "unbounded" | "" => Ok(Lookahead::Unbounded),
                     other => match other.parse::<f64>() {
                         Ok(x) => self.visit_f64(x),
-                        Err(_) => Err(E::custom(format!("`{other}` is not a lookahead: give milliseconds or \"unbounded\""))),
+                        Err(_) => {
+                            Err(E::custom(format!("`{other}` is not a lookahead: give milliseconds or \"unbounded\"")))
+                        }
                     },
                 }
             }

@@ -59,10 +59,7 @@ impl Configured {
 
 impl std::fmt::Debug for Configured {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Configured")
-            .field("ports", &self.ports)
-            .field("latency", &self.latency)
-            .finish()
+        f.debug_struct("Configured").field("ports", &self.ports).field("latency", &self.latency).finish()
     }
 }
 

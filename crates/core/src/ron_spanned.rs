@@ -41,8 +41,14 @@ pub enum Value {
     Some(Box<Spanned>),
     List(Vec<Spanned>),
     Map(Vec<(Spanned, Spanned)>),
-    Struct { name: Option<String>, fields: Vec<(String, Pos, Spanned)> },
-    Tuple { name: Option<String>, items: Vec<Spanned> },
+    Struct {
+        name: Option<String>,
+        fields: Vec<(String, Pos, Spanned)>,
+    },
+    Tuple {
+        name: Option<String>,
+        items: Vec<Spanned>,
+    },
 }
 
 impl Spanned {

@@ -72,8 +72,17 @@ pub fn resolve(graph: &GraphFile, registry: &Registry, args: &ArgValues) -> Resu
     for name in args.given.keys() {
         if graph.arg(name).is_none() {
             let declared: Vec<&str> = graph.args.iter().map(|a| a.name.as_str()).collect();
-            let hint = if declared.is_empty() { "it declares none".to_string() } else { format!("it declares {}", declared.join(", ")) };
-            errors.push(Diagnostic::new(file, top, None, format!("argument `{name}` is not declared by this graph ({hint})")));
+            let hint = if declared.is_empty() {
+                "it declares none".to_string()
+            } else {
+                format!("it declares {}", declared.join(", "))
+            };
+            errors.push(Diagnostic::new(
+                file,
+                top,
+                None,
+                format!("argument `{name}` is not declared by this graph ({hint})"),
+            ));
         }
     }
     let mut values: BTreeMap<String, Spanned> = BTreeMap::new();
@@ -88,7 +97,12 @@ pub fn resolve(graph: &GraphFile, registry: &Registry, args: &ArgValues) -> Resu
                     "output" => "-o".to_string(),
                     other => format!("--arg {other}=VALUE"),
                 };
-                errors.push(Diagnostic::new(file, decl.pos, None, format!("argument `{}` is required: give {flag}", decl.name)));
+                errors.push(Diagnostic::new(
+                    file,
+                    decl.pos,
+                    None,
+                    format!("argument `{}` is required: give {flag}", decl.name),
+                ));
                 Spanned { pos: decl.pos, value: Value::Str(String::new()) }
             }
         };
@@ -112,7 +126,12 @@ pub fn resolve(graph: &GraphFile, registry: &Registry, args: &ArgValues) -> Resu
     for decl in &graph.nodes {
         let Some(factory) = registry.get(&decl.kind) else {
             let hint = registry.suggest(&decl.kind).map(|s| format!(" (did you mean `{s}`?)")).unwrap_or_default();
-            errors.push(Diagnostic::new(file, decl.kind_pos, Some(&decl.id), format!("unknown node kind `{}`{hint}", decl.kind)));
+            errors.push(Diagnostic::new(
+                file,
+                decl.kind_pos,
+                Some(&decl.id),
+                format!("unknown node kind `{}`{hint}", decl.kind),
+            ));
             nodes.push(None);
             continue;
         };
@@ -121,10 +140,20 @@ pub fn resolve(graph: &GraphFile, registry: &Registry, args: &ArgValues) -> Resu
         let mut unknown = Vec::new();
         substitute(&mut params, &|name| values.get(name).cloned(), &mut used, &mut unknown);
         for (name, pos) in unknown {
-            errors.push(Diagnostic::new(file, pos, Some(&decl.id), format!("`${name}` refers to an argument the graph does not declare")));
+            errors.push(Diagnostic::new(
+                file,
+                pos,
+                Some(&decl.id),
+                format!("`${name}` refers to an argument the graph does not declare"),
+            ));
         }
         if !matches!(params.value, Value::Unit | Value::Struct { .. } | Value::Map(_)) {
-            errors.push(Diagnostic::new(file, params.pos, Some(&decl.id), format!("`params` must be a struct `(name: value, ..)`, found {}", params.kind())));
+            errors.push(Diagnostic::new(
+                file,
+                params.pos,
+                Some(&decl.id),
+                format!("`params` must be a struct `(name: value, ..)`, found {}", params.kind()),
+            ));
             nodes.push(None);
             continue;
         }
@@ -134,7 +163,14 @@ pub fn resolve(graph: &GraphFile, registry: &Registry, args: &ArgValues) -> Resu
                 let outputs = vec![Vec::new(); configured.ports.outputs.len()];
                 used.sort();
                 used.dedup();
-                nodes.push(Some(ResolvedNode { id: decl.id.clone(), kind: decl.kind.clone(), configured, inputs, outputs, args_used: used }));
+                nodes.push(Some(ResolvedNode {
+                    id: decl.id.clone(),
+                    kind: decl.kind.clone(),
+                    configured,
+                    inputs,
+                    outputs,
+                    args_used: used,
+                }));
             }
             Err(problems) => {
                 for problem in problems {
@@ -165,7 +201,12 @@ pub fn resolve(graph: &GraphFile, registry: &Registry, args: &ArgValues) -> Resu
         let (Some(from_node), Some(to_node)) = (index_of(&edge.from.node), index_of(&edge.to.node)) else {
             for end in [&edge.from, &edge.to] {
                 if index_of(&end.node).is_none() {
-                    errors.push(Diagnostic::new(file, edge.pos, None, format!("edge `{} -> {}`: no node `{}`", edge.from, edge.to, end.node)));
+                    errors.push(Diagnostic::new(
+                        file,
+                        edge.pos,
+                        None,
+                        format!("edge `{} -> {}`: no node `{}`", edge.from, edge.to, end.node),
+                    ));
                 }
             }
             continue;
@@ -175,11 +216,21 @@ pub fn resolve(graph: &GraphFile, registry: &Registry, args: &ArgValues) -> Resu
         let to_port = to.configured.ports.input_index(&edge.to.port);
         if from_port.is_none() {
             let names: Vec<&str> = from.configured.ports.outputs.iter().map(|p| p.name).collect();
-            errors.push(Diagnostic::new(file, edge.pos, Some(&from.id), format!("unknown output port `{}` (outputs: {})", edge.from.port, list_or_none(&names))));
+            errors.push(Diagnostic::new(
+                file,
+                edge.pos,
+                Some(&from.id),
+                format!("unknown output port `{}` (outputs: {})", edge.from.port, list_or_none(&names)),
+            ));
         }
         if to_port.is_none() {
             let names: Vec<&str> = to.configured.ports.inputs.iter().map(|p| p.name).collect();
-            errors.push(Diagnostic::new(file, edge.pos, Some(&to.id), format!("unknown input port `{}` (inputs: {})", edge.to.port, list_or_none(&names))));
+            errors.push(Diagnostic::new(
+                file,
+                edge.pos,
+                Some(&to.id),
+                format!("unknown input port `{}` (inputs: {})", edge.to.port, list_or_none(&names)),
+            ));
         }
         let (Some(from_port), Some(to_port)) = (from_port, to_port) else { continue };
         let out_spec = &from.configured.ports.outputs[from_port];
@@ -189,17 +240,32 @@ pub fn resolve(graph: &GraphFile, registry: &Registry, args: &ArgValues) -> Resu
                 file,
                 edge.pos,
                 Some(&to.id),
-                format!("type mismatch on `{} -> {}`: `{}` carries {}, `{}` takes {}", edge.from, edge.to, edge.from, out_spec.element, edge.to, in_spec.element),
+                format!(
+                    "type mismatch on `{} -> {}`: `{}` carries {}, `{}` takes {}",
+                    edge.from, edge.to, edge.from, out_spec.element, edge.to, in_spec.element
+                ),
             ));
             continue;
         }
         if let Some(existing) = to.inputs[to_port] {
             let _: usize = existing;
-            errors.push(Diagnostic::new(file, edge.pos, Some(&to.id), format!("input `{}` is already connected; an input takes one edge", edge.to)));
+            errors.push(Diagnostic::new(
+                file,
+                edge.pos,
+                Some(&to.id),
+                format!("input `{}` is already connected; an input takes one edge", edge.to),
+            ));
             continue;
         }
         let index = edges.len();
-        edges.push(ResolvedEdge { from_node, from_port, to_node, to_port, overflow: edge.overflow, capacity: edge.capacity });
+        edges.push(ResolvedEdge {
+            from_node,
+            from_port,
+            to_node,
+            to_port,
+            overflow: edge.overflow,
+            capacity: edge.capacity,
+        });
         if let Some(n) = nodes[to_node].as_mut() {
             n.inputs[to_port] = Some(index);
         }
@@ -212,7 +278,12 @@ pub fn resolve(graph: &GraphFile, registry: &Registry, args: &ArgValues) -> Resu
         for (port, edge) in node.configured.ports.inputs.iter().zip(&node.inputs) {
             let tried = attempted.iter().any(|(n, p)| *n == index && p == port.name);
             if edge.is_none() && !port.optional && !tried {
-                errors.push(Diagnostic::new(file, decl.pos, Some(&node.id), format!("required input `{}` ({}) is not connected", port.name, port.element)));
+                errors.push(Diagnostic::new(
+                    file,
+                    decl.pos,
+                    Some(&node.id),
+                    format!("required input `{}` ({}) is not connected", port.name, port.element),
+                ));
             }
         }
     }
@@ -243,7 +314,12 @@ pub fn resolve(graph: &GraphFile, registry: &Registry, args: &ArgValues) -> Resu
             .find(|e| e.to.node == graph.nodes[first].id)
             .map(|e| e.pos)
             .unwrap_or(graph.nodes[first].pos);
-        errors.push(Diagnostic::new(file, edge_pos, Some(&graph.nodes[first].id), format!("the graph has a cycle through {}", stuck.join(" -> "))));
+        errors.push(Diagnostic::new(
+            file,
+            edge_pos,
+            Some(&graph.nodes[first].id),
+            format!("the graph has a cycle through {}", stuck.join(" -> ")),
+        ));
     }
 
     if !errors.is_empty() {

@@ -30,20 +30,14 @@ pub fn f0_contour(speech: &Speech, o: &SpeechBeatOptions) -> Result<Vec<f64>, Ev
         pitch_ceiling: o.pitch_ceiling_hz,
         ..Default::default()
     };
-    let mut pitch =
-        PraatPitch::new(f64::from(speech.sample_rate), cfg).map_err(|e| EvalError::Pitch {
-            file: file(),
-            msg: e.to_string(),
-        })?;
+    let mut pitch = PraatPitch::new(f64::from(speech.sample_rate), cfg)
+        .map_err(|e| EvalError::Pitch { file: file(), msg: e.to_string() })?;
     let track = pitch.compute(&speech.samples);
     if track.f0.is_empty() {
         return Err(EvalError::TooShort {
             file: file(),
             found: format!("{dur:.3} s of audio"),
-            needed: format!(
-                "3 periods of the pitch floor ({:.3} s)",
-                3.0 / o.pitch_floor_hz
-            ),
+            needed: format!("3 periods of the pitch floor ({:.3} s)", 3.0 / o.pitch_floor_hz),
         });
     }
     let step = o.pitch_step_s;
@@ -52,9 +46,7 @@ pub fn f0_contour(speech: &Speech, o: &SpeechBeatOptions) -> Result<Vec<f64>, Ev
     let mut j = 0;
     for k in 0..rows {
         let t = k as f64 * step;
-        while j + 1 < track.times.len()
-            && (track.times[j + 1] - t).abs() <= (track.times[j] - t).abs()
-        {
+        while j + 1 < track.times.len() && (track.times[j + 1] - t).abs() <= (track.times[j] - t).abs() {
             j += 1;
         }
         let f0 = match (track.times.get(j), track.f0.get(j)) {
@@ -72,10 +64,7 @@ pub fn f0_contour(speech: &Speech, o: &SpeechBeatOptions) -> Result<Vec<f64>, Ev
 /// given — exactly the peaks the synthesis (`pitch_peaks` node) places gestures on.
 pub fn speech_beats(speech: &Speech, o: &SpeechBeatOptions) -> Result<Vec<f64>, EvalError> {
     let f0 = f0_contour(speech, o)?;
-    speech_beats_from_f0(&f0, o).map_err(|msg| EvalError::Pitch {
-        file: speech.source.clone(),
-        msg,
-    })
+    speech_beats_from_f0(&f0, o).map_err(|msg| EvalError::Pitch { file: speech.source.clone(), msg })
 }
 
 /// [`speech_beats`] on a contour sampled every `o.pitch_step_s` from 0.
@@ -91,25 +80,16 @@ pub fn speech_beats_from_f0(f0: &[f64], o: &SpeechBeatOptions) -> Result<Vec<f64
         wlen: None,
     };
     if opts.prominence.is_none() {
-        let p = calibrate_prominence_with(f0, fps, o.target_rate_per_s, &opts)
-            .map_err(|e| e.to_string())?;
+        let p = calibrate_prominence_with(f0, fps, o.target_rate_per_s, &opts).map_err(|e| e.to_string())?;
         opts.prominence = Some(p);
     }
-    Ok(find_peaks(f0, &opts)
-        .iter()
-        .map(|p| p.index as f64 / fps)
-        .collect())
+    Ok(find_peaks(f0, &opts).iter().map(|p| p.index as f64 / fps).collect())
 }
 
 /// Motion beat times (s): per hand, peaks of the wrist's smoothed Euclidean speed with
 /// height ≥ `min_speed` and prominence ≥ `min_prominence` (m/s), at least `min_distance_s`
 /// apart; the beats of both hands merged and sorted.
-pub fn motion_beats(
-    left: &[[f64; 3]],
-    right: &[[f64; 3]],
-    fps: f64,
-    o: &MotionBeatOptions,
-) -> Vec<f64> {
+pub fn motion_beats(left: &[[f64; 3]], right: &[[f64; 3]], fps: f64, o: &MotionBeatOptions) -> Vec<f64> {
     let mut beats = Vec::new();
     for track in [left, right] {
         let speed = smoothed_speed(track, fps, o.smooth_s);
@@ -119,11 +99,7 @@ pub fn motion_beats(
             distance: Some((o.min_distance_s * fps).max(1.0)),
             wlen: None,
         };
-        beats.extend(
-            find_peaks(&speed, &opts)
-                .iter()
-                .map(|p| p.index as f64 / fps),
-        );
+        beats.extend(find_peaks(&speed, &opts).iter().map(|p| p.index as f64 / fps));
     }
     beats.sort_by(f64::total_cmp);
     beats
@@ -181,11 +157,7 @@ pub fn beat_alignment_chance(
     let mut shifted = Vec::with_capacity(motion.len());
     let mut total = 0.0;
     for k in 0..shifts {
-        let s = if shifts == 1 {
-            0.5 * (lo + hi)
-        } else {
-            lo + (hi - lo) * k as f64 / (shifts - 1) as f64
-        };
+        let s = if shifts == 1 { 0.5 * (lo + hi) } else { lo + (hi - lo) * k as f64 / (shifts - 1) as f64 };
         shifted.clear();
         shifted.extend(motion.iter().map(|&t| (t + s).rem_euclid(duration_s)));
         shifted.sort_by(f64::total_cmp);

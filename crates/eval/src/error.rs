@@ -34,39 +34,22 @@ pub enum EvalError {
          describe it in a skeleton map (RON) and pass that with --skeleton-map",
         file.display()
     )]
-    UnknownSkeleton {
-        file: PathBuf,
-        best: String,
-        score: f64,
-        min: f64,
-    },
+    UnknownSkeleton { file: PathBuf, best: String, score: f64, min: f64 },
     /// The skeleton was recognised but lacks a wrist.
     #[error("{}: skeleton map {map} finds no joint for {}; both wrists are needed", file.display(), missing.join(" and "))]
-    MissingWrists {
-        file: PathBuf,
-        map: String,
-        missing: Vec<String>,
-    },
+    MissingWrists { file: PathBuf, map: String, missing: Vec<String> },
     /// The length unit cannot be told from the skeleton's height.
     #[error("{}: cannot tell the length unit from the skeleton height {height} (file units); expected 0.3–3 m, 30–300 cm or 300–3000 mm", file.display())]
     Units { file: PathBuf, height: f64 },
     /// Frame time outside what any motion file uses.
     #[error("{}: implausible frame rate {fps} fps (Frame Time {frame_time} s); expected 1–1000 fps", file.display())]
-    FrameRate {
-        file: PathBuf,
-        fps: f64,
-        frame_time: f64,
-    },
+    FrameRate { file: PathBuf, fps: f64, frame_time: f64 },
     /// Forward kinematics gave a non-finite wrist position (absurdly large channel values).
     #[error("{}: non-finite wrist position at frame {frame}", file.display())]
     NonFinite { file: PathBuf, frame: usize },
     /// Too little motion or audio to measure anything.
     #[error("{}: too short: {found}, at least {needed} needed", file.display())]
-    TooShort {
-        file: PathBuf,
-        found: String,
-        needed: String,
-    },
+    TooShort { file: PathBuf, found: String, needed: String },
     /// The audio could not be decoded; the source names the file and the place.
     #[error("unreadable audio: {source}")]
     Audio {

@@ -83,10 +83,7 @@ use ggflow_motion::segment::{segment, SegmenterParams};
 use ggflow_motion::skeleton::SkeletonMap;
 use serde::{Deserialize, Serialize};
 
-pub use beats::{
-    beat_alignment, beat_alignment_chance, f0_contour, motion_beats, speech_beats,
-    speech_beats_from_f0,
-};
+pub use beats::{beat_alignment, beat_alignment_chance, f0_contour, motion_beats, speech_beats, speech_beats_from_f0};
 pub use error::EvalError;
 pub use load::{Motion, Speech, MIN_FRAMES};
 pub use measures::{hellinger, histogram, l1_velocities, mean_pose_distance, median, resample};
@@ -141,12 +138,7 @@ pub struct MotionBeatOptions {
 
 impl Default for MotionBeatOptions {
     fn default() -> Self {
-        MotionBeatOptions {
-            smooth_s: 0.1,
-            min_speed: 0.3,
-            min_prominence: 0.2,
-            min_distance_s: 0.2,
-        }
+        MotionBeatOptions { smooth_s: 0.1, min_speed: 0.3, min_prominence: 0.2, min_distance_s: 0.2 }
     }
 }
 
@@ -196,16 +188,10 @@ impl EvalOptions {
         let bad = |m: String| Err(EvalError::Options(m));
         let pos = |v: f64| v.is_finite() && v > 0.0;
         if self.velocity_bins == 0 || self.velocity_bins > 100_000 {
-            return bad(format!(
-                "velocity_bins must be 1..=100000, got {}",
-                self.velocity_bins
-            ));
+            return bad(format!("velocity_bins must be 1..=100000, got {}", self.velocity_bins));
         }
         if !pos(self.velocity_max) {
-            return bad(format!(
-                "velocity_max must be > 0 m/s, got {}",
-                self.velocity_max
-            ));
+            return bad(format!("velocity_max must be > 0 m/s, got {}", self.velocity_max));
         }
         if let Some(f) = self.velocity_fps {
             if !(f.is_finite() && (1.0..=1000.0).contains(&f)) {
@@ -213,32 +199,20 @@ impl EvalOptions {
             }
         }
         if !pos(self.beat_sigma_s) {
-            return bad(format!(
-                "beat_sigma_s must be > 0 s, got {}",
-                self.beat_sigma_s
-            ));
+            return bad(format!("beat_sigma_s must be > 0 s, got {}", self.beat_sigma_s));
         }
         let s = &self.speech_beats;
-        if !(pos(s.pitch_floor_hz)
-            && pos(s.pitch_ceiling_hz)
-            && s.pitch_ceiling_hz > s.pitch_floor_hz)
-        {
+        if !(pos(s.pitch_floor_hz) && pos(s.pitch_ceiling_hz) && s.pitch_ceiling_hz > s.pitch_floor_hz) {
             return bad(format!(
                 "pitch range must be 0 < floor < ceiling, got {}–{} Hz",
                 s.pitch_floor_hz, s.pitch_ceiling_hz
             ));
         }
         if !(pos(s.pitch_step_s) && s.pitch_step_s <= 1.0) {
-            return bad(format!(
-                "pitch_step_s must be in (0, 1] s, got {}",
-                s.pitch_step_s
-            ));
+            return bad(format!("pitch_step_s must be in (0, 1] s, got {}", s.pitch_step_s));
         }
         if !pos(s.target_rate_per_s) {
-            return bad(format!(
-                "target_rate_per_s must be > 0, got {}",
-                s.target_rate_per_s
-            ));
+            return bad(format!("target_rate_per_s must be > 0, got {}", s.target_rate_per_s));
         }
         if let Some(p) = s.prominence_hz {
             if !(p.is_finite() && p >= 0.0) {
@@ -373,9 +347,7 @@ fn measure(
             _ => t,
         };
         match o.velocity_fps {
-            Some(target) if ((fps - target) / target).abs() > 0.005 => {
-                measures::resample(t, fps, target)
-            }
+            Some(target) if ((fps - target) / target).abs() > 0.005 => measures::resample(t, fps, target),
             _ => t.to_vec(),
         }
     };
@@ -390,16 +362,11 @@ fn measure(
 
     let mean_pose_distance = match &m.hips {
         Some(h) => {
-            let (l, r) = (
-                measures::relative_to(&m.left_wrist, h),
-                measures::relative_to(&m.right_wrist, h),
-            );
+            let (l, r) = (measures::relative_to(&m.left_wrist, h), measures::relative_to(&m.right_wrist, h));
             measures::mean_pose_distance(&[&l, &r])
         }
         None => {
-            notes.push(format!(
-                "{label}: no hips joint; mean pose distance measured in world space"
-            ));
+            notes.push(format!("{label}: no hips joint; mean pose distance measured in world space"));
             measures::mean_pose_distance(&[&m.left_wrist, &m.right_wrist])
         }
     };
@@ -418,15 +385,11 @@ fn measure(
             let inside: Vec<f64> = all.iter().copied().filter(|&t| t < span).collect();
             let motion_in: Vec<f64> = motion.iter().copied().filter(|&t| t < span).collect();
             let ba = beats::beat_alignment(&inside, &motion_in, o.beat_sigma_s);
-            let ch = beats::beat_alignment_chance(
-                &inside,
-                &motion_in,
-                o.beat_sigma_s,
-                span,
-                o.chance_shifts,
-            );
+            let ch = beats::beat_alignment_chance(&inside, &motion_in, o.beat_sigma_s, span, o.chance_shifts);
             if inside.is_empty() {
-                notes.push(format!("{label}: no pitch peaks inside the take (no voiced speech?); beat alignment not defined"));
+                notes.push(format!(
+                    "{label}: no pitch peaks inside the take (no voiced speech?); beat alignment not defined"
+                ));
             }
             (Some(inside.len()), ba, ch)
         }
@@ -462,18 +425,13 @@ pub fn evaluate_motion(
     let speech_info = match speech {
         Some(s) => {
             s.validate()?;
-            Some((
-                beats::speech_beats(s, &options.speech_beats)?,
-                s.duration_s(),
-            ))
+            Some((beats::speech_beats(s, &options.speech_beats)?, s.duration_s()))
         }
         None => None,
     };
     let sp = speech_info.as_ref().map(|(b, d)| (b.as_slice(), *d));
     if let Some((_, ad)) = sp {
-        for (label, m) in
-            std::iter::once(("generated", generated)).chain(reference.map(|r| ("reference", r)))
-        {
+        for (label, m) in std::iter::once(("generated", generated)).chain(reference.map(|r| ("reference", r))) {
             let d = m.duration_s();
             if (d - ad).abs() > 0.5 {
                 notes.push(format!(

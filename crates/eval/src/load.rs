@@ -35,14 +35,9 @@ impl Motion {
 
     /// [`Motion::read`] with the skeleton detected among `maps`.
     pub fn read_with_maps(path: &Path, maps: &[SkeletonMap]) -> Result<Motion, EvalError> {
-        let bytes = std::fs::read(path).map_err(|source| EvalError::Io {
-            file: path.to_path_buf(),
-            source,
-        })?;
-        let text = String::from_utf8(bytes).map_err(|_| EvalError::NotBvh {
-            file: path.to_path_buf(),
-            reason: "binary data, not text".into(),
-        })?;
+        let bytes = std::fs::read(path).map_err(|source| EvalError::Io { file: path.to_path_buf(), source })?;
+        let text = String::from_utf8(bytes)
+            .map_err(|_| EvalError::NotBvh { file: path.to_path_buf(), reason: "binary data, not text".into() })?;
         Motion::parse_with_maps(&text, path, maps)
     }
 
@@ -64,10 +59,7 @@ impl Motion {
             });
         }
         let name = source.display().to_string();
-        let bvh = Bvh::parse(text, &name).map_err(|e| EvalError::Bvh {
-            file: source.to_path_buf(),
-            source: e,
-        })?;
+        let bvh = Bvh::parse(text, &name).map_err(|e| EvalError::Bvh { file: source.to_path_buf(), source: e })?;
         Motion::from_bvh(&bvh, source, maps)
     }
 
@@ -76,11 +68,7 @@ impl Motion {
         let file = || source.to_path_buf();
         let fps = bvh.fps();
         if !(fps.is_finite() && (1.0..=1000.0).contains(&fps)) {
-            return Err(EvalError::FrameRate {
-                file: file(),
-                fps,
-                frame_time: bvh.frame_time,
-            });
+            return Err(EvalError::FrameRate { file: file(), fps, frame_time: bvh.frame_time });
         }
         if bvh.num_frames < MIN_FRAMES {
             return Err(EvalError::TooShort {
@@ -90,35 +78,16 @@ impl Motion {
             });
         }
         let (map, skel) = detect(bvh, maps).map_err(|e| match e {
-            MotionError::UnknownSkeleton { best, score, .. } => EvalError::UnknownSkeleton {
-                file: file(),
-                best,
-                score,
-                min: MIN_DETECT_SCORE,
-            },
-            other => EvalError::Bvh {
-                file: file(),
-                source: other,
-            },
+            MotionError::UnknownSkeleton { best, score, .. } => {
+                EvalError::UnknownSkeleton { file: file(), best, score, min: MIN_DETECT_SCORE }
+            }
+            other => EvalError::Bvh { file: file(), source: other },
         })?;
-        let (roles, _units) =
-            RolePositions::from_bvh(bvh, &skel, map.units).map_err(|e| match e {
-                MotionError::UnknownUnits { height, .. } => EvalError::Units {
-                    file: file(),
-                    height,
-                },
-                other => EvalError::Bvh {
-                    file: file(),
-                    source: other,
-                },
-            })?;
-        let RolePositions {
-            hips,
-            left,
-            right,
-            num_frames,
-            ..
-        } = roles;
+        let (roles, _units) = RolePositions::from_bvh(bvh, &skel, map.units).map_err(|e| match e {
+            MotionError::UnknownUnits { height, .. } => EvalError::Units { file: file(), height },
+            other => EvalError::Bvh { file: file(), source: other },
+        })?;
+        let RolePositions { hips, left, right, num_frames, .. } = roles;
         let (left_wrist, right_wrist) = match (left.wrist, right.wrist) {
             (Some(l), Some(r)) => (l, r),
             (l, r) => {
@@ -129,22 +98,10 @@ impl Motion {
                 if r.is_none() {
                     missing.push("right.wrist".to_string());
                 }
-                return Err(EvalError::MissingWrists {
-                    file: file(),
-                    map: map.name.clone(),
-                    missing,
-                });
+                return Err(EvalError::MissingWrists { file: file(), map: map.name.clone(), missing });
             }
         };
-        let m = Motion {
-            source: file(),
-            skeleton: map.name.clone(),
-            fps,
-            num_frames,
-            left_wrist,
-            right_wrist,
-            hips,
-        };
+        let m = Motion { source: file(), skeleton: map.name.clone(), fps, num_frames, left_wrist, right_wrist, hips };
         m.validate()?;
         Ok(m)
     }
@@ -155,11 +112,7 @@ impl Motion {
     pub fn validate(&self) -> Result<(), EvalError> {
         let file = || self.source.clone();
         if !(self.fps.is_finite() && (1.0..=1000.0).contains(&self.fps)) {
-            return Err(EvalError::FrameRate {
-                file: file(),
-                fps: self.fps,
-                frame_time: 1.0 / self.fps,
-            });
+            return Err(EvalError::FrameRate { file: file(), fps: self.fps, frame_time: 1.0 / self.fps });
         }
         if self.num_frames < MIN_FRAMES {
             return Err(EvalError::TooShort {
@@ -168,11 +121,7 @@ impl Motion {
                 needed: format!("{MIN_FRAMES} frames"),
             });
         }
-        let tracks = [
-            Some(&self.left_wrist),
-            Some(&self.right_wrist),
-            self.hips.as_ref(),
-        ];
+        let tracks = [Some(&self.left_wrist), Some(&self.right_wrist), self.hips.as_ref()];
         for t in tracks.into_iter().flatten() {
             if t.len() != self.num_frames {
                 return Err(EvalError::TooShort {
@@ -182,10 +131,7 @@ impl Motion {
                 });
             }
             if let Some(frame) = t.iter().position(|p| !p.iter().all(|v| v.is_finite())) {
-                return Err(EvalError::NonFinite {
-                    file: file(),
-                    frame,
-                });
+                return Err(EvalError::NonFinite { file: file(), frame });
             }
         }
         Ok(())
@@ -209,32 +155,19 @@ impl Speech {
     /// Decode a WAV file to mono at 16 kHz, the rate the synthesis graphs analyse pitch at,
     /// so that the speech beats are the ones the synthesis would place gestures on.
     pub fn read(path: &Path) -> Result<Speech, EvalError> {
-        let (samples, _info, _warnings) =
-            decode_file_mono(path, ANALYSIS_RATE).map_err(|source| EvalError::Audio {
-                file: path.to_path_buf(),
-                source,
-            })?;
-        Ok(Speech {
-            source: path.to_path_buf(),
-            samples,
-            sample_rate: ANALYSIS_RATE,
-        })
+        let (samples, _info, _warnings) = decode_file_mono(path, ANALYSIS_RATE)
+            .map_err(|source| EvalError::Audio { file: path.to_path_buf(), source })?;
+        Ok(Speech { source: path.to_path_buf(), samples, sample_rate: ANALYSIS_RATE })
     }
 
     /// Checks a caller-built `Speech`: a sample rate and finite samples (the decoder already
     /// rejects non-finite ones in files).
     pub fn validate(&self) -> Result<(), EvalError> {
         if self.sample_rate == 0 {
-            return Err(EvalError::Pitch {
-                file: self.source.clone(),
-                msg: "sample rate is 0 Hz".into(),
-            });
+            return Err(EvalError::Pitch { file: self.source.clone(), msg: "sample rate is 0 Hz".into() });
         }
         if let Some(i) = self.samples.iter().position(|v| !v.is_finite()) {
-            return Err(EvalError::Pitch {
-                file: self.source.clone(),
-                msg: format!("sample {i} is not finite"),
-            });
+            return Err(EvalError::Pitch { file: self.source.clone(), msg: format!("sample {i} is not finite") });
         }
         Ok(())
     }

@@ -11,11 +11,7 @@ pub fn l1_velocities(track: &[[f64; 3]], fps: f64, out: &mut Vec<f64>) {
 
 /// `track − origin`, frame by frame (lengths are equal for tracks of one take).
 pub fn relative_to(track: &[[f64; 3]], origin: &[[f64; 3]]) -> Vec<[f64; 3]> {
-    track
-        .iter()
-        .zip(origin)
-        .map(|(p, o)| [p[0] - o[0], p[1] - o[1], p[2] - o[2]])
-        .collect()
+    track.iter().zip(origin).map(|(p, o)| [p[0] - o[0], p[1] - o[1], p[2] - o[2]]).collect()
 }
 
 /// Linear resampling of a track sampled at `fps` onto a grid at `target_fps` starting at the
@@ -34,11 +30,7 @@ pub fn resample(track: &[[f64; 3]], fps: f64, target_fps: f64) -> Vec<[f64; 3]> 
             let i = (x.floor() as usize).min(n - 2);
             let f = x - i as f64;
             let (a, b) = (track[i], track[i + 1]);
-            [
-                a[0] + f * (b[0] - a[0]),
-                a[1] + f * (b[1] - a[1]),
-                a[2] + f * (b[2] - a[2]),
-            ]
+            [a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]), a[2] + f * (b[2] - a[2])]
         })
         .collect()
 }
@@ -51,11 +43,7 @@ pub fn median(values: &[f64]) -> Option<f64> {
     let mut v = values.to_vec();
     v.sort_by(f64::total_cmp);
     let m = v.len() / 2;
-    Some(if v.len() % 2 == 1 {
-        v[m]
-    } else {
-        0.5 * (v[m - 1] + v[m])
-    })
+    Some(if v.len() % 2 == 1 { v[m] } else { 0.5 * (v[m - 1] + v[m]) })
 }
 
 /// Normalised histogram on `bins` equal bins over `[0, max]`; values above `max` count in the
@@ -89,11 +77,7 @@ pub fn histogram(values: &[f64], bins: usize, max: f64) -> Vec<f64> {
 /// 0 for identical distributions, 1 for disjoint ones. Written as a sum of squares rather than
 /// `sqrt(1 − Σ √(pq))` so that identical histograms give exactly 0.
 pub fn hellinger(p: &[f64], q: &[f64]) -> f64 {
-    let s: f64 = p
-        .iter()
-        .zip(q)
-        .map(|(a, b)| (a.sqrt() - b.sqrt()).powi(2))
-        .sum();
+    let s: f64 = p.iter().zip(q).map(|(a, b)| (a.sqrt() - b.sqrt()).powi(2)).sum();
     (0.5 * s).sqrt().min(1.0)
 }
 

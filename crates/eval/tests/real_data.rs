@@ -24,8 +24,7 @@ fn zeggs_take_against_itself() {
         return;
     }
     let t0 = Instant::now();
-    let rep = evaluate(&bvh, Some(&bvh), Some(&wav), &EvalOptions::default())
-        .unwrap_or_else(|e| panic!("{e}"));
+    let rep = evaluate(&bvh, Some(&bvh), Some(&wav), &EvalOptions::default()).unwrap_or_else(|e| panic!("{e}"));
     let elapsed = t0.elapsed().as_secs_f64();
     println!("{}", serde_json::to_string_pretty(&rep).unwrap_or_default());
     println!("evaluation took {elapsed:.3} s");
@@ -36,31 +35,16 @@ fn zeggs_take_against_itself() {
     assert_eq!(rep.velocity_hellinger, Some(0.0));
     assert_eq!(rep.reference_velocity_median, Some(rep.velocity_median));
     // Conversational motion with rests: a median frame well below the stroke peak speeds.
-    assert!(
-        (0.02..0.6).contains(&rep.velocity_median),
-        "{}",
-        rep.velocity_median
-    );
-    assert!(
-        (0.02..0.5).contains(&rep.mean_pose_distance),
-        "{}",
-        rep.mean_pose_distance
-    );
+    assert!((0.02..0.6).contains(&rep.velocity_median), "{}", rep.velocity_median);
+    assert!((0.02..0.5).contains(&rep.mean_pose_distance), "{}", rep.mean_pose_distance);
     // SPEC §11: ~34 strokes/min from the kinematic segmenter on this take.
-    assert!(
-        (20.0..50.0).contains(&rep.gesture_rate),
-        "{}",
-        rep.gesture_rate
-    );
+    assert!((20.0..50.0).contains(&rep.gesture_rate), "{}", rep.gesture_rate);
     // One pitch peak per 1.5 s.
     let beats = rep.speech_beats.unwrap_or(0);
     assert!((38..=55).contains(&beats), "{beats}");
     let ba = rep.beat_alignment.unwrap_or(-1.0);
     let chance = rep.beat_alignment_chance.unwrap_or(-1.0);
-    assert!(
-        (0.0..=1.0).contains(&ba) && (0.0..=1.0).contains(&chance),
-        "{ba} {chance}"
-    );
+    assert!((0.0..=1.0).contains(&ba) && (0.0..=1.0).contains(&chance), "{ba} {chance}");
     assert!(ba > 0.1, "{ba}");
     assert_eq!(rep.reference_beat_alignment, rep.beat_alignment);
 }

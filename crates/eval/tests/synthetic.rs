@@ -116,11 +116,7 @@ fn constant_speed(names: &Names, fps: f64, seconds: f64, v: f64) -> String {
     let step = v / fps;
     bvh(names, fps, n, |f| {
         let d = tri(f, half) * step;
-        Frame {
-            hips: [0.0; 3],
-            left: add(REST, [d, 0.0, 0.0]),
-            right: add(REST, [-0.5 * d, 0.5 * d, 0.0]),
-        }
+        Frame { hips: [0.0; 3], left: add(REST, [d, 0.0, 0.0]), right: add(REST, [-0.5 * d, 0.5 * d, 0.0]) }
     })
 }
 
@@ -129,11 +125,7 @@ fn known_speed_gives_known_velocity_median() {
     let g = motion(&constant_speed(&MOCAPBANK, 30.0, 10.0, 0.4), "g.bvh");
     assert_eq!(g.skeleton, "mocapbank");
     let r = evaluate_motion(&g, None, None, &EvalOptions::default()).expect("eval");
-    assert!(
-        (r.velocity_median - 0.4).abs() < 1e-6,
-        "{}",
-        r.velocity_median
-    );
+    assert!((r.velocity_median - 0.4).abs() < 1e-6, "{}", r.velocity_median);
     assert_eq!(r.frames, 301);
     assert!((r.duration_s - 301.0 / 30.0).abs() < 1e-9);
     assert_eq!(r.reference_velocity_median, None);
@@ -149,23 +141,12 @@ fn identical_takes_on_other_skeleton_and_rate_give_hellinger_zero() {
     assert_ne!(r.skeleton, "mocapbank");
     let rep = evaluate_motion(&g, Some(&r), None, &EvalOptions::default()).expect("eval");
     assert!((rep.reference_velocity_median.unwrap_or(0.0) - 0.4).abs() < 1e-6);
-    assert!(
-        rep.velocity_hellinger.unwrap_or(1.0) < 1e-9,
-        "{:?}",
-        rep.velocity_hellinger
-    );
-    assert!(
-        rep.notes.iter().any(|n| n.contains("frame rates differ")),
-        "{:?}",
-        rep.notes
-    );
+    assert!(rep.velocity_hellinger.unwrap_or(1.0) < 1e-9, "{:?}", rep.velocity_hellinger);
+    assert!(rep.notes.iter().any(|n| n.contains("frame rates differ")), "{:?}", rep.notes);
     // Exactly the same take: exactly 0.
     let same = evaluate_motion(&g, Some(&g), None, &EvalOptions::default()).expect("eval");
     assert_eq!(same.velocity_hellinger, Some(0.0));
-    assert_eq!(
-        same.reference_mean_pose_distance,
-        Some(same.mean_pose_distance)
-    );
+    assert_eq!(same.reference_mean_pose_distance, Some(same.mean_pose_distance));
 }
 
 #[test]
@@ -182,49 +163,22 @@ fn mean_pose_distance_is_hips_relative() {
     // Walking at 1 m/s with the arms still: world velocity 1 m/s, but no distance from the
     // mean pose.
     let fps = 30.0;
-    let walk = bvh(&MOCAPBANK, fps, 301, |f| Frame {
-        hips: [f as f64 / fps, 0.0, 0.0],
-        left: REST,
-        right: REST,
-    });
-    let rep = evaluate_motion(
-        &motion(&walk, "walk.bvh"),
-        None,
-        None,
-        &EvalOptions::default(),
-    )
-    .expect("eval");
+    let walk = bvh(&MOCAPBANK, fps, 301, |f| Frame { hips: [f as f64 / fps, 0.0, 0.0], left: REST, right: REST });
+    let rep = evaluate_motion(&motion(&walk, "walk.bvh"), None, None, &EvalOptions::default()).expect("eval");
     assert!(rep.mean_pose_distance < 1e-9, "{}", rep.mean_pose_distance);
     assert!((rep.velocity_median - 1.0).abs() < 1e-6);
     // Relative to the hips the same walk has no velocity.
-    let o = EvalOptions {
-        velocity_relative_to_hips: true,
-        ..Default::default()
-    };
+    let o = EvalOptions { velocity_relative_to_hips: true, ..Default::default() };
     let rel = evaluate_motion(&motion(&walk, "walk.bvh"), None, None, &o).expect("eval");
     assert!(rel.velocity_median < 1e-6);
     // Wrists circling with radius 0.15 m (while walking): distance 0.15 m.
     let circle = bvh(&MOCAPBANK, fps, 360, |f| {
         let a = (f as f64).to_radians();
         let c = [0.15 * a.cos(), 0.15 * a.sin(), 0.0];
-        Frame {
-            hips: [f as f64 / fps, 0.0, 0.0],
-            left: add(REST, c),
-            right: add(REST, c),
-        }
+        Frame { hips: [f as f64 / fps, 0.0, 0.0], left: add(REST, c), right: add(REST, c) }
     });
-    let rep = evaluate_motion(
-        &motion(&circle, "circle.bvh"),
-        None,
-        None,
-        &EvalOptions::default(),
-    )
-    .expect("eval");
-    assert!(
-        (rep.mean_pose_distance - 0.15).abs() < 1e-6,
-        "{}",
-        rep.mean_pose_distance
-    );
+    let rep = evaluate_motion(&motion(&circle, "circle.bvh"), None, None, &EvalOptions::default()).expect("eval");
+    assert!((rep.mean_pose_distance - 0.15).abs() < 1e-6, "{}", rep.mean_pose_distance);
 }
 
 /// Pitch-peak times of the synthetic speech: one every 1.5 s, on 30 fps frames.
@@ -241,20 +195,12 @@ fn speech() -> Speech {
     let mut samples = Vec::with_capacity(n);
     for i in 0..n {
         let t = i as f64 / f64::from(rate);
-        let f0 = 120.0
-            + beats
-                .iter()
-                .map(|b| 60.0 * (-(t - b).powi(2) / (2.0 * 0.08f64.powi(2))).exp())
-                .sum::<f64>();
+        let f0 = 120.0 + beats.iter().map(|b| 60.0 * (-(t - b).powi(2) / (2.0 * 0.08f64.powi(2))).exp()).sum::<f64>();
         phase += 2.0 * PI * f0 / f64::from(rate);
         let s: f64 = (1..=5).map(|h| (h as f64 * phase).sin() / h as f64).sum();
         samples.push((0.3 * s) as f32);
     }
-    Speech {
-        source: "tone.wav".into(),
-        samples,
-        sample_rate: rate,
-    }
+    Speech { source: "tone.wav".into(), samples, sample_rate: rate }
 }
 
 /// Right wrist making one raised-cosine speed bump (peak 1 m/s, 0.6 s long) centred on each
@@ -270,11 +216,7 @@ fn beat_motion(times: &[f64], fps: f64, seconds: f64) -> String {
             let dir = if k % 2 == 0 { 1.0 } else { -1.0 };
             x += dir * vmax * 0.5 * (u + h + h / PI * (PI * u / h).sin());
         }
-        Frame {
-            hips: [0.0; 3],
-            left: REST,
-            right: add(REST, [x, 0.0, 0.0]),
-        }
+        Frame { hips: [0.0; 3], left: REST, right: add(REST, [x, 0.0, 0.0]) }
     })
 }
 
@@ -296,18 +238,10 @@ fn beats_on_the_pitch_peaks_align_and_shifted_beats_do_not() {
     assert!(rba < 0.05, "shifted by 0.5 s: {rba}");
     assert_eq!(rep.speech_beats, Some(6));
     assert_eq!(rep.motion_beats, 6);
-    assert!(
-        rep.beat_alignment_chance.unwrap_or(1.0) < 0.5,
-        "{:?}",
-        rep.beat_alignment_chance
-    );
+    assert!(rep.beat_alignment_chance.unwrap_or(1.0) < 0.5, "{:?}", rep.beat_alignment_chance);
     // Six strokes in 9 s.
     assert_eq!(rep.strokes, 6);
-    assert!(
-        (rep.gesture_rate - 40.0).abs() < 1e-9,
-        "{}",
-        rep.gesture_rate
-    );
+    assert!((rep.gesture_rate - 40.0).abs() < 1e-9, "{}", rep.gesture_rate);
 }
 
 #[test]
@@ -335,8 +269,7 @@ fn json_has_the_documented_fields() {
     assert_eq!(v["velocity_unit"], "m/s");
     // Options round-trip, with defaults for missing fields.
     let o: EvalOptions =
-        serde_json::from_str(r#"{"beat_sigma_s": 0.2, "motion_beats": {"min_speed": 0.5}}"#)
-            .expect("opts");
+        serde_json::from_str(r#"{"beat_sigma_s": 0.2, "motion_beats": {"min_speed": 0.5}}"#).expect("opts");
     assert_eq!(o.beat_sigma_s, 0.2);
     assert_eq!(o.motion_beats.min_speed, 0.5);
     assert_eq!(o.velocity_bins, EvalOptions::default().velocity_bins);
@@ -399,13 +332,7 @@ fn bad_inputs_are_typed_errors_naming_the_file() {
     check(e, &missing, "cannot read");
 
     let mp3 = dir.path().join("song.bvh");
-    std::fs::write(
-        &mp3,
-        [
-            0x49, 0x44, 0x33, 0x04, 0x00, 0x00, 0xFF, 0xFB, 0x90, 0x64, 0xC3,
-        ],
-    )
-    .expect("write");
+    std::fs::write(&mp3, [0x49, 0x44, 0x33, 0x04, 0x00, 0x00, 0xFF, 0xFB, 0x90, 0x64, 0xC3]).expect("write");
     let e = evaluate(&mp3, None, None, &o).unwrap_err();
     assert!(matches!(e, EvalError::NotBvh { .. }), "{e}");
     check(e, &mp3, "not a BVH file");
@@ -417,10 +344,7 @@ fn bad_inputs_are_typed_errors_naming_the_file() {
 
     let broken = dir.path().join("broken.bvh");
     let text = constant_speed(&MOCAPBANK, 30.0, 2.0, 0.4);
-    let cut = text
-        .rfind('\n')
-        .and_then(|i| text[..i].rfind(' '))
-        .unwrap_or(0);
+    let cut = text.rfind('\n').and_then(|i| text[..i].rfind(' ')).unwrap_or(0);
     std::fs::write(&broken, format!("{}\n", &text[..cut])).expect("write");
     let e = evaluate(&broken, None, None, &o).unwrap_err();
     assert!(matches!(e, EvalError::Bvh { .. }), "{e}");
@@ -435,10 +359,7 @@ fn bad_inputs_are_typed_errors_naming_the_file() {
     let nowrist = dir.path().join("nowrist.bvh");
     std::fs::write(&nowrist, text.replace("RightWrist", "RightPaw")).expect("write");
     let e = evaluate(&nowrist, None, None, &o).unwrap_err();
-    assert!(
-        matches!(&e, EvalError::MissingWrists { missing, .. } if missing == &["right.wrist".to_string()]),
-        "{e}"
-    );
+    assert!(matches!(&e, EvalError::MissingWrists { missing, .. } if missing == &["right.wrist".to_string()]), "{e}");
     check(e, &nowrist, "right.wrist");
 
     let short = dir.path().join("short.bvh");
@@ -463,40 +384,20 @@ fn bad_inputs_are_typed_errors_naming_the_file() {
     assert!(matches!(e, EvalError::TooShort { .. }), "{e}");
     check(e, &tiny_wav, "audio");
 
-    let bad = EvalOptions {
-        beat_sigma_s: 0.0,
-        ..Default::default()
-    };
-    assert!(matches!(
-        evaluate(&good, None, None, &bad),
-        Err(EvalError::Options(_))
-    ));
-    let bad = EvalOptions {
-        velocity_max: f64::NAN,
-        ..Default::default()
-    };
-    assert!(matches!(
-        evaluate(&good, None, None, &bad),
-        Err(EvalError::Options(_))
-    ));
+    let bad = EvalOptions { beat_sigma_s: 0.0, ..Default::default() };
+    assert!(matches!(evaluate(&good, None, None, &bad), Err(EvalError::Options(_))));
+    let bad = EvalOptions { velocity_max: f64::NAN, ..Default::default() };
+    assert!(matches!(evaluate(&good, None, None, &bad), Err(EvalError::Options(_))));
 }
 
 #[test]
 fn silent_audio_gives_no_beat_alignment_and_a_note() {
     let g = motion(&constant_speed(&MOCAPBANK, 30.0, 3.0, 0.4), "g.bvh");
-    let sp = Speech {
-        source: "silence.wav".into(),
-        samples: vec![0.0; 48_000],
-        sample_rate: 16_000,
-    };
+    let sp = Speech { source: "silence.wav".into(), samples: vec![0.0; 48_000], sample_rate: 16_000 };
     let rep = evaluate_motion(&g, None, Some(&sp), &EvalOptions::default()).expect("eval");
     assert_eq!(rep.beat_alignment, None);
     assert_eq!(rep.speech_beats, Some(0));
-    assert!(
-        rep.notes.iter().any(|n| n.contains("no pitch peaks")),
-        "{:?}",
-        rep.notes
-    );
+    assert!(rep.notes.iter().any(|n| n.contains("no pitch peaks")), "{:?}", rep.notes);
 }
 
 #[test]
@@ -505,35 +406,15 @@ fn hand_built_inputs_are_checked_not_trusted() {
     let o = EvalOptions::default();
     let mut short_track = g.clone();
     short_track.right_wrist.truncate(10);
-    assert!(matches!(
-        evaluate_motion(&short_track, None, None, &o),
-        Err(EvalError::TooShort { .. })
-    ));
+    assert!(matches!(evaluate_motion(&short_track, None, None, &o), Err(EvalError::TooShort { .. })));
     let mut nan = g.clone();
     nan.left_wrist[5][1] = f64::NAN;
-    assert!(matches!(
-        evaluate_motion(&g, Some(&nan), None, &o),
-        Err(EvalError::NonFinite { frame: 5, .. })
-    ));
+    assert!(matches!(evaluate_motion(&g, Some(&nan), None, &o), Err(EvalError::NonFinite { frame: 5, .. })));
     let mut zero_fps = g.clone();
     zero_fps.fps = 0.0;
-    assert!(matches!(
-        evaluate_motion(&zero_fps, None, None, &o),
-        Err(EvalError::FrameRate { .. })
-    ));
-    let sp = Speech {
-        source: "x.wav".into(),
-        samples: vec![f32::NAN; 16_000],
-        sample_rate: 16_000,
-    };
-    assert!(matches!(
-        evaluate_motion(&g, None, Some(&sp), &o),
-        Err(EvalError::Pitch { .. })
-    ));
-    let sp = Speech {
-        source: "x.wav".into(),
-        samples: vec![0.0; 16_000],
-        sample_rate: 0,
-    };
+    assert!(matches!(evaluate_motion(&zero_fps, None, None, &o), Err(EvalError::FrameRate { .. })));
+    let sp = Speech { source: "x.wav".into(), samples: vec![f32::NAN; 16_000], sample_rate: 16_000 };
+    assert!(matches!(evaluate_motion(&g, None, Some(&sp), &o), Err(EvalError::Pitch { .. })));
+    let sp = Speech { source: "x.wav".into(), samples: vec![0.0; 16_000], sample_rate: 0 };
     assert!(evaluate_motion(&g, None, Some(&sp), &o).is_err());
 }

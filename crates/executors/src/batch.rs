@@ -112,15 +112,17 @@ where
     let guards = timely::execute_from_args(cluster.timely_args().into_iter(), move |worker| {
         let index = worker.index();
         let peers = worker.peers() as u64;
-        let mut input: InputHandle<u64, timely::container::CapacityContainerBuilder<Vec<WorkItem>>> = InputHandle::new();
+        let mut input: InputHandle<u64, timely::container::CapacityContainerBuilder<Vec<WorkItem>>> =
+            InputHandle::new();
         let probe = ProbeHandle::new();
         let process = Arc::clone(&process);
         let sink = Arc::clone(&sink);
         let progress = Rc::new(RefCell::new(Progress::new(total, started)));
         worker.dataflow::<u64, _, _>(|scope| {
-            let outcomes = scope
-                .input_from(&mut input)
-                .unary(Exchange::new(move |item: &WorkItem| item.index % peers), "ProcessFile", move |_, info| {
+            let outcomes = scope.input_from(&mut input).unary(
+                Exchange::new(move |item: &WorkItem| item.index % peers),
+                "ProcessFile",
+                move |_, info| {
                     // One file per activation, so outcomes (and worker 0's progress) flow while
                     // the rest of this worker's files wait.
                     let activator = scope.activator_for(info.address);
@@ -155,7 +157,8 @@ where
                             activator.activate();
                         }
                     }
-                });
+                },
+            );
             outcomes
                 .unary(Exchange::new(|_: &Outcome| 0), "Collect", |_, _| {
                     move |input, output| {

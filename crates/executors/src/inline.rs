@@ -11,7 +11,12 @@ use crate::stats::{NodeStats, RunReport};
 use crate::{guarded, RunError};
 
 /// Builds every node of `graph` (in graph order) and wraps it in a host.
-pub(crate) fn build_hosts(graph: &ResolvedGraph, live: bool, realtime: bool, stop: Option<&Arc<AtomicBool>>) -> Result<Vec<NodeHost>, RunError> {
+pub(crate) fn build_hosts(
+    graph: &ResolvedGraph,
+    live: bool,
+    realtime: bool,
+    stop: Option<&Arc<AtomicBool>>,
+) -> Result<Vec<NodeHost>, RunError> {
     graph
         .nodes
         .iter()
@@ -38,8 +43,11 @@ pub fn run_inline(graph: &ResolvedGraph, stop: Option<&AtomicBool>) -> Result<Ru
     let mut hosts = build_hosts(graph, false, false, None)?;
     let mut outputs: Vec<Vec<Vec<Item>>> =
         graph.nodes.iter().map(|n| n.configured.ports.outputs.iter().map(|_| Vec::new()).collect()).collect();
-    let mut stats: Vec<NodeStats> =
-        graph.nodes.iter().map(|n| NodeStats { id: n.id.clone(), kind: n.kind.clone(), ..Default::default() }).collect();
+    let mut stats: Vec<NodeStats> = graph
+        .nodes
+        .iter()
+        .map(|n| NodeStats { id: n.id.clone(), kind: n.kind.clone(), ..Default::default() })
+        .collect();
     let fail = |i: usize, error| RunError::new(graph, i, error);
     let mut interrupted = false;
     while hosts.iter().any(|h| !h.is_finished()) {

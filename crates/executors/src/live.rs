@@ -107,7 +107,10 @@ pub fn run_live(graph: &ResolvedGraph, options: &LiveOptions, stop: Arc<AtomicBo
             let to = &graph.nodes[e.to_node];
             let name = format!(
                 "{}.{} -> {}.{}",
-                from.id, from.configured.ports.outputs[e.from_port].name, to.id, to.configured.ports.inputs[e.to_port].name
+                from.id,
+                from.configured.ports.outputs[e.from_port].name,
+                to.id,
+                to.configured.ports.inputs[e.to_port].name
             );
             drop_counters.push((name, Arc::clone(&batches), Arc::clone(&items)));
         }
@@ -158,7 +161,8 @@ pub fn run_live(graph: &ResolvedGraph, options: &LiveOptions, stop: Arc<AtomicBo
             })
             .collect()
     });
-    let mut report = RunReport { wall: started.elapsed(), interrupted: stop.load(Ordering::Relaxed), ..Default::default() };
+    let mut report =
+        RunReport { wall: started.elapsed(), interrupted: stop.load(Ordering::Relaxed), ..Default::default() };
     let mut first_error = None;
     for (i, result) in results.into_iter().enumerate() {
         match result {
@@ -218,7 +222,8 @@ fn run_node(
     if host.is_source() {
         loop {
             let t0 = Instant::now();
-            let frontier = if stop.load(Ordering::Relaxed) { host.stop(&mut buffers)? } else { host.produce(&mut buffers)? };
+            let frontier =
+                if stop.load(Ordering::Relaxed) { host.stop(&mut buffers)? } else { host.produce(&mut buffers)? };
             stats.processing.record(t0.elapsed());
             if let Some(seconds) = host.node().media_seconds() {
                 let _ = media.fetch_max(seconds.to_bits(), Ordering::Relaxed);

@@ -99,7 +99,13 @@ impl RunReport {
             let _ = writeln!(s, "drops on {}: {} batches ({} elements)", d.edge, d.batches, d.items);
         }
         let rt = if self.wall.as_secs_f64() > 0.0 { self.media_seconds / self.wall.as_secs_f64() } else { 0.0 };
-        let _ = write!(s, "processed {:.2} s of input in {:.3} s ({:.0}× real time)", self.media_seconds, self.wall.as_secs_f64(), rt);
+        let _ = write!(
+            s,
+            "processed {:.2} s of input in {:.3} s ({:.0}× real time)",
+            self.media_seconds,
+            self.wall.as_secs_f64(),
+            rt
+        );
         s
     }
 }

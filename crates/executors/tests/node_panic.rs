@@ -108,7 +108,11 @@ impl Node for EndlessSource {
         const BLOCK: u64 = 160;
         let time = ggflow_core::time::sample_time(self.next, f64::from(RATE));
         let samples = vec![0.0; BLOCK as usize];
-        out.emit(0, time, Payload::Audio(AudioBlock { sample_rate: RATE, channels: 1, first_sample: self.next, samples }));
+        out.emit(
+            0,
+            time,
+            Payload::Audio(AudioBlock { sample_rate: RATE, channels: 1, first_sample: self.next, samples }),
+        );
         self.next += BLOCK;
         out.advance_to(ggflow_core::time::sample_time(self.next, f64::from(RATE)));
         Ok(Produced::More)
@@ -160,11 +164,9 @@ fn graph(source: Source, panic_params: &str, overflow: &str) -> GraphFile {
 }
 
 fn resolved(graph: &GraphFile, registry: &Registry, input: &Path, output: &Path) -> ResolvedGraph {
-    let given: BTreeMap<String, String> = [
-        ("input".to_string(), input.display().to_string()),
-        ("output".to_string(), output.display().to_string()),
-    ]
-    .into();
+    let given: BTreeMap<String, String> =
+        [("input".to_string(), input.display().to_string()), ("output".to_string(), output.display().to_string())]
+            .into();
     resolve(graph, registry, &ArgValues { given, allow_missing: false }).unwrap_or_else(|e| panic!("resolve: {e:?}"))
 }
 
@@ -233,7 +235,8 @@ fn live_a_panic_behind_a_drop_oldest_edge_still_stops_an_endless_source() {
     let dir = tempfile::tempdir().expect("tempdir");
     let output = dir.path().join("energy.csv");
     let registry = registry();
-    let graph = resolved(&graph(Source::Endless, "after_ms: 200.0", "DropOldest"), &registry, Path::new("mic"), &output);
+    let graph =
+        resolved(&graph(Source::Endless, "after_ms: 200.0", "DropOldest"), &registry, Path::new("mic"), &output);
     let error = run_live_within(graph, Duration::from_secs(60)).expect_err("the run must fail");
     assert_is_the_panic(&error, Path::new("mic"));
     assert_eq!(names_in(dir.path()), Vec::<String>::new());
@@ -247,7 +250,8 @@ fn live_a_panic_while_building_is_an_error_too() {
     let out_dir = dir.path().join("out");
     std::fs::create_dir(&out_dir).expect("out dir");
     let registry = registry();
-    let graph = resolved(&graph(Source::Wav, "at_build: true", "Block"), &registry, &input, &out_dir.join("energy.csv"));
+    let graph =
+        resolved(&graph(Source::Wav, "at_build: true", "Block"), &registry, &input, &out_dir.join("energy.csv"));
     let error = run_live_within(graph, Duration::from_secs(60)).expect_err("the run must fail");
     assert_is_the_panic(&error, &input);
     assert!(error.to_string().contains("while building"), "{error}");

@@ -57,8 +57,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let info = info.ok_or("no run")?;
         println!(
             "{}: {:?} {} Hz {} ch, {} frames ({:.1} s audio): decode {:.2} ms = {:.1} M frames/s ({:.0}x real time)",
-            f.display(), info.format, info.sample_rate, info.channels, frames, info.duration,
-            best * 1e3, frames as f64 / best / 1e6, info.duration / best
+            f.display(),
+            info.format,
+            info.sample_rate,
+            info.channels,
+            frames,
+            info.duration,
+            best * 1e3,
+            frames as f64 / best / 1e6,
+            info.duration / best
         );
     }
     // Resampling throughput, 60 s of 44.1 kHz and 48 kHz to 16 kHz.
@@ -74,7 +81,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let dt = t.elapsed().as_secs_f64();
         println!(
             "resample {from} -> 16000: 60 s in {:.2} ms = {:.1} M input samples/s ({:.0}x real time), {} out",
-            dt * 1e3, input.len() as f64 / dt / 1e6, 60.0 / dt, out.len()
+            dt * 1e3,
+            input.len() as f64 / dt / 1e6,
+            60.0 / dt,
+            out.len()
         );
     }
     Ok(())

@@ -110,9 +110,7 @@ pub(crate) fn decode_mono(fmt: SampleFormat, channels: usize, bytes: &[u8], out:
 /// Decode one single sample (slow path, used to locate a bad value).
 fn decode_one(fmt: SampleFormat, b: &[u8]) -> f64 {
     match fmt {
-        SampleFormat::F64 if b.len() >= 8 => {
-            f64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]])
-        }
+        SampleFormat::F64 if b.len() >= 8 => f64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]),
         SampleFormat::F32 if b.len() >= 4 => conv_f32(b) as f64,
         _ => 0.0,
     }
@@ -282,7 +280,10 @@ impl Decoder {
                 if self.frames_done == 0 {
                     return Err(AudioError::NoSamples {
                         path: self.path.clone(),
-                        detail: format!("the audio data starting at byte {} ended before one complete {}-byte frame", self.data_offset, fb),
+                        detail: format!(
+                            "the audio data starting at byte {} ended before one complete {}-byte frame",
+                            self.data_offset, fb
+                        ),
                     });
                 }
             }

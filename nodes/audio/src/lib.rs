@@ -18,9 +18,9 @@
 //! not a WAV is identified by its magic bytes (MP3, FLAC, Ogg, MP4, AIFF, text, ...).
 //! Non-fatal problems are collected as [`Warning`]s.
 
-pub mod nodes;
 mod decode;
 mod error;
+pub mod nodes;
 mod pcm;
 mod resample;
 pub mod sniff;

@@ -29,14 +29,8 @@ pub enum PcmFormat {
 
 impl PcmFormat {
     /// All formats, with their canonical names.
-    pub const ALL: [PcmFormat; 6] = [
-        PcmFormat::U8,
-        PcmFormat::S16Le,
-        PcmFormat::S24Le,
-        PcmFormat::S32Le,
-        PcmFormat::F32Le,
-        PcmFormat::F64Le,
-    ];
+    pub const ALL: [PcmFormat; 6] =
+        [PcmFormat::U8, PcmFormat::S16Le, PcmFormat::S24Le, PcmFormat::S32Le, PcmFormat::F32Le, PcmFormat::F64Le];
 
     /// Canonical name: `u8`, `s16le`, `s24le`, `s32le`, `f32le`, `f64le`.
     pub fn name(self) -> &'static str {
@@ -142,14 +136,8 @@ impl<R: Read> PcmReader<R> {
         if channels == 0 {
             return Err(AudioError::InvalidParameter("raw PCM channel count must be >= 1".into()));
         }
-        let mut dec = Decoder::new(
-            PathBuf::from("<raw pcm>"),
-            format.sample_format(),
-            channels as usize,
-            sample_rate,
-            0,
-            None,
-        );
+        let mut dec =
+            Decoder::new(PathBuf::from("<raw pcm>"), format.sample_format(), channels as usize, sample_rate, 0, None);
         dec.low_latency = true;
         Ok(PcmReader { src, format, dec })
     }

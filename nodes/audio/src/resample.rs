@@ -242,14 +242,10 @@ fn run_chunk(
     let in_len = inner.inbuf.len();
     let out_len = inner.outbuf.len();
     let input = InterleavedSlice::new(&inner.inbuf[..], 1, in_len).map_err(|e| err(e.to_string()))?;
-    let mut output =
-        InterleavedSlice::new_mut(&mut inner.outbuf[..], 1, out_len).map_err(|e| err(e.to_string()))?;
+    let mut output = InterleavedSlice::new_mut(&mut inner.outbuf[..], 1, out_len).map_err(|e| err(e.to_string()))?;
     let mut indexing = Indexing::new();
     indexing.partial_len = partial;
-    let (_, n) = inner
-        .rs
-        .process_into_buffer(&input, &mut output, Some(&indexing))
-        .map_err(|e| err(e.to_string()))?;
+    let (_, n) = inner.rs.process_into_buffer(&input, &mut output, Some(&indexing)).map_err(|e| err(e.to_string()))?;
     let drop = inner.skip.min(n);
     inner.skip -= drop;
     let avail = n - drop;

@@ -22,9 +22,13 @@ pub enum DetectedFormat {
     AacAdts,
     Flac,
     /// Ogg container; `codec` is "Vorbis", "Opus", "FLAC", "Speex" when recognised.
-    Ogg { codec: Option<&'static str> },
+    Ogg {
+        codec: Option<&'static str>,
+    },
     /// ISO base media (MP4, M4A, MOV, 3GP); `brand` is the ftyp major brand.
-    Mp4 { brand: String },
+    Mp4 {
+        brand: String,
+    },
     /// AIFF or AIFF-C.
     Aiff,
     /// Matroska / WebM.
@@ -34,7 +38,9 @@ pub enum DetectedFormat {
     /// Big-endian RIFF ("RIFX"), not supported.
     Rifx,
     /// A RIFF file that is not WAVE (AVI, WEBP, ...).
-    RiffOther { form: String },
+    RiffOther {
+        form: String,
+    },
     /// Apple Core Audio Format.
     Caf,
     /// Sun/NeXT .au.
@@ -46,9 +52,13 @@ pub enum DetectedFormat {
     /// HTML or XML text (e.g. an error page saved instead of the download).
     Markup,
     /// Plain text; `first_line` is a short excerpt.
-    Text { first_line: String },
+    Text {
+        first_line: String,
+    },
     /// Unrecognised binary data; `head` holds the first bytes in hex.
-    Unknown { head: String },
+    Unknown {
+        head: String,
+    },
 }
 
 impl DetectedFormat {
@@ -106,10 +116,9 @@ impl fmt::Display for DetectedFormat {
             DetectedFormat::SunAu => write!(f, "a Sun/NeXT .au file"),
             DetectedFormat::WavPack => write!(f, "a WavPack file"),
             DetectedFormat::Amr => write!(f, "an AMR file"),
-            DetectedFormat::GitLfsPointer => write!(
-                f,
-                "a Git LFS pointer (text), not the audio itself; run `git lfs pull`"
-            ),
+            DetectedFormat::GitLfsPointer => {
+                write!(f, "a Git LFS pointer (text), not the audio itself; run `git lfs pull`")
+            }
             DetectedFormat::Markup => write!(f, "an HTML/XML text file"),
             DetectedFormat::Text { first_line } => write!(f, "a text file (starts \"{first_line}\")"),
             DetectedFormat::Unknown { head } => {
@@ -120,9 +129,7 @@ impl fmt::Display for DetectedFormat {
 }
 
 fn fourcc(b: &[u8]) -> String {
-    b.iter()
-        .map(|&c| if (0x20..0x7f).contains(&c) { c as char } else { '?' })
-        .collect()
+    b.iter().map(|&c| if (0x20..0x7f).contains(&c) { c as char } else { '?' }).collect()
 }
 
 /// Guess the format of a file from its first bytes (`head`, ideally [`SNIFF_LEN`] bytes).
@@ -206,26 +213,18 @@ pub fn detect(head: &[u8]) -> DetectedFormat {
         Ok(_) => true,
         Err(e) => e.valid_up_to() + 4 > h.len() && e.error_len().is_none(),
     };
-    let no_ctrl = h
-        .iter()
-        .all(|&c| c >= 0x20 || c == b'\n' || c == b'\r' || c == b'\t');
+    let no_ctrl = h.iter().all(|&c| c >= 0x20 || c == b'\n' || c == b'\r' || c == b'\t');
     if text_ok && no_ctrl {
         let s = String::from_utf8_lossy(h);
         let trimmed = s.trim_start_matches('\u{feff}').trim_start();
         let lower: String = trimmed.chars().take(15).collect::<String>().to_ascii_lowercase();
-        if lower.starts_with("<?xml") || lower.starts_with("<!doctype") || lower.starts_with("<html")
-        {
+        if lower.starts_with("<?xml") || lower.starts_with("<!doctype") || lower.starts_with("<html") {
             return DetectedFormat::Markup;
         }
         let first_line: String = trimmed.lines().next().unwrap_or("").chars().take(40).collect();
         return DetectedFormat::Text { first_line };
     }
-    let head = h
-        .iter()
-        .take(8)
-        .map(|b| format!("{b:02x}"))
-        .collect::<Vec<_>>()
-        .join(" ");
+    let head = h.iter().take(8).map(|b| format!("{b:02x}")).collect::<Vec<_>>().join(" ");
     DetectedFormat::Unknown { head }
 }
 
@@ -249,12 +248,11 @@ mod tests {
         assert_eq!(detect(b"FORM\x00\x00\x10\x00AIFFCOMM"), DetectedFormat::Aiff);
         assert_eq!(detect(b"RIFF\x00\x00\x00\x00WAVEfmt "), DetectedFormat::Wav);
         assert!(matches!(detect(b"RIFF\x00\x00\x00\x00AVI LIST"), DetectedFormat::RiffOther { .. }));
-        assert!(matches!(detect(b"hello,world\n1,2\n"), DetectedFormat::Text { first_line } if first_line == "hello,world"));
-        assert_eq!(detect(b"<!DOCTYPE html><html>"), DetectedFormat::Markup);
-        assert_eq!(
-            detect(b"version https://git-lfs.github.com/spec/v1\n"),
-            DetectedFormat::GitLfsPointer
+        assert!(
+            matches!(detect(b"hello,world\n1,2\n"), DetectedFormat::Text { first_line } if first_line == "hello,world")
         );
+        assert_eq!(detect(b"<!DOCTYPE html><html>"), DetectedFormat::Markup);
+        assert_eq!(detect(b"version https://git-lfs.github.com/spec/v1\n"), DetectedFormat::GitLfsPointer);
         assert!(matches!(detect(&[0, 1, 2, 3, 200, 201]), DetectedFormat::Unknown { .. }));
     }
 }

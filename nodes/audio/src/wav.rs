@@ -60,9 +60,8 @@ pub struct WavInfo {
     pub duration: f64,
 }
 
-const KSDATAFORMAT_TAIL: [u8; 14] = [
-    0x00, 0x00, 0x00, 0x00, 0x10, 0x00, 0x80, 0x00, 0x00, 0xAA, 0x00, 0x38, 0x9B, 0x71,
-];
+const KSDATAFORMAT_TAIL: [u8; 14] =
+    [0x00, 0x00, 0x00, 0x00, 0x10, 0x00, 0x80, 0x00, 0x00, 0xAA, 0x00, 0x38, 0x9B, 0x71];
 
 /// Name of a WAV format tag, for error messages.
 pub fn format_tag_name(tag: u16) -> &'static str {
@@ -177,16 +176,9 @@ impl WavReader<File> {
     /// (with what it looks like), unsupported codec, malformed header, no samples.
     pub fn open(path: impl AsRef<Path>) -> Result<Self, AudioError> {
         let path = path.as_ref();
-        let file = File::open(path).map_err(|e| AudioError::Io {
-            path: path.to_path_buf(),
-            offset: None,
-            source: e,
-        })?;
-        let len = file
-            .metadata()
-            .ok()
-            .filter(|m| m.is_file())
-            .map(|m| m.len());
+        let file =
+            File::open(path).map_err(|e| AudioError::Io { path: path.to_path_buf(), offset: None, source: e })?;
+        let len = file.metadata().ok().filter(|m| m.is_file()).map(|m| m.len());
         Self::parse(file, path.to_path_buf(), len)
     }
 }
@@ -248,9 +240,7 @@ fn is_chunk_id(id: &[u8]) -> bool {
 }
 
 fn id_str(id: &[u8]) -> String {
-    id.iter()
-        .map(|&c| if (0x20..0x7f).contains(&c) { c as char } else { '?' })
-        .collect()
+    id.iter().map(|&c| if (0x20..0x7f).contains(&c) { c as char } else { '?' }).collect()
 }
 
 /// Parsed `fmt ` chunk.
@@ -315,7 +305,11 @@ impl<R: Read + Seek> Parser<'_, R> {
     fn parse_fmt(&mut self, offset: u64, b: &[u8]) -> Result<Fmt, AudioError> {
         let body = offset + 8;
         if b.len() < 16 {
-            return Err(self.malformed(offset, Some("fmt "), format!("fmt chunk is {} bytes, needs at least 16", b.len())));
+            return Err(self.malformed(
+                offset,
+                Some("fmt "),
+                format!("fmt chunk is {} bytes, needs at least 16", b.len()),
+            ));
         }
         let tag = le16(b, 0);
         let channels = le16(b, 2);
@@ -332,10 +326,14 @@ impl<R: Read + Seek> Parser<'_, R> {
         if extensible {
             let cb = le16(b, 16);
             if b.len() < 40 || cb < 22 {
-                return Err(self.malformed(offset, Some("fmt "), format!(
-                    "WAVE_FORMAT_EXTENSIBLE fmt chunk is {} bytes (cbSize {cb}); needs 40 bytes (cbSize 22)",
-                    b.len()
-                )));
+                return Err(self.malformed(
+                    offset,
+                    Some("fmt "),
+                    format!(
+                        "WAVE_FORMAT_EXTENSIBLE fmt chunk is {} bytes (cbSize {cb}); needs 40 bytes (cbSize 22)",
+                        b.len()
+                    ),
+                ));
             }
             valid_bits = le16(b, 18);
             channel_mask = Some(le32(b, 20));
@@ -375,7 +373,8 @@ impl<R: Read + Seek> Parser<'_, R> {
         }
         let min_bytes = bits.div_ceil(8);
         // Container size: from block align when it is consistent, else from the bits field.
-        let from_align = if block_align_decl.checked_rem(channels) == Some(0) { block_align_decl / channels } else { 0 };
+        let from_align =
+            if block_align_decl.checked_rem(channels) == Some(0) { block_align_decl / channels } else { 0 };
         let container = if eff_tag == 3 && (bits == 32 || bits == 64) {
             // Float: the bits field is unambiguous.
             bits / 8
@@ -396,10 +395,19 @@ impl<R: Read + Seek> Parser<'_, R> {
             }
         };
         if valid_bits > container * 8 {
-            return Err(self.malformed(body + 18, Some("fmt "), format!("valid bits {valid_bits} exceed the {}-bit container", container * 8)));
+            return Err(self.malformed(
+                body + 18,
+                Some("fmt "),
+                format!("valid bits {valid_bits} exceed the {}-bit container", container * 8),
+            ));
         }
-        let block_align = u16::try_from(container as u32 * channels as u32)
-            .map_err(|_| self.malformed(body + 2, Some("fmt "), format!("{channels} channels x {container} bytes overflows the frame size")))?;
+        let block_align = u16::try_from(container as u32 * channels as u32).map_err(|_| {
+            self.malformed(
+                body + 2,
+                Some("fmt "),
+                format!("{channels} channels x {container} bytes overflows the frame size"),
+            )
+        })?;
         if block_align != block_align_decl {
             self.warnings.push(Warning::BlockAlignMismatch {
                 path: self.path.to_path_buf(),
@@ -436,7 +444,11 @@ impl<R: Read + Seek> WavReader<R> {
                 return Err(AudioError::NotWav { path: path.clone(), detected: detect(&head[..12 + more]) });
             }
             if n >= 4 && &head[0..4] == b"RIFF" {
-                return Err(p.malformed(0, Some("RIFF"), format!("file is only {n} bytes; a RIFF/WAVE header needs 12")));
+                return Err(p.malformed(
+                    0,
+                    Some("RIFF"),
+                    format!("file is only {n} bytes; a RIFF/WAVE header needs 12"),
+                ));
             }
             return Err(AudioError::NotWav { path: path.clone(), detected: detect(&head[..n]) });
         }
@@ -512,7 +524,11 @@ impl<R: Read + Seek> WavReader<R> {
                         let mut b = vec![0u8; take];
                         let got = p.read_bytes(&mut b)?;
                         if got < take {
-                            return Err(p.malformed(chunk_off, Some("fmt "), format!("fmt chunk declares {size} bytes but the file ends after {got}")));
+                            return Err(p.malformed(
+                                chunk_off,
+                                Some("fmt "),
+                                format!("fmt chunk declares {size} bytes but the file ends after {got}"),
+                            ));
                         }
                         fmt = Some(p.parse_fmt(chunk_off, &b)?);
                     }
@@ -522,7 +538,11 @@ impl<R: Read + Seek> WavReader<R> {
                     let want = (size as usize).min(16);
                     let got = p.read_bytes(&mut b[..want])?;
                     if got < 16 {
-                        return Err(p.malformed(chunk_off, Some("ds64"), format!("ds64 chunk has {got} bytes, needs 16")));
+                        return Err(p.malformed(
+                            chunk_off,
+                            Some("ds64"),
+                            format!("ds64 chunk has {got} bytes, needs 16"),
+                        ));
                     }
                     ds64_data = Some(u64::from(le32(&b, 8)) | (u64::from(le32(&b, 12)) << 32));
                 }
@@ -597,9 +617,16 @@ impl<R: Read + Seek> WavReader<R> {
                 return Err(AudioError::NoSamples {
                     path: path.clone(),
                     detail: if declared / fb == 0 {
-                        format!("the data chunk at byte {} declares {declared} bytes, less than one {fb}-byte frame", data_offset - 8)
+                        format!(
+                            "the data chunk at byte {} declares {declared} bytes, less than one {fb}-byte frame",
+                            data_offset - 8
+                        )
                     } else {
-                        format!("the data chunk at byte {} declares {declared} bytes but the file ends at byte {}", data_offset - 8, data_offset + remaining)
+                        format!(
+                            "the data chunk at byte {} declares {declared} bytes but the file ends at byte {}",
+                            data_offset - 8,
+                            data_offset + remaining
+                        )
                     },
                 });
             }

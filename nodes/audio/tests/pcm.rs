@@ -97,7 +97,11 @@ fn partial_reads_and_trailing_partial_frame() {
         let mut r = PcmReader::new(src, PcmFormat::S24Le, 48000, 2).unwrap().with_name("<stdin>");
         let got = read_all(&mut r, 13);
         assert_eq!(got, want, "step {step}");
-        assert!(matches!(r.warnings(), [Warning::PartialFrame { bytes: 4, frame_bytes: 6, offset: 300, .. }]), "{:?}", r.warnings());
+        assert!(
+            matches!(r.warnings(), [Warning::PartialFrame { bytes: 4, frame_bytes: 6, offset: 300, .. }]),
+            "{:?}",
+            r.warnings()
+        );
         assert!(r.warnings()[0].to_string().contains("<stdin>"));
         assert!((r.time() - 50.0 / 48000.0).abs() < 1e-12);
     }

@@ -3,7 +3,7 @@
 mod common;
 
 use common::*;
-use ggflow_audio::{decode_file_mono, AudioError, DetectedFormat, SampleFormat, WavReader, Warning};
+use ggflow_audio::{decode_file_mono, AudioError, DetectedFormat, SampleFormat, Warning, WavReader};
 
 fn tmp() -> tempfile::TempDir {
     tempfile::tempdir().expect("tempdir")
@@ -167,7 +167,10 @@ fn truncated_data_decodes_what_is_there_and_warns() {
     assert_eq!(read_all(&mut r, 64).len(), 4);
     let w = r.warnings();
     assert_eq!(w.len(), 1, "{w:?}");
-    assert!(matches!(w[0], Warning::TruncatedData { declared_bytes: 2000, actual_bytes: 8, declared_frames: 1000, actual_frames: 4, .. }));
+    assert!(matches!(
+        w[0],
+        Warning::TruncatedData { declared_bytes: 2000, actual_bytes: 8, declared_frames: 1000, actual_frames: 4, .. }
+    ));
     let msg = w[0].to_string();
     assert!(msg.contains("2000") && msg.contains("8 bytes") && msg.contains("trunc.wav"), "{msg}");
 
@@ -257,12 +260,25 @@ fn float_beyond_unity_warns_but_passes() {
 #[test]
 fn unsupported_codecs_are_named() {
     let d = tmp();
-    for (tag, name) in [(6u16, "A-law"), (7, "mu-law"), (0x11, "IMA/DVI ADPCM"), (2, "Microsoft ADPCM"), (0x55, "MP3"), (0x1234, "unknown codec")] {
+    for (tag, name) in [
+        (6u16, "A-law"),
+        (7, "mu-law"),
+        (0x11, "IMA/DVI ADPCM"),
+        (2, "Microsoft ADPCM"),
+        (0x55, "MP3"),
+        (0x1234, "unknown codec"),
+    ] {
         let f = riff(&[(b"fmt ", fmt18(tag, 1, 8000, 8)), (b"data", vec![0; 16])]);
         let e = open_bytes(&d, "codec.wav", &f).unwrap_err();
         let msg = e.to_string();
         assert!(matches!(e, AudioError::UnsupportedFormat { format_tag, .. } if format_tag == tag), "{msg}");
-        assert!(msg.contains(name) && msg.contains(&format!("0x{tag:04X}")) && msg.contains("codec.wav") && msg.contains("byte 20"), "{msg}");
+        assert!(
+            msg.contains(name)
+                && msg.contains(&format!("0x{tag:04X}"))
+                && msg.contains("codec.wav")
+                && msg.contains("byte 20"),
+            "{msg}"
+        );
     }
     // 64-bit integer PCM and 16-bit float.
     for (tag, bits) in [(1u16, 64u16), (3, 16)] {
@@ -321,7 +337,8 @@ fn many_channels_and_rates() {
     assert_eq!(s.len(), 4);
     assert!(s.iter().all(|&x| (x - 3000.0 / 32768.0).abs() < 1e-6));
 
-    for (rate, warn) in [(8000u32, false), (11025, false), (44100, false), (96000, false), (4000, true), (192000, true)] {
+    for (rate, warn) in [(8000u32, false), (11025, false), (44100, false), (96000, false), (4000, true), (192000, true)]
+    {
         let f = riff(&[(b"fmt ", fmt16(1, 1, rate, 16)), (b"data", i16s(&[1, 2, 3]))]);
         let r = open_bytes(&d, "rate.wav", &f).unwrap();
         assert_eq!(r.info().sample_rate, rate);

@@ -131,7 +131,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let fit = |xs: &dyn Fn(usize) -> f64, ys: &dyn Fn(usize) -> f64| -> f32 {
                 let n = (b - a + 1) as f64;
                 let (mut sx, mut sy, mut sxx, mut sxy) = (0.0, 0.0, 0.0, 0.0);
-                for k in a..=b { let x = xs(k); let y = ys(k); sx += x; sy += y; sxx += x * x; sxy += x * y; }
+                for k in a..=b {
+                    let x = xs(k);
+                    let y = ys(k);
+                    sx += x;
+                    sy += y;
+                    sxx += x * x;
+                    sxy += x * y;
+                }
                 ((n * sxy - sx * sy) / (n * sxx - sx * sx)) as f32
             };
             let hz = |k: usize| k as f64 * bin_hz;
@@ -148,7 +155,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             }
             let (a1, b1) = band_bins(lo.max(1.0), hi, bin_hz, nb);
             let _ = (a1, b1);
-            for (fnm, fl) in [("f1e-4", 1e-4f64), ("f1e-3", 1e-3), ("f1e-2", 1e-2), ("f1e-1", 1e-1), ("f1", 1.0), ("f10", 10.0)] {
+            for (fnm, fl) in
+                [("f1e-4", 1e-4f64), ("f1e-3", 1e-3), ("f1e-2", 1e-2), ("f1e-1", 1e-1), ("f1", 1.0), ("f10", 10.0)]
+            {
                 let dbm = |k: usize| 10.0 * (pow[k] as f64).max(fl).log10();
                 push(&format!("{nm}_clamp{fnm}"), fit(&hz, &dbm));
             }
@@ -176,7 +185,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let (col, key) = dump.split_once(':').unwrap_or(("", ""));
         let r = refcol(col);
         let v = sma3(&out[key]);
-        for t in (0..r.len()).step_by(7) { println!("{t} {:.4} {:.4}", v[t], r[t]); }
+        for t in (0..r.len()).step_by(7) {
+            println!("{t} {:.4} {:.4}", v[t], r[t]);
+        }
         return Ok(());
     }
     for (col, prefix) in targets {
@@ -185,7 +196,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let sm = sma3(v);
             let (rr, mae) = stats(&sm, &r);
             let (rr0, _) = stats(v, &r);
-            println!("{col:22} {k:16} r={rr:.4} (raw {rr0:.4}) mae={mae:.4e} ours0={:.4} ref0={:.4} ours1={:.4} ref1={:.4}", sm[0], r[0], sm[1], r[1]);
+            println!(
+                "{col:22} {k:16} r={rr:.4} (raw {rr0:.4}) mae={mae:.4e} ours0={:.4} ref0={:.4} ours1={:.4} ref1={:.4}",
+                sm[0], r[0], sm[1], r[1]
+            );
         }
     }
     Ok(())

@@ -7,7 +7,9 @@ use ggflow_features::dsp::voice::{voice_lld, JitterShimmer};
 use std::time::Instant;
 
 fn main() {
-    let path = std::env::args().nth(1).unwrap_or_else(|| concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/fixtures/arctic_a0007.wav").into());
+    let path = std::env::args()
+        .nth(1)
+        .unwrap_or_else(|| concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/fixtures/arctic_a0007.wav").into());
     let mut r = match hound::WavReader::open(&path) {
         Ok(r) => r,
         Err(e) => {
@@ -67,7 +69,14 @@ fn main() {
     let v = voice_lld(&x);
     let t_all = t.elapsed().as_secs_f64();
     println!("{} frames, {:.1} s audio", v.len(), dur);
-    for (n, s) in [("spectrum60", t_spec), ("shs", t_shs), ("lpc formants", t_lpc), ("harmonics(all frames)", t_h), ("jitter(all frames)", t_j), ("voice_lld total", t_all)] {
+    for (n, s) in [
+        ("spectrum60", t_spec),
+        ("shs", t_shs),
+        ("lpc formants", t_lpc),
+        ("harmonics(all frames)", t_h),
+        ("jitter(all frames)", t_j),
+        ("voice_lld total", t_all),
+    ] {
         println!("{n:24} {:8.2} us/frame  {:8.0}x real time", s / nf as f64 * 1e6, dur / s);
     }
 }

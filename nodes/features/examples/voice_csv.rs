@@ -11,7 +11,10 @@ fn read_wav(path: &str) -> Result<(Vec<f32>, u32), String> {
         hound::SampleFormat::Float => r.samples::<f32>().collect::<Result<_, _>>().map_err(|e| e.to_string())?,
         hound::SampleFormat::Int => {
             let scale = (1u64 << (spec.bits_per_sample.max(1) - 1)) as f32;
-            r.samples::<i32>().map(|s| s.map(|v| v as f32 / scale)).collect::<Result<_, _>>().map_err(|e| e.to_string())?
+            r.samples::<i32>()
+                .map(|s| s.map(|v| v as f32 / scale))
+                .collect::<Result<_, _>>()
+                .map_err(|e| e.to_string())?
         }
     };
     let mono = raw.chunks(ch).map(|c| c.iter().sum::<f32>() / ch as f32).collect();

@@ -2,16 +2,11 @@
 //! of the shared data (16 and 48 kHz). Env `GGFLOW_DATA` (default /work/shared/data).
 use ggflow_features::dsp::praat_pitch::{PraatPitch, PraatPitchConfig};
 
-#[path = "../examples/common/wav.rs"]
-mod wav;
 #[path = "common/data.rs"]
 mod data;
+#[path = "../examples/common/wav.rs"]
+mod wav;
 use data::{data_dir, read_csv, wavs};
-
-
-
-
-
 
 #[test]
 fn praat_pitch_matches_praat_on_every_wav() {

@@ -3,11 +3,10 @@
 //! in `../reference/expected` beside it). Skips with a message when the data is absent.
 use ggflow_features::dsp::gemaps::{compute_features, FeatureSet, EGEMAPS_SPECTRAL_COLUMNS};
 
-
-#[path = "../examples/common/wav.rs"]
-mod wav;
 #[path = "common/data.rs"]
 mod data;
+#[path = "../examples/common/wav.rs"]
+mod wav;
 use data::{data_dir, read_csv, wavs};
 
 /// Minimum Pearson r per column reached on every 16 kHz file (see the features report).
@@ -23,9 +22,6 @@ const MIN_R: [(&str, f64); 10] = [
     ("mfcc3_sma3", 0.998),
     ("mfcc4_sma3", 0.998),
 ];
-
-
-
 
 pub fn pearson(a: &[f64], b: &[f64]) -> f64 {
     let n = a.len().min(b.len()) as f64;

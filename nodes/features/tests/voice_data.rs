@@ -68,7 +68,10 @@ const MIN_R: [f64; 15] = [
 
 #[test]
 fn agrees_with_opensmile_egemaps() {
-    let data = PathBuf::from(std::env::var("GGFLOW_DATA").unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data").into()));
+    let data = PathBuf::from(
+        std::env::var("GGFLOW_DATA")
+            .unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data").into()),
+    );
     let refdir = data.join("../reference/expected");
     if !data.is_dir() || !refdir.is_dir() {
         eprintln!("voice_data: {} or {} missing, skipping", data.display(), refdir.display());

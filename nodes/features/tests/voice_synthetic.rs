@@ -82,7 +82,12 @@ fn native_rate_analysis_tracks_f0_at_44k_and_48k() {
             assert_eq!(v.len(), (x.len() - g.frame60) / g.step + 2, "{fs} Hz: frames as openSMILE counts them");
             assert!((v.frame_time[10] - 0.1).abs() < 1e-9);
             let voiced: Vec<f32> = v.f0_hz.iter().copied().filter(|&f| f > 0.0).collect();
-            assert!(voiced.len() as f32 > 0.8 * v.len() as f32, "{fs} Hz, f0 {f0}: {} of {} voiced", voiced.len(), v.len());
+            assert!(
+                voiced.len() as f32 > 0.8 * v.len() as f32,
+                "{fs} Hz, f0 {f0}: {} of {} voiced",
+                voiced.len(),
+                v.len()
+            );
             let m = median(voiced);
             assert!((m - f0).abs() / f0 < 0.01, "{fs} Hz, f0 {f0}: median estimate {m}");
             let jit = median(v.jitter_local.iter().copied().filter(|&j| j != 0.0).collect());

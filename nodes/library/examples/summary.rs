@@ -27,7 +27,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         println!("  {:<22} {:>4} strokes  {:.2} min", t.name, t.strokes, t.minutes);
     }
     let count = |a: ActiveHands| db.strokes().iter().filter(|s| s.active == a).count();
-    println!("active: left-only {}  right-only {}  both {}", count(ActiveHands::Left), count(ActiveHands::Right), count(ActiveHands::Both));
+    println!(
+        "active: left-only {}  right-only {}  both {}",
+        count(ActiveHands::Left),
+        count(ActiveHands::Right),
+        count(ActiveHands::Both)
+    );
     for side in [Side::Left, Side::Right] {
         println!("{side:?} hand (strokes where it is active):");
         let act: Vec<usize> = (0..db.len())
@@ -48,7 +53,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         let d: Vec<f64> = act.iter().filter_map(|&i| db.stroke_time(i).map(|t| t.1)).collect();
         let (lo, hi) = d.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
-        println!("  {:<22} n {:>4}  min {lo:>8.3}  mean {:>8.3}  max {hi:>8.3}", "duration_s", d.len(), d.iter().sum::<f64>() / d.len().max(1) as f64);
+        println!(
+            "  {:<22} n {:>4}  min {lo:>8.3}  mean {:>8.3}  max {hi:>8.3}",
+            "duration_s",
+            d.len(),
+            d.iter().sum::<f64>() / d.len().max(1) as f64
+        );
     }
     println!(
         "generation time over {} runs: min {:.1} ms  median {:.1} ms  max {:.1} ms",

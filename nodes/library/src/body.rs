@@ -71,7 +71,10 @@ pub(crate) struct Idle {
 
 impl Idle {
     pub fn new(rng: &mut crate::gestures::Rng) -> Idle {
-        Idle { breath_period: rng.range(3.6, 4.4), phases: std::array::from_fn(|_| rng.range(0.0, std::f64::consts::TAU)) }
+        Idle {
+            breath_period: rng.range(3.6, 4.4),
+            phases: std::array::from_fn(|_| rng.range(0.0, std::f64::consts::TAU)),
+        }
     }
 }
 
@@ -139,14 +142,12 @@ pub(crate) fn animate(left: &[ArmPose], right: &[ArmPose], strokes: &[Effort], i
             let spine = [0.5 * bend, 0.4 * lean - 0.15 * breath, 0.4 * yaw];
             let chest = [0.5 * bend, 0.6 * lean - 0.4 * breath, 0.6 * yaw];
             // The head keeps half of the trunk's turn and lean off its gaze.
-            let head_total = [head_tilt - 0.5 * bend, v.nod + head_nod - 0.5 * lean + 0.3 * breath, head_yaw - 0.5 * yaw];
+            let head_total =
+                [head_tilt - 0.5 * bend, v.nod + head_nod - 0.5 * lean + 0.3 * breath, head_yaw - 0.5 * yaw];
             let neck = head_total.map(|a| 0.35 * a);
             let head = head_total.map(|a| 0.65 * a);
             let lift = 0.15 * (breath + 1.0);
-            let clavicle = [
-                [v.raise[0] + lift, 0.0, -v.forward[0]],
-                [-(v.raise[1] + lift), 0.0, v.forward[1]],
-            ];
+            let clavicle = [[v.raise[0] + lift, 0.0, -v.forward[0]], [-(v.raise[1] + lift), 0.0, v.forward[1]]];
             BodyPose { spine, chest, neck, head, clavicle }
         })
         .collect()

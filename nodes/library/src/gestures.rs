@@ -108,18 +108,33 @@ impl Family {
 /// A left-hand wrist path relative to its start point (cm).
 #[derive(Debug, Clone, Copy)]
 enum Shape {
-    Line { dir: Vec3, len: f64 },
+    Line {
+        dir: Vec3,
+        len: f64,
+    },
     /// Out along `dir` by `amp` and back (`sin(πu)`), with a small sideways `drift`.
-    Flick { dir: Vec3, amp: f64, drift: Vec3 },
+    Flick {
+        dir: Vec3,
+        amp: f64,
+        drift: Vec3,
+    },
     /// Circle of `radius` in the plane (e1, e2), from angle `start` through `sweep` (rad).
-    Arc { e1: Vec3, e2: Vec3, radius: f64, start: f64, sweep: f64 },
+    Arc {
+        e1: Vec3,
+        e2: Vec3,
+        radius: f64,
+        start: f64,
+        sweep: f64,
+    },
 }
 
 impl Shape {
     fn eval(&self, u: f64) -> Vec3 {
         match *self {
             Shape::Line { dir, len } => scale(dir, len * u),
-            Shape::Flick { dir, amp, drift } => add(scale(dir, amp * (std::f64::consts::PI * u).sin()), scale(drift, u)),
+            Shape::Flick { dir, amp, drift } => {
+                add(scale(dir, amp * (std::f64::consts::PI * u).sin()), scale(drift, u))
+            }
             Shape::Arc { e1, e2, radius, start, sweep } => {
                 let p = |a: f64| add(scale(e1, radius * a.cos()), scale(e2, radius * a.sin()));
                 sub(p(start + sweep * u), p(start))
@@ -164,14 +179,20 @@ fn sample_shape(f: Family, rng: &mut Rng, len: f64) -> Shape {
         }
         Family::Arc | Family::Circle => {
             let (e1, e2) = match rng.next_u64() % 4 {
-                0 | 1 => ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0]), // frontal
-                2 => ([0.0, 0.0, 1.0], [0.0, 1.0, 0.0]),     // sagittal ("rolling")
+                0 | 1 => ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0]),    // frontal
+                2 => ([0.0, 0.0, 1.0], [0.0, 1.0, 0.0]),        // sagittal ("rolling")
                 _ => ([1.0, 0.0, 0.0], unit([0.0, 0.35, 1.0])), // transverse, tilted
             };
             let dirn = if rng.chance(0.5) { 1.0 } else { -1.0 };
             let sweep = if f == Family::Arc { rng.range(70.0, 200.0).to_radians() } else { TAU * rng.range(1.0, 1.3) };
             let radius = (len / sweep).clamp(4.0, 30.0);
-            Shape::Arc { e1, e2, radius, start: rng.range(0.0, TAU), sweep: dirn * sweep.min(len / radius).max(PI / 3.0) }
+            Shape::Arc {
+                e1,
+                e2,
+                radius,
+                start: rng.range(0.0, TAU),
+                sweep: dirn * sweep.min(len / radius).max(PI / 3.0),
+            }
         }
     }
 }
@@ -297,7 +318,13 @@ impl StrokePlan {
 fn hand_pose(rng: &mut Rng, start: Vec3, side: Side) -> ArmPose {
     // Openness classes: fist-like, relaxed, open/spread (gesturing hands are mostly relaxed).
     let r = rng.unit();
-    let curl = if r < 0.2 { rng.range(95.0, 125.0) } else if r < 0.65 { rng.range(30.0, 85.0) } else { rng.range(-8.0, 25.0) };
+    let curl = if r < 0.2 {
+        rng.range(95.0, 125.0)
+    } else if r < 0.65 {
+        rng.range(30.0, 85.0)
+    } else {
+        rng.range(-8.0, 25.0)
+    };
     let spread = if curl < 20.0 { rng.range(0.3, 1.0) } else { rng.range(0.0, 0.3) };
     // Swivel: mostly the moderate values of real speakers (thesis Table 6.1 means 13–22°),
     // with a tail out to "chicken-wing" elbows and slightly inward ones.
@@ -328,7 +355,11 @@ fn plan_stroke(f: Family, rng: &mut Rng) -> StrokePlan {
     let typical = rng.chance(TYPICAL_SHARE);
     let v = if vlo < vhi {
         let (a, b) = if typical { (vlo.max(SPEED_TYPICAL.0), vhi) } else { (vlo, vhi.min(SPEED_TYPICAL.0)) };
-        if a < b { rng.log_range(a, b) } else { rng.log_range(vlo, vhi) }
+        if a < b {
+            rng.log_range(a, b)
+        } else {
+            rng.log_range(vlo, vhi)
+        }
     } else {
         vlo.min(vhi)
     };
@@ -415,11 +446,20 @@ pub(crate) fn generate(rig: &Rig, f: Family) -> Take {
     tl.hold(Side::Right, 9);
     for _ in 0..f.count() {
         let plan = plan_stroke(f, &mut rng);
-        let (mut prep, hold, mut retract, pause) = (rng.frames(0.3, 0.6), if rng.chance(0.4) { rng.frames(0.1, 0.4) } else { 0 }, rng.frames(0.4, 0.7), rng.frames(0.1, 0.4));
+        let (mut prep, hold, mut retract, pause) = (
+            rng.frames(0.3, 0.6),
+            if rng.chance(0.4) { rng.frames(0.1, 0.4) } else { 0 },
+            rng.frames(0.4, 0.7),
+            rng.frames(0.1, 0.4),
+        );
         // Preparation and retraction are not much faster than the stroke (peak ≤ PREP_SPEED ×
         // its speed): a slow stroke after a fast preparation would let the idle hand's
         // sympathetic echo of the preparation outrun the stroke itself.
-        let travel = plan.hands.iter().map(|h| l1(sub(h.1.wrist, rest[if h.0 == Side::Left { 0 } else { 1 }].wrist))).fold(0.0, f64::max);
+        let travel = plan
+            .hands
+            .iter()
+            .map(|h| l1(sub(h.1.wrist, rest[if h.0 == Side::Left { 0 } else { 1 }].wrist)))
+            .fold(0.0, f64::max);
         let slowest = ((1.875 * travel / (PREP_SPEED * 100.0 * plan.speed)).min(1.5) * FPS).ceil() as usize;
         prep = prep.max(slowest);
         retract = retract.max(slowest);
@@ -448,9 +488,11 @@ pub(crate) fn generate(rig: &Rig, f: Family) -> Take {
         if plan.hands.len() == 1 {
             // The idle hand moves along: a smaller, mirrored, slightly later copy of the
             // active hand's excursion, nearly back at rest when the pause ends.
-            let (a, i) = if plan.hands[0].0 == Side::Left { (Side::Left, Side::Right) } else { (Side::Right, Side::Left) };
+            let (a, i) =
+                if plan.hands[0].0 == Side::Left { (Side::Left, Side::Right) } else { (Side::Right, Side::Left) };
             let k = rng.range(SYMPATHY.0, SYMPATHY.1);
-            let delay = (SYMPATHY_DELAY.0 + (rng.unit() * (SYMPATHY_DELAY.1 - SYMPATHY_DELAY.0 + 1) as f64) as usize).min(pause);
+            let delay = (SYMPATHY_DELAY.0 + (rng.unit() * (SYMPATHY_DELAY.1 - SYMPATHY_DELAY.0 + 1) as f64) as usize)
+                .min(pause);
             // Smoothed by a short exponential follower (two passes, 30 ms), so it starts from
             // wherever the last stroke left it; its peak speed stays well below the active
             // hand's, so it does not count as active.

@@ -98,8 +98,8 @@ pub mod rig;
 
 use ggflow_motion::bvh::Bvh;
 use ggflow_motion::db::{strokes_from_take, BuildConfig, Database, StrokeSource, TakeInfo};
-use ggflow_motion::skeleton::SkeletonMap;
 pub use ggflow_motion::error::MotionError;
+use ggflow_motion::skeleton::SkeletonMap;
 
 pub use gestures::Family;
 
@@ -121,7 +121,13 @@ pub fn rest_pose_channels() -> Vec<f64> {
     use ggflow_motion::params::Side;
     let rig = rig::Rig::new();
     let mut row = vec![0.0; rig.num_channels];
-    rig::write_frame(&rig, &mut row, &rig::BodyPose::default(), &rig::rest_arm(Side::Left), &rig::rest_arm(Side::Right));
+    rig::write_frame(
+        &rig,
+        &mut row,
+        &rig::BodyPose::default(),
+        &rig::rest_arm(Side::Left),
+        &rig::rest_arm(Side::Right),
+    );
     row
 }
 
@@ -160,14 +166,25 @@ pub fn default_database() -> Result<Database, MotionError> {
                 sc.spawn(move || {
                     let (bvh, strokes) = family_take(f);
                     let info = TakeInfo { name: bvh.source.clone(), speaker: SPEAKER.to_string() };
-                    let cfg = BuildConfig { source: StrokeSource::Labels(strokes), keep_channels: true, ..BuildConfig::new() };
+                    let cfg = BuildConfig {
+                        source: StrokeSource::Labels(strokes),
+                        keep_channels: true,
+                        ..BuildConfig::new()
+                    };
                     strokes_from_take(&bvh, &info, map, &cfg)
                 })
             })
             .collect();
         handles
             .into_iter()
-            .map(|h| h.join().unwrap_or_else(|_| Err(MotionError::Invalid { file: "ggflow-library".into(), msg: "a generator thread panicked".into() })))
+            .map(|h| {
+                h.join().unwrap_or_else(|_| {
+                    Err(MotionError::Invalid {
+                        file: "ggflow-library".into(),
+                        msg: "a generator thread panicked".into(),
+                    })
+                })
+            })
             .collect()
     });
     let takes = built.into_iter().collect::<Result<Vec<_>, _>>()?;

@@ -92,7 +92,14 @@ impl Builder {
     /// End Sites are named `<parent>_End`, as the BVH reader names them.
     fn end(&mut self, parent: usize, offset: Vec3) {
         let name = format!("{}_End", self.joints[parent].name);
-        self.joints.push(Joint { name, parent: Some(parent), offset, channels: Vec::new(), first_channel: self.channels, end_site: true });
+        self.joints.push(Joint {
+            name,
+            parent: Some(parent),
+            offset,
+            channels: Vec::new(),
+            first_channel: self.channels,
+            end_site: true,
+        });
     }
 }
 
@@ -103,7 +110,14 @@ impl Rig {
             "Hips",
             None,
             [0.0, HIPS_HEIGHT, 0.0],
-            &[Channel::Xposition, Channel::Yposition, Channel::Zposition, Channel::Zrotation, Channel::Xrotation, Channel::Yrotation],
+            &[
+                Channel::Xposition,
+                Channel::Yposition,
+                Channel::Zposition,
+                Channel::Zrotation,
+                Channel::Xrotation,
+                Channel::Yrotation,
+            ],
         );
         let spine = b.joint("Spine", Some(hips), SPINE, &ROT);
         let chest = b.joint("Chest", Some(spine), CHEST, &ROT);
@@ -133,7 +147,14 @@ impl Rig {
 
     pub fn bvh(&self, source: &str, motion: Vec<f64>) -> Bvh {
         let num_frames = motion.len().checked_div(self.num_channels).unwrap_or(0);
-        Bvh { source: source.to_string(), joints: self.joints.clone(), frame_time: 1.0 / FPS, num_frames, num_channels: self.num_channels, motion }
+        Bvh {
+            source: source.to_string(),
+            joints: self.joints.clone(),
+            frame_time: 1.0 / FPS,
+            num_frames,
+            num_channels: self.num_channels,
+            motion,
+        }
     }
 }
 
@@ -241,7 +262,13 @@ impl ArmPose {
 pub fn rest_arm(side: Side) -> ArmPose {
     let s = side_sign(side);
     let dir = normalize([s * 0.06, -1.0, 0.09]).expect("constant non-zero direction");
-    ArmPose { wrist: add(shoulder(side), scale(dir, 0.985 * (UPPER_ARM + FOREARM))), swivel: 34.0, curl: 25.0, spread: 0.0, pronation: 0.0 }
+    ArmPose {
+        wrist: add(shoulder(side), scale(dir, 0.985 * (UPPER_ARM + FOREARM))),
+        swivel: 34.0,
+        curl: 25.0,
+        spread: 0.0,
+        pronation: 0.0,
+    }
 }
 
 /// Result of [`solve_arm`]: the upper arm's world rotation (its local rotation under the
@@ -388,7 +415,8 @@ mod tests {
                             let sol = solve_arm(side, target, swivel);
                             assert!(norm(sub(e, sol.elbow)) < 1e-6, "elbow {e:?} vs {:?}", sol.elbow);
                             let out = [s, 0.0, 0.0];
-                            let m = swivel_frame(a, e, w, UP, out, side, 15.0).expect("well-conditioned: wrist in front");
+                            let m =
+                                swivel_frame(a, e, w, UP, out, side, 15.0).expect("well-conditioned: wrist in front");
                             assert!((m - s * swivel).abs() < 1e-6, "{side:?} swivel {swivel}: measured {m}");
                             checked += 1;
                         }
@@ -408,19 +436,32 @@ mod tests {
     fn fk_of_ik_with_moving_torso() {
         let rig = Rig::new();
         let mut row = vec![0.0; rig.num_channels];
-        let body = BodyPose { spine: [1.5, 2.0, -3.0], chest: [-1.0, 3.5, 4.0], neck: [0.5, 1.0, -2.0], head: [1.0, 3.0, -3.0], clavicle: [[6.0, 0.0, -3.0], [-4.0, 0.0, 2.0]] };
+        let body = BodyPose {
+            spine: [1.5, 2.0, -3.0],
+            chest: [-1.0, 3.5, 4.0],
+            neck: [0.5, 1.0, -2.0],
+            head: [1.0, 3.0, -3.0],
+            clavicle: [[6.0, 0.0, -3.0], [-4.0, 0.0, 2.0]],
+        };
         let t = torso(&body);
         for side in [Side::Left, Side::Right] {
             let s = side_sign(side);
             let k = if side == Side::Left { 0 } else { 1 };
-            for (target, swivel) in [([s * 25.0, 110.0, 30.0], 20.0), ([s * 10.0, 130.0, 40.0], 45.0), ([s * 35.0, 100.0, 20.0], 5.0)] {
+            for (target, swivel) in
+                [([s * 25.0, 110.0, 30.0], 20.0), ([s * 10.0, 130.0, 40.0], 45.0), ([s * 35.0, 100.0, 20.0], 5.0)]
+            {
                 let pose = ArmPose { wrist: target, swivel, curl: 40.0, spread: 0.5, pronation: 30.0 };
-                let (l, r) = if side == Side::Left { (pose, rest_arm(Side::Right)) } else { (rest_arm(Side::Left), pose) };
+                let (l, r) =
+                    if side == Side::Left { (pose, rest_arm(Side::Right)) } else { (rest_arm(Side::Left), pose) };
                 write_frame(&rig, &mut row, &body, &l, &r);
                 let b = rig.bvh("ik", row.clone());
                 let pos = b.forward_kinematics();
                 let name = if side == Side::Left { "Left" } else { "Right" };
-                let (a, e, w) = (pos.get(0, joint(&rig, &format!("{name}Arm"))), pos.get(0, joint(&rig, &format!("{name}ForeArm"))), pos.get(0, joint(&rig, &format!("{name}Hand"))));
+                let (a, e, w) = (
+                    pos.get(0, joint(&rig, &format!("{name}Arm"))),
+                    pos.get(0, joint(&rig, &format!("{name}ForeArm"))),
+                    pos.get(0, joint(&rig, &format!("{name}Hand"))),
+                );
                 assert!(norm(sub(a, t.shoulders[k])) < 1e-9, "shoulder {a:?} vs {:?}", t.shoulders[k]);
                 assert!(norm(sub(w, t.carry(side, target))) < 0.1, "wrist {w:?} vs {:?}", t.carry(side, target));
                 let m = swivel_frame(a, e, w, UP, [s, 0.0, 0.0], side, 15.0).expect("well-conditioned");

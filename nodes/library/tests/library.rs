@@ -1,6 +1,9 @@
 //! The default library: skeleton, map detection, coverage of the parameter space,
 //! kinematic sanity, serialisation and determinism.
-use ggflow_library::{default_database, family_hands, family_take, rest_pose_channels, standard_skeleton, Family, DEFAULT_DB_NAME, SPEAKER};
+use ggflow_library::{
+    default_database, family_hands, family_take, rest_pose_channels, standard_skeleton, Family, DEFAULT_DB_NAME,
+    SPEAKER,
+};
 use ggflow_motion::db::{Database, Take};
 use ggflow_motion::params::Side;
 use ggflow_motion::segment::ActiveHands;
@@ -24,16 +27,38 @@ fn skeleton_layout_and_bvh_round_trip() {
     assert!((b.fps() - 30.0).abs() < 1e-9);
     assert_eq!(b.frame(0), rest_pose_channels().as_slice());
     let names: Vec<&str> = b.joints.iter().map(|j| j.name.as_str()).collect();
-    for n in ["Hips", "Spine", "Chest", "Neck", "Head", "Head_End", "LeftShoulder", "LeftArm", "LeftForeArm", "LeftHand", "LeftHandThumb1", "LeftHandPinky1_End", "RightHandIndex1_End"] {
+    for n in [
+        "Hips",
+        "Spine",
+        "Chest",
+        "Neck",
+        "Head",
+        "Head_End",
+        "LeftShoulder",
+        "LeftArm",
+        "LeftForeArm",
+        "LeftHand",
+        "LeftHandThumb1",
+        "LeftHandPinky1_End",
+        "RightHandIndex1_End",
+    ] {
         assert!(names.contains(&n), "missing {n}");
     }
     // 34 joints incl. End Sites; 6 root channels + 22 joints × 3.
     assert_eq!(b.joints.len(), 34);
     assert_eq!(b.num_channels, 72);
     let hips = &b.joints[0];
-    assert_eq!(hips.channels.iter().map(|c| c.name()).collect::<Vec<_>>(), ["Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation"]);
+    assert_eq!(
+        hips.channels.iter().map(|c| c.name()).collect::<Vec<_>>(),
+        ["Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation"]
+    );
     for j in b.joints.iter().skip(1).filter(|j| !j.end_site) {
-        assert_eq!(j.channels.iter().map(|c| c.name()).collect::<Vec<_>>(), ["Zrotation", "Xrotation", "Yrotation"], "{}", j.name);
+        assert_eq!(
+            j.channels.iter().map(|c| c.name()).collect::<Vec<_>>(),
+            ["Zrotation", "Xrotation", "Yrotation"],
+            "{}",
+            j.name
+        );
     }
     let back = Bvh::parse(&b.to_bvh_string(), "rt.bvh").expect("re-parse");
     assert_eq!(back.joints, b.joints);
@@ -101,12 +126,16 @@ fn strokes_span_the_parameter_space() {
             })
             .collect();
         let vals = |f: &dyn Fn(usize) -> Option<f64>| -> (f64, f64) {
-            let v: Vec<f64> = act.iter().map(|&i| f(i).unwrap_or_else(|| panic!("{side:?} stroke {i}: value missing"))).collect();
+            let v: Vec<f64> =
+                act.iter().map(|&i| f(i).unwrap_or_else(|| panic!("{side:?} stroke {i}: value missing"))).collect();
             v.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)))
         };
         let p = |i: usize| db.strokes()[i].hand(side).to_owned();
         let check = |name: &str, (lo, hi): (f64, f64), lo_at_most: f64, hi_at_least: f64, bounds: (f64, f64)| {
-            assert!(lo <= lo_at_most && hi >= hi_at_least, "{side:?} {name}: {lo}..{hi} does not span {lo_at_most}..{hi_at_least}");
+            assert!(
+                lo <= lo_at_most && hi >= hi_at_least,
+                "{side:?} {name}: {lo}..{hi} does not span {lo_at_most}..{hi_at_least}"
+            );
             assert!(lo >= bounds.0 && hi <= bounds.1, "{side:?} {name}: {lo}..{hi} outside {bounds:?}");
         };
         check("velocity (m/s)", vals(&|i| p(i).velocity), 0.5, 2.2, (0.3, 2.9));
@@ -175,13 +204,16 @@ fn upper_body_moves_and_hips_stay() {
                 assert!(angles(fr).iter().all(|a| a.abs() < 12.0), "{} {name} frame {fr}: {:?}", f.name(), angles(fr));
             }
             for start in (0..b.num_frames.saturating_sub(30)).step_by(15) {
-                let moved = (start + 1..start + 30).map(|fr| (0..3).map(|k| (angles(fr)[k] - angles(start)[k]).abs()).fold(0.0, f64::max)).fold(0.0, f64::max);
+                let moved = (start + 1..start + 30)
+                    .map(|fr| (0..3).map(|k| (angles(fr)[k] - angles(start)[k]).abs()).fold(0.0, f64::max))
+                    .fold(0.0, f64::max);
                 assert!(moved > 1e-3, "{} {name} still for 1 s from frame {start}", f.name());
             }
         }
         // The head nods with the strokes: on average further down inside strokes than
         // outside (its pitch in the world: the sum of the chain's forward bends, small angles).
-        let pitch: Vec<usize> = ["Spine", "Chest", "Neck", "Head"].iter().map(|n| b.joints[idx(n)].first_channel + 1).collect();
+        let pitch: Vec<usize> =
+            ["Spine", "Chest", "Neck", "Head"].iter().map(|n| b.joints[idx(n)].first_channel + 1).collect();
         let (mut inside, mut outside) = ((0.0, 0usize), (0.0, 0usize));
         for fr in 0..b.num_frames {
             let t = fr as f64 / 30.0;

@@ -56,8 +56,9 @@ fn main() {
     let build_s = build.elapsed().as_secs_f64();
     let weights = column_weights(&WEIGHTS_SPEECH_TIMING);
     // Slot windows as the speech timing makes them: twice the gap to the nearest peak.
-    let queries: Vec<([f64; 12], f64)> =
-        (0..slots).map(|_| (std::array::from_fn(|_| rng.next()), (1.5 * (0.4 * rng.normal()).exp()).clamp(0.3, 4.0))).collect();
+    let queries: Vec<([f64; 12], f64)> = (0..slots)
+        .map(|_| (std::array::from_fn(|_| rng.next()), (1.5 * (0.4 * rng.normal()).exp()).clamp(0.3, 4.0)))
+        .collect();
     let ranges: Vec<_> = queries.iter().map(|(_, w)| candidate_range(&index, *w, 0.75, 10)).collect();
     let mean_candidates = ranges.iter().map(|r| r.len()).sum::<usize>() as f64 / slots as f64;
 

@@ -83,7 +83,11 @@ impl Catalog {
         let Some(first) = (0..db.takes().len()).find(|&i| allowed_take(i) && !db.take_strokes(i).is_empty()) else {
             return Err(NodeError::input(format!(
                 "the gesture database has no strokes{}{}",
-                if restriction.speaker.is_empty() { String::new() } else { format!(" by speaker `{}`", restriction.speaker) },
+                if restriction.speaker.is_empty() {
+                    String::new()
+                } else {
+                    format!(" by speaker `{}`", restriction.speaker)
+                },
                 if restriction.take.is_empty() { String::new() } else { format!(" in take `{}`", restriction.take) },
             )));
         };

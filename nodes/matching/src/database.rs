@@ -27,7 +27,9 @@ pub fn open(spec: &str) -> Result<Arc<Database>, NodeError> {
         Database::from_bytes(EMBEDDED, "the embedded default library").map_err(NodeError::other)?
     } else {
         if !Path::new(key).exists() {
-            return Err(NodeError::input(format!("{key}: no such gesture database (build one with `ggflow db build`)")));
+            return Err(NodeError::input(format!(
+                "{key}: no such gesture database (build one with `ggflow db build`)"
+            )));
         }
         Database::load(key).map_err(NodeError::other)?
     };

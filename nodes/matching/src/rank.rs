@@ -176,7 +176,9 @@ impl RankIndex {
             .map(|c| {
                 let value = |j: u32| values[by_duration[j as usize] as usize][c] as f32;
                 let mut order: Vec<u32> = (0..len as u32).filter(|&j| value(j).is_finite()).collect();
-                order.sort_by(|&a, &b| value(a).total_cmp(&value(b)).then(by_duration[a as usize].cmp(&by_duration[b as usize])));
+                order.sort_by(|&a, &b| {
+                    value(a).total_cmp(&value(b)).then(by_duration[a as usize].cmp(&by_duration[b as usize]))
+                });
                 let mut by_duration: Vec<(u32, f32)> = (0..len as u32).map(|j| (u32::MAX, value(j))).collect();
                 for (p, &j) in order.iter().enumerate() {
                     by_duration[j as usize].0 = p as u32;
@@ -225,7 +227,15 @@ impl RankIndex {
     }
 
     /// The `k` best candidates of `range` for `query`: `(score, stroke)` in ascending score.
-    pub fn top_k(&self, query: &[f64; 12], weights: &[f64; 12], range: Range<usize>, k: usize, scratch: &mut Scratch, out: &mut Vec<(f64, u32)>) {
+    pub fn top_k(
+        &self,
+        query: &[f64; 12],
+        weights: &[f64; 12],
+        range: Range<usize>,
+        k: usize,
+        scratch: &mut Scratch,
+        out: &mut Vec<(f64, u32)>,
+    ) {
         out.clear();
         if range.is_empty() || k == 0 || range.end > self.len {
             return;
@@ -249,7 +259,15 @@ impl RankIndex {
     /// too: rounding is monotone, and bounds and scores add the same terms in the same order.
     /// Returns false, having written nothing, when too many candidates remain (many equal
     /// values); [`RankIndex::top_k`] then walks.
-    fn top_k_by_bounds(&self, query: &[f64; 12], weights: &[f64; 12], range: Range<usize>, k: usize, scratch: &mut Scratch, out: &mut Vec<(f64, u32)>) -> bool {
+    fn top_k_by_bounds(
+        &self,
+        query: &[f64; 12],
+        weights: &[f64; 12],
+        range: Range<usize>,
+        k: usize,
+        scratch: &mut Scratch,
+        out: &mut Vec<(f64, u32)>,
+    ) -> bool {
         const MAX_SURVIVORS: usize = 256;
         let m = range.len();
         if k >= m || k > MAX_SURVIVORS / 2 {
@@ -362,7 +380,15 @@ impl RankIndex {
             } else {
                 scratch.stats.columns_counted += 1;
                 let values = &column.values[range.clone()];
-                nearer_by_sharing(values, &layout, bucket, &scratch.survivors, &mut scratch.flagged, &mut scratch.sharing, &mut scratch.nearer);
+                nearer_by_sharing(
+                    values,
+                    &layout,
+                    bucket,
+                    &scratch.survivors,
+                    &mut scratch.flagged,
+                    &mut scratch.sharing,
+                    &mut scratch.nearer,
+                );
             }
             for ((&s, exact), &nearer) in scratch.survivors.iter().zip(scratch.exact.iter_mut()).zip(&scratch.nearer) {
                 let id = bucket[s as usize];
@@ -381,7 +407,15 @@ impl RankIndex {
 
     /// As [`RankIndex::top_k`], by walking outward in every column (see the module docs):
     /// exact ranks for every candidate. `top_k` falls back to it; public for the benchmark.
-    pub fn top_k_by_walking(&self, query: &[f64; 12], weights: &[f64; 12], range: Range<usize>, k: usize, scratch: &mut Scratch, out: &mut Vec<(f64, u32)>) {
+    pub fn top_k_by_walking(
+        &self,
+        query: &[f64; 12],
+        weights: &[f64; 12],
+        range: Range<usize>,
+        k: usize,
+        scratch: &mut Scratch,
+        out: &mut Vec<(f64, u32)>,
+    ) {
         out.clear();
         if range.is_empty() || k == 0 || range.end > self.len {
             return;
@@ -403,7 +437,8 @@ impl RankIndex {
             let block = prefix_block(self.len);
             let (ka, kb) = (range.start.div_ceil(block), range.end / block);
             let ragged: [Range<usize>; 2] = if ka < kb {
-                let (low, high) = (&column.prefix[ka * words..(ka + 1) * words], &column.prefix[kb * words..(kb + 1) * words]);
+                let (low, high) =
+                    (&column.prefix[ka * words..(ka + 1) * words], &column.prefix[kb * words..(kb + 1) * words]);
                 for ((b, &x), &y) in scratch.bits.iter_mut().zip(low).zip(high) {
                     *b = x ^ y;
                 }
@@ -516,7 +551,14 @@ impl Buckets {
 /// distance), on the other side next to the farthest value nearer than it (one binary
 /// search). Returns false when the scans run longer than counting over all candidates would
 /// (long runs of one value); `nearer` is then incomplete.
-fn nearer_by_scanning(column: &Column, buckets: &Buckets, range: Range<usize>, bucket: &[u16], survivors: &[u32], nearer: &mut Vec<u32>) -> bool {
+fn nearer_by_scanning(
+    column: &Column,
+    buckets: &Buckets,
+    range: Range<usize>,
+    bucket: &[u16],
+    survivors: &[u32],
+    nearer: &mut Vec<u32>,
+) -> bool {
     nearer.clear();
     let (sorted, q) = (&column.sorted[..], buckets.q);
     let start = column.partition_point(|v| v < q);
@@ -584,7 +626,15 @@ fn nearer_by_scanning(column: &Column, buckets: &Buckets, range: Range<usize>, b
 
 /// As [`nearer_by_scanning`], by one pass over all candidates' buckets: those sharing a
 /// survivor's bucket are collected, sorted, and counted by binary search.
-fn nearer_by_sharing(values: &[f32], buckets: &Buckets, bucket: &[u16], survivors: &[u32], flagged: &mut Vec<bool>, sharing: &mut Vec<(u16, f32)>, nearer: &mut Vec<u32>) {
+fn nearer_by_sharing(
+    values: &[f32],
+    buckets: &Buckets,
+    bucket: &[u16],
+    survivors: &[u32],
+    flagged: &mut Vec<bool>,
+    sharing: &mut Vec<(u16, f32)>,
+    nearer: &mut Vec<u32>,
+) {
     let distance = |v: f32| (v - buckets.q).abs();
     flagged.clear();
     flagged.resize(buckets.missing as usize + 1, false);
@@ -615,7 +665,13 @@ fn nearer_by_sharing(values: &[f32], buckets: &Buckets, bucket: &[u16], survivor
 
 /// The straightforward version of [`RankIndex::top_k`]: per column, sort the candidates by
 /// distance and read the ranks off the sorted order. Same results, O(m log m) per column.
-pub fn rank_by_sorting(values: &[[f64; 12]], candidates: &[u32], query: &[f64; 12], weights: &[f64; 12], k: usize) -> Vec<(f64, u32)> {
+pub fn rank_by_sorting(
+    values: &[[f64; 12]],
+    candidates: &[u32],
+    query: &[f64; 12],
+    weights: &[f64; 12],
+    k: usize,
+) -> Vec<(f64, u32)> {
     let m = candidates.len();
     let mut score = vec![0.0f64; m];
     for c in 0..12 {
@@ -738,7 +794,8 @@ mod tests {
                     query[2] = f64::NAN;
                     query[7] = 1.5; // outside the values
                 }
-                let mut weights = column_weights(if trial % 2 == 0 { &WEIGHTS_SPEECH_TIMING } else { &WEIGHTS_MOTION_TIMING });
+                let mut weights =
+                    column_weights(if trial % 2 == 0 { &WEIGHTS_SPEECH_TIMING } else { &WEIGHTS_MOTION_TIMING });
                 if trial % 7 == 3 {
                     weights[4] = 0.0;
                     weights[9] = -0.7; // the library takes any finite weight
@@ -757,7 +814,10 @@ mod tests {
         }
         // Every path was taken: bounds with both ways of counting, and the walk.
         let stats = scratch.stats();
-        assert!(stats.bounded > 0 && stats.walked > 0 && stats.columns_scanned > 0 && stats.columns_counted > 0, "{stats:?}");
+        assert!(
+            stats.bounded > 0 && stats.walked > 0 && stats.columns_scanned > 0 && stats.columns_counted > 0,
+            "{stats:?}"
+        );
     }
 
     #[test]

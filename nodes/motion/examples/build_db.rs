@@ -50,7 +50,12 @@ fn main() {
     }
     println!(
         "strokes {} in {:.2} min = {:.1}/min; build {:.1} ms for {:.1} s of mocap = {:.0}x real time",
-        info.strokes, info.minutes, info.strokes_per_minute, el * 1000.0, secs, secs / el.max(1e-12)
+        info.strokes,
+        info.minutes,
+        info.strokes_per_minute,
+        el * 1000.0,
+        secs,
+        secs / el.max(1e-12)
     );
     if let Some(o) = out {
         db.save(&o).unwrap_or_else(|e| panic!("{e}"));

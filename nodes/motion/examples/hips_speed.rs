@@ -13,6 +13,13 @@ fn main() {
         let l = rp.left.wrist.as_ref().map(|t| smoothed_speed(t, rp.fps, 0.1)).unwrap_or_default();
         let rr = rp.right.wrist.as_ref().map(|t| smoothed_speed(t, rp.fps, 0.1)).unwrap_or_default();
         let hp = rp.hips.as_ref().map(|t| (t[0], t[t.len() - 1])).unwrap_or_default();
-        println!("{path}: mean speed hips {:.3} wristL {:.3} wristR {:.3} m/s; hips start {:?} end {:?}", mean(&h), mean(&l), mean(&rr), hp.0, hp.1);
+        println!(
+            "{path}: mean speed hips {:.3} wristL {:.3} wristR {:.3} m/s; hips start {:?} end {:?}",
+            mean(&h),
+            mean(&l),
+            mean(&rr),
+            hp.0,
+            hp.1
+        );
     }
 }

@@ -44,7 +44,8 @@ fn main() {
             file = Some(a);
         }
     }
-    let data = std::env::var("GGFLOW_DATA").unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data").into());
+    let data = std::env::var("GGFLOW_DATA")
+        .unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data").into());
     let default = format!("{data}/paired/zeggs-067/067_Speech_2_x_1_0.bvh");
     let path = file.unwrap_or(default);
     let bvh = match Bvh::read(&path) {
@@ -70,7 +71,12 @@ fn main() {
     let take = strokes_from_take(&bvh, &info, map, &cfg).expect("build");
     let build_one = t0.elapsed().as_secs_f64();
     let k = take.strokes.len().max(1);
-    println!("one take: {} strokes, {:.1} s of mocap, built (FK + segmentation + parameters) in {:.2} ms", take.strokes.len(), take.duration_s(), build_one * 1e3);
+    println!(
+        "one take: {} strokes, {:.1} s of mocap, built (FK + segmentation + parameters) in {:.2} ms",
+        take.strokes.len(),
+        take.duration_s(),
+        build_one * 1e3
+    );
     let mut db = Database::new();
     let mut i = 0;
     while db.len() < target {

@@ -75,7 +75,10 @@ pub fn mirror_name(name: &str) -> Option<String> {
 /// Apply `aug` to a take.
 pub fn apply(bvh: &Bvh, aug: &Augmentation) -> Result<Bvh> {
     if !(aug.time_warp > 0.0 && aug.time_warp.is_finite() && aug.scale > 0.0 && aug.scale.is_finite()) {
-        return Err(MotionError::Invalid { file: bvh.source.clone(), msg: "time_warp and scale must be positive".into() });
+        return Err(MotionError::Invalid {
+            file: bvh.source.clone(),
+            msg: "time_warp and scale must be positive".into(),
+        });
     }
     let mut out = bvh.clone();
     out.frame_time *= aug.time_warp;
@@ -153,7 +156,10 @@ mod tests {
         for (a, c) in pairs {
             let x = p.get(0, a);
             let y = q.get(0, c);
-            assert!((x[0] + y[0]).abs() < 1e-9 && (x[1] - y[1]).abs() < 1e-9 && (x[2] - y[2]).abs() < 1e-9, "{a}: {x:?} vs {y:?}");
+            assert!(
+                (x[0] + y[0]).abs() < 1e-9 && (x[1] - y[1]).abs() < 1e-9 && (x[2] - y[2]).abs() < 1e-9,
+                "{a}: {x:?} vs {y:?}"
+            );
         }
         let s = apply(&b, &Augmentation { scale: 2.0, time_warp: 1.5, ..Default::default() }).expect("scale");
         let r = s.forward_kinematics();

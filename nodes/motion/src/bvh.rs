@@ -235,15 +235,20 @@ impl Bvh {
                             return Err(syntax(source, ln, "CHANNELS inside an End Site"));
                         }
                         let t = toks.next().ok_or_else(|| syntax(source, ln, "CHANNELS needs a count"))?;
-                        let n: usize = t
-                            .parse()
-                            .map_err(|_| MotionError::NotANumber { file: source.to_string(), line: ln, token: t.to_string() })?;
+                        let n: usize = t.parse().map_err(|_| MotionError::NotANumber {
+                            file: source.to_string(),
+                            line: ln,
+                            token: t.to_string(),
+                        })?;
                         let mut chans = Vec::with_capacity(n);
                         for _ in 0..n {
                             let t = toks.next().ok_or_else(|| {
                                 syntax(source, ln, format!("CHANNELS declares {n} channels but lists fewer"))
                             })?;
-                            chans.push(Channel::parse(t).ok_or_else(|| syntax(source, ln, format!("unknown channel {t:?}")))?);
+                            chans.push(
+                                Channel::parse(t)
+                                    .ok_or_else(|| syntax(source, ln, format!("unknown channel {t:?}")))?,
+                            );
                         }
                         joints[j].first_channel = num_channels;
                         num_channels += n;
@@ -329,7 +334,12 @@ impl Bvh {
             frame += 1;
         }
         if frame < declared {
-            return Err(MotionError::MissingFrames { file: source.to_string(), line: last_line, found: frame, declared });
+            return Err(MotionError::MissingFrames {
+                file: source.to_string(),
+                line: last_line,
+                found: frame,
+                declared,
+            });
         }
         Ok(Bvh { source: source.to_string(), joints, frame_time, num_frames: frame, num_channels, motion })
     }

@@ -183,13 +183,21 @@ pub fn strokes_from_take(bvh: &Bvh, info: &TakeInfo, map: &SkeletonMap, cfg: &Bu
         _ => Vec::new(),
     };
     // world wrist tracks for the stored clips (kept only when they differ from `roles`)
-    let world = if cfg.params.relative_to_hips { Some((roles.left.wrist.clone(), roles.right.wrist.clone())) } else { None };
+    let world =
+        if cfg.params.relative_to_hips { Some((roles.left.wrist.clone(), roles.right.wrist.clone())) } else { None };
     if cfg.params.relative_to_hips {
         let Some(h) = roles.hips.clone() else {
-            return Err(MotionError::MissingRole { file: bvh.source.clone(), map: map.name.clone(), role: "hips (needed for relative_to_hips)".into() });
+            return Err(MotionError::MissingRole {
+                file: bvh.source.clone(),
+                map: map.name.clone(),
+                role: "hips (needed for relative_to_hips)".into(),
+            });
         };
         for arm in [&mut roles.left, &mut roles.right] {
-            for t in [&mut arm.shoulder, &mut arm.elbow, &mut arm.wrist, &mut arm.hand_base, &mut arm.thumb_tip].into_iter().flatten() {
+            for t in [&mut arm.shoulder, &mut arm.elbow, &mut arm.wrist, &mut arm.hand_base, &mut arm.thumb_tip]
+                .into_iter()
+                .flatten()
+            {
                 for (p, q) in t.iter_mut().zip(&h) {
                     *p = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
                 }
@@ -206,10 +214,16 @@ pub fn strokes_from_take(bvh: &Bvh, info: &TakeInfo, map: &SkeletonMap, cfg: &Bu
     let lw = roles.left.wrist.as_deref();
     let rw = roles.right.wrist.as_deref();
     if lw.is_none() && rw.is_none() {
-        return Err(MotionError::MissingRole { file: bvh.source.clone(), map: map.name.clone(), role: "left.wrist and right.wrist".into() });
+        return Err(MotionError::MissingRole {
+            file: bvh.source.clone(),
+            map: map.name.clone(),
+            role: "left.wrist and right.wrist".into(),
+        });
     }
     let spans: Vec<(usize, usize, ActiveHands)> = match &cfg.source {
-        StrokeSource::Segment(sp) => segment(lw, rw, fps, sp).strokes.into_iter().map(|s| (s.start, s.end, s.active)).collect(),
+        StrokeSource::Segment(sp) => {
+            segment(lw, rw, fps, sp).strokes.into_iter().map(|s| (s.start, s.end, s.active)).collect()
+        }
         StrokeSource::Labels(iv) => {
             let sp = SegmenterParams::default();
             let sl = lw.map(|t| crate::segment::smoothed_speed(t, fps, sp.smooth_s));
@@ -219,14 +233,22 @@ pub fn strokes_from_take(bvh: &Bvh, info: &TakeInfo, map: &SkeletonMap, cfg: &Bu
             let mut v = Vec::with_capacity(iv.len());
             for &(a, b) in iv {
                 if !(a.is_finite() && b.is_finite()) || b <= a || a < 0.0 {
-                    return Err(MotionError::Invalid { file: bvh.source.clone(), msg: format!("bad stroke interval {a}..{b} s") });
+                    return Err(MotionError::Invalid {
+                        file: bvh.source.clone(),
+                        msg: format!("bad stroke interval {a}..{b} s"),
+                    });
                 }
                 let s = (a * label_fps).round() as usize;
                 let e = ((b * label_fps).round() as usize).min(n);
                 if s + 2 > e {
-                    return Err(MotionError::Invalid { file: bvh.source.clone(), msg: format!("stroke interval {a}..{b} s is outside the take or shorter than 2 frames") });
+                    return Err(MotionError::Invalid {
+                        file: bvh.source.clone(),
+                        msg: format!("stroke interval {a}..{b} s is outside the take or shorter than 2 frames"),
+                    });
                 }
-                let pk = |x: &Option<Vec<f64>>| x.as_ref().map(|x| x[s..e].iter().copied().fold(0.0, f64::max)).unwrap_or(0.0);
+                let pk = |x: &Option<Vec<f64>>| {
+                    x.as_ref().map(|x| x[s..e].iter().copied().fold(0.0, f64::max)).unwrap_or(0.0)
+                };
                 let (pl, pr) = (pk(&sl), pk(&sr));
                 let active = if pl >= sp.active_fraction * pr && pr >= sp.active_fraction * pl {
                     ActiveHands::Both
@@ -295,8 +317,13 @@ fn joint_speed_limits(bvh: &Bvh) -> Vec<f32> {
     bvh.joints
         .iter()
         .map(|j| {
-            let rot: Vec<(usize, usize)> =
-                j.channels.iter().enumerate().filter(|(_, c)| c.is_rotation()).map(|(k, c)| (c.axis(), j.first_channel + k)).collect();
+            let rot: Vec<(usize, usize)> = j
+                .channels
+                .iter()
+                .enumerate()
+                .filter(|(_, c)| c.is_rotation())
+                .map(|(k, c)| (c.axis(), j.first_channel + k))
+                .collect();
             if rot.len() != 3 {
                 return 0.0;
             }
@@ -334,7 +361,12 @@ fn rest_frame(roles: &RolePositions) -> Option<usize> {
 }
 
 /// Read, detect the skeleton among `maps`, and build one take.
-pub fn build_take_file(path: impl AsRef<Path>, info: &TakeInfo, maps: &[SkeletonMap], cfg: &BuildConfig) -> Result<TakeStrokes> {
+pub fn build_take_file(
+    path: impl AsRef<Path>,
+    info: &TakeInfo,
+    maps: &[SkeletonMap],
+    cfg: &BuildConfig,
+) -> Result<TakeStrokes> {
     let bvh = Bvh::read(path)?;
     let (map, _) = detect(&bvh, maps)?;
     strokes_from_take(&bvh, info, map, cfg)
@@ -695,10 +727,16 @@ impl Database {
 
     /// Re-emit a stroke's clip as BVH (needs channels kept at build time).
     pub fn clip_bvh(&self, stroke: usize) -> Result<Bvh> {
-        let s = self.strokes.get(stroke).ok_or_else(|| MotionError::Invalid { file: "database".into(), msg: format!("no stroke {stroke}") })?;
+        let s = self
+            .strokes
+            .get(stroke)
+            .ok_or_else(|| MotionError::Invalid { file: "database".into(), msg: format!("no stroke {stroke}") })?;
         let t = &self.takes[s.take];
         if t.num_channels == 0 || s.channels.is_empty() {
-            return Err(MotionError::Invalid { file: t.name.clone(), msg: "channels were not kept for this take".into() });
+            return Err(MotionError::Invalid {
+                file: t.name.clone(),
+                msg: "channels were not kept for this take".into(),
+            });
         }
         let text = format!("{}MOTION\nFrames: 0\nFrame Time: {}\n", t.hierarchy, 1.0 / t.fps);
         let mut b = Bvh::parse(&text, &t.name)?;
@@ -774,10 +812,14 @@ impl Database {
         use safetensors::tensor::{Dtype, SafeTensors};
         let st = SafeTensors::deserialize(bytes)
             .map_err(|e| db_err(file, format!("not a ggflow gesture database (not a safetensors file: {e})")))?;
-        let (_, md) = SafeTensors::read_metadata(bytes).map_err(|e| db_err(file, format!("not a safetensors file: {e}")))?;
+        let (_, md) =
+            SafeTensors::read_metadata(bytes).map_err(|e| db_err(file, format!("not a safetensors file: {e}")))?;
         let meta = md.metadata().clone().unwrap_or_default();
         if meta.get("format").map(String::as_str) != Some(FORMAT) {
-            return Err(db_err(file, "a safetensors file, but not a ggflow gesture database (no `format: ggflow-gesture-db` metadata)"));
+            return Err(db_err(
+                file,
+                "a safetensors file, but not a ggflow gesture database (no `format: ggflow-gesture-db` metadata)",
+            ));
         }
         if meta.get("version").map(String::as_str) != Some(VERSION) {
             return Err(db_err(file, format!("unsupported gesture database version {:?}", meta.get("version"))));
@@ -811,7 +853,8 @@ impl Database {
         if n != n2 {
             return Err(db_err(file, "corrupted: `params` and `strokes` disagree on the stroke count"));
         }
-        let takes: Vec<Take> = serde_json::from_str(takes_json).map_err(|e| db_err(file, format!("corrupted `takes` metadata: {e}")))?;
+        let takes: Vec<Take> =
+            serde_json::from_str(takes_json).map_err(|e| db_err(file, format!("corrupted `takes` metadata: {e}")))?;
         let f64_at = |b: &[u8], i: usize| f64::from_le_bytes(b[i * 8..i * 8 + 8].try_into().unwrap_or([0; 8]));
         let i64_at = |b: &[u8], i: usize| i64::from_le_bytes(b[i * 8..i * 8 + 8].try_into().unwrap_or([0; 8]));
         let f32_at = |b: &[u8], i: usize| f32::from_le_bytes(b[i * 4..i * 4 + 4].try_into().unwrap_or([0; 4]));
@@ -821,7 +864,8 @@ impl Database {
         for i in 0..n {
             let take = i64_at(&sidx, i * 4);
             let (s, e) = (i64_at(&sidx, i * 4 + 1), i64_at(&sidx, i * 4 + 2));
-            let act = ActiveHands::from_code(i64_at(&sidx, i * 4 + 3) as u8).ok_or_else(|| db_err(file, "corrupted: bad active-hands code"))?;
+            let act = ActiveHands::from_code(i64_at(&sidx, i * 4 + 3) as u8)
+                .ok_or_else(|| db_err(file, "corrupted: bad active-hands code"))?;
             if take < 0 || take as usize >= takes.len() || (take as usize) < last_take || s < 0 || e <= s {
                 return Err(db_err(file, format!("corrupted: bad stroke row {i}")));
             }
@@ -841,11 +885,24 @@ impl Database {
             cpos += c;
             let v: [Option<f64>; 12] = std::array::from_fn(|k| {
                 let x = f64_at(&params, i * 12 + k);
-                if x.is_nan() { None } else { Some(x) }
+                if x.is_nan() {
+                    None
+                } else {
+                    Some(x)
+                }
             });
             let l = GestureParams::from_array(std::array::from_fn(|k| v[k]));
             let r = GestureParams::from_array(std::array::from_fn(|k| v[6 + k]));
-            groups[take].push(Stroke { take, start_frame: s as usize, end_frame: e as usize, active: act, left: l, right: r, wrists, channels });
+            groups[take].push(Stroke {
+                take,
+                start_frame: s as usize,
+                end_frame: e as usize,
+                active: act,
+                left: l,
+                right: r,
+                wrists,
+                channels,
+            });
         }
         if wpos != nf || cpos != nc {
             return Err(db_err(file, "corrupted: trailing clip data"));
@@ -968,7 +1025,8 @@ mod tests {
         // foreign safetensors
         use safetensors::tensor::{Dtype, TensorView};
         let d = [0u8; 8];
-        let f = safetensors::serialize(vec![("w", TensorView::new(Dtype::F32, vec![2], &d).expect("tv"))], None).expect("ser");
+        let f = safetensors::serialize(vec![("w", TensorView::new(Dtype::F32, vec![2], &d).expect("tv"))], None)
+            .expect("ser");
         let e = Database::from_bytes(&f, "model.safetensors").unwrap_err();
         assert!(e.to_string().contains("not a ggflow gesture database"), "{e}");
         let e = Database::from_bytes(b"hello world, not a file", "junk.bin").unwrap_err();

@@ -78,7 +78,12 @@ pub struct ParamConfig {
 
 impl Default for ParamConfig {
     fn default() -> Self {
-        ParamConfig { speed: SpeedNorm::L1, swivel_min_angle_deg: 15.0, peak_distance_fraction: 1.0 / 3.0, relative_to_hips: false }
+        ParamConfig {
+            speed: SpeedNorm::L1,
+            swivel_min_angle_deg: 15.0,
+            peak_distance_fraction: 1.0 / 3.0,
+            relative_to_hips: false,
+        }
     }
 }
 
@@ -160,7 +165,13 @@ pub fn speeds_into(track: &[[f64; 3]], range: Range<usize>, fps: f64, norm: Spee
 /// Local maxima of `x` (plateaus give their middle sample, edges never count), thinned so
 /// that no two are closer than `distance` samples, keeping higher ones first (scipy
 /// `find_peaks(x, distance=...)`). Result in increasing index order, in `peaks`.
-pub fn find_peaks_distance(x: &[f64], distance: usize, scratch_order: &mut Vec<usize>, keep: &mut Vec<bool>, peaks: &mut Vec<usize>) {
+pub fn find_peaks_distance(
+    x: &[f64],
+    distance: usize,
+    scratch_order: &mut Vec<usize>,
+    keep: &mut Vec<bool>,
+    peaks: &mut Vec<usize>,
+) {
     peaks.clear();
     let n = x.len();
     if n < 3 {
@@ -242,7 +253,15 @@ fn perp(v: [f64; 3], u: [f64; 3]) -> [f64; 3] {
 /// Swivel of one frame (degrees, sign convention of the module docs) or `None` when the
 /// frame is ill-conditioned. `out` is the outward lateral direction of this arm (for the
 /// left arm: right shoulder → left shoulder).
-pub fn swivel_frame(shoulder: [f64; 3], elbow: [f64; 3], wrist: [f64; 3], up: [f64; 3], out: [f64; 3], side: Side, min_angle_deg: f64) -> Option<f64> {
+pub fn swivel_frame(
+    shoulder: [f64; 3],
+    elbow: [f64; 3],
+    wrist: [f64; 3],
+    up: [f64; 3],
+    out: [f64; 3],
+    side: Side,
+    min_angle_deg: f64,
+) -> Option<f64> {
     let a = sub(wrist, shoulder);
     let la = norm(a);
     if la < 1e-9 {
@@ -310,7 +329,8 @@ pub fn hand_params(
         Some(&k) => k,
         None => speeds.iter().enumerate().fold(0, |b, (i, &v)| if v > speeds[b] { i } else { b }),
     };
-    p.initial_acceleration = Some(if first == 0 { speeds[0] } else { speeds[..first].iter().sum::<f64>() / first as f64 });
+    p.initial_acceleration =
+        Some(if first == 0 { speeds[0] } else { speeds[..first].iter().sum::<f64>() / first as f64 });
     p.path_length = Some(speeds.iter().sum::<f64>() / fps);
     let (mut imin, mut imax) = (range.start, range.start);
     let key = |q: [f64; 3]| q[0] + q[1] + q[2];
@@ -379,14 +399,24 @@ mod tests {
     fn straight_line_constant_speed() {
         // 0.5 m/s along (1,1,0)/sqrt2 for 1 s.
         let s = std::f64::consts::FRAC_1_SQRT_2;
-        let w: Vec<[f64; 3]> = (0..=100).map(|i| {
-            let d = 0.5 * i as f64 / FPS;
-            [d * s, 1.0 + d * s, 0.0]
-        }).collect();
+        let w: Vec<[f64; 3]> = (0..=100)
+            .map(|i| {
+                let d = 0.5 * i as f64 / FPS;
+                [d * s, 1.0 + d * s, 0.0]
+            })
+            .collect();
         let arm = arm_with_wrist(w);
         let mut sc = Scratch::default();
-        let e = hand_params(&arm, [0.0, 1.0, 0.0], None, Side::Left, 0..101, FPS,
-            &ParamConfig { speed: SpeedNorm::Euclidean, ..Default::default() }, &mut sc);
+        let e = hand_params(
+            &arm,
+            [0.0, 1.0, 0.0],
+            None,
+            Side::Left,
+            0..101,
+            FPS,
+            &ParamConfig { speed: SpeedNorm::Euclidean, ..Default::default() },
+            &mut sc,
+        );
         assert!((e.velocity.unwrap() - 0.5).abs() < 1e-9);
         assert!((e.path_length.unwrap() - 0.5).abs() < 1e-9);
         assert!((e.major_axis_length.unwrap() - 0.5).abs() < 1e-9);
@@ -404,13 +434,29 @@ mod tests {
     fn triangular_speed_profile() {
         // speed ramps 0 -> 1 m/s over 30 samples, then back down over 30 samples, along x.
         let mut v = Vec::new();
-        for i in 0..30 { v.push((i + 1) as f64 / 30.0); }
-        for i in 0..30 { v.push((29 - i) as f64 / 30.0); }
+        for i in 0..30 {
+            v.push((i + 1) as f64 / 30.0);
+        }
+        for i in 0..30 {
+            v.push((29 - i) as f64 / 30.0);
+        }
         let mut w = vec![[0.0, 0.0, 0.0]];
-        for s in &v { let l = *w.last().unwrap(); w.push([l[0] + s / FPS, 0.0, 0.0]); }
+        for s in &v {
+            let l = *w.last().unwrap();
+            w.push([l[0] + s / FPS, 0.0, 0.0]);
+        }
         let n = w.len();
         let arm = arm_with_wrist(w);
-        let p = hand_params(&arm, [0.0, 1.0, 0.0], None, Side::Right, 0..n, FPS, &ParamConfig::default(), &mut Scratch::default());
+        let p = hand_params(
+            &arm,
+            [0.0, 1.0, 0.0],
+            None,
+            Side::Right,
+            0..n,
+            FPS,
+            &ParamConfig::default(),
+            &mut Scratch::default(),
+        );
         assert!((p.velocity.unwrap() - 1.0).abs() < 1e-9);
         // peak at sample 29: mean(v[0..29]) = mean((1..=29)/30) = 15/30
         assert!((p.initial_acceleration.unwrap() - 0.5).abs() < 1e-9, "{:?}", p.initial_acceleration);
@@ -448,7 +494,9 @@ mod tests {
 
     #[test]
     fn known_swivel_both_sides() {
-        for (phi, want) in [(0.0, 0.0), (20.0, 20.0), (45.0, 45.0), (89.0, 89.0), (120.0, 60.0), (-30.0, -30.0), (-150.0, -30.0)] {
+        for (phi, want) in
+            [(0.0, 0.0), (20.0, 20.0), (45.0, 45.0), (89.0, 89.0), (120.0, 60.0), (-30.0, -30.0), (-150.0, -30.0)]
+        {
             let out_l = [1.0, 0.0, 0.0];
             let (s, e, w) = swivel_arm(phi, out_l);
             let v = swivel_frame(s, e, w, [0.0, 1.0, 0.0], out_l, Side::Left, 15.0).unwrap();
@@ -459,7 +507,15 @@ mod tests {
             assert!((v + want).abs() < 1e-9, "right {phi}: {v}");
         }
         // hanging arm: ill-conditioned
-        let v = swivel_frame([0.2, 1.4, 0.0], [0.25, 1.1, 0.0], [0.2, 0.8, 0.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0], Side::Left, 15.0);
+        let v = swivel_frame(
+            [0.2, 1.4, 0.0],
+            [0.25, 1.1, 0.0],
+            [0.2, 0.8, 0.0],
+            [0.0, 1.0, 0.0],
+            [1.0, 0.0, 0.0],
+            Side::Left,
+            15.0,
+        );
         assert_eq!(v, None);
     }
 
@@ -482,7 +538,16 @@ mod tests {
             fingertips: Some(tips),
         };
         let od = vec![out; n];
-        let p = hand_params(&arm, [0.0, 1.0, 0.0], Some(&od), Side::Left, 0..n, FPS, &ParamConfig::default(), &mut Scratch::default());
+        let p = hand_params(
+            &arm,
+            [0.0, 1.0, 0.0],
+            Some(&od),
+            Side::Left,
+            0..n,
+            FPS,
+            &ParamConfig::default(),
+            &mut Scratch::default(),
+        );
         assert!((p.arm_swivel.unwrap() - 30.0).abs() < 1e-9);
         assert!((p.hand_opening.unwrap() - 8.0).abs() < 1e-9);
         assert_eq!(p.velocity, Some(0.0));

@@ -200,7 +200,13 @@ pub fn segment(left: Option<&[[f64; 3]]>, right: Option<&[[f64; 3]]>, fps: f64, 
 }
 
 /// Segmentation from precomputed per-frame effort and per-hand smoothed speeds.
-pub fn segment_effort(effort: &[f64], sl: Option<&[f64]>, sr: Option<&[f64]>, fps: f64, p: &SegmenterParams) -> Segmentation {
+pub fn segment_effort(
+    effort: &[f64],
+    sl: Option<&[f64]>,
+    sr: Option<&[f64]>,
+    fps: f64,
+    p: &SegmenterParams,
+) -> Segmentation {
     let n = effort.len();
     let mut phases = vec![Phase::Rest; n];
     // holds
@@ -289,7 +295,9 @@ pub fn segment_effort(effort: &[f64], sl: Option<&[f64]>, sr: Option<&[f64]>, fp
         if e - s < min_len {
             continue;
         }
-        let pk = |sp: Option<&[f64]>| sp.and_then(|v| v.get(s..e)).map(|v| v.iter().copied().fold(0.0, f64::max)).unwrap_or(0.0);
+        let pk = |sp: Option<&[f64]>| {
+            sp.and_then(|v| v.get(s..e)).map(|v| v.iter().copied().fold(0.0, f64::max)).unwrap_or(0.0)
+        };
         let (pl, pr) = (pk(sl), pk(sr));
         let la = pl >= p.min_peak_speed && pl >= p.active_fraction * pr;
         let ra = pr >= p.min_peak_speed && pr >= p.active_fraction * pl;

@@ -171,10 +171,7 @@ impl SkeletonMap {
     }
     /// All embedded maps.
     pub fn builtin() -> Vec<SkeletonMap> {
-        BUILTIN_RON
-            .iter()
-            .filter_map(|(f, t)| SkeletonMap::from_ron(t, f).ok())
-            .collect()
+        BUILTIN_RON.iter().filter_map(|(f, t)| SkeletonMap::from_ron(t, f).ok()).collect()
     }
     /// The maps to detect among: a user's map file (tried first, so that a corpus may mix it
     /// with the built-in skeletons), then the embedded ones.
@@ -241,11 +238,7 @@ impl SkeletonMap {
         let right = side("right", &self.right);
         let sig_found = self.signature.iter().filter(|s| names.contains(&normalize_name(s))).count();
         // weighted over the declared categories: core roles 0.6, signature 0.3, fingers 0.1
-        let cats = [
-            (0.6, found[0], declared[0]),
-            (0.3, sig_found, self.signature.len()),
-            (0.1, found[1], declared[1]),
-        ];
+        let cats = [(0.6, found[0], declared[0]), (0.3, sig_found, self.signature.len()), (0.1, found[1], declared[1])];
         let (mut num, mut den) = (0.0, 0.0);
         for (w, f, d) in cats {
             if d > 0 {
@@ -275,10 +268,7 @@ impl SkeletonMap {
 /// lower-case, drop `_`, `-`, `.` and spaces.
 pub fn normalize_name(n: &str) -> String {
     let base = n.rsplit([':', '|']).next().unwrap_or(n);
-    base.chars()
-        .filter(|c| !matches!(c, '_' | '-' | '.' | ' '))
-        .flat_map(|c| c.to_lowercase())
-        .collect()
+    base.chars().filter(|c| !matches!(c, '_' | '-' | '.' | ' ')).flat_map(|c| c.to_lowercase()).collect()
 }
 
 /// Joint indices of one side's roles.
@@ -332,7 +322,9 @@ pub fn detect<'m>(bvh: &Bvh, maps: &'m [SkeletonMap]) -> Result<(&'m SkeletonMap
     }
     match best {
         Some((m, r)) if r.score >= MIN_DETECT_SCORE => Ok((m, r)),
-        Some((m, r)) => Err(MotionError::UnknownSkeleton { file: bvh.source.clone(), best: m.name.clone(), score: r.score }),
+        Some((m, r)) => {
+            Err(MotionError::UnknownSkeleton { file: bvh.source.clone(), best: m.name.clone(), score: r.score })
+        }
         None => Err(MotionError::UnknownSkeleton { file: bvh.source.clone(), best: "(no maps)".into(), score: 0.0 }),
     }
 }
@@ -432,7 +424,8 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("ggflow-skeleton-{}", std::process::id()));
         std::fs::create_dir_all(&dir).expect("dir");
         let path = dir.join("mine.ron");
-        let mine = BUILTIN_RON[0].1.replacen(&format!("name: \"{}\"", SkeletonMap::builtin()[0].name), "name: \"mine\"", 1);
+        let mine =
+            BUILTIN_RON[0].1.replacen(&format!("name: \"{}\"", SkeletonMap::builtin()[0].name), "name: \"mine\"", 1);
         std::fs::write(&path, mine).expect("write");
         let maps = SkeletonMap::builtin_and(Some(&path)).expect("maps");
         assert_eq!((maps.len(), maps[0].name.as_str()), (BUILTIN_RON.len() + 1, "mine"));
@@ -475,7 +468,17 @@ mod tests {
                 push(c);
             }
             for sd in [&m.left, &m.right] {
-                for c in [&sd.shoulder, &sd.elbow, &sd.wrist, &sd.hand_base, &sd.thumb_tip, &sd.index_tip, &sd.middle_tip, &sd.ring_tip, &sd.pinky_tip] {
+                for c in [
+                    &sd.shoulder,
+                    &sd.elbow,
+                    &sd.wrist,
+                    &sd.hand_base,
+                    &sd.thumb_tip,
+                    &sd.index_tip,
+                    &sd.middle_tip,
+                    &sd.ring_tip,
+                    &sd.pinky_tip,
+                ] {
                     push(c);
                 }
             }
@@ -498,7 +501,8 @@ mod tests {
                     ends.push(b.to_string());
                 }
             }
-            let mut s = String::from("HIERARCHY\nROOT root\n{\nOFFSET 0 0 0\nCHANNELS 3 Xrotation Yrotation Zrotation\n");
+            let mut s =
+                String::from("HIERARCHY\nROOT root\n{\nOFFSET 0 0 0\nCHANNELS 3 Xrotation Yrotation Zrotation\n");
             for n in names.iter().filter(|n| n.as_str() != "root") {
                 s.push_str(&format!("JOINT {n}\n{{\nOFFSET 0 1 0\nCHANNELS 3 Xrotation Yrotation Zrotation\n}}\n"));
             }
@@ -516,8 +520,19 @@ mod tests {
     fn detects_and_reports_missing() {
         let maps = SkeletonMap::builtin();
         let b = fake(&[
-            "Hips", "Chest", "Chest2", "LeftCollar", "LeftShoulder", "LeftElbow", "LeftWrist", "RightCollar",
-            "RightShoulder", "RightElbow", "RightWrist", "Neck", "Head",
+            "Hips",
+            "Chest",
+            "Chest2",
+            "LeftCollar",
+            "LeftShoulder",
+            "LeftElbow",
+            "LeftWrist",
+            "RightCollar",
+            "RightShoulder",
+            "RightElbow",
+            "RightWrist",
+            "Neck",
+            "Head",
         ]);
         let (m, r) = detect(&b, &maps).expect("detect");
         assert_eq!(m.name, "mocapbank");

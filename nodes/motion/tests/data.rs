@@ -8,7 +8,10 @@ use ggflow_motion::Bvh;
 use std::path::PathBuf;
 
 fn data_dir() -> Option<PathBuf> {
-    let d = PathBuf::from(std::env::var("GGFLOW_DATA").unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data").into()));
+    let d = PathBuf::from(
+        std::env::var("GGFLOW_DATA")
+            .unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data").into()),
+    );
     if d.is_dir() {
         Some(d)
     } else {
@@ -101,11 +104,16 @@ fn zeggs_strokes_and_parameters() {
         let rate = t.strokes_per_minute();
         let db = Database::from_takes([t]);
         let i = db.info();
-        println!("ZeroEGGS 067 ({norm:?} speed): {} strokes in {:.2} min = {:.1} strokes/min", i.strokes, i.minutes, rate);
+        println!(
+            "ZeroEGGS 067 ({norm:?} speed): {} strokes in {:.2} min = {:.1} strokes/min",
+            i.strokes, i.minutes, rate
+        );
         for n in PARAM_NAMES {
             let h = &i.params[n];
             let a = &i.params_active[n];
-            let f = |x: Option<ggflow_motion::db::MeanSd>| x.map(|x| format!("{:7.3} ±{:6.3}", x.mean, x.sd)).unwrap_or("   null".into());
+            let f = |x: Option<ggflow_motion::db::MeanSd>| {
+                x.map(|x| format!("{:7.3} ±{:6.3}", x.mean, x.sd)).unwrap_or("   null".into())
+            };
             println!("  {n:22} L {}  R {}   | active only: L {}  R {}", f(h.left), f(h.right), f(a.left), f(a.right));
         }
         assert!((20.0..50.0).contains(&rate), "stroke rate {rate}");
@@ -144,7 +152,10 @@ fn other_takes_build() {
         let j = serde_json::to_value(&i).unwrap_or_default();
         println!(
             "{f}: {} strokes, {:.1}/min; velocity L/R {} / {}; hand_opening L {}",
-            i.strokes, i.strokes_per_minute, j["params"]["velocity"]["left"]["mean"], j["params"]["velocity"]["right"]["mean"],
+            i.strokes,
+            i.strokes_per_minute,
+            j["params"]["velocity"]["left"]["mean"],
+            j["params"]["velocity"]["right"]["mean"],
             j["params"]["hand_opening"]["left"]
         );
         if m.name == "mocapbank" {

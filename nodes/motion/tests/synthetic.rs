@@ -63,7 +63,10 @@ fn segments_and_builds_synthetic_take() {
     // forearm (25 cm + 10 cm hand) swings 60° and back: path = 2 * 0.35 * pi/3 (Euclidean)
     let cfg = BuildConfig {
         source: StrokeSource::Labels(vec![(0.0, 1.0)]),
-        params: ggflow_motion::params::ParamConfig { speed: ggflow_motion::params::SpeedNorm::Euclidean, ..Default::default() },
+        params: ggflow_motion::params::ParamConfig {
+            speed: ggflow_motion::params::SpeedNorm::Euclidean,
+            ..Default::default()
+        },
         ..BuildConfig::new()
     };
     let t3 = strokes_from_take(&b, &info, m, &cfg).expect("labels");
@@ -99,7 +102,11 @@ fn mirrored_take_swaps_hands() {
     assert_eq!(db.info().takes, 2);
     assert!(db.range(Side::Left, 0).is_some());
     // time warp 2x: half the speed, on the same frames (labels are in the recording's seconds)
-    let cfg = BuildConfig { augmentation: Augmentation { time_warp: 2.0, ..Default::default() }, source: StrokeSource::Labels(vec![(0.0, 1.0)]), ..BuildConfig::new() };
+    let cfg = BuildConfig {
+        augmentation: Augmentation { time_warp: 2.0, ..Default::default() },
+        source: StrokeSource::Labels(vec![(0.0, 1.0)]),
+        ..BuildConfig::new()
+    };
     let slow = strokes_from_take(&b, &info, m, &cfg).expect("warp");
     let cfg1 = BuildConfig { source: StrokeSource::Labels(vec![(0.0, 1.0)]), ..BuildConfig::new() };
     let fast = strokes_from_take(&b, &info, m, &cfg1).expect("fast");

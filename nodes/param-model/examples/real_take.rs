@@ -12,14 +12,9 @@ use ggflow_param_model::{train, training_set_from_db, LldSet, Split, TrainConfig
 use std::path::PathBuf;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let mut data =
-        PathBuf::from(std::env::var("GGFLOW_DATA").unwrap_or_else(|_| "/work/shared/data".into()));
-    let mut cfg = TrainConfig {
-        batch_size: 8,
-        split: Split::Random { fraction: 0.2 },
-        verbose: true,
-        ..TrainConfig::default()
-    };
+    let mut data = PathBuf::from(std::env::var("GGFLOW_DATA").unwrap_or_else(|_| "/work/shared/data".into()));
+    let mut cfg =
+        TrainConfig { batch_size: 8, split: Split::Random { fraction: 0.2 }, verbose: true, ..TrainConfig::default() };
     let mut opts = WindowOptions::default();
     let (mut out, mut json) = (None, None);
     let mut args = std::env::args().skip(1);
@@ -30,11 +25,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "--epochs" => cfg.epochs = val()?.parse()?,
             "--pool" => cfg.frame_pool = val()?.parse()?,
             "--batch" => cfg.batch_size = val()?.parse()?,
-            "--heldout" => {
-                cfg.split = Split::Random {
-                    fraction: val()?.parse()?,
-                }
-            }
+            "--heldout" => cfg.split = Split::Random { fraction: val()?.parse()? },
             "--seed" => cfg.seed = val()?.parse()?,
             "--egemaps" => opts.set = LldSet::Egemaps,
             "--out" => out = Some(PathBuf::from(val()?)),
@@ -43,24 +34,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
     }
     let dir = data.join("paired/zeggs-067");
-    let info = TakeInfo {
-        name: "067_Speech_2_x_1_0".into(),
-        speaker: "zeggs".into(),
-    };
-    let take = build_take_file(
-        dir.join("067_Speech_2_x_1_0.bvh"),
-        &info,
-        &SkeletonMap::builtin(),
-        &BuildConfig::default(),
-    )?;
+    let info = TakeInfo { name: "067_Speech_2_x_1_0".into(), speaker: "zeggs".into() };
+    let take =
+        build_take_file(dir.join("067_Speech_2_x_1_0.bvh"), &info, &SkeletonMap::builtin(), &BuildConfig::default())?;
     let db = Database::from_takes([take]);
     let t0 = std::time::Instant::now();
     let set = training_set_from_db(&db, &[(0, dir.join("067_Speech_2_x_1_0.wav"))], &opts)?;
-    eprintln!(
-        "{} strokes; LLDs and windows in {:.2} s",
-        set.len(),
-        t0.elapsed().as_secs_f64()
-    );
+    eprintln!("{} strokes; LLDs and windows in {:.2} s", set.len(), t0.elapsed().as_secs_f64());
     let (model, rep) = train(&set, &cfg)?;
     println!(
         "{} train / {} validation / {} held out; {} epochs ({} steps) in {:.1} s; best epoch {}",
@@ -74,16 +54,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     );
     println!(
         "{:<6}{:<22}{:>4} {:>7} {:>7} {:>7} {:>7} {:>9} {:>9} {:>9}",
-        "hand",
-        "parameter",
-        "n",
-        "model",
-        "random",
-        "length",
-        "const",
-        "vs rand",
-        "vs len",
-        "vs const"
+        "hand", "parameter", "n", "model", "random", "length", "const", "vs rand", "vs len", "vs const"
     );
     let f = |v: Option<f64>| v.map(|v| format!("{v:.3}")).unwrap_or_else(|| "-".into());
     let pct = |v: Option<f64>| v.map(|v| format!("{v:.1} %")).unwrap_or_else(|| "-".into());

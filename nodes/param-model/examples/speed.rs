@@ -11,9 +11,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut set = TrainingSet::new(cols, 550, [Some((0.0, 1.0)); OUTPUTS]);
     let mut s = 1u64;
     let mut u = move || {
-        s = s
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
+        s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
         ((s >> 40) as f32) / ((1u64 << 24) as f32)
     };
     for i in 0..n {
@@ -21,19 +19,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let t = ((dur + 2.0) / 0.01).round() as usize;
         let frames = (0..t * 18).map(|_| u()).collect();
         let targets = std::array::from_fn(|_| u());
-        set.push(Example {
-            frames,
-            targets,
-            duration_s: dur,
-            take: i,
-        })?;
+        set.push(Example { frames, targets, duration_s: dur, take: i })?;
     }
-    let cfg = TrainConfig {
-        epochs,
-        frame_pool: pool,
-        split: Split::Random { fraction: 0.05 },
-        ..TrainConfig::default()
-    };
+    let cfg =
+        TrainConfig { epochs, frame_pool: pool, split: Split::Random { fraction: 0.05 }, ..TrainConfig::default() };
     let (_, rep) = train(&set, &cfg)?;
     println!(
         "{n} examples ({} train), pool {pool}: {epochs} epochs in {:.2} s = {:.2} s/epoch",

@@ -54,12 +54,7 @@ pub struct WindowOptions {
 
 impl Default for WindowOptions {
     fn default() -> Self {
-        WindowOptions {
-            set: LldSet::Gemaps,
-            context_s: 1.0,
-            max_window_s: 5.5,
-            max_duration_mismatch_s: 0.5,
-        }
+        WindowOptions { set: LldSet::Gemaps, context_s: 1.0, max_window_s: 5.5, max_duration_mismatch_s: 0.5 }
     }
 }
 
@@ -120,17 +115,8 @@ pub struct TrainingSet {
 }
 
 impl TrainingSet {
-    pub fn new(
-        columns: Vec<String>,
-        max_frames: usize,
-        ranges: [Option<(f64, f64)>; OUTPUTS],
-    ) -> TrainingSet {
-        TrainingSet {
-            columns,
-            max_frames,
-            ranges,
-            examples: Vec::new(),
-        }
+    pub fn new(columns: Vec<String>, max_frames: usize, ranges: [Option<(f64, f64)>; OUTPUTS]) -> TrainingSet {
+        TrainingSet { columns, max_frames, ranges, examples: Vec::new() }
     }
     pub fn len(&self) -> usize {
         self.examples.len()
@@ -149,9 +135,7 @@ impl TrainingSet {
     fn check(&self, i: usize, ex: &Example) -> Result<()> {
         let nc = self.columns.len();
         if nc == 0 {
-            return Err(ModelError::Invalid(
-                "training set has no feature columns".into(),
-            ));
+            return Err(ModelError::Invalid("training set has no feature columns".into()));
         }
         if ex.frames.is_empty() || ex.frames.len().checked_rem(nc) != Some(0) {
             return Err(ModelError::Invalid(format!(
@@ -168,11 +152,7 @@ impl TrainingSet {
                 self.columns[j % nc]
             )));
         }
-        if let Some(k) = ex
-            .targets
-            .iter()
-            .position(|t| !t.is_nan() && !(0.0..=1.0).contains(t))
-        {
+        if let Some(k) = ex.targets.iter().position(|t| !t.is_nan() && !(0.0..=1.0).contains(t)) {
             return Err(ModelError::Invalid(format!(
                 "example {i} (take {}): target {} = {} is outside 0..1 (NaN marks a missing value)",
                 ex.take,
@@ -206,11 +186,7 @@ impl TrainingSet {
 /// in-process ([`compute_features`], the computation behind `ggflow features IN.wav --set
 /// gemaps`); each stroke's window is cut by [`Database::stroke_time`] (take fps) and its
 /// targets normalised by [`Database::normalize`].
-pub fn training_set_from_db(
-    db: &Database,
-    wavs: &[(usize, PathBuf)],
-    opts: &WindowOptions,
-) -> Result<TrainingSet> {
+pub fn training_set_from_db(db: &Database, wavs: &[(usize, PathBuf)], opts: &WindowOptions) -> Result<TrainingSet> {
     opts.validate()?;
     let max_frames = opts.max_frames();
     let mut ranges = [None; OUTPUTS];
@@ -231,13 +207,9 @@ pub fn training_set_from_db(
             name: file.clone(),
             msg: format!("no such take: the database has {} takes", db.takes().len()),
         })?;
-        let terr = |msg: String| ModelError::Take {
-            take,
-            name: info.name.clone(),
-            msg,
-        };
-        let (samples, _, _) = ggflow_audio::decode_file_mono(path, 16000)
-            .map_err(|source| ModelError::Audio { take, source })?;
+        let terr = |msg: String| ModelError::Take { take, name: info.name.clone(), msg };
+        let (samples, _, _) =
+            ggflow_audio::decode_file_mono(path, 16000).map_err(|source| ModelError::Audio { take, source })?;
         let audio_s = samples.len() as f64 / 16000.0;
         if (audio_s - info.duration_s).abs() > opts.max_duration_mismatch_s {
             return Err(terr(format!(
@@ -245,16 +217,14 @@ pub fn training_set_from_db(
                 info.duration_s, opts.max_duration_mismatch_s
             )));
         }
-        let table =
-            compute_features(&samples, 16000.0, &[set]).map_err(|e| ModelError::Features {
-                take,
-                file: file.clone(),
-                msg: e.to_string(),
-            })?;
+        let table = compute_features(&samples, 16000.0, &[set]).map_err(|e| ModelError::Features {
+            take,
+            file: file.clone(),
+            msg: e.to_string(),
+        })?;
         let nc = table.columns.len();
         let rows = table.times.len();
-        let ts =
-            out.get_or_insert_with(|| TrainingSet::new(table.columns.clone(), max_frames, ranges));
+        let ts = out.get_or_insert_with(|| TrainingSet::new(table.columns.clone(), max_frames, ranges));
         if ts.columns != table.columns {
             return Err(terr(format!(
                 "{file}: columns {:?} differ from the first WAV's {:?}",
@@ -262,12 +232,9 @@ pub fn training_set_from_db(
             )));
         }
         for sid in db.take_strokes(take) {
-            let (start, dur) = db
-                .stroke_time(sid)
-                .ok_or_else(|| terr(format!("stroke {sid} has no timing")))?;
+            let (start, dur) = db.stroke_time(sid).ok_or_else(|| terr(format!("stroke {sid} has no timing")))?;
             let a = ((start - opts.context_s) / FRAME_S).round().max(0.0) as usize;
-            let b =
-                (((start + dur + opts.context_s) / FRAME_S).round().max(0.0) as usize).min(rows);
+            let b = (((start + dur + opts.context_s) / FRAME_S).round().max(0.0) as usize).min(rows);
             if a >= b {
                 return Err(terr(format!(
                     "stroke {sid} at {start:.3}–{:.3} s lies outside the {rows} feature frames of {file}",
@@ -279,19 +246,12 @@ pub fn training_set_from_db(
             let mut targets = [f32::NAN; OUTPUTS];
             for (k, t) in targets.iter_mut().enumerate() {
                 let (side, p) = slot_side(k);
-                if let Some(v) =
-                    stroke.hand(side).to_array()[p].and_then(|v| db.normalize(side, p, v))
-                {
+                if let Some(v) = stroke.hand(side).to_array()[p].and_then(|v| db.normalize(side, p, v)) {
                     *t = v as f32;
                 }
             }
-            ts.push(Example {
-                frames: table.values[a * nc..b * nc].to_vec(),
-                targets,
-                duration_s: dur,
-                take,
-            })
-            .map_err(|e| terr(format!("stroke {sid}: {e}")))?;
+            ts.push(Example { frames: table.values[a * nc..b * nc].to_vec(), targets, duration_s: dur, take })
+                .map_err(|e| terr(format!("stroke {sid}: {e}")))?;
         }
     }
     out.ok_or_else(|| ModelError::Invalid("training_set_from_db: no WAVs given".into()))

@@ -21,26 +21,14 @@ pub enum ModelError {
     },
     /// The low-level descriptors of a take's WAV could not be computed.
     #[error("take {take} ({file}): features: {msg}")]
-    Features {
-        take: usize,
-        file: String,
-        msg: String,
-    },
+    Features { take: usize, file: String, msg: String },
     /// A take that cannot be used as given (unknown index, audio that does not match the
     /// motion, a stroke outside the audio).
     #[error("take {take} ({name}): {msg}")]
-    Take {
-        take: usize,
-        name: String,
-        msg: String,
-    },
+    Take { take: usize, name: String, msg: String },
     /// The input frames lack a column the model was trained on.
     #[error("feature column `{column}` is missing: the model was trained on {expected:?}, the input has {given:?}")]
-    MissingColumn {
-        column: String,
-        expected: Vec<String>,
-        given: Vec<String>,
-    },
+    MissingColumn { column: String, expected: Vec<String>, given: Vec<String> },
     /// Well-formed but unusable input (shapes, non-finite values, bad configuration).
     #[error("{0}")]
     Invalid(String),

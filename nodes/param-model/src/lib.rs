@@ -104,8 +104,6 @@ mod error;
 mod model;
 mod net;
 
-pub use data::{
-    slot_name, training_set_from_db, Example, LldSet, TrainingSet, WindowOptions, FRAME_S, OUTPUTS,
-};
+pub use data::{slot_name, training_set_from_db, Example, LldSet, TrainingSet, WindowOptions, FRAME_S, OUTPUTS};
 pub use error::{ModelError, Result};
 pub use model::{output_names, train, ParamModel, ParamReport, Split, TrainConfig, TrainReport};

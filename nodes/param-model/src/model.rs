@@ -5,9 +5,9 @@
 use crate::data::{slot_name, slot_side, Example, TrainingSet, FRAME_S, OUTPUTS};
 use crate::error::{ModelError, Result};
 use crate::net::{init_param, param_shapes, BatchBuf, BnMode, Net};
-use ggflow_core::rng::SplitMix64 as Rng;
 use candle_core::{Device, Tensor, Var};
 use candle_nn::{AdamW, Optimizer, ParamsAdamW};
+use ggflow_core::rng::SplitMix64 as Rng;
 use ggflow_motion::params::PARAM_NAMES;
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashMap};
@@ -159,9 +159,7 @@ pub struct TrainReport {
 impl TrainReport {
     /// The entry of `param` ([`PARAM_NAMES`]) and `hand` (`left` / `right`).
     pub fn get(&self, param: &str, hand: &str) -> Option<&ParamReport> {
-        self.params
-            .iter()
-            .find(|p| p.param == param && p.hand == hand)
+        self.params.iter().find(|p| p.param == param && p.hand == hand)
     }
 }
 
@@ -312,9 +310,7 @@ fn check_config(cfg: &TrainConfig) -> Result<()> {
     }
     if let Split::Random { fraction } = cfg.split {
         if !(0.0..1.0).contains(&fraction) {
-            return Err(ModelError::Invalid(format!(
-                "train: held-out fraction {fraction} must be in [0, 1)"
-            )));
+            return Err(ModelError::Invalid(format!("train: held-out fraction {fraction} must be in [0, 1)")));
         }
     }
     Ok(())
@@ -354,9 +350,7 @@ fn split(set: &TrainingSet, cfg: &TrainConfig) -> Result<(Vec<usize>, Vec<usize>
 
 fn keep_mask(rng: &mut Rng, n: usize, p: f32) -> Vec<f32> {
     let keep = 1.0 / (1.0 - p);
-    (0..n)
-        .map(|_| if rng.uniform_f32() < p { 0.0 } else { keep })
-        .collect()
+    (0..n).map(|_| if rng.uniform_f32() < p { 0.0 } else { keep }).collect()
 }
 
 // ------------------------------------------------------------------ training
@@ -392,9 +386,7 @@ pub fn train(set: &TrainingSet, cfg: &TrainConfig) -> Result<(ParamModel, TrainR
         mean: &mean,
         std: &std,
         pool: cfg.frame_pool,
-        position: cfg
-            .position_channel
-            .then(|| set.max_frames.div_ceil(cfg.frame_pool)),
+        position: cfg.position_channel.then(|| set.max_frames.div_ceil(cfg.frame_pool)),
     };
     let prepare = |ex: &Example| {
         let t = ex.num_frames(f).min(set.max_frames);
@@ -418,16 +410,9 @@ pub fn train(set: &TrainingSet, cfg: &TrainConfig) -> Result<(ParamModel, TrainR
     }
     let mut opt = AdamW::new(
         vars,
-        ParamsAdamW {
-            lr: cfg.learning_rate,
-            weight_decay: cfg.weight_decay,
-            ..ParamsAdamW::default()
-        },
+        ParamsAdamW { lr: cfg.learning_rate, weight_decay: cfg.weight_decay, ..ParamsAdamW::default() },
     )?;
-    let net = Net {
-        p: &params,
-        hidden: h,
-    };
+    let net = Net { p: &params, hidden: h };
     let mut buf = BatchBuf::default();
     let (mut yb, mut wb) = (Vec::new(), Vec::new());
     let mut epoch_loss = Vec::with_capacity(cfg.epochs);
@@ -442,13 +427,7 @@ pub fn train(set: &TrainingSet, cfg: &TrainConfig) -> Result<(ParamModel, TrainR
         let (mut sum, mut nb) = (0f64, 0usize);
         for chunk in batches(&order, cfg.batch_size) {
             let b = chunk.len();
-            let (x, mask) = buf.pack(
-                chunk
-                    .iter()
-                    .map(|&i| (prepared[i].x.as_slice(), prepared[i].len)),
-                fw,
-                &dev,
-            )?;
+            let (x, mask) = buf.pack(chunk.iter().map(|&i| (prepared[i].x.as_slice(), prepared[i].len)), fw, &dev)?;
             yb.clear();
             wb.clear();
             for &i in chunk {
@@ -463,22 +442,10 @@ pub fn train(set: &TrainingSet, cfg: &TrainConfig) -> Result<(ParamModel, TrainR
                 continue;
             }
             let drop_in = (cfg.input_dropout > 0.0)
-                .then(|| {
-                    Tensor::from_vec(
-                        keep_mask(&mut rng, b * d, cfg.input_dropout),
-                        (1, b, d),
-                        &dev,
-                    )
-                })
+                .then(|| Tensor::from_vec(keep_mask(&mut rng, b * d, cfg.input_dropout), (1, b, d), &dev))
                 .transpose()?;
             let drop = (cfg.dropout > 0.0)
-                .then(|| {
-                    Tensor::from_vec(
-                        keep_mask(&mut rng, b * 2 * h, cfg.dropout),
-                        (b, 2 * h),
-                        &dev,
-                    )
-                })
+                .then(|| Tensor::from_vec(keep_mask(&mut rng, b * 2 * h, cfg.dropout), (b, 2 * h), &dev))
                 .transpose()?;
             let z = net.encode(&x, &mask, drop_in.as_ref())?;
             if !val_ids.is_empty() {
@@ -497,10 +464,7 @@ pub fn train(set: &TrainingSet, cfg: &TrainConfig) -> Result<(ParamModel, TrainR
             opt.backward_step(&loss)?;
             let lv = loss.to_scalar::<f32>()?;
             if !lv.is_finite() {
-                return Err(ModelError::Invalid(format!(
-                    "train: loss became {lv} at epoch {}",
-                    epoch + 1
-                )));
+                return Err(ModelError::Invalid(format!("train: loss became {lv} at epoch {}", epoch + 1)));
             }
             sum += lv as f64;
             nb += 1;
@@ -512,16 +476,9 @@ pub fn train(set: &TrainingSet, cfg: &TrainConfig) -> Result<(ParamModel, TrainR
                 let mut se = 0f64;
                 let mut n = 0usize;
                 for chunk in val_ids.chunks(64) {
-                    let (x, mask) = buf.pack(
-                        chunk
-                            .iter()
-                            .map(|&i| (prepared[i].x.as_slice(), prepared[i].len)),
-                        fw,
-                        &dev,
-                    )?;
-                    let p = net
-                        .head(&net.encode(&x, &mask, None)?, BnMode::Stats(rm, rv), None)?
-                        .to_vec2::<f32>()?;
+                    let (x, mask) =
+                        buf.pack(chunk.iter().map(|&i| (prepared[i].x.as_slice(), prepared[i].len)), fw, &dev)?;
+                    let p = net.head(&net.encode(&x, &mask, None)?, BnMode::Stats(rm, rv), None)?.to_vec2::<f32>()?;
                     for (row, &i) in p.iter().zip(chunk) {
                         for (pv, &t) in row.iter().zip(&set.examples[i].targets) {
                             if !t.is_nan() {
@@ -539,8 +496,7 @@ pub fn train(set: &TrainingSet, cfg: &TrainConfig) -> Result<(ParamModel, TrainR
             eprintln!(
                 "epoch {:>3}: loss {el:.5}{} ({:.1} s)",
                 epoch + 1,
-                vl.map(|v| format!(", validation {v:.5}"))
-                    .unwrap_or_default(),
+                vl.map(|v| format!(", validation {v:.5}")).unwrap_or_default(),
                 start.elapsed().as_secs_f64()
             );
         }
@@ -552,10 +508,7 @@ pub fn train(set: &TrainingSet, cfg: &TrainConfig) -> Result<(ParamModel, TrainR
                 None => true,
             };
             if better {
-                let snapshot = params
-                    .iter()
-                    .map(|(k, t)| Ok((k.clone(), t.copy()?)))
-                    .collect::<Result<_>>()?;
+                let snapshot = params.iter().map(|(k, t)| Ok((k.clone(), t.copy()?))).collect::<Result<_>>()?;
                 best = Some((v, epoch + 1, snapshot));
             }
         }
@@ -564,16 +517,12 @@ pub fn train(set: &TrainingSet, cfg: &TrainConfig) -> Result<(ParamModel, TrainR
         Some((_, e, snap)) => (e, snap),
         None => (cfg.epochs, params),
     };
-    let mut params: BTreeMap<String, Tensor> =
-        params.into_iter().map(|(k, v)| (k, v.detach())).collect();
+    let mut params: BTreeMap<String, Tensor> = params.into_iter().map(|(k, v)| (k, v.detach())).collect();
     // Population statistics for the batch norm, computed exactly over the training split
     // after training: an exponential running average over a few hundred small-data steps
     // (Keras' momentum 0.99) would still remember the untrained network.
     let (bm, bv) = {
-        let net = Net {
-            p: &params,
-            hidden: h,
-        };
+        let net = Net { p: &params, hidden: h };
         let z = encode_all(&net, &prepared, &fit_ids, fw, &mut buf)?;
         let m = z.mean_keepdim(0)?;
         let v = z.broadcast_sub(&m)?.sqr()?.mean_keepdim(0)?;
@@ -582,10 +531,7 @@ pub fn train(set: &TrainingSet, cfg: &TrainConfig) -> Result<(ParamModel, TrainR
     params.insert("bn.mean".into(), bm);
     params.insert("bn.var".into(), bv);
     let model = ParamModel {
-        config: StoredConfig {
-            train: cfg.clone(),
-            max_frames: set.max_frames,
-        },
+        config: StoredConfig { train: cfg.clone(), max_frames: set.max_frames },
         columns: set.columns.clone(),
         ranges: set.ranges,
         params,
@@ -628,22 +574,11 @@ fn batches(order: &[usize], bsz: usize) -> Vec<&[usize]> {
 }
 
 /// LSTM outputs (N, 2H) of `ids`, in order, without dropout.
-fn encode_all(
-    net: &Net,
-    prepared: &[Prepared],
-    ids: &[usize],
-    f: usize,
-    buf: &mut BatchBuf,
-) -> Result<Tensor> {
+fn encode_all(net: &Net, prepared: &[Prepared], ids: &[usize], f: usize, buf: &mut BatchBuf) -> Result<Tensor> {
     let mut parts = Vec::with_capacity(ids.len() / 64 + 1);
     for chunk in ids.chunks(64) {
-        let (x, mask) = buf.pack(
-            chunk
-                .iter()
-                .map(|&i| (prepared[i].x.as_slice(), prepared[i].len)),
-            f,
-            &Device::Cpu,
-        )?;
+        let (x, mask) =
+            buf.pack(chunk.iter().map(|&i| (prepared[i].x.as_slice(), prepared[i].len)), f, &Device::Cpu)?;
         parts.push(net.encode(&x, &mask, None)?);
     }
     Ok(Tensor::cat(&parts, 0)?)
@@ -659,11 +594,7 @@ fn median(v: &mut [f64]) -> Option<f64> {
     }
     v.sort_by(f64::total_cmp);
     let n = v.len();
-    Some(if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    })
+    Some(if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) })
 }
 
 fn reduction(model: Option<f64>, base: Option<f64>) -> Option<f64> {
@@ -695,10 +626,7 @@ fn evaluate(
             (f64::NAN, 0.0)
         } else {
             let n = tr.len() as f64;
-            let (md, my) = (
-                tr.iter().map(|p| p.0).sum::<f64>() / n,
-                tr.iter().map(|p| p.1).sum::<f64>() / n,
-            );
+            let (md, my) = (tr.iter().map(|p| p.0).sum::<f64>() / n, tr.iter().map(|p| p.1).sum::<f64>() / n);
             let sxx: f64 = tr.iter().map(|p| (p.0 - md).powi(2)).sum();
             let sxy: f64 = tr.iter().map(|p| (p.0 - md) * (p.1 - my)).sum();
             let b = if sxx > 1e-12 { sxy / sxx } else { 0.0 };
@@ -724,8 +652,7 @@ fn evaluate(
                 ec.push((m - y).abs());
             }
         }
-        let (model_mae, random_mae, length_mae, constant_mae) =
-            (mean(&em), mean(&er), mean(&el), mean(&ec));
+        let (model_mae, random_mae, length_mae, constant_mae) = (mean(&em), mean(&er), mean(&el), mean(&ec));
         let (side, p) = slot_side(k);
         let range = set.ranges[k];
         out.push(ParamReport {
@@ -783,12 +710,7 @@ impl ParamModel {
     /// padding (the LSTM stops at the last frame, exactly as if zero-padded and masked).
     /// `stroke_duration_s` is checked against the window: the network, as in the thesis,
     /// sees the duration only through the window length.
-    pub fn predict(
-        &self,
-        columns: &[String],
-        frames: &[f32],
-        stroke_duration_s: f64,
-    ) -> Result<[f32; OUTPUTS]> {
+    pub fn predict(&self, columns: &[String], frames: &[f32], stroke_duration_s: f64) -> Result<[f32; OUTPUTS]> {
         let pick = self.column_indices(columns)?;
         let nc = columns.len();
         if frames.is_empty() || frames.len().checked_rem(nc) != Some(0) {
@@ -799,9 +721,7 @@ impl ParamModel {
         }
         let t = frames.len() / nc;
         if !(stroke_duration_s.is_finite() && stroke_duration_s > 0.0) {
-            return Err(ModelError::Invalid(format!(
-                "predict: stroke duration {stroke_duration_s} s"
-            )));
+            return Err(ModelError::Invalid(format!("predict: stroke duration {stroke_duration_s} s")));
         }
         // One frame of slack for rounding the stroke bounds to the 10 ms grid.
         if (t + 1) as f64 * FRAME_S < stroke_duration_s {
@@ -830,9 +750,7 @@ impl ParamModel {
         let len = self.layout().prepare_into(&sel, t, &mut x);
         let mut buf = BatchBuf::default();
         let out = self.predict_prepared(&[Prepared { x, len }], &[0], &mut buf)?;
-        out.into_iter()
-            .next()
-            .ok_or_else(|| ModelError::Invalid("predict: no output".into()))
+        out.into_iter().next().ok_or_else(|| ModelError::Invalid("predict: no output".into()))
     }
 
     fn layout(&self) -> Layout<'_> {
@@ -842,9 +760,7 @@ impl ParamModel {
             mean: &self.mean,
             std: &self.std,
             pool: tc.frame_pool,
-            position: tc
-                .position_channel
-                .then(|| self.config.max_frames.div_ceil(tc.frame_pool)),
+            position: tc.position_channel.then(|| self.config.max_frames.div_ceil(tc.frame_pool)),
         }
     }
 
@@ -852,14 +768,11 @@ impl ParamModel {
         self.columns
             .iter()
             .map(|c| {
-                columns
-                    .iter()
-                    .position(|g| g == c)
-                    .ok_or_else(|| ModelError::MissingColumn {
-                        column: c.clone(),
-                        expected: self.columns.clone(),
-                        given: columns.to_vec(),
-                    })
+                columns.iter().position(|g| g == c).ok_or_else(|| ModelError::MissingColumn {
+                    column: c.clone(),
+                    expected: self.columns.clone(),
+                    given: columns.to_vec(),
+                })
             })
             .collect()
     }
@@ -870,29 +783,18 @@ impl ParamModel {
         ids: &[usize],
         buf: &mut BatchBuf,
     ) -> Result<Vec<[f32; OUTPUTS]>> {
-        let net = Net {
-            p: &self.params,
-            hidden: self.config.train.hidden,
-        };
-        let get = |k: &str| {
-            self.params
-                .get(k)
-                .ok_or_else(|| ModelError::Invalid(format!("model lacks {k}")))
-        };
+        let net = Net { p: &self.params, hidden: self.config.train.hidden };
+        let get = |k: &str| self.params.get(k).ok_or_else(|| ModelError::Invalid(format!("model lacks {k}")));
         let (bm, bv) = (get("bn.mean")?, get("bn.var")?);
         let mut out = Vec::with_capacity(ids.len());
         for chunk in ids.chunks(64) {
             let (x, mask) = buf.pack(
-                chunk
-                    .iter()
-                    .map(|&i| (prepared[i].x.as_slice(), prepared[i].len)),
+                chunk.iter().map(|&i| (prepared[i].x.as_slice(), prepared[i].len)),
                 self.layout().width(),
                 &Device::Cpu,
             )?;
             let z = net.encode(&x, &mask, None)?;
-            let p = net
-                .head(&z, BnMode::Stats(bm, bv), None)?
-                .to_vec2::<f32>()?;
+            let p = net.head(&z, BnMode::Stats(bm, bv), None)?.to_vec2::<f32>()?;
             for row in p {
                 let mut a = [0f32; OUTPUTS];
                 for (d, s) in a.iter_mut().zip(row) {
@@ -911,18 +813,10 @@ impl ParamModel {
         let mut blobs = Vec::new();
         for (k, t) in &self.params {
             let v = t.flatten_all()?.to_vec1::<f32>()?;
-            blobs.push((
-                k.clone(),
-                t.dims().to_vec(),
-                v.iter().flat_map(|x| x.to_le_bytes()).collect(),
-            ));
+            blobs.push((k.clone(), t.dims().to_vec(), v.iter().flat_map(|x| x.to_le_bytes()).collect()));
         }
         for (k, v) in [("norm.mean", &self.mean), ("norm.std", &self.std)] {
-            blobs.push((
-                k.to_string(),
-                vec![v.len()],
-                v.iter().flat_map(|x| x.to_le_bytes()).collect(),
-            ));
+            blobs.push((k.to_string(), vec![v.len()], v.iter().flat_map(|x| x.to_le_bytes()).collect()));
         }
         blobs.sort_by(|a, b| a.0.cmp(&b.0));
         Ok(blobs)
@@ -933,25 +827,16 @@ impl ParamModel {
     /// `columns`, `ranges`, `config` (JSON) and `checksum` (FNV-1a 64 over the metadata JSON
     /// and the tensors' names and bytes).
     pub fn to_bytes(&self) -> Result<Vec<u8>> {
-        let merr = |m: String| ModelError::ModelFile {
-            file: "<memory>".into(),
-            msg: m,
-        };
+        let merr = |m: String| ModelError::ModelFile { file: "<memory>".into(), msg: m };
         let blobs = self.tensors()?;
         let columns = serde_json::to_string(&self.columns).map_err(|e| merr(e.to_string()))?;
         let ranges = serde_json::to_string(&self.ranges).map_err(|e| merr(e.to_string()))?;
         let config = serde_json::to_string(&self.config).map_err(|e| merr(e.to_string()))?;
-        let sum = checksum(
-            &columns,
-            &ranges,
-            &config,
-            blobs.iter().map(|(k, _, b)| (k.as_str(), b.as_slice())),
-        );
+        let sum = checksum(&columns, &ranges, &config, blobs.iter().map(|(k, _, b)| (k.as_str(), b.as_slice())));
         let mut views = Vec::with_capacity(blobs.len());
         for (k, shape, bytes) in &blobs {
-            let view =
-                safetensors::tensor::TensorView::new(safetensors::Dtype::F32, shape.clone(), bytes)
-                    .map_err(|e| merr(e.to_string()))?;
+            let view = safetensors::tensor::TensorView::new(safetensors::Dtype::F32, shape.clone(), bytes)
+                .map_err(|e| merr(e.to_string()))?;
             views.push((k.clone(), view));
         }
         let md: HashMap<String, String> = [
@@ -970,53 +855,34 @@ impl ParamModel {
     pub fn save(&self, path: impl AsRef<Path>) -> Result<()> {
         let path = path.as_ref();
         let bytes = self.to_bytes()?;
-        std::fs::write(path, bytes).map_err(|source| ModelError::Io {
-            file: path.display().to_string(),
-            source,
-        })
+        std::fs::write(path, bytes).map_err(|source| ModelError::Io { file: path.display().to_string(), source })
     }
 
     /// Reads a model written by [`ParamModel::save`].
     pub fn load(path: impl AsRef<Path>) -> Result<ParamModel> {
         let path = path.as_ref();
-        let bytes = std::fs::read(path).map_err(|source| ModelError::Io {
-            file: path.display().to_string(),
-            source,
-        })?;
+        let bytes =
+            std::fs::read(path).map_err(|source| ModelError::Io { file: path.display().to_string(), source })?;
         ParamModel::from_bytes(&bytes, &path.display().to_string())
     }
 
     /// [`ParamModel::load`] from bytes; `source` names the input in errors.
     pub fn from_bytes(bytes: &[u8], source: &str) -> Result<ParamModel> {
-        let merr = |m: String| ModelError::ModelFile {
-            file: source.to_string(),
-            msg: m,
-        };
-        let st = safetensors::SafeTensors::deserialize(bytes).map_err(|e| {
-            merr(format!(
-                "not a readable safetensors file (truncated or corrupted?): {e}"
-            ))
-        })?;
-        let (_, header) = safetensors::SafeTensors::read_metadata(bytes)
-            .map_err(|e| merr(format!("header: {e}")))?;
+        let merr = |m: String| ModelError::ModelFile { file: source.to_string(), msg: m };
+        let st = safetensors::SafeTensors::deserialize(bytes)
+            .map_err(|e| merr(format!("not a readable safetensors file (truncated or corrupted?): {e}")))?;
+        let (_, header) = safetensors::SafeTensors::read_metadata(bytes).map_err(|e| merr(format!("header: {e}")))?;
         let md = header.metadata().clone().unwrap_or_default();
-        let key = |k: &str| {
-            md.get(k)
-                .ok_or_else(|| merr(format!("metadata lacks `{k}`")))
-        };
-        let format = md.get("format").ok_or_else(|| {
-            merr(
-                "no `format` metadata: a safetensors file, but not a ggflow parameter model".into(),
-            )
-        })?;
+        let key = |k: &str| md.get(k).ok_or_else(|| merr(format!("metadata lacks `{k}`")));
+        let format = md
+            .get("format")
+            .ok_or_else(|| merr("no `format` metadata: a safetensors file, but not a ggflow parameter model".into()))?;
         if format != FORMAT {
             return Err(merr(format!("format {format:?}, expected {FORMAT:?}")));
         }
         let version = key("version")?;
         if version != VERSION {
-            return Err(merr(format!(
-                "version {version:?}; this build reads version {VERSION}"
-            )));
+            return Err(merr(format!("version {version:?}; this build reads version {VERSION}")));
         }
         let (columns_s, ranges_s, config_s) = (key("columns")?, key("ranges")?, key("config")?);
         let want = key("checksum")?;
@@ -1027,30 +893,16 @@ impl ParamModel {
             let v = st.tensor(k).map_err(|e| merr(format!("{k}: {e}")))?;
             data.push((k.as_str(), v));
         }
-        let sum = checksum(
-            columns_s,
-            ranges_s,
-            config_s,
-            data.iter().map(|(k, v)| (*k, v.data())),
-        );
+        let sum = checksum(columns_s, ranges_s, config_s, data.iter().map(|(k, v)| (*k, v.data())));
         if format!("{sum:016x}") != *want {
-            return Err(merr(format!(
-                "checksum mismatch (stored {want}, computed {sum:016x}): the file is corrupted"
-            )));
+            return Err(merr(format!("checksum mismatch (stored {want}, computed {sum:016x}): the file is corrupted")));
         }
-        let columns: Vec<String> =
-            serde_json::from_str(columns_s).map_err(|e| merr(format!("columns: {e}")))?;
+        let columns: Vec<String> = serde_json::from_str(columns_s).map_err(|e| merr(format!("columns: {e}")))?;
         let ranges: [Option<(f64, f64)>; OUTPUTS] =
             serde_json::from_str(ranges_s).map_err(|e| merr(format!("ranges: {e}")))?;
-        let config: StoredConfig =
-            serde_json::from_str(config_s).map_err(|e| merr(format!("config: {e}")))?;
+        let config: StoredConfig = serde_json::from_str(config_s).map_err(|e| merr(format!("config: {e}")))?;
         let tc = &config.train;
-        if columns.is_empty()
-            || tc.dense == 0
-            || tc.hidden == 0
-            || tc.frame_pool == 0
-            || config.max_frames == 0
-        {
+        if columns.is_empty() || tc.dense == 0 || tc.hidden == 0 || tc.frame_pool == 0 || config.max_frames == 0 {
             return Err(merr("config: empty column list or zero layer size".into()));
         }
         let read = |k: &str, shape: &[usize]| -> Result<Vec<f32>> {
@@ -1060,17 +912,10 @@ impl ParamModel {
                 .map(|(_, v)| v)
                 .ok_or_else(|| merr(format!("tensor {k} is missing")))?;
             if v.dtype() != safetensors::Dtype::F32 || v.shape() != shape {
-                return Err(merr(format!(
-                    "{k}: {:?} {:?}, expected F32 {shape:?}",
-                    v.dtype(),
-                    v.shape()
-                )));
+                return Err(merr(format!("{k}: {:?} {:?}, expected F32 {shape:?}", v.dtype(), v.shape())));
             }
-            let out: Vec<f32> = v
-                .data()
-                .chunks_exact(4)
-                .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-                .collect();
+            let out: Vec<f32> =
+                v.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
             if out.iter().any(|x| !x.is_finite()) {
                 return Err(merr(format!("{k} holds non-finite values")));
             }
@@ -1090,14 +935,7 @@ impl ParamModel {
         if std.iter().any(|s| *s <= 0.0) {
             return Err(merr("norm.std holds non-positive values".into()));
         }
-        Ok(ParamModel {
-            config,
-            columns,
-            ranges,
-            params,
-            mean,
-            std,
-        })
+        Ok(ParamModel { config, columns, ranges, params, mean, std })
     }
 }
 
@@ -1108,12 +946,7 @@ fn fnv1a(h: &mut u64, bytes: &[u8]) {
     }
 }
 
-fn checksum<'a>(
-    columns: &str,
-    ranges: &str,
-    config: &str,
-    tensors: impl Iterator<Item = (&'a str, &'a [u8])>,
-) -> u64 {
+fn checksum<'a>(columns: &str, ranges: &str, config: &str, tensors: impl Iterator<Item = (&'a str, &'a [u8])>) -> u64 {
     let mut h = 0xcbf29ce484222325u64;
     for s in [columns, ranges, config] {
         fnv1a(&mut h, s.as_bytes());

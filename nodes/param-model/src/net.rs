@@ -11,8 +11,8 @@
 
 use crate::data::OUTPUTS;
 use crate::error::{ModelError, Result};
-use ggflow_core::rng::SplitMix64 as Rng;
 use candle_core::{DType, Device, Tensor};
+use ggflow_core::rng::SplitMix64 as Rng;
 use std::collections::BTreeMap;
 
 pub(crate) const BN_EPS: f64 = 1e-3;
@@ -38,15 +38,7 @@ pub(crate) fn init_param(name: &str, shape: &[usize], h: usize, rng: &mut Rng) -
         "in.b" | "out.b" | "bn.beta" => vec![0.0; n],
         "bn.gamma" => vec![1.0; n],
         // forget-gate bias 1 (Jozefowicz et al.; Keras' unit_forget_bias): remembers early on
-        "lstm.b" => (0..n)
-            .map(|i| {
-                if i % (4 * h) >= h && i % (4 * h) < 2 * h {
-                    1.0
-                } else {
-                    0.0
-                }
-            })
-            .collect(),
+        "lstm.b" => (0..n).map(|i| if i % (4 * h) >= h && i % (4 * h) < 2 * h { 1.0 } else { 0.0 }).collect(),
         "lstm.w_ih" | "lstm.w_hh" => {
             let k = 1.0 / (h as f32).sqrt();
             (0..n).map(|_| rng.range_f32(-k, k)).collect()
@@ -73,9 +65,7 @@ pub(crate) struct Net<'a> {
 
 impl Net<'_> {
     fn get(&self, k: &str) -> Result<&Tensor> {
-        self.p
-            .get(k)
-            .ok_or_else(|| ModelError::Invalid(format!("model lacks parameter {k}")))
+        self.p.get(k).ok_or_else(|| ModelError::Invalid(format!("model lacks parameter {k}")))
     }
 
     /// `x`: (T, B, F) standardised frames, zero past each example's end; `mask`: (T, 2, B, 1)
@@ -93,29 +83,18 @@ impl Net<'_> {
         let h = self.hidden;
         let dev = x.device();
         let d = self.get("in.w")?.dim(1)?;
-        let dense = x
-            .reshape((t_len * b, f))?
-            .matmul(self.get("in.w")?)?
-            .broadcast_add(self.get("in.b")?)?;
+        let dense = x.reshape((t_len * b, f))?.matmul(self.get("in.w")?)?.broadcast_add(self.get("in.b")?)?;
         let dense = match drop_in {
-            Some(m) => dense
-                .reshape((t_len, b, d))?
-                .broadcast_mul(m)?
-                .reshape((t_len * b, d))?,
+            Some(m) => dense.reshape((t_len, b, d))?.broadcast_mul(m)?.reshape((t_len * b, d))?,
             None => dense,
         };
         // Input projections of all steps at once: one large matmul instead of T small ones.
-        let xp = dense
-            .matmul(self.get("lstm.w_ih")?)?
-            .broadcast_add(self.get("lstm.b")?)?
-            .reshape((t_len, b, 8 * h))?;
+        let xp =
+            dense.matmul(self.get("lstm.w_ih")?)?.broadcast_add(self.get("lstm.b")?)?.reshape((t_len, b, 8 * h))?;
         let rev: Vec<u32> = (0..t_len as u32).rev().collect();
         let rev = Tensor::from_vec(rev, t_len, dev)?;
         let fw = xp.narrow(2, 0, 4 * h)?;
-        let bw = xp
-            .narrow(2, 4 * h, 4 * h)?
-            .contiguous()?
-            .index_select(&rev, 0)?;
+        let bw = xp.narrow(2, 4 * h, 4 * h)?.contiguous()?.index_select(&rev, 0)?;
         let xs = Tensor::stack(&[fw, bw], 1)?; // (T, 2, B, 4H)
         let whh = self.get("lstm.w_hh")?;
         let mut hc = Tensor::zeros((2, b, h), DType::F32, dev)?;
@@ -145,20 +124,14 @@ impl Net<'_> {
                 let var = dz.sqr()?.mean_keepdim(0)?;
                 dz.broadcast_div(&(var + BN_EPS)?.sqrt()?)?
             }
-            BnMode::Stats(mean, var) => z
-                .broadcast_sub(mean)?
-                .broadcast_div(&(var + BN_EPS)?.sqrt()?)?,
+            BnMode::Stats(mean, var) => z.broadcast_sub(mean)?.broadcast_div(&(var + BN_EPS)?.sqrt()?)?,
         };
-        let y = zn
-            .broadcast_mul(self.get("bn.gamma")?)?
-            .broadcast_add(self.get("bn.beta")?)?;
+        let y = zn.broadcast_mul(self.get("bn.gamma")?)?.broadcast_add(self.get("bn.beta")?)?;
         let y = match drop {
             Some(m) => y.mul(m)?,
             None => y,
         };
-        let logits = y
-            .matmul(self.get("out.w")?)?
-            .broadcast_add(self.get("out.b")?)?;
+        let logits = y.matmul(self.get("out.w")?)?.broadcast_add(self.get("out.b")?)?;
         Ok(candle_nn::ops::sigmoid(&logits)?)
     }
 }
@@ -187,8 +160,7 @@ impl BatchBuf {
         self.mask.resize(t_len * 2 * b, 0.0);
         for (bi, (frames, len)) in items.enumerate() {
             for t in 0..len.min(t_len) {
-                self.x[(t * b + bi) * f..(t * b + bi + 1) * f]
-                    .copy_from_slice(&frames[t * f..(t + 1) * f]);
+                self.x[(t * b + bi) * f..(t * b + bi + 1) * f].copy_from_slice(&frames[t * f..(t + 1) * f]);
             }
             for t in 0..t_len {
                 if t < len {
@@ -199,9 +171,6 @@ impl BatchBuf {
                 }
             }
         }
-        Ok((
-            Tensor::from_slice(&self.x, (t_len, b, f), dev)?,
-            Tensor::from_slice(&self.mask, (t_len, 2, b, 1), dev)?,
-        ))
+        Ok((Tensor::from_slice(&self.x, (t_len, b, f), dev)?, Tensor::from_slice(&self.mask, (t_len, 2, b, 1), dev)?))
     }
 }

@@ -50,10 +50,11 @@
 
 #![allow(clippy::field_reassign_with_default)]
 
-use ggflow_phases::labels::read_uci_raw;
 use ggflow_phases::ensemble::SEED_STEP;
+use ggflow_phases::labels::read_uci_raw;
 use ggflow_phases::{
-    train_ensemble, train_grouped, Decode, FScores, FeatureConfig, LabelledSequence, Phase, PhaseModel, Task, TrainConfig,
+    train_ensemble, train_grouped, Decode, FScores, FeatureConfig, LabelledSequence, Phase, PhaseModel, Task,
+    TrainConfig,
 };
 use std::path::PathBuf;
 use std::time::Instant;
@@ -63,19 +64,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if std::env::var_os("RAYON_NUM_THREADS").is_none() {
         std::env::set_var("RAYON_NUM_THREADS", "1");
     }
-    let root = std::env::var("GGFLOW_DATA").unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data").into());
+    let root = std::env::var("GGFLOW_DATA")
+        .unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data").into());
     let dir = PathBuf::from(root).join("phases/uci/raw");
     if !dir.is_dir() {
         eprintln!("UCI data not found at {} (set GGFLOW_DATA)", dir.display());
         return Ok(());
     }
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let val = |k: &str| {
-        args.iter()
-            .position(|a| a == k)
-            .and_then(|i| args.get(i + 1))
-            .cloned()
-    };
+    let val = |k: &str| args.iter().position(|a| a == k).and_then(|i| args.get(i + 1)).cloned();
     let flag = |k: &str| args.iter().any(|a| a == k);
     // `--key VALUE` parsed into `dst` when given
     fn parse_into<T: std::str::FromStr>(value: Option<String>, dst: &mut T, key: &str) -> Result<(), String>
@@ -158,10 +155,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if per_user && self_train {
         return Err("--per-user with --self-train is not supported".into());
     }
-    let ensemble: u64 = val("--ensemble")
-        .map(|v| v.parse())
-        .transpose()?
-        .unwrap_or(3);
+    let ensemble: u64 = val("--ensemble").map(|v| v.parse()).transpose()?.unwrap_or(3);
     set!(base.train_hop, "--train-hop");
     set!(base.window, "--window");
     set!(base.weight_decay, "--wd");
@@ -190,17 +184,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         // within-user check: a1, a2 → a3 and b1 → b3
         (load(&["a1", "a2"])?, load(&["a3"])?, ["A12->A3", "B1->B3"])
     } else {
-        (
-            load(&["a1", "a2", "a3"])?,
-            load(&["b1", "b3"])?,
-            ["A->B", "B->A"],
-        )
+        (load(&["a1", "a2", "a3"])?, load(&["b1", "b3"])?, ["A->B", "B->A"])
     };
-    let (b1, b3) = if flag("--within") {
-        (load(&["b1"])?, load(&["b3"])?)
-    } else {
-        (b.clone(), a.clone())
-    };
+    let (b1, b3) = if flag("--within") { (load(&["b1"])?, load(&["b3"])?) } else { (b.clone(), a.clone()) };
     println!("config: {}", serde_json::to_string(&base)?);
     let t_all = Instant::now();
     // (name, folds): each fold is (training takes, test takes). The cross-user experiment has
@@ -211,12 +197,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let loto = |takes: &[LabelledSequence]| -> Vec<Fold> {
         (0..takes.len())
             .map(|i| {
-                let tr = takes
-                    .iter()
-                    .enumerate()
-                    .filter(|(k, _)| *k != i)
-                    .map(|(_, t)| t.clone())
-                    .collect();
+                let tr = takes.iter().enumerate().filter(|(k, _)| *k != i).map(|(_, t)| t.clone()).collect();
                 (tr, vec![takes[i].clone()])
             })
             .collect()
@@ -239,10 +220,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             (format!("{} +test user's other takes", names[1]), with_test_takes(&b1, &b3)),
         ]
     } else if flag("--loto") {
-        vec![
-            (format!("{} LOTO", names[0]), loto(&a)),
-            (format!("{} LOTO", names[1]), loto(&b1)),
-        ]
+        vec![(format!("{} LOTO", names[0]), loto(&a)), (format!("{} LOTO", names[1]), loto(&b1))]
     } else {
         vec![
             (names[0].to_string(), vec![(a.clone(), b.clone())]),
@@ -252,10 +230,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut table: Vec<(String, Task, FScores)> = Vec::new();
     for (dname, folds) in &runs {
         for &task in &tasks {
-            let cfg = TrainConfig {
-                task,
-                ..base.clone()
-            };
+            let cfg = TrainConfig { task, ..base.clone() };
             let t0 = Instant::now();
             let classes = task.classes();
             // truth, ensemble prediction, single-seed predictions; pooled over folds
@@ -319,10 +294,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     v.iter().sum::<f64>() / v.len() as f64
                 );
             }
-            eprintln!(
-                "{dname} {task:?}: trained+scored in {:.1} s",
-                t0.elapsed().as_secs_f64()
-            );
+            eprintln!("{dname} {task:?}: trained+scored in {:.1} s", t0.elapsed().as_secs_f64());
             table.push((dname.clone(), task, f));
         }
     }
@@ -330,12 +302,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!("| direction | model | preparation | stroke | hold | other | no_stroke | weighted F | frames |");
     println!("|---|---|---|---|---|---|---|---|---|");
     for (d, task, f) in &table {
-        let g = |k: &str| {
-            f.f_scores
-                .get(k)
-                .map(|v| format!("{v:.3}"))
-                .unwrap_or_else(|| "-".into())
-        };
+        let g = |k: &str| f.f_scores.get(k).map(|v| format!("{v:.3}")).unwrap_or_else(|| "-".into());
         println!(
             "| {d} | {} | {} | {} | {} | {} | {} | {:.3} | {} |",
             match task {
@@ -387,10 +354,7 @@ fn pseudo_labelled(
         Task::Stroke => &[Phase::Stroke, Phase::None],
         Task::FourClass => &[Phase::Preparation, Phase::Stroke, Phase::Hold, Phase::None],
     };
-    let labels = idx
-        .iter()
-        .map(|&i| phases.get(i).copied().unwrap_or(Phase::None))
-        .collect();
+    let labels = idx.iter().map(|&i| phases.get(i).copied().unwrap_or(Phase::None)).collect();
     let mut seq = s.seq.clone();
     seq.name = format!("{}-pseudo", seq.name);
     LabelledSequence::new(seq, labels)
@@ -410,11 +374,7 @@ fn with_va3(
     let file = path.display().to_string();
     let text = std::fs::read_to_string(path).map_err(|e| format!("{file}: {e}"))?;
     // the files mix \r and \r\n line ends
-    let rows: Vec<&str> = text
-        .split(['\r', '\n'])
-        .filter(|l| !l.trim().is_empty())
-        .skip(1)
-        .collect();
+    let rows: Vec<&str> = text.split(['\r', '\n']).filter(|l| !l.trim().is_empty()).skip(1).collect();
     ls.seq.validate()?;
     let n = ls.seq.num_frames();
     if rows.len() + SKIP != n {
@@ -458,10 +418,6 @@ fn with_va3(
         let v = &vals[t.saturating_sub(SKIP)];
         positions.extend(v.chunks(3).map(|c| [c[0], c[1], c[2]]));
     }
-    let seq = ggflow_phases::Sequence {
-        joint_names: names,
-        positions,
-        ..ls.seq
-    };
+    let seq = ggflow_phases::Sequence { joint_names: names, positions, ..ls.seq };
     Ok(LabelledSequence::new(seq, ls.labels)?)
 }

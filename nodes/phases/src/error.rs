@@ -15,25 +15,13 @@ pub enum PhasesError {
     },
     /// Malformed input at a line of a text file (CSV, EAF).
     #[error("{file}:{line}: {msg}")]
-    Parse {
-        file: String,
-        line: usize,
-        msg: String,
-    },
+    Parse { file: String, line: usize, msg: String },
     /// A phase label that no known phase name matches.
     #[error("{file}:{line}: unknown gesture phase label {label:?}")]
-    UnknownPhase {
-        file: String,
-        line: usize,
-        label: String,
-    },
+    UnknownPhase { file: String, line: usize, label: String },
     /// An interval (1-based `index` in its file) whose label no known phase name matches.
     #[error("{file}: interval {index}: unknown gesture phase label {label:?}")]
-    UnknownIntervalPhase {
-        file: String,
-        index: usize,
-        label: String,
-    },
+    UnknownIntervalPhase { file: String, index: usize, label: String },
     /// Input that is well-formed but unusable (empty, mismatched lengths, wrong joints...).
     #[error("{0}")]
     Invalid(String),
@@ -52,16 +40,9 @@ pub enum PhasesError {
 pub type Result<T> = std::result::Result<T, PhasesError>;
 
 pub(crate) fn io_err(file: &std::path::Path, source: std::io::Error) -> PhasesError {
-    PhasesError::Io {
-        file: file.display().to_string(),
-        source,
-    }
+    PhasesError::Io { file: file.display().to_string(), source }
 }
 
 pub(crate) fn parse_err(file: &str, line: usize, msg: impl Into<String>) -> PhasesError {
-    PhasesError::Parse {
-        file: file.to_string(),
-        line,
-        msg: msg.into(),
-    }
+    PhasesError::Parse { file: file.to_string(), line, msg: msg.into() }
 }

@@ -54,11 +54,7 @@ impl FScores {
         for (k, (tp, nt, np)) in c {
             let p = if np > 0 { tp as f64 / np as f64 } else { 0.0 };
             let r = if nt > 0 { tp as f64 / nt as f64 } else { 0.0 };
-            let f = if p + r > 0.0 {
-                2.0 * p * r / (p + r)
-            } else {
-                0.0
-            };
+            let f = if p + r > 0.0 { 2.0 * p * r / (p + r) } else { 0.0 };
             wsum += f * nt as f64;
             out.precision.insert(k.clone(), p);
             out.recall.insert(k.clone(), r);
@@ -72,9 +68,7 @@ impl FScores {
     }
 
     /// Scores of several (truth, prediction) pairs pooled frame-wise (their concatenation).
-    pub fn compute_many<S: AsRef<str> + Clone, T: AsRef<str> + Clone>(
-        pairs: &[(Vec<S>, Vec<T>)],
-    ) -> Result<FScores> {
+    pub fn compute_many<S: AsRef<str> + Clone, T: AsRef<str> + Clone>(pairs: &[(Vec<S>, Vec<T>)]) -> Result<FScores> {
         let mut a: Vec<S> = Vec::new();
         let mut b: Vec<T> = Vec::new();
         for (t, p) in pairs {

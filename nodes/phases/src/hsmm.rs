@@ -138,7 +138,11 @@ impl DurationStats {
             for (j, e) in exit.iter_mut().enumerate() {
                 *e = (0..d).fold((f32::NEG_INFINITY, j * d), |b, k| {
                     let v = score[j * d + k] + ch.exit[j * d + k];
-                    if v > b.0 { (v, j * d + k) } else { b }
+                    if v > b.0 {
+                        (v, j * d + k)
+                    } else {
+                        b
+                    }
                 });
             }
             for j in 0..c {
@@ -213,8 +217,7 @@ impl Chain {
                 acc += p[k];
                 surv[k] = acc;
             }
-            let a = f64::from(hmm.trans.get(j).and_then(|r| r.get(j)).copied().unwrap_or(0.5))
-                .clamp(1e-6, 1.0 - 1e-6);
+            let a = f64::from(hmm.trans.get(j).and_then(|r| r.get(j)).copied().unwrap_or(0.5)).clamp(1e-6, 1.0 - 1e-6);
             let mut occ = vec![0f64; d];
             for k in 0..d {
                 let s = j * d + k;

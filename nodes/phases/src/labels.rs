@@ -21,14 +21,8 @@ pub enum Phase {
 }
 
 impl Phase {
-    pub const ALL: [Phase; 6] = [
-        Phase::None,
-        Phase::Preparation,
-        Phase::Stroke,
-        Phase::Hold,
-        Phase::PartialRetract,
-        Phase::Retract,
-    ];
+    pub const ALL: [Phase; 6] =
+        [Phase::None, Phase::Preparation, Phase::Stroke, Phase::Hold, Phase::PartialRetract, Phase::Retract];
 
     /// Canonical lower-case name.
     pub fn name(self) -> &'static str {
@@ -53,13 +47,12 @@ impl Phase {
             .flat_map(|c| c.to_lowercase())
             .collect();
         Some(match l.as_str() {
-            "none" | "rest" | "d" | "descanso" | "norest" | "nogesture" | "other" | "neutral" => {
-                Phase::None
-            }
+            "none" | "rest" | "d" | "descanso" | "norest" | "nogesture" | "other" | "neutral" => Phase::None,
             "preparation" | "prep" | "p" | "preparação" | "preparacao" => Phase::Preparation,
             "stroke" | "s" => Phase::Stroke,
-            "hold" | "h" | "prehold" | "poststrokehold" | "prestrokehold" | "independenthold"
-            | "resthold" => Phase::Hold,
+            "hold" | "h" | "prehold" | "poststrokehold" | "prestrokehold" | "independenthold" | "resthold" => {
+                Phase::Hold
+            }
             "partialretract" | "partialretraction" => Phase::PartialRetract,
             "retract" | "retraction" | "r" => Phase::Retract,
             _ => return Option::None,
@@ -115,10 +108,7 @@ pub fn parse_interval_csv(text: &str, source: &str) -> Result<Vec<Interval>> {
             continue;
         }
         let sep = if line.contains('\t') { '\t' } else { ',' };
-        let cols: Vec<&str> = line
-            .split(sep)
-            .map(|c| c.trim().trim_matches('"'))
-            .collect();
+        let cols: Vec<&str> = line.split(sep).map(|c| c.trim().trim_matches('"')).collect();
         let start = cols.first().and_then(|c| c.parse::<f64>().ok());
         if start.is_none() && !seen_data && out.is_empty() {
             // header
@@ -136,27 +126,15 @@ pub fn parse_interval_csv(text: &str, source: &str) -> Result<Vec<Interval>> {
         let num = |c: &str, what: &str| -> Result<f64> {
             match c.parse::<f64>() {
                 Ok(v) if v.is_finite() => Ok(v),
-                _ => Err(parse_err(
-                    source,
-                    line_no,
-                    format!("{what} {c:?} is not a number of seconds"),
-                )),
+                _ => Err(parse_err(source, line_no, format!("{what} {c:?} is not a number of seconds"))),
             }
         };
         let start = num(cols[0], "start")?;
         let end = num(cols[1], "end")?;
         if end < start {
-            return Err(parse_err(
-                source,
-                line_no,
-                format!("end {end} is before start {start}"),
-            ));
+            return Err(parse_err(source, line_no, format!("end {end} is before start {start}")));
         }
-        out.push(Interval {
-            start,
-            end,
-            label: cols[2..].join(&sep.to_string()),
-        });
+        out.push(Interval { start, end, label: cols[2..].join(&sep.to_string()) });
     }
     Ok(out)
 }
@@ -176,10 +154,7 @@ pub fn write_interval_csv(intervals: &[Interval]) -> String {
 /// CSV ([`read_interval_csv`]).
 pub fn read_intervals(path: impl AsRef<Path>, tier: Option<&str>) -> Result<Vec<Interval>> {
     let path = path.as_ref();
-    let is_eaf = path
-        .extension()
-        .map(|e| e.eq_ignore_ascii_case("eaf"))
-        .unwrap_or(false);
+    let is_eaf = path.extension().map(|e| e.eq_ignore_ascii_case("eaf")).unwrap_or(false);
     if !is_eaf {
         return read_interval_csv(path);
     }
@@ -191,18 +166,12 @@ pub fn read_intervals(path: impl AsRef<Path>, tier: Option<&str>) -> Result<Vec<
             PhasesError::Invalid(format!("{file}: no tier {t:?} (tiers: {ids:?})"))
         }),
         None => {
-            let full: Vec<&Tier> = doc
-                .tiers
-                .iter()
-                .filter(|t| !t.intervals.is_empty())
-                .collect();
+            let full: Vec<&Tier> = doc.tiers.iter().filter(|t| !t.intervals.is_empty()).collect();
             match full.as_slice() {
                 [one] => Ok(one.intervals.clone()),
                 _ => {
                     let ids: Vec<&str> = full.iter().map(|t| t.id.as_str()).collect();
-                    Err(PhasesError::Invalid(format!(
-                        "{file}: name the tier to use (tiers with annotations: {ids:?})"
-                    )))
+                    Err(PhasesError::Invalid(format!("{file}: name the tier to use (tiers with annotations: {ids:?})")))
                 }
             }
         }
@@ -213,21 +182,13 @@ pub fn read_intervals(path: impl AsRef<Path>, tier: Option<&str>) -> Result<Vec<
 
 /// Per-frame labels at `fps` for `num_frames` frames: frame `i` (time `i / fps`) gets the label
 /// of the first interval with `start <= t < end`, else `default`.
-pub fn intervals_to_frames(
-    intervals: &[Interval],
-    fps: f64,
-    num_frames: usize,
-    default: &str,
-) -> Vec<String> {
+pub fn intervals_to_frames(intervals: &[Interval], fps: f64, num_frames: usize, default: &str) -> Vec<String> {
     let mut out: Vec<Option<&str>> = vec![None; num_frames];
     if fps > 0.0 && fps.is_finite() {
         for iv in intervals {
             let first = (iv.start * fps - 1e-9).ceil().max(0.0);
             let last = (iv.end * fps - 1e-9).ceil().max(0.0); // exclusive
-            let (a, b) = (
-                first.min(num_frames as f64) as usize,
-                last.min(num_frames as f64) as usize,
-            );
+            let (a, b) = (first.min(num_frames as f64) as usize, last.min(num_frames as f64) as usize);
             for slot in out.iter_mut().take(b).skip(a) {
                 if slot.is_none() {
                     *slot = Some(iv.label.as_str());
@@ -235,9 +196,7 @@ pub fn intervals_to_frames(
             }
         }
     }
-    out.into_iter()
-        .map(|l| l.unwrap_or(default).to_string())
-        .collect()
+    out.into_iter().map(|l| l.unwrap_or(default).to_string()).collect()
 }
 
 /// Run-length intervals of per-frame labels at `fps` (frame `i` covers `[i/fps, (i+1)/fps)`).
@@ -249,11 +208,7 @@ pub fn frames_to_intervals<S: AsRef<str>>(labels: &[S], fps: f64) -> Vec<Interva
         while j < labels.len() && labels[j].as_ref() == labels[i].as_ref() {
             j += 1;
         }
-        out.push(Interval {
-            start: i as f64 / fps,
-            end: j as f64 / fps,
-            label: labels[i].as_ref().to_string(),
-        });
+        out.push(Interval { start: i as f64 / fps, end: j as f64 / fps, label: labels[i].as_ref().to_string() });
         i = j;
     }
     out
@@ -266,34 +221,23 @@ pub fn intervals_to_phases(intervals: &[Interval], source: &str) -> Result<Vec<(
         .iter()
         .enumerate()
         .map(|(i, iv)| {
-            Phase::parse(&iv.label)
-                .map(|p| (iv.start, iv.end, p))
-                .ok_or_else(|| PhasesError::UnknownIntervalPhase {
-                    file: source.into(),
-                    index: i + 1,
-                    label: iv.label.clone(),
-                })
+            Phase::parse(&iv.label).map(|p| (iv.start, iv.end, p)).ok_or_else(|| PhasesError::UnknownIntervalPhase {
+                file: source.into(),
+                index: i + 1,
+                label: iv.label.clone(),
+            })
         })
         .collect()
 }
 
 /// Per-frame phases for the frames of `seq` (label at each frame's time), `None` outside all
 /// intervals. Unknown labels are an error.
-pub fn label_sequence(
-    seq: Sequence,
-    intervals: &[Interval],
-    source: &str,
-) -> Result<LabelledSequence> {
+pub fn label_sequence(seq: Sequence, intervals: &[Interval], source: &str) -> Result<LabelledSequence> {
     let ph = intervals_to_phases(intervals, source)?;
     let labels = seq
         .times
         .iter()
-        .map(|&t| {
-            ph.iter()
-                .find(|(s, e, _)| *s <= t && t < *e)
-                .map(|x| x.2)
-                .unwrap_or(Phase::None)
-        })
+        .map(|&t| ph.iter().find(|(s, e, _)| *s <= t && t < *e).map(|x| x.2).unwrap_or(Phase::None))
         .collect();
     LabelledSequence::new(seq, labels)
 }
@@ -361,23 +305,16 @@ fn decode_entities(s: &str, source: &str, line: usize) -> Result<String> {
             "quot" => '"',
             "apos" => '\'',
             _ => {
-                let code =
-                    if let Some(h) = ent.strip_prefix("#x").or_else(|| ent.strip_prefix("#X")) {
-                        u32::from_str_radix(h, 16).ok()
-                    } else if let Some(d) = ent.strip_prefix('#') {
-                        d.parse::<u32>().ok()
-                    } else {
-                        None
-                    };
+                let code = if let Some(h) = ent.strip_prefix("#x").or_else(|| ent.strip_prefix("#X")) {
+                    u32::from_str_radix(h, 16).ok()
+                } else if let Some(d) = ent.strip_prefix('#') {
+                    d.parse::<u32>().ok()
+                } else {
+                    None
+                };
                 match code.and_then(char::from_u32) {
                     Some(c) => c,
-                    None => {
-                        return Err(parse_err(
-                            source,
-                            line,
-                            format!("unknown character entity &{ent};"),
-                        ))
-                    }
+                    None => return Err(parse_err(source, line, format!("unknown character entity &{ent};"))),
                 }
             }
         };
@@ -465,9 +402,7 @@ fn tokenize<'a>(text: &'a str, source: &str) -> Result<Vec<Node<'a>>> {
             None => (false, inner),
         };
         let inner = inner.trim();
-        let name_end = inner
-            .find(|c: char| c.is_whitespace())
-            .unwrap_or(inner.len());
+        let name_end = inner.find(|c: char| c.is_whitespace()).unwrap_or(inner.len());
         let name = &inner[..name_end];
         if name.is_empty() {
             return Err(parse_err(source, tag_line, "empty tag name"));
@@ -476,70 +411,40 @@ fn tokenize<'a>(text: &'a str, source: &str) -> Result<Vec<Node<'a>>> {
         let mut a = inner[name_end..].trim_start();
         while !a.is_empty() {
             let Some(eq) = a.find('=') else {
-                return Err(parse_err(
-                    source,
-                    tag_line,
-                    format!("attribute without value in <{name}>"),
-                ));
+                return Err(parse_err(source, tag_line, format!("attribute without value in <{name}>")));
             };
             let key = a[..eq].trim();
             let v = a[eq + 1..].trim_start();
             let Some(qc) = v.chars().next().filter(|c| *c == '"' || *c == '\'') else {
-                return Err(parse_err(
-                    source,
-                    tag_line,
-                    format!("unquoted attribute {key} in <{name}>"),
-                ));
+                return Err(parse_err(source, tag_line, format!("unquoted attribute {key} in <{name}>")));
             };
             let Some(close) = v[1..].find(qc) else {
-                return Err(parse_err(
-                    source,
-                    tag_line,
-                    format!("unterminated attribute {key} in <{name}>"),
-                ));
+                return Err(parse_err(source, tag_line, format!("unterminated attribute {key} in <{name}>")));
             };
             attrs.push((key, decode_entities(&v[1..1 + close], source, tag_line)?));
             a = v[close + 2..].trim_start();
         }
-        nodes.push(Node::Tag(Tag {
-            name,
-            attrs,
-            closing,
-            self_closing,
-            line: tag_line,
-        }));
+        nodes.push(Node::Tag(Tag { name, attrs, closing, self_closing, line: tag_line }));
     }
     Ok(nodes)
 }
 
 fn attr<'t>(t: &'t Tag, key: &str) -> Option<&'t str> {
-    t.attrs
-        .iter()
-        .find(|(k, _)| *k == key)
-        .map(|(_, v)| v.as_str())
+    t.attrs.iter().find(|(k, _)| *k == key).map(|(_, v)| v.as_str())
 }
 
 /// [`read_elan`] on text; `source` names the input in errors.
 pub fn parse_elan(text: &str, source: &str) -> Result<ElanDoc> {
     let nodes = tokenize(strip_bom(text), source)?;
     let need = |t: &Tag, key: &str| -> Result<String> {
-        attr(t, key)
-            .map(str::to_string)
-            .ok_or_else(|| parse_err(source, t.line, format!("<{}> without {key}", t.name)))
+        attr(t, key).map(str::to_string).ok_or_else(|| parse_err(source, t.line, format!("<{}> without {key}", t.name)))
     };
     let mut unit_scale = 0.001; // milliseconds
     let mut slot_order: Vec<(String, Option<f64>, usize)> = Vec::new();
     // per tier: (annotation id, kind, value), in file order
     enum Ann {
-        Align {
-            ts1: String,
-            ts2: String,
-            line: usize,
-        },
-        Ref {
-            target: String,
-            line: usize,
-        },
+        Align { ts1: String, ts2: String, line: usize },
+        Ref { target: String, line: usize },
     }
     type Anns = Vec<(String, Ann, String)>;
     let mut tiers: Vec<(String, Anns)> = Vec::new();
@@ -557,11 +462,7 @@ pub fn parse_elan(text: &str, source: &str) -> Result<ElanDoc> {
                             "milliseconds" => 0.001,
                             "seconds" => 1.0,
                             other => {
-                                return Err(parse_err(
-                                    source,
-                                    t.line,
-                                    format!("unsupported TIME_UNITS {other:?}"),
-                                ))
+                                return Err(parse_err(source, t.line, format!("unsupported TIME_UNITS {other:?}")))
                             }
                         };
                     }
@@ -570,11 +471,7 @@ pub fn parse_elan(text: &str, source: &str) -> Result<ElanDoc> {
                     let id = need(t, "TIME_SLOT_ID")?;
                     let v = match attr(t, "TIME_VALUE") {
                         Some(v) => Some(v.trim().parse::<f64>().map_err(|_| {
-                            parse_err(
-                                source,
-                                t.line,
-                                format!("TIME_VALUE {v:?} of {id} is not a number"),
-                            )
+                            parse_err(source, t.line, format!("TIME_VALUE {v:?} of {id} is not a number"))
                         })?),
                         None => None,
                     };
@@ -584,16 +481,11 @@ pub fn parse_elan(text: &str, source: &str) -> Result<ElanDoc> {
                 "ALIGNABLE_ANNOTATION" => {
                     current = Some((
                         need(t, "ANNOTATION_ID")?,
-                        Ann::Align {
-                            ts1: need(t, "TIME_SLOT_REF1")?,
-                            ts2: need(t, "TIME_SLOT_REF2")?,
-                            line: t.line,
-                        },
+                        Ann::Align { ts1: need(t, "TIME_SLOT_REF1")?, ts2: need(t, "TIME_SLOT_REF2")?, line: t.line },
                     ));
                     value.clear();
                     if t.self_closing {
-                        if let (Some((_, anns)), Some((id, a))) = (tiers.last_mut(), current.take())
-                        {
+                        if let (Some((_, anns)), Some((id, a))) = (tiers.last_mut(), current.take()) {
                             anns.push((id, a, String::new()));
                         }
                     }
@@ -601,15 +493,11 @@ pub fn parse_elan(text: &str, source: &str) -> Result<ElanDoc> {
                 "REF_ANNOTATION" => {
                     current = Some((
                         need(t, "ANNOTATION_ID")?,
-                        Ann::Ref {
-                            target: need(t, "ANNOTATION_REF")?,
-                            line: t.line,
-                        },
+                        Ann::Ref { target: need(t, "ANNOTATION_REF")?, line: t.line },
                     ));
                     value.clear();
                     if t.self_closing {
-                        if let (Some((_, anns)), Some((id, a))) = (tiers.last_mut(), current.take())
-                        {
+                        if let (Some((_, anns)), Some((id, a))) = (tiers.last_mut(), current.take()) {
                             anns.push((id, a, String::new()));
                         }
                     }
@@ -621,11 +509,7 @@ pub fn parse_elan(text: &str, source: &str) -> Result<ElanDoc> {
                 "ANNOTATION_VALUE" => in_value = false,
                 "ALIGNABLE_ANNOTATION" | "REF_ANNOTATION" => {
                     let Some((id, a)) = current.take() else {
-                        return Err(parse_err(
-                            source,
-                            t.line,
-                            format!("</{}> without its start tag", t.name),
-                        ));
+                        return Err(parse_err(source, t.line, format!("</{}> without its start tag", t.name)));
                     };
                     let Some((_, anns)) = tiers.last_mut() else {
                         return Err(parse_err(source, t.line, "annotation outside a TIER"));
@@ -642,18 +526,11 @@ pub fn parse_elan(text: &str, source: &str) -> Result<ElanDoc> {
         }
     }
     if !saw_root {
-        return Err(parse_err(
-            source,
-            1,
-            "not an ELAN file (no ANNOTATION_DOCUMENT)",
-        ));
+        return Err(parse_err(source, 1, "not an ELAN file (no ANNOTATION_DOCUMENT)"));
     }
     // resolve unaligned slots by interpolation in TIME_ORDER order
-    let aligned: Vec<(usize, f64)> = slot_order
-        .iter()
-        .enumerate()
-        .filter_map(|(i, (_, v, _))| v.map(|v| (i, v)))
-        .collect();
+    let aligned: Vec<(usize, f64)> =
+        slot_order.iter().enumerate().filter_map(|(i, (_, v, _))| v.map(|v| (i, v))).collect();
     let mut slots: HashMap<&str, f64> = HashMap::new();
     for (i, (id, v, line)) in slot_order.iter().enumerate() {
         let t = match v {
@@ -662,9 +539,7 @@ pub fn parse_elan(text: &str, source: &str) -> Result<ElanDoc> {
                 let prev = aligned.iter().rev().find(|(k, _)| *k < i);
                 let next = aligned.iter().find(|(k, _)| *k > i);
                 match (prev, next) {
-                    (Some(&(a, va)), Some(&(b, vb))) => {
-                        va + (vb - va) * (i - a) as f64 / (b - a) as f64
-                    }
+                    (Some(&(a, va)), Some(&(b, vb))) => va + (vb - va) * (i - a) as f64 / (b - a) as f64,
                     (Some(&(_, va)), None) => va,
                     (None, Some(&(_, vb))) => vb,
                     (None, None) => {
@@ -713,29 +588,15 @@ pub fn parse_elan(text: &str, source: &str) -> Result<ElanDoc> {
                 Ann::Align { line, .. } | Ann::Ref { line, .. } => line,
             };
             let Some(&(s, e)) = times.get(&id) else {
-                return Err(parse_err(
-                    source,
-                    line,
-                    format!("annotation {id} refers to an unknown annotation"),
-                ));
+                return Err(parse_err(source, line, format!("annotation {id} refers to an unknown annotation")));
             };
             let (s, e) = if e < s { (e, s) } else { (s, e) };
-            ivs.push(Interval {
-                start: s,
-                end: e,
-                label: v,
-            });
+            ivs.push(Interval { start: s, end: e, label: v });
         }
         ivs.sort_by(|a, b| a.start.total_cmp(&b.start));
-        out.push(Tier {
-            id: tid,
-            intervals: ivs,
-        });
+        out.push(Tier { id: tid, intervals: ivs });
     }
-    Ok(ElanDoc {
-        source: source.to_string(),
-        tiers: out,
-    })
+    Ok(ElanDoc { source: source.to_string(), tiers: out })
 }
 
 // ------------------------------------------------------------------ UCI
@@ -750,10 +611,7 @@ pub const UCI_JOINTS: [&str; 4] = ["left_hand", "right_hand", "left_wrist", "rig
 /// Times start at 0.
 pub fn read_uci_raw(path: impl AsRef<Path>) -> Result<LabelledSequence> {
     let path = path.as_ref();
-    let name = path
-        .file_stem()
-        .map(|s| s.to_string_lossy().to_string())
-        .unwrap_or_default();
+    let name = path.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
     parse_uci_raw(&read_text(path)?, &path.display().to_string(), &name)
 }
 
@@ -772,20 +630,12 @@ pub fn parse_uci_raw(text: &str, source: &str, name: &str) -> Result<LabelledSeq
     let header: Vec<String> = loop {
         match lines.next() {
             Some((_, l)) if l.trim().is_empty() => continue,
-            Some((_, l)) => {
-                break l
-                    .split(',')
-                    .map(|c| c.trim().to_ascii_lowercase())
-                    .collect()
-            }
+            Some((_, l)) => break l.split(',').map(|c| c.trim().to_ascii_lowercase()).collect(),
             None => return Err(parse_err(source, 1, "empty file")),
         }
     };
     let col = |n: &str| -> Result<usize> {
-        header
-            .iter()
-            .position(|h| h == n)
-            .ok_or_else(|| parse_err(source, 1, format!("header lacks column {n:?}")))
+        header.iter().position(|h| h == n).ok_or_else(|| parse_err(source, 1, format!("header lacks column {n:?}")))
     };
     let groups = ["lh", "rh", "lw", "rw", "h", "s"];
     let mut idx = Vec::new();
@@ -806,37 +656,17 @@ pub fn parse_uci_raw(text: &str, source: &str, name: &str) -> Result<LabelledSeq
         }
         let cols: Vec<&str> = l.split(',').map(str::trim).collect();
         if cols.len() < header.len() {
-            return Err(parse_err(
-                source,
-                line_no,
-                format!("{} columns, the header has {}", cols.len(), header.len()),
-            ));
+            return Err(parse_err(source, line_no, format!("{} columns, the header has {}", cols.len(), header.len())));
         }
         let mut v = [0f64; 18];
         for (k, &c) in idx.iter().enumerate() {
-            v[k] = cols[c]
-                .parse::<f64>()
-                .ok()
-                .filter(|x| x.is_finite())
-                .ok_or_else(|| {
-                    parse_err(
-                        source,
-                        line_no,
-                        format!("column {} value {:?} is not a number", header[c], cols[c]),
-                    )
-                })?;
-        }
-        let t = cols[ts_col]
-            .parse::<u64>()
-            .ok()
-            .map(uci_timestamp_seconds)
-            .ok_or_else(|| {
-                parse_err(
-                    source,
-                    line_no,
-                    format!("timestamp {:?} is not a non-negative integer", cols[ts_col]),
-                )
+            v[k] = cols[c].parse::<f64>().ok().filter(|x| x.is_finite()).ok_or_else(|| {
+                parse_err(source, line_no, format!("column {} value {:?} is not a number", header[c], cols[c]))
             })?;
+        }
+        let t = cols[ts_col].parse::<u64>().ok().map(uci_timestamp_seconds).ok_or_else(|| {
+            parse_err(source, line_no, format!("timestamp {:?} is not a non-negative integer", cols[ts_col]))
+        })?;
         let label = Phase::parse(cols[ph_col]).ok_or_else(|| PhasesError::UnknownPhase {
             file: source.into(),
             line: line_no,
@@ -852,15 +682,11 @@ pub fn parse_uci_raw(text: &str, source: &str, name: &str) -> Result<LabelledSeq
         labels.push(label);
     }
     if raw.len() < 2 {
-        return Err(PhasesError::Invalid(format!(
-            "{source}: fewer than 2 frames"
-        )));
+        return Err(PhasesError::Invalid(format!("{source}: fewer than 2 frames")));
     }
     let mut dists: Vec<f64> = raw
         .iter()
-        .map(|v| {
-            ((v[12] - v[15]).powi(2) + (v[13] - v[16]).powi(2) + (v[14] - v[17]).powi(2)).sqrt()
-        })
+        .map(|v| ((v[12] - v[15]).powi(2) + (v[13] - v[16]).powi(2) + (v[14] - v[17]).powi(2)).sqrt())
         .collect();
     dists.sort_by(|a, b| a.total_cmp(b));
     let scale = dists[dists.len() / 2];

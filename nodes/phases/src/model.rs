@@ -14,10 +14,10 @@
 use crate::error::{PhasesError, Result};
 use crate::hsmm::DurationStats;
 use crate::labels::Phase;
-use ggflow_core::rng::SplitMix64 as Rng;
 use crate::sequence::{LabelledSequence, Sequence};
 use candle_core::{DType, Device, Tensor, Var};
 use candle_nn::{AdamW, Optimizer, ParamsAdamW};
+use ggflow_core::rng::SplitMix64 as Rng;
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
@@ -267,10 +267,7 @@ impl Default for TrainConfig {
 
 impl TrainConfig {
     pub fn new(task: Task) -> TrainConfig {
-        TrainConfig {
-            task,
-            ..TrainConfig::default()
-        }
+        TrainConfig { task, ..TrainConfig::default() }
     }
 
     /// Checks the network shape fields (for training and for configurations read from model
@@ -286,10 +283,7 @@ impl TrainConfig {
             return Err("lstm_layers must be at least 1".into());
         }
         if self.features.lateral_axis > 2 {
-            return Err(format!(
-                "features.lateral_axis {} is not 0, 1 or 2",
-                self.features.lateral_axis
-            ));
+            return Err(format!("features.lateral_axis {} is not 0, 1 or 2", self.features.lateral_axis));
         }
         if !(0.0..1.0).contains(&self.test_tempo) {
             return Err(format!("test_tempo {} is not in [0, 1)", self.test_tempo));
@@ -355,19 +349,13 @@ impl LabelStats {
             let z: f64 = v.iter().sum();
             v.iter().map(|x| (x / z) as f32).collect()
         };
-        LabelStats {
-            trans: t.iter().map(|r| norm(r)).collect(),
-            prior: norm(&p),
-        }
+        LabelStats { trans: t.iter().map(|r| norm(r)).collect(), prior: norm(&p) }
     }
 
     /// Checks stats read from a file: an `nclass` × `nclass` transition matrix and `nclass`
     /// prior entries, finite and non-negative, the prior and every row summing to 1.
     pub fn check(&self, nclass: usize) -> std::result::Result<(), String> {
-        if self.prior.len() != nclass
-            || self.trans.len() != nclass
-            || self.trans.iter().any(|r| r.len() != nclass)
-        {
+        if self.prior.len() != nclass || self.trans.len() != nclass || self.trans.iter().any(|r| r.len() != nclass) {
             return Err(format!("hmm.trans / hmm.prior do not match {nclass} classes"));
         }
         check_distribution("hmm.prior", &self.prior)?;
@@ -390,9 +378,7 @@ impl LabelStats {
             return vec![];
         }
         let (lt, lp) = self.log_probs();
-        let em = |t: usize, k: usize| {
-            probs[t].get(k).copied().unwrap_or(0.0).max(1e-9).ln() - prior_power * lp[k]
-        };
+        let em = |t: usize, k: usize| probs[t].get(k).copied().unwrap_or(0.0).max(1e-9).ln() - prior_power * lp[k];
         let mut score: Vec<f32> = (0..c).map(|k| lp[k] + em(0, k)).collect();
         let mut back = vec![0usize; n * c];
         let mut next = vec![0f32; c];
@@ -426,12 +412,7 @@ impl LabelStats {
     /// `min_duration - 1` advance with certainty, the last loops with the counted
     /// self-transition and leaves with the counted transitions. `min_duration` ≤ 1 is the
     /// plain decoder.
-    pub fn viterbi_min_duration(
-        &self,
-        probs: &[Vec<f32>],
-        prior_power: f32,
-        min_duration: usize,
-    ) -> Vec<usize> {
+    pub fn viterbi_min_duration(&self, probs: &[Vec<f32>], prior_power: f32, min_duration: usize) -> Vec<usize> {
         let d = min_duration;
         let n = probs.len();
         let c = self.prior.len();
@@ -439,9 +420,7 @@ impl LabelStats {
             return self.viterbi(probs, prior_power);
         }
         let (lt, lp) = self.log_probs();
-        let em = |t: usize, k: usize| {
-            probs[t].get(k).copied().unwrap_or(0.0).max(1e-9).ln() - prior_power * lp[k]
-        };
+        let em = |t: usize, k: usize| probs[t].get(k).copied().unwrap_or(0.0).max(1e-9).ln() - prior_power * lp[k];
         // state (class j, steps so far k) = j * d + k; k = d - 1 means "at least d"
         let s_n = c * d;
         let last = |j: usize| j * d + d - 1;
@@ -524,12 +503,7 @@ pub(crate) fn model_file_err(path: &Path, e: impl std::fmt::Display) -> PhasesEr
 pub(crate) type TensorBlob = (String, Vec<usize>, Vec<u8>);
 
 /// Writes F32 tensors and one metadata entry as safetensors, atomically.
-pub(crate) fn write_safetensors(
-    path: &Path,
-    blobs: Vec<TensorBlob>,
-    key: &str,
-    meta: String,
-) -> Result<()> {
+pub(crate) fn write_safetensors(path: &Path, blobs: Vec<TensorBlob>, key: &str, meta: String) -> Result<()> {
     let mut views = Vec::with_capacity(blobs.len());
     for (k, shape, bytes) in &blobs {
         let view = safetensors::tensor::TensorView::new(safetensors::Dtype::F32, shape.clone(), bytes)
@@ -577,12 +551,7 @@ struct SeqNorm {
 /// Per-frame features of a sequence already at the model rate: `(data [T×F], F)`,
 /// standardised per sequence over `norm` when given (a group of takes, e.g. one user's),
 /// else over the sequence itself.
-fn raw_features(
-    seq: &Sequence,
-    fc: &FeatureConfig,
-    fps: f64,
-    norm: Option<&SeqNorm>,
-) -> (Vec<f32>, usize) {
+fn raw_features(seq: &Sequence, fc: &FeatureConfig, fps: f64, norm: Option<&SeqNorm>) -> (Vec<f32>, usize) {
     let (mut out, f, f0) = unstandardised_features(seq, fc, fps);
     if fc.per_sequence && seq.num_frames() > 1 && f0 > 0 {
         let own;
@@ -661,27 +630,16 @@ fn unstandardised_features(seq: &Sequence, fc: &FeatureConfig, fps: f64) -> (Vec
         seq
     };
     let f0 = nj
-        * (3 * fc.velocities as usize
-            + 3 * fc.positions as usize
-            + fc.speeds as usize
-            + 3 * fc.accelerations as usize);
+        * (3 * fc.velocities as usize + 3 * fc.positions as usize + fc.speeds as usize + 3 * fc.accelerations as usize);
     let fr = if fc.rest_relative { 5 * nj } else { 0 };
     let f = f0 + fr;
     let mut out = Vec::with_capacity(n * f);
     let fps = fps as f32;
     for t in 0..n {
-        let (a, b) = if t == 0 {
-            (0, 1.min(n - 1))
-        } else {
-            (t - 1, t)
-        };
+        let (a, b) = if t == 0 { (0, 1.min(n - 1)) } else { (t - 1, t) };
         let vel = |j: usize| {
             let (p, q) = (seq.get(a, j), seq.get(b, j));
-            [
-                (q[0] - p[0]) * fps,
-                (q[1] - p[1]) * fps,
-                (q[2] - p[2]) * fps,
-            ]
+            [(q[0] - p[0]) * fps, (q[1] - p[1]) * fps, (q[2] - p[2]) * fps]
         };
         if fc.velocities {
             for j in 0..nj {
@@ -695,11 +653,7 @@ fn unstandardised_features(seq: &Sequence, fc: &FeatureConfig, fps: f64) -> (Vec
         }
         if fc.accelerations {
             // v_t - v_{t-1} = x_t - 2 x_{t-1} + x_{t-2}
-            let (p0, p1, p2) = (
-                t.saturating_sub(2).min(n - 1),
-                t.saturating_sub(1).min(n - 1),
-                t,
-            );
+            let (p0, p1, p2) = (t.saturating_sub(2).min(n - 1), t.saturating_sub(1).min(n - 1), t);
             for j in 0..nj {
                 let (a0, a1, a2) = (seq.get(p0, j), seq.get(p1, j), seq.get(p2, j));
                 let ff = fps * fps;
@@ -821,10 +775,7 @@ fn mean_std(data: &[f32], f: usize) -> (Vec<f32>, Vec<f32>) {
             s[k] += (row[k] as f64 - m[k]).powi(2);
         }
     }
-    let s = s
-        .iter()
-        .map(|x| ((x / n).sqrt().max(1e-6)) as f32)
-        .collect();
+    let s = s.iter().map(|x| ((x / n).sqrt().max(1e-6)) as f32).collect();
     (m.iter().map(|&x| x as f32).collect(), s)
 }
 
@@ -853,10 +804,8 @@ fn hand_invariant(out: &mut [f32], f: usize, names: &[String], blocks: &[(usize,
     let partner = partners(names);
     let nj = names.len();
     // (left, right) index pairs, each once
-    let pairs: Vec<(usize, usize)> = (0..nj)
-        .filter(|&j| partner[j] != j && names[j].starts_with("left_"))
-        .map(|j| (j, partner[j]))
-        .collect();
+    let pairs: Vec<(usize, usize)> =
+        (0..nj).filter(|&j| partner[j] != j && names[j].starts_with("left_")).map(|j| (j, partner[j])).collect();
     let single: Vec<usize> = (0..nj).filter(|&j| partner[j] == j).collect();
     for row in out.chunks_mut(f) {
         let mut off = 0;
@@ -889,9 +838,7 @@ fn hand_invariant(out: &mut [f32], f: usize, names: &[String], blocks: &[(usize,
 /// Left/right mirror: `left_*` and `right_*` joints swap, the `axis` coordinate is negated.
 fn mirror(ls: &LabelledSequence, axis: usize) -> Result<LabelledSequence> {
     if axis > 2 {
-        return Err(PhasesError::Invalid(format!(
-            "mirror_axis {axis} is not 0, 1 or 2"
-        )));
+        return Err(PhasesError::Invalid(format!("mirror_axis {axis} is not 0, 1 or 2")));
     }
     ls.seq.validate()?;
     let nj = ls.seq.joint_names.len();
@@ -905,10 +852,7 @@ fn mirror(ls: &LabelledSequence, axis: usize) -> Result<LabelledSequence> {
         }
     }
     seq.name = format!("{}-mirrored", seq.name);
-    Ok(LabelledSequence {
-        seq,
-        labels: ls.labels.clone(),
-    })
+    Ok(LabelledSequence { seq, labels: ls.labels.clone() })
 }
 
 // ------------------------------------------------------------------ network
@@ -926,10 +870,7 @@ fn lstm_prefixes(l: usize) -> (String, String) {
 /// Parameter names and shapes for `f` input features, in initialisation order.
 fn param_shapes(f: usize, cfg: &TrainConfig) -> Vec<(String, Vec<usize>)> {
     let (d, h, c) = (cfg.dense, cfg.hidden, cfg.task.outputs());
-    let mut v = vec![
-        ("in.w".to_string(), vec![cfg.conv_kernel.max(1) * f, d]),
-        ("in.b".to_string(), vec![d]),
-    ];
+    let mut v = vec![("in.w".to_string(), vec![cfg.conv_kernel.max(1) * f, d]), ("in.b".to_string(), vec![d])];
     for l in 0..cfg.lstm_layers.max(1) {
         let input = if l == 0 { d } else { 2 * h };
         let (fw, bw) = lstm_prefixes(l);
@@ -951,9 +892,7 @@ fn init_param(name: &str, shape: &[usize], h: usize, rng: &mut Rng) -> Vec<f32> 
         vec![0.0; n]
     } else if lstm && name.ends_with(".b") {
         // forget-gate bias 1
-        (0..n)
-            .map(|i| if i >= h && i < 2 * h { 1.0 } else { 0.0 })
-            .collect()
+        (0..n).map(|i| if i >= h && i < 2 * h { 1.0 } else { 0.0 }).collect()
     } else if lstm {
         let k = 1.0 / (h as f32).sqrt();
         (0..n).map(|_| rng.range_f32(-k, k)).collect()
@@ -973,18 +912,11 @@ struct Net<'a> {
 
 impl<'a> Net<'a> {
     fn new(p: &'a BTreeMap<String, Tensor>, cfg: &TrainConfig) -> Net<'a> {
-        Net {
-            p,
-            hidden: cfg.hidden,
-            kernel: cfg.conv_kernel.max(1),
-            layers: cfg.lstm_layers.max(1),
-        }
+        Net { p, hidden: cfg.hidden, kernel: cfg.conv_kernel.max(1), layers: cfg.lstm_layers.max(1) }
     }
 
     fn get(&self, k: &str) -> Result<&Tensor> {
-        self.p
-            .get(k)
-            .ok_or_else(|| PhasesError::Invalid(format!("model lacks parameter {k}")))
+        self.p.get(k).ok_or_else(|| PhasesError::Invalid(format!("model lacks parameter {k}")))
     }
 
     /// `x`: (T, B, F) normalised features. Returns per-step logits (B, C), T entries.
@@ -998,9 +930,7 @@ impl<'a> Net<'a> {
                     let shape = t.dims().to_vec();
                     let n: usize = shape.iter().product();
                     let keep = 1.0 / (1.0 - *p);
-                    let mask: Vec<f32> = (0..n)
-                        .map(|_| if r.uniform_f32() < *p { 0.0 } else { keep })
-                        .collect();
+                    let mask: Vec<f32> = (0..n).map(|_| if r.uniform_f32() < *p { 0.0 } else { keep }).collect();
                     Ok(t.mul(&Tensor::from_vec(mask, shape, dev)?)?)
                 }
                 _ => Ok(t),
@@ -1009,11 +939,7 @@ impl<'a> Net<'a> {
         let (w_in, b_in) = (self.get("in.w")?, self.get("in.b")?);
         let steps: Vec<Tensor> = (0..t_len).map(|t| x.get(t)).collect::<candle_core::Result<_>>()?;
         let r = self.kernel / 2;
-        let zero = if r > 0 {
-            Some(Tensor::zeros(x.get(0)?.dims(), DType::F32, dev)?)
-        } else {
-            None
-        };
+        let zero = if r > 0 { Some(Tensor::zeros(x.get(0)?.dims(), DType::F32, dev)?) } else { None };
         let mut layer_in = Vec::with_capacity(t_len);
         for t in 0..t_len {
             let inp = match &zero {
@@ -1040,26 +966,13 @@ impl<'a> Net<'a> {
                 .collect::<Result<_>>()?;
         }
         let (w_out, b_out) = (self.get("out.w")?, self.get("out.b")?);
-        layer_in
-            .iter()
-            .map(|hcat| Ok(hcat.matmul(w_out)?.broadcast_add(b_out)?))
-            .collect()
+        layer_in.iter().map(|hcat| Ok(hcat.matmul(w_out)?.broadcast_add(b_out)?)).collect()
     }
 
     /// One direction of an LSTM layer over `input` (T entries of (B, in)): T outputs (B, h).
-    fn lstm(
-        &self,
-        pre: &str,
-        reverse: bool,
-        input: &[Tensor],
-        b: usize,
-        h: usize,
-    ) -> Result<Vec<Tensor>> {
-        let (w_ih, w_hh, bias) = (
-            self.get(&format!("{pre}.w_ih"))?,
-            self.get(&format!("{pre}.w_hh"))?,
-            self.get(&format!("{pre}.b"))?,
-        );
+    fn lstm(&self, pre: &str, reverse: bool, input: &[Tensor], b: usize, h: usize) -> Result<Vec<Tensor>> {
+        let (w_ih, w_hh, bias) =
+            (self.get(&format!("{pre}.w_ih"))?, self.get(&format!("{pre}.w_hh"))?, self.get(&format!("{pre}.b"))?);
         let t_len = input.len();
         let dev = w_ih.device();
         let mut hs: Vec<Option<Tensor>> = vec![None; t_len];
@@ -1067,10 +980,7 @@ impl<'a> Net<'a> {
         let mut ccur = Tensor::zeros((b, h), DType::F32, dev)?;
         for k in 0..t_len {
             let t = if reverse { t_len - 1 - k } else { k };
-            let g = input[t]
-                .matmul(w_ih)?
-                .add(&hcur.matmul(w_hh)?)?
-                .broadcast_add(bias)?;
+            let g = input[t].matmul(w_ih)?.add(&hcur.matmul(w_hh)?)?.broadcast_add(bias)?;
             let i = candle_nn::ops::sigmoid(&g.narrow(1, 0, h)?)?;
             let f = candle_nn::ops::sigmoid(&g.narrow(1, h, h)?)?;
             let gg = g.narrow(1, 2 * h, h)?.tanh()?;
@@ -1121,11 +1031,7 @@ pub fn train(data: &[LabelledSequence], config: &TrainConfig) -> Result<PhaseMod
 /// each tempo), as each take's copies are standardised on their own in [`train`]. The
 /// stored model does not record the grouping: apply it to a group of takes with
 /// [`PhaseModel::predict_ensemble_grouped`]. With one group per take this is [`train`].
-pub fn train_grouped(
-    data: &[LabelledSequence],
-    groups: &[usize],
-    config: &TrainConfig,
-) -> Result<PhaseModel> {
+pub fn train_grouped(data: &[LabelledSequence], groups: &[usize], config: &TrainConfig) -> Result<PhaseModel> {
     let start = Instant::now();
     let Some(first) = data.first() else {
         return Err(PhasesError::Invalid("train: no sequences".into()));
@@ -1138,33 +1044,18 @@ pub fn train_grouped(
         )));
     }
     let joint_names = first.seq.joint_names.clone();
-    if config.window == 0
-        || config.batch_size == 0
-        || config.hidden == 0
-        || config.dense == 0
-        || config.fps <= 0.0
-    {
-        return Err(PhasesError::Invalid(
-            "train: window, batch_size, hidden, dense and fps must be positive".into(),
-        ));
+    if config.window == 0 || config.batch_size == 0 || config.hidden == 0 || config.dense == 0 || config.fps <= 0.0 {
+        return Err(PhasesError::Invalid("train: window, batch_size, hidden, dense and fps must be positive".into()));
     }
     if !(0.0..1.0).contains(&config.dropout) {
-        return Err(PhasesError::Invalid(
-            "train: dropout must be in [0, 1)".into(),
-        ));
+        return Err(PhasesError::Invalid("train: dropout must be in [0, 1)".into()));
     }
     if !(0.0..1.0).contains(&config.label_smoothing) {
-        return Err(PhasesError::Invalid(
-            "train: label_smoothing must be in [0, 1)".into(),
-        ));
+        return Err(PhasesError::Invalid("train: label_smoothing must be in [0, 1)".into()));
     }
-    config
-        .check_architecture()
-        .map_err(|e| PhasesError::Invalid(format!("train: {e}")))?;
+    config.check_architecture().map_err(|e| PhasesError::Invalid(format!("train: {e}")))?;
     let mirrored: Vec<LabelledSequence> = if config.mirror_augment {
-        data.iter()
-            .map(|ls| mirror(ls, config.mirror_axis))
-            .collect::<Result<_>>()?
+        data.iter().map(|ls| mirror(ls, config.mirror_axis)).collect::<Result<_>>()?
     } else {
         vec![]
     };
@@ -1175,10 +1066,7 @@ pub fn train_grouped(
     let mut tempo: Vec<LabelledSequence> = Vec::new();
     if config.tempo_augment > 0.0 {
         for (si, ls) in data.iter().chain(&mirrored).enumerate() {
-            for (ki, k) in [1.0 - config.tempo_augment, 1.0 + config.tempo_augment]
-                .into_iter()
-                .enumerate()
-            {
+            for (ki, k) in [1.0 - config.tempo_augment, 1.0 + config.tempo_augment].into_iter().enumerate() {
                 if k > 0.0 {
                     // played k times as fast: every time divided by k
                     let mut c = ls.clone();
@@ -1215,25 +1103,16 @@ pub fn train_grouped(
         let (feats, f, f0) = unstandardised_features(&r.seq, &config.features, config.fps);
         (feature_dim, standardised) = (f, f0);
         let targets = r.labels.iter().map(|&p| config.task.class_of(p)).collect();
-        prepared.push(Prepared {
-            feats,
-            targets,
-            frames: r.seq.num_frames(),
-        });
+        prepared.push(Prepared { feats, targets, frames: r.seq.num_frames() });
         prepared_keys.push(key);
     }
     if prepared.is_empty() || feature_dim == 0 {
-        return Err(PhasesError::Invalid(
-            "train: no usable frames (or no features selected)".into(),
-        ));
+        return Err(PhasesError::Invalid("train: no usable frames (or no features selected)".into()));
     }
     if config.features.per_sequence && standardised > 0 {
         standardise_groups(&mut prepared, &prepared_keys, feature_dim, standardised);
     }
-    let all: Vec<f32> = prepared
-        .iter()
-        .flat_map(|p| p.feats.iter().copied())
-        .collect();
+    let all: Vec<f32> = prepared.iter().flat_map(|p| p.feats.iter().copied()).collect();
     let (mean, std) = mean_std(&all, feature_dim);
     for p in &mut prepared {
         for row in p.feats.chunks_mut(feature_dim) {
@@ -1251,16 +1130,17 @@ pub fn train_grouped(
         }
     }
     let total: usize = counts.iter().sum();
-    let cw: Vec<f32> = counts
-        .iter()
-        .map(|&c| {
-            if config.class_weighting && c > 0 {
-                ((total as f32) / (nclass as f32 * c as f32)).sqrt()
-            } else {
-                1.0
-            }
-        })
-        .collect();
+    let cw: Vec<f32> =
+        counts
+            .iter()
+            .map(|&c| {
+                if config.class_weighting && c > 0 {
+                    ((total as f32) / (nclass as f32 * c as f32)).sqrt()
+                } else {
+                    1.0
+                }
+            })
+            .collect();
     // windows
     let w = config.window;
     let mut windows: Vec<(usize, usize)> = Vec::new();
@@ -1291,11 +1171,7 @@ pub fn train_grouped(
     }
     let mut opt = AdamW::new(
         vars,
-        ParamsAdamW {
-            lr: config.learning_rate,
-            weight_decay: config.weight_decay,
-            ..ParamsAdamW::default()
-        },
+        ParamsAdamW { lr: config.learning_rate, weight_decay: config.weight_decay, ..ParamsAdamW::default() },
     )?;
     let net = Net::new(&params, config);
     let mut epoch_loss = Vec::new();
@@ -1362,22 +1238,13 @@ pub fn train_grouped(
                         let y = Tensor::from_vec(yb[t * b..(t + 1) * b].to_vec(), (b, 1), &dev)?;
                         let wt = Tensor::from_vec(wb[t * b..(t + 1) * b].to_vec(), (b, 1), &dev)?;
                         // stable BCE with logits: max(x,0) - x*y + log(1 + exp(-|x|))
-                        let bce = lg
-                            .relu()?
-                            .sub(&lg.mul(&y)?)?
-                            .add(&(lg.abs()?.neg()?.exp()? + 1.0)?.log()?)?;
+                        let bce = lg.relu()?.sub(&lg.mul(&y)?)?.add(&(lg.abs()?.neg()?.exp()? + 1.0)?.log()?)?;
                         bce.mul(&wt)?.sum_all()?
                     }
                     Task::FourClass => {
-                        let tgt = Tensor::from_vec(
-                            tw[t * b * nclass..(t + 1) * b * nclass].to_vec(),
-                            (b, nclass),
-                            &dev,
-                        )?;
-                        candle_nn::ops::log_softmax(lg, 1)?
-                            .mul(&tgt)?
-                            .sum_all()?
-                            .neg()?
+                        let tgt =
+                            Tensor::from_vec(tw[t * b * nclass..(t + 1) * b * nclass].to_vec(), (b, nclass), &dev)?;
+                        candle_nn::ops::log_softmax(lg, 1)?.mul(&tgt)?.sum_all()?.neg()?
                     }
                 };
                 losses.push(l.unsqueeze(0)?);
@@ -1387,9 +1254,7 @@ pub fn train_grouped(
             opt.backward_step(&loss)?;
             let lv = loss.to_scalar::<f32>()?;
             if !lv.is_finite() {
-                return Err(PhasesError::Invalid(format!(
-                    "train: loss became {lv} at epoch {epoch}"
-                )));
+                return Err(PhasesError::Invalid(format!("train: loss became {lv} at epoch {epoch}")));
             }
             sum += lv;
             nb += 1;
@@ -1397,32 +1262,18 @@ pub fn train_grouped(
         }
         let el = sum / nb.max(1) as f32;
         if config.verbose {
-            eprintln!(
-                "epoch {:>3}: loss {el:.4} ({:.1} s)",
-                epoch + 1,
-                start.elapsed().as_secs_f64()
-            );
+            eprintln!("epoch {:>3}: loss {el:.4} ({:.1} s)", epoch + 1, start.elapsed().as_secs_f64());
         }
         epoch_loss.push(el);
     }
     // label statistics of the original takes (not the augmented copies)
-    let original: Vec<Vec<usize>> =
-        prepared.iter().take(data.len()).map(|p| p.targets.clone()).collect();
+    let original: Vec<Vec<usize>> = prepared.iter().take(data.len()).map(|p| p.targets.clone()).collect();
     let stats = LabelStats::count(&original, nclass);
-    let durations =
-        DurationStats::count(&original, nclass, DurationStats::max_steps(config.fps), &stats);
+    let durations = DurationStats::count(&original, nclass, DurationStats::max_steps(config.fps), &stats);
     // detach parameters from the optimiser's variables
-    let params = params
-        .into_iter()
-        .map(|(k, v)| Ok((k, v.detach())))
-        .collect::<Result<BTreeMap<_, _>>>()?;
+    let params = params.into_iter().map(|(k, v)| Ok((k, v.detach()))).collect::<Result<BTreeMap<_, _>>>()?;
     Ok(PhaseModel {
-        meta: ModelMeta {
-            format: FORMAT.into(),
-            config: config.clone(),
-            joint_names,
-            feature_dim,
-        },
+        meta: ModelMeta { format: FORMAT.into(), config: config.clone(), joint_names, feature_dim },
         params,
         mean,
         std,
@@ -1441,9 +1292,7 @@ pub fn train_grouped(
 
 /// The first member of an ensemble, or the error for an empty one.
 fn ensemble_first(models: &[PhaseModel]) -> Result<&PhaseModel> {
-    models
-        .first()
-        .ok_or_else(|| PhasesError::Invalid("an ensemble of no models".into()))
+    models.first().ok_or_else(|| PhasesError::Invalid("an ensemble of no models".into()))
 }
 
 /// Model-rate rows `p` of a sequence played `k` times as fast, mapped back onto the `n`
@@ -1460,11 +1309,7 @@ pub(crate) fn tempo_steps_back(p: &[Vec<f32>], n: usize, k: f64) -> Vec<Vec<f32>
             let j0 = (x.floor().max(0.0) as usize).min(last);
             let j1 = (j0 + 1).min(last);
             let w = (x - j0 as f64).clamp(0.0, 1.0) as f32;
-            p[j0]
-                .iter()
-                .zip(&p[j1])
-                .map(|(a, b)| (1.0 - w) * a + w * b)
-                .collect()
+            p[j0].iter().zip(&p[j1]).map(|(a, b)| (1.0 - w) * a + w * b).collect()
         })
         .collect()
 }
@@ -1480,10 +1325,7 @@ fn time_scaled(seq: &Sequence, k: f64) -> Sequence {
 }
 
 fn argmax(r: &[f32]) -> usize {
-    r.iter()
-        .enumerate()
-        .fold((0, f32::MIN), |b, (i, &v)| if v > b.1 { (i, v) } else { b })
-        .0
+    r.iter().enumerate().fold((0, f32::MIN), |b, (i, &v)| if v > b.1 { (i, v) } else { b }).0
 }
 
 impl PhaseModel {
@@ -1511,15 +1353,7 @@ impl PhaseModel {
     pub fn predict_proba(&self, seq: &Sequence) -> Result<Vec<Vec<f32>>> {
         let (probs, at) = self.step_proba(seq)?;
         let nclass = self.classes().len();
-        Ok(at
-            .iter()
-            .map(|&i| {
-                probs
-                    .get(i)
-                    .cloned()
-                    .unwrap_or_else(|| vec![1.0 / nclass as f32; nclass])
-            })
-            .collect())
+        Ok(at.iter().map(|&i| probs.get(i).cloned().unwrap_or_else(|| vec![1.0 / nclass as f32; nclass])).collect())
     }
 
     /// Class probabilities at the model rate (`fps` of the configuration) over the span of
@@ -1586,11 +1420,7 @@ impl PhaseModel {
     /// One pass of the network over `seq` ([`PhaseModel::step_proba`] without test-time
     /// tempo augmentation), with the per-sequence standardisation over `norm` (a group's
     /// statistics) instead of `seq`'s own.
-    fn step_proba_with(
-        &self,
-        seq: &Sequence,
-        norm: Option<&SeqNorm>,
-    ) -> Result<(Vec<Vec<f32>>, Vec<usize>)> {
+    fn step_proba_with(&self, seq: &Sequence, norm: Option<&SeqNorm>) -> Result<(Vec<Vec<f32>>, Vec<usize>)> {
         seq.validate()?;
         if seq.joint_names != self.meta.joint_names {
             return Err(PhasesError::Invalid(format!(
@@ -1610,9 +1440,7 @@ impl PhaseModel {
         } else {
             let (mut feats, f) = raw_features(&r, &cfg.features, cfg.fps, norm);
             if f != self.meta.feature_dim {
-                return Err(PhasesError::Invalid(
-                    "feature size differs from the model's".into(),
-                ));
+                return Err(PhasesError::Invalid("feature size differs from the model's".into()));
             }
             for row in feats.chunks_mut(f) {
                 for k in 0..f {
@@ -1621,14 +1449,12 @@ impl PhaseModel {
             }
             let w = cfg.window.min(n);
             let hop = (w / 2).max(1);
-            let mut starts: Vec<usize> =
-                (0..).map(|i| i * hop).take_while(|s| s + w <= n).collect();
+            let mut starts: Vec<usize> = (0..).map(|i| i * hop).take_while(|s| s + w <= n).collect();
             if starts.last().map(|s| s + w < n).unwrap_or(true) {
                 starts.push(n - w);
             }
-            let taper: Vec<f32> = (0..w)
-                .map(|t| (std::f32::consts::PI * (t as f32 + 0.5) / w as f32).sin() + 0.05)
-                .collect();
+            let taper: Vec<f32> =
+                (0..w).map(|t| (std::f32::consts::PI * (t as f32 + 0.5) / w as f32).sin() + 0.05).collect();
             let mut acc = vec![0f32; n * nclass];
             let mut wsum = vec![0f32; n];
             let net = Net::new(&self.params, cfg);
@@ -1659,8 +1485,7 @@ impl PhaseModel {
                             }
                             Task::FourClass => {
                                 for c in 0..nclass {
-                                    acc[fr * nclass + c] +=
-                                        taper[t] * row.get(c).copied().unwrap_or(0.0);
+                                    acc[fr * nclass + c] += taper[t] * row.get(c).copied().unwrap_or(0.0);
                                 }
                             }
                         }
@@ -1668,22 +1493,13 @@ impl PhaseModel {
                     }
                 }
             }
-            (0..n)
-                .map(|i| {
-                    (0..nclass)
-                        .map(|c| acc[i * nclass + c] / wsum[i].max(1e-9))
-                        .collect()
-                })
-                .collect()
+            (0..n).map(|i| (0..nclass).map(|c| acc[i * nclass + c] / wsum[i].max(1e-9)).collect()).collect()
         };
         let t0 = r.times.first().copied().unwrap_or(0.0);
         let at = seq
             .times
             .iter()
-            .map(|&t| {
-                (((t - t0) * cfg.fps).round().max(0.0) as usize)
-                    .min(probs20.len().saturating_sub(1))
-            })
+            .map(|&t| (((t - t0) * cfg.fps).round().max(0.0) as usize).min(probs20.len().saturating_sub(1)))
             .collect();
         Ok((probs20, at))
     }
@@ -1758,18 +1574,12 @@ impl PhaseModel {
     /// label). Otherwise as [`PhaseModel::predict_ensemble`]; members must share the task,
     /// rate and features. With test-time tempo augmentation each tempo's copies of the takes
     /// are standardised together.
-    pub fn predict_ensemble_grouped(
-        models: &[PhaseModel],
-        seqs: &[Sequence],
-    ) -> Result<Vec<Vec<usize>>> {
+    pub fn predict_ensemble_grouped(models: &[PhaseModel], seqs: &[Sequence]) -> Result<Vec<Vec<usize>>> {
         let cfg = ensemble_first(models)?.config();
-        let differs = |m: &PhaseModel| {
-            m.task() != cfg.task || m.config().fps != cfg.fps || m.config().features != cfg.features
-        };
+        let differs =
+            |m: &PhaseModel| m.task() != cfg.task || m.config().fps != cfg.fps || m.config().features != cfg.features;
         if models.iter().any(differs) {
-            return Err(PhasesError::Invalid(
-                "ensemble members differ in task, rate or features".into(),
-            ));
+            return Err(PhasesError::Invalid("ensemble members differ in task, rate or features".into()));
         }
         for s in seqs {
             s.validate()?;
@@ -1792,19 +1602,13 @@ impl PhaseModel {
                 group_norm(scaled.iter(), cfg)
             })
             .collect();
-        seqs.iter()
-            .map(|s| PhaseModel::ensemble_labels(models, s, &tempos, &norms))
-            .collect()
+        seqs.iter().map(|s| PhaseModel::ensemble_labels(models, s, &tempos, &norms)).collect()
     }
 
     /// Per-frame class names (see [`Task::classes`]) for the frames of `seq`.
     pub fn predict(&self, seq: &Sequence) -> Result<Vec<String>> {
         let cl = self.classes();
-        Ok(self
-            .predict_indices(seq)?
-            .into_iter()
-            .map(|i| cl[i].to_string())
-            .collect())
+        Ok(self.predict_indices(seq)?.into_iter().map(|i| cl[i].to_string()).collect())
     }
 
     /// Writes weights, normalisation (`norm.mean`, `norm.std`) and configuration (JSON in the
@@ -1850,22 +1654,17 @@ impl PhaseModel {
     /// [`PhaseModel::load`] from bytes; `source` names the input in errors. An ensemble file
     /// (from [`PhaseEnsemble::save`]) is an error here: read it with [`PhaseEnsemble::from_bytes`].
     pub fn from_bytes(bytes: &[u8], source: &str) -> Result<PhaseModel> {
-        let merr = |m: String| PhasesError::ModelFile {
-            file: source.to_string(),
-            msg: m,
-        };
+        let merr = |m: String| PhasesError::ModelFile { file: source.to_string(), msg: m };
         let st = safetensors::SafeTensors::deserialize(bytes).map_err(|e| merr(e.to_string()))?;
-        let (_, md) =
-            safetensors::SafeTensors::read_metadata(bytes).map_err(|e| merr(e.to_string()))?;
+        let (_, md) = safetensors::SafeTensors::read_metadata(bytes).map_err(|e| merr(e.to_string()))?;
         let md = md.metadata().as_ref();
         if md.is_some_and(|m| m.contains_key(ENSEMBLE_KEY)) {
             return Err(merr("an ensemble of phase models: read it as an ensemble".into()));
         }
-        let meta_json = md.and_then(|m| m.get(META_KEY)).ok_or_else(|| {
-            merr(format!("no `{META_KEY}` metadata: not a ggflow phase model"))
-        })?;
-        let meta: ModelMeta =
-            serde_json::from_str(meta_json).map_err(|e| merr(format!("metadata: {e}")))?;
+        let meta_json = md
+            .and_then(|m| m.get(META_KEY))
+            .ok_or_else(|| merr(format!("no `{META_KEY}` metadata: not a ggflow phase model")))?;
+        let meta: ModelMeta = serde_json::from_str(meta_json).map_err(|e| merr(format!("metadata: {e}")))?;
         PhaseModel::from_tensors(&st, meta, "", source)
     }
 
@@ -1876,30 +1675,17 @@ impl PhaseModel {
         prefix: &str,
         source: &str,
     ) -> Result<PhaseModel> {
-        let merr = |m: String| PhasesError::ModelFile {
-            file: source.to_string(),
-            msg: m,
-        };
+        let merr = |m: String| PhasesError::ModelFile { file: source.to_string(), msg: m };
         if meta.format != FORMAT {
-            return Err(merr(format!(
-                "format {:?}, expected {FORMAT:?}",
-                meta.format
-            )));
+            return Err(merr(format!("format {:?}, expected {FORMAT:?}", meta.format)));
         }
         let read = |k: &str, shape: &[usize]| -> Result<Vec<f32>> {
             let k = format!("{prefix}{k}");
             let v = st.tensor(&k).map_err(|e| merr(format!("{k}: {e}")))?;
             if v.dtype() != safetensors::Dtype::F32 || v.shape() != shape {
-                return Err(merr(format!(
-                    "{k}: {:?} {:?}, expected F32 {shape:?}",
-                    v.dtype(),
-                    v.shape()
-                )));
+                return Err(merr(format!("{k}: {:?} {:?}, expected F32 {shape:?}", v.dtype(), v.shape())));
             }
-            Ok(v.data()
-                .chunks_exact(4)
-                .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-                .collect())
+            Ok(v.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect())
         };
         let has = |k: &str| st.tensor(&format!("{prefix}{k}"));
         let cfg = &meta.config;
@@ -1913,10 +1699,7 @@ impl PhaseModel {
         let stats = match (has("hmm.trans"), has("hmm.prior")) {
             (Ok(_), Ok(_)) => {
                 let t = read("hmm.trans", &[nc, nc])?;
-                Some(LabelStats {
-                    trans: t.chunks(nc).map(|r| r.to_vec()).collect(),
-                    prior: read("hmm.prior", &[nc])?,
-                })
+                Some(LabelStats { trans: t.chunks(nc).map(|r| r.to_vec()).collect(), prior: read("hmm.prior", &[nc])? })
             }
             _ => None,
         };
@@ -1926,16 +1709,11 @@ impl PhaseModel {
         let durations = match has(DUR_KEY) {
             Ok(v) => {
                 let shape = v.shape().to_vec();
-                if shape.len() != 2 || shape[0] != nc || shape[1] == 0 || shape[1] > MAX_DUR_STEPS
-                {
-                    return Err(merr(format!(
-                        "{DUR_KEY}: shape {shape:?}, expected [{nc}, 1..={MAX_DUR_STEPS}]"
-                    )));
+                if shape.len() != 2 || shape[0] != nc || shape[1] == 0 || shape[1] > MAX_DUR_STEPS {
+                    return Err(merr(format!("{DUR_KEY}: shape {shape:?}, expected [{nc}, 1..={MAX_DUR_STEPS}]")));
                 }
                 let flat = read(DUR_KEY, &shape)?;
-                let du = DurationStats {
-                    pmf: flat.chunks(shape[1]).map(<[f32]>::to_vec).collect(),
-                };
+                let du = DurationStats { pmf: flat.chunks(shape[1]).map(<[f32]>::to_vec).collect() };
                 du.check(nc).map_err(|e| merr(format!("{DUR_KEY}: {e}")))?;
                 Some(du)
             }
@@ -1949,23 +1727,13 @@ impl PhaseModel {
             )));
         }
         if cfg.decode == Decode::Hsmm && durations.is_none() {
-            return Err(merr(format!(
-                "the configuration asks for HSMM decoding but the file holds no `{DUR_KEY}`"
-            )));
+            return Err(merr(format!("the configuration asks for HSMM decoding but the file holds no `{DUR_KEY}`")));
         }
         let mean = read("norm.mean", &[meta.feature_dim])?;
         let std = read("norm.std", &[meta.feature_dim])?;
         if std.iter().any(|s| !s.is_finite() || *s <= 0.0) {
             return Err(merr("norm.std holds non-positive values".into()));
         }
-        Ok(PhaseModel {
-            meta,
-            params,
-            mean,
-            std,
-            stats,
-            durations,
-            train_report: None,
-        })
+        Ok(PhaseModel { meta, params, mean, std, stats, durations, train_report: None })
     }
 }

@@ -20,25 +20,13 @@ pub struct Sequence {
 
 impl Sequence {
     /// A uniformly sampled sequence (frame `i` at `i / fps`).
-    pub fn uniform(
-        name: &str,
-        fps: f64,
-        joint_names: Vec<String>,
-        positions: Vec<[f32; 3]>,
-    ) -> Result<Sequence> {
+    pub fn uniform(name: &str, fps: f64, joint_names: Vec<String>, positions: Vec<[f32; 3]>) -> Result<Sequence> {
         if !(fps > 0.0 && fps.is_finite()) {
-            return Err(PhasesError::Invalid(format!(
-                "{name}: fps {fps} is not positive"
-            )));
+            return Err(PhasesError::Invalid(format!("{name}: fps {fps} is not positive")));
         }
         let nj = joint_names.len().max(1);
         let n = positions.len() / nj;
-        let s = Sequence {
-            name: name.into(),
-            times: (0..n).map(|i| i as f64 / fps).collect(),
-            joint_names,
-            positions,
-        };
+        let s = Sequence { name: name.into(), times: (0..n).map(|i| i as f64 / fps).collect(), joint_names, positions };
         s.validate()?;
         Ok(s)
     }
@@ -73,15 +61,10 @@ impl Sequence {
                 self.num_joints()
             ));
         }
-        if self.times.iter().any(|t| !t.is_finite()) || self.times.windows(2).any(|w| w[1] <= w[0])
-        {
+        if self.times.iter().any(|t| !t.is_finite()) || self.times.windows(2).any(|w| w[1] <= w[0]) {
             return bad("frame times are not strictly increasing".into());
         }
-        if self
-            .positions
-            .iter()
-            .any(|p| p.iter().any(|v| !v.is_finite()))
-        {
+        if self.positions.iter().any(|p| p.iter().any(|v| !v.is_finite())) {
             return bad("non-finite position".into());
         }
         Ok(())
@@ -94,11 +77,7 @@ impl Sequence {
         // tolerate inconsistent public fields: use the frames both vectors cover
         let n = self.num_frames().min(self.positions.len() / nj.max(1));
         if n == 0 || nj == 0 || !(fps > 0.0 && fps.is_finite()) {
-            return Sequence {
-                times: vec![],
-                positions: vec![],
-                ..self.clone()
-            };
+            return Sequence { times: vec![], positions: vec![], ..self.clone() };
         }
         let t0 = self.times[0];
         let m = (((self.times[n - 1] - t0) * fps + 1e-9).floor().max(0.0) as usize) + 1;
@@ -119,20 +98,11 @@ impl Sequence {
             for j in 0..nj {
                 let pa = self.get(a, j);
                 let pb = self.get(b, j);
-                pos.push([
-                    pa[0] + w * (pb[0] - pa[0]),
-                    pa[1] + w * (pb[1] - pa[1]),
-                    pa[2] + w * (pb[2] - pa[2]),
-                ]);
+                pos.push([pa[0] + w * (pb[0] - pa[0]), pa[1] + w * (pb[1] - pa[1]), pa[2] + w * (pb[2] - pa[2])]);
             }
             times.push(t);
         }
-        Sequence {
-            name: self.name.clone(),
-            times,
-            joint_names: self.joint_names.clone(),
-            positions: pos,
-        }
+        Sequence { name: self.name.clone(), times, joint_names: self.joint_names.clone(), positions: pos }
     }
 
     /// Index of the frame nearest to time `t` (frames sorted by time).
@@ -161,35 +131,18 @@ impl Sequence {
         let mut names: Vec<String> = Vec::new();
         let mut tracks: Vec<&Vec<[f64; 3]>> = Vec::new();
         for (side, arm) in [("left", &rp.left), ("right", &rp.right)] {
-            let ArmTracks {
-                shoulder,
-                elbow,
-                wrist,
-                thumb_tip,
-                fingertips,
-                ..
-            } = arm;
+            let ArmTracks { shoulder, elbow, wrist, thumb_tip, fingertips, .. } = arm;
             if wrist.is_none() {
-                return Err(PhasesError::Invalid(format!(
-                    "{name}: no {side} wrist in the skeleton"
-                )));
+                return Err(PhasesError::Invalid(format!("{name}: no {side} wrist in the skeleton")));
             }
-            for (role, t) in [
-                ("shoulder", shoulder),
-                ("elbow", elbow),
-                ("wrist", wrist),
-                ("thumb_tip", thumb_tip),
-            ] {
+            for (role, t) in [("shoulder", shoulder), ("elbow", elbow), ("wrist", wrist), ("thumb_tip", thumb_tip)] {
                 if let Some(t) = t {
                     names.push(format!("{side}_{role}"));
                     tracks.push(t);
                 }
             }
             if let Some(f) = fingertips {
-                for (role, t) in ["index_tip", "middle_tip", "ring_tip", "pinky_tip"]
-                    .iter()
-                    .zip(f.iter())
-                {
+                for (role, t) in ["index_tip", "middle_tip", "ring_tip", "pinky_tip"].iter().zip(f.iter()) {
                     names.push(format!("{side}_{role}"));
                     tracks.push(t);
                 }
@@ -197,19 +150,10 @@ impl Sequence {
         }
         let mut positions = Vec::with_capacity(n * tracks.len());
         for f in 0..n {
-            let o = rp
-                .hips
-                .as_ref()
-                .and_then(|h| h.get(f))
-                .copied()
-                .unwrap_or([0.0; 3]);
+            let o = rp.hips.as_ref().and_then(|h| h.get(f)).copied().unwrap_or([0.0; 3]);
             for t in &tracks {
                 let p = t.get(f).copied().unwrap_or(o);
-                positions.push([
-                    (p[0] - o[0]) as f32,
-                    (p[1] - o[1]) as f32,
-                    (p[2] - o[2]) as f32,
-                ]);
+                positions.push([(p[0] - o[0]) as f32, (p[1] - o[1]) as f32, (p[2] - o[2]) as f32]);
             }
         }
         Sequence::uniform(name, rp.fps, names, positions)
@@ -223,26 +167,22 @@ impl Sequence {
 
     /// [`Sequence::from_bvh`] with the skeleton detected among `maps` (e.g. one map of the
     /// user's own, [`ggflow_motion::skeleton::SkeletonMap::load`]).
-    pub fn from_bvh_with_maps(path: impl AsRef<Path>, maps: &[ggflow_motion::skeleton::SkeletonMap]) -> Result<Sequence> {
+    pub fn from_bvh_with_maps(
+        path: impl AsRef<Path>,
+        maps: &[ggflow_motion::skeleton::SkeletonMap],
+    ) -> Result<Sequence> {
         let path = path.as_ref();
         let bvh = Bvh::read(path)?;
         let (map, skel) = ggflow_motion::skeleton::detect(&bvh, maps)?;
         let (rp, _) = RolePositions::from_bvh(&bvh, &skel, map.units)?;
-        let name = path
-            .file_stem()
-            .map(|s| s.to_string_lossy().to_string())
-            .unwrap_or_default();
+        let name = path.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
         Sequence::from_role_positions(&rp, &name)
     }
 }
 
 /// A BVH take with phase labels from an interval file (`.eaf` tier or `start,end,label` CSV,
 /// see [`crate::labels::read_intervals`]); frames outside all intervals are `Phase::None`.
-pub fn labelled_bvh(
-    bvh: impl AsRef<Path>,
-    labels: impl AsRef<Path>,
-    tier: Option<&str>,
-) -> Result<LabelledSequence> {
+pub fn labelled_bvh(bvh: impl AsRef<Path>, labels: impl AsRef<Path>, tier: Option<&str>) -> Result<LabelledSequence> {
     let seq = Sequence::from_bvh(bvh)?;
     let ivs = crate::labels::read_intervals(labels.as_ref(), tier)?;
     crate::labels::label_sequence(seq, &ivs, &labels.as_ref().display().to_string())
@@ -275,12 +215,7 @@ impl LabelledSequence {
         let labels = seq
             .times
             .iter()
-            .map(|&t| {
-                self.labels
-                    .get(self.seq.nearest_frame(t))
-                    .copied()
-                    .unwrap_or(Phase::None)
-            })
+            .map(|&t| self.labels.get(self.seq.nearest_frame(t)).copied().unwrap_or(Phase::None))
             .collect();
         LabelledSequence { seq, labels }
     }
@@ -300,14 +235,10 @@ impl LabelledSequence {
         let mut offset = 0.0;
         for p in parts {
             if p.seq.joint_names != out.joint_names {
-                return Err(PhasesError::Invalid(format!(
-                    "concat: {} has other joints",
-                    p.seq.name
-                )));
+                return Err(PhasesError::Invalid(format!("concat: {} has other joints", p.seq.name)));
             }
             let t0 = p.seq.times.first().copied().unwrap_or(0.0);
-            out.times
-                .extend(p.seq.times.iter().map(|t| t - t0 + offset));
+            out.times.extend(p.seq.times.iter().map(|t| t - t0 + offset));
             out.positions.extend_from_slice(&p.seq.positions);
             labels.extend_from_slice(&p.labels);
             offset = out.times.last().copied().unwrap_or(0.0) + 1.0 / 30.0;

@@ -1,20 +1,18 @@
 //! Unit tests on synthetic data, plus data tests that read `$GGFLOW_DATA` when present.
 
 use crate::labels::*;
-use ggflow_core::rng::SplitMix64 as Rng;
 use crate::*;
+use ggflow_core::rng::SplitMix64 as Rng;
 use std::path::PathBuf;
 
 fn data_dir() -> Option<PathBuf> {
-    let root = std::env::var("GGFLOW_DATA").unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data").into());
+    let root = std::env::var("GGFLOW_DATA")
+        .unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data").into());
     let p = PathBuf::from(root);
     if p.is_dir() {
         Some(p)
     } else {
-        eprintln!(
-            "skipping: data folder {} not present (set GGFLOW_DATA)",
-            p.display()
-        );
+        eprintln!("skipping: data folder {} not present (set GGFLOW_DATA)", p.display());
         None
     }
 }
@@ -41,16 +39,8 @@ fn phase_aliases() {
 #[test]
 fn interval_csv_round_trip() {
     let ivs = vec![
-        Interval {
-            start: 0.5,
-            end: 1.25,
-            label: "stroke".into(),
-        },
-        Interval {
-            start: 1.25,
-            end: 2.0,
-            label: "hold".into(),
-        },
+        Interval { start: 0.5, end: 1.25, label: "stroke".into() },
+        Interval { start: 1.25, end: 2.0, label: "hold".into() },
     ];
     let text = write_interval_csv(&ivs);
     let back = parse_interval_csv(&text, "mem.csv").expect("parse");
@@ -68,21 +58,9 @@ fn interval_csv_round_trip() {
 #[test]
 fn frames_round_trip() {
     let ivs = vec![
-        Interval {
-            start: 0.0,
-            end: 0.5,
-            label: "a".into(),
-        },
-        Interval {
-            start: 0.5,
-            end: 0.75,
-            label: "b".into(),
-        },
-        Interval {
-            start: 1.0,
-            end: 1.5,
-            label: "a".into(),
-        },
+        Interval { start: 0.0, end: 0.5, label: "a".into() },
+        Interval { start: 0.5, end: 0.75, label: "b".into() },
+        Interval { start: 1.0, end: 1.5, label: "a".into() },
     ];
     let fr = intervals_to_frames(&ivs, 20.0, 30, "none");
     assert_eq!(fr.len(), 30);
@@ -128,31 +106,10 @@ fn elan_parse() {
     assert_eq!(d.tiers.len(), 3);
     let p = d.tier("phases").expect("tier");
     assert_eq!(p.intervals.len(), 2);
-    assert_eq!(
-        p.intervals[0],
-        Interval {
-            start: 1.0,
-            end: 2.0,
-            label: "Preparation".into()
-        }
-    );
-    assert_eq!(
-        p.intervals[1],
-        Interval {
-            start: 2.0,
-            end: 3.0,
-            label: "stroke & beat".into()
-        }
-    );
+    assert_eq!(p.intervals[0], Interval { start: 1.0, end: 2.0, label: "Preparation".into() });
+    assert_eq!(p.intervals[1], Interval { start: 2.0, end: 3.0, label: "stroke & beat".into() });
     let n = d.tier("notes").expect("tier");
-    assert_eq!(
-        n.intervals,
-        vec![Interval {
-            start: 2.0,
-            end: 3.0,
-            label: "big".into()
-        }]
-    );
+    assert_eq!(n.intervals, vec![Interval { start: 2.0, end: 3.0, label: "big".into() }]);
     assert!(d.tier("empty").expect("tier").intervals.is_empty());
     // errors name the file and line
     let bad = EAF.replace("TIME_SLOT_REF2=\"ts3\"", "TIME_SLOT_REF2=\"ts9\"");
@@ -176,23 +133,15 @@ fn elan_real_file() {
     let doc = read_elan(&p).expect("eaf");
     let g = doc.tier("gesture_id").expect("gesture_id tier");
     // agrees with the authors' CSV export
-    let csv =
-        read_interval_csv(d.join("phases/elan/TEST_VIDEO_gestures_found_elan_gesture_id.csv"))
-            .expect("csv");
+    let csv = read_interval_csv(d.join("phases/elan/TEST_VIDEO_gestures_found_elan_gesture_id.csv")).expect("csv");
     assert_eq!(g.intervals.len(), csv.len());
     for (a, b) in g.intervals.iter().zip(&csv) {
         // the export rounds some times by up to 10 ms
-        assert!(
-            (a.start - b.start).abs() < 0.011 && (a.end - b.end).abs() < 0.011,
-            "{a:?} {b:?}"
-        );
+        assert!((a.start - b.start).abs() < 0.011 && (a.end - b.end).abs() < 0.011, "{a:?} {b:?}");
         assert_eq!(a.label, b.label);
     }
     assert!(doc.tier("min").is_some());
-    assert_eq!(
-        read_intervals(&p, Some("gesture_id")).expect("tier").len(),
-        csv.len()
-    );
+    assert_eq!(read_intervals(&p, Some("gesture_id")).expect("tier").len(), csv.len());
     assert!(read_intervals(&p, None).is_err()); // two tiers with annotations
     assert!(read_intervals(&p, Some("nope")).is_err());
 }
@@ -228,19 +177,10 @@ fn uci_real_files() {
     }
     for (n, frames) in [("a1", 1747), ("b1", 1073), ("b3", 1423)] {
         let ls = read_uci_raw(dir.join(format!("{n}_raw.csv"))).expect("read");
-        assert!(
-            ls.seq.num_frames() + 2 >= frames && ls.seq.num_frames() <= frames + 1,
-            "{n}: {}",
-            ls.seq.num_frames()
-        );
+        assert!(ls.seq.num_frames() + 2 >= frames && ls.seq.num_frames() <= frames + 1, "{n}: {}", ls.seq.num_frames());
         let fps = ls.seq.num_frames() as f64 / ls.seq.duration();
         assert!((20.0..40.0).contains(&fps), "{n}: {fps}");
-        let max_dt = ls
-            .seq
-            .times
-            .windows(2)
-            .map(|w| w[1] - w[0])
-            .fold(0.0, f64::max);
+        let max_dt = ls.seq.times.windows(2).map(|w| w[1] - w[0]).fold(0.0, f64::max);
         assert!(max_dt < 0.5, "{n}: gap of {max_dt} s");
         assert!(ls.labels.contains(&Phase::Stroke) && ls.labels.contains(&Phase::Hold));
     }
@@ -261,12 +201,7 @@ fn resample_linear() {
     for (i, p) in r.positions.iter().enumerate() {
         assert!((p[0] - i as f32 * 0.5).abs() < 1e-5, "{i}: {p:?}");
     }
-    assert!(Sequence {
-        times: vec![0.0, 0.0, 0.1],
-        ..s.clone()
-    }
-    .validate()
-    .is_err());
+    assert!(Sequence { times: vec![0.0, 0.0, 0.1], ..s.clone() }.validate().is_err());
     assert!(LabelledSequence::new(s, vec![Phase::None]).is_err());
 }
 
@@ -343,41 +278,25 @@ fn stroke_model_learns_velocity() {
     let test = synthetic(2, 30.0);
     let model = train(&train_set, &tiny(Task::Stroke)).expect("train");
     let rep = model.train_report.clone().expect("report");
-    assert!(
-        rep.epoch_loss.last() < rep.epoch_loss.first(),
-        "{:?}",
-        rep.epoch_loss
-    );
+    assert!(rep.epoch_loss.last() < rep.epoch_loss.first(), "{:?}", rep.epoch_loss);
     let pred = model.predict(&test.seq).expect("predict");
     assert_eq!(pred.len(), test.seq.num_frames());
     let f = FScores::compute(&Task::Stroke.labels(&test.labels), &pred).expect("f");
-    eprintln!(
-        "synthetic stroke: {}",
-        serde_json::to_string(&f).unwrap_or_default()
-    );
+    eprintln!("synthetic stroke: {}", serde_json::to_string(&f).unwrap_or_default());
     assert!(f.f_scores["stroke"] > 0.9, "{f:?}");
 
     // save / load round trip gives identical probabilities
     let (dir, path) = saved_in_temp(&model, "test", "stroke");
     let back = PhaseModel::load(&path).expect("load");
     assert_eq!(back.config(), model.config());
-    assert_eq!(
-        back.predict_proba(&test.seq).expect("p"),
-        model.predict_proba(&test.seq).expect("p")
-    );
+    assert_eq!(back.predict_proba(&test.seq).expect("p"), model.predict_proba(&test.seq).expect("p"));
     assert_eq!(model.config().decode, Decode::Viterbi);
     assert!(model.label_stats().is_some());
     assert_eq!(back.label_stats(), model.label_stats());
-    assert_eq!(
-        back.predict(&test.seq).expect("p"),
-        model.predict(&test.seq).expect("p")
-    );
+    assert_eq!(back.predict(&test.seq).expect("p"), model.predict(&test.seq).expect("p"));
     // not a model
     std::fs::write(dir.join("junk.safetensors"), b"junk").expect("write");
-    assert!(matches!(
-        PhaseModel::load(dir.join("junk.safetensors")),
-        Err(PhasesError::ModelFile { .. })
-    ));
+    assert!(matches!(PhaseModel::load(dir.join("junk.safetensors")), Err(PhasesError::ModelFile { .. })));
     let _ = std::fs::remove_dir_all(&dir);
 
     // wrong joints
@@ -398,13 +317,9 @@ fn four_class_deterministic() {
     let m2 = train(&train_set, &cfg).expect("train");
     let p1 = m1.predict_proba(&test.seq).expect("p");
     assert_eq!(p1, m2.predict_proba(&test.seq).expect("p"));
-    assert!(p1
-        .iter()
-        .all(|r| r.len() == 4 && (r.iter().sum::<f32>() - 1.0).abs() < 1e-4));
+    assert!(p1.iter().all(|r| r.len() == 4 && (r.iter().sum::<f32>() - 1.0).abs() < 1e-4));
     let labels = m1.predict(&test.seq).expect("predict");
-    assert!(labels
-        .iter()
-        .all(|l| Task::FourClass.classes().contains(&l.as_str())));
+    assert!(labels.iter().all(|l| Task::FourClass.classes().contains(&l.as_str())));
     // a short sequence (shorter than a window) still predicts
     let short = Sequence {
         times: test.seq.times[..20].to_vec(),
@@ -432,28 +347,13 @@ fn bvh_arm_joints() {
         return;
     }
     let s = Sequence::from_bvh(&p).expect("bvh");
-    eprintln!(
-        "{}: {} frames, joints {:?}",
-        s.name,
-        s.num_frames(),
-        s.joint_names
-    );
+    eprintln!("{}: {} frames, joints {:?}", s.name, s.num_frames(), s.joint_names);
     assert!(s.num_frames() > 100);
-    assert!(
-        s.joint_names.iter().any(|n| n == "left_wrist")
-            && s.joint_names.iter().any(|n| n == "right_elbow")
-    );
+    assert!(s.joint_names.iter().any(|n| n == "left_wrist") && s.joint_names.iter().any(|n| n == "right_elbow"));
     // an untrained-shape check: labels from an interval CSV line up with the frames
-    let ivs = vec![Interval {
-        start: 1.0,
-        end: 2.0,
-        label: "stroke".into(),
-    }];
+    let ivs = vec![Interval { start: 1.0, end: 2.0, label: "stroke".into() }];
     let ls = label_sequence(s, &ivs, "mem.csv").expect("label");
-    assert_eq!(
-        ls.labels.iter().filter(|p| **p == Phase::Stroke).count(),
-        30
-    );
+    assert_eq!(ls.labels.iter().filter(|p| **p == Phase::Stroke).count(), 30);
 }
 
 #[test]
@@ -463,9 +363,7 @@ fn viterbi_smooths_flicker() {
     assert!((st.prior.iter().sum::<f32>() - 1.0).abs() < 1e-6);
     assert!(st.trans.iter().all(|r| (r.iter().sum::<f32>() - 1.0).abs() < 1e-6));
     assert!(st.trans[0][0] > 0.9 && st.trans[1][1] > 0.9);
-    let mut probs: Vec<Vec<f32>> = (0..40)
-        .map(|t| if t < 20 { vec![0.8, 0.2] } else { vec![0.2, 0.8] })
-        .collect();
+    let mut probs: Vec<Vec<f32>> = (0..40).map(|t| if t < 20 { vec![0.8, 0.2] } else { vec![0.2, 0.8] }).collect();
     probs[10] = vec![0.4, 0.6];
     let path = st.viterbi(&probs, 1.0);
     let want: Vec<usize> = (0..40).map(|t| usize::from(t >= 20)).collect();
@@ -489,10 +387,7 @@ fn old_config_json_decodes_by_argmax() {
 #[test]
 fn viterbi_minimum_duration() {
     // weakly sticky chain: a 2-step excursion survives plain decoding, not a minimum of 4
-    let st = LabelStats {
-        trans: vec![vec![0.7, 0.3], vec![0.3, 0.7]],
-        prior: vec![0.5, 0.5],
-    };
+    let st = LabelStats { trans: vec![vec![0.7, 0.3], vec![0.3, 0.7]], prior: vec![0.5, 0.5] };
     let mut probs: Vec<Vec<f32>> = vec![vec![0.97, 0.03]; 30];
     for p in &mut probs[10..12] {
         *p = vec![0.05, 0.95];
@@ -541,10 +436,7 @@ fn conv_front_and_stacked_lstm_round_trip() {
     let back = PhaseModel::load(&path).expect("load");
     let _ = std::fs::remove_dir_all(&dir);
     assert_eq!(back.config(), model.config());
-    assert_eq!(
-        back.predict_proba(&test.seq).expect("p"),
-        model.predict_proba(&test.seq).expect("p")
-    );
+    assert_eq!(back.predict_proba(&test.seq).expect("p"), model.predict_proba(&test.seq).expect("p"));
     assert_eq!(model.predict(&test.seq).expect("p").len(), test.seq.num_frames());
     // invalid shapes are typed errors
     for bad in [
@@ -734,10 +626,7 @@ fn hsmm_model_file_round_trip_and_old_files() {
     for (k, shape, v) in bad {
         let p = dir.join("bad.safetensors");
         rewrite_model(&path, &p, &[], &[(k, shape.clone(), v)], |_| {});
-        assert!(
-            matches!(PhaseModel::load(&p), Err(PhasesError::ModelFile { .. })),
-            "{k} {shape:?} accepted"
-        );
+        assert!(matches!(PhaseModel::load(&p), Err(PhasesError::ModelFile { .. })), "{k} {shape:?} accepted");
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -753,29 +642,19 @@ fn grouped_standardisation() {
     let per_take = train(&takes, &cfg).expect("train");
     let same = train_grouped(&takes, &[0, 1], &cfg).expect("train");
     let test = synthetic(12, 8.0);
-    assert_eq!(
-        same.predict_proba(&test.seq).expect("p"),
-        per_take.predict_proba(&test.seq).expect("p")
-    );
+    assert_eq!(same.predict_proba(&test.seq).expect("p"), per_take.predict_proba(&test.seq).expect("p"));
     // a group of one take is that take standardised on its own
-    let one = PhaseModel::predict_ensemble_grouped(
-        std::slice::from_ref(&per_take),
-        std::slice::from_ref(&test.seq),
-    )
-    .expect("grouped");
+    let one = PhaseModel::predict_ensemble_grouped(std::slice::from_ref(&per_take), std::slice::from_ref(&test.seq))
+        .expect("grouped");
     assert_eq!(one, vec![per_take.predict_indices(&test.seq).expect("p")]);
     // standardising the two takes together changes the model
     let user = train_grouped(&takes, &[0, 0], &cfg).expect("train");
-    assert_ne!(
-        user.predict_proba(&test.seq).expect("p"),
-        per_take.predict_proba(&test.seq).expect("p")
-    );
+    assert_ne!(user.predict_proba(&test.seq).expect("p"), per_take.predict_proba(&test.seq).expect("p"));
     // a takes' group: one label sequence per take, of its length
     let mut quiet = synthetic(13, 8.0);
     quiet.seq.positions.iter_mut().for_each(|p| p.iter_mut().for_each(|x| *x *= 0.2));
     let seqs = vec![test.seq.clone(), quiet.seq.clone()];
-    let both = PhaseModel::predict_ensemble_grouped(std::slice::from_ref(&user), &seqs)
-        .expect("grouped");
+    let both = PhaseModel::predict_ensemble_grouped(std::slice::from_ref(&user), &seqs).expect("grouped");
     assert_eq!(both.len(), 2);
     assert!(both.iter().zip(&seqs).all(|(l, s)| l.len() == s.num_frames()));
     // errors: wrong group count, no models, wrong joints
@@ -819,13 +698,7 @@ fn tta_with_tempo_independent_model_keeps_labels() {
     let c = 2 * cfg.hidden;
     let flat = dir.join("flat.safetensors");
     let bias = vec![0.4, -0.3, 0.2, 0.1];
-    rewrite_model(
-        &path,
-        &flat,
-        &[],
-        &[("out.w", vec![c, 4], vec![0.0; c * 4]), ("out.b", vec![4], bias)],
-        |_| {},
-    );
+    rewrite_model(&path, &flat, &[], &[("out.w", vec![c, 4], vec![0.0; c * 4]), ("out.b", vec![4], bias)], |_| {});
     let mut m = PhaseModel::load(&flat).expect("load");
     let (p1, at1) = m.step_proba(&test.seq).expect("p");
     let l1 = m.predict_indices(&test.seq).expect("labels");
@@ -842,8 +715,7 @@ fn tta_with_tempo_independent_model_keeps_labels() {
     // ensembles and groups take the setting too
     let two = vec![m.clone(), m.clone()];
     assert_eq!(PhaseModel::predict_ensemble(&two, &test.seq).expect("ens"), l1);
-    let g = PhaseModel::predict_ensemble_grouped(&two, std::slice::from_ref(&test.seq))
-        .expect("grouped");
+    let g = PhaseModel::predict_ensemble_grouped(&two, std::slice::from_ref(&test.seq)).expect("grouped");
     assert_eq!(g, vec![l1]);
 
     // a trained model: TTA changes the probabilities, keeps shapes and row sums
@@ -921,13 +793,9 @@ fn hand_invariant_features_ignore_which_hand() {
     // exactly the same when the hands' tracks swap, and for the mirror image
     assert_eq!(inv.predict_proba(&swapped(&test, false)).expect("p"), p);
     assert_eq!(inv.predict_proba(&swapped(&test, true)).expect("p"), p);
-    assert_eq!(
-        inv.predict(&swapped(&test, true)).expect("p"),
-        inv.predict(&test).expect("p")
-    );
+    assert_eq!(inv.predict(&swapped(&test, true)).expect("p"), inv.predict(&test).expect("p"));
     // training on the swapped take gives the same model
-    let sw = LabelledSequence::new(swapped(&train_set[0].seq, false), train_set[0].labels.clone())
-        .expect("labelled");
+    let sw = LabelledSequence::new(swapped(&train_set[0].seq, false), train_set[0].labels.clone()).expect("labelled");
     let inv_sw = train(&[sw], &cfg).expect("train");
     assert_eq!(inv_sw.predict_proba(&test).expect("p"), p);
     // ... which the per-hand features are not
@@ -995,7 +863,8 @@ fn ensemble_file_round_trip_and_plain_files() {
     assert_eq!(ens.members().len(), 2);
     assert_eq!(ens.members()[1].config().seed, cfg.seed + ensemble::SEED_STEP);
     // the members differ (different seeds), and the ensemble is their averaged decoding
-    let (p0, p1) = (ens.members()[0].predict_proba(&test.seq).expect("p"), ens.members()[1].predict_proba(&test.seq).expect("p"));
+    let (p0, p1) =
+        (ens.members()[0].predict_proba(&test.seq).expect("p"), ens.members()[1].predict_proba(&test.seq).expect("p"));
     assert_ne!(p0, p1);
     let labels = ens.predict_indices(&test.seq).expect("predict");
     assert_eq!(labels, PhaseModel::predict_ensemble(ens.members(), &test.seq).expect("predict"));
@@ -1011,7 +880,10 @@ fn ensemble_file_round_trip_and_plain_files() {
     }
     assert_eq!(back.predict(&test.seq).expect("p"), ens.predict(&test.seq).expect("p"));
     // nothing but the file itself is left in the directory (the write is atomic)
-    let names: Vec<String> = std::fs::read_dir(&dir).expect("dir").map(|e| e.expect("entry").file_name().to_string_lossy().into_owned()).collect();
+    let names: Vec<String> = std::fs::read_dir(&dir)
+        .expect("dir")
+        .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+        .collect();
     assert_eq!(names.len(), 2, "{names:?}");
 
     // a plain model file reads as an ensemble of one; an ensemble of one is written as one
@@ -1030,7 +902,8 @@ fn ensemble_file_round_trip_and_plain_files() {
     let bytes = std::fs::read(&path).expect("read");
     let st = safetensors::SafeTensors::deserialize(&bytes).expect("safetensors");
     let (_, md) = safetensors::SafeTensors::read_metadata(&bytes).expect("metadata");
-    let kept: Vec<(String, safetensors::tensor::TensorView)> = st.tensors().into_iter().filter(|(k, _)| !k.starts_with("m1.norm.std")).collect();
+    let kept: Vec<(String, safetensors::tensor::TensorView)> =
+        st.tensors().into_iter().filter(|(k, _)| !k.starts_with("m1.norm.std")).collect();
     let cut = dir.join("cut.safetensors");
     safetensors::serialize_to_file(kept, md.metadata().clone(), &cut).expect("write");
     match PhaseEnsemble::load(&cut) {

@@ -113,7 +113,13 @@ pub fn voiced(pitch: f32) -> bool {
 }
 
 /// The cues of a segment. `scratch` is reused between calls.
-pub fn cues(segment: &Window, columns: &ProsodyColumns, history: &LoudnessHistogram, duration_s: f64, scratch: &mut Vec<f32>) -> Cues {
+pub fn cues(
+    segment: &Window,
+    columns: &ProsodyColumns,
+    history: &LoudnessHistogram,
+    duration_s: f64,
+    scratch: &mut Vec<f32>,
+) -> Cues {
     scratch.clear();
     let mut loud_sum = 0.0f64;
     let mut loud_n = 0usize;

@@ -66,7 +66,15 @@ impl NodeKind for CsvSink {
 
     fn build(params: Self::Params, _: &BuildContext) -> Result<Self, NodeError> {
         let file = AtomicFile::create(&params.path)?;
-        Ok(CsvSink { params, file: Some(file), columns: None, rows: 0, last_time: 0, line: String::new(), number: ryu::Buffer::new() })
+        Ok(CsvSink {
+            params,
+            file: Some(file),
+            columns: None,
+            rows: 0,
+            last_time: 0,
+            line: String::new(),
+            number: ryu::Buffer::new(),
+        })
     }
 }
 

@@ -15,8 +15,8 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use ggflow_core::{
-    AudioBlock, BuildContext, ChosenGesture, ElementType, Emitter, Item, Micros, MotionFrame, Node, NodeError, NodeKind,
-    Payload, PortSpec, Ports, Rate,
+    AudioBlock, BuildContext, ChosenGesture, ElementType, Emitter, Item, Micros, MotionFrame, Node, NodeError,
+    NodeKind, Payload, PortSpec, Ports, Rate,
 };
 use ggflow_motion::nodes::bvh_sink::{check_layout, BvhRecording};
 use schemars::JsonSchema;
@@ -64,7 +64,13 @@ pub struct LiveSinkParams {
 
 impl Default for LiveSinkParams {
     fn default() -> Self {
-        LiveSinkParams { path: "-".into(), record: String::new(), ws: String::new(), audio_out: String::new(), pose_queue: 64 }
+        LiveSinkParams {
+            path: "-".into(),
+            record: String::new(),
+            ws: String::new(),
+            audio_out: String::new(),
+            pose_queue: 64,
+        }
     }
 }
 
@@ -105,7 +111,10 @@ struct Plan {
 }
 
 fn extension_is(path: &str, extensions: &[&str]) -> bool {
-    Path::new(path).extension().and_then(|e| e.to_str()).is_some_and(|e| extensions.iter().any(|x| e.eq_ignore_ascii_case(x)))
+    Path::new(path)
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| extensions.iter().any(|x| e.eq_ignore_ascii_case(x)))
 }
 
 /// Reads the parameters; an error names the parameter and its value.
@@ -141,7 +150,9 @@ fn plan(p: &LiveSinkParams) -> Result<Plan, (&'static str, String)> {
         "" => None,
         text => match text.parse::<u16>() {
             Ok(port) if port > 0 => Some(port),
-            _ => return Err(("ws", format!("{text:?} is not a port number (1 to 65535); leave it empty for no server"))),
+            _ => {
+                return Err(("ws", format!("{text:?} is not a port number (1 to 65535); leave it empty for no server")))
+            }
         },
     };
     let audio = match p.audio_out.as_str() {
@@ -149,7 +160,8 @@ fn plan(p: &LiveSinkParams) -> Result<Plan, (&'static str, String)> {
         "-" if stream == Stream::Stdout => {
             return Err((
                 "audio_out",
-                "\"-\": `path` sends the message stream to standard output already; give the audio a file or pipe".into(),
+                "\"-\": `path` sends the message stream to standard output already; give the audio a file or pipe"
+                    .into(),
             ))
         }
         "-" => Some(None),
@@ -254,9 +266,15 @@ impl NodeKind for LiveSink {
         Ports {
             inputs: vec![
                 PortSpec::new("motion", ElementType::Motion, Rate::AsInput, "frames to stream and record"),
-                PortSpec::new("gestures", ElementType::ChosenGestures, Rate::Irregular, "placed gestures, streamed as they come")
+                PortSpec::new(
+                    "gestures",
+                    ElementType::ChosenGestures,
+                    Rate::Irregular,
+                    "placed gestures, streamed as they come",
+                )
+                .optional(),
+                PortSpec::new("audio", ElementType::Audio, Rate::AsInput, "the input speech, for `audio_out`")
                     .optional(),
-                PortSpec::new("audio", ElementType::Audio, Rate::AsInput, "the input speech, for `audio_out`").optional(),
             ],
             outputs: vec![],
         }
@@ -271,7 +289,8 @@ impl NodeKind for LiveSink {
     }
 
     fn build(params: Self::Params, ctx: &BuildContext) -> Result<Self, NodeError> {
-        let plan = plan(&params).map_err(|(param, message)| NodeError::input(format!("live_sink: `{param}`: {message}")))?;
+        let plan =
+            plan(&params).map_err(|(param, message)| NodeError::input(format!("live_sink: `{param}`: {message}")))?;
         let capacity = params.pose_queue;
         let recording = match &plan.recording {
             None => None,
@@ -319,7 +338,12 @@ impl NodeKind for LiveSink {
                         (name, target)
                     }
                 };
-                Some(AudioOut { writer: Writer::audio(name, capacity, target)?, rate: None, pending: Vec::new(), first: 0 })
+                Some(AudioOut {
+                    writer: Writer::audio(name, capacity, target)?,
+                    rate: None,
+                    pending: Vec::new(),
+                    first: 0,
+                })
             }
         };
         Ok(LiveSink {
@@ -444,7 +468,8 @@ impl Node for LiveSink {
         }
         // Every consumer's end carries the total and its own count, final now: after this
         // nothing more is pushed, so nothing more is dropped.
-        let stream_dropped = if self.stream_is_file { 0 } else { self.stream.as_ref().map_or(0, |s| s.outbox.dropped().0) };
+        let stream_dropped =
+            if self.stream_is_file { 0 } else { self.stream.as_ref().map_or(0, |s| s.outbox.dropped().0) };
         let total = stream_dropped + self.ws.as_ref().map_or(0, WsServer::dropped);
         let (frames, gestures) = (self.frames, self.gestures);
         let interrupted = self.stop.as_ref().map(|s| s.load(std::sync::atomic::Ordering::Relaxed));
@@ -453,7 +478,9 @@ impl Node for LiveSink {
             self.send(msg);
         }
         if let Some(stream) = &self.stream {
-            stream.outbox.push(Msg::Control(messages::end(frames, gestures, total, stream_dropped, interrupted).into()));
+            stream
+                .outbox
+                .push(Msg::Control(messages::end(frames, gestures, total, stream_dropped, interrupted).into()));
             stream.outbox.close();
         }
         if let Some(ws) = self.ws.as_mut() {
@@ -474,7 +501,9 @@ impl Node for LiveSink {
         if let Some(mut stream) = self.stream.take() {
             let wait = if self.stream_is_file { None } else { Some(deadline) };
             match stream.finish(wait) {
-                None => reports.push(format!("{} did not take its last messages within {DRAIN_TIMEOUT:?}", stream.name)),
+                None => {
+                    reports.push(format!("{} did not take its last messages within {DRAIN_TIMEOUT:?}", stream.name))
+                }
                 Some(ended) => {
                     if let Some(error) = ended.error {
                         if self.stream_is_file {
@@ -502,7 +531,8 @@ impl Node for LiveSink {
         if let Some(mut audio) = self.audio.take() {
             let (chunks, bytes) = audio.writer.outbox.dropped();
             match audio.writer.finish(Some(deadline)) {
-                None => reports.push(format!("{} did not take its last samples within {DRAIN_TIMEOUT:?}", audio.writer.name)),
+                None => reports
+                    .push(format!("{} did not take its last samples within {DRAIN_TIMEOUT:?}", audio.writer.name)),
                 Some(Ended { error: Some(error), .. }) => reports.push(format!("{}: {error}", audio.writer.name)),
                 Some(_) => {}
             }
@@ -573,7 +603,12 @@ mod tests {
             pending: Vec::new(),
             first: 0,
         };
-        let block = |first_sample, n: usize| AudioBlock { sample_rate: 1000, channels: 2, first_sample, samples: vec![0.5; 2 * n] };
+        let block = |first_sample, n: usize| AudioBlock {
+            sample_rate: 1000,
+            channels: 2,
+            first_sample,
+            samples: vec![0.5; 2 * n],
+        };
         audio.push(&block(0, 100));
         audio.push(&block(150, 50)); // a gap of 50 samples: silence
         assert_eq!(audio.pending.len(), 200);

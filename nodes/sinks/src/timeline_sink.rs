@@ -6,7 +6,10 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use ggflow_core::{AtomicFile, BuildContext, ChosenGesture, ElementType, Emitter, Item, Micros, Node, NodeError, NodeKind, Payload, PortSpec, Ports, Rate};
+use ggflow_core::{
+    AtomicFile, BuildContext, ChosenGesture, ElementType, Emitter, Item, Micros, Node, NodeError, NodeKind, Payload,
+    PortSpec, Ports, Rate,
+};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Map, Value};
@@ -84,10 +87,14 @@ impl TimelineRecording {
 impl NodeKind for TimelineSink {
     type Params = TimelineSinkParams;
     const KIND: &'static str = "timeline_sink";
-    const DOC: &'static str = "Writes gesture events (slot, placement, stroke, take, parameters) as a JSON timeline, atomically.";
+    const DOC: &'static str =
+        "Writes gesture events (slot, placement, stroke, take, parameters) as a JSON timeline, atomically.";
 
     fn ports(_: &Self::Params) -> Ports {
-        Ports { inputs: vec![PortSpec::new("gestures", ElementType::ChosenGestures, Rate::Irregular, "placed gestures")], outputs: vec![] }
+        Ports {
+            inputs: vec![PortSpec::new("gestures", ElementType::ChosenGestures, Rate::Irregular, "placed gestures")],
+            outputs: vec![],
+        }
     }
 
     fn latency(_: &Self::Params) -> Micros {
@@ -95,8 +102,9 @@ impl NodeKind for TimelineSink {
     }
 
     fn build(params: Self::Params, _: &BuildContext) -> Result<Self, NodeError> {
-        let path = timeline_path(&params)
-            .ok_or_else(|| NodeError::input("timeline_sink: give `path`, or `beside` with the main output's file name"))?;
+        let path = timeline_path(&params).ok_or_else(|| {
+            NodeError::input("timeline_sink: give `path`, or `beside` with the main output's file name")
+        })?;
         Ok(TimelineSink { recording: Some(TimelineRecording::create(path)?), last_time: 0 })
     }
 }

@@ -41,8 +41,13 @@ fn frame_time(index: u64) -> Micros {
 fn motion(skeleton: &Arc<str>, channels: usize, frames: u64) -> Vec<Item> {
     (0..frames)
         .map(|i| {
-            let values = (0..channels).map(|c| ((i as f64) * 0.1 + c as f64).sin() * 45.0 + if c == 1 { 90.0 } else { 0.0 }).collect();
-            Item::new(frame_time(i), MotionFrame { skeleton: Arc::clone(skeleton), fps: FPS, index: i, channels: values })
+            let values = (0..channels)
+                .map(|c| ((i as f64) * 0.1 + c as f64).sin() * 45.0 + if c == 1 { 90.0 } else { 0.0 })
+                .collect();
+            Item::new(
+                frame_time(i),
+                MotionFrame { skeleton: Arc::clone(skeleton), fps: FPS, index: i, channels: values },
+            )
         })
         .collect()
 }
@@ -50,7 +55,12 @@ fn motion(skeleton: &Arc<str>, channels: usize, frames: u64) -> Vec<Item> {
 fn gesture(k: u64, at: Micros) -> Item {
     let slot = GestureSlot { anchor: at, start: at.saturating_sub(200_000), end: at + 300_000 };
     let names: Arc<[String]> = Arc::from(vec!["height".to_string(), "distance".to_string()]);
-    let predicted = GestureParams { slot: slot.clone(), names: Arc::clone(&names), left: vec![0.25, 0.5], right: vec![0.75, f32::NAN] };
+    let predicted = GestureParams {
+        slot: slot.clone(),
+        names: Arc::clone(&names),
+        left: vec![0.25, 0.5],
+        right: vec![0.75, f32::NAN],
+    };
     Item::new(
         at,
         ChosenGesture {
@@ -138,7 +148,8 @@ fn check_skeleton(v: &Value) -> Joints {
             p => assert!(p.as_u64().is_some_and(|p| (p as usize) < i), "parent {p} must come before joint {i}"),
         }
         vec3(&j["offset"], "joint offset");
-        let channels: Vec<&str> = j["channels"].as_array().expect("channels").iter().map(|c| c.as_str().expect("channel")).collect();
+        let channels: Vec<&str> =
+            j["channels"].as_array().expect("channels").iter().map(|c| c.as_str().expect("channel")).collect();
         assert!(channels.iter().all(|c| CHANNEL_NAMES.contains(c)), "{channels:?}");
         out.rotations.push(channels.iter().filter(|c| c.ends_with("rotation")).count());
         out.positioned.push(channels.iter().any(|c| c.ends_with("position")));
@@ -181,7 +192,8 @@ fn check_pose(v: &Value, joints: &Joints) -> (f64, u64) {
 }
 
 fn check_gesture(v: &Value) {
-    let required = ["type", "slot", "start_s", "end_s", "duration_s", "stroke_id", "take", "speaker", "predicted", "matched"];
+    let required =
+        ["type", "slot", "start_s", "end_s", "duration_s", "stroke_id", "take", "speaker", "predicted", "matched"];
     fields(v, &required, &[], "gesture");
     fields(&v["slot"], &["anchor_s", "start_s", "end_s"], &[], "slot");
     for k in ["start_s", "end_s", "duration_s"] {
@@ -266,7 +278,8 @@ fn messages_follow_the_schema() {
     assert_eq!(end["gestures"], 3);
     assert_eq!(end["dropped_poses"], 0);
     // A gesture message is the timeline's event plus its type.
-    let timeline: Value = serde_json::from_str(&std::fs::read_to_string(dir.path().join("rec.timeline.json")).unwrap()).unwrap();
+    let timeline: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("rec.timeline.json")).unwrap()).unwrap();
     for (m, event) in got_gestures.iter().zip(timeline["gestures"].as_array().unwrap()) {
         let mut m = m.clone();
         m.as_object_mut().unwrap().remove("type");
@@ -279,7 +292,10 @@ fn messages_follow_the_schema() {
     let row = bvh.frame(0);
     let close = |v: &Value, expected: &[f64]| {
         let got: Vec<f64> = v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
-        assert!(got.len() == expected.len() && got.iter().zip(expected).all(|(a, b)| (a - b).abs() < 1e-9), "{got:?} {expected:?}");
+        assert!(
+            got.len() == expected.len() && got.iter().zip(expected).all(|(a, b)| (a - b).abs() < 1e-9),
+            "{got:?} {expected:?}"
+        );
     };
     close(&pose["root"], &row[0..3]);
     close(&pose["rotations"][0], &row[3..6]);
@@ -357,7 +373,10 @@ fn audio_out_gets_every_sample_as_s16le() {
                 let x = ((b * 1600 + i) as f32 * 0.01).sin() * 0.5;
                 [x, x]
             });
-            Item::new(b * 100_000, AudioBlock { sample_rate: rate, channels: 2, first_sample: b * 1600, samples: samples.collect() })
+            Item::new(
+                b * 100_000,
+                AudioBlock { sample_rate: rate, channels: 2, first_sample: b * 1600, samples: samples.collect() },
+            )
         })
         .collect();
     let out = dir.path().join("speech.raw");
@@ -432,8 +451,11 @@ fn next_json(ws: &mut Client) -> Option<Value> {
 
 fn ws_node(port: u16, pose_queue: usize) -> Box<dyn Node> {
     let registry = registry();
-    let configured =
-        registry.get("live_sink").unwrap().configure(&json!({ "path": "", "ws": port, "pose_queue": pose_queue })).unwrap();
+    let configured = registry
+        .get("live_sink")
+        .unwrap()
+        .configure(&json!({ "path": "", "ws": port, "pose_queue": pose_queue }))
+        .unwrap();
     configured.build(&BuildContext::default()).expect("build")
 }
 

@@ -81,9 +81,15 @@ pub struct Placed {
 pub enum Key {
     Rest,
     /// Placed stroke `placed` at its output time `at`.
-    Stroke { placed: usize, at: f64 },
+    Stroke {
+        placed: usize,
+        at: f64,
+    },
     /// A partial retraction: `alpha` of the way from the end of stroke `placed` to rest.
-    Partial { placed: usize, alpha: f64 },
+    Partial {
+        placed: usize,
+        alpha: f64,
+    },
 }
 
 /// What happens during one stretch of time.
@@ -219,14 +225,28 @@ pub fn plan(rig: &Rig, clips: &[Clip], requests: &[(usize, f64)], duration: f64,
 
 /// The deepest partial retraction (fraction of the way to rest, at least 10 %) whose two
 /// blends fit in `gap` at the paced speed: `(alpha, back time, forth time)`.
-fn partial_retraction(planner: &Planner, end_pose: &Pose, end_clip: &Clip, start_pose: &Pose, start_clip: &Clip, gap: f64) -> Option<(f64, f64, f64)> {
+fn partial_retraction(
+    planner: &Planner,
+    end_pose: &Pose,
+    end_clip: &Clip,
+    start_pose: &Pose,
+    start_clip: &Clip,
+    gap: f64,
+) -> Option<(f64, f64, f64)> {
     let rig = planner.rig;
     let mut between = rig.rest.clone();
     let mut times = |alpha: f64| {
         rig.blend_into(end_pose, &rig.rest, alpha, &mut between);
-        let wrists: [f64; 6] = std::array::from_fn(|k| end_clip.end_wrists[k] + alpha * (rig.rest_wrists[k] - end_clip.end_wrists[k]));
-        let back = planner.blend_time(end_pose, &between, wrist_distance(&end_clip.end_wrists, &wrists), end_clip.mean_speed);
-        let forth = planner.blend_time(&between, start_pose, wrist_distance(&wrists, &start_clip.start_wrists), start_clip.mean_speed);
+        let wrists: [f64; 6] =
+            std::array::from_fn(|k| end_clip.end_wrists[k] + alpha * (rig.rest_wrists[k] - end_clip.end_wrists[k]));
+        let back =
+            planner.blend_time(end_pose, &between, wrist_distance(&end_clip.end_wrists, &wrists), end_clip.mean_speed);
+        let forth = planner.blend_time(
+            &between,
+            start_pose,
+            wrist_distance(&wrists, &start_clip.start_wrists),
+            start_clip.mean_speed,
+        );
         (back, forth)
     };
     let fits = |(b, f): (f64, f64)| b + f <= gap && b > 0.0 && f > 0.0;
@@ -260,12 +280,22 @@ fn segments(planner: &Planner, placed: &[Placed], duration: f64) -> Vec<Segment>
         let start_pose = planner.start_pose(p);
         let gap = p.start - cursor;
         if i == 0 {
-            let prep = planner.blend_time(&rig.rest, &start_pose, wrist_distance(&rig.rest_wrists, &clip.start_wrists), clip.mean_speed);
+            let prep = planner.blend_time(
+                &rig.rest,
+                &start_pose,
+                wrist_distance(&rig.rest_wrists, &clip.start_wrists),
+                clip.mean_speed,
+            );
             if gap >= prep {
                 if gap > prep {
                     segments.push(Segment::Still { t0: 0.0, t1: p.start - prep, key: Key::Rest });
                 }
-                segments.push(Segment::Blend { t0: p.start - prep, t1: p.start, from: Key::Rest, to: Key::Stroke { placed: i, at: p.start } });
+                segments.push(Segment::Blend {
+                    t0: p.start - prep,
+                    t1: p.start,
+                    from: Key::Rest,
+                    to: Key::Stroke { placed: i, at: p.start },
+                });
             } else if gap > 0.0 {
                 // Speech starts with a gesture: begin in its first pose.
                 segments.push(Segment::Still { t0: 0.0, t1: p.start, key: Key::Stroke { placed: i, at: p.start } });
@@ -276,13 +306,25 @@ fn segments(planner: &Planner, placed: &[Placed], duration: f64) -> Vec<Segment>
             let end_pose = planner.end_pose(q);
             let from = Key::Stroke { placed: i - 1, at: q.end };
             let to = Key::Stroke { placed: i, at: p.start };
-            let retract = planner.blend_time(&end_pose, &rig.rest, wrist_distance(&qclip.end_wrists, &rig.rest_wrists), qclip.mean_speed);
-            let prepare = planner.blend_time(&rig.rest, &start_pose, wrist_distance(&rig.rest_wrists, &clip.start_wrists), clip.mean_speed);
+            let retract = planner.blend_time(
+                &end_pose,
+                &rig.rest,
+                wrist_distance(&qclip.end_wrists, &rig.rest_wrists),
+                qclip.mean_speed,
+            );
+            let prepare = planner.blend_time(
+                &rig.rest,
+                &start_pose,
+                wrist_distance(&rig.rest_wrists, &clip.start_wrists),
+                clip.mean_speed,
+            );
             if gap >= retract + prepare + options.min_rest_s {
                 segments.push(Segment::Blend { t0: q.end, t1: q.end + retract, from, to: Key::Rest });
                 segments.push(Segment::Still { t0: q.end + retract, t1: p.start - prepare, key: Key::Rest });
                 segments.push(Segment::Blend { t0: p.start - prepare, t1: p.start, from: Key::Rest, to });
-            } else if let Some((alpha, back, forth)) = partial_retraction(planner, &end_pose, qclip, &start_pose, clip, gap) {
+            } else if let Some((alpha, back, forth)) =
+                partial_retraction(planner, &end_pose, qclip, &start_pose, clip, gap)
+            {
                 // Stretched to the whole gap: the hands keep moving, as speakers' do.
                 let mid = q.end + gap * back / (back + forth);
                 let partial = Key::Partial { placed: i - 1, alpha };
@@ -290,7 +332,9 @@ fn segments(planner: &Planner, placed: &[Placed], duration: f64) -> Vec<Segment>
                 segments.push(Segment::Blend { t0: mid, t1: p.start, from: partial, to });
             } else {
                 let distance = wrist_distance(&qclip.end_wrists, &clip.start_wrists);
-                let direct = planner.blend_time(&end_pose, &start_pose, distance, qclip.mean_speed.max(clip.mean_speed)).min(gap);
+                let direct = planner
+                    .blend_time(&end_pose, &start_pose, distance, qclip.mean_speed.max(clip.mean_speed))
+                    .min(gap);
                 let spare = (gap - direct).max(0.0);
                 let post = (spare / 2.0).min(options.max_hold_s);
                 let pre = (spare - post).min(options.max_hold_s);
@@ -313,7 +357,12 @@ fn segments(planner: &Planner, placed: &[Placed], duration: f64) -> Vec<Segment>
         let qclip = &planner.clips[q.clip];
         let end_pose = planner.end_pose(q);
         let from = Key::Stroke { placed: i, at: q.end };
-        let retract = planner.blend_time(&end_pose, &rig.rest, wrist_distance(&qclip.end_wrists, &rig.rest_wrists), qclip.mean_speed);
+        let retract = planner.blend_time(
+            &end_pose,
+            &rig.rest,
+            wrist_distance(&qclip.end_wrists, &rig.rest_wrists),
+            qclip.mean_speed,
+        );
         let left = duration - q.end;
         if left >= retract {
             segments.push(Segment::Blend { t0: q.end, t1: q.end + retract, from, to: Key::Rest });
@@ -343,7 +392,15 @@ struct Frame {
 }
 
 impl Frame {
-    fn key_into(rig: &Rig, clips: &[Clip], plan: &Plan, key: Key, scratch: &mut Pose, partial: &mut Pose, out: &mut Pose) {
+    fn key_into(
+        rig: &Rig,
+        clips: &[Clip],
+        plan: &Plan,
+        key: Key,
+        scratch: &mut Pose,
+        partial: &mut Pose,
+        out: &mut Pose,
+    ) {
         match key {
             Key::Rest => out.clone_from(&rig.rest),
             Key::Stroke { placed, at } => {
@@ -368,7 +425,10 @@ pub struct Sampler {
 impl Sampler {
     pub fn new(rig: &Rig) -> Self {
         let rest = || rig.rest.clone();
-        Sampler { frame: Frame { from: rest(), to: rest(), scratch: rest(), partial: rest(), pose: rest() }, segment: 0 }
+        Sampler {
+            frame: Frame { from: rest(), to: rest(), scratch: rest(), partial: rest(), pose: rest() },
+            segment: 0,
+        }
     }
 
     /// Starts again from the plan's first segment (for a new plan).
@@ -384,7 +444,9 @@ impl Sampler {
         }
         match plan.segments.get(self.segment) {
             None => f.pose.clone_from(&rig.rest),
-            Some(&Segment::Still { key, .. }) => Frame::key_into(rig, clips, plan, key, &mut f.scratch, &mut f.partial, &mut f.pose),
+            Some(&Segment::Still { key, .. }) => {
+                Frame::key_into(rig, clips, plan, key, &mut f.scratch, &mut f.partial, &mut f.pose)
+            }
             Some(&Segment::Play { placed, .. }) => {
                 let p = &plan.placed[placed];
                 sample_into(rig, &clips[p.clip], p.clip_in + (t - p.start), &mut f.scratch, &mut f.pose);
@@ -472,7 +534,16 @@ pub fn place_next(
 /// `max_delay_s` in all, counted in `shifted`, and not past `duration`). False when no step is
 /// left.
 #[allow(clippy::too_many_arguments)]
-fn separate(prev: &mut Placed, next: &mut Placed, shortfall: f64, prev_room: f64, length: f64, shifted: &mut f64, options: PlanOptions, duration: f64) -> bool {
+fn separate(
+    prev: &mut Placed,
+    next: &mut Placed,
+    shortfall: f64,
+    prev_room: f64,
+    length: f64,
+    shifted: &mut f64,
+    options: PlanOptions,
+    duration: f64,
+) -> bool {
     let short = shortfall * 1.2 + 1e-3;
     let next_room = (next.end - next.start) - options.min_keep * length;
     let cut_prev = (short / 2.0).min(prev_room.max(0.0));

@@ -79,13 +79,13 @@ impl Rig {
                     .filter(|(_, c)| c.is_rotation())
                     .map(|(k, c)| (c.axis(), j.first_channel + k))
                     .collect();
-                (rot.len() == 3 && rot[0].0 != rot[1].0 && rot[1].0 != rot[2].0 && rot[0].0 != rot[2].0).then(|| Rotation {
-                    axes: [rot[0].0, rot[1].0, rot[2].0],
-                    channels: [rot[0].1, rot[1].1, rot[2].1],
+                (rot.len() == 3 && rot[0].0 != rot[1].0 && rot[1].0 != rot[2].0 && rot[0].0 != rot[2].0).then(|| {
+                    Rotation { axes: [rot[0].0, rot[1].0, rot[2].0], channels: [rot[0].1, rot[1].1, rot[2].1] }
                 })
             })
             .collect();
-        let root_channels = skeleton.joints.first().map_or(0..0, |j| j.first_channel..j.first_channel + j.channels.len());
+        let root_channels =
+            skeleton.joints.first().map_or(0..0, |j| j.first_channel..j.first_channel + j.channels.len());
         let rest_values: Vec<f64> = takes
             .iter()
             .map(|&t| &db.takes()[t].rest_pose)

@@ -1,6 +1,8 @@
 //! The synthesis plan and node on the embedded default library.
 
-use ggflow_core::{AudioBlock, BuildContext, ChosenGesture, ElementType, Emitter, GestureSlot, Item, Node, NodeKind, Payload};
+use ggflow_core::{
+    AudioBlock, BuildContext, ChosenGesture, ElementType, Emitter, GestureSlot, Item, Node, NodeKind, Payload,
+};
 use ggflow_matching::catalog::stroke_endpoints;
 use ggflow_matching::database;
 use ggflow_motion::Bvh;
@@ -49,17 +51,30 @@ fn crowded_and_sparse_strokes_make_a_continuous_plan_within_the_speed_limits() {
         let p = plan(&rig, &clips, &requests, duration, PlanOptions::default());
         check_plan(&p, duration);
         assert_eq!(p.placed.len() + p.dropped.len(), clips.len(), "{name}");
-        let holds = p.segments.iter().filter(|s| matches!(s, Segment::Still { key: ggflow_synthesis::plan::Key::Stroke { .. }, .. })).count();
-        let rests = p.segments.iter().filter(|s| matches!(s, Segment::Still { key: ggflow_synthesis::plan::Key::Rest, .. })).count();
+        let holds = p
+            .segments
+            .iter()
+            .filter(|s| matches!(s, Segment::Still { key: ggflow_synthesis::plan::Key::Stroke { .. }, .. }))
+            .count();
+        let rests = p
+            .segments
+            .iter()
+            .filter(|s| matches!(s, Segment::Still { key: ggflow_synthesis::plan::Key::Rest, .. }))
+            .count();
         match name {
             // Overlapping requests must be trimmed or dropped.
             "crowded" => assert!(
-                !p.dropped.is_empty() || p.placed.iter().any(|q| q.clip_in > 0.0 || q.end - q.start < clips[q.clip].duration() - 1e-9),
+                !p.dropped.is_empty()
+                    || p.placed.iter().any(|q| q.clip_in > 0.0 || q.end - q.start < clips[q.clip].duration() - 1e-9),
                 "{name}: {:?}",
                 p.placed
             ),
             "normal" => {
-                let partials = p.segments.iter().filter(|s| matches!(s, Segment::Blend { to: ggflow_synthesis::plan::Key::Partial { .. }, .. })).count();
+                let partials = p
+                    .segments
+                    .iter()
+                    .filter(|s| matches!(s, Segment::Blend { to: ggflow_synthesis::plan::Key::Partial { .. }, .. }))
+                    .count();
                 assert!(holds + partials > 0, "{name}: gaps too short for rest get partial retractions or holds");
             }
             "sparse" => assert!(rests >= clips.len(), "{name}: every gap retracts to rest ({rests} rests)"),
@@ -121,7 +136,10 @@ fn placed_gestures_come_out_in_time_order_even_when_their_anchors_are_not() {
 fn live_frames_go_out_with_the_input_whatever_the_delivery() {
     use ggflow_core::{Micros, NodeHost, Registry, END};
     let db = database::open("default").unwrap();
-    let fitting: Vec<usize> = (0..db.len()).filter(|&i| db.strokes()[i].frames() as f64 / db.takes()[db.strokes()[i].take].fps < 0.4).take(6).collect();
+    let fitting: Vec<usize> = (0..db.len())
+        .filter(|&i| db.strokes()[i].frames() as f64 / db.takes()[db.strokes()[i].take].fps < 0.4)
+        .take(6)
+        .collect();
     assert!(fitting.len() >= 3);
     let gestures: Vec<(Micros, ChosenGesture)> = fitting
         .iter()
@@ -150,7 +168,8 @@ fn live_frames_go_out_with_the_input_whatever_the_delivery() {
         .collect();
     let mut registry = Registry::new();
     ggflow_synthesis::nodes::register(&mut registry);
-    let configured = registry.get("transition_synth").unwrap().configure(&serde_json::json!({"lookahead_ms": 500})).unwrap();
+    let configured =
+        registry.get("transition_synth").unwrap().configure(&serde_json::json!({"lookahead_ms": 500})).unwrap();
     assert_eq!(configured.latency, 340_000, "the slots' share and the reach");
     let seconds = 9.0;
     let run = |block_ms: u64, all_at_once: bool| {
@@ -173,7 +192,10 @@ fn live_frames_go_out_with_the_input_whatever_the_delivery() {
                 items.push(Item::new(*t, g.clone()));
                 pending.next();
             }
-            let audio = Item::new(time, AudioBlock { sample_rate: 16000, channels: 1, first_sample: first as u64, samples: vec![0.0; n] });
+            let audio = Item::new(
+                time,
+                AudioBlock { sample_rate: 16000, channels: 1, first_sample: first as u64, samples: vec![0.0; n] },
+            );
             host.push(0, items, if all_at_once { 0 } else { end }).unwrap();
             host.push(1, [audio], if all_at_once { 0 } else { end }).unwrap();
             if !all_at_once {
@@ -193,7 +215,10 @@ fn live_frames_go_out_with_the_input_whatever_the_delivery() {
     let frames = |o: &Vec<Vec<Item>>| o[0].iter().map(|i| (i.time, format!("{:?}", i.payload))).collect::<Vec<_>>();
     let placed = |o: &Vec<Vec<Item>>| o[1].iter().map(|i| format!("{:?}", i.payload)).collect::<Vec<_>>();
     assert_eq!(streamed[0].len(), (seconds * 30.0) as usize);
-    assert!(frames(&streamed) == frames(&other) && frames(&streamed) == frames(&whole), "frames depend on the delivery");
+    assert!(
+        frames(&streamed) == frames(&other) && frames(&streamed) == frames(&whole),
+        "frames depend on the delivery"
+    );
     assert_eq!(placed(&streamed), placed(&other));
     assert_eq!(placed(&streamed), placed(&whole));
     assert_eq!(streamed[1].len(), gestures.len(), "every gesture fits");

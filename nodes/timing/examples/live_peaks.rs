@@ -15,18 +15,13 @@ use std::path::{Path, PathBuf};
 
 use ggflow_audio::{Resampler, WavReader, ANALYSIS_RATE};
 use ggflow_core::{
-    BuildContext, FeatureFrame, GestureBudget, Item, Lookahead, Micros, NodeHost, Payload,
-    Registry, END,
+    BuildContext, FeatureFrame, GestureBudget, Item, Lookahead, Micros, NodeHost, Payload, Registry, END,
 };
 use ggflow_features::dsp::praat_pitch::{PraatPitch, PraatPitchConfig};
-use ggflow_timing::nodes::pitch_peaks::{
-    live_detector, live_detector_with, live_prominence, PitchPeaksParams,
-};
+use ggflow_timing::nodes::pitch_peaks::{live_detector, live_detector_with, live_prominence, PitchPeaksParams};
 use ggflow_timing::slots::DEFAULT_GESTURE_RATE_PER_S;
 use ggflow_timing::streaming_peaks::{Prominence, UnboundedOptions};
-use ggflow_timing::{
-    calibrate_prominence_with, find_peaks, slots_from_peaks, PeakOptions, SlotOptions,
-};
+use ggflow_timing::{calibrate_prominence_with, find_peaks, slots_from_peaks, PeakOptions, SlotOptions};
 
 const STEP_US: Micros = 10_000;
 const CHECKPOINTS_S: [f64; 6] = [2.0, 5.0, 10.0, 20.0, 40.0, 60.0];
@@ -80,9 +75,7 @@ fn f0_rows(samples: &[f32]) -> Result<Vec<f64>, Box<dyn Error>> {
     let mut out = Vec::with_capacity(rows);
     for k in 0..rows {
         let t = k as f64 * 0.01;
-        while j + 1 < track.times.len()
-            && (track.times[j + 1] - t).abs() <= (track.times[j] - t).abs()
-        {
+        while j + 1 < track.times.len() && (track.times[j + 1] - t).abs() <= (track.times[j] - t).abs() {
             j += 1;
         }
         let f0 = match track.times.get(j) {
@@ -99,29 +92,17 @@ fn live_node_peaks(f0: &[f64], params: &PitchPeaksParams) -> Result<Vec<Micros>,
     let mut registry = Registry::new();
     ggflow_timing::nodes::register(&mut registry);
     let factory = registry.get("pitch_peaks").ok_or("no pitch_peaks")?;
-    let configured = factory
-        .configure(&serde_json::to_value(params)?)
-        .map_err(|e| format!("{e:?}"))?;
+    let configured = factory.configure(&serde_json::to_value(params)?).map_err(|e| format!("{e:?}"))?;
     let mut host = NodeHost::new(configured.build(&BuildContext::default())?, &configured);
     let columns: std::sync::Arc<[String]> = std::sync::Arc::from(vec!["F0_Hz".to_string()]);
     let items = f0.iter().enumerate().map(|(k, &v)| {
-        Item::new(
-            k as Micros * STEP_US,
-            FeatureFrame {
-                columns: columns.clone(),
-                values: vec![v as f32],
-            },
-        )
+        Item::new(k as Micros * STEP_US, FeatureFrame { columns: columns.clone(), values: vec![v as f32] })
     });
     host.push(0, items, END)?;
     host.close(0);
     let mut out = vec![Vec::new()];
     host.step(&mut out)?;
-    Ok(out[0]
-        .iter()
-        .filter(|i| matches!(i.payload, Payload::PitchPeak(_)))
-        .map(|i| i.time)
-        .collect())
+    Ok(out[0].iter().filter(|i| matches!(i.payload, Payload::PitchPeak(_))).map(|i| i.time).collect())
 }
 
 /// Share of `reference` times with one of `got` within `tol`.
@@ -129,10 +110,7 @@ fn recall(reference: &[Micros], got: &[Micros], tol: Micros) -> f64 {
     if reference.is_empty() {
         return f64::NAN;
     }
-    let hit = reference
-        .iter()
-        .filter(|&&r| got.iter().any(|&g| g.abs_diff(r) <= tol))
-        .count();
+    let hit = reference.iter().filter(|&&r| got.iter().any(|&g| g.abs_diff(r) <= tol)).count();
     hit as f64 / reference.len() as f64
 }
 
@@ -161,16 +139,8 @@ struct Row {
 /// The decision rules compared (name, prominence, threshold: running or the oracle).
 fn variants(step: Micros) -> Vec<(String, Prominence, Oracle)> {
     let mut v = vec![
-        (
-            "windowed (wlen 2h+1), running".to_string(),
-            Prominence::Windowed,
-            Oracle::No,
-        ),
-        (
-            "windowed, whole-file wlen thr".to_string(),
-            Prominence::Windowed,
-            Oracle::Window,
-        ),
+        ("windowed (wlen 2h+1), running".to_string(), Prominence::Windowed, Oracle::No),
+        ("windowed, whole-file wlen thr".to_string(), Prominence::Windowed, Oracle::Window),
     ];
     let memory_frames = (30_000_000 / step) as usize;
     for guess in [0.0, 0.5, 1.0] {
@@ -183,11 +153,7 @@ fn variants(step: Micros) -> Vec<(String, Prominence, Oracle)> {
         ] {
             v.push((
                 format!("unbounded, guess {guess}, {name}"),
-                Prominence::Unbounded(UnboundedOptions {
-                    memory_frames,
-                    guess,
-                    calibrate_on_final: on_final,
-                }),
+                Prominence::Unbounded(UnboundedOptions { memory_frames, guess, calibrate_on_final: on_final }),
                 oracle,
             ));
         }
@@ -216,71 +182,36 @@ fn measure(path: &Path, lookahead_ms: f64) -> Result<Option<Row>, Box<dyn Error>
     let budget = GestureBudget::split((lookahead_ms * 1000.0).round() as Micros);
     let half = (budget.peaks / STEP_US) as usize;
     let rate = DEFAULT_GESTURE_RATE_PER_S;
-    let to_times = |idx: Vec<usize>| {
-        idx.into_iter()
-            .map(|i| i as Micros * STEP_US)
-            .collect::<Vec<_>>()
-    };
+    let to_times = |idx: Vec<usize>| idx.into_iter().map(|i| i as Micros * STEP_US).collect::<Vec<_>>();
 
     // Offline, the thesis: prominence over the whole track, calibrated on the whole file (the
     // node's fps is (n − 1) / span, exactly 100 here).
     let fps = 100.0;
     let thr_off = calibrate_prominence_with(&f0, fps, rate, &PeakOptions::default())?;
     let off = to_times(
-        find_peaks(
-            &f0,
-            &PeakOptions {
-                prominence: Some(thr_off),
-                ..Default::default()
-            },
-        )
-        .iter()
-        .map(|p| p.index)
-        .collect(),
+        find_peaks(&f0, &PeakOptions { prominence: Some(thr_off), ..Default::default() })
+            .iter()
+            .map(|p| p.index)
+            .collect(),
     );
     // The live window, calibrated on the whole file: what the running threshold estimates.
-    let wlen = PeakOptions {
-        wlen: Some((2 * half + 1) as f64),
-        ..Default::default()
-    };
+    let wlen = PeakOptions { wlen: Some((2 * half + 1) as f64), ..Default::default() };
     let thr_win = calibrate_prominence_with(&f0, fps, rate, &wlen)?;
-    let win = to_times(
-        find_peaks(
-            &f0,
-            &PeakOptions {
-                prominence: Some(thr_win),
-                ..wlen
-            },
-        )
-        .iter()
-        .map(|p| p.index)
-        .collect(),
-    );
+    let win =
+        to_times(find_peaks(&f0, &PeakOptions { prominence: Some(thr_win), ..wlen }).iter().map(|p| p.index).collect());
 
     // Live: the node's own detector, for the thresholds over time.
-    let params = PitchPeaksParams {
-        lookahead_ms: Lookahead::from_ms(lookahead_ms),
-        ..Default::default()
-    };
+    let params = PitchPeaksParams { lookahead_ms: Lookahead::from_ms(lookahead_ms), ..Default::default() };
     let mut det = live_detector(&params, budget.peaks, STEP_US)?;
     let mut decisions = Vec::new();
     for (k, &v) in f0.iter().enumerate() {
         det.push(k as Micros * STEP_US, v, &mut |d| decisions.push(d))?;
     }
     det.finish(&mut |d| decisions.push(d));
-    let live: Vec<Micros> = decisions
-        .iter()
-        .filter(|d| d.kept)
-        .map(|d| d.time)
-        .collect();
+    let live: Vec<Micros> = decisions.iter().filter(|d| d.kept).map(|d| d.time).collect();
     let node = live_node_peaks(&f0, &params)?;
     if node != live {
-        return Err(format!(
-            "the node's peaks differ from its detector's ({} vs {})",
-            node.len(),
-            live.len()
-        )
-        .into());
+        return Err(format!("the node's peaks differ from its detector's ({} vs {})", node.len(), live.len()).into());
     }
     // The live node's prominence (no `wlen`): offline's, so its calibration estimates the
     // offline whole-file threshold.
@@ -320,16 +251,12 @@ fn measure(path: &Path, lookahead_ms: f64) -> Result<Option<Row>, Box<dyn Error>
     // In rate terms: the rate the live threshold would give over the whole file, against the
     // rate of the whole-file threshold (well conditioned where few candidates lie near the
     // threshold and its value jumps).
-    let mut pool: Vec<f64> = find_peaks(&f0, &live_def)
-        .iter()
-        .map(|p| p.prominence)
-        .collect();
+    let mut pool: Vec<f64> = find_peaks(&f0, &live_def).iter().map(|p| p.prominence).collect();
     pool.sort_by(f64::total_cmp);
     let above = |thr: f64| (pool.len() - pool.partition_point(|&p| p < thr)) as f64;
     let reference = above(thr_off);
-    let rate_ok = |d: &ggflow_timing::streaming_peaks::Decision| {
-        (above(d.threshold) - reference).abs() <= 0.1 * reference
-    };
+    let rate_ok =
+        |d: &ggflow_timing::streaming_peaks::Decision| (above(d.threshold) - reference).abs() <= 0.1 * reference;
     let t10_rate = match decisions.iter().rposition(|d| !rate_ok(d)) {
         None => Some(0.0),
         Some(i) if i + 1 < decisions.len() => Some(decisions[i + 1].time as f64 / 1e6),
@@ -343,11 +270,8 @@ fn measure(path: &Path, lookahead_ms: f64) -> Result<Option<Row>, Box<dyn Error>
         let times: Vec<f64> = live.iter().map(|&t| t as f64 / 1e6).collect();
         let offline = slots_from_peaks(&times, &SlotOptions::default())?;
         let live_slots = live_slots(&live, budget.slots, max_slot_s)?;
-        let same = offline
-            .iter()
-            .zip(&live_slots)
-            .filter(|(o, l)| to_us(o.start_s) == l.0 && to_us(o.end_s) == l.1)
-            .count();
+        let same =
+            offline.iter().zip(&live_slots).filter(|(o, l)| to_us(o.start_s) == l.0 && to_us(o.end_s) == l.1).count();
         slots_exact[n] = (same, offline.len());
     }
 
@@ -377,17 +301,9 @@ fn measure(path: &Path, lookahead_ms: f64) -> Result<Option<Row>, Box<dyn Error>
         let got: Vec<Micros> = ds.iter().filter(|d| d.kept).map(|d| d.time).collect();
         let exact = ds.iter().filter(|d| d.exact).count() as f64 / ds.len().max(1) as f64;
         let prec = recall(&got, &off, 100_000);
-        rows.push([
-            got.len() as f64 / dur,
-            recall(&off, &got, 100_000),
-            if prec.is_nan() { 0.0 } else { prec },
-            exact,
-        ]);
+        rows.push([got.len() as f64 / dur, recall(&off, &got, 100_000), if prec.is_nan() { 0.0 } else { prec }, exact]);
     }
-    debug_assert!(matches!(
-        live_prominence(&params, STEP_US),
-        Prominence::Unbounded(_)
-    ));
+    debug_assert!(matches!(live_prominence(&params, STEP_US), Prominence::Unbounded(_)));
 
     Ok(Some(Row {
         variants: rows,
@@ -415,16 +331,8 @@ fn to_us(s: f64) -> Micros {
 }
 
 /// The live gesture_slots node on these peak times: (start, end) per slot.
-fn live_slots(
-    peaks: &[Micros],
-    wait: Micros,
-    max_slot_s: f64,
-) -> Result<Vec<(Micros, Micros)>, Box<dyn Error>> {
-    let mut slots = ggflow_timing::nodes::gesture_slots::LiveSlots::new(
-        SlotOptions::default(),
-        wait,
-        max_slot_s,
-    )?;
+fn live_slots(peaks: &[Micros], wait: Micros, max_slot_s: f64) -> Result<Vec<(Micros, Micros)>, Box<dyn Error>> {
+    let mut slots = ggflow_timing::nodes::gesture_slots::LiveSlots::new(SlotOptions::default(), wait, max_slot_s)?;
     let mut out = Vec::new();
     for &t in peaks {
         slots.peak(t, &mut |_, s| out.push((s.start, s.end)));
@@ -434,11 +342,7 @@ fn live_slots(
 }
 
 fn main() -> Result<(), Box<dyn Error>> {
-    let lookahead_ms: f64 = std::env::args()
-        .nth(1)
-        .map(|a| a.parse())
-        .transpose()?
-        .unwrap_or(500.0);
+    let lookahead_ms: f64 = std::env::args().nth(1).map(|a| a.parse()).transpose()?.unwrap_or(500.0);
     let dir = data_dir();
     let mut files = Vec::new();
     wavs(&dir, &mut files);
@@ -462,10 +366,7 @@ fn main() -> Result<(), Box<dyn Error>> {
         match measure(f, lookahead_ms) {
             Ok(Some(r)) => all.push((name, r)),
             Ok(None) => skipped.push(format!("{name}: fewer than 50 voiced frames")),
-            Err(e) => skipped.push(format!(
-                "{name}: {}",
-                e.to_string().lines().next().unwrap_or("")
-            )),
+            Err(e) => skipped.push(format!("{name}: {}", e.to_string().lines().next().unwrap_or(""))),
         }
     }
     let secs = |t: Option<f64>| t.map_or("never".to_string(), |t| format!("{t:.1} s"));
@@ -529,12 +430,8 @@ fn main() -> Result<(), Box<dyn Error>> {
     let all: Vec<Row> = all.into_iter().map(|(_, r)| r).collect();
     let total: f64 = all.iter().map(|r| r.dur).sum();
     let w = |f: &dyn Fn(&Row) -> f64| all.iter().map(|r| f(r) * r.dur).sum::<f64>() / total;
-    let (same, n) = all.iter().fold((0, 0), |(a, b), r| {
-        (a + r.slots_exact[1].0, b + r.slots_exact[1].1)
-    });
-    let (same15, _) = all.iter().fold((0, 0), |(a, b), r| {
-        (a + r.slots_exact[0].0, b + r.slots_exact[0].1)
-    });
+    let (same, n) = all.iter().fold((0, 0), |(a, b), r| (a + r.slots_exact[1].0, b + r.slots_exact[1].1));
+    let (same15, _) = all.iter().fold((0, 0), |(a, b), r| (a + r.slots_exact[0].0, b + r.slots_exact[0].1));
     println!(
         "\nall {} files ({:.1} s), duration-weighted: peaks/s offline {:.3}, wlen {:.3}, live {:.3}; offline peaks found by wlen {:.0} %, live {:.0} %; live peaks near an offline one {:.0} %; live slots = offline on the same peaks {same15}/{n} (max_slot_s 1.5), {same}/{n} (3)",
         all.len(),

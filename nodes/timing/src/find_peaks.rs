@@ -159,12 +159,7 @@ fn select_by_distance(x: &[f64], peaks: &[usize], distance: usize) -> Vec<usize>
             k += 1;
         }
     }
-    peaks
-        .iter()
-        .zip(keep)
-        .filter(|(_, k)| *k)
-        .map(|(&p, _)| p)
-        .collect()
+    peaks.iter().zip(keep).filter(|(_, k)| *k).map(|(&p, _)| p).collect()
 }
 
 /// scipy's `_peak_prominences` for one peak (`peak < x.len()`), `wlen` already rounded up.
@@ -176,12 +171,7 @@ fn prominence_at(x: &[f64], peak: usize, wlen: Option<usize>) -> Peak {
 /// `peak <= last`), the window's half length `half` (`wlen / 2`, integer division, as scipy)
 /// or no window. The streaming detector ([`crate::streaming_peaks`]) runs the same loop on its
 /// ring buffer, so that its prominences are scipy's to the bit.
-pub(crate) fn prominence_in(
-    x: impl Fn(usize) -> f64,
-    last: usize,
-    peak: usize,
-    half: Option<usize>,
-) -> Peak {
+pub(crate) fn prominence_in(x: impl Fn(usize) -> f64, last: usize, peak: usize, half: Option<usize>) -> Peak {
     let mut i_min = 0usize;
     let mut i_max = last;
     if let Some(h) = half {
@@ -211,12 +201,7 @@ pub(crate) fn prominence_in(
         }
         i += 1;
     }
-    Peak {
-        index: peak,
-        prominence: xp - left_min.max(right_min),
-        left_base,
-        right_base,
-    }
+    Peak { index: peak, prominence: xp - left_min.max(right_min), left_base, right_base }
 }
 
 #[cfg(test)]
@@ -238,9 +223,7 @@ mod tests {
     #[test]
     fn plateaus_give_middle_rounded_down() {
         // plateau of 2 at [2,3] -> 2; plateau of 3 at [6,8] -> 7; plateau of 4 at [11,14] -> 12
-        let x = [
-            0., 1., 3., 3., 1., 0., 2., 2., 2., 0., 1., 4., 4., 4., 4., 1.,
-        ];
+        let x = [0., 1., 3., 3., 1., 0., 2., 2., 2., 0., 1., 4., 4., 4., 4., 1.];
         assert_eq!(idx(&x, &PeakOptions::default()), vec![2, 7, 12]);
         // A plateau that runs into the edge, or a shoulder, is not a peak.
         let y = [0., 1., 2., 2., 3., 3.];
@@ -250,10 +233,7 @@ mod tests {
     #[test]
     fn height_is_inclusive_minimum() {
         let x = [0., 2., 0., 3., 0., 1., 0.];
-        let o = PeakOptions {
-            height: Some(2.0),
-            ..Default::default()
-        };
+        let o = PeakOptions { height: Some(2.0), ..Default::default() };
         assert_eq!(idx(&x, &o), vec![1, 3]);
     }
 
@@ -262,22 +242,10 @@ mod tests {
         let x = [0., 5., 1., 3., 2., 6., 0.];
         let p = find_peaks(&x, &PeakOptions::default());
         assert_eq!(p.len(), 3);
-        assert_eq!(
-            (p[0].index, p[0].prominence, p[0].left_base, p[0].right_base),
-            (1, 4.0, 0, 2)
-        );
-        assert_eq!(
-            (p[1].index, p[1].prominence, p[1].left_base, p[1].right_base),
-            (3, 1.0, 2, 4)
-        );
-        assert_eq!(
-            (p[2].index, p[2].prominence, p[2].left_base, p[2].right_base),
-            (5, 6.0, 0, 6)
-        );
-        let o = PeakOptions {
-            prominence: Some(4.0),
-            ..Default::default()
-        };
+        assert_eq!((p[0].index, p[0].prominence, p[0].left_base, p[0].right_base), (1, 4.0, 0, 2));
+        assert_eq!((p[1].index, p[1].prominence, p[1].left_base, p[1].right_base), (3, 1.0, 2, 4));
+        assert_eq!((p[2].index, p[2].prominence, p[2].left_base, p[2].right_base), (5, 6.0, 0, 6));
+        let o = PeakOptions { prominence: Some(4.0), ..Default::default() };
         assert_eq!(idx(&x, &o), vec![1, 5]);
     }
 
@@ -285,47 +253,29 @@ mod tests {
     fn wlen_limits_the_base_search() {
         // Peak at 5 (value 3); wlen 3 sees only [4,6]: bases 4 and 6, prominence 3 - 2.5.
         let x = [0., 1., 1.5, 1.8, 2., 3., 2.5, 0.];
-        let o = PeakOptions {
-            wlen: Some(3.0),
-            ..Default::default()
-        };
+        let o = PeakOptions { wlen: Some(3.0), ..Default::default() };
         let p = find_peaks(&x, &o);
         assert_eq!((p[0].index, p[0].left_base, p[0].right_base), (5, 4, 6));
         assert!((p[0].prominence - 0.5).abs() < 1e-12);
         // wlen 4 is rounded to the window of 5 samples, [3,7].
-        let o = PeakOptions {
-            wlen: Some(4.0),
-            ..Default::default()
-        };
+        let o = PeakOptions { wlen: Some(4.0), ..Default::default() };
         let p = find_peaks(&x, &o);
         assert_eq!((p[0].left_base, p[0].right_base), (3, 7));
         assert!((p[0].prominence - 1.2).abs() < 1e-12);
         // without a window: the whole signal
         let p = find_peaks(&x, &PeakOptions::default());
-        assert_eq!(
-            (p[0].left_base, p[0].right_base, p[0].prominence),
-            (0, 7, 3.0)
-        );
+        assert_eq!((p[0].left_base, p[0].right_base, p[0].prominence), (0, 7, 3.0));
     }
 
     #[test]
     fn distance_keeps_higher_peaks() {
         let x = [0., 1., 0., 3., 0., 2., 0., 0., 0., 1., 0.];
-        let o = PeakOptions {
-            distance: Some(3.0),
-            ..Default::default()
-        };
+        let o = PeakOptions { distance: Some(3.0), ..Default::default() };
         assert_eq!(idx(&x, &o), vec![3, 9]);
         // distance is rounded up: 2.1 -> 3
-        let o = PeakOptions {
-            distance: Some(2.1),
-            ..Default::default()
-        };
+        let o = PeakOptions { distance: Some(2.1), ..Default::default() };
         assert_eq!(idx(&x, &o), vec![3, 9]);
-        let o = PeakOptions {
-            distance: Some(2.0),
-            ..Default::default()
-        };
+        let o = PeakOptions { distance: Some(2.0), ..Default::default() };
         assert_eq!(idx(&x, &o), vec![1, 3, 5, 9]);
     }
 
@@ -334,10 +284,7 @@ mod tests {
         // Equal heights closer than the distance: the rightmost is visited first (our stable
         // order; scipy agrees here, but not always for many tied peaks, see select_by_distance).
         let x = [0., 2., 0., 2., 0.];
-        let o = PeakOptions {
-            distance: Some(3.0),
-            ..Default::default()
-        };
+        let o = PeakOptions { distance: Some(3.0), ..Default::default() };
         assert_eq!(idx(&x, &o), vec![3]);
     }
 
@@ -346,36 +293,20 @@ mod tests {
         // The higher but barely prominent peak at 3 removes the peak at 1 by distance, and is
         // then removed itself by prominence (values checked against scipy 1.x).
         let x = [0., 3., 0., 5., 4.8, 4.9, 6., 0.];
-        let o = PeakOptions {
-            distance: Some(3.0),
-            prominence: Some(1.0),
-            ..Default::default()
-        };
+        let o = PeakOptions { distance: Some(3.0), prominence: Some(1.0), ..Default::default() };
         assert_eq!(idx(&x, &o), vec![6]);
-        let o = PeakOptions {
-            prominence: Some(1.0),
-            ..Default::default()
-        };
+        let o = PeakOptions { prominence: Some(1.0), ..Default::default() };
         assert_eq!(idx(&x, &o), vec![1, 6]);
     }
 
     #[test]
     fn invalid_options_are_typed_errors() {
         let x = [0., 1., 0.];
-        let o = PeakOptions {
-            distance: Some(0.5),
-            ..Default::default()
-        };
+        let o = PeakOptions { distance: Some(0.5), ..Default::default() };
         assert_eq!(try_find_peaks(&x, &o), Err(PeakError::Distance(0.5)));
-        let o = PeakOptions {
-            wlen: Some(1.0),
-            ..Default::default()
-        };
+        let o = PeakOptions { wlen: Some(1.0), ..Default::default() };
         assert_eq!(try_find_peaks(&x, &o), Err(PeakError::Wlen(1.0)));
-        let o = PeakOptions {
-            distance: Some(f64::NAN),
-            ..Default::default()
-        };
+        let o = PeakOptions { distance: Some(f64::NAN), ..Default::default() };
         assert!(try_find_peaks(&x, &o).is_err());
     }
 

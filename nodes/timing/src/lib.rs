@@ -9,6 +9,5 @@ pub mod streaming_peaks;
 
 pub use find_peaks::{find_peaks, try_find_peaks, Peak, PeakError, PeakOptions};
 pub use slots::{
-    calibrate_prominence, calibrate_prominence_with, slots_from_peaks, CalibrationError, Slot,
-    SlotError, SlotOptions,
+    calibrate_prominence, calibrate_prominence_with, slots_from_peaks, CalibrationError, Slot, SlotError, SlotOptions,
 };

@@ -28,10 +28,7 @@ pub struct SlotOptions {
 
 impl Default for SlotOptions {
     fn default() -> Self {
-        SlotOptions {
-            completion: STROKE_COMPLETION_AT_PEAK,
-            single_peak_duration_s: DEFAULT_SINGLE_PEAK_DURATION_S,
-        }
+        SlotOptions { completion: STROKE_COMPLETION_AT_PEAK, single_peak_duration_s: DEFAULT_SINGLE_PEAK_DURATION_S }
     }
 }
 
@@ -90,32 +87,21 @@ pub fn slots_from_peaks(peak_times_s: &[f64], opts: &SlotOptions) -> Result<Vec<
     }
     for w in peak_times_s.windows(2) {
         if w[1] <= w[0] {
-            return Err(SlotError::NotIncreasing {
-                prev: w[0],
-                next: w[1],
-            });
+            return Err(SlotError::NotIncreasing { prev: w[0], next: w[1] });
         }
     }
     let n = peak_times_s.len();
     Ok((0..n)
         .map(|i| {
             let t = peak_times_s[i];
-            let left = if i > 0 {
-                Some(t - peak_times_s[i - 1])
-            } else {
-                None
-            };
+            let left = if i > 0 { Some(t - peak_times_s[i - 1]) } else { None };
             let right = peak_times_s.get(i + 1).map(|&r| r - t);
             let d = match (left, right) {
                 (Some(l), Some(r)) => 2.0 * l.min(r),
                 (Some(g), None) | (None, Some(g)) => 2.0 * g,
                 (None, None) => single,
             };
-            Slot {
-                anchor_s: t,
-                start_s: t - opts.completion * d,
-                end_s: t + (1.0 - opts.completion) * d,
-            }
+            Slot { anchor_s: t, start_s: t - opts.completion * d, end_s: t + (1.0 - opts.completion) * d }
         })
         .collect())
 }
@@ -135,11 +121,7 @@ pub enum CalibrationError {
 }
 
 /// [`calibrate_prominence_with`] with no other peak condition.
-pub fn calibrate_prominence(
-    f0: &[f64],
-    fps: f64,
-    target_rate_per_s: f64,
-) -> Result<f64, CalibrationError> {
+pub fn calibrate_prominence(f0: &[f64], fps: f64, target_rate_per_s: f64) -> Result<f64, CalibrationError> {
     calibrate_prominence_with(f0, fps, target_rate_per_s, &PeakOptions::default())
 }
 
@@ -165,23 +147,12 @@ pub fn calibrate_prominence_with(
     }
     base.validate()?;
     let finite = f0.iter().copied().filter(|v| v.is_finite());
-    let (lo_v, hi_v) = finite.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
-        (a.min(v), b.max(v))
-    });
+    let (lo_v, hi_v) = finite.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
     if lo_v > hi_v {
         return Err(CalibrationError::NoFiniteValues);
     }
     let target = target_rate_per_s * f0.len() as f64 / fps;
-    let count = |p: f64| {
-        find_peaks(
-            f0,
-            &PeakOptions {
-                prominence: Some(p),
-                ..*base
-            },
-        )
-        .len() as f64
-    };
+    let count = |p: f64| find_peaks(f0, &PeakOptions { prominence: Some(p), ..*base }).len() as f64;
     let mut lo = 0.0;
     let c_lo = count(lo);
     if c_lo <= target {
@@ -201,11 +172,7 @@ pub fn calibrate_prominence_with(
         }
     }
     // count(lo) > target >= count(hi): take the closer.
-    Ok(if count(lo) - target < target - count(hi) {
-        lo
-    } else {
-        hi
-    })
+    Ok(if count(lo) - target < target - count(hi) { lo } else { hi })
 }
 
 #[cfg(test)]
@@ -225,18 +192,14 @@ mod tests {
         assert!(close(s[1].max_duration_s(), 2.0) && close(s[1].start_s, 0.9));
         // last: neighbour 2 s away -> D = 4 s, 55 % before the peak
         assert!(close(s[2].start_s, 4.0 - 2.2) && close(s[2].end_s, 4.0 + 1.8));
-        assert!(s
-            .iter()
-            .all(|x| close((x.anchor_s - x.start_s) / x.max_duration_s(), 0.55)));
+        assert!(s.iter().all(|x| close((x.anchor_s - x.start_s) / x.max_duration_s(), 0.55)));
     }
 
     #[test]
     fn single_peak_uses_the_default_cap_and_empty_is_empty() {
         let s = slots_from_peaks(&[3.0], &SlotOptions::default()).unwrap();
         assert!(close(s[0].max_duration_s(), 1.5) && close(s[0].start_s, 3.0 - 0.825));
-        assert!(slots_from_peaks(&[], &SlotOptions::default())
-            .unwrap()
-            .is_empty());
+        assert!(slots_from_peaks(&[], &SlotOptions::default()).unwrap().is_empty());
     }
 
     #[test]
@@ -251,26 +214,11 @@ mod tests {
     #[test]
     fn bad_inputs_are_typed_errors() {
         let o = SlotOptions::default();
-        assert!(matches!(
-            slots_from_peaks(&[1.0, 1.0], &o),
-            Err(SlotError::NotIncreasing { .. })
-        ));
-        assert!(matches!(
-            slots_from_peaks(&[f64::NAN], &o),
-            Err(SlotError::NotFinite { index: 0, .. })
-        ));
-        let bad = SlotOptions {
-            completion: 1.5,
-            ..o
-        };
-        assert_eq!(
-            slots_from_peaks(&[1.0], &bad),
-            Err(SlotError::Completion(1.5))
-        );
-        let bad = SlotOptions {
-            single_peak_duration_s: 0.0,
-            ..o
-        };
+        assert!(matches!(slots_from_peaks(&[1.0, 1.0], &o), Err(SlotError::NotIncreasing { .. })));
+        assert!(matches!(slots_from_peaks(&[f64::NAN], &o), Err(SlotError::NotFinite { index: 0, .. })));
+        let bad = SlotOptions { completion: 1.5, ..o };
+        assert_eq!(slots_from_peaks(&[1.0], &bad), Err(SlotError::Completion(1.5)));
+        let bad = SlotOptions { single_peak_duration_s: 0.0, ..o };
         assert!(slots_from_peaks(&[1.0], &bad).is_err());
     }
 
@@ -293,55 +241,23 @@ mod tests {
         let x = ten_peaks();
         for (rate, n) in [(0.5, 5usize), (0.3, 3), (1.0, 10), (0.05, 0)] {
             let p = calibrate_prominence(&x, 100.0, rate).unwrap();
-            let got = find_peaks(
-                &x,
-                &PeakOptions {
-                    prominence: Some(p),
-                    ..Default::default()
-                },
-            )
-            .len();
+            let got = find_peaks(&x, &PeakOptions { prominence: Some(p), ..Default::default() }).len();
             assert_eq!(got, n, "rate {rate}: prominence {p}");
         }
         // More gestures than peaks asked: no prominence condition.
         assert_eq!(calibrate_prominence(&x, 100.0, 5.0).unwrap(), 0.0);
         // Default rate (one per 1.5 s over 10 s = 6.67): 7 peaks.
         let p = calibrate_prominence(&x, 100.0, DEFAULT_GESTURE_RATE_PER_S).unwrap();
-        assert_eq!(
-            find_peaks(
-                &x,
-                &PeakOptions {
-                    prominence: Some(p),
-                    ..Default::default()
-                }
-            )
-            .len(),
-            7
-        );
+        assert_eq!(find_peaks(&x, &PeakOptions { prominence: Some(p), ..Default::default() }).len(), 7);
     }
 
     #[test]
     fn calibration_errors() {
-        assert_eq!(
-            calibrate_prominence(&[], 100.0, 1.0),
-            Err(CalibrationError::Empty)
-        );
-        assert_eq!(
-            calibrate_prominence(&[1.0], 0.0, 1.0),
-            Err(CalibrationError::FrameRate(0.0))
-        );
-        assert!(matches!(
-            calibrate_prominence(&[1.0], 100.0, -1.0),
-            Err(CalibrationError::TargetRate(_))
-        ));
-        assert_eq!(
-            calibrate_prominence(&[f64::NAN; 3], 100.0, 1.0),
-            Err(CalibrationError::NoFiniteValues)
-        );
-        let bad = PeakOptions {
-            distance: Some(0.0),
-            ..Default::default()
-        };
+        assert_eq!(calibrate_prominence(&[], 100.0, 1.0), Err(CalibrationError::Empty));
+        assert_eq!(calibrate_prominence(&[1.0], 0.0, 1.0), Err(CalibrationError::FrameRate(0.0)));
+        assert!(matches!(calibrate_prominence(&[1.0], 100.0, -1.0), Err(CalibrationError::TargetRate(_))));
+        assert_eq!(calibrate_prominence(&[f64::NAN; 3], 100.0, 1.0), Err(CalibrationError::NoFiniteValues));
+        let bad = PeakOptions { distance: Some(0.0), ..Default::default() };
         assert!(matches!(
             calibrate_prominence_with(&[0.0, 1.0, 0.0], 100.0, 1.0, &bad),
             Err(CalibrationError::Options(_))

@@ -122,13 +122,7 @@ pub enum StreamError {
         "frames {first}..={last} span {span} µs, more than the {horizon} µs lookahead allows for \
          a {half}-frame half window (the frame step is not constant)"
     )]
-    Irregular {
-        first: usize,
-        last: usize,
-        span: Micros,
-        horizon: Micros,
-        half: usize,
-    },
+    Irregular { first: usize, last: usize, span: Micros, horizon: Micros, half: usize },
     #[error("calibration: {0}")]
     Calibration(&'static str),
     #[error("unbounded prominence: {0}")]
@@ -188,22 +182,16 @@ const POOL_CAPACITY: usize = 4096;
 impl RunningCalibration {
     pub fn new(opts: CalibrationOptions) -> Result<Self, StreamError> {
         if !(opts.target_rate_per_s.is_finite() && opts.target_rate_per_s > 0.0) {
-            return Err(StreamError::Calibration(
-                "target rate must be finite and > 0",
-            ));
+            return Err(StreamError::Calibration("target rate must be finite and > 0"));
         }
         if !(opts.window_s.is_finite() && opts.window_s > 0.0) {
             return Err(StreamError::Calibration("window must be finite and > 0 s"));
         }
         if !(opts.prior_prominence.is_finite() && opts.prior_prominence >= 0.0) {
-            return Err(StreamError::Calibration(
-                "prior prominence must be finite and >= 0",
-            ));
+            return Err(StreamError::Calibration("prior prominence must be finite and >= 0"));
         }
         if !(opts.prior_fade_s.is_finite() && opts.prior_fade_s >= 0.0) {
-            return Err(StreamError::Calibration(
-                "prior fade must be finite and >= 0 s",
-            ));
+            return Err(StreamError::Calibration("prior fade must be finite and >= 0 s"));
         }
         Ok(RunningCalibration {
             opts,
@@ -270,11 +258,7 @@ impl RunningCalibration {
         let fade = self.opts.prior_fade_s;
         // A blend that ends: the prior cannot bias the threshold once the past is long enough,
         // however far off it was (a pseudo-count would bias it as 1/T).
-        let a = if fade > 0.0 {
-            (1.0 - elapsed_s / fade).max(0.0)
-        } else {
-            0.0
-        };
+        let a = if fade > 0.0 { (1.0 - elapsed_s / fade).max(0.0) } else { 0.0 };
         match empirical {
             None => self.opts.prior_prominence,
             Some(e) if a > 0.0 => a * self.opts.prior_prominence + (1.0 - a) * e,
@@ -284,11 +268,7 @@ impl RunningCalibration {
 
     /// Replaces the prominence recorded for the candidate at `t` (if still in the window).
     pub fn replace(&mut self, t: Micros, old: f64, new: f64) {
-        let Some(entry) = self
-            .fifo
-            .iter_mut()
-            .find(|(time, p)| *time == t && p.total_cmp(&old).is_eq())
-        else {
+        let Some(entry) = self.fifo.iter_mut().find(|(time, p)| *time == t && p.total_cmp(&old).is_eq()) else {
             return;
         };
         entry.1 = new;
@@ -308,9 +288,7 @@ impl RunningCalibration {
     /// Records a decided candidate (kept or not) for the later thresholds.
     pub fn add(&mut self, t: Micros, prominence: f64) {
         self.fifo.push_back((t, prominence));
-        let at = self
-            .sorted
-            .partition_point(|q| q.total_cmp(&prominence).is_lt());
+        let at = self.sorted.partition_point(|q| q.total_cmp(&prominence).is_lt());
         self.sorted.insert(at, prominence);
     }
 }
@@ -393,9 +371,7 @@ impl StreamingPeaks {
             Prominence::Windowed => None,
             Prominence::Unbounded(u) => {
                 if u.memory_frames < cap {
-                    return Err(StreamError::Unbounded(
-                        "the memory must hold at least 2·half_window + 2 frames",
-                    ));
+                    return Err(StreamError::Unbounded("the memory must hold at least 2·half_window + 2 frames"));
                 }
                 if !(0.0..=1.0).contains(&u.guess) {
                     return Err(StreamError::Unbounded("the guess must be in [0, 1]"));
@@ -429,19 +405,11 @@ impl StreamingPeaks {
     /// pushed yet can make one).
     pub fn earliest_pending(&self) -> Option<Micros> {
         let at = |i: usize| self.ring_t[i % self.ring_t.len()];
-        self.pending
-            .front()
-            .map(|c| c.time)
-            .or_else(|| self.plateau.map(|(left, _)| at(left)))
+        self.pending.front().map(|c| c.time).or_else(|| self.plateau.map(|(left, _)| at(left)))
     }
 
     /// Adds the next frame and decides every candidate whose horizon it reaches.
-    pub fn push(
-        &mut self,
-        time: Micros,
-        x: f64,
-        on_decided: &mut impl FnMut(Decision),
-    ) -> Result<(), StreamError> {
+    pub fn push(&mut self, time: Micros, x: f64, on_decided: &mut impl FnMut(Decision)) -> Result<(), StreamError> {
         let cap = self.ring_t.len();
         let k = self.n;
         if k > 0 {
@@ -456,13 +424,7 @@ impl StreamingPeaks {
             let first = k - self.half;
             let span = time - self.ring_t[first % cap];
             if span > horizon {
-                return Err(StreamError::Irregular {
-                    first,
-                    last: k,
-                    span,
-                    horizon,
-                    half: self.half,
-                });
+                return Err(StreamError::Irregular { first, last: k, span, horizon, half: self.half });
             }
         }
         let prev_x = (k > 0).then(|| self.ring_x[(k - 1) % cap]);
@@ -532,14 +494,8 @@ impl StreamingPeaks {
         let cap = self.ring_x.len();
         let x = |i: usize| self.ring_x[i % cap];
         let value = x(m);
-        let mut c = Candidate {
-            index: m,
-            time: self.ring_t[m % cap],
-            value,
-            left_min: value,
-            right_min: value,
-            open: true,
-        };
+        let mut c =
+            Candidate { index: m, time: self.ring_t[m % cap], value, left_min: value, right_min: value, open: true };
         if self.unbounded.is_some() {
             let oldest = (k + 1).saturating_sub(cap);
             let mut i = m as isize;
@@ -640,7 +596,6 @@ mod tests {
         out
     }
 
-
     /// Quantised random walks with zero runs (unvoiced) and plateaus of every length.
     fn signals() -> Vec<Vec<f64>> {
         let mut rng = ggflow_core::rng::SplitMix64::new(7);
@@ -672,15 +627,7 @@ mod tests {
             for half in [1usize, 2, 3, 10] {
                 for height in [None, Some(100.0)] {
                     let wlen = Some((2 * half + 1) as f64);
-                    let offline = find_peaks(
-                        &x,
-                        &PeakOptions {
-                            height,
-                            prominence: Some(0.0),
-                            wlen,
-                            distance: None,
-                        },
-                    );
+                    let offline = find_peaks(&x, &PeakOptions { height, prominence: Some(0.0), wlen, distance: None });
                     let live = run(&x, half, Threshold::Fixed(0.0), height);
                     // scipy's peaks minus the plateaus of 2·half frames or more (prominence 0).
                     let expected: Vec<(usize, f64)> = offline
@@ -698,8 +645,7 @@ mod tests {
                         })
                         .map(|p| (p.index, p.prominence))
                         .collect();
-                    let got: Vec<(usize, f64)> =
-                        live.iter().map(|d| (d.index, d.prominence)).collect();
+                    let got: Vec<(usize, f64)> = live.iter().map(|d| (d.index, d.prominence)).collect();
                     assert_eq!(got, expected, "half {half}, height {height:?}, x {x:?}");
                     // The dropped ones all have prominence 0 in scipy.
                     assert!(offline
@@ -714,17 +660,10 @@ mod tests {
     #[test]
     fn a_fixed_threshold_selects_as_scipy() {
         for x in signals() {
-            let o = PeakOptions {
-                prominence: Some(6.0),
-                wlen: Some(7.0),
-                ..Default::default()
-            };
+            let o = PeakOptions { prominence: Some(6.0), wlen: Some(7.0), ..Default::default() };
             let offline: Vec<usize> = find_peaks(&x, &o).iter().map(|p| p.index).collect();
-            let live: Vec<usize> = run(&x, 3, Threshold::Fixed(6.0), None)
-                .iter()
-                .filter(|d| d.kept)
-                .map(|d| d.index)
-                .collect();
+            let live: Vec<usize> =
+                run(&x, 3, Threshold::Fixed(6.0), None).iter().filter(|d| d.kept).map(|d| d.index).collect();
             assert_eq!(live, offline);
         }
     }
@@ -742,8 +681,7 @@ mod tests {
         .unwrap();
         let mut out = Vec::new();
         for (k, &v) in x.iter().enumerate() {
-            s.push(k as Micros * 10_000, v, &mut |d| out.push((k, d.index)))
-                .unwrap();
+            s.push(k as Micros * 10_000, v, &mut |d| out.push((k, d.index))).unwrap();
         }
         // Peak at 2, decided by frame 2 + 3.
         assert_eq!(out, vec![(5, 2)]);
@@ -759,14 +697,8 @@ mod tests {
         let mut sink = |_: Decision| {};
         s.push(0, 0.0, &mut sink).unwrap();
         s.push(10_000, 0.0, &mut sink).unwrap();
-        assert!(matches!(
-            s.push(20_001, 0.0, &mut sink),
-            Err(StreamError::Irregular { .. })
-        ));
-        assert!(matches!(
-            s.push(5, 0.0, &mut sink),
-            Err(StreamError::NotIncreasing { .. })
-        ));
+        assert!(matches!(s.push(20_001, 0.0, &mut sink), Err(StreamError::Irregular { .. })));
+        assert!(matches!(s.push(5, 0.0, &mut sink), Err(StreamError::NotIncreasing { .. })));
     }
 
     #[test]
@@ -793,23 +725,13 @@ mod tests {
         assert!(t > 3.0 && t < 3.0 + 1e-12, "{t}");
         // 11.2 s: the window keeps candidates from 1.2 s on (2 at 1.5 s, 3 at 2 s); target 10 > 2 -> 0.
         assert_eq!(c.threshold(11_200_000), 0.0);
-        assert!(RunningCalibration::new(CalibrationOptions {
-            window_s: 0.0,
-            ..opts
-        })
-        .is_err());
+        assert!(RunningCalibration::new(CalibrationOptions { window_s: 0.0, ..opts }).is_err());
     }
 
     #[test]
     fn unbounded_is_offline_when_resolved_and_bracketed_otherwise() {
         for x in signals() {
-            let offline = find_peaks(
-                &x,
-                &PeakOptions {
-                    prominence: Some(0.0),
-                    ..Default::default()
-                },
-            );
+            let offline = find_peaks(&x, &PeakOptions { prominence: Some(0.0), ..Default::default() });
             let final_of = |i: usize| offline.iter().find(|p| p.index == i).map(|p| p.prominence);
             for half in [1usize, 3, 10] {
                 let mut by_guess = Vec::new();

@@ -6,15 +6,13 @@
 use std::sync::Arc;
 
 use ggflow_core::{
-    BuildContext, Configured, FeatureFrame, GestureBudget, GestureSlot, Item, Micros, NodeHost,
-    Payload, PitchPeak, Registry, END,
+    BuildContext, Configured, FeatureFrame, GestureBudget, GestureSlot, Item, Micros, NodeHost, Payload, PitchPeak,
+    Registry, END,
 };
 use ggflow_timing::streaming_peaks::{
     CalibrationOptions, Prominence, StreamingOptions, StreamingPeaks, Threshold, UnboundedOptions,
 };
-use ggflow_timing::{
-    calibrate_prominence_with, find_peaks, slots_from_peaks, PeakOptions, SlotOptions,
-};
+use ggflow_timing::{calibrate_prominence_with, find_peaks, slots_from_peaks, PeakOptions, SlotOptions};
 use serde_json::{json, Value};
 
 const STEP: Micros = 10_000;
@@ -23,9 +21,7 @@ fn configure(kind: &str, params: Value) -> Configured {
     let mut registry = Registry::new();
     ggflow_timing::nodes::register(&mut registry);
     let factory = registry.get(kind).expect("kind");
-    factory
-        .configure(&params)
-        .unwrap_or_else(|e| panic!("{kind} {params}: {e:?}"))
+    factory.configure(&params).unwrap_or_else(|e| panic!("{kind} {params}: {e:?}"))
 }
 
 fn host(kind: &str, params: Value) -> (NodeHost, Micros) {
@@ -39,10 +35,7 @@ fn problems(kind: &str, params: Value) -> Vec<String> {
     ggflow_timing::nodes::register(&mut registry);
     match registry.get(kind).expect("kind").configure(&params) {
         Ok(_) => Vec::new(),
-        Err(ps) => ps
-            .into_iter()
-            .map(|p| format!("{}: {}", p.param, p.message))
-            .collect(),
+        Err(ps) => ps.into_iter().map(|p| format!("{}: {}", p.param, p.message)).collect(),
     }
 }
 
@@ -51,13 +44,7 @@ fn frames(xs: &[f64]) -> Vec<Item> {
     xs.iter()
         .enumerate()
         .map(|(k, &v)| {
-            Item::new(
-                k as Micros * STEP,
-                FeatureFrame {
-                    columns: Arc::clone(&columns),
-                    values: vec![v as f32],
-                },
-            )
+            Item::new(k as Micros * STEP, FeatureFrame { columns: Arc::clone(&columns), values: vec![v as f32] })
         })
         .collect()
 }
@@ -105,8 +92,7 @@ fn drive(h: &mut NodeHost, latency: Micros, items: &[Item], how: Delivery) -> Ve
             Delivery::BatchesAtLast(_) => last,
             Delivery::BatchesToNext(_) => items.get(end).map_or(last + 1, |i| i.time),
         };
-        h.push(0, items[start..end].iter().cloned(), frontier)
-            .expect("push");
+        h.push(0, items[start..end].iter().cloned(), frontier).expect("push");
         let f = h.step(&mut out).unwrap_or_else(|e| panic!("{how:?}: {e}"));
         if frontier != END {
             assert!(
@@ -141,7 +127,6 @@ fn slots_of(items: &[Item]) -> Vec<(Micros, Micros, Micros, Micros)> {
         .collect()
 }
 
-
 /// A speech-like F0 contour at 100 fps: voiced stretches of a wandering F0 with jitter,
 /// quantised to 0.5 Hz (so that plateaus occur), separated by unvoiced zeros.
 fn contour(seconds: f64, seed: u64) -> Vec<f64> {
@@ -166,11 +151,9 @@ fn contour(seconds: f64, seed: u64) -> Vec<f64> {
 
 #[test]
 fn unbounded_pitch_peaks_are_the_whole_file_calibration() {
-    for (seed, params) in [
-        (1, json!({})),
-        (2, json!({"lookahead_ms": "unbounded"})),
-        (3, json!({"prominence": 20.0, "wlen": 31})),
-    ] {
+    for (seed, params) in
+        [(1, json!({})), (2, json!({"lookahead_ms": "unbounded"})), (3, json!({"prominence": 20.0, "wlen": 31}))]
+    {
         let x = contour(30.0, seed);
         let (mut h, latency) = host("pitch_peaks", params.clone());
         assert_eq!(latency, END);
@@ -183,8 +166,7 @@ fn unbounded_pitch_peaks_are_the_whole_file_calibration() {
         };
         if opts.prominence.is_none() {
             let fps = (x.len() - 1) as f64 / ((x.len() - 1) as f64 * STEP as f64 / 1e6);
-            opts.prominence =
-                Some(calibrate_prominence_with(&f32_x, fps, 1.0 / 1.5, &opts).unwrap());
+            opts.prominence = Some(calibrate_prominence_with(&f32_x, fps, 1.0 / 1.5, &opts).unwrap());
         }
         let expected = offline_peaks(&f32_x, &opts);
         assert!(!expected.is_empty());
@@ -194,21 +176,8 @@ fn unbounded_pitch_peaks_are_the_whole_file_calibration() {
 
 #[test]
 fn unbounded_gesture_slots_are_slots_from_peaks() {
-    let anchors: Vec<Micros> = vec![
-        300_000, 1_000_000, 1_250_000, 4_000_000, 4_100_000, 9_000_000,
-    ];
-    let items: Vec<Item> = anchors
-        .iter()
-        .map(|&t| {
-            Item::new(
-                t,
-                PitchPeak {
-                    value: 1.0,
-                    prominence: 1.0,
-                },
-            )
-        })
-        .collect();
+    let anchors: Vec<Micros> = vec![300_000, 1_000_000, 1_250_000, 4_000_000, 4_100_000, 9_000_000];
+    let items: Vec<Item> = anchors.iter().map(|&t| Item::new(t, PitchPeak { value: 1.0, prominence: 1.0 })).collect();
     let (mut h, latency) = host("gesture_slots", json!({}));
     assert_eq!(latency, END);
     let got = slots_of(&drive(&mut h, latency, &items, Delivery::Batches(1)));
@@ -258,54 +227,33 @@ fn a_fixed_prominence_gives_scipy_with_the_window() {
     // frames) + 1), up to plateaus of 2·half frames (prominence 0 there, below any positive
     // threshold).
     let x = contour(60.0, 21);
-    let (mut h, latency) = host(
-        "pitch_peaks",
-        json!({"lookahead_ms": 500, "prominence": 10.0, "wlen": 21}),
-    );
+    let (mut h, latency) = host("pitch_peaks", json!({"lookahead_ms": 500, "prominence": 10.0, "wlen": 21}));
     let got = peaks_of(&drive(&mut h, latency, &frames(&x), Delivery::Batches(1)));
     let f32_x: Vec<f64> = x.iter().map(|&v| f64::from(v as f32)).collect();
-    let expected = offline_peaks(&f32_x, &PeakOptions { prominence: Some(10.0), wlen: Some(21.0), ..Default::default() });
+    let expected =
+        offline_peaks(&f32_x, &PeakOptions { prominence: Some(10.0), wlen: Some(21.0), ..Default::default() });
     assert_eq!(got, expected);
 }
 
 #[test]
 fn live_check_rejects_what_the_lookahead_cannot_decide() {
     let p = problems("pitch_peaks", json!({"lookahead_ms": 500, "distance": 10}));
-    assert!(
-        p.iter()
-            .any(|m| m.starts_with("distance:") && m.contains("lookahead_ms")),
-        "{p:?}"
-    );
+    assert!(p.iter().any(|m| m.starts_with("distance:") && m.contains("lookahead_ms")), "{p:?}");
     // 500 ms -> 100 ms for the peaks: wlen up to 21 frames at the 10 ms hop.
     assert!(problems("pitch_peaks", json!({"lookahead_ms": 500, "wlen": 21})).is_empty());
     let p = problems("pitch_peaks", json!({"lookahead_ms": 500, "wlen": 23}));
-    assert!(
-        p.iter()
-            .any(|m| m.starts_with("wlen:") && m.contains("lookahead_ms") && m.contains("100 ms")),
-        "{p:?}"
-    );
+    assert!(p.iter().any(|m| m.starts_with("wlen:") && m.contains("lookahead_ms") && m.contains("100 ms")), "{p:?}");
     // Offline keeps both.
     assert!(problems("pitch_peaks", json!({"distance": 10, "wlen": 101})).is_empty());
     // Frames slower than the check assumed: the node reports it at run time.
     let (mut h, _) = host("pitch_peaks", json!({"lookahead_ms": 500, "wlen": 21}));
     let columns: Arc<[String]> = Arc::from(vec!["F0_Hz".to_string()]);
     let slow: Vec<Item> = (0..5)
-        .map(|k| {
-            Item::new(
-                k * 20_000,
-                FeatureFrame {
-                    columns: Arc::clone(&columns),
-                    values: vec![100.0],
-                },
-            )
-        })
+        .map(|k| Item::new(k * 20_000, FeatureFrame { columns: Arc::clone(&columns), values: vec![100.0] }))
         .collect();
     h.push(0, slow, END).unwrap();
     let mut out = vec![Vec::new()];
-    let e = h
-        .step(&mut out)
-        .expect_err("window too wide for 20 ms frames")
-        .to_string();
+    let e = h.step(&mut out).expect_err("window too wide for 20 ms frames").to_string();
     assert!(e.contains("frame step"), "{e}");
 }
 
@@ -344,23 +292,13 @@ fn the_running_calibration_converges_in_seconds() {
     // base) 8 frames after its top, within the horizon, so both give the bump's height.
     for prominence in [
         Prominence::Windowed,
-        Prominence::Unbounded(UnboundedOptions {
-            memory_frames: 3000,
-            guess: 1.0,
-            calibrate_on_final: false,
-        }),
+        Prominence::Unbounded(UnboundedOptions { memory_frames: 3000, guess: 1.0, calibrate_on_final: false }),
     ] {
         converges(&x, &heights, n, opts, prominence);
     }
 }
 
-fn converges(
-    x: &[f64],
-    heights: &[(usize, f64)],
-    n: usize,
-    opts: CalibrationOptions,
-    prominence: Prominence,
-) {
+fn converges(x: &[f64], heights: &[(usize, f64)], n: usize, opts: CalibrationOptions, prominence: Prominence) {
     let mut s = StreamingPeaks::new(StreamingOptions {
         height: None,
         half_window: 10,
@@ -371,8 +309,7 @@ fn converges(
     .unwrap();
     let mut decisions = Vec::new();
     for (k, &v) in x.iter().enumerate() {
-        s.push(k as Micros * STEP, v, &mut |d| decisions.push(d))
-            .unwrap();
+        s.push(k as Micros * STEP, v, &mut |d| decisions.push(d)).unwrap();
     }
     s.finish(&mut |d| decisions.push(d));
     assert_eq!(decisions.len(), heights.len());
@@ -386,15 +323,9 @@ fn converges(
         .rposition(|d| (d.threshold - 85.0).abs() > 0.1 * 85.0)
         .map_or(0.0, |i| decisions[i + 1].time as f64 / 1e6);
     println!("threshold within 10 % of 85 Hz from {converged_by} s");
-    assert!(
-        converged_by <= 5.0,
-        "threshold within 10 % of 85 Hz only from {converged_by} s"
-    );
+    assert!(converged_by <= 5.0, "threshold within 10 % of 85 Hz only from {converged_by} s");
     // And the rate: after the first 5 s, one kept candidate per 2 s (±10 %).
-    let kept = decisions
-        .iter()
-        .filter(|d| d.kept && d.time >= 5_000_000)
-        .count() as f64;
+    let kept = decisions.iter().filter(|d| d.kept && d.time >= 5_000_000).count() as f64;
     let rate = kept / (n as f64 / 100.0 - 5.0);
     println!("kept rate after 5 s: {rate:.3}/s");
     assert!((rate - 0.5).abs() <= 0.05, "rate {rate}");
@@ -403,18 +334,7 @@ fn converges(
 // --- Bounded gesture_slots -----------------------------------------------------------------
 
 fn peak_items(times: &[Micros]) -> Vec<Item> {
-    times
-        .iter()
-        .map(|&t| {
-            Item::new(
-                t,
-                PitchPeak {
-                    value: 1.0,
-                    prominence: 1.0,
-                },
-            )
-        })
-        .collect()
+    times.iter().map(|&t| Item::new(t, PitchPeak { value: 1.0, prominence: 1.0 })).collect()
 }
 
 /// The slots' share of the lookahead (how long a slot waits for its next peak).
@@ -446,10 +366,7 @@ fn bounded_slots_equal_offline_when_all_gaps_are_short() {
         assert_eq!(latency, 0);
         let got = slots_of(&drive(&mut live, latency, &items, how));
         // Stamped at the end of the wait; the slot itself is offline's.
-        let restamped: Vec<_> = offline
-            .iter()
-            .map(|&(t, s, a, e)| (t + wait, s, a, e))
-            .collect();
+        let restamped: Vec<_> = offline.iter().map(|&(t, s, a, e)| (t + wait, s, a, e)).collect();
         assert_eq!(got, restamped, "{how:?}");
     }
 }
@@ -462,12 +379,7 @@ fn a_slot_waits_its_share_for_the_next_peak() {
     let s = |t: f64| (t * 1e6).round() as Micros;
     let times = [s(1.0), s(1.08), s(2.0), s(2.15), s(6.0)];
     let (mut h, latency) = host("gesture_slots", json!({"lookahead_ms": 1000}));
-    let got = slots_of(&drive(
-        &mut h,
-        latency,
-        &peak_items(&times),
-        Delivery::Batches(1),
-    ));
+    let got = slots_of(&drive(&mut h, latency, &peak_items(&times), Delivery::Batches(1)));
     let slot = |a: f64, d: f64| (s(a) + w, s(a - 0.55 * d), s(a), s(a + 0.45 * d));
     let expected = vec![
         slot(1.0, 2.0 * 0.08),  // next within the wait, no previous: 2 · next gap
@@ -478,16 +390,8 @@ fn a_slot_waits_its_share_for_the_next_peak() {
     ];
     assert_eq!(got, expected);
     // A lone peak: single_peak_duration_s.
-    let (mut h, latency) = host(
-        "gesture_slots",
-        json!({"lookahead_ms": 1000, "max_slot_s": 2.0}),
-    );
-    let got = slots_of(&drive(
-        &mut h,
-        latency,
-        &peak_items(&[s(3.0)]),
-        Delivery::AllAtOnce,
-    ));
+    let (mut h, latency) = host("gesture_slots", json!({"lookahead_ms": 1000, "max_slot_s": 2.0}));
+    let got = slots_of(&drive(&mut h, latency, &peak_items(&[s(3.0)]), Delivery::AllAtOnce));
     assert_eq!(got, vec![slot(3.0, 1.5)]);
     assert!(!problems("gesture_slots", json!({"max_slot_s": 0.0})).is_empty());
 }
@@ -514,18 +418,13 @@ fn the_live_chain_does_not_depend_on_the_delivery() {
             if let Some(f) = frontier.filter(|&f| f != END) {
                 assert!(pf >= f.saturating_sub(lp));
             }
-            slots
-                .push(0, p_out.pop().unwrap_or_default(), pf)
-                .expect("push slots");
+            slots.push(0, p_out.pop().unwrap_or_default(), pf).expect("push slots");
             if pf == END {
                 slots.close(0);
             }
             let mut s_out = vec![Vec::new()];
             let sf = slots.step(&mut s_out).expect("slots step");
-            assert!(
-                sf >= pf.saturating_sub(ls),
-                "{how:?}: slots frontier {sf} behind {pf} − {ls}"
-            );
+            assert!(sf >= pf.saturating_sub(ls), "{how:?}: slots frontier {sf} behind {pf} − {ls}");
             got.extend(s_out.pop().unwrap_or_default());
         };
         while start < items.len() {
@@ -538,9 +437,7 @@ fn the_live_chain_does_not_depend_on_the_delivery() {
                 Delivery::BatchesAtLast(_) => last,
                 Delivery::BatchesToNext(_) => items.get(end).map_or(last + 1, |i| i.time),
             };
-            peaks
-                .push(0, items[start..end].iter().cloned(), frontier)
-                .expect("push");
+            peaks.push(0, items[start..end].iter().cloned(), frontier).expect("push");
             feed(&mut peaks, &mut slots, Some(frontier));
             start = end;
         }
@@ -562,19 +459,8 @@ fn the_live_chain_does_not_depend_on_the_delivery() {
 fn slots_carry_the_slot_payload() {
     // Sanity of the payload the chain test compares.
     let (mut h, latency) = host("gesture_slots", json!({"lookahead_ms": 500}));
-    let out = drive(
-        &mut h,
-        latency,
-        &peak_items(&[1_000_000]),
-        Delivery::AllAtOnce,
-    );
-    assert!(matches!(
-        &out[0].payload,
-        Payload::GestureSlot(GestureSlot {
-            anchor: 1_000_000,
-            ..
-        })
-    ));
+    let out = drive(&mut h, latency, &peak_items(&[1_000_000]), Delivery::AllAtOnce);
+    assert!(matches!(&out[0].payload, Payload::GestureSlot(GestureSlot { anchor: 1_000_000, .. })));
 }
 
 #[test]
@@ -599,10 +485,7 @@ fn exact_when_resolved_live_equals_offline() {
     let expected = offline_peaks(&f32_x, &PeakOptions { prominence: Some(thr), ..Default::default() });
     assert!(expected.len() > 20);
     for how in DELIVERIES {
-        let (mut h, latency) = host(
-            "pitch_peaks",
-            json!({"lookahead_ms": 500, "prominence": thr}),
-        );
+        let (mut h, latency) = host("pitch_peaks", json!({"lookahead_ms": 500, "prominence": thr}));
         let got = peaks_of(&drive(&mut h, latency, &frames(&x), how));
         assert_eq!(got, expected, "{how:?}");
     }
@@ -621,8 +504,7 @@ fn exact_when_resolved_live_equals_offline() {
     .unwrap();
     let mut all_exact = true;
     for (k, &v) in f32_x.iter().enumerate() {
-        s.push(k as Micros * STEP, v, &mut |d| all_exact &= d.exact)
-            .unwrap();
+        s.push(k as Micros * STEP, v, &mut |d| all_exact &= d.exact).unwrap();
     }
     assert!(all_exact);
 }
@@ -647,7 +529,14 @@ fn the_live_rate_on_a_speech_like_contour_stays_near_the_target() {
 #[test]
 fn the_running_calibration_keeps_the_target_rate() {
     use ggflow_timing::streaming_peaks::RunningCalibration;
-    let mut c = RunningCalibration::new(CalibrationOptions { target_rate_per_s: 1.0 / 1.5, window_s: 60.0, prior_prominence: 188.0, prior_fade_s: 2.0, feedback: false }).unwrap();
+    let mut c = RunningCalibration::new(CalibrationOptions {
+        target_rate_per_s: 1.0 / 1.5,
+        window_s: 60.0,
+        prior_prominence: 188.0,
+        prior_fade_s: 2.0,
+        feedback: false,
+    })
+    .unwrap();
     let mut rng = ggflow_core::rng::SplitMix64::new(3);
     c.start_at(0);
     let mut kept = 0;
@@ -657,7 +546,9 @@ fn the_running_calibration_keeps_the_target_rate() {
         let p = rng.unit() * 300.0;
         let thr = c.threshold(t);
         c.add(t, p);
-        if t >= 60_000_000 && thr <= p { kept += 1; }
+        if t >= 60_000_000 && thr <= p {
+            kept += 1;
+        }
     }
     let rate = kept as f64 / 540.0;
     assert!((rate - 1.0 / 1.5).abs() <= 0.05 / 1.5, "rate {rate}");

@@ -12,60 +12,15 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 const OPTION_SETS: &[PeakOptions] = &[
-    PeakOptions {
-        height: None,
-        prominence: None,
-        distance: None,
-        wlen: None,
-    },
-    PeakOptions {
-        height: None,
-        prominence: Some(10.0),
-        distance: None,
-        wlen: None,
-    },
-    PeakOptions {
-        height: None,
-        prominence: Some(30.0),
-        distance: None,
-        wlen: None,
-    },
-    PeakOptions {
-        height: None,
-        prominence: None,
-        distance: Some(15.0),
-        wlen: None,
-    },
-    PeakOptions {
-        height: None,
-        prominence: None,
-        distance: Some(2.5),
-        wlen: None,
-    },
-    PeakOptions {
-        height: None,
-        prominence: Some(20.0),
-        distance: Some(30.0),
-        wlen: None,
-    },
-    PeakOptions {
-        height: Some(150.0),
-        prominence: Some(5.0),
-        distance: Some(10.0),
-        wlen: None,
-    },
-    PeakOptions {
-        height: None,
-        prominence: Some(10.0),
-        distance: None,
-        wlen: Some(51.0),
-    },
-    PeakOptions {
-        height: None,
-        prominence: Some(0.0),
-        distance: Some(50.0),
-        wlen: Some(20.0),
-    },
+    PeakOptions { height: None, prominence: None, distance: None, wlen: None },
+    PeakOptions { height: None, prominence: Some(10.0), distance: None, wlen: None },
+    PeakOptions { height: None, prominence: Some(30.0), distance: None, wlen: None },
+    PeakOptions { height: None, prominence: None, distance: Some(15.0), wlen: None },
+    PeakOptions { height: None, prominence: None, distance: Some(2.5), wlen: None },
+    PeakOptions { height: None, prominence: Some(20.0), distance: Some(30.0), wlen: None },
+    PeakOptions { height: Some(150.0), prominence: Some(5.0), distance: Some(10.0), wlen: None },
+    PeakOptions { height: None, prominence: Some(10.0), distance: None, wlen: Some(51.0) },
+    PeakOptions { height: None, prominence: Some(0.0), distance: Some(50.0), wlen: Some(20.0) },
 ];
 
 fn py_opt(v: Option<f64>) -> String {
@@ -90,20 +45,10 @@ fn read_column(path: &Path, column: &str) -> Vec<f64> {
     let text = std::fs::read_to_string(path).expect("read track");
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().expect("header").split(',').collect();
-    let c = header
-        .iter()
-        .position(|h| h.trim() == column)
-        .expect("column");
+    let c = header.iter().position(|h| h.trim() == column).expect("column");
     lines
         .filter(|l| !l.trim().is_empty())
-        .map(|l| {
-            l.split(',')
-                .nth(c)
-                .expect("field")
-                .trim()
-                .parse::<f64>()
-                .expect("number")
-        })
+        .map(|l| l.split(',').nth(c).expect("field").trim().parse::<f64>().expect("number"))
         .collect()
 }
 
@@ -111,16 +56,12 @@ fn parse_list<T: std::str::FromStr>(s: &str) -> Vec<T>
 where
     T::Err: std::fmt::Debug,
 {
-    s.split_whitespace()
-        .map(|v| v.parse::<T>().expect("python output"))
-        .collect()
+    s.split_whitespace().map(|v| v.parse::<T>().expect("python output")).collect()
 }
 
 fn python() -> Option<PathBuf> {
-    let python = PathBuf::from(
-        std::env::var("GGFLOW_REFENV_PYTHON")
-            .unwrap_or_else(|_| "/tmp/ggflow-refenv/bin/python".into()),
-    );
+    let python =
+        PathBuf::from(std::env::var("GGFLOW_REFENV_PYTHON").unwrap_or_else(|_| "/tmp/ggflow-refenv/bin/python".into()));
     python.exists().then_some(python)
 }
 
@@ -128,10 +69,7 @@ fn python() -> Option<PathBuf> {
 struct Lcg(u64);
 impl Lcg {
     fn next(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
+        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
         (self.0 >> 11) as f64 / (1u64 << 53) as f64
     }
 }
@@ -147,18 +85,13 @@ fn compare_synthetic(name: &str, signals: &[Vec<f64>], sets: &[PeakOptions]) {
     let mut total = 0;
     for (trial, x) in signals.iter().enumerate() {
         let path = dir.join(format!("t{trial}.csv"));
-        let text: Vec<String> = std::iter::once("f0_hz".to_string())
-            .chain(x.iter().map(|v| format!("{v:?}")))
-            .collect();
+        let text: Vec<String> =
+            std::iter::once("f0_hz".to_string()).chain(x.iter().map(|v| format!("{v:?}"))).collect();
         std::fs::write(&path, text.join("\n")).expect("write temp csv");
         total += compare_file(&python, &path, x, sets, &sets_json);
     }
     let _ = std::fs::remove_dir_all(&dir);
-    println!(
-        "{name}: {} signals x {} option sets, {total} peaks: all equal",
-        signals.len(),
-        sets.len()
-    );
+    println!("{name}: {} signals x {} option sets, {total} peaks: all equal", signals.len(), sets.len());
 }
 
 /// Quantised signals: many equal values (plateaus, equal heights, equal bases) for the local
@@ -172,26 +105,10 @@ fn matches_scipy_on_quantised_signals() {
         .collect();
     let sets = [
         PeakOptions::default(),
-        PeakOptions {
-            prominence: Some(1.0),
-            ..Default::default()
-        },
-        PeakOptions {
-            prominence: Some(2.0),
-            height: Some(1.0),
-            ..Default::default()
-        },
-        PeakOptions {
-            prominence: Some(0.0),
-            wlen: Some(9.0),
-            ..Default::default()
-        },
-        PeakOptions {
-            prominence: Some(1.0),
-            wlen: Some(4.0),
-            height: Some(2.0),
-            ..Default::default()
-        },
+        PeakOptions { prominence: Some(1.0), ..Default::default() },
+        PeakOptions { prominence: Some(2.0), height: Some(1.0), ..Default::default() },
+        PeakOptions { prominence: Some(0.0), wlen: Some(9.0), ..Default::default() },
+        PeakOptions { prominence: Some(1.0), wlen: Some(4.0), height: Some(2.0), ..Default::default() },
     ];
     compare_synthetic("quantised", &signals, &sets);
 }
@@ -215,16 +132,8 @@ fn distance_on_plateau_signals() {
         .collect();
     let sets: Vec<PeakOptions> = [1.0, 2.0, 3.0, 7.5, 20.0, 100.0]
         .iter()
-        .map(|&d| PeakOptions {
-            distance: Some(d),
-            ..Default::default()
-        })
-        .chain([PeakOptions {
-            distance: Some(5.0),
-            prominence: Some(50.0),
-            wlen: Some(31.0),
-            height: Some(40.0),
-        }])
+        .map(|&d| PeakOptions { distance: Some(d), ..Default::default() })
+        .chain([PeakOptions { distance: Some(5.0), prominence: Some(50.0), wlen: Some(31.0), height: Some(40.0) }])
         .collect();
     compare_synthetic("plateaus+distance", &signals, &sets);
 }
@@ -247,26 +156,10 @@ fn sets_json(sets: &[PeakOptions]) -> String {
 }
 
 /// Runs [`SCRIPT`] on `path` and compares every option set; returns the number of scipy peaks.
-fn compare_file(
-    python: &Path,
-    path: &Path,
-    x: &[f64],
-    sets: &[PeakOptions],
-    sets_json: &str,
-) -> usize {
-    let out = Command::new(python)
-        .arg("-c")
-        .arg(SCRIPT)
-        .arg(path)
-        .arg("f0_hz")
-        .arg(sets_json)
-        .output()
-        .expect("run python");
-    assert!(
-        out.status.success(),
-        "python failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+fn compare_file(python: &Path, path: &Path, x: &[f64], sets: &[PeakOptions], sets_json: &str) -> usize {
+    let out =
+        Command::new(python).arg("-c").arg(SCRIPT).arg(path).arg("f0_hz").arg(sets_json).output().expect("run python");
+    assert!(out.status.success(), "python failed: {}", String::from_utf8_lossy(&out.stderr));
     let stdout = String::from_utf8(out.stdout).expect("utf8");
     let lines: Vec<&str> = stdout.lines().collect();
     assert_eq!(lines.len(), sets.len());
@@ -279,28 +172,10 @@ fn compare_file(
         let rb: Vec<usize> = parse_list(parts[3]);
         let ours = find_peaks(x, opts);
         let ours_idx: Vec<usize> = ours.iter().map(|p| p.index).collect();
-        assert_eq!(
-            ours_idx,
-            idx,
-            "indices differ: {} {:?}",
-            path.display(),
-            opts
-        );
+        assert_eq!(ours_idx, idx, "indices differ: {} {:?}", path.display(), opts);
         for (k, p) in ours.iter().enumerate() {
-            assert_eq!(
-                p.prominence,
-                prom[k],
-                "prominence: {} {:?}",
-                path.display(),
-                opts
-            );
-            assert_eq!(
-                (p.left_base, p.right_base),
-                (lb[k], rb[k]),
-                "bases: {} {:?}",
-                path.display(),
-                opts
-            );
+            assert_eq!(p.prominence, prom[k], "prominence: {} {:?}", path.display(), opts);
+            assert_eq!((p.left_base, p.right_base), (lb[k], rb[k]), "bases: {} {:?}", path.display(), opts);
         }
         total += idx.len();
     }
@@ -310,7 +185,8 @@ fn compare_file(
 #[test]
 fn matches_scipy_on_praat_f0_tracks() {
     let reference = PathBuf::from(
-        std::env::var("GGFLOW_REFERENCE").unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/reference").into()),
+        std::env::var("GGFLOW_REFERENCE")
+            .unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/reference").into()),
     );
     let dir = reference.join("expected");
     if !dir.is_dir() {
@@ -350,18 +226,11 @@ fn matches_scipy_on_praat_f0_tracks() {
                 .expect("run reference script");
             assert!(out.status.success());
             let idx: Vec<usize> = parse_list(&String::from_utf8_lossy(&out.stdout));
-            let opts = PeakOptions {
-                prominence: Some(20.0),
-                distance: Some(30.0),
-                ..Default::default()
-            };
+            let opts = PeakOptions { prominence: Some(20.0), distance: Some(30.0), ..Default::default() };
             let ours: Vec<usize> = find_peaks(&x, &opts).iter().map(|p| p.index).collect();
             assert_eq!(ours, idx, "reference script differs on {}", track.display());
             compared += 1;
         }
     }
-    println!(
-        "compared {compared} (track, options) runs over {} tracks, {total_peaks} peaks: all equal",
-        tracks.len()
-    );
+    println!("compared {compared} (track, options) runs over {} tracks, {total_peaks} peaks: all equal", tracks.len());
 }

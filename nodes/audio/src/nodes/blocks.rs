@@ -67,7 +67,11 @@ impl BlockEmitter {
         let samples = std::mem::replace(&mut self.pending, Vec::with_capacity(self.capacity));
         let first = self.emitted;
         self.emitted += samples.len() as u64;
-        out.emit(0, sample_time(first, rate), AudioBlock { sample_rate: self.rate, channels: 1, first_sample: first, samples });
+        out.emit(
+            0,
+            sample_time(first, rate),
+            AudioBlock { sample_rate: self.rate, channels: 1, first_sample: first, samples },
+        );
         out.advance_to(sample_time(self.emitted, rate));
     }
 }

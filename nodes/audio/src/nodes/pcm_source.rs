@@ -7,7 +7,9 @@
 use std::io::{Cursor, Read};
 use std::time::{Duration, Instant};
 
-use ggflow_core::{BuildContext, ElementType, Emitter, Micros, Node, NodeError, NodeKind, PortSpec, Ports, Produced, Rate};
+use ggflow_core::{
+    BuildContext, ElementType, Emitter, Micros, Node, NodeError, NodeKind, PortSpec, Ports, Produced, Rate,
+};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
@@ -82,7 +84,8 @@ fn read_head(source: &mut dyn Read, n: usize, name: &str) -> Result<Vec<u8>, Nod
 impl NodeKind for PcmSource {
     type Params = PcmSourceParams;
     const KIND: &'static str = "pcm_source";
-    const DOC: &'static str = "Reads raw PCM (s16le, f32le, ...) or a WAV stream from standard input or a file, downmixed to mono.";
+    const DOC: &'static str =
+        "Reads raw PCM (s16le, f32le, ...) or a WAV stream from standard input or a file, downmixed to mono.";
     const INPUT_EXTENSIONS: &'static [&'static str] = &["wav", "wave"];
 
     fn ports(_: &Self::Params) -> Ports {
@@ -119,7 +122,9 @@ impl NodeKind for PcmSource {
             let rate = reader.info().sample_rate;
             (Input::Wav(reader), rate)
         } else {
-            let reader = PcmReader::new(stream, format, params.input_rate, params.channels).map_err(NodeError::other)?.with_name(name);
+            let reader = PcmReader::new(stream, format, params.input_rate, params.channels)
+                .map_err(NodeError::other)?
+                .with_name(name);
             (Input::Raw(reader), params.input_rate)
         };
         let rate = if params.sample_rate == 0 { input_rate } else { params.sample_rate };
@@ -142,8 +147,12 @@ impl Node for PcmSource {
             }
         }
         let (n, warnings) = match &mut self.input {
-            Input::Raw(reader) => (reader.read_mono(&mut self.block).map_err(NodeError::other)?, reader.take_warnings()),
-            Input::Wav(reader) => (reader.read_mono(&mut self.block).map_err(NodeError::other)?, reader.take_warnings()),
+            Input::Raw(reader) => {
+                (reader.read_mono(&mut self.block).map_err(NodeError::other)?, reader.take_warnings())
+            }
+            Input::Wav(reader) => {
+                (reader.read_mono(&mut self.block).map_err(NodeError::other)?, reader.take_warnings())
+            }
         };
         for warning in warnings {
             eprintln!("warning: {warning}");

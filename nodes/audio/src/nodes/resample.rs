@@ -3,7 +3,10 @@
 //! voice descriptors at a file's own rate and the spectral ones at 16 kHz. A stream already at
 //! the target rate passes through untouched.
 
-use ggflow_core::{time::ms, BuildContext, ElementType, Emitter, Item, Micros, Node, NodeError, NodeKind, Payload, PortSpec, Ports, Rate};
+use ggflow_core::{
+    time::ms, BuildContext, ElementType, Emitter, Item, Micros, Node, NodeError, NodeKind, Payload, PortSpec, Ports,
+    Rate,
+};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
@@ -32,12 +35,18 @@ pub struct Resample {
 impl NodeKind for Resample {
     type Params = ResampleParams;
     const KIND: &'static str = "resample";
-    const DOC: &'static str = "Converts mono audio to another sample rate (band-limited); passes a stream at that rate through.";
+    const DOC: &'static str =
+        "Converts mono audio to another sample rate (band-limited); passes a stream at that rate through.";
 
     fn ports(params: &Self::Params) -> Ports {
         Ports {
             inputs: vec![PortSpec::new("audio", ElementType::Audio, Rate::AsInput, "mono sample blocks")],
-            outputs: vec![PortSpec::new("audio", ElementType::Audio, Rate::Hz(params.sample_rate as f64), "mono sample blocks")],
+            outputs: vec![PortSpec::new(
+                "audio",
+                ElementType::Audio,
+                Rate::Hz(params.sample_rate as f64),
+                "mono sample blocks",
+            )],
         }
     }
 
@@ -73,7 +82,9 @@ impl Node for Resample {
         }
         let (from, converter) = match &mut self.converter {
             Some(c) => c,
-            None => self.converter.insert((block.sample_rate, BlockEmitter::new(block.sample_rate, self.to, block.samples.len())?)),
+            None => self
+                .converter
+                .insert((block.sample_rate, BlockEmitter::new(block.sample_rate, self.to, block.samples.len())?)),
         };
         if block.sample_rate != *from {
             return Err(NodeError::input(format!(
@@ -107,7 +118,8 @@ mod tests {
     fn run(rate: u32, to: u32, samples: Vec<f32>) -> Vec<AudioBlock> {
         let mut registry = Registry::new();
         registry.add::<Resample>("audio");
-        let configured = registry.get("resample").unwrap().configure(&serde_json::json!({ "sample_rate": to })).unwrap();
+        let configured =
+            registry.get("resample").unwrap().configure(&serde_json::json!({ "sample_rate": to })).unwrap();
         let node = configured.build(&BuildContext::default()).unwrap();
         let mut host = NodeHost::new(node, &configured);
         let mut out = vec![Vec::new()];

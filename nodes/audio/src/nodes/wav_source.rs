@@ -2,7 +2,9 @@
 
 use std::time::{Duration, Instant};
 
-use ggflow_core::{BuildContext, ElementType, Emitter, Micros, Node, NodeError, NodeKind, PortSpec, Ports, Produced, Rate};
+use ggflow_core::{
+    BuildContext, ElementType, Emitter, Micros, Node, NodeError, NodeKind, PortSpec, Ports, Produced, Rate,
+};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 

@@ -77,7 +77,12 @@ pub fn i16s(v: &[i16]) -> Vec<u8> {
     v.iter().flat_map(|x| x.to_le_bytes()).collect()
 }
 pub fn i24s(v: &[i32]) -> Vec<u8> {
-    v.iter().flat_map(|x| { let b = x.to_le_bytes(); [b[0], b[1], b[2]] }).collect()
+    v.iter()
+        .flat_map(|x| {
+            let b = x.to_le_bytes();
+            [b[0], b[1], b[2]]
+        })
+        .collect()
 }
 pub fn i32s(v: &[i32]) -> Vec<u8> {
     v.iter().flat_map(|x| x.to_le_bytes()).collect()

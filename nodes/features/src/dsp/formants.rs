@@ -45,9 +45,7 @@ pub struct Formants {
 /// Hamming window as in openSMILE (`0.54 - 0.46 cos(2πi/(N-1))`).
 pub fn hamming_window(n: usize) -> Vec<f32> {
     let nm1 = (n as f64 - 1.0).max(1.0);
-    (0..n)
-        .map(|i| (0.54 - 0.46 * (2.0 * std::f64::consts::PI * i as f64 / nm1).cos()) as f32)
-        .collect()
+    (0..n).map(|i| (0.54 - 0.46 * (2.0 * std::f64::consts::PI * i as f64 / nm1).cos()) as f32).collect()
 }
 
 /// Levinson–Durbin recursion. `r` has `p+1` autocorrelation values; writes `a[0..p]` with
@@ -467,7 +465,8 @@ impl FormantLpc {
             direct.eval(&self.spec, &mut self.rout[..self.n_out]);
         } else {
             for (k, v) in self.rspec.iter_mut().enumerate() {
-                *v = if k > 0 && k < self.n_bins && k < self.spec.len() { self.spec[k] } else { Complex::new(0.0, 0.0) };
+                *v =
+                    if k > 0 && k < self.n_bins && k < self.spec.len() { self.spec[k] } else { Complex::new(0.0, 0.0) };
             }
             self.rspec[0] = Complex::new(self.spec[0].re * 2.0, 0.0);
             if self.inv.process_with_scratch(&mut self.rspec, &mut self.rout, &mut self.scratch_i).is_err() {

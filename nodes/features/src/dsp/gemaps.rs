@@ -336,7 +336,8 @@ fn fmt_g(v: f64) -> String {
 pub fn compute_features(samples: &[f32], sample_rate: f64, sets: &[FeatureSet]) -> Result<FeatureTable, FeatureError> {
     let want = |s: FeatureSet| sets.contains(&s);
     let pitch = if want(FeatureSet::F0) {
-        let mut p = PraatPitch::new(sample_rate, PraatPitchConfig::default()).map_err(|e| FeatureError::Pitch(e.to_string()))?;
+        let mut p = PraatPitch::new(sample_rate, PraatPitchConfig::default())
+            .map_err(|e| FeatureError::Pitch(e.to_string()))?;
         Some(p.compute(samples))
     } else {
         None
@@ -450,7 +451,8 @@ mod tests {
     fn table_shapes_and_csv() {
         let sr = 16000.0;
         let x: Vec<f32> = (0..16000).map(|i| (i as f32 * 0.07).sin() * 0.3).collect();
-        let t = compute_features(&x, sr, &[FeatureSet::Spectral, FeatureSet::Mfcc, FeatureSet::Mel, FeatureSet::F0]).unwrap();
+        let t = compute_features(&x, sr, &[FeatureSet::Spectral, FeatureSet::Mfcc, FeatureSet::Mel, FeatureSet::F0])
+            .unwrap();
         assert_eq!(t.columns.len(), 10 + 26 + 27 + 1);
         assert_eq!(t.times.len(), 99);
         assert_eq!(t.values.len(), 99 * t.columns.len());

@@ -21,7 +21,8 @@ impl Mfcc {
         let mut dct = Vec::with_capacity((last - first + 1) * n_bands);
         let nb = n_bands.max(1) as f64;
         for i in first..=last {
-            let lift = if lifter > 0.0 { 1.0 + lifter / 2.0 * (std::f64::consts::PI * i as f64 / lifter).sin() } else { 1.0 };
+            let lift =
+                if lifter > 0.0 { 1.0 + lifter / 2.0 * (std::f64::consts::PI * i as f64 / lifter).sin() } else { 1.0 };
             for j in 0..n_bands {
                 let c = (2.0 / nb).sqrt() * (std::f64::consts::PI * i as f64 * (j as f64 + 0.5) / nb).cos();
                 dct.push((c * lift) as f32);
@@ -101,7 +102,13 @@ mod tests {
             let z = mel_of(fk);
             for (b, d) in direct.iter_mut().enumerate() {
                 let (l, c, h) = (edge(b), edge(b + 1), edge(b + 2));
-                let w = if z > l && z <= c { (z - l) / (c - l) } else if z > c && z < h { (h - z) / (h - c) } else { 0.0 };
+                let w = if z > l && z <= c {
+                    (z - l) / (c - l)
+                } else if z > c && z < h {
+                    (h - z) / (h - c)
+                } else {
+                    0.0
+                };
                 *d += w * p;
             }
         }

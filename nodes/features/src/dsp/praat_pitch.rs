@@ -668,7 +668,8 @@ fn small_sin_cos(x: f64) -> (f64, f64) {
     }
     // Horner in x² with the coefficients 1/k! (multiplications only: a division by a
     // constant stays a division).
-    const S: [f64; 7] = [1.0, -1.0 / 6.0, 1.0 / 120.0, -1.0 / 5040.0, 1.0 / 362_880.0, -1.0 / 39_916_800.0, 1.0 / 6_227_020_800.0];
+    const S: [f64; 7] =
+        [1.0, -1.0 / 6.0, 1.0 / 120.0, -1.0 / 5040.0, 1.0 / 362_880.0, -1.0 / 39_916_800.0, 1.0 / 6_227_020_800.0];
     const C: [f64; 7] = [1.0, -0.5, 1.0 / 24.0, -1.0 / 720.0, 1.0 / 40_320.0, -1.0 / 3_628_800.0, 1.0 / 479_001_600.0];
     let x2 = x * x;
     let horner = |c: &[f64; 7]| c.iter().rev().fold(0.0, |acc, &k| acc * x2 + k);
@@ -745,7 +746,10 @@ mod avx2 {
                 let ph2 = _mm256_mul_pd(p2, dk);
                 // c1 = −sn·ph1 ; c2 = −cs·ph1² − sn·ph2
                 let c1 = _mm256_sub_pd(zero, _mm256_mul_pd(sn, ph1));
-                let c2 = _mm256_sub_pd(zero, _mm256_add_pd(_mm256_mul_pd(_mm256_mul_pd(cs, ph1), ph1), _mm256_mul_pd(sn, ph2)));
+                let c2 = _mm256_sub_pd(
+                    zero,
+                    _mm256_add_pd(_mm256_mul_pd(_mm256_mul_pd(cs, ph1), ph1), _mm256_mul_pd(sn, ph2)),
+                );
                 let e1 = _mm256_mul_pd(_mm256_sub_pd(_mm256_mul_pd(yk, c1), t0), inv);
                 acc1 = _mm256_add_pd(acc1, e1);
                 let e2 = _mm256_mul_pd(_mm256_sub_pd(_mm256_mul_pd(yk, c2), _mm256_mul_pd(two, e1)), inv);
@@ -1168,7 +1172,8 @@ mod tests {
             let i0 = t as usize;
             for k in 0..40 {
                 if i0 + k < n {
-                    x[i0 + k] += ((-(k as f64) / 8.0).exp() * (2.0 * std::f64::consts::PI * 500.0 * k as f64 / fs).cos()) as f32;
+                    x[i0 + k] +=
+                        ((-(k as f64) / 8.0).exp() * (2.0 * std::f64::consts::PI * 500.0 * k as f64 / fs).cos()) as f32;
                 }
             }
             t += period;
@@ -1295,7 +1300,8 @@ mod tests {
 
     #[test]
     fn sinc_derivatives_match_reference() {
-        let y: Vec<f64> = (0..301).map(|i| ((i as f64 - 150.0) * 0.05).cos() * (1.0 + 0.001 * (i as f64 - 150.0).abs())).collect();
+        let y: Vec<f64> =
+            (0..301).map(|i| ((i as f64 - 150.0) * 0.05).cos() * (1.0 + 0.001 * (i as f64 - 150.0).abs())).collect();
         for &x in &[100.3, 150.77, 200.01, 42.5, 270.2] {
             assert!((sinc_sym(&y, x, 30, false).unwrap().0 - interpolate_sinc(&y, x, 30)).abs() < 1e-12);
             let (v, d1, d2) = sinc_sym(&y, x, 70, true).unwrap();
@@ -1304,7 +1310,11 @@ mod tests {
             let fp = interpolate_sinc(&y, x + h, 70);
             let fm = interpolate_sinc(&y, x - h, 70);
             assert!((d1 - (fp - fm) / (2.0 * h)).abs() < 1e-6, "x {x} d1 {d1} fd {}", (fp - fm) / (2.0 * h));
-            assert!((d2 - (fp - 2.0 * v + fm) / (h * h)).abs() < 1e-3, "x {x} d2 {d2} fd {}", (fp - 2.0 * v + fm) / (h * h));
+            assert!(
+                (d2 - (fp - 2.0 * v + fm) / (h * h)).abs() < 1e-3,
+                "x {x} d2 {d2} fd {}",
+                (fp - 2.0 * v + fm) / (h * h)
+            );
         }
         // maximum of a cosine bump: Newton stops within ~1e-4 samples of Brent's maximum
         let (xm, vm) = improve_maximum(&y, 277, 70);
@@ -1339,7 +1349,11 @@ mod tests {
                     (0..depth).map(term).sum()
                 };
                 let h = 1e-5;
-                let reference = (value(f), (value(f + h) - value(f - h)) / (2.0 * h), (value(f + h) - 2.0 * value(f) + value(f - h)) / (h * h));
+                let reference = (
+                    value(f),
+                    (value(f + h) - value(f - h)) / (2.0 * h),
+                    (value(f + h) - 2.0 * value(f) + value(f - h)) / (h * h),
+                );
                 assert!((portable.0 - reference.0).abs() < 1e-12, "depth {depth} f {f}");
                 assert!((portable.1 - reference.1).abs() < 1e-5 * (1.0 + reference.1.abs()), "depth {depth} f {f}");
                 assert!((portable.2 - reference.2).abs() < 1e-2 * (1.0 + reference.2.abs()), "depth {depth} f {f}");

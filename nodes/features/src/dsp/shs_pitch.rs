@@ -922,7 +922,8 @@ mod tests {
                 let sig: Vec<f32> = (0..FRAME60)
                     .map(|n| {
                         let t = n as f32 / FS as f32;
-                        let tone: f32 = (1..8).map(|h| (2.0 * std::f32::consts::PI * f0 * h as f32 * t).sin() / h as f32).sum();
+                        let tone: f32 =
+                            (1..8).map(|h| (2.0 * std::f32::consts::PI * f0 * h as f32 * t).sin() / h as f32).sum();
                         0.1 * tone + 0.01 * noise()
                     })
                     .collect();

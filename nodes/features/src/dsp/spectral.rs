@@ -201,7 +201,8 @@ mod tests {
         }
         // A line y = 3 − 0.01 f: the same bias plus a slope near −0.01·17/16.
         let line: Vec<f32> = (0..257).map(|k| 3.0 - 0.01 * (k as f32 * 31.25)).collect();
-        let (sy, sfy) = (f.iter().map(|x| 3.0 - 0.01 * x).sum::<f64>(), f.iter().map(|x| x * (3.0 - 0.01 * x)).sum::<f64>());
+        let (sy, sfy) =
+            (f.iter().map(|x| 3.0 - 0.01 * x).sum::<f64>(), f.iter().map(|x| x * (3.0 - 0.01 * x)).sum::<f64>());
         let want = (16.0 * sfy - sf * sy) / (16.0 * s2f - sf * sf);
         assert!((opensmile_band_slope(&line, 31.25, 0.0, 500.0) as f64 - want).abs() < 1e-7);
         // A band edge inside a bin weights that bin: 50 Hz is 1.6 bins, so bin 1 counts 0.4

@@ -88,8 +88,7 @@ mod tests {
     fn tone_peak_at_bin() {
         let n = 512;
         let k0 = 20.0;
-        let frame: Vec<f32> =
-            (0..n).map(|i| (2.0 * std::f32::consts::PI * k0 * i as f32 / n as f32).cos()).collect();
+        let frame: Vec<f32> = (0..n).map(|i| (2.0 * std::f32::consts::PI * k0 * i as f32 / n as f32).cos()).collect();
         let mut s = Spectrum::new(n);
         let mut mag = vec![0.0; s.n_bins()];
         s.magnitude(&frame, &mut mag);

@@ -17,7 +17,9 @@
 
 use crate::dsp::formants::{FormantLpc, FormantMode, Formants};
 use crate::dsp::harmonics::Harmonics;
-use crate::dsp::shs_pitch::{semitone_27_5, PitchCandidates, ShsPitch, Spectrum60, ViterbiSmoother, VoiceGeometry, BUFLEN, SHS_LANES};
+use crate::dsp::shs_pitch::{
+    semitone_27_5, PitchCandidates, ShsPitch, Spectrum60, ViterbiSmoother, VoiceGeometry, BUFLEN, SHS_LANES,
+};
 
 /// Column names, in openSMILE order.
 pub const VOICE_COLUMNS: [&str; 15] = [
@@ -818,7 +820,9 @@ mod tests {
         for &n in &[100usize, WAVE_RING - 7, WAVE_RING + 5000] {
             js.reset();
             js.push_samples(&x[..n]);
-            for &from in &[-300i64, -5, 0, 17, n as i64 - 500, n as i64 - 3, n as i64 + 10, n as i64 - WAVE_RING as i64 - 20] {
+            for &from in
+                &[-300i64, -5, 0, 17, n as i64 - 500, n as i64 - 3, n as i64 + 10, n as i64 - WAVE_RING as i64 - 20]
+            {
                 for &len in &[0usize, 1, 250, 960] {
                     js.read_block(from, len, &mut out);
                     let expect: Vec<f32> = (0..len as i64).map(|i| js.sample(from + i)).collect();

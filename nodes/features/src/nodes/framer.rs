@@ -84,7 +84,12 @@ impl NodeKind for Framer {
     fn ports(params: &Self::Params) -> Ports {
         Ports {
             inputs: vec![PortSpec::new("audio", ElementType::Audio, Rate::AsInput, "mono audio")],
-            outputs: vec![PortSpec::new("frames", ElementType::AudioFrames, Rate::Hz(1000.0 / params.step_ms), "analysis frames")],
+            outputs: vec![PortSpec::new(
+                "frames",
+                ElementType::AudioFrames,
+                Rate::Hz(1000.0 / params.step_ms),
+                "analysis frames",
+            )],
         }
     }
 
@@ -93,7 +98,16 @@ impl NodeKind for Framer {
     }
 
     fn build(params: Self::Params, _: &BuildContext) -> Result<Self, NodeError> {
-        Ok(Framer { params, rate: 0, window: 0, step: 0, buffer: Vec::new(), buffer_start: 0, received: 0, next_index: 0 })
+        Ok(Framer {
+            params,
+            rate: 0,
+            window: 0,
+            step: 0,
+            buffer: Vec::new(),
+            buffer_start: 0,
+            received: 0,
+            next_index: 0,
+        })
     }
 }
 
@@ -109,7 +123,10 @@ impl Node for Framer {
             self.window = (self.params.window_ms * per_ms).round().max(1.0) as usize;
             self.step = (self.params.step_ms * per_ms).round().max(1.0) as usize;
         } else if block.sample_rate != self.rate {
-            return Err(NodeError::input(format!("sample rate changed from {} to {} Hz mid-stream", self.rate, block.sample_rate)));
+            return Err(NodeError::input(format!(
+                "sample rate changed from {} to {} Hz mid-stream",
+                self.rate, block.sample_rate
+            )));
         }
         if block.first_sample != self.received {
             return Err(NodeError::input(format!(
@@ -151,13 +168,22 @@ mod tests {
         let mut out = vec![Vec::new()];
         for (k, chunk) in samples.chunks(block).enumerate() {
             let first = (k * block) as u64;
-            let item = Item::new(sample_time(first, 16000.0), AudioBlock { sample_rate: 16000, channels: 1, first_sample: first, samples: chunk.to_vec() });
+            let item = Item::new(
+                sample_time(first, 16000.0),
+                AudioBlock { sample_rate: 16000, channels: 1, first_sample: first, samples: chunk.to_vec() },
+            );
             host.push(0, [item], sample_time(first + chunk.len() as u64, 16000.0)).unwrap();
             host.step(&mut out).unwrap();
         }
         host.close(0);
         host.step(&mut out).unwrap();
-        out.remove(0).into_iter().map(|i| match i.payload { Payload::AudioFrame(f) => f, _ => unreachable!() }).collect()
+        out.remove(0)
+            .into_iter()
+            .map(|i| match i.payload {
+                Payload::AudioFrame(f) => f,
+                _ => unreachable!(),
+            })
+            .collect()
     }
 
     #[test]

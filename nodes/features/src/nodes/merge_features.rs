@@ -4,8 +4,8 @@ use std::collections::VecDeque;
 use std::sync::Arc;
 
 use ggflow_core::{
-    BuildContext, ElementType, Emitter, FeatureFrame, Item, Micros, Node, NodeError, NodeKind, Payload, PortSpec, Ports,
-    Rate,
+    BuildContext, ElementType, Emitter, FeatureFrame, Item, Micros, Node, NodeError, NodeKind, Payload, PortSpec,
+    Ports, Rate,
 };
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -26,7 +26,8 @@ pub struct MergeFeatures {
 impl NodeKind for MergeFeatures {
     type Params = MergeFeaturesParams;
     const KIND: &'static str = "merge_features";
-    const DOC: &'static str = "Joins two feature streams on equal frame times (a row missing from either input is dropped).";
+    const DOC: &'static str =
+        "Joins two feature streams on equal frame times (a row missing from either input is dropped).";
 
     fn ports(_: &Self::Params) -> Ports {
         let port = |n| PortSpec::new(n, ElementType::Features, Rate::AsInput, "feature rows");
@@ -61,10 +62,11 @@ impl MergeFeatures {
             if dropped {
                 continue;
             }
-            let rows: [Option<FeatureFrame>; 2] = inputs.map(|p| match self.pending[p].pop_front().map(|i| i.payload) {
-                Some(Payload::Features(f)) => Some(f),
-                _ => None,
-            });
+            let rows: [Option<FeatureFrame>; 2] =
+                inputs.map(|p| match self.pending[p].pop_front().map(|i| i.payload) {
+                    Some(Payload::Features(f)) => Some(f),
+                    _ => None,
+                });
             let rows = rows.iter().flatten();
             if self.layout.is_none() {
                 let all: Vec<String> = rows.clone().flat_map(|r| r.columns.iter().cloned()).collect();
@@ -73,7 +75,11 @@ impl MergeFeatures {
                 } else {
                     self.select
                         .iter()
-                        .map(|c| all.iter().position(|a| a == c).ok_or_else(|| NodeError::input(format!("no input has a column `{c}`"))))
+                        .map(|c| {
+                            all.iter()
+                                .position(|a| a == c)
+                                .ok_or_else(|| NodeError::input(format!("no input has a column `{c}`")))
+                        })
                         .collect::<Result<_, _>>()?
                 };
                 let names: Vec<String> = picks.iter().map(|&i| all[i].clone()).collect();

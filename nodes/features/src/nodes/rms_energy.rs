@@ -3,8 +3,8 @@
 use std::sync::Arc;
 
 use ggflow_core::{
-    BuildContext, ElementType, Emitter, FeatureFrame, Item, Micros, Node, NodeError, NodeKind, Payload, PortSpec, Ports,
-    Rate,
+    BuildContext, ElementType, Emitter, FeatureFrame, Item, Micros, Node, NodeError, NodeKind, Payload, PortSpec,
+    Ports, Rate,
 };
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -76,7 +76,8 @@ mod tests {
     fn rms_of_known_signals() {
         assert_eq!(rms(&[]), 0.0);
         assert!((rms(&[0.5; 100]) - 0.5).abs() < 1e-7);
-        let sine: Vec<f32> = (0..1600).map(|i| (2.0 * std::f32::consts::PI * 100.0 * i as f32 / 16000.0).sin()).collect();
+        let sine: Vec<f32> =
+            (0..1600).map(|i| (2.0 * std::f32::consts::PI * 100.0 * i as f32 / 16000.0).sin()).collect();
         assert!((rms(&sine) - std::f32::consts::FRAC_1_SQRT_2).abs() < 1e-4);
     }
 }

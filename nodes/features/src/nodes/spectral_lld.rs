@@ -6,8 +6,8 @@ use std::sync::Arc;
 
 use ggflow_core::{
     time::{ms, sample_time},
-    BuildContext, ElementType, Emitter, FeatureFrame, Item, Micros, Node, NodeError, NodeKind, Payload, PortSpec, Ports,
-    Rate,
+    BuildContext, ElementType, Emitter, FeatureFrame, Item, Micros, Node, NodeError, NodeKind, Payload, PortSpec,
+    Ports, Rate,
 };
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -66,18 +66,28 @@ impl SpectralLld {
 
     fn emit(&self, index: u64, values: Vec<f32>, out: &mut Emitter) {
         let hop = self.front.as_ref().map_or(1, |f| f.hop()) as u64;
-        out.emit(0, sample_time(index * hop, f64::from(self.rate)), FeatureFrame { columns: Arc::clone(&self.columns), values });
+        out.emit(
+            0,
+            sample_time(index * hop, f64::from(self.rate)),
+            FeatureFrame { columns: Arc::clone(&self.columns), values },
+        );
     }
 }
 
 impl NodeKind for SpectralLld {
     type Params = SpectralLldParams;
     const KIND: &'static str = "spectral_lld";
-    const DOC: &'static str = "eGeMAPS/GeMAPS spectral LLDs (openSMILE 2.6), 26 MFCCs or 27 log-mel bands; 20 ms frames every 10 ms.";
+    const DOC: &'static str =
+        "eGeMAPS/GeMAPS spectral LLDs (openSMILE 2.6), 26 MFCCs or 27 log-mel bands; 20 ms frames every 10 ms.";
 
     fn ports(_: &Self::Params) -> Ports {
         Ports {
-            inputs: vec![PortSpec::new("audio", ElementType::Audio, Rate::AsInput, "mono audio (16 kHz for openSMILE parity)")],
+            inputs: vec![PortSpec::new(
+                "audio",
+                ElementType::Audio,
+                Rate::AsInput,
+                "mono audio (16 kHz for openSMILE parity)",
+            )],
             outputs: vec![PortSpec::new("features", ElementType::Features, Rate::Hz(100.0), "one row per 10 ms")],
         }
     }
@@ -123,7 +133,10 @@ impl Node for SpectralLld {
             self.front = Some(front);
             self.rate = block.sample_rate;
         } else if block.sample_rate != self.rate {
-            return Err(NodeError::input(format!("sample rate changed from {} to {} Hz", self.rate, block.sample_rate)));
+            return Err(NodeError::input(format!(
+                "sample rate changed from {} to {} Hz",
+                self.rate, block.sample_rate
+            )));
         }
         self.buffer.extend_from_slice(&block.samples);
         let Some(front) = self.front.as_mut() else { return Ok(()) };

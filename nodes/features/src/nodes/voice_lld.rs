@@ -58,7 +58,12 @@ impl NodeKind for VoiceLld {
 
     fn ports(_: &Self::Params) -> Ports {
         Ports {
-            inputs: vec![PortSpec::new("audio", ElementType::Audio, Rate::AsInput, "mono audio, 8-192 kHz, a multiple of 100 Hz (16 kHz as a rule)")],
+            inputs: vec![PortSpec::new(
+                "audio",
+                ElementType::Audio,
+                Rate::AsInput,
+                "mono audio, 8-192 kHz, a multiple of 100 Hz (16 kHz as a rule)",
+            )],
             outputs: vec![PortSpec::new("features", ElementType::Features, Rate::Hz(100.0), "one row per 10 ms")],
         }
     }
@@ -78,7 +83,8 @@ impl NodeKind for VoiceLld {
     }
 
     fn build(params: Self::Params, _: &BuildContext) -> Result<Self, NodeError> {
-        let keep: Vec<usize> = if params.set == "gemaps" { GEMAPS_KEEP.to_vec() } else { (0..VOICE_COLUMNS.len()).collect() };
+        let keep: Vec<usize> =
+            if params.set == "gemaps" { GEMAPS_KEEP.to_vec() } else { (0..VOICE_COLUMNS.len()).collect() };
         let mut columns: Vec<String> = keep.iter().map(|&i| VOICE_COLUMNS[i].to_string()).collect();
         if params.f0_hz {
             columns.push("F0_Hz".into());

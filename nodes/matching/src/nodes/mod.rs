@@ -26,7 +26,13 @@ pub fn placement(slot: &GestureSlot, duration_s: f64, completion: f64) -> (Micro
 }
 
 /// The element describing stroke `local` of `catalog` placed for `slot`.
-pub fn chosen(catalog: &Catalog, local: usize, slot: GestureSlot, predicted: Option<GestureParams>, completion: f64) -> ChosenGesture {
+pub fn chosen(
+    catalog: &Catalog,
+    local: usize,
+    slot: GestureSlot,
+    predicted: Option<GestureParams>,
+    completion: f64,
+) -> ChosenGesture {
     let id = catalog.ids[local] as usize;
     let db = &catalog.db;
     let take = &db.takes()[db.strokes()[id].take];
@@ -50,7 +56,12 @@ pub fn chosen(catalog: &Catalog, local: usize, slot: GestureSlot, predicted: Opt
 /// it; when fewer than `min_candidates` qualify, the lower bound is dropped, and then the upper
 /// bound is raised until enough do (a small database must still fill every slot; synthesis
 /// shortens a stroke that then overlaps its neighbour).
-pub fn candidate_range(index: &crate::rank::RankIndex, window_s: f64, min_ratio: f64, min_candidates: usize) -> std::ops::Range<usize> {
+pub fn candidate_range(
+    index: &crate::rank::RankIndex,
+    window_s: f64,
+    min_ratio: f64,
+    min_candidates: usize,
+) -> std::ops::Range<usize> {
     let wanted = min_candidates.min(index.len()).max(1);
     let range = index.duration_range(window_s * min_ratio, window_s);
     if range.len() >= wanted {

@@ -5,7 +5,10 @@
 //! II, "random"). Swapping it for `rank_matcher` is the whole difference between the graphs.
 
 use ggflow_core::rng::SplitMix64;
-use ggflow_core::{BuildContext, ElementType, Emitter, GestureSlot, Item, Micros, Node, NodeError, NodeKind, Payload, PortSpec, Ports, Rate};
+use ggflow_core::{
+    BuildContext, ElementType, Emitter, GestureSlot, Item, Micros, Node, NodeError, NodeKind, Payload, PortSpec, Ports,
+    Rate,
+};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
@@ -75,8 +78,18 @@ impl NodeKind for RandomMatcherNode {
 
     fn ports(_: &Self::Params) -> Ports {
         Ports {
-            inputs: vec![PortSpec::new("params", ElementType::GestureParams, Rate::Irregular, "slots (the parameters are ignored)")],
-            outputs: vec![PortSpec::new("gestures", ElementType::ChosenGestures, Rate::Irregular, "one stroke per slot")],
+            inputs: vec![PortSpec::new(
+                "params",
+                ElementType::GestureParams,
+                Rate::Irregular,
+                "slots (the parameters are ignored)",
+            )],
+            outputs: vec![PortSpec::new(
+                "gestures",
+                ElementType::ChosenGestures,
+                Rate::Irregular,
+                "one stroke per slot",
+            )],
         }
     }
 
@@ -126,7 +139,13 @@ impl Node for RandomMatcherNode {
         // (reach before the anchor, reach after it, time to the next anchor), shuffled together.
         let mut pairs: Vec<(Micros, Micros, Micros)> = slots
             .windows(2)
-            .map(|w| (w[0].anchor.saturating_sub(w[0].start), w[0].end.saturating_sub(w[0].anchor), w[1].anchor.saturating_sub(w[0].anchor)))
+            .map(|w| {
+                (
+                    w[0].anchor.saturating_sub(w[0].start),
+                    w[0].end.saturating_sub(w[0].anchor),
+                    w[1].anchor.saturating_sub(w[0].anchor),
+                )
+            })
             .collect();
         for i in (1..pairs.len()).rev() {
             let j = self.rng.below(i + 1);
@@ -134,7 +153,11 @@ impl Node for RandomMatcherNode {
         }
         let last = slots[slots.len() - 1].clone();
         let mut anchor = slots[0].anchor;
-        let shapes = pairs.into_iter().chain(std::iter::once((last.anchor.saturating_sub(last.start), last.end.saturating_sub(last.anchor), 0)));
+        let shapes = pairs.into_iter().chain(std::iter::once((
+            last.anchor.saturating_sub(last.start),
+            last.end.saturating_sub(last.anchor),
+            0,
+        )));
         for (before, after, gap) in shapes {
             let slot = GestureSlot { anchor, start: anchor.saturating_sub(before), end: anchor + after };
             self.fill(anchor, slot, out);

@@ -3,7 +3,8 @@
 //! previous gesture's wrists can reach at a realistic speed in the time between them.
 
 use ggflow_core::{
-    BuildContext, ElementType, Emitter, GestureBudget, Item, Lookahead, Micros, Node, NodeError, NodeKind, Payload, PortSpec, Ports, Rate,
+    BuildContext, ElementType, Emitter, GestureBudget, Item, Lookahead, Micros, Node, NodeError, NodeKind, Payload,
+    PortSpec, Ports, Rate,
 };
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -123,8 +124,18 @@ impl NodeKind for RankMatcherNode {
 
     fn ports(_: &Self::Params) -> Ports {
         Ports {
-            inputs: vec![PortSpec::new("params", ElementType::GestureParams, Rate::Irregular, "predicted parameters per slot")],
-            outputs: vec![PortSpec::new("gestures", ElementType::ChosenGestures, Rate::Irregular, "one stroke per slot")],
+            inputs: vec![PortSpec::new(
+                "params",
+                ElementType::GestureParams,
+                Rate::Irregular,
+                "predicted parameters per slot",
+            )],
+            outputs: vec![PortSpec::new(
+                "gestures",
+                ElementType::ChosenGestures,
+                Rate::Irregular,
+                "one stroke per slot",
+            )],
         }
     }
 
@@ -150,7 +161,10 @@ impl NodeKind for RankMatcherNode {
             WeightSet::Speech => WEIGHTS_SPEECH_TIMING,
             WeightSet::Motion => WEIGHTS_MOTION_TIMING,
         });
-        let longest = params.lookahead_ms.budget().map_or(f64::INFINITY, |b| longest_live_stroke(&b, params.completion, params.min_keep));
+        let longest = params
+            .lookahead_ms
+            .budget()
+            .map_or(f64::INFINITY, |b| longest_live_stroke(&b, params.completion, params.min_keep));
         Ok(RankMatcherNode {
             weights: column_weights(&weights),
             params,
@@ -186,7 +200,12 @@ impl Node for RankMatcherNode {
         let window_s = slot.end.saturating_sub(slot.start) as f64 / 1e6;
         let q = query(&predicted.left, &predicted.right, self.params.scale);
         let range = if self.longest.is_finite() {
-            let range = candidate_range(&self.index, window_s.min(self.longest), self.params.min_duration_ratio, self.params.min_candidates);
+            let range = candidate_range(
+                &self.index,
+                window_s.min(self.longest),
+                self.params.min_duration_ratio,
+                self.params.min_candidates,
+            );
             // Strokes that cannot be placed in time are never candidates: none left, no gesture.
             range.start..range.end.min(self.index.duration_range(0.0, self.longest).end)
         } else {

@@ -28,7 +28,9 @@ pub struct BvhSinkParams {
 pub fn check_layout(layout: &mut Option<(Arc<str>, f64)>, frame: &MotionFrame) -> Result<(), NodeError> {
     match layout {
         None => *layout = Some((frame.skeleton.clone(), frame.fps)),
-        Some((skeleton, fps)) if !Arc::ptr_eq(skeleton, &frame.skeleton) && **skeleton != *frame.skeleton || *fps != frame.fps => {
+        Some((skeleton, fps))
+            if !Arc::ptr_eq(skeleton, &frame.skeleton) && **skeleton != *frame.skeleton || *fps != frame.fps =>
+        {
             return Err(NodeError::input(format!("the skeleton or frame rate changed at frame {}", frame.index)));
         }
         Some(_) => {}
@@ -94,7 +96,10 @@ impl NodeKind for BvhSink {
     const OUTPUT_EXTENSION: Option<&'static str> = Some("bvh");
 
     fn ports(_: &Self::Params) -> Ports {
-        Ports { inputs: vec![PortSpec::new("motion", ElementType::Motion, Rate::AsInput, "frames to write")], outputs: vec![] }
+        Ports {
+            inputs: vec![PortSpec::new("motion", ElementType::Motion, Rate::AsInput, "frames to write")],
+            outputs: vec![],
+        }
     }
 
     fn latency(_: &Self::Params) -> Micros {

@@ -75,7 +75,11 @@ impl Node for BvhSource {
         let fps = self.bvh.fps();
         for f in self.next..end {
             let channels = self.bvh.frame(f).to_vec();
-            out.emit(0, self.time(f), MotionFrame { skeleton: Arc::clone(&self.skeleton), fps, index: f as u64, channels });
+            out.emit(
+                0,
+                self.time(f),
+                MotionFrame { skeleton: Arc::clone(&self.skeleton), fps, index: f as u64, channels },
+            );
         }
         self.next = end;
         out.advance_to(self.time(end));

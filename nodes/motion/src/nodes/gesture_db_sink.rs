@@ -116,7 +116,8 @@ fn read_stroke_labels(path: &str) -> Result<Vec<(f64, f64)>, NodeError> {
 impl NodeKind for GestureDbSink {
     type Params = GestureDbSinkParams;
     const KIND: &'static str = "gesture_db_sink";
-    const DOC: &'static str = "Segments a take into strokes, computes the five gesture parameters per hand, writes a gesture database.";
+    const DOC: &'static str =
+        "Segments a take into strokes, computes the five gesture parameters per hand, writes a gesture database.";
     const OUTPUT_EXTENSION: Option<&'static str> = Some("safetensors");
 
     fn ports(_: &Self::Params) -> Ports {
@@ -172,7 +173,8 @@ impl Node for GestureDbSink {
         bvh.motion = std::mem::take(&mut self.motion);
         let (map, _) = detect(&bvh, &self.maps).map_err(NodeError::other)?;
         let mut cfg = BuildConfig::new();
-        cfg.augmentation = Augmentation { mirror: self.params.mirror, time_warp: self.params.time_warp, scale: self.params.scale };
+        cfg.augmentation =
+            Augmentation { mirror: self.params.mirror, time_warp: self.params.time_warp, scale: self.params.scale };
         if self.params.speed == "euclidean" {
             cfg.params.speed = SpeedNorm::Euclidean;
         }
@@ -201,7 +203,9 @@ impl Node for GestureDbSink {
 
 /// The WAV of the same stem beside a BVH (`take.wav` or `take.WAV`), as an absolute path.
 fn paired_wav(bvh: &std::path::Path) -> Option<String> {
-    ["wav", "WAV"].iter().map(|e| bvh.with_extension(e)).find(|p| p.is_file()).map(|p| {
-        std::fs::canonicalize(&p).unwrap_or(p).display().to_string()
-    })
+    ["wav", "WAV"]
+        .iter()
+        .map(|e| bvh.with_extension(e))
+        .find(|p| p.is_file())
+        .map(|p| std::fs::canonicalize(&p).unwrap_or(p).display().to_string())
 }

@@ -11,15 +11,10 @@ use std::f32::consts::TAU;
 pub struct Lcg(u64);
 impl Lcg {
     pub fn new(seed: u64) -> Lcg {
-        Lcg(seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407))
+        Lcg(seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407))
     }
     pub fn uniform(&mut self) -> f32 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
+        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
         ((self.0 >> 40) as f32) / ((1u64 << 24) as f32)
     }
 }
@@ -57,14 +52,11 @@ pub fn planted_set(n: usize, seed: u64, takes: usize) -> TrainingSet {
                 frames[r * nc + c] = rng.uniform() - 0.5;
             }
             frames[r * nc + LOUD] = 0.3 + 1.5 * level + 0.6 * (rng.uniform() - 0.5);
-            frames[r * nc + F0] = 30.0
-                + 10.0 * range * (phase + TAU * r as f32 / period).sin()
-                + 0.2 * (rng.uniform() - 0.5);
+            frames[r * nc + F0] =
+                30.0 + 10.0 * range * (phase + TAU * r as f32 / period).sin() + 0.2 * (rng.uniform() - 0.5);
         }
         let mean_loud = (0..t).map(|r| frames[r * nc + LOUD]).sum::<f32>() / t as f32;
-        let (lo, hi) = (0..t)
-            .map(|r| frames[r * nc + F0])
-            .fold((f32::MAX, f32::MIN), |(a, b), v| (a.min(v), b.max(v)));
+        let (lo, hi) = (0..t).map(|r| frames[r * nc + F0]).fold((f32::MAX, f32::MIN), |(a, b), v| (a.min(v), b.max(v)));
         let vel = ((mean_loud - 0.3) / 1.5).clamp(0.0, 1.0);
         let open = ((hi - lo) / 20.0).clamp(0.0, 1.0);
         let path = ((dur - 0.3) / 1.2) as f32;
@@ -81,13 +73,7 @@ pub fn planted_set(n: usize, seed: u64, takes: usize) -> TrainingSet {
         if i % 5 == 0 {
             targets[5] = f32::NAN;
         }
-        set.push(Example {
-            frames,
-            targets,
-            duration_s: dur,
-            take: i % takes.max(1),
-        })
-        .expect("valid example");
+        set.push(Example { frames, targets, duration_s: dur, take: i % takes.max(1) }).expect("valid example");
     }
     set
 }

@@ -8,8 +8,8 @@
 use std::sync::Arc;
 
 use ggflow_core::{
-    BuildContext, ElementType, Emitter, GestureParams, GestureSlot, Item, Lookahead, Micros, Node, NodeError, NodeKind, Payload,
-    PortSpec, Ports, Rate, END,
+    BuildContext, ElementType, Emitter, GestureParams, GestureSlot, Item, Lookahead, Micros, Node, NodeError, NodeKind,
+    Payload, PortSpec, Ports, Rate, END,
 };
 use ggflow_param_model::ParamModel;
 use schemars::JsonSchema;
@@ -44,7 +44,8 @@ const CONTEXT_US: Micros = 1_000_000;
 impl NodeKind for LearnedPredictorNode {
     type Params = LearnedPredictorParams;
     const KIND: &'static str = "learned_predictor";
-    const DOC: &'static str = "Thesis Fig. 6.1 network: GeMAPS frames over the slot ±1 s → the five gesture parameters per hand.";
+    const DOC: &'static str =
+        "Thesis Fig. 6.1 network: GeMAPS frames over the slot ±1 s → the five gesture parameters per hand.";
 
     fn ports(_: &Self::Params) -> Ports {
         Ports {
@@ -52,7 +53,12 @@ impl NodeKind for LearnedPredictorNode {
                 PortSpec::new("features", ElementType::Features, Rate::Hz(100.0), "GeMAPS (or eGeMAPS) frames"),
                 PortSpec::new("slots", ElementType::GestureSlots, Rate::Irregular, "gesture slots"),
             ],
-            outputs: vec![PortSpec::new("params", ElementType::GestureParams, Rate::Irregular, "normalised parameters per slot, at the slot's anchor")],
+            outputs: vec![PortSpec::new(
+                "params",
+                ElementType::GestureParams,
+                Rate::Irregular,
+                "normalised parameters per slot, at the slot's anchor",
+            )],
         }
     }
 
@@ -98,7 +104,11 @@ impl LearnedPredictorNode {
         } else {
             self.model.predict(window.columns, window.values, duration_s).map_err(NodeError::other)?
         };
-        out.emit(0, time, GestureParams { slot, names: self.names.clone(), left: values[..6].to_vec(), right: values[6..].to_vec() });
+        out.emit(
+            0,
+            time,
+            GestureParams { slot, names: self.names.clone(), left: values[..6].to_vec(), right: values[6..].to_vec() },
+        );
         Ok(())
     }
 }

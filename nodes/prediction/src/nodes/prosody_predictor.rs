@@ -10,8 +10,8 @@
 use std::sync::Arc;
 
 use ggflow_core::{
-    BuildContext, ElementType, Emitter, GestureParams, GestureSlot, Item, Lookahead, Micros, Node, NodeError, NodeKind, Payload,
-    PortSpec, Ports, Rate, END,
+    BuildContext, ElementType, Emitter, GestureParams, GestureSlot, Item, Lookahead, Micros, Node, NodeError, NodeKind,
+    Payload, PortSpec, Ports, Rate, END,
 };
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -35,7 +35,11 @@ pub struct ProsodyPredictorParams {
 
 impl Default for ProsodyPredictorParams {
     fn default() -> Self {
-        ProsodyPredictorParams { loudness_column: "Loudness_sma3".into(), pitch_column: "F0_Hz".into(), lookahead_ms: Lookahead::Unbounded }
+        ProsodyPredictorParams {
+            loudness_column: "Loudness_sma3".into(),
+            pitch_column: "F0_Hz".into(),
+            lookahead_ms: Lookahead::Unbounded,
+        }
     }
 }
 
@@ -60,7 +64,12 @@ impl NodeKind for ProsodyPredictorNode {
     fn ports(_: &Self::Params) -> Ports {
         Ports {
             inputs: vec![
-                PortSpec::new("features", ElementType::Features, Rate::Hz(100.0), "frames with the loudness and F0 columns"),
+                PortSpec::new(
+                    "features",
+                    ElementType::Features,
+                    Rate::Hz(100.0),
+                    "frames with the loudness and F0 columns",
+                ),
                 PortSpec::new("slots", ElementType::GestureSlots, Rate::Irregular, "gesture slots"),
             ],
             outputs: vec![PortSpec::new(
@@ -138,7 +147,8 @@ impl ProsodyPredictorNode {
                 // executor's frontier let the slot out: frames heard since are taken out.
                 let end = slot.end.min(heard);
                 let later = self.windows.window(end, END);
-                let voiced_later = || later.column(columns.loudness).zip(later.column(columns.pitch)).filter(|&(_, p)| voiced(p));
+                let voiced_later =
+                    || later.column(columns.loudness).zip(later.column(columns.pitch)).filter(|&(_, p)| voiced(p));
                 for (loud, _) in voiced_later() {
                     self.history.remove(loud);
                 }
@@ -153,7 +163,8 @@ impl ProsodyPredictorNode {
             // No speech frames at all: middling gestures.
             None => [0.5; 12],
         };
-        let params = GestureParams { slot, names: self.names.clone(), left: values[..6].to_vec(), right: values[6..].to_vec() };
+        let params =
+            GestureParams { slot, names: self.names.clone(), left: values[..6].to_vec(), right: values[6..].to_vec() };
         out.emit(0, time, params);
     }
 }
@@ -182,7 +193,9 @@ impl Node for ProsodyPredictorNode {
             }
             // Live: every frame before the slot's arrival has been delivered (inputs come in
             // time order), which is all the speech there is to hear.
-            (1, Payload::GestureSlot(slot)) if self.params.lookahead_ms.is_bounded() => self.answer(slot, item.time, item.time, out),
+            (1, Payload::GestureSlot(slot)) if self.params.lookahead_ms.is_bounded() => {
+                self.answer(slot, item.time, item.time, out)
+            }
             (1, Payload::GestureSlot(slot)) => self.windows.push_slot(slot),
             _ => {}
         }
@@ -211,12 +224,14 @@ mod tests {
 
     #[test]
     fn one_params_element_per_slot_at_its_anchor() {
-        let mut node = ProsodyPredictorNode::build(ProsodyPredictorParams::default(), &BuildContext::default()).unwrap();
+        let mut node =
+            ProsodyPredictorNode::build(ProsodyPredictorParams::default(), &BuildContext::default()).unwrap();
         let mut out = Emitter::new(vec![ElementType::GestureParams]);
         let columns: Arc<[String]> = vec!["Loudness_sma3".to_string(), "F0_Hz".to_string()].into();
         node.on_item(1, Item::new(0, GestureSlot { anchor: 300_000, start: 0, end: 500_000 }), &mut out).unwrap();
         for k in 0..100u64 {
-            let frame = FeatureFrame { columns: columns.clone(), values: vec![0.5 + k as f32 * 0.01, 120.0 + k as f32] };
+            let frame =
+                FeatureFrame { columns: columns.clone(), values: vec![0.5 + k as f32 * 0.01, 120.0 + k as f32] };
             node.on_item(0, Item::new(k * 10_000, frame), &mut out).unwrap();
         }
         node.finish(&mut out).unwrap();
@@ -231,7 +246,8 @@ mod tests {
 
     #[test]
     fn a_missing_column_is_named() {
-        let mut node = ProsodyPredictorNode::build(ProsodyPredictorParams::default(), &BuildContext::default()).unwrap();
+        let mut node =
+            ProsodyPredictorNode::build(ProsodyPredictorParams::default(), &BuildContext::default()).unwrap();
         let mut out = Emitter::new(vec![ElementType::GestureParams]);
         let columns: Arc<[String]> = vec!["Loudness_sma3".to_string()].into();
         let err = node.on_item(0, Item::new(0, FeatureFrame { columns, values: vec![1.0] }), &mut out).unwrap_err();

@@ -224,7 +224,13 @@ struct EndMessage {
 
 /// The last message. `interrupted` is whether Ctrl-C ended the run (`None`, `null`, where the
 /// executor cannot be stopped).
-pub(crate) fn end(frames: u64, gestures: u64, dropped_poses: u64, dropped_poses_here: u64, interrupted: Option<bool>) -> String {
+pub(crate) fn end(
+    frames: u64,
+    gestures: u64,
+    dropped_poses: u64,
+    dropped_poses_here: u64,
+    interrupted: Option<bool>,
+) -> String {
     let m = EndMessage { kind: "end", frames, gestures, dropped_poses, dropped_poses_here, interrupted };
     // Plain integers and a null: serialising cannot fail.
     serde_json::to_string(&m).unwrap_or_else(|_| String::from("{\"type\":\"end\"}"))

@@ -79,7 +79,9 @@ impl WsServer {
         let accept = {
             let hub = Arc::clone(&hub);
             let stop = Arc::clone(&stop);
-            std::thread::Builder::new().name("live_sink:ws-accept".into()).spawn(move || accept_loop(&listener, &hub, &stop))?
+            std::thread::Builder::new()
+                .name("live_sink:ws-accept".into())
+                .spawn(move || accept_loop(&listener, &hub, &stop))?
         };
         Ok(WsServer { hub, stop, accept: Some(accept) })
     }
@@ -191,8 +193,9 @@ fn prune(hub: &Hub) {
     if !s.clients.iter().any(|c| c.thread.as_ref().is_some_and(JoinHandle::is_finished)) {
         return;
     }
-    let (gone, live): (Vec<Client>, Vec<Client>) =
-        std::mem::take(&mut s.clients).into_iter().partition(|c| c.thread.as_ref().is_some_and(JoinHandle::is_finished));
+    let (gone, live): (Vec<Client>, Vec<Client>) = std::mem::take(&mut s.clients)
+        .into_iter()
+        .partition(|c| c.thread.as_ref().is_some_and(JoinHandle::is_finished));
     s.clients = live;
     for mut c in gone {
         if let Some(t) = c.thread.take() {

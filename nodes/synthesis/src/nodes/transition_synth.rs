@@ -13,8 +13,8 @@ use std::collections::VecDeque;
 use std::sync::Arc;
 
 use ggflow_core::{
-    BuildContext, ChosenGesture, ElementType, Emitter, GestureBudget, Item, Lookahead, Micros, MotionFrame, Node, NodeError,
-    NodeKind, Payload, PortSpec, Ports, Rate, END,
+    BuildContext, ChosenGesture, ElementType, Emitter, GestureBudget, Item, Lookahead, Micros, MotionFrame, Node,
+    NodeError, NodeKind, Payload, PortSpec, Ports, Rate, END,
 };
 use ggflow_matching::catalog::stroke_endpoints;
 use ggflow_matching::database;
@@ -102,7 +102,12 @@ impl NodeKind for TransitionSynthNode {
             ],
             outputs: vec![
                 PortSpec::new("motion", ElementType::Motion, Rate::Hz(p.fps), "frames on the database's skeleton"),
-                PortSpec::new("placed", ElementType::ChosenGestures, Rate::Irregular, "the strokes as placed (after trimming), at their start"),
+                PortSpec::new(
+                    "placed",
+                    ElementType::ChosenGestures,
+                    Rate::Irregular,
+                    "the strokes as placed (after trimming), at their start",
+                ),
             ],
         }
     }
@@ -139,7 +144,13 @@ fn mean_wrist_speed(wrists: &[[f32; 6]], fps: f64) -> f64 {
 }
 
 fn plan_options(p: &TransitionSynthParams) -> PlanOptions {
-    PlanOptions { speed_ratio: p.speed_ratio, min_rest_s: p.min_rest_s, max_hold_s: p.max_hold_s, min_keep: p.min_keep, max_delay_s: p.max_delay_s }
+    PlanOptions {
+        speed_ratio: p.speed_ratio,
+        min_rest_s: p.min_rest_s,
+        max_hold_s: p.max_hold_s,
+        min_keep: p.min_keep,
+        max_delay_s: p.max_delay_s,
+    }
 }
 
 /// A stroke placed by the live synthesiser.
@@ -205,7 +216,11 @@ struct Live {
 impl Live {
     fn new(db: &Database, params: &TransitionSynthParams, budget: &GestureBudget) -> Result<Live, NodeError> {
         // Frames go out before any gesture is known, so the skeleton is the database's first.
-        let hierarchy = db.takes().first().map(|t| t.hierarchy.clone()).ok_or_else(|| NodeError::input("the gesture database is empty"))?;
+        let hierarchy = db
+            .takes()
+            .first()
+            .map(|t| t.hierarchy.clone())
+            .ok_or_else(|| NodeError::input("the gesture database is empty"))?;
         let rig = Rig::new(db, &hierarchy)?;
         let options = plan_options(params);
         let current = WindowPlan { base: 0, plan: open_timeline(&rig, &[], Vec::new(), options) };
@@ -282,7 +297,16 @@ impl Live {
                 self.fading = None;
                 clips = self.clips(db);
             }
-            out.emit(0, time, MotionFrame { skeleton: self.skeleton.clone(), fps: self.fps, index: k, channels: self.previous.clone() });
+            out.emit(
+                0,
+                time,
+                MotionFrame {
+                    skeleton: self.skeleton.clone(),
+                    fps: self.fps,
+                    index: k,
+                    channels: self.previous.clone(),
+                },
+            );
             self.next_frame += 1;
         }
         Ok(())
@@ -295,7 +319,15 @@ impl Live {
     }
 
     /// Places gesture `g`, due at `revealed_at`, at frame time `t` (or counts it as dropped).
-    fn reveal(&mut self, db: &Database, g: ChosenGesture, revealed_at: f64, t: f64, time: Micros, out: &mut Emitter) -> Result<(), NodeError> {
+    fn reveal(
+        &mut self,
+        db: &Database,
+        g: ChosenGesture,
+        revealed_at: f64,
+        t: f64,
+        time: Micros,
+        out: &mut Emitter,
+    ) -> Result<(), NodeError> {
         let stroke = db.strokes().get(g.stroke_id as usize).ok_or_else(|| mismatch(&g))?;
         let take = &db.takes()[stroke.take];
         if take.name != g.take {
@@ -310,7 +342,8 @@ impl Live {
         if stroke.channels.len() != stroke.frames() * take.num_channels || stroke.frames() == 0 {
             return Err(NodeError::input(format!("take `{}`: the database kept no motion for its strokes", take.name)));
         }
-        let (start_wrists, end_wrists) = stroke_endpoints(&self.rig.skeleton, take, stroke).unwrap_or(([f64::NAN; 6], [f64::NAN; 6]));
+        let (start_wrists, end_wrists) =
+            stroke_endpoints(&self.rig.skeleton, take, stroke).unwrap_or(([f64::NAN; 6], [f64::NAN; 6]));
         let candidate = LiveStroke {
             stroke: g.stroke_id as usize,
             take: stroke.take,
@@ -324,7 +357,9 @@ impl Live {
         // The previous stroke keeps what has been shown, its peak, and `min_keep` of its
         // placement: a new gesture that would cut it shorter is left out instead.
         let keep_until = match (self.strokes.last(), previous) {
-            (Some(s), Some(p)) => t.max(s.gesture.slot.anchor as f64 / 1e6).max(p.start + self.options.min_keep * (p.end - p.start)),
+            (Some(s), Some(p)) => {
+                t.max(s.gesture.slot.anchor as f64 / 1e6).max(p.start + self.options.min_keep * (p.end - p.start))
+            }
             _ => t,
         };
         let mut pair: Vec<Clip> = Vec::with_capacity(2);
@@ -336,9 +371,19 @@ impl Live {
         let start = candidate.gesture.start as f64 / 1e6;
         // Before the first frame nothing has been shown: the motion may begin in the stroke.
         // Otherwise the preparation counts from the reveal time itself, not the frame after it.
-        let earliest = if self.next_frame == 0 { t } else { t.max(revealed_at + GestureBudget::MIN_PREPARATION as f64 / 1e6) };
-        let Some((previous_end, placed)) = place_next(&self.rig, &pair, previous_rel.as_ref(), index, pair.len() - 1, start, keep_until, earliest, self.options)
-        else {
+        let earliest =
+            if self.next_frame == 0 { t } else { t.max(revealed_at + GestureBudget::MIN_PREPARATION as f64 / 1e6) };
+        let Some((previous_end, placed)) = place_next(
+            &self.rig,
+            &pair,
+            previous_rel.as_ref(),
+            index,
+            pair.len() - 1,
+            start,
+            keep_until,
+            earliest,
+            self.options,
+        ) else {
             self.dropped += 1;
             return Ok(());
         };
@@ -406,7 +451,11 @@ impl TransitionSynthNode {
                 let stroke = db.strokes().get(g.stroke_id as usize).ok_or_else(|| mismatch(g))?;
                 db.takes()[stroke.take].hierarchy.clone()
             }
-            None => db.takes().first().map(|t| t.hierarchy.clone()).ok_or_else(|| NodeError::input("the gesture database is empty"))?,
+            None => db
+                .takes()
+                .first()
+                .map(|t| t.hierarchy.clone())
+                .ok_or_else(|| NodeError::input("the gesture database is empty"))?,
         };
         let rig = Rig::new(&db, &hierarchy)?;
         let mut clips = Vec::with_capacity(self.gestures.len());
@@ -425,9 +474,13 @@ impl TransitionSynthNode {
                 )));
             }
             if stroke.channels.len() != stroke.frames() * take.num_channels || stroke.frames() == 0 {
-                return Err(NodeError::input(format!("take `{}`: the database kept no motion for its strokes", take.name)));
+                return Err(NodeError::input(format!(
+                    "take `{}`: the database kept no motion for its strokes",
+                    take.name
+                )));
             }
-            let (start_wrists, end_wrists) = stroke_endpoints(&rig.skeleton, take, stroke).unwrap_or(([f64::NAN; 6], [f64::NAN; 6]));
+            let (start_wrists, end_wrists) =
+                stroke_endpoints(&rig.skeleton, take, stroke).unwrap_or(([f64::NAN; 6], [f64::NAN; 6]));
             requests.push((clips.len(), g.start as f64 / 1e6));
             clips.push(Clip {
                 channels: &stroke.channels,
@@ -447,7 +500,8 @@ impl TransitionSynthNode {
         let nc = rig.num_channels().max(1);
         for (index, channels) in values.chunks_exact(nc).enumerate() {
             let time = (index as f64 / fps * 1e6).round() as Micros;
-            let frame = MotionFrame { skeleton: skeleton_text.clone(), fps, index: index as u64, channels: channels.to_vec() };
+            let frame =
+                MotionFrame { skeleton: skeleton_text.clone(), fps, index: index as u64, channels: channels.to_vec() };
             out.emit(0, time, frame);
         }
         // At their placed start: the plan keeps starts in order (anchors need not be, once a
@@ -509,7 +563,10 @@ impl Node for TransitionSynthNode {
                 let last = live.frame_time(live.next_frame);
                 live.announce(last, out);
                 if live.dropped > 0 {
-                    eprintln!("transition_synth: {} gestures did not fit the lookahead and were left out", live.dropped);
+                    eprintln!(
+                        "transition_synth: {} gestures did not fit the lookahead and were left out",
+                        live.dropped
+                    );
                 }
                 Ok(())
             }

@@ -10,15 +10,13 @@
 //! predictor hears the speech up to the stamp (see [`ggflow_core::GestureBudget`]).
 
 use ggflow_core::{
-    BuildContext, ElementType, Emitter, GestureSlot, Item, Lookahead, Micros, Node, NodeError,
-    NodeKind, Payload, PortSpec, Ports, Rate, END,
+    BuildContext, ElementType, Emitter, GestureSlot, Item, Lookahead, Micros, Node, NodeError, NodeKind, Payload,
+    PortSpec, Ports, Rate, END,
 };
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
-use crate::slots::{
-    slots_from_peaks, SlotOptions, DEFAULT_SINGLE_PEAK_DURATION_S, STROKE_COMPLETION_AT_PEAK,
-};
+use crate::slots::{slots_from_peaks, SlotOptions, DEFAULT_SINGLE_PEAK_DURATION_S, STROKE_COMPLETION_AT_PEAK};
 
 /// Default cap of a live slot whose next peak did not come within the wait: twice the lone
 /// peak's duration, i.e. what offline gives a peak whose nearest neighbour is at the thesis
@@ -96,13 +94,7 @@ impl LiveSlots {
                 "gesture_slots: max_slot_s must be finite and > 0, got {max_slot_s}"
             )));
         }
-        Ok(LiveSlots {
-            opts,
-            wait,
-            max_slot_s,
-            previous: None,
-            pending: None,
-        })
+        Ok(LiveSlots { opts, wait, max_slot_s, previous: None, pending: None })
     }
 
     /// A peak at `t` (non-decreasing; a repeated time makes no new slot).
@@ -144,12 +136,7 @@ impl LiveSlots {
         self.stamp(self.pending.unwrap_or(input_frontier))
     }
 
-    fn decide(
-        &mut self,
-        anchor: Micros,
-        next: Option<Micros>,
-        out: &mut impl FnMut(Micros, GestureSlot),
-    ) {
+    fn decide(&mut self, anchor: Micros, next: Option<Micros>, out: &mut impl FnMut(Micros, GestureSlot)) {
         let s = |us: Micros| us as f64 / 1e6;
         // Gaps as `slots_from_peaks` computes them (difference of the times in seconds), so
         // that a slot decided as offline is offline's to the microsecond.
@@ -184,12 +171,7 @@ impl NodeKind for GestureSlotsNode {
 
     fn ports(_: &Self::Params) -> Ports {
         Ports {
-            inputs: vec![PortSpec::new(
-                "peaks",
-                ElementType::PitchPeaks,
-                Rate::Irregular,
-                "pitch peaks",
-            )],
+            inputs: vec![PortSpec::new("peaks", ElementType::PitchPeaks, Rate::Irregular, "pitch peaks")],
             outputs: vec![PortSpec::new(
                 "slots",
                 ElementType::GestureSlots,
@@ -219,16 +201,11 @@ impl NodeKind for GestureSlotsNode {
     }
 
     fn build(params: Self::Params, _: &BuildContext) -> Result<Self, NodeError> {
-        let opts = SlotOptions {
-            completion: params.completion,
-            single_peak_duration_s: params.single_peak_duration_s,
-        };
+        let opts = SlotOptions { completion: params.completion, single_peak_duration_s: params.single_peak_duration_s };
         // Validate the options once (an empty peak list only checks them).
         slots_from_peaks(&[], &opts).map_err(NodeError::other)?;
         let mode = match params.lookahead_ms.budget() {
-            None => Mode::Offline {
-                anchors: Vec::new(),
-            },
+            None => Mode::Offline { anchors: Vec::new() },
             Some(b) => Mode::Live(LiveSlots::new(opts, b.slots, params.max_slot_s)?),
         };
         Ok(GestureSlotsNode { opts, mode })
@@ -283,14 +260,10 @@ impl Node for GestureSlotsNode {
             }
         };
         let times: Vec<f64> = anchors.iter().map(|&t| t as f64 / 1e6).collect();
-        let slots = slots_from_peaks(&times, &self.opts)
-            .map_err(|e| NodeError::input(format!("gesture_slots: {e}")))?;
+        let slots =
+            slots_from_peaks(&times, &self.opts).map_err(|e| NodeError::input(format!("gesture_slots: {e}")))?;
         for (&anchor, slot) in anchors.iter().zip(slots) {
-            let gs = GestureSlot {
-                anchor,
-                start: to_micros(slot.start_s),
-                end: to_micros(slot.end_s),
-            };
+            let gs = GestureSlot { anchor, start: to_micros(slot.start_s), end: to_micros(slot.end_s) };
             out.emit(0, anchor, gs);
         }
         Ok(())
@@ -313,23 +286,10 @@ mod tests {
 
     #[test]
     fn slots_at_peak_times() {
-        let mut node =
-            GestureSlotsNode::build(GestureSlotsParams::default(), &BuildContext::default())
-                .unwrap();
+        let mut node = GestureSlotsNode::build(GestureSlotsParams::default(), &BuildContext::default()).unwrap();
         let mut out = Emitter::new(vec![ElementType::GestureSlots]);
         for t in [1_000_000u64, 2_000_000, 2_000_000, 4_000_000] {
-            node.on_item(
-                0,
-                Item::new(
-                    t,
-                    PitchPeak {
-                        value: 1.0,
-                        prominence: 1.0,
-                    },
-                ),
-                &mut out,
-            )
-            .unwrap();
+            node.on_item(0, Item::new(t, PitchPeak { value: 1.0, prominence: 1.0 }), &mut out).unwrap();
         }
         node.finish(&mut out).unwrap();
         let mut items = Vec::new();
@@ -344,24 +304,14 @@ mod tests {
         // D = 2 s, 2 s, 4 s; the first start (−0.1 s) is clamped at 0.
         assert_eq!(
             got,
-            vec![
-                (0, 1_000_000, 1_900_000),
-                (900_000, 2_000_000, 2_900_000),
-                (1_800_000, 4_000_000, 5_800_000)
-            ]
+            vec![(0, 1_000_000, 1_900_000), (900_000, 2_000_000, 2_900_000), (1_800_000, 4_000_000, 5_800_000)]
         );
-        assert_eq!(
-            items.iter().map(|i| i.time).collect::<Vec<_>>(),
-            vec![1_000_000, 2_000_000, 4_000_000]
-        );
+        assert_eq!(items.iter().map(|i| i.time).collect::<Vec<_>>(), vec![1_000_000, 2_000_000, 4_000_000]);
     }
 
     #[test]
     fn bad_params_fail_to_build() {
-        let p = GestureSlotsParams {
-            completion: 2.0,
-            ..Default::default()
-        };
+        let p = GestureSlotsParams { completion: 2.0, ..Default::default() };
         assert!(GestureSlotsNode::build(p, &BuildContext::default()).is_err());
     }
 }

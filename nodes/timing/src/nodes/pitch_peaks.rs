@@ -10,8 +10,8 @@
 //! batched.
 
 use ggflow_core::{
-    BuildContext, ElementType, Emitter, GestureBudget, Item, Lookahead, Micros, Node, NodeError,
-    NodeKind, Payload, PitchPeak, PortSpec, Ports, Rate, END,
+    BuildContext, ElementType, Emitter, GestureBudget, Item, Lookahead, Micros, Node, NodeError, NodeKind, Payload,
+    PitchPeak, PortSpec, Ports, Rate, END,
 };
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -19,8 +19,8 @@ use serde::{Deserialize, Serialize};
 use crate::find_peaks::{find_peaks, PeakOptions};
 use crate::slots::{calibrate_prominence_with, DEFAULT_GESTURE_RATE_PER_S};
 use crate::streaming_peaks::{
-    CalibrationOptions, Decision, Prominence, StreamError, StreamingOptions, StreamingPeaks,
-    Threshold, UnboundedOptions,
+    CalibrationOptions, Decision, Prominence, StreamError, StreamingOptions, StreamingPeaks, Threshold,
+    UnboundedOptions,
 };
 
 /// The frame step `check` assumes to turn `wlen` (frames) into time: the features nodes' 10 ms
@@ -103,10 +103,7 @@ pub struct PitchPeaksNode {
 
 enum Mode {
     /// The whole track, decided in `finish`.
-    Offline {
-        times: Vec<Micros>,
-        values: Vec<f64>,
-    },
+    Offline { times: Vec<Micros>, values: Vec<f64> },
     /// Boxed: the detector is much larger than the offline vectors.
     Live(Box<Live>),
 }
@@ -128,12 +125,7 @@ impl NodeKind for PitchPeaksNode {
 
     fn ports(_: &Self::Params) -> Ports {
         Ports {
-            inputs: vec![PortSpec::new(
-                "features",
-                ElementType::Features,
-                Rate::AsInput,
-                "frames with the F0 column",
-            )],
+            inputs: vec![PortSpec::new("features", ElementType::Features, Rate::AsInput, "frames with the F0 column")],
             outputs: vec![PortSpec::new(
                 "peaks",
                 ElementType::PitchPeaks,
@@ -175,23 +167,14 @@ impl NodeKind for PitchPeaksNode {
     }
 
     fn build(params: Self::Params, _: &BuildContext) -> Result<Self, NodeError> {
-        PitchPeaksNode::options_of(&params)
-            .validate()
-            .map_err(NodeError::other)?;
+        PitchPeaksNode::options_of(&params).validate().map_err(NodeError::other)?;
         let mode = match params.lookahead_ms.budget() {
-            None => Mode::Offline {
-                times: Vec::new(),
-                values: Vec::new(),
-            },
+            None => Mode::Offline { times: Vec::new(), values: Vec::new() },
             Some(budget) => {
                 if let Some((param, message)) = live_problems(&params, &budget).into_iter().next() {
                     return Err(NodeError::input(format!("pitch_peaks: {param}: {message}")));
                 }
-                Mode::Live(Box::new(Live {
-                    latency: budget.peaks,
-                    first: None,
-                    detector: None,
-                }))
+                Mode::Live(Box::new(Live { latency: budget.peaks, first: None, detector: None }))
             }
         };
         Ok(PitchPeaksNode { params, mode })
@@ -233,12 +216,7 @@ fn live_problems(params: &PitchPeaksParams, budget: &GestureBudget) -> Vec<(&'st
 
 impl PitchPeaksNode {
     fn options_of(p: &PitchPeaksParams) -> PeakOptions {
-        PeakOptions {
-            height: p.height,
-            prominence: p.prominence,
-            distance: p.distance,
-            wlen: p.wlen,
-        }
+        PeakOptions { height: p.height, prominence: p.prominence, distance: p.distance, wlen: p.wlen }
     }
 }
 
@@ -257,11 +235,7 @@ pub fn live_prominence(p: &PitchPeaksParams, step: Micros) -> Prominence {
 
 /// The live detector the node runs for `p` with a lookahead share of `latency` on frames
 /// `step` apart (public for measurements: examples/live_peaks.rs).
-pub fn live_detector(
-    p: &PitchPeaksParams,
-    latency: Micros,
-    step: Micros,
-) -> Result<StreamingPeaks, NodeError> {
+pub fn live_detector(p: &PitchPeaksParams, latency: Micros, step: Micros) -> Result<StreamingPeaks, NodeError> {
     live_detector_with(p, latency, step, live_prominence(p, step))
 }
 
@@ -303,10 +277,9 @@ pub fn live_detector_with(
         threshold,
         prominence: match prominence {
             // The memory holds at least the window the horizon needs.
-            Prominence::Unbounded(u) => Prominence::Unbounded(UnboundedOptions {
-                memory_frames: u.memory_frames.max(2 * half + 2),
-                ..u
-            }),
+            Prominence::Unbounded(u) => {
+                Prominence::Unbounded(UnboundedOptions { memory_frames: u.memory_frames.max(2 * half + 2), ..u })
+            }
             w => w,
         },
         horizon_us: Some(latency),
@@ -341,9 +314,7 @@ impl Live {
                 self.detector.insert(d)
             }
         };
-        detector
-            .push(time, value, &mut emit_kept(out))
-            .map_err(stream_error)
+        detector.push(time, value, &mut emit_kept(out)).map_err(stream_error)
     }
 }
 
@@ -351,14 +322,7 @@ impl Live {
 fn emit_kept(out: &mut Emitter) -> impl FnMut(Decision) + '_ {
     |d: Decision| {
         if d.kept {
-            out.emit(
-                0,
-                d.time,
-                PitchPeak {
-                    value: d.value as f32,
-                    prominence: d.prominence as f32,
-                },
-            );
+            out.emit(0, d.time, PitchPeak { value: d.value as f32, prominence: d.prominence as f32 });
         }
     }
 }
@@ -411,18 +375,10 @@ impl Node for PitchPeaksNode {
             opts.prominence = Some(p);
         }
         for peak in find_peaks(values, &opts) {
-            let (Some(&time), Some(&value)) = (times.get(peak.index), values.get(peak.index))
-            else {
+            let (Some(&time), Some(&value)) = (times.get(peak.index), values.get(peak.index)) else {
                 continue;
             };
-            out.emit(
-                0,
-                time,
-                PitchPeak {
-                    value: value as f32,
-                    prominence: peak.prominence as f32,
-                },
-            );
+            out.emit(0, time, PitchPeak { value: value as f32, prominence: peak.prominence as f32 });
         }
         Ok(())
     }
@@ -453,10 +409,7 @@ mod tests {
         let mut out = Emitter::new(vec![ElementType::PitchPeaks]);
         let columns: Arc<[String]> = Arc::from(vec!["x".to_string(), "F0_Hz".to_string()]);
         for (k, &v) in xs.iter().enumerate() {
-            let frame = FeatureFrame {
-                columns: Arc::clone(&columns),
-                values: vec![0.0, v],
-            };
+            let frame = FeatureFrame { columns: Arc::clone(&columns), values: vec![0.0, v] };
             node.on_item(0, Item::new(k as Micros * 10_000, frame), &mut out)?;
         }
         node.finish(&mut out)?;
@@ -468,16 +421,11 @@ mod tests {
     #[test]
     fn emits_peaks_at_frame_times() {
         let xs = [0., 100., 0., 150., 150., 0., 120., 0.];
-        let p = PitchPeaksParams {
-            prominence: Some(110.0),
-            ..Default::default()
-        };
+        let p = PitchPeaksParams { prominence: Some(110.0), ..Default::default() };
         let items = run(p, &xs).unwrap();
         let times: Vec<Micros> = items.iter().map(|i| i.time).collect();
         assert_eq!(times, vec![30_000, 60_000]);
-        let Payload::PitchPeak(pk) = &items[0].payload else {
-            panic!("type")
-        };
+        let Payload::PitchPeak(pk) = &items[0].payload else { panic!("type") };
         assert_eq!((pk.value, pk.prominence), (150.0, 150.0));
     }
 
@@ -488,24 +436,15 @@ mod tests {
         for k in 0..10 {
             xs[50 + 100 * k] = (k + 1) as f32;
         }
-        let p = PitchPeaksParams {
-            target_rate_per_s: 0.5,
-            ..Default::default()
-        };
+        let p = PitchPeaksParams { target_rate_per_s: 0.5, ..Default::default() };
         assert_eq!(run(p, &xs).unwrap().len(), 5);
     }
 
     #[test]
     fn missing_column_and_bad_options_are_errors() {
-        let p = PitchPeaksParams {
-            column: "nope".into(),
-            ..Default::default()
-        };
+        let p = PitchPeaksParams { column: "nope".into(), ..Default::default() };
         assert!(matches!(run(p, &[0., 1., 0.]), Err(NodeError::Input(_))));
-        let p = PitchPeaksParams {
-            distance: Some(0.5),
-            ..Default::default()
-        };
+        let p = PitchPeaksParams { distance: Some(0.5), ..Default::default() };
         assert_eq!(PitchPeaksNode::check(&p).len(), 1);
         assert!(run(p, &[0., 1., 0.]).is_err());
     }

@@ -10,7 +10,10 @@
 
 use std::path::Path;
 
-use ggflow_core::{BuildContext, ElementType, Emitter, GestureSlot, Item, Micros, Node, NodeError, NodeKind, PortSpec, Ports, Rate, END};
+use ggflow_core::{
+    BuildContext, ElementType, Emitter, GestureSlot, Item, Micros, Node, NodeError, NodeKind, PortSpec, Ports, Rate,
+    END,
+};
 use ggflow_motion::segment::{segment, SegmenterParams};
 use ggflow_motion::skeleton::{detect, RolePositions, SkeletonMap};
 use ggflow_motion::Bvh;
@@ -54,7 +57,11 @@ fn micros(s: f64) -> Micros {
 
 /// Stroke intervals (s) of the reference; a BVH's skeleton is detected among `skeleton_map`
 /// (when given) and the built-in maps.
-pub fn reference_strokes(path: &Path, tier: Option<&str>, skeleton_map: Option<&Path>) -> Result<Vec<(f64, f64)>, NodeError> {
+pub fn reference_strokes(
+    path: &Path,
+    tier: Option<&str>,
+    skeleton_map: Option<&Path>,
+) -> Result<Vec<(f64, f64)>, NodeError> {
     let is_bvh = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("bvh"));
     if is_bvh {
         let bvh = Bvh::read(path).map_err(NodeError::other)?;
@@ -62,7 +69,8 @@ pub fn reference_strokes(path: &Path, tier: Option<&str>, skeleton_map: Option<&
         let (map, skeleton) = detect(&bvh, &maps).map_err(NodeError::other)?;
         let (roles, _) = RolePositions::from_bvh(&bvh, &skeleton, map.units).map_err(NodeError::other)?;
         let fps = bvh.fps();
-        let found = segment(roles.left.wrist.as_deref(), roles.right.wrist.as_deref(), fps, &SegmenterParams::default());
+        let found =
+            segment(roles.left.wrist.as_deref(), roles.right.wrist.as_deref(), fps, &SegmenterParams::default());
         return Ok(found.strokes.iter().map(|s| (s.start as f64 / fps, s.end as f64 / fps)).collect());
     }
     let intervals = read_intervals(path, tier).map_err(NodeError::other)?;
@@ -79,12 +87,24 @@ pub fn reference_strokes(path: &Path, tier: Option<&str>, skeleton_map: Option<&
 impl NodeKind for ReferenceSlotsNode {
     type Params = ReferenceSlotsParams;
     const KIND: &'static str = "reference_slots";
-    const DOC: &'static str = "Gesture slots at the strokes of a reference take (BVH, segmented) or of a label file (ELAN, CSV).";
+    const DOC: &'static str =
+        "Gesture slots at the strokes of a reference take (BVH, segmented) or of a label file (ELAN, CSV).";
 
     fn ports(_: &Self::Params) -> Ports {
         Ports {
-            inputs: vec![PortSpec::new("peaks", ElementType::PitchPeaks, Rate::Irregular, "ignored (lets the node replace gesture_slots)").optional()],
-            outputs: vec![PortSpec::new("slots", ElementType::GestureSlots, Rate::Irregular, "one slot per reference stroke")],
+            inputs: vec![PortSpec::new(
+                "peaks",
+                ElementType::PitchPeaks,
+                Rate::Irregular,
+                "ignored (lets the node replace gesture_slots)",
+            )
+            .optional()],
+            outputs: vec![PortSpec::new(
+                "slots",
+                ElementType::GestureSlots,
+                Rate::Irregular,
+                "one slot per reference stroke",
+            )],
         }
     }
 
@@ -152,10 +172,13 @@ mod tests {
                 _ => panic!("type"),
             })
             .collect();
-        assert_eq!(slots, vec![
-            GestureSlot { anchor: 1_550_000, start: 1_000_000, end: 2_000_000 },
-            GestureSlot { anchor: 3_220_000, start: 3_000_000, end: 3_400_000 },
-        ]);
+        assert_eq!(
+            slots,
+            vec![
+                GestureSlot { anchor: 1_550_000, start: 1_000_000, end: 2_000_000 },
+                GestureSlot { anchor: 3_220_000, start: 3_000_000, end: 3_400_000 },
+            ]
+        );
         std::fs::remove_dir_all(&dir).ok();
     }
 
