@@ -1,7 +1,5 @@
 //! Training, evaluation, prediction and the model file.
 
-#![allow(clippy::needless_range_loop)]
-
 use crate::data::{slot_name, slot_side, Example, TrainingSet, FRAME_S, OUTPUTS};
 use crate::error::{ModelError, Result};
 use crate::net::{init_param, param_shapes, BatchBuf, BnMode, Net};

@@ -48,8 +48,6 @@
 //! (B: 35 % preparation, 11 % rest; A: 13 % preparation, 38 % rest), so they are not met.
 //! See `docs/phases.md` for the variants tried and how the settings were chosen.
 
-#![allow(clippy::field_reassign_with_default)]
-
 use ggflow_phases::ensemble::SEED_STEP;
 use ggflow_phases::labels::read_uci_raw;
 use ggflow_phases::{

@@ -9,8 +9,6 @@
 //! segment-duration distributions of [`crate::hsmm`]) and configuration are stored in one
 //! safetensors file.
 
-#![allow(clippy::needless_range_loop)]
-
 use crate::error::{PhasesError, Result};
 use crate::hsmm::DurationStats;
 use crate::labels::Phase;

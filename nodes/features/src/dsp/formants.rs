@@ -16,8 +16,6 @@
 //! No voicing gate: openSMILE's eGeMAPSv02 LLD output has formants on every frame.
 //! [`FormantMode::Physical`] is a conventional estimator for callers who want real formants.
 
-#![allow(clippy::needless_range_loop)]
-
 use crate::dsp::shs_pitch::VoiceGeometry;
 use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
 use rustfft::num_complex::Complex;

@@ -8,8 +8,6 @@
 //! `H1-H2` is really the level difference of the 2nd and 3rd harmonic peaks and `H1-A3` that of
 //! the 2nd harmonic and the F3 amplitude; this module reproduces that exactly.
 
-#![allow(clippy::needless_range_loop)]
-
 use crate::dsp::shs_pitch::{quad_from_3pts, VoiceGeometry};
 use realfft::{ComplexToReal, RealFftPlanner};
 use rustfft::num_complex::Complex;

@@ -17,7 +17,6 @@
 
 // Tests such as `!(x > 0.0)` are meant to be true for NaN as well: they reject bad
 // parameters and values in one comparison.
-#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 use realfft::num_complex::Complex;
 use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};

@@ -12,8 +12,6 @@
 //! reproducing openSMILE's cost functions including its quirks (u→u cost 1.0,
 //! `wTvvd` = `wTvv`, the running `lastChange` state).
 
-#![allow(clippy::needless_range_loop)]
-
 use realfft::{RealFftPlanner, RealToComplex};
 use rustfft::num_complex::Complex;
 use std::sync::Arc;

@@ -13,8 +13,6 @@
 //! As in openSMILE's LLD output, formant frequencies/bandwidths are reported on every frame,
 //! formant amplitudes are -201 on unvoiced frames, the other columns 0.
 
-#![allow(clippy::needless_range_loop)]
-
 use crate::dsp::formants::{FormantLpc, FormantMode, Formants};
 use crate::dsp::harmonics::Harmonics;
 use crate::dsp::shs_pitch::{
