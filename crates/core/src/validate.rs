@@ -63,12 +63,31 @@ pub struct ArgValues {
     pub allow_missing: bool,
 }
 
-/// Validates `graph` and reports **every** problem found.
+/// Validates `graph` and reports **every** problem found. The stages run in order, each adding
+/// its problems to one list: the arguments, the nodes (kinds and parameters), the edges (ports,
+/// types, one edge per input, required inputs), the order (no cycle) and, on a valid graph, the
+/// end-to-end latency.
 pub fn resolve(graph: &GraphFile, registry: &Registry, args: &ArgValues) -> Result<ResolvedGraph, Vec<Diagnostic>> {
-    let file = graph.file.as_str();
     let mut errors = Vec::new();
-    let top = Pos { line: 1, column: 1 };
+    let values = argument_values(graph, args, &mut errors);
+    let mut nodes = configure_nodes(graph, registry, &values, &mut errors);
+    let edges = connect_edges(graph, &mut nodes, &mut errors);
+    let order = topological_order(graph, &mut errors);
+    if !errors.is_empty() {
+        errors.sort_by_key(|d| (d.line, d.column));
+        return Err(errors);
+    }
+    let nodes: Vec<ResolvedNode> = nodes.into_iter().flatten().collect();
+    let latency = end_to_end_latency(&nodes, &edges, &order);
+    let args = values.iter().map(|(k, v)| (k.clone(), argument_text(&v.value))).collect();
+    Ok(ResolvedGraph { file: graph.file.clone(), nodes, edges, order, latency, args })
+}
 
+/// Stage 1: every declared argument's value (given, default, or missing), and an error for each
+/// given argument the graph does not declare and each required one not given.
+fn argument_values(graph: &GraphFile, args: &ArgValues, errors: &mut Vec<Diagnostic>) -> BTreeMap<String, Spanned> {
+    let file = graph.file.as_str();
+    let top = Pos { line: 1, column: 1 };
     for name in args.given.keys() {
         if graph.arg(name).is_none() {
             let declared: Vec<&str> = graph.args.iter().map(|a| a.name.as_str()).collect();
@@ -85,7 +104,7 @@ pub fn resolve(graph: &GraphFile, registry: &Registry, args: &ArgValues) -> Resu
             ));
         }
     }
-    let mut values: BTreeMap<String, Spanned> = BTreeMap::new();
+    let mut values = BTreeMap::new();
     for decl in &graph.args {
         let value = match (args.given.get(&decl.name), &decl.default) {
             (Some(text), _) => Spanned { pos: decl.pos, value: arg_value_from_text(text) },
@@ -108,21 +127,30 @@ pub fn resolve(graph: &GraphFile, registry: &Registry, args: &ArgValues) -> Resu
         };
         values.insert(decl.name.clone(), value);
     }
-    let arg_text: BTreeMap<String, String> = values
-        .iter()
-        .map(|(k, v)| {
-            let text = match &v.value {
-                Value::Str(s) => s.clone(),
-                Value::Int(i) => i.to_string(),
-                Value::Float(f) => f.to_string(),
-                Value::Bool(b) => b.to_string(),
-                other => format!("{other:?}"),
-            };
-            (k.clone(), text)
-        })
-        .collect();
+    values
+}
 
-    let mut nodes: Vec<Option<ResolvedNode>> = Vec::new();
+/// An argument's value as the run reports it.
+fn argument_text(value: &Value) -> String {
+    match value {
+        Value::Str(s) => s.clone(),
+        Value::Int(i) => i.to_string(),
+        Value::Float(f) => f.to_string(),
+        Value::Bool(b) => b.to_string(),
+        other => format!("{other:?}"),
+    }
+}
+
+/// Stage 2: each node's kind looked up and its parameters (arguments substituted) configured by
+/// its factory. `None` where that failed, so that later stages skip the node but still see it.
+fn configure_nodes(
+    graph: &GraphFile,
+    registry: &Registry,
+    values: &BTreeMap<String, Spanned>,
+    errors: &mut Vec<Diagnostic>,
+) -> Vec<Option<ResolvedNode>> {
+    let file = graph.file.as_str();
+    let mut nodes = Vec::with_capacity(graph.nodes.len());
     for decl in &graph.nodes {
         let Some(factory) = registry.get(&decl.kind) else {
             let hint = registry.suggest(&decl.kind).map(|s| format!(" (did you mean `{s}`?)")).unwrap_or_default();
@@ -186,18 +214,22 @@ pub fn resolve(graph: &GraphFile, registry: &Registry, args: &ArgValues) -> Resu
             }
         }
     }
+    nodes
+}
 
+/// Stage 3: each edge checked (its nodes, ports and element types; one edge per input) and
+/// recorded on both nodes; then every required input must have an edge.
+fn connect_edges(
+    graph: &GraphFile,
+    nodes: &mut [Option<ResolvedNode>],
+    errors: &mut Vec<Diagnostic>,
+) -> Vec<ResolvedEdge> {
+    let file = graph.file.as_str();
     let index_of = |id: &str| graph.nodes.iter().position(|n| n.id == id);
     let mut edges = Vec::new();
-    // Every edge between declared nodes, well-typed or not: a cycle is a cycle either way.
-    let mut structure: Vec<(usize, usize)> = Vec::new();
     // Inputs some edge tried to feed (so a mistyped edge is not also "not connected").
     let mut attempted: Vec<(usize, String)> = Vec::new();
     for edge in &graph.edges {
-        if let (Some(a), Some(b)) = (index_of(&edge.from.node), index_of(&edge.to.node)) {
-            structure.push((a, b));
-            attempted.push((b, edge.to.port.clone()));
-        }
         let (Some(from_node), Some(to_node)) = (index_of(&edge.from.node), index_of(&edge.to.node)) else {
             for end in [&edge.from, &edge.to] {
                 if index_of(&end.node).is_none() {
@@ -211,6 +243,7 @@ pub fn resolve(graph: &GraphFile, registry: &Registry, args: &ArgValues) -> Resu
             }
             continue;
         };
+        attempted.push((to_node, edge.to.port.clone()));
         let (Some(from), Some(to)) = (nodes[from_node].as_ref(), nodes[to_node].as_ref()) else { continue };
         let from_port = from.configured.ports.output_index(&edge.from.port);
         let to_port = to.configured.ports.input_index(&edge.to.port);
@@ -247,8 +280,7 @@ pub fn resolve(graph: &GraphFile, registry: &Registry, args: &ArgValues) -> Resu
             ));
             continue;
         }
-        if let Some(existing) = to.inputs[to_port] {
-            let _: usize = existing;
+        if to.inputs[to_port].is_some() {
             errors.push(Diagnostic::new(
                 file,
                 edge.pos,
@@ -273,7 +305,7 @@ pub fn resolve(graph: &GraphFile, registry: &Registry, args: &ArgValues) -> Resu
             n.outputs[from_port].push(index);
         }
     }
-    for (index, (decl, node)) in graph.nodes.iter().zip(&nodes).enumerate() {
+    for (index, (decl, node)) in graph.nodes.iter().zip(nodes.iter()).enumerate() {
         let Some(node) = node else { continue };
         for (port, edge) in node.configured.ports.inputs.iter().zip(&node.inputs) {
             let tried = attempted.iter().any(|(n, p)| *n == index && p == port.name);
@@ -287,8 +319,15 @@ pub fn resolve(graph: &GraphFile, registry: &Registry, args: &ArgValues) -> Resu
             }
         }
     }
+    edges
+}
 
-    // Kahn's algorithm; whatever is left is on or behind a cycle.
+/// Stage 4: the node indices in an order where every edge goes forward (Kahn's algorithm), over
+/// every edge between declared nodes, well-typed or not: a cycle is a cycle either way.
+fn topological_order(graph: &GraphFile, errors: &mut Vec<Diagnostic>) -> Vec<usize> {
+    let index_of = |id: &str| graph.nodes.iter().position(|n| n.id == id);
+    let structure: Vec<(usize, usize)> =
+        graph.edges.iter().filter_map(|e| Some((index_of(&e.from.node)?, index_of(&e.to.node)?))).collect();
     let n = graph.nodes.len();
     let mut indegree = vec![0usize; n];
     for &(_, to) in &structure {
@@ -306,6 +345,7 @@ pub fn resolve(graph: &GraphFile, registry: &Registry, args: &ArgValues) -> Resu
         }
     }
     if order.len() < n {
+        // Whatever is left is on or behind a cycle.
         let stuck: Vec<&str> = (0..n).filter(|&i| indegree[i] > 0).map(|i| graph.nodes[i].id.as_str()).collect();
         let first = (0..n).find(|&i| indegree[i] > 0).unwrap_or(0);
         let edge_pos = graph
@@ -315,25 +355,23 @@ pub fn resolve(graph: &GraphFile, registry: &Registry, args: &ArgValues) -> Resu
             .map(|e| e.pos)
             .unwrap_or(graph.nodes[first].pos);
         errors.push(Diagnostic::new(
-            file,
+            graph.file.as_str(),
             edge_pos,
             Some(&graph.nodes[first].id),
             format!("the graph has a cycle through {}", stuck.join(" -> ")),
         ));
     }
+    order
+}
 
-    if !errors.is_empty() {
-        errors.sort_by_key(|d| (d.line, d.column));
-        return Err(errors);
-    }
-    let nodes: Vec<ResolvedNode> = nodes.into_iter().flatten().collect();
-    let mut finish_time = vec![0 as Micros; n];
-    for &i in &order {
+/// Stage 5, on a valid graph: the largest sum of declared node latencies along any path.
+fn end_to_end_latency(nodes: &[ResolvedNode], edges: &[ResolvedEdge], order: &[usize]) -> Micros {
+    let mut finish_time = vec![0 as Micros; nodes.len()];
+    for &i in order {
         let start = edges.iter().filter(|e| e.to_node == i).map(|e| finish_time[e.from_node]).max().unwrap_or(0);
         finish_time[i] = start.saturating_add(nodes[i].configured.latency);
     }
-    let latency = finish_time.iter().copied().max().unwrap_or(0);
-    Ok(ResolvedGraph { file: file.to_string(), nodes, edges, order, latency, args: arg_text })
+    finish_time.iter().copied().max().unwrap_or(0)
 }
 
 fn field_pos(params: &Spanned, name: &str) -> Option<Pos> {
