@@ -187,7 +187,7 @@ fn run_batch_command(
             "summary: {} done, {} failed, {} skipped; {:.1} s of audio in {:.2} s ({:.0}× real time, {} worker{}{})",
             summary.done(),
             summary.failed(),
-            skipped.len() + summary.skipped(),
+            skipped.len(),
             summary.media_seconds(),
             summary.wall_seconds,
             rt,

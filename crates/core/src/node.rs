@@ -154,17 +154,24 @@ pub struct Emitter {
     outputs: Vec<Vec<Item>>,
     types: Vec<ElementType>,
     advanced: Micros,
+    /// The first port emitted on that the node does not have: a contract error at the next take.
+    missing_port: Option<usize>,
 }
 
 impl Emitter {
     pub fn new(types: Vec<ElementType>) -> Self {
-        Emitter { outputs: types.iter().map(|_| Vec::new()).collect(), types, advanced: 0 }
+        Emitter { outputs: types.iter().map(|_| Vec::new()).collect(), types, advanced: 0, missing_port: None }
     }
 
-    /// Emits `item` on output `port`. Items on a port must be in non-decreasing time order.
+    /// Emits `item` on output `port`. Items on a port must be in non-decreasing time order, and
+    /// the port must exist: emitting on one the node does not declare is a contract error (the
+    /// next [`Emitter::take`] returns it), never a silent drop.
     pub fn emit(&mut self, port: usize, time: Micros, payload: impl Into<Payload>) {
-        if let Some(items) = self.outputs.get_mut(port) {
-            items.push(Item { time, payload: payload.into() });
+        match self.outputs.get_mut(port) {
+            Some(items) => items.push(Item { time, payload: payload.into() }),
+            None => {
+                self.missing_port.get_or_insert(port);
+            }
         }
     }
 
@@ -180,6 +187,13 @@ impl Emitter {
 
     /// Takes the items emitted on `port` since the last call, checking their types.
     pub fn take(&mut self, port: usize, into: &mut Vec<Item>) -> Result<(), NodeError> {
+        if let Some(missing) = self.missing_port {
+            return Err(NodeError::Bug(format!(
+                "emitted on output {missing}, which does not exist (the node declares {} output{})",
+                self.outputs.len(),
+                if self.outputs.len() == 1 { "" } else { "s" }
+            )));
+        }
         let Some(items) = self.outputs.get_mut(port) else { return Ok(()) };
         if let Some(bad) = items.iter().find(|i| i.payload.element_type() != self.types[port]) {
             return Err(NodeError::Bug(format!(

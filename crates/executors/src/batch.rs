@@ -36,7 +36,6 @@ pub struct WorkItem {
 pub enum Status {
     Done,
     Failed(String),
-    Skipped(String),
 }
 
 /// What happened to one work item.
@@ -88,9 +87,6 @@ impl BatchSummary {
     }
     pub fn failed(&self) -> usize {
         self.count(|s| matches!(s, Status::Failed(_)))
-    }
-    pub fn skipped(&self) -> usize {
-        self.count(|s| matches!(s, Status::Skipped(_)))
     }
     pub fn media_seconds(&self) -> f64 {
         self.outcomes.iter().map(|o| o.media_seconds).sum()

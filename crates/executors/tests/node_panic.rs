@@ -285,7 +285,7 @@ fn batch_a_panic_fails_its_file_only() {
         run_inline(&resolved, None).map(|report| report.media_seconds).map_err(|e| e.to_string())
     };
     let summary = run_batch(items, &ClusterConfig { workers: 2, processes: None }, process).expect("batch run");
-    assert_eq!((summary.done(), summary.failed(), summary.skipped()), (2, 1, 0), "{:?}", summary.outcomes);
+    assert_eq!((summary.done(), summary.failed(), summary.outcomes.len()), (2, 1, 3), "{:?}", summary.outcomes);
     let failed = &summary.outcomes[1];
     assert_eq!(failed.input, in_dir.join("b.wav"));
     let Status::Failed(message) = &failed.status else { panic!("b.wav did not fail: {failed:?}") };
