@@ -5,35 +5,31 @@ use std::process::Command;
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
-mod common;
-
-use common::{data_dir, root};
 use ggflow_core::{resolve, ArgValues, GraphFile};
+use ggflow_test_support::{pcm16, shared_data, workspace_root};
 
 fn ggflow() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_ggflow"));
-    c.current_dir(root());
+    c.current_dir(workspace_root());
     c
 }
 
 fn write_wav(path: &Path, seconds: f32, rate: u32, f0: f32) {
-    let spec =
-        hound::WavSpec { channels: 1, sample_rate: rate, bits_per_sample: 16, sample_format: hound::SampleFormat::Int };
-    let mut w = hound::WavWriter::create(path, spec).unwrap();
     let n = (seconds * rate as f32) as usize;
-    for i in 0..n {
-        let t = i as f32 / rate as f32;
-        let envelope = 0.5 + 0.5 * (2.0 * std::f32::consts::PI * 1.5 * t).sin();
-        let x = envelope * (2.0 * std::f32::consts::PI * f0 * t).sin() * 0.6;
-        w.write_sample((x * 32767.0) as i16).unwrap();
-    }
-    w.finalize().unwrap();
+    let samples: Vec<i16> = (0..n)
+        .map(|i| {
+            let t = i as f32 / rate as f32;
+            let envelope = 0.5 + 0.5 * (2.0 * std::f32::consts::PI * 1.5 * t).sin();
+            pcm16(envelope * (2.0 * std::f32::consts::PI * f0 * t).sin() * 0.6)
+        })
+        .collect();
+    ggflow_test_support::write_wav(path, rate, 1, &samples);
 }
 
 #[test]
 fn every_graph_in_graphs_validates() {
     let mut count = 0;
-    for entry in std::fs::read_dir(root().join("graphs")).unwrap() {
+    for entry in std::fs::read_dir(workspace_root().join("graphs")).unwrap() {
         let path = entry.unwrap().path();
         if path.extension().is_some_and(|e| e == "ron") {
             let out = ggflow().arg("validate").arg(&path).output().unwrap();
@@ -195,7 +191,7 @@ fn an_interrupted_live_run_still_writes_a_complete_file() {
     write_wav(&wav, 3.0, 16000, 150.0);
     let out = dir.path().join("out.csv");
     let registry = ggflow::registry();
-    let graph = GraphFile::load(&root().join("graphs/energy.ron")).unwrap();
+    let graph = GraphFile::load(&workspace_root().join("graphs/energy.ron")).unwrap();
     let given =
         [("input".to_string(), wav.display().to_string()), ("output".to_string(), out.display().to_string())].into();
     let resolved = resolve(&graph, &registry, &ArgValues { given, allow_missing: false }).unwrap();
@@ -220,7 +216,7 @@ fn an_interrupted_live_run_still_writes_a_complete_file() {
 
 #[test]
 fn features_graph_on_real_speech_and_the_librivox_corpus() {
-    let Some(data) = data_dir() else { return };
+    let Some(data) = shared_data(&["speech"]) else { return };
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("a0007.csv");
     let status = ggflow()
@@ -285,7 +281,7 @@ fn nodes_lists_every_kind_with_ports_params_and_latency() {
 
 #[test]
 fn db_build_add_and_info_on_real_takes() {
-    let Some(data) = data_dir() else { return };
+    let Some(data) = shared_data(&["speech"]) else { return };
     let dir = tempfile::tempdir().unwrap();
     let db = dir.path().join("db.safetensors");
     let out = ggflow().args(["db", "build"]).arg(data.join("motion")).arg("-o").arg(&db).output().unwrap();
@@ -324,7 +320,7 @@ fn db_build_add_and_info_on_real_takes() {
 
 #[test]
 fn db_build_takes_strokes_from_label_files_or_a_phase_model() {
-    let Some(data) = data_dir() else { return };
+    let Some(data) = shared_data(&["speech"]) else { return };
     let dir = tempfile::tempdir().unwrap();
     let corpus = dir.path().join("speaker");
     std::fs::create_dir_all(&corpus).unwrap();
@@ -400,7 +396,7 @@ fn db_build_takes_strokes_from_label_files_or_a_phase_model() {
 
 #[test]
 fn a_skeleton_map_of_ones_own_serves_db_build_segment_and_eval() {
-    let Some(data) = data_dir() else { return };
+    let Some(data) = shared_data(&["speech"]) else { return };
     let dir = tempfile::tempdir().unwrap();
     let original = data.join("paired/zeggs-067/067_Speech_2_x_1_0.bvh");
     // the ZeroEGGS take with every joint renamed, which no built-in map knows
@@ -419,7 +415,7 @@ fn a_skeleton_map_of_ones_own_serves_db_build_segment_and_eval() {
     let take = dir.path().join("rig.bvh");
     std::fs::write(&take, renamed).unwrap();
     // and a map for it: the built-in ZeroEGGS map with the names renamed alike
-    let zeggs = std::fs::read_to_string(root().join("nodes/motion/skeletons/zeggs.ron")).unwrap();
+    let zeggs = std::fs::read_to_string(workspace_root().join("nodes/motion/skeletons/zeggs.ron")).unwrap();
     let map: String = zeggs
         .lines()
         .map(|l| {
@@ -500,7 +496,7 @@ fn a_skeleton_map_of_ones_own_serves_db_build_segment_and_eval() {
 
 #[test]
 fn train_phases_and_segment_score_against_the_uci_labels() {
-    let Some(data) = data_dir() else { return };
+    let Some(data) = shared_data(&["speech"]) else { return };
     let uci = data.join("phases/uci/raw");
     let dir = tempfile::tempdir().unwrap();
     let model = dir.path().join("phases.safetensors");

@@ -7,10 +7,8 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-mod common;
-
-use common::{data_dir, root};
 use ggflow_core::{resolve, ArgValues, GraphFile};
+use ggflow_test_support::{shared_data, wav_files, workspace_root, write_wav};
 
 struct Table {
     times: Vec<f64>,
@@ -59,7 +57,7 @@ fn pearson(x: &[f64], y: &[f64]) -> f64 {
 
 /// Runs a graph on `input`; `rate` sets the graph's analysis-rate argument where given.
 fn run_graph(graph: &str, input: &Path, output: &Path, rate: Option<u32>) {
-    let graph = GraphFile::load(&root().join(graph)).unwrap();
+    let graph = GraphFile::load(&workspace_root().join(graph)).unwrap();
     let mut given: BTreeMap<String, String> =
         [("input".to_string(), input.display().to_string()), ("output".to_string(), output.display().to_string())]
             .into();
@@ -90,26 +88,16 @@ fn floor(column: &str) -> f64 {
     }
 }
 
+/// Every WAV under `speech/` and `paired/` of the shared data, sorted.
 fn wavs(data: &Path) -> Vec<PathBuf> {
-    let mut out = Vec::new();
-    let mut stack = vec![data.join("speech"), data.join("paired")];
-    while let Some(dir) = stack.pop() {
-        for entry in std::fs::read_dir(&dir).unwrap() {
-            let p = entry.unwrap().path();
-            if p.is_dir() {
-                stack.push(p);
-            } else if p.extension().is_some_and(|e| e == "wav") {
-                out.push(p);
-            }
-        }
-    }
+    let mut out: Vec<PathBuf> = ["speech", "paired"].iter().flat_map(|sub| wav_files(&data.join(sub))).collect();
     out.sort();
     out
 }
 
 #[test]
 fn egemaps_and_praat_f0_match_the_reference_tools_on_every_wav() {
-    let Some(data) = data_dir() else { return };
+    let Some(data) = shared_data(&["speech", "../reference/expected"]) else { return };
     let expected = data.join("../reference/expected");
     let dir = tempfile::tempdir().unwrap();
     let mut failures = Vec::new();
@@ -117,9 +105,7 @@ fn egemaps_and_praat_f0_match_the_reference_tools_on_every_wav() {
     let mut f0_rows = Vec::new();
     for wav in wavs(&data) {
         let stem = wav.file_stem().unwrap().to_string_lossy().into_owned();
-        let rate = hound::WavReader::open(&wav)
-            .map(|r| r.spec().sample_rate)
-            .unwrap_or_else(|_| ggflow_audio::WavReader::open(&wav).map(|r| r.info().sample_rate).unwrap_or(0));
+        let rate = ggflow_audio::WavReader::open(&wav).map(|r| r.info().sample_rate).unwrap_or(0);
         // openSMILE analyses each file at its own rate and its voice descriptors depend on it
         // (formant band limit, pitch-scale resolution): files not at 16 kHz are compared with
         // ggflow's voice analysis at the file's rate (`rate` 0), the spectral part stays at 16 kHz.
@@ -198,24 +184,13 @@ fn egemaps_and_praat_f0_match_the_reference_tools_on_every_wav() {
 #[test]
 fn a_44k_stereo_copy_gives_the_same_features_as_16k_mono() {
     let dir = tempfile::tempdir().unwrap();
-    let mono = root().join("tests/fixtures/arctic_a0007.wav");
+    let mono = workspace_root().join("tests/fixtures/arctic_a0007.wav");
     let (samples, info, _) = ggflow_audio::decode_file_mono(&mono, 16000).unwrap();
     assert_eq!(info.sample_rate, 16000);
     let up = ggflow_audio::Resampler::resample_all(16000, 44100, &samples).unwrap();
     let stereo = dir.path().join("stereo44k.wav");
-    let spec = hound::WavSpec {
-        channels: 2,
-        sample_rate: 44100,
-        bits_per_sample: 16,
-        sample_format: hound::SampleFormat::Int,
-    };
-    let mut w = hound::WavWriter::create(&stereo, spec).unwrap();
-    for &x in &up {
-        let v = (x.clamp(-1.0, 1.0) * 32767.0).round() as i16;
-        w.write_sample(v).unwrap();
-        w.write_sample(v).unwrap();
-    }
-    w.finalize().unwrap();
+    let both: Vec<i16> = up.iter().flat_map(|&x| [(x.clamp(-1.0, 1.0) * 32767.0).round() as i16; 2]).collect();
+    write_wav(&stereo, 44100, 2, &both);
     let (a, b) = (dir.path().join("mono.csv"), dir.path().join("stereo.csv"));
     run_graph("graphs/features.ron", &mono, &a, None);
     run_graph("graphs/features.ron", &stereo, &b, None);

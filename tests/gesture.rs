@@ -4,20 +4,18 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-mod common;
-
-use common::{data_dir, root};
 use ggflow_motion::skeleton::{detect, SkeletonMap};
 use ggflow_motion::Bvh;
+use ggflow_test_support::{shared_data, workspace_root, write_wav};
 
 fn ggflow() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_ggflow"));
-    c.current_dir(root());
+    c.current_dir(workspace_root());
     c
 }
 
 fn fixture() -> PathBuf {
-    root().join("tests/fixtures/arctic_a0007.wav")
+    workspace_root().join("tests/fixtures/arctic_a0007.wav")
 }
 
 fn run_graph(graph: &str, input: &Path, output: &Path, args: &[&str]) {
@@ -31,8 +29,7 @@ fn timeline(bvh: &Path) -> serde_json::Value {
 }
 
 fn audio_seconds(wav: &Path) -> f64 {
-    let r = hound::WavReader::open(wav).unwrap();
-    r.duration() as f64 / r.spec().sample_rate as f64
+    ggflow_audio::WavReader::open(wav).unwrap().info().duration
 }
 
 /// The BVH is complete, as long as the audio at 30 fps, on the library's skeleton, and its
@@ -89,7 +86,7 @@ fn no_seam_turns_a_joint_faster_than_the_source_motion() {
     let rig = ggflow_synthesis::rig::Rig::new(&db, &db.takes()[0].hierarchy).unwrap();
     // Crowded slots (short pauses) and sparse ones: the fixture, and the librivox clips.
     let mut inputs = vec![fixture()];
-    for entry in std::fs::read_dir(root().join("tests/fixtures")).unwrap() {
+    for entry in std::fs::read_dir(workspace_root().join("tests/fixtures")).unwrap() {
         let p = entry.unwrap().path();
         if p.extension().is_some_and(|e| e == "wav") && !inputs.contains(&p) {
             inputs.push(p);
@@ -178,7 +175,7 @@ fn a_missing_database_or_reference_is_a_clear_error() {
 
 #[test]
 fn the_offline_graph_runs_on_every_wav_in_the_data() {
-    let Some(data) = data_dir() else { return };
+    let Some(data) = shared_data(&["speech"]) else { return };
     let dir = tempfile::tempdir().unwrap();
     let mut wavs = Vec::new();
     for sub in ["speech/arctic", "speech/librivox", "speech/alsa", "speech/beat-scott", "paired/zeggs-067"] {
@@ -214,7 +211,7 @@ fn eval(generated: &Path, reference: &Path, audio: &Path) -> serde_json::Value {
 
 #[test]
 fn on_the_zeroeggs_take_the_system_beats_random_on_beat_alignment_and_is_not_damped() {
-    let Some(data) = data_dir() else { return };
+    let Some(data) = shared_data(&["speech"]) else { return };
     let take = data.join("paired/zeggs-067");
     let (wav, reference) = (take.join("067_Speech_2_x_1_0.wav"), take.join("067_Speech_2_x_1_0.bvh"));
     let dir = tempfile::tempdir().unwrap();
@@ -245,7 +242,7 @@ fn a_batch_run_over_a_folder_writes_the_same_files_as_single_runs() {
     let batch = dir.path().join("batch");
     let out = ggflow()
         .args(["run", "graphs/offline.ron", "--workers", "2", "-i"])
-        .arg(root().join("tests/fixtures"))
+        .arg(workspace_root().join("tests/fixtures"))
         .arg("-o")
         .arg(&batch)
         .output()
@@ -253,7 +250,7 @@ fn a_batch_run_over_a_folder_writes_the_same_files_as_single_runs() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     for stem in ["arctic_a0007", "librivox_0870"] {
         let alone = dir.path().join(format!("{stem}.bvh"));
-        run_graph("graphs/offline.ron", &root().join(format!("tests/fixtures/{stem}.wav")), &alone, &[]);
+        run_graph("graphs/offline.ron", &workspace_root().join(format!("tests/fixtures/{stem}.wav")), &alone, &[]);
         assert_eq!(std::fs::read(&alone).unwrap(), std::fs::read(batch.join(format!("{stem}.bvh"))).unwrap(), "{stem}");
         assert!(batch.join(format!("{stem}.timeline.json")).exists());
     }
@@ -261,7 +258,7 @@ fn a_batch_run_over_a_folder_writes_the_same_files_as_single_runs() {
 
 #[test]
 fn train_then_run_the_learned_graph_on_the_paired_take() {
-    let Some(data) = data_dir() else { return };
+    let Some(data) = shared_data(&["speech"]) else { return };
     let take = data.join("paired/zeggs-067");
     let dir = tempfile::tempdir().unwrap();
     let db = dir.path().join("zeggs.safetensors");
@@ -316,7 +313,7 @@ fn train_then_run_the_learned_graph_on_the_paired_take() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let out = ggflow()
         .arg("train")
-        .arg(root().join("tests/fixtures"))
+        .arg(workspace_root().join("tests/fixtures"))
         .arg("--db")
         .arg(&silent)
         .arg("-o")
@@ -337,7 +334,7 @@ fn the_style_scale_picks_larger_faster_strokes() {
             let out = dir.path().join(format!("{stem}-{scale}.bvh"));
             run_graph(
                 "graphs/offline.ron",
-                &root().join(format!("tests/fixtures/{stem}.wav")),
+                &workspace_root().join(format!("tests/fixtures/{stem}.wav")),
                 &out,
                 &["--arg", &format!("scale={scale}")],
             );
@@ -360,17 +357,7 @@ fn the_style_scale_picks_larger_faster_strokes() {
 fn silence_gives_a_resting_body_and_an_empty_timeline() {
     let dir = tempfile::tempdir().unwrap();
     let wav = dir.path().join("silence.wav");
-    let spec = hound::WavSpec {
-        channels: 1,
-        sample_rate: 16000,
-        bits_per_sample: 16,
-        sample_format: hound::SampleFormat::Int,
-    };
-    let mut w = hound::WavWriter::create(&wav, spec).unwrap();
-    for _ in 0..16000 * 2 {
-        w.write_sample(0i16).unwrap();
-    }
-    w.finalize().unwrap();
+    write_wav(&wav, 16000, 1, &[0i16; 16000 * 2]);
     let out = dir.path().join("silence.bvh");
     run_graph("graphs/offline.ron", &wav, &out, &[]);
     let bvh = check_output(&out, &wav);

@@ -7,19 +7,17 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
-mod common;
-
-use common::{data_dir, root};
 use ggflow_core::GraphFile;
+use ggflow_test_support::{shared_data, workspace_root, write_wav};
 
 fn ggflow() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_ggflow"));
-    c.current_dir(root());
+    c.current_dir(workspace_root());
     c
 }
 
 fn fixture(name: &str) -> PathBuf {
-    root().join("tests/fixtures").join(name)
+    workspace_root().join("tests/fixtures").join(name)
 }
 
 fn run_ok(args: &[&str]) -> std::process::Output {
@@ -49,8 +47,8 @@ fn ends(g: &GraphFile) -> BTreeSet<String> {
 
 #[test]
 fn the_live_graph_is_the_offline_graph_but_for_its_source_and_sinks() {
-    let offline = GraphFile::load(&root().join("graphs/offline.ron")).unwrap();
-    let live = GraphFile::load(&root().join("graphs/live.ron")).unwrap();
+    let offline = GraphFile::load(&workspace_root().join("graphs/offline.ron")).unwrap();
+    let live = GraphFile::load(&workspace_root().join("graphs/live.ron")).unwrap();
     let (off_ends, live_ends) = (ends(&offline), ends(&live));
     let inner = |g: &GraphFile, ends: &BTreeSet<String>| {
         g.nodes
@@ -204,7 +202,7 @@ fn raw_pcm_on_stdin_streams_messages_on_stdout() {
 /// of the gestures mostly survives the 500 ms bound.
 #[test]
 fn live_gestures_mostly_keep_the_offline_timing_on_the_paired_take() {
-    let Some(data) = data_dir() else { return };
+    let Some(data) = shared_data(&["speech"]) else { return };
     let wav = data.join("paired/zeggs-067/067_Speech_2_x_1_0.wav");
     let dir = tempfile::tempdir().unwrap();
     let off = dir.path().join("off.bvh");
@@ -233,31 +231,14 @@ fn a_websocket_client_that_pauses_for_ten_seconds_loses_only_poses() {
     let dir = tempfile::tempdir().unwrap();
     // 16 s of speech: the fixtures, repeated.
     let wav = dir.path().join("speech.wav");
-    let spec = hound::WavSpec {
-        channels: 1,
-        sample_rate: 16000,
-        bits_per_sample: 16,
-        sample_format: hound::SampleFormat::Int,
-    };
-    let mut w = hound::WavWriter::create(&wav, spec).unwrap();
     let mut clips = Vec::new();
     for name in ["arctic_a0007.wav", "librivox_0870.wav"] {
-        let mut r = hound::WavReader::open(fixture(name)).unwrap();
-        clips.push(r.samples::<i16>().map(Result::unwrap).collect::<Vec<_>>());
+        // 16-bit fixtures: samples decode to i/32768 exactly, so this gives back their samples.
+        let (x, _, _) = ggflow_audio::decode_file_mono(fixture(name), 16000).unwrap();
+        clips.push(x.iter().map(|&v| (v * 32768.0) as i16).collect::<Vec<_>>());
     }
-    let mut written = 0;
-    'fill: loop {
-        for c in &clips {
-            for &s in c {
-                w.write_sample(s).unwrap();
-                written += 1;
-                if written >= 16 * 16000 {
-                    break 'fill;
-                }
-            }
-        }
-    }
-    w.finalize().unwrap();
+    let speech: Vec<i16> = clips.iter().flatten().copied().cycle().take(16 * 16000).collect();
+    write_wav(&wav, 16000, 1, &speech);
     let port = TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
     let stream = dir.path().join("stream.jsonl");
     let started = Instant::now();

@@ -2,27 +2,15 @@
 //! folder (`$GGFLOW_DATA`, default `../shared/data` next to the workspace) is present;
 //! otherwise it prints why it is skipped.
 
-use std::path::PathBuf;
 use std::time::Instant;
 
 use ggflow_eval::{evaluate, EvalOptions};
 
-fn data_dir() -> PathBuf {
-    match std::env::var_os("GGFLOW_DATA") {
-        Some(d) => PathBuf::from(d),
-        None => PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data")),
-    }
-}
-
 #[test]
 fn zeggs_take_against_itself() {
-    let dir = data_dir().join("paired/zeggs-067");
-    let bvh = dir.join("067_Speech_2_x_1_0.bvh");
-    let wav = dir.join("067_Speech_2_x_1_0.wav");
-    if !bvh.exists() || !wav.exists() {
-        println!("skipping: {} not present (set GGFLOW_DATA)", dir.display());
-        return;
-    }
+    let take = ["paired/zeggs-067/067_Speech_2_x_1_0.bvh", "paired/zeggs-067/067_Speech_2_x_1_0.wav"];
+    let Some(data) = ggflow_test_support::shared_data(&take) else { return };
+    let (bvh, wav) = (data.join(take[0]), data.join(take[1]));
     let t0 = Instant::now();
     let rep = evaluate(&bvh, Some(&bvh), Some(&wav), &EvalOptions::default()).unwrap_or_else(|e| panic!("{e}"));
     let elapsed = t0.elapsed().as_secs_f64();

@@ -5,6 +5,7 @@ use std::f64::consts::PI;
 use std::path::Path;
 
 use ggflow_eval::{evaluate, evaluate_motion, EvalError, EvalOptions, Motion, Speech};
+use ggflow_test_support::{pcm16, write_wav};
 
 /// Joint names of a simple skeleton: hips, chest, chest2, neck, head, then per side collar,
 /// shoulder, elbow, wrist, then hip, knee, ankle.
@@ -276,28 +277,6 @@ fn json_has_the_documented_fields() {
     assert!(serde_json::from_str::<EvalOptions>(r#"{"sigma": 0.2}"#).is_err());
 }
 
-/// A 16-bit PCM mono WAV.
-fn wav_bytes(samples: &[f32], rate: u32) -> Vec<u8> {
-    let data_len = (samples.len() * 2) as u32;
-    let mut b = Vec::with_capacity(44 + samples.len() * 2);
-    b.extend(b"RIFF");
-    b.extend((36 + data_len).to_le_bytes());
-    b.extend(b"WAVEfmt ");
-    b.extend(16u32.to_le_bytes());
-    b.extend(1u16.to_le_bytes());
-    b.extend(1u16.to_le_bytes());
-    b.extend(rate.to_le_bytes());
-    b.extend((rate * 2).to_le_bytes());
-    b.extend(2u16.to_le_bytes());
-    b.extend(16u16.to_le_bytes());
-    b.extend(b"data");
-    b.extend(data_len.to_le_bytes());
-    for s in samples {
-        b.extend(((s.clamp(-1.0, 1.0) * 32767.0) as i16).to_le_bytes());
-    }
-    b
-}
-
 #[test]
 fn evaluate_reads_files() {
     let dir = tempfile::tempdir().expect("tempdir");
@@ -305,7 +284,7 @@ fn evaluate_reads_files() {
     let a = dir.path().join("a.wav");
     std::fs::write(&g, beat_motion(&beat_times(), 30.0, 9.0)).expect("write");
     let sp = speech();
-    std::fs::write(&a, wav_bytes(&sp.samples, sp.sample_rate)).expect("write");
+    write_wav(&a, sp.sample_rate, 1, &sp.samples.iter().map(|&x| pcm16(x)).collect::<Vec<_>>());
     let rep = evaluate(&g, Some(&g), Some(&a), &EvalOptions::default()).expect("eval");
     assert_eq!(rep.velocity_hellinger, Some(0.0));
     assert!(rep.beat_alignment.unwrap_or(0.0) > 0.95);
@@ -379,7 +358,7 @@ fn bad_inputs_are_typed_errors_naming_the_file() {
     check(e, &fake_wav, "unreadable audio");
 
     let tiny_wav = dir.path().join("tiny.wav");
-    std::fs::write(&tiny_wav, wav_bytes(&[0.1; 160], 16_000)).expect("write");
+    write_wav(&tiny_wav, 16_000, 1, &[pcm16(0.1); 160]);
     let e = evaluate(&good, None, Some(&tiny_wav), &o).unwrap_err();
     assert!(matches!(e, EvalError::TooShort { .. }), "{e}");
     check(e, &tiny_wav, "audio");

@@ -17,6 +17,7 @@ use ggflow_executors::batch::{run_batch, ClusterConfig, Status, WorkItem};
 use ggflow_executors::inline::run_inline;
 use ggflow_executors::live::{run_live, LiveOptions};
 use ggflow_executors::{NodePanic, RunError};
+use ggflow_test_support::pcm16;
 use serde::{Deserialize, Serialize};
 
 const PANIC_MESSAGE: &str = "deliberate test panic";
@@ -123,7 +124,7 @@ fn registry() -> Registry {
     let mut registry = Registry::new();
     ggflow_audio::nodes::register(&mut registry);
     ggflow_features::nodes::register(&mut registry);
-    ggflow_sinks::register(&mut registry);
+    ggflow_sinks::nodes::register(&mut registry);
     registry.add::<PanicAfter>("test");
     registry.add::<EndlessSource>("test");
     registry
@@ -172,14 +173,10 @@ fn resolved(graph: &GraphFile, registry: &Registry, input: &Path, output: &Path)
 
 fn write_wav(path: &Path, seconds: f32) {
     let rate = 16_000;
-    let format = hound::SampleFormat::Int;
-    let spec = hound::WavSpec { channels: 1, sample_rate: rate, bits_per_sample: 16, sample_format: format };
-    let mut w = hound::WavWriter::create(path, spec).expect("create wav");
-    for i in 0..(seconds * rate as f32) as usize {
-        let x = (2.0 * std::f32::consts::PI * 220.0 * i as f32 / rate as f32).sin() * 0.5;
-        w.write_sample((x * 32767.0) as i16).expect("write sample");
-    }
-    w.finalize().expect("finalize wav");
+    let tone: Vec<i16> = (0..(seconds * rate as f32) as usize)
+        .map(|i| pcm16((2.0 * std::f32::consts::PI * 220.0 * i as f32 / rate as f32).sin() * 0.5))
+        .collect();
+    ggflow_test_support::write_wav(path, rate, 1, &tone);
 }
 
 fn names_in(dir: &Path) -> Vec<String> {
@@ -309,7 +306,8 @@ fn batch_a_panic_outside_the_nodes_fails_its_item_only() {
         })
         .collect();
     let process = |item: &WorkItem| if item.index == 1 { panic!("{PANIC_MESSAGE} in the processor") } else { Ok(1.0) };
-    let summary = run_batch(items, &ClusterConfig { workers: 2, processes: None }, process).expect("batch run");
+    let summary =
+        run_batch::<_, String>(items, &ClusterConfig { workers: 2, processes: None }, process).expect("batch run");
     assert_eq!((summary.done(), summary.failed()), (2, 1), "{:?}", summary.outcomes);
     assert_eq!(summary.outcomes[1].status, Status::Failed(format!("panicked: {PANIC_MESSAGE} in the processor")));
 }

@@ -1,38 +1,23 @@
 //! Decode speed: `cargo run --release -p ggflow-audio --example decode_speed [FILE.wav ...]`.
 //! Without arguments, uses the longest WAV under `$GGFLOW_DATA` (default ../shared/data).
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 use ggflow_audio::{Resampler, WavReader};
 
-fn wavs(dir: &Path, out: &mut Vec<PathBuf>) {
-    if let Ok(rd) = std::fs::read_dir(dir) {
-        for e in rd.flatten() {
-            let p = e.path();
-            if p.is_dir() {
-                wavs(&p, out);
-            } else if p.extension().is_some_and(|x| x == "wav") && !p.to_string_lossy().contains("bad-inputs") {
-                out.push(p);
-            }
-        }
-    }
-}
-
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut files: Vec<PathBuf> = std::env::args().skip(1).map(PathBuf::from).collect();
     if files.is_empty() {
-        let dir = std::env::var_os("GGFLOW_DATA")
-            .map(PathBuf::from)
-            .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"));
-        let mut all = Vec::new();
-        wavs(&dir, &mut all);
+        let dir = ggflow_test_support::data_dir();
+        let mut all = ggflow_test_support::wav_files(&dir);
+        all.retain(|p| !p.to_string_lossy().contains("bad-inputs"));
         all.sort_by_key(|p| std::fs::metadata(p).map(|m| m.len()).unwrap_or(0));
         files.extend(all.pop());
-    }
-    if files.is_empty() {
-        eprintln!("no WAV file given or found");
-        return Ok(());
+        if files.is_empty() {
+            eprintln!("no WAV file given, and none under {} (set GGFLOW_DATA)", dir.display());
+            return Ok(());
+        }
     }
     let mut block = vec![0.0f32; 4096];
     for f in &files {

@@ -1,36 +1,11 @@
 //! Checks against the shared real data set. It is not part of the repository: the data
-//! folder is `$GGFLOW_DATA`, else `../shared/data` relative to the workspace root. When
-//! absent these tests print why and pass.
+//! folder is `$GGFLOW_DATA`, else `../shared/data` relative to the workspace root
+//! (`ggflow_test_support::shared_data`). When absent these tests print why and pass.
 
 use std::path::{Path, PathBuf};
 
 use ggflow_audio::{decode_file_mono, AudioError, SampleFormat, WavReader};
-
-fn data_dir() -> Option<PathBuf> {
-    let dir = match std::env::var_os("GGFLOW_DATA") {
-        Some(d) => PathBuf::from(d),
-        None => Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"),
-    };
-    if dir.is_dir() {
-        Some(dir.canonicalize().unwrap_or(dir))
-    } else {
-        eprintln!("SKIP: real data folder {} not found (set GGFLOW_DATA)", dir.display());
-        None
-    }
-}
-
-fn wav_files(dir: &Path, out: &mut Vec<PathBuf>) {
-    let Ok(rd) = std::fs::read_dir(dir) else { return };
-    let mut entries: Vec<PathBuf> = rd.filter_map(|e| e.ok().map(|e| e.path())).collect();
-    entries.sort();
-    for p in entries {
-        if p.is_dir() {
-            wav_files(&p, out);
-        } else if p.extension().is_some_and(|e| e.eq_ignore_ascii_case("wav")) {
-            out.push(p);
-        }
-    }
-}
+use ggflow_test_support::{shared_data, shared_file, wav_files};
 
 fn is_bad_input(p: &Path) -> bool {
     p.components().any(|c| c.as_os_str() == "bad-inputs")
@@ -58,9 +33,8 @@ fn expectations(p: &Path) -> Option<(u32, f64, f64)> {
 
 #[test]
 fn every_real_wav_decodes() {
-    let Some(dir) = data_dir() else { return };
-    let mut files = Vec::new();
-    wav_files(&dir, &mut files);
+    let Some(dir) = shared_data(&[]) else { return };
+    let files = wav_files(&dir);
     let good: Vec<&PathBuf> = files.iter().filter(|p| !is_bad_input(p)).collect();
     assert!(!good.is_empty(), "no WAV files under {}", dir.display());
     let mut buf = vec![0.0f32; 4096];
@@ -124,12 +98,7 @@ fn every_real_wav_decodes() {
 
 #[test]
 fn float_wav_with_16_byte_fmt() {
-    let Some(dir) = data_dir() else { return };
-    let p = dir.join("speech/beat-scott/2_scott_0_1_1.wav");
-    if !p.exists() {
-        eprintln!("SKIP: {} missing", p.display());
-        return;
-    }
+    let Some(p) = shared_file("speech/beat-scott/2_scott_0_1_1.wav") else { return };
     let r = WavReader::open(&p).unwrap();
     assert_eq!((r.info().format, r.info().format_tag, r.info().extensible), (SampleFormat::F32, 3, false));
     assert_eq!(r.info().data_offset, 44);
@@ -137,12 +106,7 @@ fn float_wav_with_16_byte_fmt() {
 
 #[test]
 fn resampled_decode_of_48k_file() {
-    let Some(dir) = data_dir() else { return };
-    let p = dir.join("speech/alsa/Front_Center.wav");
-    if !p.exists() {
-        eprintln!("SKIP: {} missing", p.display());
-        return;
-    }
+    let Some(p) = shared_file("speech/alsa/Front_Center.wav") else { return };
     let (s, info, w) = decode_file_mono(&p, 16000).unwrap();
     assert_eq!(info.sample_rate, 48000);
     assert!(w.is_empty());
@@ -151,12 +115,7 @@ fn resampled_decode_of_48k_file() {
 
 #[test]
 fn mp3_named_wav_is_reported_as_mp3() {
-    let Some(dir) = data_dir() else { return };
-    let p = dir.join("bad-inputs/mp3-named-as.wav");
-    if !p.exists() {
-        eprintln!("SKIP: {} missing", p.display());
-        return;
-    }
+    let Some(p) = shared_file("bad-inputs/mp3-named-as.wav") else { return };
     let e = WavReader::open(&p).unwrap_err();
     let msg = e.to_string();
     println!("{msg}");

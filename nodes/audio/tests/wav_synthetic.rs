@@ -436,11 +436,8 @@ fn garbage_never_panics() {
         }
     }
     // Random single-byte and multi-byte corruptions (deterministic LCG).
-    let mut seed = 0x1234_5678_u64;
-    let mut rnd = || {
-        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        (seed >> 33) as usize
-    };
+    let mut rng = ggflow_test_support::Lcg::new(0x1234_5678);
+    let mut rnd = || (rng.next_u64() >> 33) as usize;
     for _ in 0..3000 {
         let mut b = if rnd() % 2 == 0 { good.clone() } else { float.clone() };
         for _ in 0..1 + rnd() % 4 {

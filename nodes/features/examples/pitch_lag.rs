@@ -17,14 +17,11 @@
 //! Praat's whole-signal peak, the whole-path Viterbi) and `lag_frames 500` (the live node with
 //! a 5 s Viterbi lag: grid + running peak, practically the whole path).
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use ggflow_core::{time::sample_time, AudioBlock, BuildContext, Item, Micros, NodeHost, Payload, Registry};
 use ggflow_features::dsp::praat_pitch::{PathFinder, PitchFrame, PraatPitch, PraatPitchConfig};
 use ggflow_features::nodes::praat_pitch::PraatPitchNode;
-
-#[path = "common/wav.rs"]
-mod wav;
 
 /// One way of running the node.
 struct Setting {
@@ -48,24 +45,6 @@ fn settings() -> Vec<Setting> {
         s("lag_frames 500", "5.02 s", Some(json!({"lookahead_ms": 500, "lag_frames": 500})), false),
         s("grid + global peak", "end", None, false),
     ]
-}
-
-fn data_dir() -> PathBuf {
-    std::env::var_os("GGFLOW_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"))
-}
-
-fn find_wavs(dir: &Path, out: &mut Vec<PathBuf>) {
-    let Ok(entries) = std::fs::read_dir(dir) else { return };
-    for e in entries.flatten() {
-        let p = e.path();
-        if p.is_dir() {
-            find_wavs(&p, out);
-        } else if p.extension().is_some_and(|x| x == "wav") {
-            out.push(p);
-        }
-    }
 }
 
 /// The node's rows (F0 per 10 ms) for `params`, fed in 10 ms blocks as a live source does.
@@ -240,12 +219,16 @@ impl Counts {
     }
 }
 
+/// The WAV as mono f32 at its own rate (ggflow-audio's reader).
+fn read_mono(path: &Path) -> Result<(Vec<f32>, u32), ggflow_audio::AudioError> {
+    let rate = ggflow_audio::WavReader::open(path)?.info().sample_rate;
+    let (x, _, _) = ggflow_audio::decode_file_mono(path, rate)?;
+    Ok((x, rate))
+}
+
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let dir = data_dir();
-    let dir = dir.canonicalize().unwrap_or(dir);
-    let mut files = Vec::new();
-    find_wavs(&dir, &mut files);
-    files.sort();
+    let dir = ggflow_test_support::data_dir();
+    let files = ggflow_test_support::wav_files(&dir);
     if files.is_empty() {
         eprintln!("no WAV under {} (set GGFLOW_DATA)", dir.display());
         std::process::exit(2);
@@ -256,7 +239,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut skipped = Vec::new();
     for path in &files {
         let name = path.strip_prefix(&dir).unwrap_or(path).display().to_string();
-        let (x, rate) = match wav::read_mono(&path.to_string_lossy()) {
+        let (x, rate) = match read_mono(path) {
             Ok(v) => v,
             Err(e) => {
                 skipped.push(format!("{name} (unreadable: {e})"));

@@ -1,5 +1,6 @@
 //! Development tool: compares variants of the spectral LLD definitions with an openSMILE CSV.
 //! usage: spectral_explore IN.wav REF.egemaps.csv [frame_seconds] [preemph]
+use ggflow_audio::{decode_file_mono, WavReader};
 use ggflow_features::dsp::loudness::Loudness;
 use ggflow_features::dsp::mel::{FreqScale, TriangularFilterbank};
 use ggflow_features::dsp::mfcc::Mfcc;
@@ -7,9 +8,6 @@ use ggflow_features::dsp::spectral::*;
 use ggflow_features::dsp::spectrum::{next_pow2, Spectrum};
 use ggflow_features::dsp::window::{window_f32, WindowKind};
 use std::collections::BTreeMap;
-
-#[path = "common/wav.rs"]
-mod wav;
 
 fn sma3(x: &[f32]) -> Vec<f32> {
     (0..x.len())
@@ -38,7 +36,8 @@ fn stats(a: &[f32], b: &[f64]) -> (f64, f64) {
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
-    let (mut x, sr) = wav::read_mono(&args[1])?;
+    let (mut x, info, _) = decode_file_mono(&args[1], WavReader::open(&args[1])?.info().sample_rate)?;
+    let sr = info.sample_rate;
     let frame_s: f64 = args.get(3).and_then(|v| v.parse().ok()).unwrap_or(0.020);
     let pre: f32 = args.get(4).and_then(|v| v.parse().ok()).unwrap_or(0.0);
     let sr = sr as f64;

@@ -10,14 +10,14 @@ fn main() {
     let path = std::env::args()
         .nth(1)
         .unwrap_or_else(|| concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/fixtures/arctic_a0007.wav").into());
-    let mut r = match hound::WavReader::open(&path) {
-        Ok(r) => r,
+    // At 16 kHz, the rate the voice analyser assumes (a file at another rate is resampled).
+    let x = match ggflow_audio::decode_file_mono(&path, 16000) {
+        Ok((x, _, _)) => x,
         Err(e) => {
-            eprintln!("{path}: {e}");
+            eprintln!("{e}");
             return;
         }
     };
-    let x: Vec<f32> = r.samples::<i16>().filter_map(|s| s.ok()).map(|s| s as f32 / 32768.0).collect();
     let dur = x.len() as f64 / 16000.0;
     let nf = (x.len().saturating_sub(960)) / 160;
     let mut sp = Spectrum60::new();

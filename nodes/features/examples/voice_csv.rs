@@ -1,25 +1,8 @@
 //! Writes frameTime + the 15 voice LLD columns (openSMILE names) as CSV.
 //! usage: cargo run --release -p ggflow-features --example voice_csv -- IN.wav OUT.csv
+use ggflow_audio::{decode_file_mono, WavReader};
 use ggflow_features::dsp::voice::voice_lld;
 use std::io::Write;
-
-fn read_wav(path: &str) -> Result<(Vec<f32>, u32), String> {
-    let mut r = hound::WavReader::open(path).map_err(|e| format!("{path}: {e}"))?;
-    let spec = r.spec();
-    let ch = spec.channels.max(1) as usize;
-    let raw: Vec<f32> = match spec.sample_format {
-        hound::SampleFormat::Float => r.samples::<f32>().collect::<Result<_, _>>().map_err(|e| e.to_string())?,
-        hound::SampleFormat::Int => {
-            let scale = (1u64 << (spec.bits_per_sample.max(1) - 1)) as f32;
-            r.samples::<i32>()
-                .map(|s| s.map(|v| v as f32 / scale))
-                .collect::<Result<_, _>>()
-                .map_err(|e| e.to_string())?
-        }
-    };
-    let mono = raw.chunks(ch).map(|c| c.iter().sum::<f32>() / ch as f32).collect();
-    Ok((mono, spec.sample_rate))
-}
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -27,8 +10,9 @@ fn main() {
         eprintln!("usage: voice_csv IN.wav OUT.csv");
         std::process::exit(2);
     }
-    let (x, sr) = match read_wav(&args[1]) {
-        Ok(v) => v,
+    let decoded = WavReader::open(&args[1]).and_then(|r| decode_file_mono(&args[1], r.info().sample_rate));
+    let (x, sr) = match decoded {
+        Ok((x, info, _)) => (x, info.sample_rate),
         Err(e) => {
             eprintln!("{e}");
             std::process::exit(1);

@@ -1,26 +1,21 @@
 //! Praat pitch fidelity against `praat_f0.py` references (Praat via parselmouth) on every WAV
-//! of the shared data (16 and 48 kHz). Env `GGFLOW_DATA` (default /work/shared/data).
+//! of the shared data (16 and 48 kHz). Env `GGFLOW_DATA` (default `../shared/data` beside the
+//! workspace; the references in `../reference/expected` beside it).
 use ggflow_features::dsp::praat_pitch::{PraatPitch, PraatPitchConfig};
 
 #[path = "common/data.rs"]
 mod data;
-#[path = "../examples/common/wav.rs"]
-mod wav;
-use data::{data_dir, read_csv, wavs};
+use data::{read_csv, read_mono, wavs};
 
 #[test]
 fn praat_pitch_matches_praat_on_every_wav() {
-    let dir = data_dir();
+    let Some(dir) = ggflow_test_support::shared_data(&["../reference/expected"]) else { return };
     let refdir = dir.join("../reference/expected");
-    if !dir.is_dir() || !refdir.is_dir() {
-        eprintln!("skipping: no data at {} (set GGFLOW_DATA)", dir.display());
-        return;
-    }
     let mut checked = 0;
     for w in wavs(&dir) {
         let stem = w.file_stem().and_then(|s| s.to_str()).unwrap_or_default().to_string();
         let Some((_, rows)) = read_csv(&refdir.join(format!("{stem}.praat_f0.csv"))) else { continue };
-        let Ok((x, sr)) = wav::read_mono(&w.to_string_lossy()) else {
+        let Ok((x, sr)) = read_mono(&w) else {
             eprintln!("skipping unreadable {}", w.display());
             continue;
         };

@@ -1,13 +1,12 @@
 //! Fidelity of the eGeMAPS spectral LLDs against openSMILE 2.6 reference CSVs, on every 16 kHz
-//! WAV of the shared data (env `GGFLOW_DATA`, default /work/shared/data; the references are
-//! in `../reference/expected` beside it). Skips with a message when the data is absent.
+//! WAV of the shared data (env `GGFLOW_DATA`, default `../shared/data` beside the workspace;
+//! the references are in `../reference/expected` beside it). Skips with a message when the
+//! data is absent.
 use ggflow_features::dsp::gemaps::{compute_features, FeatureSet, EGEMAPS_SPECTRAL_COLUMNS};
 
 #[path = "common/data.rs"]
 mod data;
-#[path = "../examples/common/wav.rs"]
-mod wav;
-use data::{data_dir, read_csv, wavs};
+use data::{read_csv, read_mono, wavs};
 
 /// Minimum Pearson r per column reached on every 16 kHz file (see the features report).
 const MIN_R: [(&str, f64); 10] = [
@@ -38,18 +37,14 @@ pub fn pearson(a: &[f64], b: &[f64]) -> f64 {
 
 #[test]
 fn egemaps_spectral_matches_opensmile_on_16k_wavs() {
-    let dir = data_dir();
+    let Some(dir) = ggflow_test_support::shared_data(&["../reference/expected"]) else { return };
     let refdir = dir.join("../reference/expected");
-    if !dir.is_dir() || !refdir.is_dir() {
-        eprintln!("skipping: no data at {} (set GGFLOW_DATA)", dir.display());
-        return;
-    }
     let mut checked = 0;
     let mut failures = Vec::new();
     for w in wavs(&dir) {
         let stem = w.file_stem().and_then(|s| s.to_str()).unwrap_or_default().to_string();
         let Some((hdr, rows)) = read_csv(&refdir.join(format!("{stem}.egemaps.csv"))) else { continue };
-        let Ok((x, sr)) = wav::read_mono(&w.to_string_lossy()) else {
+        let Ok((x, sr)) = read_mono(&w) else {
             eprintln!("skipping unreadable {}", w.display());
             continue;
         };

@@ -1,35 +1,12 @@
 //! Agreement of the voice LLDs with openSMILE 2.6 eGeMAPSv02 on the shared 16 kHz WAVs.
-//! Runs only when the data is present (env `GGFLOW_DATA`, default /work/shared/data; the
-//! reference CSVs are expected in `$GGFLOW_DATA/../reference/expected`).
+//! Runs only when the data is present (env `GGFLOW_DATA`, default `../shared/data` beside the
+//! workspace; the reference CSVs are expected in `$GGFLOW_DATA/../reference/expected`).
 //! `cargo test -p ggflow-features --release --test voice_data -- --nocapture` prints the table.
 use ggflow_features::dsp::voice::{voice_lld, VOICE_COLUMNS};
-use std::path::{Path, PathBuf};
 
-fn read_wav(p: &Path) -> Option<Vec<f32>> {
-    let mut r = hound::WavReader::open(p).ok()?;
-    let spec = r.spec();
-    if spec.sample_rate != 16000 || spec.channels != 1 {
-        return None;
-    }
-    match spec.sample_format {
-        hound::SampleFormat::Int => {
-            let sc = (1u64 << (spec.bits_per_sample.max(1) - 1)) as f32;
-            r.samples::<i32>().map(|s| s.ok().map(|v| v as f32 / sc)).collect()
-        }
-        hound::SampleFormat::Float => r.samples::<f32>().map(|s| s.ok()).collect(),
-    }
-}
-
-fn read_ref(p: &Path) -> Option<(Vec<String>, Vec<Vec<f64>>)> {
-    let txt = std::fs::read_to_string(p).ok()?;
-    let mut lines = txt.lines();
-    let head: Vec<String> = lines.next()?.split(',').map(|s| s.to_string()).collect();
-    let rows = lines
-        .filter(|l| !l.is_empty())
-        .map(|l| l.split(',').map(|v| v.parse::<f64>().unwrap_or(f64::NAN)).collect())
-        .collect();
-    Some((head, rows))
-}
+#[path = "common/data.rs"]
+mod data;
+use data::{read_csv, read_mono};
 
 fn pearson(x: &[f64], y: &[f64]) -> f64 {
     let n = x.len() as f64;
@@ -68,15 +45,8 @@ const MIN_R: [f64; 15] = [
 
 #[test]
 fn agrees_with_opensmile_egemaps() {
-    let data = PathBuf::from(
-        std::env::var("GGFLOW_DATA")
-            .unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data").into()),
-    );
+    let Some(data) = ggflow_test_support::shared_data(&["../reference/expected"]) else { return };
     let refdir = data.join("../reference/expected");
-    if !data.is_dir() || !refdir.is_dir() {
-        eprintln!("voice_data: {} or {} missing, skipping", data.display(), refdir.display());
-        return;
-    }
     let files = [
         "paired/zeggs-067/067_Speech_2_x_1_0.wav",
         "speech/beat-scott/2_scott_0_1_1.wav",
@@ -93,11 +63,18 @@ fn agrees_with_opensmile_egemaps() {
     for f in files {
         let wav = data.join(f);
         let stem = wav.file_stem().and_then(|s| s.to_str()).unwrap_or("").to_string();
-        let Some(x) = read_wav(&wav) else {
-            eprintln!("{stem}: cannot read as 16 kHz mono with hound, skipped");
-            continue;
+        let x = match read_mono(&wav) {
+            Ok((x, 16000)) => x,
+            Ok((_, rate)) => {
+                eprintln!("{stem}: {rate} Hz, not 16 kHz, skipped");
+                continue;
+            }
+            Err(e) => {
+                eprintln!("{stem}: unreadable ({e}), skipped");
+                continue;
+            }
         };
-        let Some((head, rows)) = read_ref(&refdir.join(format!("{stem}.egemaps.csv"))) else {
+        let Some((head, rows)) = read_csv(&refdir.join(format!("{stem}.egemaps.csv"))) else {
             eprintln!("{stem}: no reference CSV, skipped");
             continue;
         };

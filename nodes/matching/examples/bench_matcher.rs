@@ -11,33 +11,22 @@ use std::time::Instant;
 
 use ggflow_matching::nodes::candidate_range;
 use ggflow_matching::rank::{column_weights, rank_by_sorting, RankIndex, Scratch, WEIGHTS_SPEECH_TIMING};
-
-struct Lcg(u64);
-impl Lcg {
-    fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn normal(&mut self) -> f64 {
-        let (a, b) = (self.next().max(1e-12), self.next());
-        (-2.0 * a.ln()).sqrt() * (2.0 * std::f64::consts::PI * b).cos()
-    }
-}
+use ggflow_test_support::Lcg;
 
 fn main() {
     let mut args = std::env::args().skip(1);
     let n: usize = args.next().and_then(|a| a.parse().ok()).unwrap_or(100_000);
     let slots: usize = args.next().and_then(|a| a.parse().ok()).unwrap_or(200);
-    let mut rng = Lcg(42);
+    let mut rng = Lcg::new(42);
     let shape = args.next().unwrap_or_else(|| "uniform".to_string());
     let values: Vec<[f64; 12]> = (0..n)
         .map(|_| {
             // `correlated`: one shared "energy" drives every parameter of a stroke, skewed
             // towards small values as real velocities and sizes are; `quantized`: the same on
             // a 0.01 grid (long runs of equal values, the matcher's hardest case).
-            let (energy, own): (f64, [f64; 6]) = (rng.next(), std::array::from_fn(|_| rng.next()));
+            let (energy, own): (f64, [f64; 6]) = (rng.unit(), std::array::from_fn(|_| rng.unit()));
             std::array::from_fn(|c| {
-                let u = rng.next();
+                let u = rng.unit();
                 if c % 6 == 5 && u < 0.05 {
                     return f64::NAN;
                 }
@@ -57,7 +46,7 @@ fn main() {
     let weights = column_weights(&WEIGHTS_SPEECH_TIMING);
     // Slot windows as the speech timing makes them: twice the gap to the nearest peak.
     let queries: Vec<([f64; 12], f64)> = (0..slots)
-        .map(|_| (std::array::from_fn(|_| rng.next()), (1.5 * (0.4 * rng.normal()).exp()).clamp(0.3, 4.0)))
+        .map(|_| (std::array::from_fn(|_| rng.unit()), (1.5 * (0.4 * rng.normal()).exp()).clamp(0.3, 4.0)))
         .collect();
     let ranges: Vec<_> = queries.iter().map(|(_, w)| candidate_range(&index, *w, 0.75, 10)).collect();
     let mean_candidates = ranges.iter().map(|r| r.len()).sum::<usize>() as f64 / slots as f64;

@@ -44,10 +44,8 @@ fn main() {
             file = Some(a);
         }
     }
-    let data = std::env::var("GGFLOW_DATA")
-        .unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data").into());
-    let default = format!("{data}/paired/zeggs-067/067_Speech_2_x_1_0.bvh");
-    let path = file.unwrap_or(default);
+    let default = ggflow_test_support::data_dir().join("paired/zeggs-067/067_Speech_2_x_1_0.bvh");
+    let path = file.map(std::path::PathBuf::from).unwrap_or(default);
     let bvh = match Bvh::read(&path) {
         Ok(b) => b,
         Err(e) => {

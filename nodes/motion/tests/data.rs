@@ -1,24 +1,12 @@
-//! Tests on the shared real data. They read `GGFLOW_DATA` (default /work/shared/data) and
-//! print a reason and return when it is absent. Run with `-- --nocapture` to see the report.
+//! Tests on the shared real data. They read `GGFLOW_DATA` (default `../shared/data` beside the
+//! workspace) and print a reason and return when it is absent. Run with `-- --nocapture` to
+//! see the report.
 
 use ggflow_motion::db::{strokes_from_take, BuildConfig, Database, TakeInfo};
 use ggflow_motion::params::{ParamConfig, SpeedNorm, PARAM_NAMES};
 use ggflow_motion::skeleton::{detect, SkeletonMap, Units};
 use ggflow_motion::Bvh;
-use std::path::PathBuf;
-
-fn data_dir() -> Option<PathBuf> {
-    let d = PathBuf::from(
-        std::env::var("GGFLOW_DATA")
-            .unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data").into()),
-    );
-    if d.is_dir() {
-        Some(d)
-    } else {
-        println!("skipping: data folder {} not found (set GGFLOW_DATA)", d.display());
-        None
-    }
-}
+use ggflow_test_support::shared_data;
 
 const FILES: &[(&str, &str)] = &[
     ("paired/zeggs-067/067_Speech_2_x_1_0.bvh", "zeggs"),
@@ -29,7 +17,7 @@ const FILES: &[(&str, &str)] = &[
 
 #[test]
 fn every_bvh_parses_round_trips_and_is_recognised() {
-    let Some(d) = data_dir() else { return };
+    let Some(d) = shared_data(&[]) else { return };
     let maps = SkeletonMap::builtin();
     for (f, want) in FILES {
         let p = d.join(f);
@@ -88,7 +76,7 @@ fn every_bvh_parses_round_trips_and_is_recognised() {
 
 #[test]
 fn zeggs_strokes_and_parameters() {
-    let Some(d) = data_dir() else { return };
+    let Some(d) = shared_data(&[]) else { return };
     let p = d.join(FILES[0].0);
     if !p.exists() {
         println!("skipping: {} not present", p.display());
@@ -136,7 +124,7 @@ fn zeggs_strokes_and_parameters() {
 
 #[test]
 fn other_takes_build() {
-    let Some(d) = data_dir() else { return };
+    let Some(d) = shared_data(&[]) else { return };
     let maps = SkeletonMap::builtin();
     for (f, _) in &FILES[1..] {
         let p = d.join(f);

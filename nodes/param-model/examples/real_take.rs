@@ -3,16 +3,19 @@
 //!
 //! ```text
 //! cargo run --release -p ggflow-param-model --example real_take -- \
-//!     [--data /work/shared/data] [--epochs 70] [--pool 5] [--batch 8] [--heldout 0.2] \
+//!     [--data DIR] [--epochs 70] [--pool 5] [--batch 8] [--heldout 0.2] \
 //!     [--seed 1] [--egemaps] [--out model.safetensors] [--json report.json]
 //! ```
+//!
+//! `--data` defaults to the shared data folder (`$GGFLOW_DATA`, else `../shared/data` beside
+//! the workspace).
 use ggflow_motion::db::{build_take_file, BuildConfig, Database, TakeInfo};
 use ggflow_motion::skeleton::SkeletonMap;
 use ggflow_param_model::{train, training_set_from_db, LldSet, Split, TrainConfig, WindowOptions};
 use std::path::PathBuf;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let mut data = PathBuf::from(std::env::var("GGFLOW_DATA").unwrap_or_else(|_| "/work/shared/data".into()));
+    let mut data = ggflow_test_support::data_dir();
     let mut cfg =
         TrainConfig { batch_size: 8, split: Split::Random { fraction: 0.2 }, verbose: true, ..TrainConfig::default() };
     let mut opts = WindowOptions::default();

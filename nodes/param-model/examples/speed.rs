@@ -9,11 +9,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let pool: usize = a.get(2).map(|s| s.parse()).transpose()?.unwrap_or(1);
     let cols: Vec<String> = (0..18).map(|i| format!("c{i}")).collect();
     let mut set = TrainingSet::new(cols, 550, [Some((0.0, 1.0)); OUTPUTS]);
-    let mut s = 1u64;
-    let mut u = move || {
-        s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        ((s >> 40) as f32) / ((1u64 << 24) as f32)
-    };
+    let mut rng = ggflow_test_support::Lcg::new(1);
+    let mut u = move || rng.uniform_f32();
     for i in 0..n {
         let dur = 0.3 + 1.2 * u() as f64;
         let t = ((dur + 2.0) / 0.01).round() as usize;

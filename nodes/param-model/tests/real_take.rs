@@ -1,27 +1,16 @@
 //! The one paired take of the shared data (ZeroEGGS 067_Speech_2): database from the BVH,
 //! GeMAPS from the WAV, a short training run. Skipped, with the reason printed, when the data
-//! folder (`GGFLOW_DATA`, default /work/shared/data) is absent. The figures come from ~40
-//! strokes and a few epochs: they show the pipeline runs, not how well speech predicts
-//! gestures (`examples/real_take.rs` runs the full 70 epochs).
+//! folder (`GGFLOW_DATA`, default `../shared/data` beside the workspace) is absent. The
+//! figures come from ~40 strokes and a few epochs: they show the pipeline runs, not how well
+//! speech predicts gestures (`examples/real_take.rs` runs the full 70 epochs).
 
 use ggflow_motion::db::{build_take_file, BuildConfig, Database, TakeInfo};
 use ggflow_motion::skeleton::SkeletonMap;
 use ggflow_param_model::{train, training_set_from_db, ModelError, Split, TrainConfig, WindowOptions};
-use std::path::PathBuf;
-
-fn data_dir() -> Option<PathBuf> {
-    let d = PathBuf::from(std::env::var("GGFLOW_DATA").unwrap_or_else(|_| "/work/shared/data".into()));
-    if d.join("paired/zeggs-067").is_dir() {
-        Some(d)
-    } else {
-        println!("skipping: {} has no paired/zeggs-067 (set GGFLOW_DATA)", d.display());
-        None
-    }
-}
 
 #[test]
 fn trains_on_the_paired_zeggs_take() {
-    let Some(d) = data_dir() else { return };
+    let Some(d) = ggflow_test_support::shared_data(&["paired/zeggs-067"]) else { return };
     let dir = d.join("paired/zeggs-067");
     let (bvh, wav) = (dir.join("067_Speech_2_x_1_0.bvh"), dir.join("067_Speech_2_x_1_0.wav"));
     let info = TakeInfo { name: "067_Speech_2_x_1_0".into(), speaker: "zeggs".into() };
@@ -73,11 +62,7 @@ fn trains_on_the_paired_zeggs_take() {
     // a take index the database lacks, and a WAV that is not the take's
     let e = training_set_from_db(&db, &[(3, dir.join("x.wav"))], &WindowOptions::default()).expect_err("take 3");
     assert!(matches!(e, ModelError::Take { take: 3, .. }), "{e}");
-    let other = d.join("speech/arctic");
-    if let Some(w) = std::fs::read_dir(&other)
-        .ok()
-        .and_then(|r| r.flatten().map(|e| e.path()).find(|p| p.extension().is_some_and(|x| x == "wav")))
-    {
+    if let Some(w) = ggflow_test_support::wav_files(&d.join("speech/arctic")).into_iter().next() {
         let e = training_set_from_db(&db, &[(0, w)], &WindowOptions::default()).expect_err("mismatched wav");
         assert!(e.to_string().contains("067_Speech_2_x_1_0") && e.to_string().contains("lasts"), "{e}");
     }

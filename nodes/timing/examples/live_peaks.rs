@@ -11,7 +11,7 @@
 //! `NodeHost`). Prints a Markdown table (docs/live.md).
 
 use std::error::Error;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use ggflow_audio::{Resampler, WavReader, ANALYSIS_RATE};
 use ggflow_core::{
@@ -25,26 +25,6 @@ use ggflow_timing::{calibrate_prominence_with, find_peaks, slots_from_peaks, Pea
 
 const STEP_US: Micros = 10_000;
 const CHECKPOINTS_S: [f64; 6] = [2.0, 5.0, 10.0, 20.0, 40.0, 60.0];
-
-fn data_dir() -> PathBuf {
-    std::env::var_os("GGFLOW_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"))
-}
-
-fn wavs(dir: &Path, out: &mut Vec<PathBuf>) {
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return;
-    };
-    for e in entries.flatten() {
-        let p = e.path();
-        if p.is_dir() {
-            wavs(&p, out);
-        } else if p.extension().is_some_and(|x| x.eq_ignore_ascii_case("wav")) {
-            out.push(p);
-        }
-    }
-}
 
 /// 16 kHz mono, as `wav_source` with `sample_rate: 16000`.
 fn read_16k(path: &Path) -> Result<Vec<f32>, Box<dyn Error>> {
@@ -343,10 +323,8 @@ fn live_slots(peaks: &[Micros], wait: Micros, max_slot_s: f64) -> Result<Vec<(Mi
 
 fn main() -> Result<(), Box<dyn Error>> {
     let lookahead_ms: f64 = std::env::args().nth(1).map(|a| a.parse()).transpose()?.unwrap_or(500.0);
-    let dir = data_dir();
-    let mut files = Vec::new();
-    wavs(&dir, &mut files);
-    files.sort();
+    let dir = ggflow_test_support::data_dir();
+    let files = ggflow_test_support::wav_files(&dir);
     if files.is_empty() {
         println!("SKIP: no WAV under {} (set GGFLOW_DATA)", dir.display());
         return Ok(());

@@ -7,6 +7,7 @@
 //! `expected/*.praat_f0.csv`, column `f0_hz`) and `GGFLOW_REFENV_PYTHON` (default
 //! `/tmp/ggflow-refenv/bin/python`, a Python with scipy).
 
+use ggflow_test_support::Lcg;
 use ggflow_timing::{find_peaks, PeakOptions};
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -65,15 +66,6 @@ fn python() -> Option<PathBuf> {
     python.exists().then_some(python)
 }
 
-/// Deterministic pseudo-random numbers in [0, 1).
-struct Lcg(u64);
-impl Lcg {
-    fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
-
 fn compare_synthetic(name: &str, signals: &[Vec<f64>], sets: &[PeakOptions]) {
     let Some(python) = python() else {
         println!("SKIP: no Python with scipy (set GGFLOW_REFENV_PYTHON)");
@@ -98,10 +90,10 @@ fn compare_synthetic(name: &str, signals: &[Vec<f64>], sets: &[PeakOptions]) {
 /// maxima, height, prominence and wlen (no `distance`: see [`distance_on_plateau_signals`]).
 #[test]
 fn matches_scipy_on_quantised_signals() {
-    let mut rng = Lcg(0x9E37_79B9_7F4A_7C15);
+    let mut rng = Lcg::new(0x9E37_79B9_7F4A_7C15);
     let signals: Vec<Vec<f64>> = [2.0, 3.0, 4.0, 6.0, 10.0]
         .iter()
-        .map(|&levels| (0..3000).map(|_| (rng.next() * levels).floor()).collect())
+        .map(|&levels| (0..3000).map(|_| (rng.unit() * levels).floor()).collect())
         .collect();
     let sets = [
         PeakOptions::default(),
@@ -118,13 +110,13 @@ fn matches_scipy_on_quantised_signals() {
 /// `argsort`; we use a stable order, see `find_peaks::select_by_distance`.)
 #[test]
 fn distance_on_plateau_signals() {
-    let mut rng = Lcg(0x2545_F491_4F6C_DD1D);
+    let mut rng = Lcg::new(0x2545_F491_4F6C_DD1D);
     let signals: Vec<Vec<f64>> = (0..5)
         .map(|_| {
             let mut x = Vec::new();
             while x.len() < 3000 {
-                let v = (rng.next() * 1000.0).round() / 4.0 + rng.next() * 1e-6;
-                let run = 1 + (rng.next() * 3.0) as usize;
+                let v = (rng.unit() * 1000.0).round() / 4.0 + rng.unit() * 1e-6;
+                let run = 1 + (rng.unit() * 3.0) as usize;
                 x.resize(x.len() + run, v);
             }
             x

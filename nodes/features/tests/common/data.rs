@@ -1,34 +1,21 @@
-//! What the data tests share: where the shared data is, its WAVs, reading reference CSVs.
+//! What the data tests share: the shared data's WAVs, reading them, reading reference CSVs.
 #![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
 
-/// `GGFLOW_DATA`, default `../shared/data` beside the workspace.
-pub fn data_dir() -> PathBuf {
-    std::env::var_os("GGFLOW_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"))
-}
-
-/// Every WAV under `speech/` and `paired/`, sorted.
+/// Every WAV under `speech/` and `paired/` of the shared data folder `dir`, sorted.
 pub fn wavs(dir: &Path) -> Vec<PathBuf> {
-    let mut out = Vec::new();
-    for sub in ["speech", "paired"] {
-        let mut stack = vec![dir.join(sub)];
-        while let Some(d) = stack.pop() {
-            let Ok(rd) = std::fs::read_dir(&d) else { continue };
-            for e in rd.flatten() {
-                let p = e.path();
-                if p.is_dir() {
-                    stack.push(p);
-                } else if p.extension().is_some_and(|x| x == "wav") {
-                    out.push(p);
-                }
-            }
-        }
-    }
+    let mut out: Vec<PathBuf> =
+        ["speech", "paired"].iter().flat_map(|sub| ggflow_test_support::wav_files(&dir.join(sub))).collect();
     out.sort();
     out
+}
+
+/// A WAV file as mono f32 (channels averaged) at its own rate, by the project's reader.
+pub fn read_mono(path: &Path) -> Result<(Vec<f32>, u32), ggflow_audio::AudioError> {
+    let rate = ggflow_audio::WavReader::open(path)?.info().sample_rate;
+    let (x, _, _) = ggflow_audio::decode_file_mono(path, rate)?;
+    Ok((x, rate))
 }
 
 /// A CSV's header and rows (unparsable cells are NaN).

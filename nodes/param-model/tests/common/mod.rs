@@ -6,18 +6,8 @@
 
 use ggflow_features::dsp::gemaps::GEMAPS_COLUMNS;
 use ggflow_param_model::{Example, TrainingSet, OUTPUTS};
+use ggflow_test_support::Lcg;
 use std::f32::consts::TAU;
-
-pub struct Lcg(u64);
-impl Lcg {
-    pub fn new(seed: u64) -> Lcg {
-        Lcg(seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407))
-    }
-    pub fn uniform(&mut self) -> f32 {
-        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        ((self.0 >> 40) as f32) / ((1u64 << 24) as f32)
-    }
-}
 
 pub fn gemaps_columns() -> Vec<String> {
     GEMAPS_COLUMNS.iter().map(|s| s.to_string()).collect()
@@ -37,23 +27,23 @@ pub const F0: usize = 5; // F0semitoneFrom27.5Hz_sma3nz
 pub fn planted_set(n: usize, seed: u64, takes: usize) -> TrainingSet {
     let cols = gemaps_columns();
     let nc = cols.len();
-    let mut rng = Lcg::new(seed);
+    let mut rng = Lcg::seeded(seed);
     let mut set = TrainingSet::new(cols, 550, [Some((0.0, 1.0)); OUTPUTS]);
     for i in 0..n {
-        let dur = 0.3 + 1.2 * rng.uniform() as f64;
+        let dur = 0.3 + 1.2 * rng.uniform_f32() as f64;
         let t = ((dur + 2.0) / 0.01).round() as usize;
-        let level = rng.uniform();
-        let range = rng.uniform();
-        let period = 20.0 + 30.0 * rng.uniform(); // frames
-        let phase = TAU * rng.uniform();
+        let level = rng.uniform_f32();
+        let range = rng.uniform_f32();
+        let period = 20.0 + 30.0 * rng.uniform_f32(); // frames
+        let phase = TAU * rng.uniform_f32();
         let mut frames = vec![0f32; t * nc];
         for r in 0..t {
             for c in 0..nc {
-                frames[r * nc + c] = rng.uniform() - 0.5;
+                frames[r * nc + c] = rng.uniform_f32() - 0.5;
             }
-            frames[r * nc + LOUD] = 0.3 + 1.5 * level + 0.6 * (rng.uniform() - 0.5);
+            frames[r * nc + LOUD] = 0.3 + 1.5 * level + 0.6 * (rng.uniform_f32() - 0.5);
             frames[r * nc + F0] =
-                30.0 + 10.0 * range * (phase + TAU * r as f32 / period).sin() + 0.2 * (rng.uniform() - 0.5);
+                30.0 + 10.0 * range * (phase + TAU * r as f32 / period).sin() + 0.2 * (rng.uniform_f32() - 0.5);
         }
         let mean_loud = (0..t).map(|r| frames[r * nc + LOUD]).sum::<f32>() / t as f32;
         let (lo, hi) = (0..t).map(|r| frames[r * nc + F0]).fold((f32::MAX, f32::MIN), |(a, b), v| (a.min(v), b.max(v)));
@@ -62,7 +52,7 @@ pub fn planted_set(n: usize, seed: u64, takes: usize) -> TrainingSet {
         let path = ((dur - 0.3) / 1.2) as f32;
         let mut targets = [0f32; OUTPUTS];
         for (k, v) in targets.iter_mut().enumerate() {
-            *v = rng.uniform();
+            *v = rng.uniform_f32();
             match k % 6 {
                 0 => *v = vel,
                 2 => *v = path,
