@@ -45,7 +45,11 @@ impl AtomicFile {
             let file = writer.into_inner().map_err(|e| NodeError::io(&self.temp, e.into_error()))?;
             file.sync_all().map_err(|e| NodeError::io(&self.temp, e))?;
         }
-        std::fs::rename(&self.temp, &self.target).map_err(|e| NodeError::io(&self.target, e))
+        std::fs::rename(&self.temp, &self.target).map_err(|e| {
+            // The writer is gone, so `Drop` no longer removes the temporary file.
+            let _ = std::fs::remove_file(&self.temp);
+            NodeError::io(&self.target, e)
+        })
     }
 }
 
@@ -77,5 +81,18 @@ mod tests {
         drop(file);
         assert!(!other.exists());
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    #[test]
+    fn a_failed_rename_leaves_no_temporary_file() {
+        let dir = tempfile::tempdir().unwrap();
+        // A directory under the target name: the rename fails.
+        let target = dir.path().join("d.csv");
+        std::fs::create_dir(&target).unwrap();
+        std::fs::write(target.join("inside"), "x").unwrap();
+        let mut file = AtomicFile::create(&target).unwrap();
+        writeln!(file.writer(), "a").unwrap();
+        assert!(file.commit().is_err());
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1, "only the directory");
     }
 }

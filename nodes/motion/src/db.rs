@@ -22,12 +22,12 @@
 //!   channel count), concatenated; with the take's hierarchy this re-emits the clip as BVH
 //!   ([`Database::clip_bvh`]).
 //!
-//! The safetensors header metadata holds `format` = `ggflow-gesture-db`, `version` = `1`,
-//! `takes` = JSON list of [`Take`] (name, speaker, skeleton map, units, fps, hierarchy text,
-//! augmentation, build configuration), and `checksum` = FNV-1a 64 (hex) over the `takes`
-//! JSON followed by the four tensors' bytes. A file that is not safetensors, lacks the
-//! `format` key (a foreign safetensors file) or fails the checksum or the shape checks gives
-//! [`MotionError::Database`] naming the file.
+//! The file is a [`ModelFile`] of format `ggflow-gesture-db`, version 2 (its `format`,
+//! `version` and `checksum` metadata), with metadata `takes` = JSON list of [`Take`] (name,
+//! speaker, skeleton map, units, fps, hierarchy text, augmentation, build configuration). A file
+//! that is not safetensors, is another format (a foreign safetensors file, a parameter model),
+//! is of another version (version 1: rebuild it) or fails the checksum or the shape checks gives
+//! [`MotionError::Database`] naming the file. It is written atomically.
 
 use crate::augment::{self, Augmentation};
 use crate::bvh::Bvh;
@@ -35,6 +35,7 @@ use crate::error::{MotionError, Result};
 use crate::params::{hand_params, outward_dirs, GestureParams, ParamConfig, Scratch, Side, PARAM_NAMES};
 use crate::segment::{segment, ActiveHands, SegmenterParams};
 use crate::skeleton::{detect, RolePositions, SkeletonMap, Units};
+use ggflow_model_file::{Dtype, ModelFile, ModelFileError};
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::path::Path;
@@ -312,7 +313,7 @@ pub fn strokes_from_take(bvh: &Bvh, info: &TakeInfo, map: &SkeletonMap, cfg: &Bu
 
 /// Per joint, the largest rotation between consecutive frames of the take, per second.
 fn joint_speed_limits(bvh: &Bvh) -> Vec<f32> {
-    use crate::rotation::Quat;
+    use crate::math::Quat;
     let fps = bvh.fps();
     bvh.joints
         .iter()
@@ -502,12 +503,19 @@ fn values12(s: &Stroke) -> [Option<f64>; 12] {
 }
 
 const FORMAT: &str = "ggflow-gesture-db";
-const VERSION: &str = "1";
+/// 2: the checksum of [`ggflow_model_file`] (version 1 had its own).
+const VERSION: u32 = 2;
+/// How to make a current file from an old one.
+const REBUILD: &str = "build it again with `ggflow db build TAKES... -o DB`";
 
-fn fnv1a(h: &mut u64, bytes: &[u8]) {
-    for b in bytes {
-        *h ^= *b as u64;
-        *h = h.wrapping_mul(0x100000001b3);
+/// A model-file error as this crate's: the file and what is wrong with it.
+fn file_err(e: ModelFileError) -> MotionError {
+    match e {
+        ModelFileError::Io { file, source } => MotionError::io(&file, source),
+        ModelFileError::WrongFormat { .. } | ModelFileError::NotSafetensors { .. } => {
+            db_err(e.file(), format!("not a ggflow gesture database ({})", e.message()))
+        }
+        other => db_err(other.file(), other.message()),
     }
 }
 
@@ -745,8 +753,8 @@ impl Database {
         Ok(b)
     }
 
-    /// Serialise to safetensors bytes.
-    pub fn to_bytes(&self) -> Result<Vec<u8>> {
+    /// The database as a [`ModelFile`].
+    fn model_file(&self) -> Result<ModelFile> {
         let n = self.strokes.len();
         let mut params = Vec::with_capacity(n * 12 * 8);
         let mut sidx = Vec::with_capacity(n * 4 * 8);
@@ -771,32 +779,23 @@ impl Database {
         let nf: usize = self.strokes.iter().map(|s| s.wrists.len()).sum();
         let nc: usize = self.strokes.iter().map(|s| s.channels.len()).sum();
         let takes_json = serde_json::to_string(&self.takes).map_err(|e| db_err("(memory)", e.to_string()))?;
-        let mut h = 0xcbf29ce484222325u64;
-        fnv1a(&mut h, takes_json.as_bytes());
-        for b in [&params, &sidx, &wr, &ch] {
-            fnv1a(&mut h, b);
-        }
-        use safetensors::tensor::{Dtype, TensorView};
-        let e = |x: safetensors::SafeTensorError| db_err("(memory)", x.to_string());
-        let tv = vec![
-            ("channels", TensorView::new(Dtype::F32, vec![nc], &ch).map_err(e)?),
-            ("params", TensorView::new(Dtype::F64, vec![n, 12], &params).map_err(e)?),
-            ("strokes", TensorView::new(Dtype::I64, vec![n, 4], &sidx).map_err(e)?),
-            ("wrists", TensorView::new(Dtype::F32, vec![nf, 6], &wr).map_err(e)?),
-        ];
-        let mut meta = HashMap::new();
-        meta.insert("format".to_string(), FORMAT.to_string());
-        meta.insert("version".to_string(), VERSION.to_string());
-        meta.insert("takes".to_string(), takes_json);
-        meta.insert("checksum".to_string(), format!("{h:016x}"));
-        safetensors::serialize(tv, Some(meta)).map_err(e)
+        let mut file = ModelFile::new(FORMAT, VERSION);
+        file.set_metadata("takes", takes_json)
+            .add_tensor("channels", Dtype::F32, vec![nc], ch)
+            .add_tensor("params", Dtype::F64, vec![n, 12], params)
+            .add_tensor("strokes", Dtype::I64, vec![n, 4], sidx)
+            .add_tensor("wrists", Dtype::F32, vec![nf, 6], wr);
+        Ok(file)
+    }
+
+    /// Serialise to safetensors bytes.
+    pub fn to_bytes(&self) -> Result<Vec<u8>> {
+        self.model_file()?.to_bytes().map_err(file_err)
     }
 
     /// Write to a file.
     pub fn save(&self, path: impl AsRef<Path>) -> Result<()> {
-        let p = path.as_ref();
-        let bytes = self.to_bytes()?;
-        std::fs::write(p, bytes).map_err(|e| MotionError::io(&p.display().to_string(), e))
+        self.model_file()?.write(path).map_err(file_err)
     }
 
     /// Read from a file.
@@ -809,47 +808,16 @@ impl Database {
 
     /// Parse safetensors bytes; `file` names the source in errors.
     pub fn from_bytes(bytes: &[u8], file: &str) -> Result<Database> {
-        use safetensors::tensor::{Dtype, SafeTensors};
-        let st = SafeTensors::deserialize(bytes)
-            .map_err(|e| db_err(file, format!("not a ggflow gesture database (not a safetensors file: {e})")))?;
-        let (_, md) =
-            SafeTensors::read_metadata(bytes).map_err(|e| db_err(file, format!("not a safetensors file: {e}")))?;
-        let meta = md.metadata().clone().unwrap_or_default();
-        if meta.get("format").map(String::as_str) != Some(FORMAT) {
-            return Err(db_err(
-                file,
-                "a safetensors file, but not a ggflow gesture database (no `format: ggflow-gesture-db` metadata)",
-            ));
-        }
-        if meta.get("version").map(String::as_str) != Some(VERSION) {
-            return Err(db_err(file, format!("unsupported gesture database version {:?}", meta.get("version"))));
-        }
-        let takes_json = meta.get("takes").ok_or_else(|| db_err(file, "corrupted: no `takes` metadata"))?;
-        let get = |name: &str, dt: Dtype, cols: Option<usize>| -> Result<(Vec<u8>, usize)> {
-            let t = st.tensor(name).map_err(|_| db_err(file, format!("corrupted: tensor `{name}` missing")))?;
-            if t.dtype() != dt {
-                return Err(db_err(file, format!("corrupted: tensor `{name}` has dtype {}", t.dtype())));
-            }
-            let sh = t.shape();
-            let rows = match (cols, sh) {
-                (Some(c), [r, c2]) if *c2 == c => *r,
-                (None, [r]) => *r,
-                _ => return Err(db_err(file, format!("corrupted: tensor `{name}` has shape {sh:?}"))),
-            };
-            Ok((t.data().to_vec(), rows))
+        let model = ModelFile::from_bytes(bytes, file, FORMAT, VERSION, Some(REBUILD)).map_err(file_err)?;
+        let takes_json = model.metadata("takes").map_err(file_err)?;
+        let get = |name: &str, dt: Dtype, cols: Option<usize>| -> Result<(&[u8], usize)> {
+            let (t, rows) = model.tensor(name, dt, cols).map_err(file_err)?;
+            Ok((t.bytes.as_slice(), rows))
         };
         let (params, n) = get("params", Dtype::F64, Some(12))?;
         let (sidx, n2) = get("strokes", Dtype::I64, Some(4))?;
         let (wr, nf) = get("wrists", Dtype::F32, Some(6))?;
         let (ch, nc) = get("channels", Dtype::F32, None)?;
-        let mut h = 0xcbf29ce484222325u64;
-        fnv1a(&mut h, takes_json.as_bytes());
-        for b in [&params, &sidx, &wr, &ch] {
-            fnv1a(&mut h, b);
-        }
-        if meta.get("checksum").map(String::as_str) != Some(format!("{h:016x}").as_str()) {
-            return Err(db_err(file, "corrupted: checksum mismatch"));
-        }
         if n != n2 {
             return Err(db_err(file, "corrupted: `params` and `strokes` disagree on the stroke count"));
         }
@@ -862,9 +830,9 @@ impl Database {
         let (mut wpos, mut cpos) = (0usize, 0usize);
         let mut last_take = 0usize;
         for i in 0..n {
-            let take = i64_at(&sidx, i * 4);
-            let (s, e) = (i64_at(&sidx, i * 4 + 1), i64_at(&sidx, i * 4 + 2));
-            let act = ActiveHands::from_code(i64_at(&sidx, i * 4 + 3) as u8)
+            let take = i64_at(sidx, i * 4);
+            let (s, e) = (i64_at(sidx, i * 4 + 1), i64_at(sidx, i * 4 + 2));
+            let act = ActiveHands::from_code(i64_at(sidx, i * 4 + 3) as u8)
                 .ok_or_else(|| db_err(file, "corrupted: bad active-hands code"))?;
             if take < 0 || take as usize >= takes.len() || (take as usize) < last_take || s < 0 || e <= s {
                 return Err(db_err(file, format!("corrupted: bad stroke row {i}")));
@@ -875,16 +843,16 @@ impl Database {
             if wpos + frames > nf {
                 return Err(db_err(file, "corrupted: `wrists` shorter than the strokes' frames"));
             }
-            let wrists = (0..frames).map(|f| std::array::from_fn(|k| f32_at(&wr, (wpos + f) * 6 + k))).collect();
+            let wrists = (0..frames).map(|f| std::array::from_fn(|k| f32_at(wr, (wpos + f) * 6 + k))).collect();
             wpos += frames;
             let c = frames * takes[take].num_channels;
             if cpos + c > nc {
                 return Err(db_err(file, "corrupted: `channels` shorter than the strokes' clips"));
             }
-            let channels = (cpos..cpos + c).map(|k| f32_at(&ch, k)).collect();
+            let channels = (cpos..cpos + c).map(|k| f32_at(ch, k)).collect();
             cpos += c;
             let v: [Option<f64>; 12] = std::array::from_fn(|k| {
-                let x = f64_at(&params, i * 12 + k);
+                let x = f64_at(params, i * 12 + k);
                 if x.is_nan() {
                     None
                 } else {
@@ -1029,6 +997,18 @@ mod tests {
             .expect("ser");
         let e = Database::from_bytes(&f, "model.safetensors").unwrap_err();
         assert!(e.to_string().contains("not a ggflow gesture database"), "{e}");
+        // a parameter model, or a database of the old version
+        let other = ModelFile::new("ggflow-param-model", 2).to_bytes().expect("bytes");
+        let e = Database::from_bytes(&other, "model.safetensors").unwrap_err().to_string();
+        assert!(e.contains("not a ggflow gesture database (a \"ggflow-param-model\" file"), "{e}");
+        let old = ModelFile::new("ggflow-gesture-db", 1).to_bytes().expect("bytes");
+        let e = Database::from_bytes(&old, "old.safetensors").unwrap_err().to_string();
+        assert!(e.contains("old.safetensors") && e.contains("version 1") && e.contains("ggflow db build"), "{e}");
+        // written atomically: nothing else is left beside it
+        let dir = tempfile::tempdir().expect("tmp");
+        db.save(dir.path().join("db.safetensors")).expect("save");
+        assert_eq!(std::fs::read_dir(dir.path()).expect("dir").count(), 1);
+        assert_eq!(Database::load(dir.path().join("db.safetensors")).expect("load").strokes(), db.strokes());
         let e = Database::from_bytes(b"hello world, not a file", "junk.bin").unwrap_err();
         assert!(e.to_string().contains("junk.bin"), "{e}");
         // empty database round-trips

@@ -40,5 +40,14 @@ pub enum ModelError {
     Candle(#[from] candle_core::Error),
 }
 
+impl From<ggflow_model_file::ModelFileError> for ModelError {
+    fn from(e: ggflow_model_file::ModelFileError) -> Self {
+        match e {
+            ggflow_model_file::ModelFileError::Io { file, source } => ModelError::Io { file, source },
+            other => ModelError::ModelFile { file: other.file().to_string(), msg: other.message() },
+        }
+    }
+}
+
 /// Result alias of the crate.
 pub type Result<T> = std::result::Result<T, ModelError>;

@@ -1,5 +1,5 @@
 //! Learned gesture-parameter predictor: speech → the five gesture parameters per hand
-//! (thesis ch. 6.3, Fig. 6.1; SPEC §5).
+//! (thesis §6.3, Fig. 6.1).
 //!
 //! ## What it computes
 //! Per gesture stroke the input is the sequence of GeMAPS low-level descriptors (10 ms frames,

@@ -6,9 +6,10 @@ use crate::net::{init_param, param_shapes, BatchBuf, BnMode, Net};
 use candle_core::{Device, Tensor, Var};
 use candle_nn::{AdamW, Optimizer, ParamsAdamW};
 use ggflow_core::rng::SplitMix64 as Rng;
+use ggflow_model_file::ModelFile;
 use ggflow_motion::params::PARAM_NAMES;
 use serde::{Deserialize, Serialize};
-use std::collections::{BTreeMap, HashMap};
+use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::Instant;
 
@@ -169,10 +170,11 @@ struct StoredConfig {
 }
 
 /// A tensor ready for safetensors: name, shape, little-endian F32 bytes.
-type Blob = (String, Vec<usize>, Vec<u8>);
-
 const FORMAT: &str = "ggflow-param-model";
-const VERSION: &str = "1";
+/// 2: the checksum of [`ggflow_model_file`] (version 1 had its own).
+const VERSION: u32 = 2;
+/// How to make a current file from an old one.
+const REBUILD: &str = "train it again with `ggflow train TAKES --db DB -o MODEL`";
 
 /// A trained gesture-parameter predictor.
 #[derive(Debug, Clone)]
@@ -806,54 +808,30 @@ impl ParamModel {
 
     // -------------------------------------------------------------- file
 
-    /// (name, shape, little-endian F32 bytes) of every stored tensor, sorted by name.
-    fn tensors(&self) -> Result<Vec<Blob>> {
-        let mut blobs = Vec::new();
-        for (k, t) in &self.params {
-            let v = t.flatten_all()?.to_vec1::<f32>()?;
-            blobs.push((k.clone(), t.dims().to_vec(), v.iter().flat_map(|x| x.to_le_bytes()).collect()));
-        }
-        for (k, v) in [("norm.mean", &self.mean), ("norm.std", &self.std)] {
-            blobs.push((k.to_string(), vec![v.len()], v.iter().flat_map(|x| x.to_le_bytes()).collect()));
-        }
-        blobs.sort_by(|a, b| a.0.cmp(&b.0));
-        Ok(blobs)
-    }
-
-    /// The model as safetensors bytes: F32 tensors (weights, `bn.mean`/`bn.var`,
-    /// `norm.mean`/`norm.std`) and metadata `format` = `ggflow-param-model`, `version` = `1`,
-    /// `columns`, `ranges`, `config` (JSON) and `checksum` (FNV-1a 64 over the metadata JSON
-    /// and the tensors' names and bytes).
-    pub fn to_bytes(&self) -> Result<Vec<u8>> {
+    /// The model as a [`ModelFile`]: F32 tensors (weights, `bn.mean`/`bn.var`,
+    /// `norm.mean`/`norm.std`) and metadata `columns`, `ranges` and `config` (JSON).
+    fn model_file(&self) -> Result<ModelFile> {
         let merr = |m: String| ModelError::ModelFile { file: "<memory>".into(), msg: m };
-        let blobs = self.tensors()?;
-        let columns = serde_json::to_string(&self.columns).map_err(|e| merr(e.to_string()))?;
-        let ranges = serde_json::to_string(&self.ranges).map_err(|e| merr(e.to_string()))?;
-        let config = serde_json::to_string(&self.config).map_err(|e| merr(e.to_string()))?;
-        let sum = checksum(&columns, &ranges, &config, blobs.iter().map(|(k, _, b)| (k.as_str(), b.as_slice())));
-        let mut views = Vec::with_capacity(blobs.len());
-        for (k, shape, bytes) in &blobs {
-            let view = safetensors::tensor::TensorView::new(safetensors::Dtype::F32, shape.clone(), bytes)
-                .map_err(|e| merr(e.to_string()))?;
-            views.push((k.clone(), view));
+        let mut file = ModelFile::new(FORMAT, VERSION);
+        for (k, t) in &self.params {
+            file.add_f32(k, t.dims().to_vec(), &t.flatten_all()?.to_vec1::<f32>()?);
         }
-        let md: HashMap<String, String> = [
-            ("format".to_string(), FORMAT.to_string()),
-            ("version".to_string(), VERSION.to_string()),
-            ("columns".to_string(), columns),
-            ("ranges".to_string(), ranges),
-            ("config".to_string(), config),
-            ("checksum".to_string(), format!("{sum:016x}")),
-        ]
-        .into();
-        safetensors::serialize(views, Some(md)).map_err(|e| merr(e.to_string()))
+        file.add_f32("norm.mean", vec![self.mean.len()], &self.mean);
+        file.add_f32("norm.std", vec![self.std.len()], &self.std);
+        file.set_metadata("columns", serde_json::to_string(&self.columns).map_err(|e| merr(e.to_string()))?);
+        file.set_metadata("ranges", serde_json::to_string(&self.ranges).map_err(|e| merr(e.to_string()))?);
+        file.set_metadata("config", serde_json::to_string(&self.config).map_err(|e| merr(e.to_string()))?);
+        Ok(file)
     }
 
-    /// Writes [`ParamModel::to_bytes`] to `path`.
+    /// The model as safetensors bytes (format `ggflow-param-model`, see [`ggflow_model_file`]).
+    pub fn to_bytes(&self) -> Result<Vec<u8>> {
+        Ok(self.model_file()?.to_bytes()?)
+    }
+
+    /// Writes the model to `path`, atomically.
     pub fn save(&self, path: impl AsRef<Path>) -> Result<()> {
-        let path = path.as_ref();
-        let bytes = self.to_bytes()?;
-        std::fs::write(path, bytes).map_err(|source| ModelError::Io { file: path.display().to_string(), source })
+        Ok(self.model_file()?.write(path)?)
     }
 
     /// Reads a model written by [`ParamModel::save`].
@@ -867,95 +845,33 @@ impl ParamModel {
     /// [`ParamModel::load`] from bytes; `source` names the input in errors.
     pub fn from_bytes(bytes: &[u8], source: &str) -> Result<ParamModel> {
         let merr = |m: String| ModelError::ModelFile { file: source.to_string(), msg: m };
-        let st = safetensors::SafeTensors::deserialize(bytes)
-            .map_err(|e| merr(format!("not a readable safetensors file (truncated or corrupted?): {e}")))?;
-        let (_, header) = safetensors::SafeTensors::read_metadata(bytes).map_err(|e| merr(format!("header: {e}")))?;
-        let md = header.metadata().clone().unwrap_or_default();
-        let key = |k: &str| md.get(k).ok_or_else(|| merr(format!("metadata lacks `{k}`")));
-        let format = md
-            .get("format")
-            .ok_or_else(|| merr("no `format` metadata: a safetensors file, but not a ggflow parameter model".into()))?;
-        if format != FORMAT {
-            return Err(merr(format!("format {format:?}, expected {FORMAT:?}")));
-        }
-        let version = key("version")?;
-        if version != VERSION {
-            return Err(merr(format!("version {version:?}; this build reads version {VERSION}")));
-        }
-        let (columns_s, ranges_s, config_s) = (key("columns")?, key("ranges")?, key("config")?);
-        let want = key("checksum")?;
-        let mut names: Vec<String> = st.names().into_iter().map(|s| s.to_string()).collect();
-        names.sort();
-        let mut data = Vec::with_capacity(names.len());
-        for k in &names {
-            let v = st.tensor(k).map_err(|e| merr(format!("{k}: {e}")))?;
-            data.push((k.as_str(), v));
-        }
-        let sum = checksum(columns_s, ranges_s, config_s, data.iter().map(|(k, v)| (*k, v.data())));
-        if format!("{sum:016x}") != *want {
-            return Err(merr(format!("checksum mismatch (stored {want}, computed {sum:016x}): the file is corrupted")));
-        }
-        let columns: Vec<String> = serde_json::from_str(columns_s).map_err(|e| merr(format!("columns: {e}")))?;
+        let file = ModelFile::from_bytes(bytes, source, FORMAT, VERSION, Some(REBUILD))?;
+        let columns: Vec<String> =
+            serde_json::from_str(file.metadata("columns")?).map_err(|e| merr(format!("columns: {e}")))?;
         let ranges: [Option<(f64, f64)>; OUTPUTS] =
-            serde_json::from_str(ranges_s).map_err(|e| merr(format!("ranges: {e}")))?;
-        let config: StoredConfig = serde_json::from_str(config_s).map_err(|e| merr(format!("config: {e}")))?;
+            serde_json::from_str(file.metadata("ranges")?).map_err(|e| merr(format!("ranges: {e}")))?;
+        let config: StoredConfig =
+            serde_json::from_str(file.metadata("config")?).map_err(|e| merr(format!("config: {e}")))?;
         let tc = &config.train;
         if columns.is_empty() || tc.dense == 0 || tc.hidden == 0 || tc.frame_pool == 0 || config.max_frames == 0 {
             return Err(merr("config: empty column list or zero layer size".into()));
         }
-        let read = |k: &str, shape: &[usize]| -> Result<Vec<f32>> {
-            let v = data
-                .iter()
-                .find(|(n, _)| *n == k)
-                .map(|(_, v)| v)
-                .ok_or_else(|| merr(format!("tensor {k} is missing")))?;
-            if v.dtype() != safetensors::Dtype::F32 || v.shape() != shape {
-                return Err(merr(format!("{k}: {:?} {:?}, expected F32 {shape:?}", v.dtype(), v.shape())));
-            }
-            let out: Vec<f32> =
-                v.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
-            if out.iter().any(|x| !x.is_finite()) {
-                return Err(merr(format!("{k} holds non-finite values")));
-            }
-            Ok(out)
-        };
         let (f, h) = (columns.len(), tc.hidden);
         let mut params = BTreeMap::new();
         let mut shapes = param_shapes(f + tc.position_channel as usize, tc.dense, h);
         shapes.push(("bn.mean", vec![2 * h]));
         shapes.push(("bn.var", vec![2 * h]));
         for (name, shape) in shapes {
-            let v = read(name, &shape)?;
+            let v = file.f32_values(name, &shape)?;
             params.insert(name.to_string(), Tensor::from_vec(v, shape, &Device::Cpu)?);
         }
-        let mean = read("norm.mean", &[f])?;
-        let std = read("norm.std", &[f])?;
+        let mean = file.f32_values("norm.mean", &[f])?;
+        let std = file.f32_values("norm.std", &[f])?;
         if std.iter().any(|s| *s <= 0.0) {
             return Err(merr("norm.std holds non-positive values".into()));
         }
         Ok(ParamModel { config, columns, ranges, params, mean, std })
     }
-}
-
-fn fnv1a(h: &mut u64, bytes: &[u8]) {
-    for b in bytes {
-        *h ^= *b as u64;
-        *h = h.wrapping_mul(0x100000001b3);
-    }
-}
-
-fn checksum<'a>(columns: &str, ranges: &str, config: &str, tensors: impl Iterator<Item = (&'a str, &'a [u8])>) -> u64 {
-    let mut h = 0xcbf29ce484222325u64;
-    for s in [columns, ranges, config] {
-        fnv1a(&mut h, s.as_bytes());
-        fnv1a(&mut h, &[0]);
-    }
-    for (k, b) in tensors {
-        fnv1a(&mut h, k.as_bytes());
-        fnv1a(&mut h, &[0]);
-        fnv1a(&mut h, b);
-    }
-    h
 }
 
 /// Names of the twelve outputs, in order (`left.velocity` … `right.hand_opening`).

@@ -57,7 +57,7 @@ fn foreign_and_corrupted_files_are_refused() {
     let view = safetensors::tensor::TensorView::new(safetensors::Dtype::F32, vec![4], &data).expect("view");
     let foreign = safetensors::serialize(vec![("w".to_string(), view)], None).expect("ser");
     let e = ParamModel::from_bytes(&foreign, "other.safetensors").expect_err("foreign");
-    assert!(e.to_string().contains("not a ggflow parameter model"), "{e}");
+    assert!(e.to_string().contains("not a \"ggflow-param-model\" file"), "{e}");
     // missing file
     let e = ParamModel::load("/nonexistent/m.safetensors").expect_err("missing");
     assert!(matches!(e, ModelError::Io { .. }), "{e}");
@@ -137,4 +137,17 @@ fn take_split_and_exact_random_baseline() {
     let cfg = TrainConfig { split: Split::Takes(vec![0, 1, 2, 3]), ..quick_cfg() };
     let e = train(&set, &cfg).expect_err("nothing to train on");
     assert!(e.to_string().contains("training examples"), "{e}");
+}
+
+#[test]
+fn a_file_of_the_old_version_says_how_to_rebuild_it() {
+    let mut old = ggflow_model_file::ModelFile::new("ggflow-param-model", 1);
+    old.set_metadata("columns", "[]");
+    let e = ParamModel::from_bytes(&old.to_bytes().expect("bytes"), "old.safetensors").expect_err("old");
+    let text = e.to_string();
+    assert!(text.contains("old.safetensors"), "{text}");
+    assert!(
+        text.contains("version 1, but this build reads version 2; rebuild it: train it again with `ggflow train"),
+        "{text}"
+    );
 }

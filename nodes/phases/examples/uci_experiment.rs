@@ -9,7 +9,9 @@
 //! ```
 //!
 //! Data: `$GGFLOW_DATA/phases/uci/raw` (default `/work/shared/data`). Options (for
-//! exploring; the defaults, `TrainConfig::default()`, are the reported configuration):
+//! exploring; the defaults, `TrainConfig::default()`, are the reported configuration; the
+//! options of variants that lost set `TrainConfig::experimental`: `--rest`, `--rest-q`,
+//! `--hand-invariant`, `--conv`, `--layers`, `--scale-augment`, `--noise`, `--tta`):
 //! `--epochs N`, `--hidden N`, `--dense N`, `--seed N`, `--lr X`, `--dropout X`, `--wd X`,
 //! `--train-hop N`, `--window N`, `--velocities-only`, `--no-per-sequence`,
 //! `--thesis-features` (velocities only), `--speeds`, `--acc`, `--smooth N`, `--rest`
@@ -108,14 +110,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     set!(base.seed, "--seed");
     set!(base.learning_rate, "--lr");
     set!(base.dropout, "--dropout");
-    set!(base.scale_augment, "--scale-augment");
+    set!(base.experimental.scale_augment, "--scale-augment");
     base.mirror_augment = flag("--mirror");
     base.features.speeds = flag("--speeds");
     base.features.accelerations = flag("--acc");
     if flag("--rest") {
-        base.features.rest_relative = true;
+        base.experimental.rest_relative = true;
     }
-    set!(base.features.rest_quantile, "--rest-q");
+    set!(base.experimental.rest_quantile, "--rest-q");
     if flag("--viterbi") {
         base.decode = Decode::Viterbi;
     }
@@ -127,16 +129,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     set!(base.prior_power, "--prior-power");
     set!(base.tempo_augment, "--tempo");
-    set!(base.input_noise, "--noise");
+    set!(base.experimental.input_noise, "--noise");
     set!(base.features.smooth, "--smooth");
-    set!(base.conv_kernel, "--conv");
-    set!(base.lstm_layers, "--layers");
+    set!(base.experimental.conv_kernel, "--conv");
+    set!(base.experimental.lstm_layers, "--layers");
     set!(base.label_smoothing, "--label-smoothing");
     set!(base.min_duration, "--min-duration");
     // test-time tempo augmentation (prediction also at 1 - X and 1 + X times the tempo)
-    set!(base.test_tempo, "--tta");
+    set!(base.experimental.test_tempo, "--tta");
     // hand-swap-invariant features (left/right pairs → sum and |difference|)
-    base.features.hand_invariant = flag("--hand-invariant");
+    base.experimental.hand_invariant = flag("--hand-invariant");
     // Madeo's processed features (`processed/*_va3.csv`): `add` (extra pseudo-joints next to
     // the raw joints) or `only` (instead of them, used as they are: no differences taken)
     let va3 = val("--va3");

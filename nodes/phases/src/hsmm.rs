@@ -13,7 +13,7 @@
 //! starts in its stationary distribution (class prior × residual duration), so the first is
 //! too. Cost O(T · C · max); back-pointers O(T · C).
 
-use crate::model::{check_distribution, LabelStats};
+use crate::decode::{check_distribution, LabelStats};
 
 /// The longest segment duration modelled explicitly, in seconds (longer ones continue in the
 /// geometric tail state).
@@ -296,4 +296,97 @@ fn log_kernel_density(x: &[f64], max: usize) -> Vec<f64> {
     let mut p: Vec<f64> = dens[..max].iter().map(|v| v / n).collect();
     p[max - 1] += dens[max..].iter().sum::<f64>() / n;
     p
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ggflow_core::rng::SplitMix64 as Rng;
+
+    /// Alternating segments of class 0 and 1, each `len` steps, `segments` of them.
+    fn alternating(len: usize, segments: usize) -> Vec<usize> {
+        (0..segments).flat_map(|s| std::iter::repeat_n(s % 2, len)).collect()
+    }
+
+    #[test]
+    fn duration_stats_count_complete_segments() {
+        // complete segments: class 0 lasts 10, class 1 lasts 30; the cut first and last
+        // segments (4 and 2 steps) must not count
+        let mut s = vec![1; 4];
+        for _ in 0..6 {
+            s.extend(std::iter::repeat_n(0, 10));
+            s.extend(std::iter::repeat_n(1, 30));
+        }
+        s.extend(std::iter::repeat_n(0, 2));
+        let hmm = LabelStats::count(std::slice::from_ref(&s), 3);
+        let du = DurationStats::count(&[s], 3, 200, &hmm);
+        assert_eq!(du.max(), 200);
+        du.check(3).expect("valid");
+        let mode = |r: &[f32]| r.iter().enumerate().fold(0, |b, (i, &p)| if p > r[b] { i } else { b }) + 1;
+        assert_eq!(mode(&du.pmf[0]), 10);
+        assert_eq!(mode(&du.pmf[1]), 30);
+        assert!(du.pmf[0][1] < 0.01 * du.pmf[0][9], "a cut 2-step segment must not count");
+        // class 2 never occurs: the geometric distribution of its (smoothed) self-transition
+        assert!(du.pmf[2].windows(2).take(198).all(|w| w[1] <= w[0]));
+        // malformed stats are rejected
+        assert!(du.check(2).is_err());
+        let mut bad = du.clone();
+        bad.pmf[1][0] += 0.5;
+        assert!(bad.check(3).is_err());
+        bad.pmf[1][0] = f32::NAN;
+        assert!(bad.check(3).is_err());
+        bad.pmf[1] = vec![1.0];
+        assert!(bad.check(3).is_err());
+    }
+
+    #[test]
+    fn hsmm_keeps_segments_the_hmm_breaks_up() {
+        // truth: segments of 20 steps; the posteriors point strongly the wrong way for 3 steps
+        // in the middle of every segment. The HMM's geometric durations make two short extra
+        // segments cheap; the learnt durations (all 20) make them very unlikely.
+        let truth = alternating(20, 12);
+        let hmm = LabelStats::count(std::slice::from_ref(&truth), 2);
+        let du = DurationStats::count(std::slice::from_ref(&truth), 2, 200, &hmm);
+        let probs: Vec<Vec<f32>> = truth
+            .iter()
+            .enumerate()
+            .map(|(t, &c)| {
+                // the true class at 0.85, or during the excursion the other class at 0.95
+                let p0 = match ((9..12).contains(&(t % 20)), c == 0) {
+                    (false, true) => 0.85,
+                    (false, false) => 0.15,
+                    (true, true) => 0.05,
+                    (true, false) => 0.95,
+                };
+                vec![p0, 1.0 - p0]
+            })
+            .collect();
+        let plain = hmm.viterbi(&probs, 1.0);
+        assert_ne!(plain, truth, "the HMM should break the segments up");
+        assert_eq!(du.decode(&hmm, &probs, 1.0), truth);
+        // a genuinely long segment is not cut into 20-step pieces: the tail state continues it
+        let long: Vec<Vec<f32>> = vec![vec![0.9, 0.1]; 500];
+        assert!(du.decode(&hmm, &long, 1.0).iter().all(|&c| c == 0));
+        assert!(du.decode(&hmm, &[], 1.0).is_empty());
+    }
+
+    #[test]
+    fn hsmm_with_one_duration_state_is_the_hmm() {
+        // max 1: every step is the tail state, which loops with the self-transition and leaves
+        // with the others, so the chain is exactly the HMM
+        let hmm = LabelStats {
+            trans: vec![vec![0.8, 0.15, 0.05], vec![0.1, 0.7, 0.2], vec![0.3, 0.1, 0.6]],
+            prior: vec![0.5, 0.3, 0.2],
+        };
+        let du = DurationStats { pmf: vec![vec![1.0]; 3] };
+        let mut rng = Rng::seeded(3);
+        let probs: Vec<Vec<f32>> = (0..300)
+            .map(|_| {
+                let v: Vec<f32> = (0..3).map(|_| 0.05 + rng.uniform_f32()).collect();
+                let z: f32 = v.iter().sum();
+                v.iter().map(|x| x / z).collect()
+            })
+            .collect();
+        assert_eq!(du.decode(&hmm, &probs, 1.0), hmm.viterbi(&probs, 1.0));
+    }
 }

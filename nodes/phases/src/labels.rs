@@ -2,69 +2,11 @@
 //! (`start,end,label`, seconds); interval ↔ per-frame label conversion.
 
 use crate::error::{io_err, parse_err, PhasesError, Result};
+pub use crate::phase::Phase;
 use crate::sequence::{LabelledSequence, Sequence};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::path::Path;
-
-/// Gesture phases (SPEC §8). The hold sub-types (pre-hold, independent hold, rest hold) are
-/// pooled into `Hold`; UCI "Rest" is `None` (no gesture, arms retracted).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Phase {
-    None,
-    Preparation,
-    Stroke,
-    Hold,
-    PartialRetract,
-    Retract,
-}
-
-impl Phase {
-    pub const ALL: [Phase; 6] =
-        [Phase::None, Phase::Preparation, Phase::Stroke, Phase::Hold, Phase::PartialRetract, Phase::Retract];
-
-    /// Canonical lower-case name.
-    pub fn name(self) -> &'static str {
-        match self {
-            Phase::None => "none",
-            Phase::Preparation => "preparation",
-            Phase::Stroke => "stroke",
-            Phase::Hold => "hold",
-            Phase::PartialRetract => "partial_retract",
-            Phase::Retract => "retract",
-        }
-    }
-
-    /// Parses a phase label, case-insensitively, with the usual aliases: UCI
-    /// (Rest/Preparation/Stroke/Hold/Retraction, one-letter D/P/S/H/R, "Preparação"),
-    /// thesis/ANVIL names (pre-hold, independent hold, rest hold, partial retract, none).
-    pub fn parse(label: &str) -> Option<Phase> {
-        let l: String = label
-            .trim()
-            .chars()
-            .filter(|c| !matches!(c, ' ' | '-' | '_' | '.'))
-            .flat_map(|c| c.to_lowercase())
-            .collect();
-        Some(match l.as_str() {
-            "none" | "rest" | "d" | "descanso" | "norest" | "nogesture" | "other" | "neutral" => Phase::None,
-            "preparation" | "prep" | "p" | "preparação" | "preparacao" => Phase::Preparation,
-            "stroke" | "s" => Phase::Stroke,
-            "hold" | "h" | "prehold" | "poststrokehold" | "prestrokehold" | "independenthold" | "resthold" => {
-                Phase::Hold
-            }
-            "partialretract" | "partialretraction" => Phase::PartialRetract,
-            "retract" | "retraction" | "r" => Phase::Retract,
-            _ => return Option::None,
-        })
-    }
-}
-
-impl std::fmt::Display for Phase {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
-}
 
 /// A labelled time interval `[start, end)`, seconds.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -240,6 +182,14 @@ pub fn label_sequence(seq: Sequence, intervals: &[Interval], source: &str) -> Re
         .map(|&t| ph.iter().find(|(s, e, _)| *s <= t && t < *e).map(|x| x.2).unwrap_or(Phase::None))
         .collect();
     LabelledSequence::new(seq, labels)
+}
+
+/// A BVH take with phase labels from an interval file (`.eaf` tier or `start,end,label` CSV,
+/// see [`read_intervals`]); frames outside all intervals are `Phase::None`.
+pub fn labelled_bvh(bvh: impl AsRef<Path>, labels: impl AsRef<Path>, tier: Option<&str>) -> Result<LabelledSequence> {
+    let seq = Sequence::from_bvh(bvh)?;
+    let ivs = read_intervals(labels.as_ref(), tier)?;
+    label_sequence(seq, &ivs, &labels.as_ref().display().to_string())
 }
 
 // ------------------------------------------------------------------ ELAN
@@ -709,4 +659,182 @@ pub fn parse_uci_raw(text: &str, source: &str, name: &str) -> Result<LabelledSeq
         positions,
     };
     LabelledSequence::new(seq, labels)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::test_support::data_dir;
+
+    #[test]
+    fn interval_csv_round_trip() {
+        let ivs = vec![
+            Interval { start: 0.5, end: 1.25, label: "stroke".into() },
+            Interval { start: 1.25, end: 2.0, label: "hold".into() },
+        ];
+        let text = write_interval_csv(&ivs);
+        let back = parse_interval_csv(&text, "mem.csv").expect("parse");
+        assert_eq!(back, ivs);
+        // headerless, comments, tabs
+        let back = parse_interval_csv("# c\n0.5\t1.25\tstroke\n1.25,2,hold\n", "mem").expect("parse");
+        assert_eq!(back, ivs);
+        let e = parse_interval_csv("start,end,label\n1,x,stroke\n", "bad.csv").expect_err("bad");
+        assert!(e.to_string().starts_with("bad.csv:2:"), "{e}");
+        let e = parse_interval_csv("1,0.5,stroke\n", "bad.csv").expect_err("bad");
+        assert!(e.to_string().contains("bad.csv:1:"), "{e}");
+        assert!(parse_interval_csv("1,2\n", "bad.csv").is_err());
+    }
+
+    #[test]
+    fn frames_round_trip() {
+        let ivs = vec![
+            Interval { start: 0.0, end: 0.5, label: "a".into() },
+            Interval { start: 0.5, end: 0.75, label: "b".into() },
+            Interval { start: 1.0, end: 1.5, label: "a".into() },
+        ];
+        let fr = intervals_to_frames(&ivs, 20.0, 30, "none");
+        assert_eq!(fr.len(), 30);
+        assert_eq!(fr[9], "a");
+        assert_eq!(fr[10], "b");
+        assert_eq!(fr[14], "b");
+        assert_eq!(fr[15], "none");
+        assert_eq!(fr[20], "a");
+        assert_eq!(fr[29], "a");
+        let back = frames_to_intervals(&fr, 20.0);
+        let again = intervals_to_frames(&back, 20.0, 30, "none");
+        assert_eq!(fr, again);
+        assert_eq!(back.len(), 4);
+        assert!((back[1].start - 0.5).abs() < 1e-12 && (back[1].end - 0.75).abs() < 1e-12);
+    }
+
+    const EAF: &str = r#"<?xml version="1.0" encoding="UTF-8"?>
+    <ANNOTATION_DOCUMENT FORMAT="3.0" VERSION="3.0">
+      <HEADER MEDIA_FILE="" TIME_UNITS="milliseconds"/>
+      <!-- a comment with <TIER> inside -->
+      <TIME_ORDER>
+        <TIME_SLOT TIME_SLOT_ID="ts1" TIME_VALUE="1000"/>
+        <TIME_SLOT TIME_SLOT_ID="ts2"/>
+        <TIME_SLOT TIME_SLOT_ID="ts3" TIME_VALUE="3000"/>
+        <TIME_SLOT TIME_SLOT_ID="ts4" TIME_VALUE="3500"/>
+      </TIME_ORDER>
+      <TIER LINGUISTIC_TYPE_REF="lt" TIER_ID="phases">
+        <ANNOTATION><ALIGNABLE_ANNOTATION ANNOTATION_ID="a1" TIME_SLOT_REF1="ts1" TIME_SLOT_REF2="ts2">
+          <ANNOTATION_VALUE>Preparation</ANNOTATION_VALUE></ALIGNABLE_ANNOTATION></ANNOTATION>
+        <ANNOTATION><ALIGNABLE_ANNOTATION ANNOTATION_ID="a2" TIME_SLOT_REF1="ts2" TIME_SLOT_REF2="ts3">
+          <ANNOTATION_VALUE>stroke &amp; beat</ANNOTATION_VALUE></ALIGNABLE_ANNOTATION></ANNOTATION>
+      </TIER>
+      <TIER LINGUISTIC_TYPE_REF="sym" PARENT_REF="phases" TIER_ID="notes">
+        <ANNOTATION><REF_ANNOTATION ANNOTATION_ID="a3" ANNOTATION_REF="a2"><ANNOTATION_VALUE>big</ANNOTATION_VALUE></REF_ANNOTATION></ANNOTATION>
+      </TIER>
+      <TIER TIER_ID="empty"/>
+    </ANNOTATION_DOCUMENT>
+    "#;
+
+    #[test]
+    fn elan_parse() {
+        let d = parse_elan(EAF, "mem.eaf").expect("parse");
+        assert_eq!(d.tiers.len(), 3);
+        let p = d.tier("phases").expect("tier");
+        assert_eq!(p.intervals.len(), 2);
+        assert_eq!(p.intervals[0], Interval { start: 1.0, end: 2.0, label: "Preparation".into() });
+        assert_eq!(p.intervals[1], Interval { start: 2.0, end: 3.0, label: "stroke & beat".into() });
+        let n = d.tier("notes").expect("tier");
+        assert_eq!(n.intervals, vec![Interval { start: 2.0, end: 3.0, label: "big".into() }]);
+        assert!(d.tier("empty").expect("tier").intervals.is_empty());
+        // errors name the file and line
+        let bad = EAF.replace("TIME_SLOT_REF2=\"ts3\"", "TIME_SLOT_REF2=\"ts9\"");
+        let e = parse_elan(&bad, "bad.eaf").expect_err("bad");
+        assert!(e.to_string().starts_with("bad.eaf:14:"), "{e}");
+        let bad = EAF.replace("TIME_VALUE=\"3000\"", "TIME_VALUE=\"3x\"");
+        let e = parse_elan(&bad, "bad.eaf").expect_err("bad");
+        assert!(e.to_string().starts_with("bad.eaf:8:"), "{e}");
+        assert!(parse_elan("<foo/>", "x").is_err());
+        assert!(parse_elan("<ANNOTATION_DOCUMENT><TIER TIER_ID=\"a\"", "x").is_err());
+    }
+
+    #[test]
+    fn elan_real_file() {
+        let Some(d) = data_dir() else { return };
+        let p = d.join("phases/elan/Test_Video.eaf");
+        if !p.is_file() {
+            eprintln!("skipping: {} absent", p.display());
+            return;
+        }
+        let doc = read_elan(&p).expect("eaf");
+        let g = doc.tier("gesture_id").expect("gesture_id tier");
+        // agrees with the authors' CSV export
+        let csv = read_interval_csv(d.join("phases/elan/TEST_VIDEO_gestures_found_elan_gesture_id.csv")).expect("csv");
+        assert_eq!(g.intervals.len(), csv.len());
+        for (a, b) in g.intervals.iter().zip(&csv) {
+            // the export rounds some times by up to 10 ms
+            assert!((a.start - b.start).abs() < 0.011 && (a.end - b.end).abs() < 0.011, "{a:?} {b:?}");
+            assert_eq!(a.label, b.label);
+        }
+        assert!(doc.tier("min").is_some());
+        assert_eq!(read_intervals(&p, Some("gesture_id")).expect("tier").len(), csv.len());
+        assert!(read_intervals(&p, None).is_err()); // two tiers with annotations
+        assert!(read_intervals(&p, Some("nope")).is_err());
+    }
+
+    #[test]
+    fn uci_parse_and_errors() {
+        let text = "\u{feff}lhx,lhy,lhz,rhx,rhy,rhz,hx,hy,hz,sx,sy,sz,lwx,lwy,lwz,rwx,rwy,rwz,timestamp,phase\n\
+            1,1,1,2,2,2,0,0,0,0,2,0,1,1,1,2,2,2,1000,Rest\n\
+            1,1,1,2,2,2,0,0,0,0,2,0,1,1,1,2,2,2,1000,Rest\n\
+            1,1.5,1,2,2,2,0,0,0,0,2,0,1,1,1,2,2,2,1033,Stroke\n";
+        let ls = parse_uci_raw(text, "t.csv", "t").expect("parse");
+        assert_eq!(ls.seq.num_frames(), 2); // duplicate timestamp dropped
+        assert_eq!(ls.labels, vec![Phase::None, Phase::Stroke]);
+        assert!((ls.seq.times[1] - 0.033).abs() < 1e-9);
+        assert!((uci_timestamp_seconds(5800012) - uci_timestamp_seconds(5759980) - 0.032).abs() < 1e-9);
+        // relative to spine (0,2,0), scaled by head–spine distance 2
+        assert_eq!(ls.seq.get(0, 0), [0.5, -0.5, 0.5]);
+        let bad = text.replace("1033,Stroke", "1033,Wave");
+        let e = parse_uci_raw(&bad, "t.csv", "t").expect_err("bad");
+        assert!(e.to_string().starts_with("t.csv:4:"), "{e}");
+        let bad = text.replace("1,1.5,1", "1,x,1");
+        let e = parse_uci_raw(&bad, "t.csv", "t").expect_err("bad");
+        assert!(e.to_string().starts_with("t.csv:4:"), "{e}");
+    }
+
+    #[test]
+    fn uci_real_files() {
+        let Some(d) = data_dir() else { return };
+        let dir = d.join("phases/uci/raw");
+        if !dir.is_dir() {
+            eprintln!("skipping: {} absent", dir.display());
+            return;
+        }
+        for (n, frames) in [("a1", 1747), ("b1", 1073), ("b3", 1423)] {
+            let ls = read_uci_raw(dir.join(format!("{n}_raw.csv"))).expect("read");
+            assert!(
+                ls.seq.num_frames() + 2 >= frames && ls.seq.num_frames() <= frames + 1,
+                "{n}: {}",
+                ls.seq.num_frames()
+            );
+            let fps = ls.seq.num_frames() as f64 / ls.seq.duration();
+            assert!((20.0..40.0).contains(&fps), "{n}: {fps}");
+            let max_dt = ls.seq.times.windows(2).map(|w| w[1] - w[0]).fold(0.0, f64::max);
+            assert!(max_dt < 0.5, "{n}: gap of {max_dt} s");
+            assert!(ls.labels.contains(&Phase::Stroke) && ls.labels.contains(&Phase::Hold));
+        }
+    }
+
+    #[test]
+    fn bvh_arm_joints() {
+        let Some(d) = data_dir() else { return };
+        let p = d.join("motion/genea2023/sample1.bvh");
+        if !p.is_file() {
+            eprintln!("skipping: {} absent", p.display());
+            return;
+        }
+        let s = Sequence::from_bvh(&p).expect("bvh");
+        eprintln!("{}: {} frames, joints {:?}", s.name, s.num_frames(), s.joint_names);
+        assert!(s.num_frames() > 100);
+        assert!(s.joint_names.iter().any(|n| n == "left_wrist") && s.joint_names.iter().any(|n| n == "right_elbow"));
+        // an untrained-shape check: labels from an interval CSV line up with the frames
+        let ivs = vec![Interval { start: 1.0, end: 2.0, label: "stroke".into() }];
+        let ls = label_sequence(s, &ivs, "mem.csv").expect("label");
+        assert_eq!(ls.labels.iter().filter(|p| **p == Phase::Stroke).count(), 30);
+    }
 }

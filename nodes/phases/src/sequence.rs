@@ -1,7 +1,7 @@
 //! Joint trajectories ([`Sequence`]) and per-frame phase labels ([`LabelledSequence`]).
 
 use crate::error::{PhasesError, Result};
-use crate::labels::Phase;
+use crate::phase::Phase;
 use ggflow_motion::skeleton::{ArmTracks, RolePositions};
 use ggflow_motion::Bvh;
 use std::path::Path;
@@ -180,14 +180,6 @@ impl Sequence {
     }
 }
 
-/// A BVH take with phase labels from an interval file (`.eaf` tier or `start,end,label` CSV,
-/// see [`crate::labels::read_intervals`]); frames outside all intervals are `Phase::None`.
-pub fn labelled_bvh(bvh: impl AsRef<Path>, labels: impl AsRef<Path>, tier: Option<&str>) -> Result<LabelledSequence> {
-    let seq = Sequence::from_bvh(bvh)?;
-    let ivs = crate::labels::read_intervals(labels.as_ref(), tier)?;
-    crate::labels::label_sequence(seq, &ivs, &labels.as_ref().display().to_string())
-}
-
 /// A sequence with one phase label per frame.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LabelledSequence {
@@ -244,5 +236,27 @@ impl LabelledSequence {
             offset = out.times.last().copied().unwrap_or(0.0) + 1.0 / 30.0;
         }
         LabelledSequence::new(out, labels)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn resample_linear() {
+        let s = Sequence {
+            name: "s".into(),
+            times: vec![0.0, 0.1, 0.3],
+            joint_names: vec!["j".into()],
+            positions: vec![[0.0; 3], [1.0, 0.0, 0.0], [3.0, 0.0, 0.0]],
+        };
+        let r = s.resample(20.0);
+        assert_eq!(r.num_frames(), 7);
+        for (i, p) in r.positions.iter().enumerate() {
+            assert!((p[0] - i as f32 * 0.5).abs() < 1e-5, "{i}: {p:?}");
+        }
+        assert!(Sequence { times: vec![0.0, 0.0, 0.1], ..s.clone() }.validate().is_err());
+        assert!(LabelledSequence::new(s, vec![Phase::None]).is_err());
     }
 }
