@@ -30,8 +30,8 @@
 //! needs 0.07–0.11 s on average for the torso joints (clavicles included) against 0.09–0.15 s
 //! for the arm joints.
 
-use crate::math::*;
 use crate::rig::{rest_arm, ArmPose, BodyPose, FPS};
+use ggflow_motion::math::*;
 use ggflow_motion::params::Side;
 
 /// A stroke as the body sees it.

@@ -12,8 +12,9 @@
 //! torso's motion is laid over the whole take by `crate::body`.
 
 use crate::math::*;
-use crate::rig::{rest_arm, shoulder, write_frame, ArmPose, Rig, FOREARM, FPS, UPPER_ARM};
+use crate::rig::{rest_arm, shoulder, write_frame, ArmPose, ChannelLayout, FOREARM, FPS, UPPER_ARM};
 use ggflow_core::rng::SplitMix64;
+use ggflow_motion::math::*;
 use ggflow_motion::params::Side;
 
 /// The generator's random choices: SplitMix64 (deterministic on every platform) with the
@@ -288,8 +289,8 @@ const DURATION: (f64, f64) = (0.2, 1.6);
 /// Peak L1 wrist speeds (m/s) the library spans (design values of the arm's own motion; the
 /// measured speeds include the torso's share).
 const SPEED: (f64, f64) = (0.4, 2.5);
-/// Where most peak speeds lie (conversational mocap: SPEC §11, strokes peak around
-/// 1.4–1.5 m/s L1), and the share of strokes drawn there.
+/// Where most peak speeds lie (conversational mocap, measured by ggflow, not a thesis figure:
+/// strokes peak around 1.4–1.5 m/s L1), and the share of strokes drawn there.
 const SPEED_TYPICAL: (f64, f64) = (0.9, 2.5);
 const TYPICAL_SHARE: f64 = 0.85;
 
@@ -434,7 +435,7 @@ const SYMPATHY_DELAY: (usize, usize) = (1, 3);
 /// Fastest preparation / retraction relative to the stroke's peak speed.
 const PREP_SPEED: f64 = 1.5;
 
-pub(crate) fn generate(rig: &Rig, f: Family) -> Take {
+pub(crate) fn generate(rig: &ChannelLayout, f: Family) -> Take {
     let mut rng = Rng::new(f.seed());
     let idle = crate::body::Idle::new(&mut Rng::new(f.seed() ^ 0x0b0d_7000));
     let rest = [rest_arm(Side::Left), rest_arm(Side::Right)];
@@ -535,7 +536,7 @@ pub(crate) fn generate(rig: &Rig, f: Family) -> Take {
 }
 
 /// Make every rotation channel continuous over the take (no ±360° jumps between frames).
-fn unwrap_channels(rig: &Rig, motion: &mut [f64]) {
+fn unwrap_channels(rig: &ChannelLayout, motion: &mut [f64]) {
     let nc = rig.num_channels;
     if nc == 0 {
         return;

@@ -8,15 +8,16 @@
 //! skeleton map `ggflow`), one per stroke family: `procedural-beat` (short down-up flicks),
 //! `procedural-straight` (outward, forward, inward, diagonal strokes), `procedural-arc`
 //! (70–200° arcs) and `procedural-circle` (1–1.3 turns), speaker `ggflow-procedural`.
-//! Each take is a loop of rest pose (hands hanging by the sides, arms extended, SPEC §7) →
+//! Each take is a loop of rest pose (hands hanging by the sides, arms extended, thesis §7.3.4) →
 //! preparation → stroke → optional short hold → retraction → rest, with the left hand,
 //! the right hand or both (mirrored) performing the stroke.
 //!
 //! **How it is generated.** Wrist paths in front of the body travelled with minimum-jerk
 //! timing; path length, target peak speed and hence duration are drawn per stroke (a fixed
 //! seed per family and a SplitMix64 generator: fully deterministic). 85 % of the peak speeds
-//! are drawn log-uniformly in the conversational range 0.9–2.5 m/s (SPEC §11), the rest
-//! down to 0.4 m/s; preparation and retraction peak at most 1.5 × the stroke's speed.
+//! are drawn log-uniformly in the conversational range 0.9–2.5 m/s (ggflow's choice, after real
+//! mocap; faster than thesis Table 6.1), the rest down to 0.4 m/s; preparation and retraction
+//! peak at most 1.5 × the stroke's speed.
 //! In a one-handed stroke the idle hand **moves along**: a mirrored copy of 20–35 % of the
 //! active hand's excursion, 1–3 frames late and lightly smoothed. The **upper body moves**
 //! (`body.rs`): the trunk leans and turns with the hands' reach, the clavicles rise and come
@@ -112,14 +113,14 @@ pub const SKELETON_MAP: &str = "ggflow";
 
 /// The standard skeleton with one frame in the rest pose.
 pub fn standard_skeleton() -> Bvh {
-    rig::Rig::new().bvh("ggflow-standard.bvh", rest_pose_channels())
+    rig::ChannelLayout::new().bvh("ggflow-standard.bvh", rest_pose_channels())
 }
 
 /// Channel values of the rest pose: hips at 95 cm, torso unrotated, arms hanging by the
 /// sides almost straight, fingers relaxed.
 pub fn rest_pose_channels() -> Vec<f64> {
     use ggflow_motion::params::Side;
-    let rig = rig::Rig::new();
+    let rig = rig::ChannelLayout::new();
     let mut row = vec![0.0; rig.num_channels];
     rig::write_frame(
         &rig,
@@ -142,7 +143,7 @@ pub fn skeleton_map() -> Result<SkeletonMap, MotionError> {
 /// One family's take as a BVH plus its stroke intervals (seconds), before the database
 /// build. Exposed for inspection and tests.
 pub fn family_take(family: Family) -> (Bvh, Vec<(f64, f64)>) {
-    let rig = rig::Rig::new();
+    let rig = rig::ChannelLayout::new();
     let t = gestures::generate(&rig, family);
     (rig.bvh(&format!("procedural-{}", family.name()), t.motion), t.strokes)
 }
@@ -150,7 +151,7 @@ pub fn family_take(family: Family) -> (Bvh, Vec<(f64, f64)>) {
 /// Per stroke of [`family_take`]: whether the left and the right hand perform it, by
 /// design (the database measures it again from the wrist speeds).
 pub fn family_hands(family: Family) -> Vec<[bool; 2]> {
-    gestures::generate(&rig::Rig::new(), family).hands
+    gestures::generate(&rig::ChannelLayout::new(), family).hands
 }
 
 /// The deterministic default library (see the crate docs for its content).

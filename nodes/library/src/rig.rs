@@ -10,6 +10,7 @@
 
 use crate::math::*;
 use ggflow_motion::bvh::{Bvh, Channel, Joint};
+use ggflow_motion::math::*;
 use ggflow_motion::params::Side;
 
 /// Frames per second of every generated take.
@@ -60,9 +61,10 @@ pub(crate) struct SideChannels {
     pub fingers: [usize; 5],
 }
 
-/// The hierarchy plus where each driven channel lives.
+/// The standard skeleton's hierarchy plus where each driven channel lives (the synthesis's
+/// `Rig` is the output skeleton of any take; this is only the generator's).
 #[derive(Debug, Clone)]
-pub(crate) struct Rig {
+pub(crate) struct ChannelLayout {
     pub joints: Vec<Joint>,
     pub num_channels: usize,
     pub left: SideChannels,
@@ -103,8 +105,8 @@ impl Builder {
     }
 }
 
-impl Rig {
-    pub fn new() -> Rig {
+impl ChannelLayout {
+    pub fn new() -> ChannelLayout {
         let mut b = Builder { joints: Vec::new(), channels: 0 };
         let hips = b.joint(
             "Hips",
@@ -142,7 +144,7 @@ impl Rig {
         let left = side("Left", 1.0);
         let right = side("Right", -1.0);
         let torso = [spine, chest, neck, head].map(|j| b.joints[j].first_channel);
-        Rig { num_channels: b.channels, joints: b.joints, left, right, torso }
+        ChannelLayout { num_channels: b.channels, joints: b.joints, left, right, torso }
     }
 
     pub fn bvh(&self, source: &str, motion: Vec<f64>) -> Bvh {
@@ -256,7 +258,7 @@ impl ArmPose {
     }
 }
 
-/// The rest pose of one arm: hanging by the side, almost straight (SPEC §7: "hands hanging
+/// The rest pose of one arm: hanging by the side, almost straight (thesis §7.3.4: "hands hanging
 /// by the sides with extended arms"), the hand a little in front of the shoulder line so
 /// that the elbow's natural backward bend is the `swivel = 34°` solution, fingers relaxed.
 pub fn rest_arm(side: Side) -> ArmPose {
@@ -359,7 +361,7 @@ pub(crate) fn write_arm(row: &mut [f64], ch: &SideChannels, side: Side, pose: &A
 }
 
 /// One frame's channel values: hips fixed, torso in `body`, both arms posed.
-pub(crate) fn write_frame(rig: &Rig, row: &mut [f64], body: &BodyPose, left: &ArmPose, right: &ArmPose) {
+pub(crate) fn write_frame(rig: &ChannelLayout, row: &mut [f64], body: &BodyPose, left: &ArmPose, right: &ArmPose) {
     row.fill(0.0);
     row[0..3].copy_from_slice(&[0.0, HIPS_HEIGHT, 0.0]);
     for (&c, v) in rig.torso.iter().zip([body.spine, body.chest, body.neck, body.head]) {
@@ -377,7 +379,7 @@ mod tests {
     use super::*;
     use ggflow_motion::params::swivel_frame;
 
-    fn joint(rig: &Rig, name: &str) -> usize {
+    fn joint(rig: &ChannelLayout, name: &str) -> usize {
         rig.joints.iter().position(|j| j.name == name).unwrap_or_else(|| panic!("no joint {name}"))
     }
 
@@ -385,7 +387,7 @@ mod tests {
     /// the elbow where the solver placed it, and the measured swivel is the requested one.
     #[test]
     fn fk_of_ik_hits_targets() {
-        let rig = Rig::new();
+        let rig = ChannelLayout::new();
         let mut row = vec![0.0; rig.num_channels];
         let mut checked = 0;
         for side in [Side::Left, Side::Right] {
@@ -434,7 +436,7 @@ mod tests {
     /// requested one (solved against the true vertical); the elbow stays a hinge.
     #[test]
     fn fk_of_ik_with_moving_torso() {
-        let rig = Rig::new();
+        let rig = ChannelLayout::new();
         let mut row = vec![0.0; rig.num_channels];
         let body = BodyPose {
             spine: [1.5, 2.0, -3.0],

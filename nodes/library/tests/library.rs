@@ -5,6 +5,7 @@ use ggflow_library::{
     SPEAKER,
 };
 use ggflow_motion::db::{Database, Take};
+use ggflow_motion::math::dist;
 use ggflow_motion::params::Side;
 use ggflow_motion::segment::ActiveHands;
 use ggflow_motion::skeleton::{detect, SkeletonMap, Units};
@@ -14,10 +15,6 @@ use std::sync::OnceLock;
 fn db() -> &'static Database {
     static DB: OnceLock<Database> = OnceLock::new();
     DB.get_or_init(|| default_database().expect("default database builds"))
-}
-
-fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
-    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
 }
 
 #[test]

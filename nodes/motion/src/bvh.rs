@@ -5,16 +5,18 @@
 //! BOM, scientific notation, `{` on the `JOINT` line or on its own line, and blank lines
 //! between frames. Errors name the file and the line.
 //!
-//! **Position channels replace the OFFSET** (Blender's and MotionBuilder's reading, SPEC §11):
-//! for a joint with `Xposition`/`Yposition`/`Zposition` channels, the channel value is the
-//! joint's local translation for that axis; the OFFSET is used only for axes without a
-//! position channel. (The ZeroEGGS root's Y channel is the absolute hips height; the GENEA
-//! 2023 joints' translation channels repeat their OFFSET; adding both would double bones.)
+//! **Position channels replace the OFFSET** (Blender's and MotionBuilder's reading; the thesis
+//! is silent on BVH): for a joint with `Xposition`/`Yposition`/`Zposition` channels, the
+//! channel value is the joint's local translation for that axis; the OFFSET is used only for
+//! axes without a position channel. (The ZeroEGGS root's Y channel is the absolute hips
+//! height; the GENEA 2023 joints' translation channels repeat their OFFSET; adding both would
+//! double bones.)
 //!
 //! `End Site` blocks become joints of their own with no channels (`end_site == true`), named
 //! `<parent>_End`; they carry fingertip and head-top positions on many skeletons.
 
 use crate::error::{MotionError, Result};
+use crate::math::{add, axis_rot, dist, mat_mul, mat_vec, Mat3, IDENTITY};
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -548,44 +550,6 @@ pub(crate) fn push_num(out: &mut String, v: f64) {
     }
 }
 
-pub(crate) type Mat3 = [[f64; 3]; 3];
-pub(crate) const IDENTITY: Mat3 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
-
-#[inline]
-fn mat_mul(a: &Mat3, b: &Mat3) -> Mat3 {
-    let mut r = [[0.0; 3]; 3];
-    for i in 0..3 {
-        for j in 0..3 {
-            r[i][j] = a[i][0] * b[0][j] + a[i][1] * b[1][j] + a[i][2] * b[2][j];
-        }
-    }
-    r
-}
-
-#[inline]
-fn mat_vec(a: &Mat3, v: [f64; 3]) -> [f64; 3] {
-    [
-        a[0][0] * v[0] + a[0][1] * v[1] + a[0][2] * v[2],
-        a[1][0] * v[0] + a[1][1] * v[1] + a[1][2] * v[2],
-        a[2][0] * v[0] + a[2][1] * v[1] + a[2][2] * v[2],
-    ]
-}
-
-#[inline]
-fn axis_rot(axis: usize, deg: f64) -> Mat3 {
-    let (s, c) = deg.to_radians().sin_cos();
-    match axis {
-        0 => [[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]],
-        1 => [[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]],
-        _ => [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]],
-    }
-}
-
-#[inline]
-pub(crate) fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
-    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
-}
-
 /// Precomputed channel lookup for FK; evaluating a frame allocates nothing.
 struct FkPlan {
     /// Per joint: position channel index per axis.
@@ -639,9 +603,7 @@ impl FkPlan {
                     rot[i] = local;
                 }
                 Some(p) => {
-                    let d = mat_vec(&rot[p], t);
-                    let pp = out[p];
-                    out[i] = [pp[0] + d[0], pp[1] + d[1], pp[2] + d[2]];
+                    out[i] = add(out[p], mat_vec(&rot[p], t));
                     rot[i] = mat_mul(&rot[p], &local);
                 }
             }

@@ -9,6 +9,7 @@ pub mod augment;
 pub mod bvh;
 pub mod db;
 pub mod error;
+pub mod math;
 pub mod nodes;
 pub mod params;
 pub mod rotation;

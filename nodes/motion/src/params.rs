@@ -1,4 +1,4 @@
-//! The five gesture parameters of a stroke, per hand (SPEC §4, thesis Eq. 6.1–6.5).
+//! The five gesture parameters of a stroke, per hand (thesis §6.2.2, Eq. 6.1–6.5).
 //!
 //! All positions are metres (see [`crate::skeleton::RolePositions`]); a stroke covering
 //! frames `s..e` has `e − s` positions and `e − s − 1` frame-to-frame speeds
@@ -35,6 +35,7 @@
 //!
 //! A parameter whose roles are missing is `None`; nothing is guessed.
 
+use crate::math::{cross, dot, norm, perp, scale, sub};
 use crate::skeleton::ArmTracks;
 use serde::{Deserialize, Serialize};
 use std::ops::Range;
@@ -52,10 +53,10 @@ pub enum SpeedNorm {
 impl SpeedNorm {
     #[inline]
     pub fn norm(self, a: [f64; 3], b: [f64; 3]) -> f64 {
-        let d = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+        let d = sub(b, a);
         match self {
             SpeedNorm::L1 => d[0].abs() + d[1].abs() + d[2].abs(),
-            SpeedNorm::Euclidean => (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt(),
+            SpeedNorm::Euclidean => norm(d),
         }
     }
 }
@@ -222,32 +223,6 @@ pub fn find_peaks_distance(
         }
     }
     peaks.truncate(w);
-}
-
-#[inline]
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-#[inline]
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-#[inline]
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-}
-#[inline]
-fn norm(a: [f64; 3]) -> f64 {
-    dot(a, a).sqrt()
-}
-#[inline]
-fn scale(a: [f64; 3], s: f64) -> [f64; 3] {
-    [a[0] * s, a[1] * s, a[2] * s]
-}
-/// Component of `v` perpendicular to unit `u`.
-#[inline]
-fn perp(v: [f64; 3], u: [f64; 3]) -> [f64; 3] {
-    sub(v, scale(u, dot(v, u)))
 }
 
 /// Swivel of one frame (degrees, sign convention of the module docs) or `None` when the

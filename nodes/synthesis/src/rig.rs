@@ -8,7 +8,7 @@
 
 use ggflow_core::NodeError;
 use ggflow_motion::db::Database;
-use ggflow_motion::rotation::{unwrap_degrees, Quat};
+use ggflow_motion::math::{unwrap_deg, Quat};
 use ggflow_motion::skeleton::SkeletonMap;
 use ggflow_motion::Bvh;
 
@@ -160,13 +160,12 @@ impl Rig {
         out.extend_from_slice(&pose.values);
         for (j, r) in self.rotations.iter().enumerate() {
             let Some(r) = r else { continue };
-            let mut angles = pose.rotations[j].to_euler(r.axes);
-            if let Some(prev) = previous {
-                let before = [prev[r.channels[0]], prev[r.channels[1]], prev[r.channels[2]]];
-                unwrap_degrees(&mut angles, &before);
-            }
-            for (k, &c) in r.channels.iter().enumerate() {
-                out[c] = angles[k];
+            let angles = pose.rotations[j].to_euler(r.axes);
+            for (&c, a) in r.channels.iter().zip(angles) {
+                out[c] = match previous {
+                    Some(prev) => unwrap_deg(a, prev[c]),
+                    None => a,
+                };
             }
         }
     }

@@ -19,6 +19,7 @@ use ggflow_core::{
 use ggflow_matching::catalog::stroke_endpoints;
 use ggflow_matching::database;
 use ggflow_motion::db::Database;
+use ggflow_motion::math::norm;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
@@ -132,7 +133,7 @@ fn mean_wrist_speed(wrists: &[[f32; 6]], fps: f64) -> f64 {
     for hand in 0..2 {
         let path: f64 = wrists
             .windows(2)
-            .map(|w| (0..3).map(|k| ((w[1][3 * hand + k] - w[0][3 * hand + k]) as f64).powi(2)).sum::<f64>().sqrt())
+            .map(|w| norm(std::array::from_fn(|k| (w[1][3 * hand + k] - w[0][3 * hand + k]) as f64)))
             .filter(|d| d.is_finite())
             .sum();
         let duration = wrists.len().saturating_sub(1) as f64 / fps;
