@@ -12,6 +12,6 @@ pub fn registry() -> Registry {
     ggflow_prediction::nodes::register(&mut registry);
     ggflow_matching::nodes::register(&mut registry);
     ggflow_synthesis::nodes::register(&mut registry);
-    ggflow_sinks::register(&mut registry);
+    ggflow_sinks::nodes::register(&mut registry);
     registry
 }

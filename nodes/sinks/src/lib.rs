@@ -1,13 +1,3 @@
-//! Sink nodes: where streams leave the graph.
+//! Sink nodes: where streams leave the graph (CSV, timeline JSON, the live stream).
 
-pub mod csv_sink;
-mod live;
-pub mod live_sink;
-pub mod timeline_sink;
-
-/// Registers this family's node kinds.
-pub fn register(registry: &mut ggflow_core::Registry) {
-    registry.add::<csv_sink::CsvSink>("sinks");
-    registry.add::<live_sink::LiveSink>("sinks");
-    registry.add::<timeline_sink::TimelineSink>("sinks");
-}
+pub mod nodes;

@@ -29,7 +29,7 @@ const ON_ITEM_LIMIT: Duration = Duration::from_millis(50);
 
 fn registry() -> Registry {
     let mut r = Registry::new();
-    ggflow_sinks::register(&mut r);
+    ggflow_sinks::nodes::register(&mut r);
     ggflow_motion::nodes::register(&mut r);
     r
 }

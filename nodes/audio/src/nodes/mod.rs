@@ -7,7 +7,7 @@ pub mod wav_source;
 
 /// Registers this family's node kinds.
 pub fn register(registry: &mut ggflow_core::Registry) {
-    registry.add::<wav_source::WavSource>("audio");
-    registry.add::<pcm_source::PcmSource>("audio");
-    registry.add::<resample::Resample>("audio");
+    registry.add::<wav_source::WavSourceNode>("audio");
+    registry.add::<pcm_source::PcmSourceNode>("audio");
+    registry.add::<resample::ResampleNode>("audio");
 }

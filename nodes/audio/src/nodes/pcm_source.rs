@@ -58,7 +58,7 @@ enum Input {
     Wav(WavReader<ForwardOnly<Stream>>),
 }
 
-pub struct PcmSource {
+pub struct PcmSourceNode {
     input: Input,
     blocks: BlockEmitter,
     block: Vec<f32>,
@@ -81,7 +81,7 @@ fn read_head(source: &mut dyn Read, n: usize, name: &str) -> Result<Vec<u8>, Nod
     Ok(head)
 }
 
-impl NodeKind for PcmSource {
+impl NodeKind for PcmSourceNode {
     type Params = PcmSourceParams;
     const KIND: &'static str = "pcm_source";
     const DOC: &'static str =
@@ -129,7 +129,7 @@ impl NodeKind for PcmSource {
         };
         let rate = if params.sample_rate == 0 { input_rate } else { params.sample_rate };
         let block_len = ((params.block_ms / 1000.0) * f64::from(input_rate)).round().max(1.0) as usize;
-        Ok(PcmSource {
+        Ok(PcmSourceNode {
             input,
             blocks: BlockEmitter::new(input_rate, rate, block_len)?,
             block: vec![0.0; block_len],
@@ -139,7 +139,7 @@ impl NodeKind for PcmSource {
     }
 }
 
-impl Node for PcmSource {
+impl Node for PcmSourceNode {
     fn produce(&mut self, out: &mut Emitter) -> Result<Produced, NodeError> {
         if let Some(start) = self.pace {
             if let Some(wait) = Duration::from_secs_f64(self.blocks.seconds()).checked_sub(start.elapsed()) {

@@ -26,13 +26,13 @@ impl Default for ResampleParams {
     }
 }
 
-pub struct Resample {
+pub struct ResampleNode {
     to: u32,
     /// Built for the rate of the first block that needs converting.
     converter: Option<(u32, BlockEmitter)>,
 }
 
-impl NodeKind for Resample {
+impl NodeKind for ResampleNode {
     type Params = ResampleParams;
     const KIND: &'static str = "resample";
     const DOC: &'static str =
@@ -66,11 +66,11 @@ impl NodeKind for Resample {
     }
 
     fn build(params: Self::Params, _: &BuildContext) -> Result<Self, NodeError> {
-        Ok(Resample { to: params.sample_rate, converter: None })
+        Ok(ResampleNode { to: params.sample_rate, converter: None })
     }
 }
 
-impl Node for Resample {
+impl Node for ResampleNode {
     fn on_item(&mut self, _: usize, item: Item, out: &mut Emitter) -> Result<(), NodeError> {
         let Payload::Audio(block) = &item.payload else { return Ok(()) };
         if block.channels != 1 {
@@ -117,7 +117,7 @@ mod tests {
 
     fn run(rate: u32, to: u32, samples: Vec<f32>) -> Vec<AudioBlock> {
         let mut registry = Registry::new();
-        registry.add::<Resample>("audio");
+        registry.add::<ResampleNode>("audio");
         let configured =
             registry.get("resample").unwrap().configure(&serde_json::json!({ "sample_rate": to })).unwrap();
         let node = configured.build(&BuildContext::default()).unwrap();

@@ -30,14 +30,14 @@ impl Default for WavSourceParams {
     }
 }
 
-pub struct WavSource {
+pub struct WavSourceNode {
     reader: WavReader,
     blocks: BlockEmitter,
     block: Vec<f32>,
     pace: Option<Instant>,
 }
 
-impl NodeKind for WavSource {
+impl NodeKind for WavSourceNode {
     type Params = WavSourceParams;
     const KIND: &'static str = "wav_source";
     const DOC: &'static str =
@@ -60,7 +60,7 @@ impl NodeKind for WavSource {
         let file_rate = reader.info().sample_rate;
         let rate = if params.sample_rate == 0 { file_rate } else { params.sample_rate };
         let block_len = ((params.block_ms / 1000.0) * f64::from(file_rate)).round().max(1.0) as usize;
-        Ok(WavSource {
+        Ok(WavSourceNode {
             reader,
             blocks: BlockEmitter::new(file_rate, rate, block_len)?,
             block: vec![0.0; block_len],
@@ -69,7 +69,7 @@ impl NodeKind for WavSource {
     }
 }
 
-impl Node for WavSource {
+impl Node for WavSourceNode {
     fn produce(&mut self, out: &mut Emitter) -> Result<Produced, NodeError> {
         if let Some(start) = self.pace {
             if let Some(wait) = Duration::from_secs_f64(self.blocks.seconds()).checked_sub(start.elapsed()) {

@@ -28,7 +28,7 @@ impl Default for FramerParams {
     }
 }
 
-pub struct Framer {
+pub struct FramerNode {
     params: FramerParams,
     rate: u32,
     window: usize,
@@ -40,7 +40,7 @@ pub struct Framer {
     next_index: u64,
 }
 
-impl Framer {
+impl FramerNode {
     fn frame_start(&self, index: u64) -> u64 {
         index * self.step as u64
     }
@@ -76,7 +76,7 @@ impl Framer {
     }
 }
 
-impl NodeKind for Framer {
+impl NodeKind for FramerNode {
     type Params = FramerParams;
     const KIND: &'static str = "framer";
     const DOC: &'static str = "Cuts mono audio into frames of `window_ms` every `step_ms` (frame time = frame start).";
@@ -98,7 +98,7 @@ impl NodeKind for Framer {
     }
 
     fn build(params: Self::Params, _: &BuildContext) -> Result<Self, NodeError> {
-        Ok(Framer {
+        Ok(FramerNode {
             params,
             rate: 0,
             window: 0,
@@ -111,7 +111,7 @@ impl NodeKind for Framer {
     }
 }
 
-impl Node for Framer {
+impl Node for FramerNode {
     fn on_item(&mut self, _: usize, item: Item, out: &mut Emitter) -> Result<(), NodeError> {
         let Payload::Audio(block) = item.payload else { return Ok(()) };
         if block.channels != 1 {
@@ -161,7 +161,7 @@ mod tests {
 
     fn run(samples: &[f32], block: usize, params: serde_json::Value) -> Vec<AudioFrame> {
         let mut registry = Registry::new();
-        registry.add::<Framer>("features");
+        registry.add::<FramerNode>("features");
         let configured = registry.get("framer").unwrap().configure(&params).unwrap();
         let node = configured.build(&BuildContext::default()).unwrap();
         let mut host = NodeHost::new(node, &configured);

@@ -17,13 +17,13 @@ pub struct MergeFeaturesParams {
     pub columns: Vec<String>,
 }
 
-pub struct MergeFeatures {
+pub struct MergeFeaturesNode {
     select: Vec<String>,
     pending: [VecDeque<Item>; 2],
     layout: Option<(Arc<[String]>, Vec<usize>)>,
 }
 
-impl NodeKind for MergeFeatures {
+impl NodeKind for MergeFeaturesNode {
     type Params = MergeFeaturesParams;
     const KIND: &'static str = "merge_features";
     const DOC: &'static str =
@@ -39,11 +39,11 @@ impl NodeKind for MergeFeatures {
     }
 
     fn build(params: Self::Params, _: &BuildContext) -> Result<Self, NodeError> {
-        Ok(MergeFeatures { select: params.columns, pending: Default::default(), layout: None })
+        Ok(MergeFeaturesNode { select: params.columns, pending: Default::default(), layout: None })
     }
 }
 
-impl MergeFeatures {
+impl MergeFeaturesNode {
     fn join(&mut self, out: &mut Emitter) -> Result<(), NodeError> {
         loop {
             let inputs = [0usize, 1];
@@ -102,7 +102,7 @@ impl MergeFeatures {
     }
 }
 
-impl Node for MergeFeatures {
+impl Node for MergeFeaturesNode {
     fn on_item(&mut self, port: usize, item: Item, out: &mut Emitter) -> Result<(), NodeError> {
         let Some(queue) = self.pending.get_mut(port) else { return Ok(()) };
         queue.push_back(item);

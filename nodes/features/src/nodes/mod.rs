@@ -10,10 +10,10 @@ pub mod voice_lld;
 
 /// Registers this family's node kinds.
 pub fn register(registry: &mut ggflow_core::Registry) {
-    registry.add::<framer::Framer>("features");
-    registry.add::<rms_energy::RmsEnergy>("features");
-    registry.add::<spectral_lld::SpectralLld>("features");
-    registry.add::<voice_lld::VoiceLld>("features");
-    registry.add::<merge_features::MergeFeatures>("features");
+    registry.add::<framer::FramerNode>("features");
+    registry.add::<rms_energy::RmsEnergyNode>("features");
+    registry.add::<spectral_lld::SpectralLldNode>("features");
+    registry.add::<voice_lld::VoiceLldNode>("features");
+    registry.add::<merge_features::MergeFeaturesNode>("features");
     registry.add::<praat_pitch::PraatPitchNode>("features");
 }

@@ -16,12 +16,12 @@ pub struct RmsEnergyParams {
     pub db: bool,
 }
 
-pub struct RmsEnergy {
+pub struct RmsEnergyNode {
     columns: Arc<[String]>,
     db: bool,
 }
 
-impl NodeKind for RmsEnergy {
+impl NodeKind for RmsEnergyNode {
     type Params = RmsEnergyParams;
     const KIND: &'static str = "rms_energy";
     const DOC: &'static str = "Root-mean-square energy of each frame (`pcm_RMSenergy`, optionally in dB).";
@@ -42,7 +42,7 @@ impl NodeKind for RmsEnergy {
         if params.db {
             columns.push("pcm_RMSenergy_dB".to_string());
         }
-        Ok(RmsEnergy { columns: columns.into(), db: params.db })
+        Ok(RmsEnergyNode { columns: columns.into(), db: params.db })
     }
 }
 
@@ -55,7 +55,7 @@ pub fn rms(samples: &[f32]) -> f32 {
     (sum / samples.len() as f64).sqrt() as f32
 }
 
-impl Node for RmsEnergy {
+impl Node for RmsEnergyNode {
     fn on_item(&mut self, _: usize, item: Item, out: &mut Emitter) -> Result<(), NodeError> {
         let Payload::AudioFrame(frame) = &item.payload else { return Ok(()) };
         let value = rms(&frame.samples);

@@ -42,7 +42,7 @@ impl Default for SpectralLldParams {
     }
 }
 
-pub struct SpectralLld {
+pub struct SpectralLldNode {
     set: SpectralSet,
     front: Option<SpectralFrontEnd>,
     rate: u32,
@@ -54,7 +54,7 @@ pub struct SpectralLld {
     smoother: Smoother,
 }
 
-impl SpectralLld {
+impl SpectralLldNode {
     fn values(&self) -> Vec<f32> {
         match self.set {
             SpectralSet::Egemaps => self.frame.egemaps.to_vec(),
@@ -74,7 +74,7 @@ impl SpectralLld {
     }
 }
 
-impl NodeKind for SpectralLld {
+impl NodeKind for SpectralLldNode {
     type Params = SpectralLldParams;
     const KIND: &'static str = "spectral_lld";
     const DOC: &'static str =
@@ -107,7 +107,7 @@ impl NodeKind for SpectralLld {
             SpectralSet::Mfcc => (0..N_MFCC).map(|i| format!("mfcc{i}")).collect(),
             SpectralSet::Mel => (0..N_LOG_MEL).map(|i| format!("logMel{i}")).collect(),
         };
-        Ok(SpectralLld {
+        Ok(SpectralLldNode {
             set: params.set,
             front: None,
             rate: 0,
@@ -121,7 +121,7 @@ impl NodeKind for SpectralLld {
     }
 }
 
-impl Node for SpectralLld {
+impl Node for SpectralLldNode {
     fn on_item(&mut self, _: usize, item: Item, out: &mut Emitter) -> Result<(), NodeError> {
         let Payload::Audio(block) = item.payload else { return Ok(()) };
         if block.channels != 1 {

@@ -35,7 +35,7 @@ impl Default for VoiceLldParams {
     }
 }
 
-pub struct VoiceLld {
+pub struct VoiceLldNode {
     /// Built for the rate of the first block.
     analyzer: Option<VoiceAnalyzer>,
     keep: Vec<usize>,
@@ -50,7 +50,7 @@ pub struct VoiceLld {
 
 const STEP_US: Micros = 10_000;
 
-impl NodeKind for VoiceLld {
+impl NodeKind for VoiceLldNode {
     type Params = VoiceLldParams;
     const KIND: &'static str = "voice_lld";
     const DOC: &'static str =
@@ -89,7 +89,7 @@ impl NodeKind for VoiceLld {
         if params.f0_hz {
             columns.push("F0_Hz".into());
         }
-        Ok(VoiceLld {
+        Ok(VoiceLldNode {
             analyzer: None,
             keep,
             f0_hz: params.f0_hz,
@@ -102,7 +102,7 @@ impl NodeKind for VoiceLld {
     }
 }
 
-impl VoiceLld {
+impl VoiceLldNode {
     fn emit(&mut self, smoothed: Vec<f32>, out: &mut Emitter) {
         let mut values: Vec<f32> = self.keep.iter().map(|&i| smoothed[i]).collect();
         if self.f0_hz {
@@ -122,7 +122,7 @@ impl VoiceLld {
     }
 }
 
-impl Node for VoiceLld {
+impl Node for VoiceLldNode {
     fn on_item(&mut self, _: usize, item: Item, out: &mut Emitter) -> Result<(), NodeError> {
         let Payload::Audio(block) = item.payload else { return Ok(()) };
         let rate = block.sample_rate as f64;

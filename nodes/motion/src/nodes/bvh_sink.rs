@@ -84,12 +84,12 @@ impl BvhRecording {
     }
 }
 
-pub struct BvhSink {
+pub struct BvhSinkNode {
     recording: Option<BvhRecording>,
     last_time: Micros,
 }
 
-impl NodeKind for BvhSink {
+impl NodeKind for BvhSinkNode {
     type Params = BvhSinkParams;
     const KIND: &'static str = "bvh_sink";
     const DOC: &'static str = "Writes motion frames to a BVH file, atomically.";
@@ -110,11 +110,11 @@ impl NodeKind for BvhSink {
         if params.path.is_empty() {
             return Err(NodeError::input("bvh_sink: `path` must name the file to write"));
         }
-        Ok(BvhSink { recording: Some(BvhRecording::create(&params.path)?), last_time: 0 })
+        Ok(BvhSinkNode { recording: Some(BvhRecording::create(&params.path)?), last_time: 0 })
     }
 }
 
-impl Node for BvhSink {
+impl Node for BvhSinkNode {
     fn on_item(&mut self, _: usize, item: Item, _: &mut Emitter) -> Result<(), NodeError> {
         let Payload::Motion(frame) = &item.payload else { return Ok(()) };
         if let Some(recording) = self.recording.as_mut() {

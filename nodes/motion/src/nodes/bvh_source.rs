@@ -29,20 +29,20 @@ impl Default for BvhSourceParams {
     }
 }
 
-pub struct BvhSource {
+pub struct BvhSourceNode {
     bvh: Bvh,
     skeleton: Arc<str>,
     next: usize,
     chunk: usize,
 }
 
-impl BvhSource {
+impl BvhSourceNode {
     fn time(&self, frame: usize) -> Micros {
         (frame as f64 * self.bvh.frame_time * 1e6).round() as Micros
     }
 }
 
-impl NodeKind for BvhSource {
+impl NodeKind for BvhSourceNode {
     type Params = BvhSourceParams;
     const KIND: &'static str = "bvh_source";
     const DOC: &'static str = "Reads a BVH file (any channel order, 3 or 6 channels per joint) and emits its frames.";
@@ -65,11 +65,11 @@ impl NodeKind for BvhSource {
             return Err(NodeError::input(format!("{}: the BVH file has no frames", params.path)));
         }
         let skeleton: Arc<str> = Arc::from(bvh.hierarchy_text());
-        Ok(BvhSource { bvh, skeleton, next: 0, chunk: params.chunk_frames.max(1) })
+        Ok(BvhSourceNode { bvh, skeleton, next: 0, chunk: params.chunk_frames.max(1) })
     }
 }
 
-impl Node for BvhSource {
+impl Node for BvhSourceNode {
     fn produce(&mut self, out: &mut Emitter) -> Result<Produced, NodeError> {
         let end = (self.next + self.chunk).min(self.bvh.num_frames);
         let fps = self.bvh.fps();

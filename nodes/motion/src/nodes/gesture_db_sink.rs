@@ -79,7 +79,7 @@ fn segmenter_or_ron<'de, D: serde::Deserializer<'de>>(d: D) -> Result<SegmenterP
     }
 }
 
-pub struct GestureDbSink {
+pub struct GestureDbSinkNode {
     params: GestureDbSinkParams,
     maps: Vec<SkeletonMap>,
     file: Option<AtomicFile>,
@@ -113,7 +113,7 @@ fn read_stroke_labels(path: &str) -> Result<Vec<(f64, f64)>, NodeError> {
     Ok(out)
 }
 
-impl NodeKind for GestureDbSink {
+impl NodeKind for GestureDbSinkNode {
     type Params = GestureDbSinkParams;
     const KIND: &'static str = "gesture_db_sink";
     const DOC: &'static str =
@@ -143,11 +143,19 @@ impl NodeKind for GestureDbSink {
         let user = (!params.skeleton_map.is_empty()).then(|| std::path::Path::new(&params.skeleton_map));
         let maps = SkeletonMap::builtin_and(user).map_err(NodeError::other)?;
         let file = AtomicFile::create(&params.path)?;
-        Ok(GestureDbSink { params, maps, file: Some(file), hierarchy: None, fps: 0.0, motion: Vec::new(), frames: 0 })
+        Ok(GestureDbSinkNode {
+            params,
+            maps,
+            file: Some(file),
+            hierarchy: None,
+            fps: 0.0,
+            motion: Vec::new(),
+            frames: 0,
+        })
     }
 }
 
-impl Node for GestureDbSink {
+impl Node for GestureDbSinkNode {
     fn on_item(&mut self, _: usize, item: Item, _: &mut Emitter) -> Result<(), NodeError> {
         let Payload::Motion(frame) = item.payload else { return Ok(()) };
         match &self.hierarchy {

@@ -26,7 +26,7 @@ impl Default for CsvSinkParams {
     }
 }
 
-pub struct CsvSink {
+pub struct CsvSinkNode {
     params: CsvSinkParams,
     file: Option<AtomicFile>,
     columns: Option<std::sync::Arc<[String]>>,
@@ -36,7 +36,7 @@ pub struct CsvSink {
     number: ryu::Buffer,
 }
 
-impl NodeKind for CsvSink {
+impl NodeKind for CsvSinkNode {
     type Params = CsvSinkParams;
     const KIND: &'static str = "csv_sink";
     const DOC: &'static str = "Writes feature frames to a CSV file (time column + one column per feature), atomically.";
@@ -66,7 +66,7 @@ impl NodeKind for CsvSink {
 
     fn build(params: Self::Params, _: &BuildContext) -> Result<Self, NodeError> {
         let file = AtomicFile::create(&params.path)?;
-        Ok(CsvSink {
+        Ok(CsvSinkNode {
             params,
             file: Some(file),
             columns: None,
@@ -78,7 +78,7 @@ impl NodeKind for CsvSink {
     }
 }
 
-impl CsvSink {
+impl CsvSinkNode {
     fn write_line(&mut self) -> Result<(), NodeError> {
         let Some(file) = self.file.as_mut() else { return Ok(()) };
         file.writer().write_all(self.line.as_bytes()).map_err(|e| NodeError::io(file.path(), e))
@@ -96,7 +96,7 @@ impl CsvSink {
     }
 }
 
-impl Node for CsvSink {
+impl Node for CsvSinkNode {
     fn on_item(&mut self, _: usize, item: Item, _: &mut Emitter) -> Result<(), NodeError> {
         use std::fmt::Write as _;
         let Payload::Features(frame) = &item.payload else { return Ok(()) };

@@ -22,11 +22,11 @@ use ggflow_motion::nodes::bvh_sink::{check_layout, BvhRecording};
 use schemars::JsonSchema;
 use serde::{Deserialize, Deserializer, Serialize};
 
-use crate::live::messages::{self, Layout};
-use crate::live::outbox::Msg;
-use crate::live::writer::{AudioTarget, Ended, LineTarget, Writer};
-use crate::live::ws::WsServer;
-use crate::timeline_sink::{gesture_event, timeline_path, TimelineRecording, TimelineSinkParams};
+use crate::nodes::live::messages::{self, Layout};
+use crate::nodes::live::outbox::Msg;
+use crate::nodes::live::writer::{AudioTarget, Ended, LineTarget, Writer};
+use crate::nodes::live::ws::WsServer;
+use crate::nodes::timeline_sink::{gesture_event, timeline_path, TimelineRecording, TimelineSinkParams};
 
 /// At exit, how long live consumers (standard output, WebSocket clients, `audio_out`) get to
 /// take their last messages before they are left behind.
@@ -232,7 +232,7 @@ impl AudioOut {
     }
 }
 
-pub struct LiveSink {
+pub struct LiveSinkNode {
     /// The stream's skeleton and frame rate (the first frame's), and its parsed layout.
     layout_key: Option<(Arc<str>, f64)>,
     layout: Option<Layout>,
@@ -255,7 +255,7 @@ pub struct LiveSink {
     stop: Option<Arc<std::sync::atomic::AtomicBool>>,
 }
 
-impl NodeKind for LiveSink {
+impl NodeKind for LiveSinkNode {
     type Params = LiveSinkParams;
     const KIND: &'static str = "live_sink";
     const DOC: &'static str = "Streams skeleton, poses and gestures as JSON (stdout, .jsonl, WebSocket) without ever blocking; records BVH + timeline; plays the audio along.";
@@ -346,7 +346,7 @@ impl NodeKind for LiveSink {
                 })
             }
         };
-        Ok(LiveSink {
+        Ok(LiveSinkNode {
             layout_key: None,
             layout: None,
             stream_is_file: matches!(plan.stream, Stream::Lines(_)),
@@ -365,7 +365,7 @@ impl NodeKind for LiveSink {
     }
 }
 
-impl LiveSink {
+impl LiveSinkNode {
     fn streaming(&self) -> bool {
         self.stream.is_some() || self.ws.is_some()
     }
@@ -439,7 +439,7 @@ impl LiveSink {
     }
 }
 
-impl Node for LiveSink {
+impl Node for LiveSinkNode {
     fn on_item(&mut self, _port: usize, item: Item, _: &mut Emitter) -> Result<(), NodeError> {
         match &item.payload {
             Payload::Motion(frame) => self.on_motion(item.time, frame)?,

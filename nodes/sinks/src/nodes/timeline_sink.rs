@@ -36,7 +36,7 @@ pub fn timeline_path(params: &TimelineSinkParams) -> Option<PathBuf> {
     Some(beside.with_file_name(format!("{stem}.timeline.json")))
 }
 
-pub struct TimelineSink {
+pub struct TimelineSinkNode {
     recording: Option<TimelineRecording>,
     last_time: Micros,
 }
@@ -84,7 +84,7 @@ impl TimelineRecording {
     }
 }
 
-impl NodeKind for TimelineSink {
+impl NodeKind for TimelineSinkNode {
     type Params = TimelineSinkParams;
     const KIND: &'static str = "timeline_sink";
     const DOC: &'static str =
@@ -105,7 +105,7 @@ impl NodeKind for TimelineSink {
         let path = timeline_path(&params).ok_or_else(|| {
             NodeError::input("timeline_sink: give `path`, or `beside` with the main output's file name")
         })?;
-        Ok(TimelineSink { recording: Some(TimelineRecording::create(path)?), last_time: 0 })
+        Ok(TimelineSinkNode { recording: Some(TimelineRecording::create(path)?), last_time: 0 })
     }
 }
 
@@ -137,7 +137,7 @@ pub fn gesture_event(g: &ChosenGesture) -> Value {
     })
 }
 
-impl Node for TimelineSink {
+impl Node for TimelineSinkNode {
     fn on_item(&mut self, _: usize, item: Item, _: &mut Emitter) -> Result<(), NodeError> {
         if let Payload::ChosenGesture(g) = &item.payload {
             if let Some(recording) = self.recording.as_mut() {
