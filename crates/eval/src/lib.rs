@@ -1,6 +1,6 @@
 //! Objective evaluation of generated gesture motion (`ggflow eval GENERATED.bvh --reference
 //! REF.bvh [--audio IN.wav] [--json]`), after the objective measures of Ferstl's thesis
-//! (§5.7.2, SPEC §9) plus the beat-alignment score of Li et al. 2021 (AIST++) / Liu et al.
+//! (§5.7.2, Eq. 5.6) plus the beat-alignment score of Li et al. 2021 (AIST++) / Liu et al.
 //! 2022 (BEAT).
 //!
 //! Generated and reference take may use different skeletons (any the builtin skeleton maps
@@ -40,7 +40,7 @@
 //! average over motion beats (towards the nearest music beat) instead; BEAT, like here, over
 //! the beats of one side to the nearest of the other. Speed *maxima* are used rather than the
 //! velocity minima of AIST++/BEAT because the synthesis puts the stroke's 55 % point, i.e. its
-//! speed peak, on the pitch peak (SPEC §3). Only speech beats inside the motion's duration
+//! speed peak, on the pitch peak (thesis §7.4). Only speech beats inside the motion's duration
 //! count.
 //!
 //! # The real ZeroEGGS take against itself
@@ -54,7 +54,7 @@
 //! | `velocity_median` (= reference) | 0.512 m/s (L1; the Euclidean median is 0.353 m/s; hips-relative L1 0.456 m/s) |
 //! | `velocity_hellinger` | 0 |
 //! | `mean_pose_distance` | 0.253 m |
-//! | `gesture_rate` | 33.1 strokes/min (38 strokes; SPEC §11: ~34) |
+//! | `gesture_rate` | 33.1 strokes/min (38 strokes; the thesis speakers, §5.2.1: 33.6 and 38.1) |
 //! | `speech_beats` / `motion_beats` | 46 (one per 1.5 s) / 134 (both hands) |
 //! | `beat_alignment` | 0.569 (σ = 0.1 s; 0.805 with σ = 0.2 s) |
 //! | `beat_alignment_chance` | 0.324 |
@@ -66,11 +66,11 @@
 //! real take and beat alignment 0 (its mean pose distance is 0.114 m, not 0, because it is
 //! measured relative to the swaying hips).
 //!
-//! The median frame moves at about a third of the stroke peak speeds (1.4–1.5 m/s, SPEC §11)
-//! because the hands rest, hold and prepare for much of the take. Real motion aligns with its
-//! own speech clearly above chance but far from 1: speakers do not put a speed peak on every
-//! pitch peak, and pitch peaks are only one kind of prosodic beat. So a generated take is
-//! "as aligned as the real one" near 0.57 on this take, not near 1.
+//! The median frame moves at about a third of the stroke peak speeds (1.4–1.5 m/s, measured
+//! by ggflow, not a thesis figure) because the hands rest, hold and prepare for much of the
+//! take. Real motion aligns with its own speech clearly above chance but far from 1: speakers
+//! do not put a speed peak on every pitch peak, and pitch peaks are only one kind of prosodic
+//! beat. So a generated take is "as aligned as the real one" near 0.57 on this take, not near 1.
 
 mod beats;
 mod error;

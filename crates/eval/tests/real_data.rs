@@ -25,7 +25,7 @@ fn zeggs_take_against_itself() {
     // Conversational motion with rests: a median frame well below the stroke peak speeds.
     assert!((0.02..0.6).contains(&rep.velocity_median), "{}", rep.velocity_median);
     assert!((0.02..0.5).contains(&rep.mean_pose_distance), "{}", rep.mean_pose_distance);
-    // SPEC §11: ~34 strokes/min from the kinematic segmenter on this take.
+    // ~34 strokes/min on this take from the kinematic segmenter (ggflow's measure; thesis §5.2.1 speakers: 33.6, 38.1).
     assert!((20.0..50.0).contains(&rep.gesture_rate), "{}", rep.gesture_rate);
     // One pitch peak per 1.5 s.
     let beats = rep.speech_beats.unwrap_or(0);

@@ -67,7 +67,7 @@ fn skeleton_layout_and_bvh_round_trip() {
     assert!((dist(at("RightForeArm"), at("RightHand")) - 26.0).abs() < 1e-9);
     let head_top = at("Head_End")[1];
     assert!((165.0..185.0).contains(&head_top), "{head_top}");
-    // Rest: hands hanging by the sides, arms almost straight (SPEC §7).
+    // Rest: hands hanging by the sides, arms almost straight (thesis §7.3.4).
     for s in ["Left", "Right"] {
         let (sh, wr) = (at(&format!("{s}Arm")), at(&format!("{s}Hand")));
         let d = [wr[0] - sh[0], wr[1] - sh[1], wr[2] - sh[2]];
@@ -137,7 +137,7 @@ fn strokes_span_the_parameter_space() {
         };
         check("velocity (m/s)", vals(&|i| p(i).velocity), 0.5, 2.2, (0.3, 2.9));
         check("path length (m)", vals(&|i| p(i).path_length), 0.1, 0.75, (0.05, 0.95));
-        // Mostly conversational speeds (SPEC §11), the slow end still covered.
+        // Mostly conversational speeds (as in real mocap, faster than thesis Table 6.1), the slow end still covered.
         let fast = act.iter().filter(|&&i| p(i).velocity.is_some_and(|v| (0.8..=2.5).contains(&v))).count();
         assert!(fast * 10 >= act.len() * 8, "{side:?}: only {fast} of {} peak speeds in 0.8–2.5 m/s", act.len());
         let slow = act.iter().filter(|&&i| p(i).velocity.is_some_and(|v| v < 0.8)).count();

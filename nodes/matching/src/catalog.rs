@@ -10,8 +10,8 @@ use std::sync::Arc;
 
 use ggflow_core::NodeError;
 use ggflow_motion::db::{Database, Stroke, Take};
-use ggflow_motion::params::Side;
 use ggflow_motion::math::Quat;
+use ggflow_motion::params::Side;
 use ggflow_motion::Bvh;
 
 /// Which strokes a run may use.

@@ -1,4 +1,4 @@
-//! Database matching (thesis §7.2, SPEC §6): for every gesture slot, the stroke of a gesture
+//! Database matching (thesis §7.2): for every gesture slot, the stroke of a gesture
 //! database whose parameters best match the predicted ones, among strokes of similar duration,
 //! chosen from the best ten for a realistic transition from the previous gesture.
 //!

@@ -1,4 +1,4 @@
-//! Weighted rank matching (thesis §7.2, SPEC §6).
+//! Weighted rank matching (thesis §7.2).
 //!
 //! For a slot with predicted parameters `q` (12 values: six per hand, normalised 0–1), every
 //! candidate stroke `g` gets, per parameter column `p`, the rank of `|q_p − g_p|` (in f32) among

@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-/// Gesture phases (SPEC §8). The hold sub-types (pre-hold, independent hold, rest hold) are
+/// Gesture phases (thesis §5.2.1). The hold sub-types (pre-hold, independent hold, rest hold) are
 /// pooled into `Hold`; UCI "Rest" is `None` (no gesture, arms retracted).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]

@@ -1,7 +1,7 @@
 //! The default predictor: prosody within the slot mapped monotonically to the gesture
 //! parameters. It needs no training data, so the system runs out of the box.
 //!
-//! Three cues are measured over the slot's speech segment (the window of SPEC §3):
+//! Three cues are measured over the slot's speech segment (the window of thesis §7.4):
 //! * **loudness** `L` — the mean loudness of the voiced frames in the segment, as a percentile
 //!   (0–1) of the voiced frames of the utterance up to the segment's end (louder than usual →
 //!   higher);

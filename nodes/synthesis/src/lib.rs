@@ -1,4 +1,4 @@
-//! Transition synthesis (thesis §7.3.1, SPEC §7): the chosen strokes are placed at their
+//! Transition synthesis (thesis §7.3.1, Fig. 7.4): the chosen strokes are placed at their
 //! slots and joined into one continuous motion.
 //!
 //! * [`rig`]: the output skeleton, its rest pose, poses as joint quaternions, and how fast each

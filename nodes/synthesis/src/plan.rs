@@ -1,11 +1,11 @@
-//! The timeline of a synthesised motion (thesis §7.3.1, beyond it where SPEC §7 says so).
+//! The timeline of a synthesised motion (thesis §7.3.1, beyond it where §7.5.3/§8.3 name limits).
 //!
 //! Strokes play at their placements. Between two strokes there is either
 //! * time to go back to rest: **retraction** to the rest pose, rest, **preparation** of the next
 //!   stroke; or
-//! * time for part of the way: a **partial retraction** (SPEC §8's phase), as far towards rest
-//!   as the gap allows at the paced speed, and the preparation from there, stretched over the
-//!   whole gap — the hands keep moving between strokes, as speakers' do; or
+//! * time for part of the way: a **partial retraction** (a phase of thesis §5.2.1), as far
+//!   towards rest as the gap allows at the paced speed, and the preparation from there,
+//!   stretched over the whole gap — the hands keep moving between strokes, as speakers' do; or
 //! * not even that: a **post-stroke hold** of the last pose, a **direct transition** to the next
 //!   stroke's first pose, and a **pre-stroke hold** there (holds at most `max_hold_s` each; the
 //!   thesis names their absence as its main synthesis limitation).

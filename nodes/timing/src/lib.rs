@@ -1,4 +1,4 @@
-//! Gesture timing from speech (SPEC §3): pitch-peak picking with `scipy.signal.find_peaks`
+//! Gesture timing from speech (thesis §7.4): pitch-peak picking with `scipy.signal.find_peaks`
 //! semantics ([`find_peaks`]) and gesture slots placed on the peaks ([`slots`]); with a bounded
 //! lookahead (live), peaks are decided one by one as their window is known ([`streaming_peaks`]).
 

@@ -1,4 +1,4 @@
-//! Gesture slots from peak times (SPEC §3) and calibration of the peak prominence to a target
+//! Gesture slots from peak times (thesis §7.4) and calibration of the peak prominence to a target
 //! gesture rate.
 //!
 //! Each peak places one slot. The stroke is [`SlotOptions::completion`] (55 %) complete at the
@@ -11,7 +11,7 @@
 use crate::find_peaks::{find_peaks, PeakError, PeakOptions};
 use thiserror::Error;
 
-/// Fraction of the stroke completed at the peak (SPEC §3).
+/// Fraction of the stroke completed at the peak (thesis §7.4).
 pub const STROKE_COMPLETION_AT_PEAK: f64 = 0.55;
 /// Maximum stroke duration of a slot whose peak has no neighbour, in seconds.
 pub const DEFAULT_SINGLE_PEAK_DURATION_S: f64 = 1.5;
@@ -51,7 +51,7 @@ impl Slot {
     }
 
     /// The window of a chosen stroke of `duration_s` (capped at the maximum), realigned so that
-    /// it is `completion` done at the anchor (SPEC §3).
+    /// it is `completion` done at the anchor (thesis §7.4).
     pub fn stroke_window(&self, duration_s: f64, completion: f64) -> (f64, f64) {
         let d = duration_s.max(0.0).min(self.max_duration_s());
         let start = self.anchor_s - completion * d;

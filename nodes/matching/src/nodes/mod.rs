@@ -17,7 +17,7 @@ pub fn register(registry: &mut ggflow_core::Registry) {
 }
 
 /// Where a stroke of `duration` goes in a slot: `completion` of it done at the anchor
-/// (SPEC §3: a stroke shorter than the window is realigned to be 55 % complete at the peak).
+/// (thesis §7.4: a stroke shorter than the window is realigned to be 55 % complete at the peak).
 pub fn placement(slot: &GestureSlot, duration_s: f64, completion: f64) -> (Micros, Micros) {
     let duration = (duration_s * 1e6).round().max(1.0) as Micros;
     let before = (duration as f64 * completion).round() as Micros;

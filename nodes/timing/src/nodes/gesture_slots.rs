@@ -1,4 +1,4 @@
-//! `gesture_slots`: one gesture slot per pitch peak (SPEC §3). The stroke is 55 % complete at
+//! `gesture_slots`: one gesture slot per pitch peak (thesis §7.4). The stroke is 55 % complete at
 //! the peak and lasts at most twice the time to the nearest neighbouring peak (a lone peak:
 //! `single_peak_duration_s`); its `start` is clamped at 0.
 //!
