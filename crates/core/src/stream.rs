@@ -1,5 +1,6 @@
 //! The element types that flow along edges, and the port types the validator checks.
 
+use std::any::Any;
 use std::fmt;
 use std::sync::Arc;
 
@@ -8,8 +9,14 @@ use serde::{Deserialize, Serialize};
 use crate::time::Micros;
 
 /// The type of the elements on a port. Two ports can be connected only when these are equal.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
+///
+/// The built-in types are the ones every family shares (audio, features, motion, and the
+/// gesture path's peaks, slots, parameters and chosen gestures), with their payloads as enum
+/// variants so that the hot path (audio blocks, feature frames) matches without a downcast. A
+/// node family adds a type of its own without editing this crate: it names it
+/// ([`ElementType::Custom`]) and sends [`CustomPayload`]s of it; validation checks such ports by
+/// name like any other.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum ElementType {
     /// Blocks of consecutive audio samples ([`AudioBlock`]).
     Audio,
@@ -27,6 +34,9 @@ pub enum ElementType {
     ChosenGestures,
     /// Skeleton motion frames ([`MotionFrame`]).
     Motion,
+    /// A type defined by a node family, by its name (snake_case, not one of the built-in
+    /// names); its elements are [`Payload::Custom`].
+    Custom(&'static str),
 }
 
 impl ElementType {
@@ -40,6 +50,7 @@ impl ElementType {
             ElementType::GestureParams => "gesture_params",
             ElementType::ChosenGestures => "chosen_gestures",
             ElementType::Motion => "motion",
+            ElementType::Custom(name) => name,
         }
     }
 }
@@ -47,6 +58,59 @@ impl ElementType {
 impl fmt::Display for ElementType {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(self.name())
+    }
+}
+
+impl Serialize for ElementType {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.serialize_str(self.name())
+    }
+}
+
+/// The value of an element of a [`ElementType::Custom`] type: any `'static` type that can be
+/// compared, printed and shared between threads.
+pub trait CustomElement: Any + fmt::Debug + Send + Sync {
+    fn as_any(&self) -> &dyn Any;
+    fn eq_element(&self, other: &dyn CustomElement) -> bool;
+}
+
+impl<T: Any + fmt::Debug + PartialEq + Send + Sync> CustomElement for T {
+    fn as_any(&self) -> &dyn Any {
+        self
+    }
+    fn eq_element(&self, other: &dyn CustomElement) -> bool {
+        other.as_any().downcast_ref::<T>() == Some(self)
+    }
+}
+
+/// An element of a family's own type: its type name and the value (shared, so cloning an item
+/// for several edges does not copy it).
+#[derive(Debug, Clone)]
+pub struct CustomPayload {
+    element: &'static str,
+    value: Arc<dyn CustomElement>,
+}
+
+impl CustomPayload {
+    /// `value` as an element of `element` (which must be an [`ElementType::Custom`]; a built-in
+    /// type's elements are the other [`Payload`] variants, and `take` rejects the mix-up).
+    pub fn new(element: ElementType, value: impl CustomElement) -> Self {
+        CustomPayload { element: element.name(), value: Arc::new(value) }
+    }
+
+    pub fn element_type(&self) -> ElementType {
+        ElementType::Custom(self.element)
+    }
+
+    /// The value, if it is a `T`.
+    pub fn get<T: Any>(&self) -> Option<&T> {
+        self.value.as_any().downcast_ref::<T>()
+    }
+}
+
+impl PartialEq for CustomPayload {
+    fn eq(&self, other: &Self) -> bool {
+        self.element == other.element && self.value.eq_element(&*other.value)
     }
 }
 
@@ -97,6 +161,8 @@ pub enum Payload {
     GestureParams(GestureParams),
     ChosenGesture(ChosenGesture),
     Motion(MotionFrame),
+    /// An element of a family's own type.
+    Custom(CustomPayload),
 }
 
 impl Payload {
@@ -110,6 +176,7 @@ impl Payload {
             Payload::GestureParams(_) => ElementType::GestureParams,
             Payload::ChosenGesture(_) => ElementType::ChosenGestures,
             Payload::Motion(_) => ElementType::Motion,
+            Payload::Custom(c) => c.element_type(),
         }
     }
 }
@@ -130,6 +197,7 @@ payload_from!(
     GestureParams => GestureParams,
     ChosenGesture => ChosenGesture,
     MotionFrame => Motion,
+    CustomPayload => Custom,
 );
 
 /// Consecutive mono or interleaved samples in [-1, 1].
