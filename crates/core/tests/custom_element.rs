@@ -17,26 +17,34 @@ const SYLLABLES: ElementType = ElementType::Custom("syllables");
 #[derive(Default, Clone, serde::Serialize, serde::Deserialize, schemars::JsonSchema)]
 struct NoParams {}
 
+/// A test node kind without parameters or latency: its ports and how it is built.
+macro_rules! kind {
+    ($ty:ident, $kind:literal, inputs: [$($i:expr),*], outputs: [$($o:expr),*], $build:expr) => {
+        impl NodeKind for $ty {
+            type Params = NoParams;
+            const KIND: &'static str = $kind;
+            const DOC: &'static str = "test";
+            fn ports(_: &NoParams) -> Ports {
+                Ports { inputs: vec![$($i),*], outputs: vec![$($o),*] }
+            }
+            fn latency(_: &NoParams) -> Micros {
+                0
+            }
+            fn build(_: NoParams, _: &BuildContext) -> Result<Self, NodeError> {
+                Ok($build)
+            }
+        }
+    };
+}
+
+fn port(name: &'static str, element: ElementType) -> PortSpec {
+    PortSpec::new(name, element, Rate::Irregular, "")
+}
+
 /// Turns feature frames into syllables (stress = the first column).
 struct Syllabify;
 
-impl NodeKind for Syllabify {
-    type Params = NoParams;
-    const KIND: &'static str = "syllabify";
-    const DOC: &'static str = "test: features to syllables";
-    fn ports(_: &NoParams) -> Ports {
-        Ports {
-            inputs: vec![PortSpec::new("features", ElementType::Features, Rate::Irregular, "")],
-            outputs: vec![PortSpec::new("syllables", SYLLABLES, Rate::Irregular, "")],
-        }
-    }
-    fn latency(_: &NoParams) -> Micros {
-        0
-    }
-    fn build(_: NoParams, _: &BuildContext) -> Result<Self, NodeError> {
-        Ok(Syllabify)
-    }
-}
+kind!(Syllabify, "syllabify", inputs: [port("features", ElementType::Features)], outputs: [port("syllables", SYLLABLES)], Syllabify);
 
 impl Node for Syllabify {
     fn on_item(&mut self, _: usize, item: Item, out: &mut Emitter) -> Result<(), NodeError> {
@@ -49,20 +57,7 @@ impl Node for Syllabify {
 /// Takes syllables (and counts them).
 struct CountSyllables;
 
-impl NodeKind for CountSyllables {
-    type Params = NoParams;
-    const KIND: &'static str = "count_syllables";
-    const DOC: &'static str = "test: a syllable sink";
-    fn ports(_: &NoParams) -> Ports {
-        Ports { inputs: vec![PortSpec::new("syllables", SYLLABLES, Rate::Irregular, "")], outputs: vec![] }
-    }
-    fn latency(_: &NoParams) -> Micros {
-        0
-    }
-    fn build(_: NoParams, _: &BuildContext) -> Result<Self, NodeError> {
-        Ok(CountSyllables)
-    }
-}
+kind!(CountSyllables, "count_syllables", inputs: [port("syllables", SYLLABLES)], outputs: [], CountSyllables);
 
 impl Node for CountSyllables {
     fn on_item(&mut self, _: usize, _: Item, _: &mut Emitter) -> Result<(), NodeError> {
@@ -73,20 +68,7 @@ impl Node for CountSyllables {
 /// Takes features: connecting syllables to it is a type error.
 struct FeatureSink;
 
-impl NodeKind for FeatureSink {
-    type Params = NoParams;
-    const KIND: &'static str = "feature_sink";
-    const DOC: &'static str = "test: a features sink";
-    fn ports(_: &NoParams) -> Ports {
-        Ports { inputs: vec![PortSpec::new("features", ElementType::Features, Rate::Irregular, "")], outputs: vec![] }
-    }
-    fn latency(_: &NoParams) -> Micros {
-        0
-    }
-    fn build(_: NoParams, _: &BuildContext) -> Result<Self, NodeError> {
-        Ok(FeatureSink)
-    }
-}
+kind!(FeatureSink, "feature_sink", inputs: [port("features", ElementType::Features)], outputs: [], FeatureSink);
 
 impl Node for FeatureSink {
     fn on_item(&mut self, _: usize, _: Item, _: &mut Emitter) -> Result<(), NodeError> {
@@ -99,20 +81,7 @@ struct OneFrame {
     done: bool,
 }
 
-impl NodeKind for OneFrame {
-    type Params = NoParams;
-    const KIND: &'static str = "one_frame";
-    const DOC: &'static str = "test: one feature frame";
-    fn ports(_: &NoParams) -> Ports {
-        Ports { inputs: vec![], outputs: vec![PortSpec::new("features", ElementType::Features, Rate::Irregular, "")] }
-    }
-    fn latency(_: &NoParams) -> Micros {
-        0
-    }
-    fn build(_: NoParams, _: &BuildContext) -> Result<Self, NodeError> {
-        Ok(OneFrame { done: false })
-    }
-}
+kind!(OneFrame, "one_frame", inputs: [], outputs: [port("features", ElementType::Features)], OneFrame { done: false });
 
 impl Node for OneFrame {
     fn on_item(&mut self, _: usize, _: Item, _: &mut Emitter) -> Result<(), NodeError> {

@@ -81,6 +81,18 @@ pub struct Joint {
     pub end_site: bool,
 }
 
+impl Joint {
+    /// The joint's rotation channels in listed order: `(axis, index within a frame)`.
+    pub fn rotation_channels(&self) -> Vec<(usize, usize)> {
+        self.channels
+            .iter()
+            .enumerate()
+            .filter(|(_, c)| c.is_rotation())
+            .map(|(k, c)| (c.axis(), self.first_channel + k))
+            .collect()
+    }
+}
+
 /// A parsed BVH file: hierarchy plus motion (`num_frames × num_channels` values, row-major,
 /// in file units; rotations in degrees).
 #[derive(Debug, Clone, PartialEq)]

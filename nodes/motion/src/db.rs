@@ -318,13 +318,7 @@ fn joint_speed_limits(bvh: &Bvh) -> Vec<f32> {
     bvh.joints
         .iter()
         .map(|j| {
-            let rot: Vec<(usize, usize)> = j
-                .channels
-                .iter()
-                .enumerate()
-                .filter(|(_, c)| c.is_rotation())
-                .map(|(k, c)| (c.axis(), j.first_channel + k))
-                .collect();
+            let rot = j.rotation_channels();
             if rot.len() != 3 {
                 return 0.0;
             }

@@ -72,13 +72,7 @@ impl Rig {
             .joints
             .iter()
             .map(|j| {
-                let rot: Vec<(usize, usize)> = j
-                    .channels
-                    .iter()
-                    .enumerate()
-                    .filter(|(_, c)| c.is_rotation())
-                    .map(|(k, c)| (c.axis(), j.first_channel + k))
-                    .collect();
+                let rot = j.rotation_channels();
                 (rot.len() == 3 && rot[0].0 != rot[1].0 && rot[1].0 != rot[2].0 && rot[0].0 != rot[2].0).then(|| {
                     Rotation { axes: [rot[0].0, rot[1].0, rot[2].0], channels: [rot[0].1, rot[1].1, rot[2].1] }
                 })
