@@ -342,42 +342,13 @@ mod tests {
         assert!(err.to_string().contains("declared latency"), "{err}");
     }
 
-    /// Emits what it gets on an output it does not declare.
-    struct WrongPort;
-
-    impl NodeKind for WrongPort {
-        type Params = NoParams;
-        const KIND: &'static str = "wrong_port";
-        const DOC: &'static str = "test";
-        fn ports(_: &NoParams) -> Ports {
-            let p = |n| PortSpec::new(n, ElementType::Features, Rate::Irregular, "");
-            Ports { inputs: vec![p("a")], outputs: vec![p("out")] }
-        }
-        fn latency(_: &NoParams) -> Micros {
-            0
-        }
-        fn build(_: NoParams, _: &BuildContext) -> Result<Self, NodeError> {
-            Ok(WrongPort)
-        }
-    }
-
-    impl Node for WrongPort {
-        fn on_item(&mut self, _: usize, item: Item, out: &mut Emitter) -> Result<(), NodeError> {
-            out.emit(0, item.time, item.payload.clone());
-            out.emit(1, item.time, item.payload);
-            Ok(())
-        }
-    }
-
     #[test]
     fn emitting_on_an_output_that_does_not_exist_is_a_contract_error() {
-        let mut r = Registry::new();
-        r.add::<WrongPort>("test");
-        let c = r.get("wrong_port").unwrap().configure(&serde_json::Value::Null).unwrap();
-        let mut h = NodeHost::new(c.build(&BuildContext::default()).unwrap(), &c);
-        let mut out = vec![Vec::new()];
-        h.push(0, [frame(10)], 10).unwrap();
-        let err = h.step(&mut out).unwrap_err();
+        // What the host's `collect` sees after a node emitted on output 1 of its one output.
+        let mut out = Emitter::new(vec![ElementType::Features]);
+        out.emit(0, 10, frame(10).payload);
+        out.emit(1, 10, frame(10).payload);
+        let err = out.take(0, &mut Vec::new()).unwrap_err();
         assert!(matches!(err, NodeError::Bug(_)), "{err:?}");
         assert!(err.to_string().contains("output 1, which does not exist (the node declares 1 output)"), "{err}");
     }
