@@ -1,19 +1,19 @@
 //! `ggflow db build | add | info`: the gesture database.
 
 use std::collections::BTreeMap;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Arc;
 
 use clap::{Args, Subcommand};
-use ggflow_core::{AtomicFile, GraphFile};
+use ggflow_core::GraphFile;
 use ggflow_executors::batch::{run_batch, ClusterConfig, Status, WorkItem};
 use ggflow_motion::db::Database;
 
 use ggflow_phases::labels::write_interval_csv;
 use ggflow_phases::PhaseEnsemble;
 
+use crate::error::CliError;
 use crate::phases;
 use crate::run::{file_processor, install_interrupt, list_inputs};
 
@@ -128,7 +128,7 @@ pub fn db(command: DbCommand) -> ExitCode {
         DbCommand::Build(a) => build(&a.corpus, &a.output, Database::new(), &a.options),
         DbCommand::Add(a) => match Database::load(&a.db) {
             Ok(existing) => build(&a.files, &a.db, existing, &a.options),
-            Err(e) => Err(e.to_string()),
+            Err(e) => Err(e.into()),
         },
         DbCommand::Info(a) => info(&a.db, a.json),
     };
@@ -142,14 +142,14 @@ pub fn db(command: DbCommand) -> ExitCode {
 }
 
 /// The BVH files among `paths`, searching directories recursively (sorted per directory).
-fn bvh_files(paths: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
+fn bvh_files(paths: &[PathBuf]) -> Result<Vec<PathBuf>, CliError> {
     let mut files = Vec::new();
     for p in paths {
         if p.is_dir() {
-            let (found, _) = list_inputs(p, &["bvh"]).map_err(|e| format!("{}: {e}", p.display()))?;
+            let (found, _) = list_inputs(p, &["bvh"]).map_err(CliError::io(p))?;
             files.extend(found);
             let mut subdirs: Vec<PathBuf> = std::fs::read_dir(p)
-                .map_err(|e| format!("{}: {e}", p.display()))?
+                .map_err(CliError::io(p))?
                 .filter_map(|e| e.ok().map(|e| e.path()))
                 .filter(|e| e.is_dir())
                 .collect();
@@ -158,35 +158,34 @@ fn bvh_files(paths: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
         } else if p.is_file() {
             files.push(p.clone());
         } else {
-            return Err(format!("{}: no such file or directory", p.display()));
+            return Err(CliError::Usage(format!("{}: no such file or directory", p.display())));
         }
     }
     Ok(files)
 }
 
 /// Builds every take into its own one-take database (in parallel), then adds them to `db`.
-fn build(paths: &[PathBuf], output: &Path, mut db: Database, options: &TakeOptions) -> Result<ExitCode, String> {
+fn build(paths: &[PathBuf], output: &Path, mut db: Database, options: &TakeOptions) -> Result<ExitCode, CliError> {
     let files = bvh_files(paths)?;
     if files.is_empty() {
-        return Err("no BVH files given".into());
+        return Err(CliError::Usage("no BVH files given".into()));
     }
     let (name, text) = match &options.graph {
-        Some(g) => (g.display().to_string(), std::fs::read_to_string(g).map_err(|e| format!("{}: {e}", g.display()))?),
+        Some(g) => (g.display().to_string(), std::fs::read_to_string(g).map_err(CliError::io(g))?),
         None => ("graphs/build-db.ron".to_string(), BUILD_GRAPH.to_string()),
     };
-    let graph = GraphFile::parse(&name, &text)
-        .map_err(|errs| errs.iter().map(ToString::to_string).collect::<Vec<_>>().join("\n"))?;
-    let scratch = tempfile::tempdir().map_err(|e| format!("cannot create a temporary directory: {e}"))?;
+    let graph = GraphFile::parse(&name, &text).map_err(CliError::Graph)?;
+    let scratch = tempfile::tempdir().map_err(CliError::TempDir)?;
     // Stroke intervals from labels or a phase model, one CSV per take for the graph's `labels`;
     // a take whose strokes cannot be had is reported and left out, the others go on.
     if let Some(text) = &options.segmenter {
         // checked once here rather than reported by every take
         ron::from_str::<ggflow_motion::segment::SegmenterParams>(text)
-            .map_err(|e| format!("--segmenter {text:?}: {e}"))?;
+            .map_err(CliError::setting("--segmenter", text))?;
     }
-    let model = options.phase_model.as_deref().map(PhaseEnsemble::load).transpose().map_err(|e| e.to_string())?;
+    let model = options.phase_model.as_deref().map(PhaseEnsemble::load).transpose()?;
     let maps = phases::skeleton_maps(options.skeleton_map.as_deref())?;
-    let mut unlabelled: Vec<(PathBuf, String)> = Vec::new();
+    let mut unlabelled: Vec<(PathBuf, CliError)> = Vec::new();
     let mut takes: Vec<(PathBuf, Option<PathBuf>)> = Vec::with_capacity(files.len());
     for (i, f) in files.iter().enumerate() {
         let strokes = if options.labels {
@@ -199,7 +198,7 @@ fn build(paths: &[PathBuf], output: &Path, mut db: Database, options: &TakeOptio
         let csv = strokes.and_then(|s| {
             s.map(|s| {
                 let path = scratch.path().join(format!("{i}.strokes.csv"));
-                std::fs::write(&path, write_interval_csv(&s)).map_err(|e| format!("{}: {e}", path.display()))?;
+                std::fs::write(&path, write_interval_csv(&s)).map_err(CliError::io(&path))?;
                 Ok(path)
             })
             .transpose()
@@ -210,7 +209,7 @@ fn build(paths: &[PathBuf], output: &Path, mut db: Database, options: &TakeOptio
         }
     }
     for (f, e) in &unlabelled {
-        let file = f.display().to_string();
+        let (file, e) = (f.display().to_string(), e.to_string());
         if e.contains(&file) {
             eprintln!("failed: {e}");
         } else {
@@ -218,7 +217,7 @@ fn build(paths: &[PathBuf], output: &Path, mut db: Database, options: &TakeOptio
         }
     }
     if takes.is_empty() {
-        return Err("no take left to build".into());
+        return Err(CliError::NoTakeLeft);
     }
     let variants = options.variants();
     let items: Vec<WorkItem> = takes
@@ -261,14 +260,11 @@ fn build(paths: &[PathBuf], output: &Path, mut db: Database, options: &TakeOptio
         if outcome.status != Status::Done {
             continue;
         }
-        let take = Database::load(&outcome.output).map_err(|e| e.to_string())?;
+        let take = Database::load(&outcome.output)?;
         added += take.len();
         db.merge(take);
     }
-    let bytes = db.to_bytes().map_err(|e| e.to_string())?;
-    let mut file = AtomicFile::create(output).map_err(|e| e.to_string())?;
-    file.writer().write_all(&bytes).map_err(|e| format!("{}: {e}", output.display()))?;
-    file.commit().map_err(|e| e.to_string())?;
+    db.save(output)?;
     let failed = summary.failed() + unlabelled.len();
     for o in summary.outcomes.iter().filter(|o| matches!(o.status, Status::Failed(_))) {
         eprintln!("failed: {}", o.input.display());
@@ -286,11 +282,11 @@ fn build(paths: &[PathBuf], output: &Path, mut db: Database, options: &TakeOptio
     Ok(if failed > 0 { ExitCode::FAILURE } else { ExitCode::SUCCESS })
 }
 
-fn info(path: &Path, json: bool) -> Result<ExitCode, String> {
-    let db = Database::load(path).map_err(|e| e.to_string())?;
+fn info(path: &Path, json: bool) -> Result<ExitCode, CliError> {
+    let db = Database::load(path)?;
     let info = db.info();
     if json {
-        println!("{}", serde_json::to_string_pretty(&info).map_err(|e| e.to_string())?);
+        println!("{}", serde_json::to_string_pretty(&info).map_err(CliError::json("the database info"))?);
         return Ok(ExitCode::SUCCESS);
     }
     println!(
@@ -303,7 +299,7 @@ fn info(path: &Path, json: bool) -> Result<ExitCode, String> {
     );
     let skeletons: Vec<String> = info.skeletons.iter().map(|(k, v)| format!("{k} ({v})")).collect();
     println!("skeletons: {}", skeletons.join(", "));
-    let value = serde_json::to_value(&info).map_err(|e| e.to_string())?;
+    let value = serde_json::to_value(&info).map_err(CliError::json("the database info"))?;
     if let Some(takes) = value.get("per_take").and_then(|t| t.as_array()) {
         for t in takes {
             println!(
@@ -322,7 +318,7 @@ fn info(path: &Path, json: bool) -> Result<ExitCode, String> {
             (Some(m), Some(s)) => format!("{m:.3} ± {s:.3}"),
             _ => "n/a".to_string(),
         };
-        let s = serde_json::to_value(stats).map_err(|e| e.to_string())?;
+        let s = serde_json::to_value(stats).map_err(CliError::json("the parameter statistics"))?;
         println!("{:<22} {:>16} {:>16}", name, cell(&s["left"]), cell(&s["right"]));
     }
     Ok(ExitCode::SUCCESS)

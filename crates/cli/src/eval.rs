@@ -6,6 +6,8 @@ use std::process::ExitCode;
 use clap::Args;
 use ggflow_eval::{evaluate_with_maps, EvalOptions, EvalReport};
 
+use crate::error::CliError;
+
 #[derive(Args)]
 pub struct EvalArgs {
     /// The generated motion (BVH).
@@ -48,37 +50,24 @@ fn print_table(r: &EvalReport) {
 }
 
 pub fn eval(args: EvalArgs) -> ExitCode {
-    let maps = match crate::phases::skeleton_maps(args.skeleton_map.as_deref()) {
-        Ok(maps) => maps,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return ExitCode::FAILURE;
-        }
-    };
-    match evaluate_with_maps(
-        &args.generated,
-        args.reference.as_deref(),
-        args.audio.as_deref(),
-        &EvalOptions::default(),
-        &maps,
-    ) {
-        Ok(report) => {
-            if args.json {
-                match serde_json::to_string_pretty(&report) {
-                    Ok(text) => println!("{text}"),
-                    Err(e) => {
-                        eprintln!("error: {e}");
-                        return ExitCode::FAILURE;
-                    }
-                }
-            } else {
-                print_table(&report);
-            }
-            ExitCode::SUCCESS
-        }
+    match run(&args) {
+        Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");
             ExitCode::FAILURE
         }
     }
+}
+
+fn run(args: &EvalArgs) -> Result<(), CliError> {
+    let maps = crate::phases::skeleton_maps(args.skeleton_map.as_deref())?;
+    let options = EvalOptions::default();
+    let report =
+        evaluate_with_maps(&args.generated, args.reference.as_deref(), args.audio.as_deref(), &options, &maps)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report).map_err(CliError::json("the evaluation report"))?);
+    } else {
+        print_table(&report);
+    }
+    Ok(())
 }

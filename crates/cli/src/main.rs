@@ -1,6 +1,7 @@
 //! `ggflow`: run, validate and inspect node graphs.
 
 mod db;
+mod error;
 mod eval;
 mod features;
 mod nodes;
@@ -14,6 +15,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
+
+use crate::error::CliError;
 
 #[derive(Parser)]
 #[command(name = "ggflow", version, about = "Speech-driven gesture generation on a dataflow engine of pluggable nodes")]
@@ -60,11 +63,11 @@ pub struct GraphArgs {
 }
 
 impl GraphArgs {
-    fn values(&self) -> Result<BTreeMap<String, String>, String> {
+    fn values(&self) -> Result<BTreeMap<String, String>, CliError> {
         let mut values = BTreeMap::new();
         for kv in &self.args {
             let Some((k, v)) = kv.split_once('=') else {
-                return Err(format!("--arg `{kv}`: write KEY=VALUE"));
+                return Err(CliError::Usage(format!("--arg `{kv}`: write KEY=VALUE")));
             };
             values.insert(k.trim().to_string(), v.to_string());
         }

@@ -4,13 +4,14 @@ use std::process::ExitCode;
 
 use ggflow_core::NodeFactory;
 
+use crate::error::CliError;
 use crate::NodesArgs;
 
-fn describe(factory: &dyn NodeFactory, json: bool) -> Result<String, String> {
+fn describe(factory: &dyn NodeFactory, json: bool) -> Result<String, CliError> {
     let d = factory.descriptor();
     let configured = factory
         .configure(&serde_json::Value::Null)
-        .map_err(|p| format!("{}: defaults do not validate: {p:?}", d.kind))?;
+        .map_err(|problems| CliError::Defaults { kind: d.kind.to_string(), problems })?;
     let ports = |list: &[ggflow_core::PortSpec]| {
         list.iter()
             .map(|p| serde_json::json!({"name": p.name, "type": p.element.name(), "rate": p.rate.to_string(), "doc": p.doc, "optional": p.optional}))

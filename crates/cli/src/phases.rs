@@ -14,6 +14,8 @@ use ggflow_phases::labels::{
 use ggflow_phases::Phase;
 use ggflow_phases::{train_ensemble, FScores, LabelledSequence, PhaseEnsemble, Sequence, Task, TrainConfig};
 
+use crate::error::CliError;
+
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum TaskArg {
     /// 1-class stroke detector.
@@ -58,15 +60,16 @@ pub struct TrainPhasesArgs {
 
 /// `base` with the fields named in `text` (RON or JSON) replaced; a field `base` lacks is an
 /// error naming the ones it has. Objects merge field by field (e.g. `features`).
-fn config_with(base: &TrainConfig, text: &str) -> Result<TrainConfig, String> {
-    fn merge(into: &mut serde_json::Value, given: serde_json::Value, path: &str) -> Result<(), String> {
+fn config_with(base: &TrainConfig, text: &str) -> Result<TrainConfig, CliError> {
+    fn merge(into: &mut serde_json::Value, given: serde_json::Value, path: &str) -> Result<(), CliError> {
         match (into, given) {
             (serde_json::Value::Object(into), serde_json::Value::Object(given)) => {
                 for (k, v) in given {
                     let here = if path.is_empty() { k.clone() } else { format!("{path}.{k}") };
                     let Some(slot) = into.get_mut(&k) else {
                         let known: Vec<&str> = into.keys().map(String::as_str).collect();
-                        return Err(format!("no setting `{here}` (there are: {})", known.join(", ")));
+                        let known = known.join(", ");
+                        return Err(CliError::Usage(format!("--config: no setting `{here}` (there are: {known})")));
                     };
                     merge(slot, v, &here)?;
                 }
@@ -78,23 +81,23 @@ fn config_with(base: &TrainConfig, text: &str) -> Result<TrainConfig, String> {
             }
         }
     }
-    let given: serde_json::Value = ron::from_str(text).map_err(|e| format!("--config {text:?}: {e}"))?;
+    let given: serde_json::Value = ron::from_str(text).map_err(CliError::setting("--config", text))?;
     if !given.is_object() {
-        return Err(format!("--config {text:?}: expected named settings, e.g. \"(epochs: 20)\""));
+        return Err(CliError::Usage(format!("--config {text:?}: expected named settings, e.g. \"(epochs: 20)\"")));
     }
     for fixed in ["task", "seed"] {
         if given.get(fixed).is_some() {
-            return Err(format!("--config: give `{fixed}` with --{fixed}"));
+            return Err(CliError::Usage(format!("--config: give `{fixed}` with --{fixed}")));
         }
     }
-    let mut value = serde_json::to_value(base).map_err(err)?;
-    merge(&mut value, given, "").map_err(|e| format!("--config: {e}"))?;
+    let mut value = serde_json::to_value(base).map_err(CliError::json("the default training settings"))?;
+    merge(&mut value, given, "")?;
     let config: TrainConfig = serde_json::from_value(value).map_err(|e| {
         // RON reads a bare name (`decode: hsmm`) as a unit value
         let hint = if e.to_string().contains("null") { " (names go in quotes: decode: \"hsmm\")" } else { "" };
-        format!("--config: {e}{hint}")
+        CliError::Usage(format!("--config: {e}{hint}"))
     })?;
-    config.check_architecture().map_err(|e| format!("--config: {e}"))?;
+    config.check_architecture().map_err(|e| CliError::Usage(format!("--config: {e}")))?;
     Ok(config)
 }
 
@@ -130,12 +133,8 @@ pub struct SegmentArgs {
     segmenter: Option<String>,
 }
 
-fn err(e: impl std::fmt::Display) -> String {
-    e.to_string()
-}
-
 /// Success, or the error printed and exit code 1.
-fn exit_code(result: Result<(), String>) -> ExitCode {
+fn exit_code(result: Result<(), CliError>) -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
@@ -145,9 +144,9 @@ fn exit_code(result: Result<(), String>) -> ExitCode {
     }
 }
 
-fn read_labels(path: &Path) -> Result<Vec<Interval>, String> {
+fn read_labels(path: &Path) -> Result<Vec<Interval>, CliError> {
     if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("eaf")) {
-        let doc = read_elan(path).map_err(err)?;
+        let doc = read_elan(path)?;
         // The tier whose name speaks of phases, else the only tier with annotations.
         if let Some(tier) = doc.tiers.iter().find(|t| t.id.to_lowercase().contains("phase")) {
             return Ok(tier.intervals.clone());
@@ -156,38 +155,40 @@ fn read_labels(path: &Path) -> Result<Vec<Interval>, String> {
             doc.tiers.iter().filter(|t| !t.intervals.is_empty()).map(|t| t.id.as_str()).collect();
         match annotated[..] {
             [one] => Ok(doc.tiers.iter().find(|t| t.id == one).map(|t| t.intervals.clone()).unwrap_or_default()),
-            [] => Err(format!("{}: no tier has annotations", path.display())),
-            _ => Err(format!(
-                "{}: no tier is named for phases and {} have annotations ({}); name the phase tier `phases`",
-                path.display(),
-                annotated.len(),
-                annotated.join(", ")
-            )),
+            [] => Err(CliError::Input { file: path.to_path_buf(), msg: "no tier has annotations".into() }),
+            _ => Err(CliError::Input {
+                file: path.to_path_buf(),
+                msg: format!(
+                    "no tier is named for phases and {} have annotations ({}); name the phase tier `phases`",
+                    annotated.len(),
+                    annotated.join(", ")
+                ),
+            }),
         }
     } else {
-        read_interval_csv(path).map_err(err)
+        Ok(read_interval_csv(path)?)
     }
 }
 
 /// The label file beside a BVH take: `TAKE.phases.csv` or `TAKE.eaf`, whichever exists first.
-fn label_file_beside(path: &Path) -> Result<PathBuf, String> {
+fn label_file_beside(path: &Path) -> Result<PathBuf, CliError> {
     let stem = path.with_extension("");
     let candidates = [stem.with_extension("phases.csv"), stem.with_extension("eaf")];
     candidates.iter().find(|c| c.is_file()).cloned().ok_or_else(|| {
         let (csv, eaf) = (candidates[0].display(), candidates[1].display());
-        format!("{}: no label file beside it (expected {csv} or {eaf})", path.display())
+        CliError::Input { file: path.to_path_buf(), msg: format!("no label file beside it (expected {csv} or {eaf})") }
     })
 }
 
 /// Only the stroke intervals, labelled `stroke`.
-fn strokes_only(intervals: Vec<Interval>, source: &str) -> Result<Vec<Interval>, String> {
-    let phases = intervals_to_phases(&intervals, source).map_err(err)?;
+fn strokes_only(intervals: Vec<Interval>, source: &str) -> Result<Vec<Interval>, CliError> {
+    let phases = intervals_to_phases(&intervals, source)?;
     let strokes = phases.into_iter().filter(|(_, _, p)| *p == Phase::Stroke);
     Ok(strokes.map(|(start, end, _)| Interval { start, end, label: Phase::Stroke.name().to_string() }).collect())
 }
 
 /// The stroke intervals of the label file beside a BVH take (see [`label_file_beside`]).
-pub(crate) fn stroke_labels_beside(path: &Path) -> Result<Vec<Interval>, String> {
+pub(crate) fn stroke_labels_beside(path: &Path) -> Result<Vec<Interval>, CliError> {
     let labels = label_file_beside(path)?;
     let strokes = strokes_only(read_labels(&labels)?, &labels.display().to_string())?;
     if strokes.is_empty() {
@@ -202,9 +203,9 @@ pub(crate) fn predicted_strokes(
     path: &Path,
     model: &PhaseEnsemble,
     maps: &[SkeletonMap],
-) -> Result<Vec<Interval>, String> {
-    let seq = Sequence::from_bvh_with_maps(path, maps).map_err(err)?;
-    let predicted = model.predict(&seq).map_err(|e| format!("{}: {e}", path.display()))?;
+) -> Result<Vec<Interval>, CliError> {
+    let seq = Sequence::from_bvh_with_maps(path, maps)?;
+    let predicted = model.predict(&seq).map_err(CliError::phases_in(path))?;
     let fps = sequence_fps(&seq.times);
     let intervals = frames_to_intervals(&predicted, fps);
     let long_enough = |i: &Interval| ((i.end - i.start) * fps).round() >= 2.0;
@@ -212,8 +213,8 @@ pub(crate) fn predicted_strokes(
 }
 
 /// The skeleton maps to detect among: the user's map (first), then the built-in ones.
-pub(crate) fn skeleton_maps(path: Option<&Path>) -> Result<Vec<SkeletonMap>, String> {
-    SkeletonMap::builtin_and(path).map_err(err)
+pub(crate) fn skeleton_maps(path: Option<&Path>) -> Result<Vec<SkeletonMap>, CliError> {
+    Ok(SkeletonMap::builtin_and(path)?)
 }
 
 /// Frames per second of a sequence's frame times (30 for fewer than two frames).
@@ -228,17 +229,17 @@ fn is_uci(path: &Path) -> bool {
     path.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv"))
 }
 
-fn labelled(path: &Path, maps: &[SkeletonMap]) -> Result<LabelledSequence, String> {
+fn labelled(path: &Path, maps: &[SkeletonMap]) -> Result<LabelledSequence, CliError> {
     if is_uci(path) {
-        return read_uci_raw(path).map_err(err);
+        return Ok(read_uci_raw(path)?);
     }
     let labels = label_file_beside(path)?;
-    let seq = Sequence::from_bvh_with_maps(path, maps).map_err(err)?;
-    label_sequence(seq, &read_labels(&labels)?, &labels.display().to_string()).map_err(err)
+    let seq = Sequence::from_bvh_with_maps(path, maps)?;
+    Ok(label_sequence(seq, &read_labels(&labels)?, &labels.display().to_string())?)
 }
 
 pub fn train_phases(args: TrainPhasesArgs) -> ExitCode {
-    let run = || -> Result<(), String> {
+    let run = || -> Result<(), CliError> {
         let maps = skeleton_maps(args.skeleton_map.as_deref())?;
         let data = args.labelled.iter().map(|p| labelled(p, &maps)).collect::<Result<Vec<_>, _>>()?;
         let task = match args.task {
@@ -254,8 +255,8 @@ pub fn train_phases(args: TrainPhasesArgs) -> ExitCode {
             config.epochs = e;
         }
         let started = std::time::Instant::now();
-        let model = train_ensemble(&data, &config, args.ensemble as usize).map_err(err)?;
-        model.save(&args.output).map_err(err)?;
+        let model = train_ensemble(&data, &config, args.ensemble as usize)?;
+        model.save(&args.output)?;
         let frames: usize = data.iter().map(|d| d.labels.len()).sum();
         let (out, n, secs) = (args.output.display(), args.ensemble, started.elapsed().as_secs_f64());
         eprintln!("{out}: {n} model(s) trained on {} sequences ({frames} frames) in {secs:.1} s", data.len());
@@ -265,13 +266,13 @@ pub fn train_phases(args: TrainPhasesArgs) -> ExitCode {
 }
 
 /// Kinematic segmentation of a BVH take: per-frame phase names at the take's frame rate.
-fn kinematic(path: &Path, maps: &[SkeletonMap], params: &SegmenterParams) -> Result<(Vec<String>, f64), String> {
-    let bvh = Bvh::read(path).map_err(err)?;
-    let (map, skel) = detect(&bvh, maps).map_err(err)?;
-    let (roles, _) = RolePositions::from_bvh(&bvh, &skel, map.units).map_err(err)?;
+fn kinematic(path: &Path, maps: &[SkeletonMap], params: &SegmenterParams) -> Result<(Vec<String>, f64), CliError> {
+    let bvh = Bvh::read(path)?;
+    let (map, skel) = detect(&bvh, maps)?;
+    let (roles, _) = RolePositions::from_bvh(&bvh, &skel, map.units)?;
     let (left, right) = (roles.left.wrist.as_deref(), roles.right.wrist.as_deref());
     if left.is_none() && right.is_none() {
-        return Err(format!("{}: the skeleton has no wrists", path.display()));
+        return Err(CliError::Input { file: path.to_path_buf(), msg: "the skeleton has no wrists".into() });
     }
     let fps = bvh.fps();
     let seg = segment(left, right, fps, params);
@@ -302,23 +303,23 @@ fn segment_file(
     labels: Option<&Path>,
     maps: &[SkeletonMap],
     segmenter: &SegmenterParams,
-) -> Result<Segmented, String> {
+) -> Result<Segmented, CliError> {
     let uci = is_uci(path);
-    let truth_seq = if uci { Some(read_uci_raw(path).map_err(err)?) } else { None };
+    let truth_seq = if uci { Some(read_uci_raw(path)?) } else { None };
     let (predicted, times, task): (Vec<String>, Vec<f64>, Option<Task>) = match model {
         Some(model) => {
             let seq = match &truth_seq {
                 Some(l) => l.seq.clone(),
-                None => Sequence::from_bvh_with_maps(path, maps).map_err(err)?,
+                None => Sequence::from_bvh_with_maps(path, maps)?,
             };
-            let predicted = model.predict(&seq).map_err(|e| format!("{}: {e}", path.display()))?;
+            let predicted = model.predict(&seq).map_err(CliError::phases_in(path))?;
             (predicted, seq.times.clone(), Some(model.task()))
         }
         None if uci => {
-            return Err(format!(
-                "{}: the kinematic segmenter needs a BVH take; give --model for UCI files",
-                path.display()
-            ))
+            return Err(CliError::Input {
+                file: path.to_path_buf(),
+                msg: "the kinematic segmenter needs a BVH take; give --model for UCI files".into(),
+            })
         }
         None => {
             let (phases, fps) = kinematic(path, maps, segmenter)?;
@@ -333,8 +334,8 @@ fn segment_file(
     let truth = match (labels, &truth_seq) {
         (Some(lpath), _) => {
             let intervals = read_labels(lpath)?;
-            let seq = Sequence::uniform("truth", fps, vec!["t".into()], vec![[0.0; 3]; times.len()]).map_err(err)?;
-            let l = label_sequence(seq, &intervals, &lpath.display().to_string()).map_err(err)?;
+            let seq = Sequence::uniform("truth", fps, vec!["t".into()], vec![[0.0; 3]; times.len()])?;
+            let l = label_sequence(seq, &intervals, &lpath.display().to_string())?;
             Some(l.labels.iter().map(|&p| name(p)).collect())
         }
         (None, Some(l)) => Some(l.labels.iter().map(|&p| name(p)).collect()),
@@ -356,20 +357,21 @@ fn intervals_json(intervals: &[Interval]) -> serde_json::Value {
 }
 
 pub fn segment_command(args: SegmentArgs) -> ExitCode {
-    let run = || -> Result<(), String> {
+    let run = || -> Result<(), CliError> {
         if !args.labels.is_empty() && args.labels.len() != args.motion.len() {
             let (l, m) = (args.labels.len(), args.motion.len());
-            return Err(format!("{l} --labels for {m} motion files: give one per motion file, in the same order"));
+            let message = format!("{l} --labels for {m} motion files: give one per motion file, in the same order");
+            return Err(CliError::Usage(message));
         }
-        let model = args.model.as_deref().map(PhaseEnsemble::load).transpose().map_err(err)?;
+        let model = args.model.as_deref().map(PhaseEnsemble::load).transpose()?;
         let maps = skeleton_maps(args.skeleton_map.as_deref())?;
         let segmenter: SegmenterParams = match &args.segmenter {
-            Some(text) => ron::from_str(text).map_err(|e| format!("--segmenter {text:?}: {e}"))?,
+            Some(text) => ron::from_str(text).map_err(CliError::setting("--segmenter", text))?,
             None => SegmenterParams::default(),
         };
         let several = args.motion.len() > 1;
         if let (true, Some(dir)) = (several, &args.output) {
-            std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+            std::fs::create_dir_all(dir).map_err(CliError::io(dir))?;
         }
         let mut files = Vec::with_capacity(args.motion.len());
         // With several files a bad one is reported and the others go on (scored without it).
@@ -415,7 +417,7 @@ pub fn segment_command(args: SegmentArgs) -> ExitCode {
         }
         let outcome = || match failed.len() {
             0 => Ok(()),
-            n => Err(format!("{n} of {} files failed: {}", args.motion.len(), failed.join(", "))),
+            _ => Err(CliError::FilesFailed { failed: failed.clone(), total: args.motion.len() }),
         };
         if files.is_empty() {
             return outcome();
@@ -424,10 +426,10 @@ pub fn segment_command(args: SegmentArgs) -> ExitCode {
         if !scored.is_empty() && scored.len() < files.len() {
             let missing: Vec<String> =
                 files.iter().filter(|(_, s)| s.truth.is_none()).map(|(p, _)| p.display().to_string()).collect();
-            return Err(format!(
+            return Err(CliError::Usage(format!(
                 "no true phases for {} (give --labels for every BVH take to score)",
                 missing.join(", ")
-            ));
+            )));
         }
         if scored.is_empty() {
             if args.json {
@@ -448,16 +450,16 @@ pub fn segment_command(args: SegmentArgs) -> ExitCode {
         let (mut all_truth, mut all_pred) = (Vec::new(), Vec::new());
         for (path, seg) in &files {
             let truth = seg.truth.as_deref().unwrap_or_default();
-            let scores = FScores::compute(truth, &seg.predicted).map_err(|e| format!("{}: {e}", path.display()))?;
+            let scores = FScores::compute(truth, &seg.predicted).map_err(CliError::phases_in(path))?;
             all_truth.extend_from_slice(truth);
             all_pred.extend_from_slice(&seg.predicted);
             per_file.push((path, scores));
         }
-        let pooled = FScores::compute(&all_truth, &all_pred).map_err(err)?;
+        let pooled = FScores::compute(&all_truth, &all_pred)?;
         if args.json && !several {
             println!("{}", pooled.to_json());
         } else if args.json {
-            let mut value = serde_json::to_value(&pooled).map_err(err)?;
+            let mut value = serde_json::to_value(&pooled).map_err(CliError::json("the F-scores"))?;
             {
                 let per: Vec<serde_json::Value> = per_file
                     .iter()
@@ -469,7 +471,7 @@ pub fn segment_command(args: SegmentArgs) -> ExitCode {
                     .collect();
                 value["files"] = serde_json::Value::Array(per);
             }
-            println!("{}", serde_json::to_string_pretty(&value).map_err(err)?);
+            println!("{}", serde_json::to_string_pretty(&value).map_err(CliError::json("the F-scores"))?);
         } else {
             if several {
                 for (path, scores) in &per_file {
@@ -486,8 +488,8 @@ pub fn segment_command(args: SegmentArgs) -> ExitCode {
 }
 
 /// Writes `text` to `path` so that it appears only when complete.
-fn write_atomic(path: &Path, text: &str) -> Result<(), String> {
-    let mut file = ggflow_core::AtomicFile::create(path).map_err(err)?;
-    std::io::Write::write_all(file.writer(), text.as_bytes()).map_err(|e| format!("{}: {e}", path.display()))?;
-    file.commit().map_err(err)
+fn write_atomic(path: &Path, text: &str) -> Result<(), CliError> {
+    let mut file = ggflow_core::AtomicFile::create(path)?;
+    std::io::Write::write_all(file.writer(), text.as_bytes()).map_err(CliError::io(path))?;
+    Ok(file.commit()?)
 }

@@ -11,6 +11,7 @@ use ggflow_executors::batch::{run_batch, ClusterConfig, Status, WorkItem};
 use ggflow_executors::inline::run_inline;
 use ggflow_executors::live::{run_live, LiveOptions};
 
+use crate::error::CliError;
 use crate::{ExecutorKind, RunArgs};
 
 fn print_diagnostics(errors: &[ggflow_core::Diagnostic]) {
@@ -126,7 +127,7 @@ fn run_batch_command(
         match list_inputs(&input, &extensions) {
             Ok(v) => v,
             Err(e) => {
-                eprintln!("error: {}: {e}", input.display());
+                eprintln!("error: {}", CliError::io(&input)(e));
                 return ExitCode::FAILURE;
             }
         }
@@ -168,7 +169,7 @@ fn run_batch_command(
     let summary = match run_batch(items, &cluster, process) {
         Ok(s) => s,
         Err(e) => {
-            eprintln!("error: batch executor: {e}");
+            eprintln!("error: {}", CliError::from(e));
             return ExitCode::FAILURE;
         }
     };
@@ -210,10 +211,10 @@ pub fn file_processor(
     registry: Arc<ggflow_core::Registry>,
     given: BTreeMap<String, String>,
     stop: Arc<AtomicBool>,
-) -> impl Fn(&WorkItem) -> Result<f64, String> + Send + Sync + 'static {
+) -> impl Fn(&WorkItem) -> Result<f64, CliError> + Send + Sync + 'static {
     move |item: &WorkItem| {
         if stop.load(Ordering::Relaxed) {
-            return Err("not started: the run was interrupted".to_string());
+            return Err(CliError::Interrupted);
         }
         let mut values = given.clone();
         values.insert("input".into(), item.input.display().to_string());
@@ -222,8 +223,8 @@ pub fn file_processor(
         }
         values.extend(item.args.iter().cloned());
         let resolved = resolve(&graph, &registry, &ArgValues { given: values, allow_missing: false })
-            .map_err(|errs| errs.iter().map(ToString::to_string).collect::<Vec<_>>().join("; "))?;
-        let report = run_inline(&resolved, None).map_err(|e| e.to_string())?;
+            .map_err(CliError::FileGraph)?;
+        let report = run_inline(&resolved, None)?;
         Ok(report.media_seconds)
     }
 }

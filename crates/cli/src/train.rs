@@ -1,14 +1,14 @@
 //! `ggflow train`: the learned parameter predictor (thesis Fig. 6.1) from paired takes.
 
 use std::collections::BTreeMap;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::Args;
-use ggflow_core::AtomicFile;
 use ggflow_motion::db::Database;
 use ggflow_param_model::{train, training_set_from_db, LldSet, Split, TrainConfig, TrainReport, WindowOptions};
+
+use crate::error::CliError;
 
 #[derive(Args)]
 pub struct TrainArgs {
@@ -44,7 +44,7 @@ pub struct TrainArgs {
 }
 
 /// WAV files under `paths` by file stem.
-fn wavs_by_stem(paths: &[PathBuf]) -> Result<BTreeMap<String, PathBuf>, String> {
+fn wavs_by_stem(paths: &[PathBuf]) -> Result<BTreeMap<String, PathBuf>, CliError> {
     let mut found = BTreeMap::new();
     let mut add = |p: &Path| {
         if p.extension().is_some_and(|e| e.eq_ignore_ascii_case("wav")) {
@@ -55,14 +55,14 @@ fn wavs_by_stem(paths: &[PathBuf]) -> Result<BTreeMap<String, PathBuf>, String> 
     };
     for path in paths {
         if path.is_dir() {
-            let entries = std::fs::read_dir(path).map_err(|e| format!("{}: {e}", path.display()))?;
+            let entries = std::fs::read_dir(path).map_err(CliError::io(path))?;
             let mut files: Vec<PathBuf> = entries.filter_map(|e| e.ok().map(|e| e.path())).collect();
             files.sort();
             files.iter().for_each(|f| add(f));
         } else if path.exists() {
             add(path);
         } else {
-            return Err(format!("{}: no such file or folder", path.display()));
+            return Err(CliError::Usage(format!("{}: no such file or folder", path.display())));
         }
     }
     Ok(found)
@@ -110,8 +110,8 @@ pub fn train_command(args: TrainArgs) -> ExitCode {
     }
 }
 
-fn run(args: &TrainArgs) -> Result<(), String> {
-    let db = Database::load(&args.db).map_err(|e| e.to_string())?;
+fn run(args: &TrainArgs) -> Result<(), CliError> {
+    let db = Database::load(&args.db)?;
     let wavs = wavs_by_stem(&args.corpus)?;
     let mut pairs = Vec::new();
     let mut unpaired = Vec::new();
@@ -123,18 +123,15 @@ fn run(args: &TrainArgs) -> Result<(), String> {
         }
     }
     if pairs.is_empty() {
-        return Err(format!(
-            "no speech for any take of {}: no WAV in the corpus is named after one, and none was beside its BVH (takes: {})",
-            args.db.display(),
-            db.takes().iter().map(|t| t.name.as_str()).collect::<Vec<_>>().join(", ")
-        ));
+        let takes = db.takes().iter().map(|t| t.name.clone()).collect();
+        return Err(CliError::NoSpeech { db: args.db.clone(), takes });
     }
     if !unpaired.is_empty() {
         eprintln!("note: no speech for {} take(s), left out: {}", unpaired.len(), unpaired.join(", "));
     }
     let options =
         WindowOptions { set: if args.egemaps { LldSet::Egemaps } else { LldSet::Gemaps }, ..WindowOptions::default() };
-    let set = training_set_from_db(&db, &pairs, &options).map_err(|e| e.to_string())?;
+    let set = training_set_from_db(&db, &pairs, &options)?;
     let config = TrainConfig {
         epochs: args.epochs,
         batch_size: args.batch,
@@ -143,13 +140,10 @@ fn run(args: &TrainArgs) -> Result<(), String> {
         verbose: args.verbose,
         ..TrainConfig::default()
     };
-    let (model, report) = train(&set, &config).map_err(|e| e.to_string())?;
-    let bytes = model.to_bytes().map_err(|e| e.to_string())?;
-    let mut file = AtomicFile::create(&args.output).map_err(|e| e.to_string())?;
-    file.writer().write_all(&bytes).map_err(|e| format!("{}: {e}", args.output.display()))?;
-    file.commit().map_err(|e| e.to_string())?;
+    let (model, report) = train(&set, &config)?;
+    model.save(&args.output)?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?);
+        println!("{}", serde_json::to_string_pretty(&report).map_err(CliError::json("the training report"))?);
     } else {
         print_report(&report);
         eprintln!("wrote {}", args.output.display());

@@ -93,11 +93,23 @@ impl BatchSummary {
     }
 }
 
+/// Why a batch run could not run at all (a file that fails is an [`Outcome`], not this).
+#[derive(Debug, thiserror::Error)]
+pub enum BatchError {
+    /// Timely could not lay out or start the computation (bad worker or process settings, a
+    /// hostfile it cannot read, peers it cannot reach); the text is timely's own message.
+    #[error("{0}")]
+    Cluster(String),
+}
+
 /// Runs `process` for every item, spread over the timely workers. `process` runs a file's graph
-/// and returns `(media seconds, error)`; it is called on worker threads.
-pub fn run_batch<F>(items: Vec<WorkItem>, cluster: &ClusterConfig, process: F) -> Result<BatchSummary, String>
+/// and returns its media seconds, or an error that becomes the file's [`Status::Failed`] text
+/// (outcomes travel between processes, so they carry the message, not the error); it is called
+/// on worker threads.
+pub fn run_batch<F, E>(items: Vec<WorkItem>, cluster: &ClusterConfig, process: F) -> Result<BatchSummary, BatchError>
 where
-    F: Fn(&WorkItem) -> Result<f64, String> + Send + Sync + 'static,
+    F: Fn(&WorkItem) -> Result<f64, E> + Send + Sync + 'static,
+    E: std::fmt::Display,
 {
     let started = Instant::now();
     let total = items.len();
@@ -137,7 +149,7 @@ where
                             // whole run, the files of other workers too.
                             let (status, media_seconds) = match catch_unwind(AssertUnwindSafe(|| process(&item))) {
                                 Ok(Ok(seconds)) => (Status::Done, seconds),
-                                Ok(Err(message)) => (Status::Failed(message), 0.0),
+                                Ok(Err(error)) => (Status::Failed(error.to_string()), 0.0),
                                 Err(payload) => (Status::Failed(NodePanic::from_payload(&*payload).to_string()), 0.0),
                             };
                             output.session(&cap).give(Outcome {
@@ -180,7 +192,8 @@ where
         }
         input.close();
         while worker.step_or_park(None) {}
-    })?;
+    })
+    .map_err(BatchError::Cluster)?;
     drop(guards);
     let mut outcomes = collected.lock().map(|v| v.clone()).unwrap_or_default();
     outcomes.sort_by_key(|o| o.index);
