@@ -8,7 +8,7 @@
 //! CARGO_TARGET_DIR=/work/target-phases cargo run -p ggflow-phases --release --example uci_experiment
 //! ```
 //!
-//! Data: `$GGFLOW_DATA/phases/uci/raw` (default `/work/shared/data`). Options (for
+//! Data: `$GGFLOW_DATA/phases/uci/raw` (default `../shared/data` beside the workspace). Options (for
 //! exploring; the defaults, `TrainConfig::default()`, are the reported configuration; the
 //! options of variants that lost set `TrainConfig::experimental`: `--rest`, `--rest-q`,
 //! `--hand-invariant`, `--conv`, `--layers`, `--scale-augment`, `--noise`, `--tta`):
@@ -56,7 +56,6 @@ use ggflow_phases::{
     train_ensemble, train_grouped, Decode, FScores, FeatureConfig, LabelledSequence, Phase, PhaseModel, Task,
     TrainConfig,
 };
-use std::path::PathBuf;
 use std::time::Instant;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -64,9 +63,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if std::env::var_os("RAYON_NUM_THREADS").is_none() {
         std::env::set_var("RAYON_NUM_THREADS", "1");
     }
-    let root = std::env::var("GGFLOW_DATA")
-        .unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data").into());
-    let dir = PathBuf::from(root).join("phases/uci/raw");
+    let dir = ggflow_test_support::data_dir().join("phases/uci/raw");
     if !dir.is_dir() {
         eprintln!("UCI data not found at {} (set GGFLOW_DATA)", dir.display());
         return Ok(());

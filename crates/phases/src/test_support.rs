@@ -8,18 +8,9 @@ use crate::sequence::{LabelledSequence, Sequence};
 use ggflow_core::rng::SplitMix64 as Rng;
 use std::path::PathBuf;
 
-/// The data folder (`$GGFLOW_DATA`, default `../shared/data` beside the workspace) when present;
-/// the data tests skip without it.
+/// The shared data folder when present (`ggflow_test_support`); the data tests skip without it.
 pub(crate) fn data_dir() -> Option<PathBuf> {
-    let root = std::env::var("GGFLOW_DATA")
-        .unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data").into());
-    let p = PathBuf::from(root);
-    if p.is_dir() {
-        Some(p)
-    } else {
-        eprintln!("skipping: data folder {} not present (set GGFLOW_DATA)", p.display());
-        None
-    }
+    ggflow_test_support::shared_data(&[])
 }
 
 /// Synthetic take at 30 fps: rest segments (still, tiny noise) alternate with strokes (fast
