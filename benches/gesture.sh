@@ -4,37 +4,10 @@
 # machine (best of 3 each). ggflow runs as `ggflow run` does (a thread per node) and pinned to
 # one core; openSMILE (Python API) is single-threaded. Prints the ratios (target >= 5x).
 #   bash benches/gesture.sh            (installs the reference tools on first use)
-set -euo pipefail
-cd "$(dirname "$0")/.."
-data="${GGFLOW_DATA:-../shared/data}"
-venv="${REFENV:-/tmp/ggflow-refenv}"
-[ -x "$venv/bin/python" ] || bash ../shared/reference/setup.sh "$venv" >/dev/null
-cargo build --release --quiet --bin ggflow
-bin=./target/release/ggflow
-work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
-seed="$data/paired/zeggs-067/067_Speech_2_x_1_0.wav"
-[ -f "$seed" ] || seed=tests/fixtures/librivox_0870.wav
+source "$(dirname "$0")/common.sh"
 cp "$seed" "$work/take.wav"
 # About ten minutes of real speech, by repetition.
-"$venv/bin/python" - "$seed" "$work/ten.wav" <<'PY'
-import sys, wave
-with wave.open(sys.argv[1]) as w:
-    params, frames, seconds = w.getparams(), w.readframes(w.getnframes()), w.getnframes() / w.getframerate()
-with wave.open(sys.argv[2], "wb") as o:
-    o.setparams(params)
-    for _ in range(max(1, round(600 / seconds))):
-        o.writeframes(frames)
-PY
-best() { # best wall time of 3 runs of a command, in seconds
-    local b=1e9
-    for _ in 1 2 3; do
-        local s e
-        s=$(date +%s.%N); "$@" >/dev/null 2>&1; e=$(date +%s.%N)
-        b=$(echo "$e - $s" | bc -l | awk -v b="$b" '{print ($1 < b) ? $1 : b}')
-    done
-    echo "$b"
-}
+repeat_speech "$seed" "$work/ten.wav" 600
 export OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1
 for name in take ten; do
     wav="$work/$name.wav"
