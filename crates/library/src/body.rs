@@ -70,7 +70,7 @@ pub(crate) struct Idle {
 }
 
 impl Idle {
-    pub fn new(rng: &mut crate::gestures::Rng) -> Idle {
+    pub fn new(rng: &mut crate::random::Rng) -> Idle {
         Idle {
             breath_period: rng.range(3.6, 4.4),
             phases: std::array::from_fn(|_| rng.range(0.0, std::f64::consts::TAU)),

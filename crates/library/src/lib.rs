@@ -95,6 +95,7 @@
 mod body;
 mod gestures;
 pub mod math;
+mod random;
 pub mod rig;
 
 use ggflow_motion::bvh::Bvh;
