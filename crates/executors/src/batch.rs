@@ -100,6 +100,41 @@ pub enum BatchError {
     /// hostfile it cannot read, peers it cannot reach); the text is timely's own message.
     #[error("{0}")]
     Cluster(String),
+    /// The worker or process settings cannot describe a computation; checked before timely
+    /// starts (timely panics on some of them and then waits for peers forever).
+    #[error("{0}")]
+    Layout(String),
+}
+
+impl ClusterConfig {
+    /// Checks the layout: at least one worker; `process` below `processes`; a hostfile, when
+    /// given, readable and naming at least `processes` hosts.
+    pub fn check(&self) -> Result<(), BatchError> {
+        let bad = |m: String| Err(BatchError::Layout(m));
+        if self.workers == 0 {
+            return bad("--workers must be at least 1".into());
+        }
+        let Some((n, p, hosts)) = &self.processes else { return Ok(()) };
+        if *n == 0 {
+            return bad("--processes must be at least 1".into());
+        }
+        if p >= n {
+            return bad(format!("--process {p} is out of range: with --processes {n} it is 0 to {}", n - 1));
+        }
+        if let Some(path) = hosts {
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| BatchError::Layout(format!("--hostfile {}: {e}", path.display())))?;
+            let lines = text.lines().filter(|l| !l.trim().is_empty()).count();
+            if lines < *n {
+                return bad(format!(
+                    "--hostfile {} names {lines} host{} but --processes is {n}: one `host:port` line per process",
+                    path.display(),
+                    if lines == 1 { "" } else { "s" }
+                ));
+            }
+        }
+        Ok(())
+    }
 }
 
 /// Runs `process` for every item, spread over the timely workers. `process` runs a file's graph
@@ -111,6 +146,7 @@ where
     F: Fn(&WorkItem) -> Result<f64, E> + Send + Sync + 'static,
     E: std::fmt::Display,
 {
+    cluster.check()?;
     let started = Instant::now();
     let total = items.len();
     let collected: Arc<Mutex<Vec<Outcome>>> = Arc::new(Mutex::new(Vec::new()));
@@ -243,5 +279,47 @@ impl Progress {
                 eprintln!();
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn layout(workers: usize, processes: Option<(usize, usize, Option<PathBuf>)>) -> Result<(), String> {
+        ClusterConfig { workers, processes }.check().map_err(|e| e.to_string())
+    }
+
+    #[test]
+    fn impossible_layouts_are_refused_before_timely_starts() {
+        assert_eq!(layout(2, None), Ok(()));
+        assert_eq!(layout(1, Some((2, 1, None))), Ok(()));
+        assert_eq!(layout(0, None), Err("--workers must be at least 1".into()));
+        assert_eq!(layout(1, Some((0, 0, None))), Err("--processes must be at least 1".into()));
+        assert_eq!(
+            layout(1, Some((2, 5, None))),
+            Err("--process 5 is out of range: with --processes 2 it is 0 to 1".into())
+        );
+        assert_eq!(
+            layout(1, Some((2, 2, None))),
+            Err("--process 2 is out of range: with --processes 2 it is 0 to 1".into())
+        );
+        let dir = tempfile::tempdir().unwrap();
+        let hosts = dir.path().join("hosts");
+        std::fs::write(&hosts, "127.0.0.1:2101\n").unwrap();
+        let e = layout(1, Some((2, 0, Some(hosts.clone())))).unwrap_err();
+        assert!(e.contains("names 1 host but --processes is 2"), "{e}");
+        let e = layout(1, Some((2, 0, Some(dir.path().join("missing"))))).unwrap_err();
+        assert!(e.starts_with("--hostfile ") && e.contains("missing"), "{e}");
+        std::fs::write(&hosts, "127.0.0.1:2101\n127.0.0.1:2102\n").unwrap();
+        assert_eq!(layout(1, Some((2, 0, Some(hosts)))), Ok(()));
+    }
+
+    #[test]
+    fn run_batch_checks_the_layout_first() {
+        let items = vec![WorkItem { index: 0, input: "a.wav".into(), output: PathBuf::new(), args: Vec::new() }];
+        let cluster = ClusterConfig { workers: 1, processes: Some((2, 5, None)) };
+        let e = run_batch(items, &cluster, |_| Ok::<f64, String>(1.0)).unwrap_err();
+        assert!(matches!(e, BatchError::Layout(_)), "{e}");
     }
 }
