@@ -3,11 +3,10 @@
 use crate::data::{slot_name, slot_side, Example, TrainingSet, FRAME_S, OUTPUTS};
 use crate::error::{ModelError, Result};
 use crate::net::{init_param, param_shapes, BatchBuf, BnMode, Net};
-use candle_core::{Device, Tensor, Var};
-use candle_nn::{AdamW, Optimizer, ParamsAdamW};
-use ggflow_core::rng::SplitMix64 as Rng;
+use candle_core::{Device, Tensor};
 use ggflow_model_file::ModelFile;
 use ggflow_motion::params::PARAM_NAMES;
+use ggflow_nn::{init, keep_mask, optim, Rng};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -348,11 +347,6 @@ fn split(set: &TrainingSet, cfg: &TrainConfig) -> Result<(Vec<usize>, Vec<usize>
     Ok((train, held))
 }
 
-fn keep_mask(rng: &mut Rng, n: usize, p: f32) -> Vec<f32> {
-    let keep = 1.0 / (1.0 - p);
-    (0..n).map(|_| if rng.uniform_f32() < p { 0.0 } else { keep }).collect()
-}
-
 // ------------------------------------------------------------------ training
 
 /// Trains the multi-output model on `set` and evaluates it on the held-out split.
@@ -400,18 +394,9 @@ pub fn train(set: &TrainingSet, cfg: &TrainConfig) -> Result<(ParamModel, TrainR
     let dev = Device::Cpu;
     let mut rng = Rng::seeded(cfg.seed);
     let (d, h) = (cfg.dense, cfg.hidden);
-    let mut params = BTreeMap::new();
-    let mut vars = Vec::new();
-    for (name, shape) in param_shapes(fw, d, h) {
-        let v = init_param(name, &shape, h, &mut rng);
-        let var = Var::from_tensor(&Tensor::from_vec(v, shape, &dev)?)?;
-        params.insert(name.to_string(), var.as_tensor().clone());
-        vars.push(var);
-    }
-    let mut opt = AdamW::new(
-        vars,
-        ParamsAdamW { lr: cfg.learning_rate, weight_decay: cfg.weight_decay, ..ParamsAdamW::default() },
-    )?;
+    let (params, vars) =
+        init::init_vars(param_shapes(fw, d, h), &dev, |name, shape| init_param(name, shape, h, &mut rng))?;
+    let mut opt = optim::adamw(vars, cfg.learning_rate, cfg.weight_decay)?;
     let net = Net { p: &params, hidden: h };
     let mut buf = BatchBuf::default();
     let (mut yb, mut wb) = (Vec::new(), Vec::new());
@@ -461,8 +446,7 @@ pub fn train(set: &TrainingSet, cfg: &TrainConfig) -> Result<(ParamModel, TrainR
             let y = Tensor::from_slice(&yb, (b, OUTPUTS), &dev)?;
             let w = Tensor::from_slice(&wb, (b, OUTPUTS), &dev)?;
             let loss = (pred.sub(&y)?.sqr()?.mul(&w)?.sum_all()? / denom as f64)?;
-            opt.backward_step(&loss)?;
-            let lv = loss.to_scalar::<f32>()?;
+            let lv = optim::step(&mut opt, &loss)?;
             if !lv.is_finite() {
                 return Err(ModelError::Invalid(format!("train: loss became {lv} at epoch {}", epoch + 1)));
             }

@@ -8,11 +8,15 @@
 //! * `bn.gamma`, `bn.beta [2H]` (trainable) and `bn.mean`, `bn.var [2H]` (population
 //!   statistics) of the batch norm after the LSTM.
 //! * `out.w [2H, 12]`, `out.b [12]`: the sigmoid output layer.
+//!
+//! The initialisation and the LSTM cell and masked recurrence are `ggflow-nn`'s; the gate
+//! pre-activations are `(x·W_ih + b)` of all steps at once, then `+ h·W_hh` per step (the
+//! phase model's order differs; see `ggflow-nn`).
 
 use crate::data::OUTPUTS;
 use crate::error::{ModelError, Result};
-use candle_core::{DType, Device, Tensor};
-use ggflow_core::rng::SplitMix64 as Rng;
+use candle_core::{Device, Tensor};
+use ggflow_nn::{init, lstm, Rng};
 use std::collections::BTreeMap;
 
 pub(crate) const BN_EPS: f64 = 1e-3;
@@ -38,15 +42,9 @@ pub(crate) fn init_param(name: &str, shape: &[usize], h: usize, rng: &mut Rng) -
         "in.b" | "out.b" | "bn.beta" => vec![0.0; n],
         "bn.gamma" => vec![1.0; n],
         // forget-gate bias 1 (Jozefowicz et al.; Keras' unit_forget_bias): remembers early on
-        "lstm.b" => (0..n).map(|i| if i % (4 * h) >= h && i % (4 * h) < 2 * h { 1.0 } else { 0.0 }).collect(),
-        "lstm.w_ih" | "lstm.w_hh" => {
-            let k = 1.0 / (h as f32).sqrt();
-            (0..n).map(|_| rng.range_f32(-k, k)).collect()
-        }
-        _ => {
-            let k = (6.0 / (shape[0] + shape[shape.len() - 1]) as f32).sqrt();
-            (0..n).map(|_| rng.range_f32(-k, k)).collect()
-        }
+        "lstm.b" => init::forget_gate_bias(n, h),
+        "lstm.w_ih" | "lstm.w_hh" => init::lstm_uniform(n, h, rng),
+        _ => init::glorot_uniform(n, shape[0], shape[shape.len() - 1], rng),
     }
 }
 
@@ -97,22 +95,9 @@ impl Net<'_> {
         let bw = xp.narrow(2, 4 * h, 4 * h)?.contiguous()?.index_select(&rev, 0)?;
         let xs = Tensor::stack(&[fw, bw], 1)?; // (T, 2, B, 4H)
         let whh = self.get("lstm.w_hh")?;
-        let mut hc = Tensor::zeros((2, b, h), DType::F32, dev)?;
-        let mut cc = Tensor::zeros((2, b, h), DType::F32, dev)?;
-        for t in 0..t_len {
-            let g = xs.get(t)?.add(&hc.matmul(whh)?)?;
-            let s = candle_nn::ops::sigmoid(&g)?;
-            let i = s.narrow(2, 0, h)?;
-            let fg = s.narrow(2, h, h)?;
-            let o = s.narrow(2, 3 * h, h)?;
-            let gg = g.narrow(2, 2 * h, h)?.tanh()?;
-            let c_new = fg.mul(&cc)?.add(&i.mul(&gg)?)?;
-            let h_new = o.mul(&c_new.tanh()?)?;
-            let m = mask.get(t)?;
-            cc = cc.add(&c_new.sub(&cc)?.broadcast_mul(&m)?)?;
-            hc = hc.add(&h_new.sub(&hc)?.broadcast_mul(&m)?)?;
-        }
-        Ok(Tensor::cat(&[hc.get(0)?, hc.get(1)?], 1)?)
+        let state =
+            lstm::recurrence(t_len, (2, b, h), dev, |t, hc| xs.get(t)?.add(&hc.matmul(whh)?), Some(mask), |_, _| ())?;
+        Ok(Tensor::cat(&[state.h.get(0)?, state.h.get(1)?], 1)?)
     }
 
     /// Batch norm → dropout (`drop`: (B, 2H) scaled keep-mask) → dense → sigmoid: (B, 12).

@@ -1,13 +1,16 @@
 //! The network (thesis ch. 5.3), in candle on the CPU: per-step input layer (dense + relu, or
 //! with [`crate::Experimental::conv_kernel`] a temporal convolution over neighbouring steps) →
 //! bidirectional LSTM (stacked with [`crate::Experimental::lstm_layers`]) → per-step logits.
-//! Dropout (training only) after the input layer and after every LSTM layer. Parameter names
-//! and shapes ([`param_shapes`]) are those of the model file.
+//! Dropout (training only) after the input layer and after every LSTM layer, one mask entry per
+//! step and unit. Parameter names and shapes ([`param_shapes`]) are those of the model file;
+//! the initialisation, dropout masks and the LSTM cell and recurrence are `ggflow-nn`'s. Each
+//! direction has its own weights, and a step's gate pre-activations are `x·W_ih + h·W_hh`,
+//! then `+ b` (the parameter model's order differs; see `ggflow-nn`).
 
 use crate::config::TrainConfig;
 use crate::error::{PhasesError, Result};
 use candle_core::{DType, Device, Tensor, Var};
-use ggflow_core::rng::SplitMix64 as Rng;
+use ggflow_nn::{init, keep_mask, lstm, Rng};
 use std::collections::BTreeMap;
 
 /// Parameter-name prefixes of the forward and backward LSTM of layer `l` (0-based): `fw` /
@@ -45,30 +48,18 @@ fn init_param(name: &str, shape: &[usize], h: usize, rng: &mut Rng) -> Vec<f32> 
     if name == "in.b" || name == "out.b" {
         vec![0.0; n]
     } else if lstm && name.ends_with(".b") {
-        // forget-gate bias 1
-        (0..n).map(|i| if i >= h && i < 2 * h { 1.0 } else { 0.0 }).collect()
+        init::forget_gate_bias(n, h)
     } else if lstm {
-        let k = 1.0 / (h as f32).sqrt();
-        (0..n).map(|_| rng.range_f32(-k, k)).collect()
+        init::lstm_uniform(n, h, rng)
     } else {
-        let k = (6.0 / (shape[0] + shape[1]) as f32).sqrt();
-        (0..n).map(|_| rng.range_f32(-k, k)).collect()
+        init::glorot_uniform(n, shape[0], shape[1], rng)
     }
 }
 
 /// Fresh parameters for `f` input features: every tensor of [`param_shapes`] initialised in
 /// that order from `rng` (the map the network reads, and the optimiser's variables).
 pub(crate) fn init_params(f: usize, cfg: &TrainConfig, rng: &mut Rng) -> Result<(BTreeMap<String, Tensor>, Vec<Var>)> {
-    let dev = Device::Cpu;
-    let mut params = BTreeMap::new();
-    let mut vars = Vec::new();
-    for (name, shape) in param_shapes(f, cfg) {
-        let v = init_param(&name, &shape, cfg.hidden, rng);
-        let var = Var::from_tensor(&Tensor::from_vec(v, shape, &dev)?)?;
-        params.insert(name, var.as_tensor().clone());
-        vars.push(var);
-    }
-    Ok((params, vars))
+    Ok(init::init_vars(param_shapes(f, cfg), &Device::Cpu, |name, shape| init_param(name, shape, cfg.hidden, rng))?)
 }
 
 /// The network over a parameter map: input layer (dense, or a temporal convolution), stacked
@@ -100,9 +91,7 @@ impl<'a> Net<'a> {
             match rng {
                 Some((r, p)) if *p > 0.0 => {
                     let shape = t.dims().to_vec();
-                    let n: usize = shape.iter().product();
-                    let keep = 1.0 / (1.0 - *p);
-                    let mask: Vec<f32> = (0..n).map(|_| if r.uniform_f32() < *p { 0.0 } else { keep }).collect();
+                    let mask = keep_mask(r, shape.iter().product(), *p);
                     Ok(t.mul(&Tensor::from_vec(mask, shape, dev)?)?)
                 }
                 _ => Ok(t),
@@ -146,21 +135,16 @@ impl<'a> Net<'a> {
         let (w_ih, w_hh, bias) =
             (self.get(&format!("{pre}.w_ih"))?, self.get(&format!("{pre}.w_hh"))?, self.get(&format!("{pre}.b"))?);
         let t_len = input.len();
-        let dev = w_ih.device();
+        let time = |k: usize| if reverse { t_len - 1 - k } else { k };
         let mut hs: Vec<Option<Tensor>> = vec![None; t_len];
-        let mut hcur = Tensor::zeros((b, h), DType::F32, dev)?;
-        let mut ccur = Tensor::zeros((b, h), DType::F32, dev)?;
-        for k in 0..t_len {
-            let t = if reverse { t_len - 1 - k } else { k };
-            let g = input[t].matmul(w_ih)?.add(&hcur.matmul(w_hh)?)?.broadcast_add(bias)?;
-            let i = candle_nn::ops::sigmoid(&g.narrow(1, 0, h)?)?;
-            let f = candle_nn::ops::sigmoid(&g.narrow(1, h, h)?)?;
-            let gg = g.narrow(1, 2 * h, h)?.tanh()?;
-            let o = candle_nn::ops::sigmoid(&g.narrow(1, 3 * h, h)?)?;
-            ccur = f.mul(&ccur)?.add(&i.mul(&gg)?)?;
-            hcur = o.mul(&ccur.tanh()?)?;
-            hs[t] = Some(hcur.clone());
-        }
+        lstm::recurrence(
+            t_len,
+            (b, h),
+            w_ih.device(),
+            |k, hcur| input[time(k)].matmul(w_ih)?.add(&hcur.matmul(w_hh)?)?.broadcast_add(bias),
+            None,
+            |k, hcur| hs[time(k)] = Some(hcur.clone()),
+        )?;
         Ok(hs.into_iter().flatten().collect())
     }
 }

@@ -15,8 +15,8 @@ use crate::model::{ModelMeta, PhaseModel, TrainReport};
 use crate::network::{init_params, Net};
 use crate::sequence::LabelledSequence;
 use candle_core::{Device, Tensor};
-use candle_nn::{AdamW, Optimizer, ParamsAdamW};
-use ggflow_core::rng::SplitMix64 as Rng;
+use candle_nn::AdamW;
+use ggflow_nn::{optim, Rng};
 use std::collections::BTreeMap;
 use std::time::Instant;
 
@@ -59,10 +59,7 @@ pub fn train_grouped(data: &[LabelledSequence], groups: &[usize], config: &Train
     };
     let mut rng = Rng::seeded(config.seed);
     let (params, vars) = init_params(feature_dim, config, &mut rng)?;
-    let mut opt = AdamW::new(
-        vars,
-        ParamsAdamW { lr: config.learning_rate, weight_decay: config.weight_decay, ..ParamsAdamW::default() },
-    )?;
+    let mut opt = optim::adamw(vars, config.learning_rate, config.weight_decay)?;
     let net = Net::new(&params, config);
     let mut epoch_loss = Vec::new();
     let mut steps = 0;
@@ -282,8 +279,7 @@ impl TrainingSet {
             let xt = Tensor::from_vec(std::mem::take(&mut batch.x), (w, batch.b, self.feature_dim), &dev)?;
             let logits = net.forward(&xt, Some((&mut *rng, config.dropout)))?;
             let loss = batch.loss(&logits, config.task, self.nclass, &dev)?;
-            opt.backward_step(&loss)?;
-            let lv = loss.to_scalar::<f32>()?;
+            let lv = optim::step(opt, &loss)?;
             if !lv.is_finite() {
                 return Err(PhasesError::Invalid(format!("train: loss became {lv} at epoch {epoch}")));
             }
