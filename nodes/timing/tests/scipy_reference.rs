@@ -3,7 +3,7 @@
 //! repository); the test is skipped, with a printed reason, when the tracks or the Python
 //! environment are missing.
 //!
-//! Environment: `GGFLOW_REFERENCE` (default `/work/shared/reference`; the tracks are
+//! Environment: `GGFLOW_REFERENCE` (default `../shared/reference` beside the workspace; the tracks are
 //! `expected/*.praat_f0.csv`, column `f0_hz`) and `GGFLOW_REFENV_PYTHON` (default
 //! `/tmp/ggflow-refenv/bin/python`, a Python with scipy).
 
