@@ -136,7 +136,7 @@ impl std::error::Error for SyntaxError {}
 
 /// Parses one RON value (the whole text, apart from whitespace and comments).
 pub fn parse(text: &str) -> Result<Spanned, SyntaxError> {
-    let mut p = Parser { chars: text.chars().collect(), at: 0, line: 1, column: 1 };
+    let mut p = Parser { chars: text.chars().collect(), at: 0, line: 1, column: 1, depth: 0 };
     p.skip_ws()?;
     // A leading `#![enable(...)]` attribute is valid RON; graphs have no use for it.
     while p.peek() == Some('#') {
@@ -156,7 +156,12 @@ pub fn parse(text: &str) -> Result<Spanned, SyntaxError> {
     Ok(value)
 }
 
+/// How deep values may nest in a RON file.
+pub const MAX_DEPTH: usize = 64;
+
 struct Parser {
+    /// How many values enclose the one being parsed.
+    depth: usize,
     chars: Vec<char>,
     at: usize,
     line: usize,
@@ -244,7 +249,19 @@ impl Parser {
         }
     }
 
+    /// A value, nested at most [`MAX_DEPTH`] deep: the parser (and everything that walks the
+    /// value afterwards) recurses, and a graph file needs a handful of levels.
     fn value(&mut self) -> Result<Spanned, SyntaxError> {
+        if self.depth >= MAX_DEPTH {
+            return Err(self.error(format!("values nested more than {MAX_DEPTH} deep (a graph needs a few levels)")));
+        }
+        self.depth += 1;
+        let value = self.value_at_depth();
+        self.depth -= 1;
+        value
+    }
+
+    fn value_at_depth(&mut self) -> Result<Spanned, SyntaxError> {
         self.skip_ws()?;
         let pos = self.pos();
         let value = match self.peek() {
@@ -571,6 +588,18 @@ mod tests {
         let params = nodes[0].field("params").unwrap();
         assert_eq!(params.to_json(), serde_json::json!({"n": 3, "w": 0.25, "on": true, "o": 1}));
         assert_eq!(v.field("args").unwrap().to_json(), serde_json::json!({"input": "a.wav"}));
+    }
+
+    #[test]
+    fn deep_nesting_is_an_error_not_a_stack_overflow() {
+        let ok = format!("{}1{}", "[".repeat(MAX_DEPTH - 1), "]".repeat(MAX_DEPTH - 1));
+        assert!(parse(&ok).is_ok());
+        for opener in ["[", "(", "Some("] {
+            let deep = format!("{}1", opener.repeat(20_000));
+            let e = parse(&deep).unwrap_err();
+            assert!(e.message.contains("nested more than 64 deep"), "{e}");
+            assert_eq!(e.pos.line, 1);
+        }
     }
 
     #[test]
