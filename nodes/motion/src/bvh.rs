@@ -67,6 +67,10 @@ impl Channel {
     }
 }
 
+/// How deep joints may nest: a human skeleton with fingers nests about 30; writing the hierarchy
+/// recurses and indents per level, so an unbounded depth would overflow the stack.
+pub const MAX_DEPTH: usize = 256;
+
 /// A joint (or End Site) of the hierarchy. Joints are stored in file (depth-first) order, so
 /// a parent always precedes its children.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -223,6 +227,13 @@ impl Bvh {
                             return Err(syntax(source, ln, "unexpected `{`"));
                         }
                         pending_open = false;
+                        if stack.len() >= MAX_DEPTH {
+                            return Err(syntax(
+                                source,
+                                ln,
+                                format!("joints nested more than {MAX_DEPTH} deep (a skeleton nests a few dozen)"),
+                            ));
+                        }
                         stack.push(joints.len() - 1);
                     }
                     "}" => {
@@ -639,6 +650,27 @@ mod tests {
         assert_eq!(b.num_frames, 3);
         assert_eq!(b.motion[9], 1.0);
         assert_eq!(b.motion[10], 90.0);
+    }
+
+    /// A chain of `n` joints below the root, one frame.
+    fn chain(n: usize) -> String {
+        let mut t = String::from("HIERARCHY\nROOT Hips\n{\nOFFSET 0 0 0\nCHANNELS 3 Zrotation Xrotation Yrotation\n");
+        for i in 0..n {
+            t.push_str(&format!("JOINT J{i}\n{{\nOFFSET 0 1 0\nCHANNELS 3 Zrotation Xrotation Yrotation\n"));
+        }
+        t.push_str(&"}\n".repeat(n + 1));
+        t.push_str(&format!("MOTION\nFrames: 1\nFrame Time: 0.0333333\n{}\n", vec!["0"; 3 * (n + 1)].join(" ")));
+        t
+    }
+
+    #[test]
+    fn deep_hierarchies_are_refused_with_the_line() {
+        let ok = Bvh::parse(&chain(MAX_DEPTH - 1), "ok.bvh").expect("256 levels parse");
+        assert!(ok.hierarchy_text().lines().count() > MAX_DEPTH);
+        let e = Bvh::parse(&chain(20_000), "deep.bvh").unwrap_err().to_string();
+        assert!(e.contains("deep.bvh") && e.contains("nested more than 256 deep"), "{e}");
+        // the line of the first `{` too deep: 5 header lines, then 4 per joint
+        assert!(e.contains(&format!("{}", 5 + 4 * (MAX_DEPTH - 1) + 2)), "{e}");
     }
 
     #[test]
