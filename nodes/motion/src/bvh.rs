@@ -67,6 +67,9 @@ impl Channel {
     }
 }
 
+/// The largest BVH file read (an hour of 120 fps capture of a full body is about 1.5 GB).
+pub const MAX_FILE_BYTES: u64 = 4 << 30;
+
 /// How deep joints may nest: a human skeleton with fingers nests about 30; writing the hierarchy
 /// recurses and indents per level, so an unbounded depth would overflow the stack.
 pub const MAX_DEPTH: usize = 256;
@@ -132,7 +135,17 @@ impl Positions {
 fn parse_num(tok: &str, file: &str, line: usize) -> Result<f64> {
     match tok.parse::<f64>() {
         Ok(v) if v.is_finite() => Ok(v),
-        _ => Err(MotionError::NotANumber { file: file.to_string(), line, token: tok.to_string() }),
+        _ => Err(MotionError::NotANumber { file: file.to_string(), line, token: excerpt(tok) }),
+    }
+}
+
+/// A token as an error message quotes it: at most 40 characters, so that a file of junk (a
+/// megabyte of NUL bytes is one token) gives a one-line error.
+fn excerpt(tok: &str) -> String {
+    const MAX: usize = 40;
+    match tok.char_indices().nth(MAX) {
+        None => format!("{tok:?}"),
+        Some((cut, _)) => format!("{:?}… ({} bytes)", &tok[..cut], tok.len()),
     }
 }
 
@@ -141,11 +154,49 @@ fn syntax(file: &str, line: usize, msg: impl Into<String>) -> MotionError {
 }
 
 impl Bvh {
-    /// Read a BVH file from disk.
+    /// Read a BVH file from disk. The file must start (after a byte-order mark and white
+    /// space) with `HIERARCHY`, checked on its first bytes before the rest is read, and may be
+    /// at most [`MAX_FILE_BYTES`] long: a device or a file of junk is refused at once.
     pub fn read(path: impl AsRef<Path>) -> Result<Bvh> {
+        use std::io::Read;
         let path = path.as_ref();
         let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| MotionError::io(&name, e))?;
+        let file = std::fs::File::open(path).map_err(|e| MotionError::io(&name, e))?;
+        let mut reader = std::io::BufReader::new(file).take(MAX_FILE_BYTES + 1);
+        let mut head = vec![0u8; 4096];
+        let mut got = 0;
+        while got < head.len() {
+            match reader.read(&mut head[got..]).map_err(|e| MotionError::io(&name, e))? {
+                0 => break,
+                n => got += n,
+            }
+        }
+        head.truncate(got);
+        let start = head.strip_prefix("\u{feff}".as_bytes()).unwrap_or(&head);
+        let start = &start[start.iter().position(|b| !b.is_ascii_whitespace()).unwrap_or(start.len())..];
+        // (An empty file, or one cut inside the keyword, is the parser's to report.)
+        let looks_like_bvh = start.starts_with(b"HIERARCHY") || b"HIERARCHY".starts_with(start);
+        if !looks_like_bvh {
+            return Err(MotionError::Invalid {
+                file: name,
+                msg: format!(
+                    "not a BVH file: it does not start with HIERARCHY (it starts with {})",
+                    excerpt(&String::from_utf8_lossy(&start[..start.len().min(40)]))
+                ),
+            });
+        }
+        let mut bytes = head;
+        reader.read_to_end(&mut bytes).map_err(|e| MotionError::io(&name, e))?;
+        if bytes.len() as u64 > MAX_FILE_BYTES {
+            return Err(MotionError::Invalid {
+                file: name,
+                msg: format!("larger than {} GiB: not a BVH ggflow reads", MAX_FILE_BYTES >> 30),
+            });
+        }
+        let text = String::from_utf8(bytes).map_err(|e| MotionError::Invalid {
+            file: name.clone(),
+            msg: format!("not UTF-8 text (byte {}): not a BVH file", e.utf8_error().valid_up_to()),
+        })?;
         Bvh::parse(&text, &name)
     }
 
@@ -263,8 +314,11 @@ impl Bvh {
                         let n: usize = t.parse().map_err(|_| MotionError::NotANumber {
                             file: source.to_string(),
                             line: ln,
-                            token: t.to_string(),
+                            token: excerpt(t),
                         })?;
+                        if n > 12 {
+                            return Err(syntax(source, ln, format!("CHANNELS {n}: a joint has at most 6")));
+                        }
                         let mut chans = Vec::with_capacity(n);
                         for _ in 0..n {
                             let t = toks.next().ok_or_else(|| {
@@ -272,7 +326,7 @@ impl Bvh {
                             })?;
                             chans.push(
                                 Channel::parse(t)
-                                    .ok_or_else(|| syntax(source, ln, format!("unknown channel {t:?}")))?,
+                                    .ok_or_else(|| syntax(source, ln, format!("unknown channel {}", excerpt(t))))?,
                             );
                         }
                         joints[j].first_channel = num_channels;
@@ -287,7 +341,7 @@ impl Bvh {
                         break 'lines;
                     }
                     other => {
-                        return Err(syntax(source, ln, format!("unexpected token {other:?} in HIERARCHY")));
+                        return Err(syntax(source, ln, format!("unexpected token {} in HIERARCHY", excerpt(other))));
                     }
                 }
             }
@@ -315,7 +369,7 @@ impl Bvh {
                 declared = Some(t.parse().map_err(|_| MotionError::NotANumber {
                     file: source.to_string(),
                     line: ln,
-                    token: t.to_string(),
+                    token: excerpt(t),
                 })?);
             } else if let Some(rest) = strip_prefix_ci(l, "Frame Time:") {
                 let t = rest.trim();
@@ -671,6 +725,23 @@ mod tests {
         assert!(e.contains("deep.bvh") && e.contains("nested more than 256 deep"), "{e}");
         // the line of the first `{` too deep: 5 header lines, then 4 per joint
         assert!(e.contains(&format!("{}", 5 + 4 * (MAX_DEPTH - 1) + 2)), "{e}");
+    }
+
+    #[test]
+    fn junk_is_refused_on_its_first_bytes_with_a_short_message() {
+        let dir = tempfile::tempdir().expect("tmp");
+        let nul = dir.path().join("nul.bvh");
+        std::fs::write(&nul, vec![0u8; 1 << 20]).expect("write");
+        let e = Bvh::read(&nul).unwrap_err().to_string();
+        assert!(e.contains("does not start with HIERARCHY"), "{e}");
+        assert!(e.len() < 300, "{} bytes of message", e.len());
+        // a long bad token inside a real hierarchy is quoted as an excerpt
+        let long = SMALL.replace("Xrotation Zrotation Yrotation", &format!("Xrotation Zrotation {}", "Q".repeat(5000)));
+        let e = Bvh::parse(&long, "long.bvh").unwrap_err().to_string();
+        assert!(e.contains("(5000 bytes)") && e.len() < 300, "{e}");
+        let small = dir.path().join("small.bvh");
+        std::fs::write(&small, format!("\u{feff}\n  {SMALL}")).expect("write");
+        assert_eq!(Bvh::read(&small).expect("a BVH with a BOM and leading blank reads").num_frames, 3);
     }
 
     #[test]

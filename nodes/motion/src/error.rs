@@ -17,8 +17,13 @@ pub enum MotionError {
     #[error("{file}:{line}: {msg}")]
     Syntax { file: String, line: usize, msg: String },
     /// A token that should be a finite number is not.
-    #[error("{file}:{line}: not a number: {token:?}")]
-    NotANumber { file: String, line: usize, token: String },
+    #[error("{file}:{line}: not a number: {token}")]
+    NotANumber {
+        file: String,
+        line: usize,
+        /// The token as quoted in the message (an excerpt of a long one).
+        token: String,
+    },
     /// A frame line holds the wrong number of channel values.
     #[error("{file}:{line}: frame {frame} has {found} values, the hierarchy declares {expected} channels")]
     ChannelCount { file: String, line: usize, frame: usize, found: usize, expected: usize },
