@@ -107,7 +107,7 @@ def main():
             if m:
                 slots += int(m.group(2))
                 placed += int(m.group(2)) - int(m.group(1))
-            d = re.search(r"transition_synth: (\d+) gestures did not fit", r.stderr)
+            d = re.search(r"transition_synth: (\d+) gestures? did not fit", r.stderr)
             if d:
                 placed -= int(d.group(1))
         seen = slots if slots else n_live

@@ -564,10 +564,8 @@ impl Node for TransitionSynthNode {
                 let last = live.frame_time(live.next_frame);
                 live.announce(last, out);
                 if live.dropped > 0 {
-                    eprintln!(
-                        "transition_synth: {} gestures did not fit the lookahead and were left out",
-                        live.dropped
-                    );
+                    let (n, verb) = if live.dropped == 1 { ("gesture", "was") } else { ("gestures", "were") };
+                    eprintln!("transition_synth: {} {n} did not fit the lookahead and {verb} left out", live.dropped);
                 }
                 Ok(())
             }
