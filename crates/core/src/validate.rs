@@ -203,10 +203,11 @@ fn configure_nodes(
             Err(problems) => {
                 for problem in problems {
                     let first = problem.param.split(['.', '[']).next().unwrap_or("");
+                    let message = shorten_quoted(&problem.message);
                     let (pos, message) = match field_pos(&params, first) {
-                        Some(pos) => (pos, format!("parameter `{}`: {}", problem.param, problem.message)),
-                        None if problem.param.is_empty() => (params.pos, format!("parameters: {}", problem.message)),
-                        None => (params.pos, format!("parameter `{}`: {}", problem.param, problem.message)),
+                        Some(pos) => (pos, format!("parameter `{}`: {message}", problem.param)),
+                        None if problem.param.is_empty() => (params.pos, format!("parameters: {message}")),
+                        None => (params.pos, format!("parameter `{}`: {message}", problem.param)),
                     };
                     errors.push(Diagnostic::new(file, pos, Some(&decl.id), message));
                 }
@@ -374,6 +375,36 @@ fn end_to_end_latency(nodes: &[ResolvedNode], edges: &[ResolvedEdge], order: &[u
     finish_time.iter().copied().max().unwrap_or(0)
 }
 
+/// `message` with every quoted string longer than 60 characters cut to its first 40 (a value
+/// given on the command line is echoed by the parameter's error, and may be megabytes long).
+fn shorten_quoted(message: &str) -> String {
+    const LONG: usize = 60;
+    const KEEP: usize = 40;
+    let mut out = String::with_capacity(message.len().min(512));
+    let mut rest = message;
+    while let Some(open) = rest.find('"') {
+        out.push_str(&rest[..=open]);
+        let after = &rest[open + 1..];
+        let Some(close) = after.find('"') else {
+            rest = after;
+            break;
+        };
+        let quoted = &after[..close];
+        let chars = quoted.chars().count();
+        if chars > LONG {
+            let cut = quoted.char_indices().nth(KEEP).map_or(quoted.len(), |(i, _)| i);
+            out.push_str(&quoted[..cut]);
+            out.push_str(&format!("…\" ({chars} characters)"));
+        } else {
+            out.push_str(quoted);
+            out.push('"');
+        }
+        rest = &after[close + 1..];
+    }
+    out.push_str(rest);
+    out
+}
+
 fn field_pos(params: &Spanned, name: &str) -> Option<Pos> {
     match &params.value {
         Value::Struct { fields, .. } => fields.iter().find(|(n, _, _)| n == name).map(|(_, _, v)| v.pos),
@@ -387,5 +418,23 @@ fn list_or_none(names: &[&str]) -> String {
         "none".to_string()
     } else {
         names.join(", ")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::shorten_quoted;
+
+    #[test]
+    fn long_quoted_values_are_cut_in_messages() {
+        assert_eq!(
+            shorten_quoted("invalid type: string \"abc\", expected f64"),
+            "invalid type: string \"abc\", expected f64"
+        );
+        let long = format!("invalid type: string \"{}\", expected f64", "x".repeat(120_000));
+        let short = shorten_quoted(&long);
+        assert_eq!(short, format!("invalid type: string \"{}…\" (120000 characters), expected f64", "x".repeat(40)));
+        assert_eq!(shorten_quoted("no quotes"), "no quotes");
+        assert_eq!(shorten_quoted("one \" unbalanced"), "one \" unbalanced");
     }
 }
