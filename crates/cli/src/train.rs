@@ -6,7 +6,7 @@ use std::process::ExitCode;
 
 use clap::Args;
 use ggflow_motion::db::Database;
-use ggflow_param_model::{train, training_set_from_db, LldSet, Split, TrainConfig, TrainReport, WindowOptions};
+use ggflow_param_model::{train, training_set_from_db, LldSet, Split, TrainConfig, WindowOptions};
 
 use crate::error::CliError;
 
@@ -68,38 +68,6 @@ fn wavs_by_stem(paths: &[PathBuf]) -> Result<BTreeMap<String, PathBuf>, CliError
     Ok(found)
 }
 
-fn print_report(report: &TrainReport) {
-    println!(
-        "{} strokes for training, {} for choosing the epoch, {} held out; {} epochs in {:.1} s (best {})",
-        report.train_examples,
-        report.validation_examples,
-        report.heldout_examples,
-        report.epochs,
-        report.seconds,
-        report.best_epoch
-    );
-    println!("held-out mean absolute error (0–1 units) and its reduction (thesis Table 6.2):");
-    println!(
-        "{:<6}{:<22}{:>4} {:>7} {:>7} {:>7} {:>9} {:>9}",
-        "hand", "parameter", "n", "model", "random", "length", "vs random", "vs length"
-    );
-    let f = |v: Option<f64>| v.map_or_else(|| "-".to_string(), |v| format!("{v:.3}"));
-    let pct = |v: Option<f64>| v.map_or_else(|| "-".to_string(), |v| format!("{v:.1} %"));
-    for p in &report.params {
-        println!(
-            "{:<6}{:<22}{:>4} {:>7} {:>7} {:>7} {:>9} {:>9}",
-            p.hand,
-            p.param,
-            p.heldout,
-            f(p.model_mae),
-            f(p.random_mae),
-            f(p.length_mae),
-            pct(p.reduction_vs_random_pct),
-            pct(p.reduction_vs_length_pct)
-        );
-    }
-}
-
 pub fn train_command(args: TrainArgs) -> ExitCode {
     match run(&args) {
         Ok(()) => ExitCode::SUCCESS,
@@ -145,7 +113,7 @@ fn run(args: &TrainArgs) -> Result<(), CliError> {
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report).map_err(CliError::json("the training report"))?);
     } else {
-        print_report(&report);
+        print!("{report}");
         eprintln!("wrote {}", args.output.display());
     }
     Ok(())

@@ -349,16 +349,8 @@ impl Parser {
                 self.expect(':')?;
                 let value = self.value()?;
                 fields.push((key, pos, value));
-                self.skip_ws()?;
-                match self.peek() {
-                    Some(',') => {
-                        self.bump();
-                    }
-                    Some(')') => {
-                        self.bump();
-                        break;
-                    }
-                    _ => return Err(self.error("expected `,` or `)` after a field")),
+                if self.separator_or_close(')', "after a field")? {
+                    break;
                 }
             }
             Ok(Value::Struct { name, fields })
@@ -371,19 +363,29 @@ impl Parser {
                     break;
                 }
                 items.push(self.value()?);
-                self.skip_ws()?;
-                match self.peek() {
-                    Some(',') => {
-                        self.bump();
-                    }
-                    Some(')') => {
-                        self.bump();
-                        break;
-                    }
-                    _ => return Err(self.error("expected `,` or `)` in a tuple")),
+                if self.separator_or_close(')', "in a tuple")? {
+                    break;
                 }
             }
             Ok(Value::Tuple { name, items })
+        }
+    }
+
+    /// After an item of a struct, tuple, list or map (`place` says which): consumes a `,`
+    /// (false) or the `close` (true, the end of the container).
+    fn separator_or_close(&mut self, close: char, place: &str) -> Result<bool, SyntaxError> {
+        self.skip_ws()?;
+        match self.peek() {
+            Some(',') => {
+                self.bump();
+                Ok(false)
+            }
+            Some(c) if c == close => {
+                self.bump();
+                Ok(true)
+            }
+            Some(c) => Err(self.error(format!("expected `,` or `{close}` {place}, found `{c}`"))),
+            None => Err(self.error(format!("expected `{close}` {place}, found the end of the file"))),
         }
     }
 
@@ -412,17 +414,8 @@ impl Parser {
                 return Ok(items);
             }
             items.push(self.value()?);
-            self.skip_ws()?;
-            match self.peek() {
-                Some(',') => {
-                    self.bump();
-                }
-                Some(c) if c == close => {
-                    self.bump();
-                    return Ok(items);
-                }
-                Some(c) => return Err(self.error(format!("expected `,` or `{close}`, found `{c}`"))),
-                None => return Err(self.error(format!("expected `{close}`, found the end of the file"))),
+            if self.separator_or_close(close, "in a list")? {
+                return Ok(items);
             }
         }
     }
@@ -440,16 +433,8 @@ impl Parser {
             self.expect(':')?;
             let value = self.value()?;
             entries.push((key, value));
-            self.skip_ws()?;
-            match self.peek() {
-                Some(',') => {
-                    self.bump();
-                }
-                Some('}') => {
-                    self.bump();
-                    return Ok(entries);
-                }
-                _ => return Err(self.error("expected `,` or `}` in a map")),
+            if self.separator_or_close('}', "in a map")? {
+                return Ok(entries);
             }
         }
     }

@@ -45,37 +45,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let set = training_set_from_db(&db, &[(0, dir.join("067_Speech_2_x_1_0.wav"))], &opts)?;
     eprintln!("{} strokes; LLDs and windows in {:.2} s", set.len(), t0.elapsed().as_secs_f64());
     let (model, rep) = train(&set, &cfg)?;
-    println!(
-        "{} train / {} validation / {} held out; {} epochs ({} steps) in {:.1} s; best epoch {}",
-        rep.train_examples,
-        rep.validation_examples,
-        rep.heldout_examples,
-        rep.epochs,
-        rep.steps,
-        rep.seconds,
-        rep.best_epoch
-    );
-    println!(
-        "{:<6}{:<22}{:>4} {:>7} {:>7} {:>7} {:>7} {:>9} {:>9} {:>9}",
-        "hand", "parameter", "n", "model", "random", "length", "const", "vs rand", "vs len", "vs const"
-    );
-    let f = |v: Option<f64>| v.map(|v| format!("{v:.3}")).unwrap_or_else(|| "-".into());
-    let pct = |v: Option<f64>| v.map(|v| format!("{v:.1} %")).unwrap_or_else(|| "-".into());
-    for p in &rep.params {
-        println!(
-            "{:<6}{:<22}{:>4} {:>7} {:>7} {:>7} {:>7} {:>9} {:>9} {:>9}",
-            p.hand,
-            p.param,
-            p.heldout,
-            f(p.model_mae),
-            f(p.random_mae),
-            f(p.length_mae),
-            f(p.constant_mae),
-            pct(p.reduction_vs_random_pct),
-            pct(p.reduction_vs_length_pct),
-            pct(p.reduction_vs_constant_pct)
-        );
-    }
+    print!("{rep}");
     if let Some(o) = out {
         model.save(&o)?;
         eprintln!("wrote {}", o.display());

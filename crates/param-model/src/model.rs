@@ -154,6 +154,49 @@ pub struct TrainReport {
     pub params: Vec<ParamReport>,
 }
 
+/// The summary line and the held-out table (thesis Table 6.2's columns plus the constant
+/// baseline), as `ggflow train` prints them.
+impl std::fmt::Display for TrainReport {
+    fn fmt(&self, out: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
+            out,
+            "{} strokes for training, {} for choosing the epoch, {} held out; {} epochs ({} steps) in {:.1} s (best {})",
+            self.train_examples,
+            self.validation_examples,
+            self.heldout_examples,
+            self.epochs,
+            self.steps,
+            self.seconds,
+            self.best_epoch
+        )?;
+        writeln!(out, "held-out mean absolute error (0–1 units) and its reduction (thesis Table 6.2):")?;
+        writeln!(
+            out,
+            "{:<6}{:<22}{:>4} {:>7} {:>7} {:>7} {:>7} {:>9} {:>9} {:>9}",
+            "hand", "parameter", "n", "model", "random", "length", "const", "vs rand", "vs len", "vs const"
+        )?;
+        let f = |v: Option<f64>| v.map_or_else(|| "-".to_string(), |v| format!("{v:.3}"));
+        let pct = |v: Option<f64>| v.map_or_else(|| "-".to_string(), |v| format!("{v:.1} %"));
+        for p in &self.params {
+            writeln!(
+                out,
+                "{:<6}{:<22}{:>4} {:>7} {:>7} {:>7} {:>7} {:>9} {:>9} {:>9}",
+                p.hand,
+                p.param,
+                p.heldout,
+                f(p.model_mae),
+                f(p.random_mae),
+                f(p.length_mae),
+                f(p.constant_mae),
+                pct(p.reduction_vs_random_pct),
+                pct(p.reduction_vs_length_pct),
+                pct(p.reduction_vs_constant_pct)
+            )?;
+        }
+        Ok(())
+    }
+}
+
 impl TrainReport {
     /// The entry of `param` ([`PARAM_NAMES`]) and `hand` (`left` / `right`).
     pub fn get(&self, param: &str, hand: &str) -> Option<&ParamReport> {

@@ -13,7 +13,7 @@
 use std::error::Error;
 use std::path::Path;
 
-use ggflow_audio::{Resampler, WavReader, ANALYSIS_RATE};
+use ggflow_audio::ANALYSIS_RATE;
 use ggflow_core::{
     BuildContext, FeatureFrame, GestureBudget, Item, Lookahead, Micros, NodeHost, Payload, Registry, END,
 };
@@ -28,22 +28,7 @@ const CHECKPOINTS_S: [f64; 6] = [2.0, 5.0, 10.0, 20.0, 40.0, 60.0];
 
 /// 16 kHz mono, as `wav_source` with `sample_rate: 16000`.
 fn read_16k(path: &Path) -> Result<Vec<f32>, Box<dyn Error>> {
-    let mut reader = WavReader::open(path)?;
-    let rate = reader.info().sample_rate;
-    let mut raw = Vec::new();
-    let mut buf = vec![0.0f32; 65536];
-    loop {
-        let n = reader.read_mono(&mut buf)?;
-        if n == 0 {
-            break;
-        }
-        raw.extend_from_slice(&buf[..n]);
-    }
-    let mut rs = Resampler::new(rate, ANALYSIS_RATE)?;
-    let mut out = Vec::with_capacity(raw.len());
-    rs.process(&raw, &mut out)?;
-    rs.flush(&mut out)?;
-    Ok(out)
+    Ok(ggflow_audio::decode_file_mono(path, ANALYSIS_RATE)?.0)
 }
 
 /// Praat F0 in 10 ms rows, as the offline `praat_pitch` node.
@@ -51,20 +36,7 @@ fn f0_rows(samples: &[f32]) -> Result<Vec<f64>, Box<dyn Error>> {
     let mut pitch = PraatPitch::new(f64::from(ANALYSIS_RATE), PraatPitchConfig::default())?;
     let track = pitch.compute(samples);
     let rows = (samples.len() as f64 / f64::from(ANALYSIS_RATE) / 0.01).floor() as usize;
-    let mut j = 0;
-    let mut out = Vec::with_capacity(rows);
-    for k in 0..rows {
-        let t = k as f64 * 0.01;
-        while j + 1 < track.times.len() && (track.times[j + 1] - t).abs() <= (track.times[j] - t).abs() {
-            j += 1;
-        }
-        let f0 = match track.times.get(j) {
-            Some(&tj) if (tj - t).abs() <= 0.005 + 1e-9 => track.f0[j] as f32,
-            _ => 0.0,
-        };
-        out.push(f64::from(f0));
-    }
-    Ok(out)
+    Ok(track.on_10ms_grid(rows).into_iter().map(f64::from).collect())
 }
 
 /// The live node's peaks (times), all frames in one batch.

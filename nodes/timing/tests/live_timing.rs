@@ -73,14 +73,13 @@ const DELIVERIES: [Delivery; 7] = [
     Delivery::BatchesAtLast(33),
 ];
 
-/// Runs a one-input node on `items` delivered as `how`; returns its output and checks after
-/// every step that the output frontier keeps the declared latency.
-fn drive(h: &mut NodeHost, latency: Micros, items: &[Item], how: Delivery) -> Vec<Item> {
-    let mut out = vec![Vec::new()];
+/// The batches `how` cuts `items` into, each with the frontier pushed after it.
+fn batches(items: &[Item], how: Delivery) -> Vec<(std::ops::Range<usize>, Micros)> {
     let size = match how {
         Delivery::AllAtOnce => items.len().max(1),
         Delivery::Batches(n) | Delivery::BatchesAtLast(n) | Delivery::BatchesToNext(n) => n,
     };
+    let mut out = Vec::new();
     let mut start = 0;
     while start < items.len() {
         let end = (start + size).min(items.len());
@@ -92,7 +91,18 @@ fn drive(h: &mut NodeHost, latency: Micros, items: &[Item], how: Delivery) -> Ve
             Delivery::BatchesAtLast(_) => last,
             Delivery::BatchesToNext(_) => items.get(end).map_or(last + 1, |i| i.time),
         };
-        h.push(0, items[start..end].iter().cloned(), frontier).expect("push");
+        out.push((start..end, frontier));
+        start = end;
+    }
+    out
+}
+
+/// Runs a one-input node on `items` delivered as `how`; returns its output and checks after
+/// every step that the output frontier keeps the declared latency.
+fn drive(h: &mut NodeHost, latency: Micros, items: &[Item], how: Delivery) -> Vec<Item> {
+    let mut out = vec![Vec::new()];
+    for (range, frontier) in batches(items, how) {
+        h.push(0, items[range].iter().cloned(), frontier).expect("push");
         let f = h.step(&mut out).unwrap_or_else(|e| panic!("{how:?}: {e}"));
         if frontier != END {
             assert!(
@@ -100,7 +110,6 @@ fn drive(h: &mut NodeHost, latency: Micros, items: &[Item], how: Delivery) -> Ve
                 "{how:?}: output frontier {f} behind {frontier} − {latency}"
             );
         }
-        start = end;
     }
     h.close(0);
     assert_eq!(h.step(&mut out).expect("final step"), END);
@@ -407,11 +416,6 @@ fn the_live_chain_does_not_depend_on_the_delivery() {
         let (mut peaks, lp) = host("pitch_peaks", json!({"lookahead_ms": 500}));
         let (mut slots, ls) = host("gesture_slots", json!({"lookahead_ms": 500}));
         let mut got = Vec::new();
-        let size = match how {
-            Delivery::AllAtOnce => items.len(),
-            Delivery::Batches(n) | Delivery::BatchesAtLast(n) | Delivery::BatchesToNext(n) => n,
-        };
-        let mut start = 0;
         let mut feed = |peaks: &mut NodeHost, slots: &mut NodeHost, frontier: Option<Micros>| {
             let mut p_out = vec![Vec::new()];
             let pf = peaks.step(&mut p_out).expect("peaks step");
@@ -427,19 +431,9 @@ fn the_live_chain_does_not_depend_on_the_delivery() {
             assert!(sf >= pf.saturating_sub(ls), "{how:?}: slots frontier {sf} behind {pf} − {ls}");
             got.extend(s_out.pop().unwrap_or_default());
         };
-        while start < items.len() {
-            let end = (start + size).min(items.len());
-            let last = items[end - 1].time;
-            let frontier = match how {
-                Delivery::AllAtOnce => END,
-                // Just past the batch, unless the next element shares its time.
-                Delivery::Batches(_) => items.get(end).map_or(last + 1, |i| i.time.min(last + 1)),
-                Delivery::BatchesAtLast(_) => last,
-                Delivery::BatchesToNext(_) => items.get(end).map_or(last + 1, |i| i.time),
-            };
-            peaks.push(0, items[start..end].iter().cloned(), frontier).expect("push");
+        for (range, frontier) in batches(&items, how) {
+            peaks.push(0, items[range].iter().cloned(), frontier).expect("push");
             feed(&mut peaks, &mut slots, Some(frontier));
-            start = end;
         }
         peaks.close(0);
         feed(&mut peaks, &mut slots, None);

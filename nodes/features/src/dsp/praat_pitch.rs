@@ -93,6 +93,26 @@ pub struct PitchTrack {
     pub f0: Vec<f64>,
 }
 
+impl PitchTrack {
+    /// The track on a grid of `rows` rows every 10 ms from 0, as the offline `praat_pitch` node
+    /// emits it: each row takes the nearest frame within 5 ms, 0 (unvoiced) where there is none.
+    pub fn on_10ms_grid(&self, rows: usize) -> Vec<f32> {
+        let mut j = 0;
+        (0..rows)
+            .map(|k| {
+                let t = k as f64 * 0.01;
+                while j + 1 < self.times.len() && (self.times[j + 1] - t).abs() <= (self.times[j] - t).abs() {
+                    j += 1;
+                }
+                match self.times.get(j) {
+                    Some(&tj) if (tj - t).abs() <= 0.005 + 1e-9 => self.f0[j] as f32,
+                    _ => 0.0,
+                }
+            })
+            .collect()
+    }
+}
+
 /// Praat-style autocorrelation pitch analyser for one sample rate. Buffers and FFT plans are
 /// allocated once; [`analyze_frame`](Self::analyze_frame) does not allocate.
 pub struct PraatPitch {
@@ -485,45 +505,39 @@ pub(crate) fn interpolate_sinc(y: &[f64], x: f64, max_depth: usize) -> f64 {
     let right = midleft + depth;
     let pi = std::f64::consts::PI;
     let mut result = 0.0;
-    {
-        let mut a = pi * (x - midleft as f64);
-        let mut halfsina = 0.5 * a.sin();
-        let aa = a / (x - left as f64 + 1.0);
-        let daa = pi / (x - left as f64 + 1.0);
-        let (mut sinaa, mut cosaa) = aa.sin_cos();
-        let (sindaa, cosdaa) = daa.sin_cos();
-        let mut ix = midleft;
-        while ix >= left {
-            let d = halfsina / a * (1.0 + cosaa);
-            result += at(ix) * d;
-            a += pi;
-            let help = cosaa * cosdaa - sinaa * sindaa;
-            sinaa = cosaa * sindaa + sinaa * cosdaa;
-            cosaa = help;
-            halfsina = -halfsina;
-            ix -= 1;
-        }
-    }
-    {
-        let mut a = pi * (midright as f64 - x);
-        let mut halfsina = 0.5 * a.sin();
-        let aa = a / (right as f64 - x + 1.0);
-        let daa = pi / (right as f64 - x + 1.0);
-        let (mut sinaa, mut cosaa) = aa.sin_cos();
-        let (sindaa, cosdaa) = daa.sin_cos();
-        let mut ix = midright;
-        while ix <= right {
-            let d = halfsina / a * (1.0 + cosaa);
-            result += at(ix) * d;
-            a += pi;
-            let help = cosaa * cosdaa - sinaa * sindaa;
-            sinaa = cosaa * sindaa + sinaa * cosdaa;
-            cosaa = help;
-            halfsina = -halfsina;
-            ix += 1;
-        }
-    }
+    add_windowed_sinc(&mut result, &at, pi * (x - midleft as f64), x - left as f64 + 1.0, midleft, -1, left);
+    add_windowed_sinc(&mut result, &at, pi * (midright as f64 - x), right as f64 - x + 1.0, midright, 1, right);
     result
+}
+
+/// One side of Praat's windowed-sinc sum: from `ix` in steps of `step` up to `last`, the
+/// samples weighted by sin(a)/a under a raised-cosine window of half-width `span` (the sines
+/// and cosines advance by rotation, as Praat's `NUM_interpolate_sinc`).
+fn add_windowed_sinc(
+    result: &mut f64,
+    at: &impl Fn(isize) -> f64,
+    mut a: f64,
+    span: f64,
+    mut ix: isize,
+    step: isize,
+    last: isize,
+) {
+    let pi = std::f64::consts::PI;
+    let mut halfsina = 0.5 * a.sin();
+    let aa = a / span;
+    let daa = pi / span;
+    let (mut sinaa, mut cosaa) = aa.sin_cos();
+    let (sindaa, cosdaa) = daa.sin_cos();
+    while if step < 0 { ix >= last } else { ix <= last } {
+        let d = halfsina / a * (1.0 + cosaa);
+        *result += at(ix) * d;
+        a += pi;
+        let help = cosaa * cosdaa - sinaa * sindaa;
+        sinaa = cosaa * sindaa + sinaa * cosdaa;
+        cosaa = help;
+        halfsina = -halfsina;
+        ix += step;
+    }
 }
 
 /// Praat's `NUMimproveMaximum` with sinc interpolation on the symmetric array `y`

@@ -235,16 +235,7 @@ impl Node for PraatPitchNode {
                 let mut pitch = PraatPitch::new(f64::from(*rate), cfg).map_err(NodeError::other)?;
                 let track = pitch.compute(samples);
                 let rows = row_count(samples.len() as u64, *rate);
-                let mut j = 0;
-                for k in 0..rows {
-                    let t = k as f64 * STEP_S;
-                    while j + 1 < track.times.len() && (track.times[j + 1] - t).abs() <= (track.times[j] - t).abs() {
-                        j += 1;
-                    }
-                    let f0 = match track.times.get(j) {
-                        Some(&tj) if (tj - t).abs() <= 0.005 + 1e-9 => track.f0[j] as f32,
-                        _ => 0.0,
-                    };
+                for (k, f0) in (0..).zip(track.on_10ms_grid(rows as usize)) {
                     out.emit(0, k * STEP_US, FeatureFrame { columns: Arc::clone(columns), values: vec![f0] });
                 }
                 Ok(())
@@ -600,20 +591,7 @@ mod tests {
         let track = pitch.compute(samples);
         let duration = samples.len() as f64 / f64::from(rate);
         let rows = (duration / 0.01).floor() as usize;
-        let mut j = 0;
-        (0..rows)
-            .map(|k| {
-                let t = k as f64 * 0.01;
-                while j + 1 < track.times.len() && (track.times[j + 1] - t).abs() <= (track.times[j] - t).abs() {
-                    j += 1;
-                }
-                let f0 = match track.times.get(j) {
-                    Some(&tj) if (tj - t).abs() <= 0.005 + 1e-9 => track.f0[j] as f32,
-                    _ => 0.0,
-                };
-                (k as Micros * 10_000, f0)
-            })
-            .collect()
+        track.on_10ms_grid(rows).into_iter().enumerate().map(|(k, f0)| (k as Micros * 10_000, f0)).collect()
     }
 
     fn bits(rows: &[(Micros, f32)]) -> Vec<(Micros, u32)> {
