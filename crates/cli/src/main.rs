@@ -9,6 +9,7 @@ mod phases;
 mod run;
 mod train;
 mod validate;
+mod view;
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -46,6 +47,8 @@ enum Command {
     /// The gesture database: build, add, info.
     #[command(subcommand)]
     Db(db::DbCommand),
+    /// See the motion: a page on 127.0.0.1 with the figure, its audio, timeline and pitch (or a live run).
+    View(view::ViewArgs),
 }
 
 /// Values for the graph's declared arguments.
@@ -152,6 +155,7 @@ fn main() -> ExitCode {
         Command::Validate(args) => validate::validate(args),
         Command::Nodes(args) => nodes::nodes(args),
         Command::Db(command) => db::db(command),
+        Command::View(args) => view::view(args),
         Command::Eval(args) => eval::eval(args),
         Command::Train(args) => train::train_command(args),
         Command::Features(args) => features::features(args),
