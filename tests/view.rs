@@ -1,5 +1,5 @@
 //! `ggflow view` in a real browser: headless Chromium (Debian's, installed by
-//! `crates/view/web/setup-browser.sh`, which `.ci/run` calls) driven by playwright-core through
+//! `crates/view/web/setup-tools.sh`, which `.ci/run` calls) driven by playwright-core through
 //! `crates/view/web/check_page.mjs`, on the main job's output, side by side, and attached to a
 //! live run. Without Chromium, Node.js or the npm packages the tests say so and skip.
 
@@ -40,7 +40,7 @@ fn chromium() -> Option<PathBuf> {
 fn browser_missing() -> Option<String> {
     if chromium().is_none() {
         return Some(
-            "no Chromium at /usr/bin/chromium or $CHROMIUM (crates/view/web/setup-browser.sh installs it)".into(),
+            "no Chromium at /usr/bin/chromium or $CHROMIUM (crates/view/web/setup-tools.sh installs it)".into(),
         );
     }
     if Command::new("node").arg("--version").output().map_or(true, |o| !o.status.success()) {
@@ -48,7 +48,7 @@ fn browser_missing() -> Option<String> {
     }
     let web = workspace_root().join("crates/view/web/node_modules/playwright-core");
     if !web.is_dir() {
-        return Some(format!("{} is missing (crates/view/web/setup-browser.sh runs npm ci)", web.display()));
+        return Some(format!("{} is missing (crates/view/web/setup-tools.sh runs npm ci)", web.display()));
     }
     None
 }

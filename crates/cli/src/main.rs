@@ -6,6 +6,7 @@ mod eval;
 mod features;
 mod nodes;
 mod phases;
+mod plot;
 mod run;
 mod train;
 mod validate;
@@ -49,6 +50,10 @@ enum Command {
     Db(db::DbCommand),
     /// See the motion: a page on 127.0.0.1 with the figure, its audio, timeline and pitch (or a live run).
     View(view::ViewArgs),
+    /// Figures: pitch, peaks and slots of a WAV; velocity against a real take; a contact sheet of poses.
+    Plot(plot::PlotArgs),
+    /// A video (MP4, with its sound) of a BVH; needs ffmpeg on the PATH.
+    Render(plot::RenderArgs),
 }
 
 /// Values for the graph's declared arguments.
@@ -156,6 +161,8 @@ fn main() -> ExitCode {
         Command::Nodes(args) => nodes::nodes(args),
         Command::Db(command) => db::db(command),
         Command::View(args) => view::view(args),
+        Command::Plot(args) => plot::plot(args),
+        Command::Render(args) => plot::render(args),
         Command::Eval(args) => eval::eval(args),
         Command::Train(args) => train::train_command(args),
         Command::Features(args) => features::features(args),

@@ -328,15 +328,11 @@ struct TakeMeasures {
     chance: Option<f64>,
 }
 
-fn measure(
-    m: &Motion,
-    speech: Option<(&[f64], f64)>,
-    o: &EvalOptions,
-    label: &str,
-    notes: &mut Vec<String>,
-) -> TakeMeasures {
+/// Per-frame L1 wrist velocities (m/s) of the left and the right wrist, as every velocity measure
+/// of the report sees them: relative to the hips and resampled to
+/// [`EvalOptions::velocity_fps`] when the options say so. Returns them with their frame rate.
+pub fn wrist_velocities(m: &Motion, o: &EvalOptions) -> (Vec<f64>, Vec<f64>, f64) {
     let fps = m.fps;
-    // Velocities on the common grid.
     let prep = |t: &[[f64; 3]]| -> Vec<[f64; 3]> {
         let rel;
         let t = match (&m.hips, o.velocity_relative_to_hips) {
@@ -355,9 +351,23 @@ fn measure(
         Some(target) if ((fps - target) / target).abs() > 0.005 => target,
         _ => fps,
     };
-    let mut velocities = Vec::with_capacity(2 * m.num_frames);
-    measures::l1_velocities(&prep(&m.left_wrist), vfps, &mut velocities);
-    measures::l1_velocities(&prep(&m.right_wrist), vfps, &mut velocities);
+    let (mut left, mut right) = (Vec::with_capacity(m.num_frames), Vec::with_capacity(m.num_frames));
+    measures::l1_velocities(&prep(&m.left_wrist), vfps, &mut left);
+    measures::l1_velocities(&prep(&m.right_wrist), vfps, &mut right);
+    (left, right, vfps)
+}
+
+fn measure(
+    m: &Motion,
+    speech: Option<(&[f64], f64)>,
+    o: &EvalOptions,
+    label: &str,
+    notes: &mut Vec<String>,
+) -> TakeMeasures {
+    let fps = m.fps;
+    let (left, right, _) = wrist_velocities(m, o);
+    let mut velocities = left;
+    velocities.extend(right);
     let velocity_median = measures::median(&velocities).unwrap_or(0.0);
 
     let mean_pose_distance = match &m.hips {

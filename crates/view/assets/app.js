@@ -311,8 +311,10 @@ function drawPitch() {
   ctx.clearRect(0, 0, w, h);
   const span = Math.max(1e-6, windowEnd - windowStart);
   const X = (t) => ((t - windowStart) / span) * w;
+  // The slots the gesture timing made (every one, placed or not); live, those of the gestures.
+  const slots = pitch ? pitch.slots : gestures.map(({ g }) => g.slot).filter(Boolean);
   ctx.fillStyle = '#4f8fd633';
-  for (const { g } of gestures) if (g.slot) ctx.fillRect(X(g.slot.start_s), 0, X(g.slot.end_s) - X(g.slot.start_s), h);
+  for (const s of slots) ctx.fillRect(X(s.start_s), 0, X(s.end_s) - X(s.start_s), h);
   if (!pitch) return;
   const voiced = pitch.f0.filter((v) => v > 0);
   const lo = Math.min(...voiced, 75) * 0.9;

@@ -32,4 +32,16 @@ pub enum ViewError {
         #[source]
         source: std::io::Error,
     },
+    /// An output name that is not `.svg` or `.png` (or `.mp4` for a video).
+    #[error("{}: expected a .svg or .png file name", file.display())]
+    Format { file: PathBuf },
+    /// Drawing a figure or a frame failed.
+    #[error("{}: drawing: {msg}", file.display())]
+    Draw { file: PathBuf, msg: String },
+    /// Writing an output failed (nothing is left under its name).
+    #[error("{}: {msg}", file.display())]
+    Write { file: PathBuf, msg: String },
+    /// ffmpeg, which `ggflow render` needs to encode its video, is not on the PATH or failed.
+    #[error("{}: {msg}", file.display())]
+    Ffmpeg { file: PathBuf, msg: String },
 }

@@ -22,6 +22,8 @@
 mod error;
 mod http;
 pub mod pitch;
+pub mod plot;
+pub mod render;
 
 use std::net::{SocketAddr, TcpListener};
 use std::path::{Path, PathBuf};
@@ -172,6 +174,15 @@ fn check_timeline(path: &Path, text: String) -> Result<String, ViewError> {
         }
     }
     Ok(text)
+}
+
+/// The placed strokes of a ggflow timeline: `(start_s, end_s)` of each gesture.
+pub fn placed_strokes(timeline: &Path) -> Result<Vec<(f64, f64)>, ViewError> {
+    let text = check_timeline(timeline, read_text(timeline)?)?;
+    let value: Value = serde_json::from_str(&text)
+        .map_err(|e| ViewError::Timeline { file: timeline.to_path_buf(), msg: e.to_string() })?;
+    let gestures = value.get("gestures").and_then(Value::as_array).map_or(&[][..], Vec::as_slice);
+    Ok(gestures.iter().filter_map(|g| Some((g.get("start_s")?.as_f64()?, g.get("end_s")?.as_f64()?))).collect())
 }
 
 fn check_live(url: &str) -> Result<String, ViewError> {

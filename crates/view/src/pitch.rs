@@ -1,7 +1,7 @@
-//! The pitch lane of the page and of `ggflow plot`: the F0 track and the detected peaks, computed
-//! by the nodes `graphs/offline.ron` runs (`praat_pitch` and `pitch_peaks` with their offline
-//! parameters, on the audio at 16 kHz as `wav_source` delivers it), so the lane shows what the
-//! gesture timing saw.
+//! The pitch lane of the page and of `ggflow plot`: the F0 track, the detected peaks and the
+//! gesture slots, computed by the nodes `graphs/offline.ron` runs (`praat_pitch` → `pitch_peaks`
+//! → `gesture_slots` with their offline parameters, on the audio at 16 kHz as `wav_source`
+//! delivers it), so the lane shows what the gesture timing saw.
 
 use std::path::Path;
 
@@ -17,8 +17,17 @@ pub struct PitchLane {
     /// Hz per row; 0 where unvoiced.
     pub f0: Vec<f32>,
     pub peaks: Vec<Peak>,
+    pub slots: Vec<Slot>,
     /// Audio duration in seconds.
     pub duration_s: f64,
+}
+
+/// A gesture slot: the stroke window and the peak it is anchored to, seconds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Slot {
+    pub start_s: f64,
+    pub end_s: f64,
+    pub anchor_s: f64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -36,6 +45,7 @@ impl PitchLane {
             "duration_s": self.duration_s,
             "f0": self.f0,
             "peaks": self.peaks.iter().map(|p| json!({"t": p.time_s, "hz": p.hz, "prominence": p.prominence})).collect::<Vec<_>>(),
+            "slots": self.slots.iter().map(|s| json!({"start_s": s.start_s, "end_s": s.end_s, "anchor_s": s.anchor_s})).collect::<Vec<_>>(),
         })
     }
 }
@@ -54,6 +64,7 @@ pub fn pitch_lane(wav: &Path) -> Result<PitchLane, ViewError> {
     ggflow_timing::nodes::register(&mut registry);
     let mut pitch = host(&registry, "praat_pitch").map_err(fail)?;
     let mut peaks = host(&registry, "pitch_peaks").map_err(fail)?;
+    let mut slots = host(&registry, "gesture_slots").map_err(fail)?;
 
     let blocks = samples.chunks(BLOCK).enumerate().map(|(k, chunk)| {
         let first = (k * BLOCK) as u64;
@@ -68,6 +79,16 @@ pub fn pitch_lane(wav: &Path) -> Result<PitchLane, ViewError> {
         }
     }
     let found = run_to_end(&mut peaks, rows).map_err(fail)?;
+    let placed = run_to_end(&mut slots, found.clone()).map_err(fail)?;
+    let slots = placed
+        .iter()
+        .filter_map(|item| match &item.payload {
+            Payload::GestureSlot(s) => {
+                Some(Slot { start_s: seconds(s.start), end_s: seconds(s.end), anchor_s: seconds(s.anchor) })
+            }
+            _ => None,
+        })
+        .collect();
     let peaks = found
         .iter()
         .filter_map(|item| match &item.payload {
@@ -75,7 +96,7 @@ pub fn pitch_lane(wav: &Path) -> Result<PitchLane, ViewError> {
             _ => None,
         })
         .collect();
-    Ok(PitchLane { step_s: 0.01, f0, peaks, duration_s: samples.len() as f64 / f64::from(rate) })
+    Ok(PitchLane { step_s: 0.01, f0, peaks, slots, duration_s: samples.len() as f64 / f64::from(rate) })
 }
 
 fn host(registry: &Registry, kind: &str) -> Result<NodeHost, String> {
