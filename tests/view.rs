@@ -189,3 +189,75 @@ fn the_page_follows_a_live_run() {
     assert!(seen["body_pixels"].as_u64().unwrap() > 2000, "the rig from the skeleton message is drawn");
     assert!(seen["changed_pixels"].as_u64().unwrap() > 200, "poses move the skeleton");
 }
+
+/// `bvh` in metres instead of centimetres: OFFSETs and the root's position channels (the first
+/// three values of each frame, as on ggflow's standard skeleton) divided by 100.
+fn in_metres(bvh: &str) -> String {
+    let scale =
+        |tokens: &[&str]| tokens.iter().map(|t| format!("{}", t.parse::<f64>().unwrap() / 100.0)).collect::<Vec<_>>();
+    let mut out = String::new();
+    let mut in_motion = false;
+    let mut header = 0;
+    for line in bvh.lines() {
+        let trimmed = line.trim_start();
+        if let Some(rest) = trimmed.strip_prefix("OFFSET") {
+            let v = scale(&rest.split_whitespace().collect::<Vec<_>>());
+            out += &format!("{}OFFSET {}\n", &line[..line.len() - trimmed.len()], v.join(" "));
+        } else if trimmed.starts_with("MOTION") {
+            in_motion = true;
+            out += line;
+            out += "\n";
+        } else if in_motion && header < 2 {
+            header += 1;
+            out += line;
+            out += "\n";
+        } else if in_motion {
+            let tokens: Vec<&str> = line.split_whitespace().collect();
+            let mut v = scale(&tokens[..3]);
+            v.extend(tokens[3..].iter().map(|t| t.to_string()));
+            out += &v.join(" ");
+            out += "\n";
+        } else {
+            out += line;
+            out += "\n";
+        }
+    }
+    out
+}
+
+#[test]
+fn any_skeleton_in_any_unit_is_framed_and_drawn() {
+    if let Some(why) = browser_missing() {
+        return skip(why);
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let (bvh, _, _) = run_main_job(dir.path());
+    let metres = dir.path().join("metres.bvh");
+    std::fs::write(&metres, in_metres(&std::fs::read_to_string(&bvh).unwrap())).unwrap();
+    let mut takes = vec![bvh, metres];
+    // Real skeletons where the shared data is here: 6 channels on every joint (GENEA 2023), End
+    // Sites, other channel orders (bvhtoolbox), 75 joints with fingers (ZeroEGGS).
+    match ggflow_test_support::shared_data(&["motion/genea2023/sample1.bvh"]) {
+        Some(data) => takes.extend(
+            [
+                "motion/genea2023/sample1.bvh",
+                "motion/bvhtoolbox/test_freebvh.bvh",
+                "motion/bvhtoolbox/test_mocapbank.bvh",
+                "paired/zeggs-067/067_Speech_2_x_1_0.bvh",
+            ]
+            .map(|p| data.join(p)),
+        ),
+        None => skip("the real skeletons (GGFLOW_DATA) are absent; ggflow's own skeleton only"),
+    }
+    let mut body = Vec::new();
+    for take in &takes {
+        let (_view, url) = start_view(&[take.as_os_str()]);
+        let seen = check_page(&url, dir.path(), "file");
+        println!("{}: {seen}", take.display());
+        let pixels = seen["body_pixels"].as_u64().unwrap();
+        assert!(pixels > 2000, "{}: the figure is drawn ({pixels} pixels)", take.display());
+        body.push(pixels as f64);
+    }
+    let ratio = body[1] / body[0];
+    assert!((0.8..1.25).contains(&ratio), "metres are framed as centimetres: {} against {} pixels", body[1], body[0]);
+}

@@ -117,6 +117,17 @@ class Figure {
     for (const { bone } of this.joints) box.expandByPoint(bone.getWorldPosition(this.a));
     return box;
   }
+  // The lowest world height of a foot, toe or ankle joint (or an End Site below one), or null.
+  lowestFoot() {
+    const isFoot = (b) => b && /foot|toe|ankle/i.test(b.name);
+    let lowest = null;
+    for (const { bone } of this.joints) {
+      if (!isFoot(bone) && !(bone.name === 'ENDSITE' && isFoot(bone.parent))) continue;
+      const y = bone.getWorldPosition(this.a).y;
+      lowest = lowest === null ? y : Math.min(lowest, y);
+    }
+    return lowest;
+  }
   setSize(height) {
     this.radius = height * 0.016;
     this.head = height * 0.055;
@@ -200,9 +211,11 @@ function frame() {
   figures.forEach((f) => all.union(f.box()));
   const extent = all.getSize(new T.Vector3());
   const centre = all.getCenter(new T.Vector3());
-  // BVH's floor is y = 0: an upper-body skeleton (no legs) floats above it, as it should.
-  const ground = all.min.y > 0 && all.min.y < Math.max(extent.x, extent.y, extent.z) * 2 ? 0 : all.min.y;
   const span = Math.max(extent.x, extent.y, extent.z);
+  // The floor is under the feet (their lowest joint, End Sites included) where the skeleton has
+  // feet; an upper-body skeleton stands above BVH's floor, y = 0.
+  const feet = figures.map((f) => f.lowestFoot()).filter((y) => y !== null);
+  const ground = feet.length ? Math.min(...feet) : all.min.y > 0 && all.min.y < span * 2 ? 0 : all.min.y;
   if (floor) scene.remove(floor, grid);
   floor = new T.Mesh(new T.PlaneGeometry(span * 12, span * 12), new T.MeshStandardMaterial({ color: 0x3b424b, roughness: 0.95 }));
   floor.rotation.x = -Math.PI / 2;

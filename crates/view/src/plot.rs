@@ -305,7 +305,9 @@ fn draw_sheet<DB: DrawingBackend>(
             let x0 = k as u32 * pw;
             let y0 = row * ph;
             let panel = body.clone().shrink((x0, y0), (pw, ph));
-            panel.fill(&if (k + row as usize).is_multiple_of(2) { RGBColor(246, 247, 249) } else { WHITE }).map_err(err)?;
+            panel
+                .fill(&if (k + row as usize).is_multiple_of(2) { RGBColor(246, 247, 249) } else { WHITE })
+                .map_err(err)?;
             draw_skeleton(&panel, view, positions, f, yaw, RGBColor(40, 60, 90)).map_err(err)?;
             if row == 0 {
                 let label = format!("{:.1} s", f as f64 * frame_time);
