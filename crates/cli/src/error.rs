@@ -123,3 +123,14 @@ impl CliError {
 fn lines(diagnostics: &[Diagnostic], separator: &str) -> String {
     diagnostics.iter().map(ToString::to_string).collect::<Vec<_>>().join(separator)
 }
+
+/// Success, or the error printed as `error: …` and exit code 1: how every subcommand ends.
+pub fn exit_code<E: std::fmt::Display>(result: Result<(), E>) -> std::process::ExitCode {
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}

@@ -50,13 +50,7 @@ fn print_table(r: &EvalReport) {
 }
 
 pub fn eval(args: EvalArgs) -> ExitCode {
-    match run(&args) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::FAILURE
-        }
-    }
+    crate::error::exit_code(run(&args))
 }
 
 fn run(args: &EvalArgs) -> Result<(), CliError> {

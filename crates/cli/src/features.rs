@@ -81,11 +81,5 @@ pub fn features(args: FeaturesArgs) -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
-    match run_inline(&graph, None) {
-        Ok(_) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::FAILURE
-        }
-    }
+    crate::error::exit_code(run_inline(&graph, None).map(|_| ()))
 }

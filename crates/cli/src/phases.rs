@@ -133,17 +133,6 @@ pub struct SegmentArgs {
     segmenter: Option<String>,
 }
 
-/// Success, or the error printed and exit code 1.
-fn exit_code(result: Result<(), CliError>) -> ExitCode {
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::FAILURE
-        }
-    }
-}
-
 fn read_labels(path: &Path) -> Result<Vec<Interval>, CliError> {
     if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("eaf")) {
         let doc = read_elan(path)?;
@@ -262,7 +251,7 @@ pub fn train_phases(args: TrainPhasesArgs) -> ExitCode {
         eprintln!("{out}: {n} model(s) trained on {} sequences ({frames} frames) in {secs:.1} s", data.len());
         Ok(())
     };
-    exit_code(run())
+    crate::error::exit_code(run())
 }
 
 /// Kinematic segmentation of a BVH take: per-frame phase names at the take's frame rate.
@@ -484,7 +473,7 @@ pub fn segment_command(args: SegmentArgs) -> ExitCode {
         }
         outcome()
     };
-    exit_code(run())
+    crate::error::exit_code(run())
 }
 
 /// Writes `text` to `path` so that it appears only when complete.

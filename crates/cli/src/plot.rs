@@ -54,23 +54,13 @@ pub struct RenderArgs {
     pub size: String,
 }
 
-fn finish(result: Result<(), ViewError>) -> ExitCode {
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::FAILURE
-        }
-    }
-}
-
 pub fn plot(args: PlotArgs) -> ExitCode {
     let modes = [args.audio.is_some(), args.eval.is_some(), args.poses.is_some()];
     if modes.iter().filter(|&&m| m).count() != 1 {
         eprintln!("error: give exactly one of: a WAV (pitch figure), --eval GEN.bvh --reference REF.bvh, --poses BVH");
         return ExitCode::from(2);
     }
-    finish(draw(&args))
+    crate::error::exit_code(draw(&args))
 }
 
 fn draw(args: &PlotArgs) -> Result<(), ViewError> {
@@ -109,7 +99,7 @@ pub fn render(args: RenderArgs) -> ExitCode {
         let beside = args.motion.with_extension("timeline.json");
         beside.is_file().then_some(beside)
     });
-    finish((|| {
+    crate::error::exit_code((|| -> Result<(), ViewError> {
         let placed = match &timeline {
             Some(t) => ggflow_view::placed_strokes(t)?,
             None => Vec::new(),

@@ -69,13 +69,7 @@ fn wavs_by_stem(paths: &[PathBuf]) -> Result<BTreeMap<String, PathBuf>, CliError
 }
 
 pub fn train_command(args: TrainArgs) -> ExitCode {
-    match run(&args) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::FAILURE
-        }
-    }
+    crate::error::exit_code(run(&args))
 }
 
 fn run(args: &TrainArgs) -> Result<(), CliError> {
