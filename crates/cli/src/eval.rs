@@ -32,7 +32,7 @@ fn number(v: Option<f64>, digits: usize) -> String {
 }
 
 fn print_table(r: &EvalReport) {
-    println!("{:<26} {:>12} {:>12}", "measure", "generated", "reference");
+    println!("{:<36} {:>12} {:>12}", "measure", "generated", "reference");
     let rows: [(&str, Option<f64>, Option<f64>, usize); 6] = [
         ("velocity median (m/s)", Some(r.velocity_median), r.reference_velocity_median, 3),
         ("velocity Hellinger", r.velocity_hellinger, None, 3),
@@ -42,7 +42,36 @@ fn print_table(r: &EvalReport) {
         ("beat alignment, chance", r.beat_alignment_chance, r.reference_beat_alignment_chance, 3),
     ];
     for (name, a, b, d) in rows {
-        println!("{name:<26} {:>12} {:>12}", number(a, d), number(b, d));
+        println!("{name:<36} {:>12} {:>12}", number(a, d), number(b, d));
+    }
+    let groups = [("arms", &r.arms, &r.reference_arms), ("torso+head", &r.torso_head, &r.reference_torso_head)];
+    for (group, g, reference) in groups {
+        let Some(g) = g else { continue };
+        let rf = reference.as_ref();
+        let rows: [(&str, Option<f64>, Option<f64>, usize); 8] = [
+            ("mean speed (m/s)", Some(g.mean_speed), rf.map(|m| m.mean_speed), 3),
+            ("mean acceleration (m/s²)", Some(g.mean_acceleration), rf.map(|m| m.mean_acceleration), 2),
+            ("mean jerk (m/s³)", Some(g.mean_jerk), rf.map(|m| m.mean_jerk), 1),
+            ("frozen share", Some(g.frozen_share), rf.map(|m| m.frozen_share), 3),
+            ("beats /joint/s", Some(g.beat_rate), rf.map(|m| m.beat_rate), 2),
+            ("BC", g.bc, rf.and_then(|m| m.bc), 3),
+            ("BC chance", g.bc_chance, rf.and_then(|m| m.bc_chance), 3),
+            ("BC above chance", g.bc_above_chance, rf.and_then(|m| m.bc_above_chance), 3),
+        ];
+        for (name, a, b, d) in rows {
+            println!("{:<36} {:>12} {:>12}", format!("{group} {name}"), number(a, d), number(b, d));
+        }
+    }
+    let distances = [
+        ("arms speed Hellinger", r.arms_speed_hellinger),
+        ("arms accel. Hellinger", r.arms_acceleration_hellinger),
+        ("torso+head speed Hell.", r.torso_head_speed_hellinger),
+        ("torso+head accel. Hell.", r.torso_head_acceleration_hellinger),
+    ];
+    for (name, v) in distances {
+        if v.is_some() {
+            println!("{name:<36} {:>12}", number(v, 3));
+        }
     }
     for note in &r.notes {
         println!("note: {note}");

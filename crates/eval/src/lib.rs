@@ -16,6 +16,9 @@
 //! | `mean_pose_distance` | mean Euclidean distance of each wrist from its mean position, both wrists pooled, **hips-relative** (wrist − hips position per frame): how far the hands move away from their average pose. Relative to the hips so that walking or swaying the whole body does not count as gesturing; the hips' rotation is not removed, so turning the body still does | m |
 //! | `gesture_rate` | strokes per minute found by the kinematic segmenter ([`ggflow_motion::segment::segment`], [`EvalOptions::segmenter`]) on the world wrist tracks, as the gesture database is built | strokes/min |
 //! | `beat_alignment` | see below | 0–1 |
+//! | `arms`, `torso_head` | per joint group (shoulders, elbows, wrists; spine, neck, head), relative to the hips at 30 fps ([`kinematics`]): `mean_speed`, `mean_acceleration`, `mean_jerk` (GENEA's finite differences), `frozen_share` (frames where every joint is slower than 2 cm/s), `beat_rate` (kinematic beats per joint per second), `bc`, `bc_chance`, `bc_above_chance` (Beat Consistency of BEAT and EMAGE against the speech onsets, [`onsets`]) | m/s, m/s², m/s³, 0–1, 1/s, 0–1 |
+//! | `arms_speed_hellinger`, `arms_acceleration_hellinger`, `torso_head_…` | Hellinger distances of the groups' speed and acceleration histograms, generated against reference | 0–1 |
+//! | `audio_onsets` | speech onsets found (BC's audio beats) | count |
 //!
 //! Each has a `reference_` twin (null without `--reference`); the report also gives the
 //! durations, frame counts, frame rates, skeleton names, stroke and beat counts.
@@ -74,8 +77,10 @@
 
 mod beats;
 mod error;
+pub mod kinematics;
 mod load;
 mod measures;
+pub mod onsets;
 
 use std::path::Path;
 
@@ -85,8 +90,10 @@ use serde::{Deserialize, Serialize};
 
 pub use beats::{beat_alignment, beat_alignment_chance, f0_contour, motion_beats, speech_beats, speech_beats_from_f0};
 pub use error::EvalError;
+pub use kinematics::{GroupMeasures, KinematicOptions};
 pub use load::{Motion, Speech, MIN_FRAMES};
 pub use measures::{hellinger, histogram, l1_velocities, mean_pose_distance, median, resample};
+pub use onsets::{speech_onsets, OnsetOptions};
 
 /// How speech beats are picked from the pitch contour (defaults: those of the synthesis).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -164,6 +171,10 @@ pub struct EvalOptions {
     pub motion_beats: MotionBeatOptions,
     /// Kinematic segmenter settings for the gesture rate.
     pub segmenter: SegmenterParams,
+    /// The kinematic measures per joint group and Beat Consistency.
+    pub kinematics: KinematicOptions,
+    /// The speech onsets Beat Consistency takes as audio beats.
+    pub onsets: OnsetOptions,
 }
 
 impl Default for EvalOptions {
@@ -178,6 +189,8 @@ impl Default for EvalOptions {
             speech_beats: SpeechBeatOptions::default(),
             motion_beats: MotionBeatOptions::default(),
             segmenter: SegmenterParams::default(),
+            kinematics: KinematicOptions::default(),
+            onsets: OnsetOptions::default(),
         }
     }
 }
@@ -186,6 +199,12 @@ impl EvalOptions {
     /// Rejects settings that would make a measure meaningless (non-positive widths, rates...).
     pub fn validate(&self) -> Result<(), EvalError> {
         let bad = |m: String| Err(EvalError::Options(m));
+        if let Some(problem) = self.kinematics.problems() {
+            return bad(problem);
+        }
+        if self.onsets.n_fft < 2 || self.onsets.n_fft > 1 << 16 || self.onsets.hop == 0 || self.onsets.n_mels == 0 {
+            return bad("onsets: n_fft must be 2–65536, hop and n_mels ≥ 1".into());
+        }
         let pos = |v: f64| v.is_finite() && v > 0.0;
         if self.velocity_bins == 0 || self.velocity_bins > 100_000 {
             return bad(format!("velocity_bins must be 1..=100000, got {}", self.velocity_bins));
@@ -306,6 +325,21 @@ pub struct EvalReport {
     /// The score with the motion beats shifted away from the speech: the chance level.
     pub beat_alignment_chance: Option<f64>,
     pub reference_beat_alignment_chance: Option<f64>,
+
+    /// Speech onsets (librosa-style spectral flux), the audio beats of Beat Consistency.
+    pub audio_onsets: Option<usize>,
+    /// Kinematic measures of the arms (shoulders, elbows, wrists) and of the torso and head
+    /// (spine, neck, head), relative to the hips at 30 fps; `None` where the skeleton map
+    /// finds none of the group's joints.
+    pub arms: Option<GroupMeasures>,
+    pub reference_arms: Option<GroupMeasures>,
+    pub torso_head: Option<GroupMeasures>,
+    pub reference_torso_head: Option<GroupMeasures>,
+    /// Hellinger distances of the speed and acceleration histograms, generated against reference.
+    pub arms_speed_hellinger: Option<f64>,
+    pub arms_acceleration_hellinger: Option<f64>,
+    pub torso_head_speed_hellinger: Option<f64>,
+    pub torso_head_acceleration_hellinger: Option<f64>,
 
     /// Things worth knowing about how the figures were obtained (missing hips, mismatched
     /// durations, no voiced speech...).
@@ -461,6 +495,21 @@ pub fn evaluate_motion(
             ));
         }
     }
+    let onsets = speech.map(|s| onsets::speech_onsets(&s.samples, s.sample_rate, &options.onsets));
+    let k = &options.kinematics;
+    let groups = |m: &Motion| {
+        (
+            kinematics::group_measures(m, &m.arms, onsets.as_deref(), k),
+            kinematics::group_measures(m, &m.torso_head, onsets.as_deref(), k),
+        )
+    };
+    let (g_arms, g_torso) = groups(generated);
+    let (r_arms, r_torso) = reference.map(groups).unwrap_or((None, None));
+    let pair = |a: &Option<kinematics::Group>, b: &Option<kinematics::Group>| match (a, b) {
+        (Some(a), Some(b)) => Some(a.hellinger(b)),
+        _ => None,
+    };
+    let (arms_h, torso_h) = (pair(&g_arms, &r_arms), pair(&g_torso, &r_torso));
     let hellinger = r.as_ref().map(|r| {
         let hg = measures::histogram(&g.velocities, options.velocity_bins, options.velocity_max);
         let hr = measures::histogram(&r.velocities, options.velocity_bins, options.velocity_max);
@@ -499,6 +548,15 @@ pub fn evaluate_motion(
         reference_beat_alignment: r.as_ref().and_then(|r| r.beat_alignment),
         beat_alignment_chance: g.chance,
         reference_beat_alignment_chance: r.as_ref().and_then(|r| r.chance),
+        audio_onsets: onsets.as_ref().map(Vec::len),
+        arms: g_arms.map(|g| g.measures),
+        reference_arms: r_arms.map(|g| g.measures),
+        torso_head: g_torso.map(|g| g.measures),
+        reference_torso_head: r_torso.map(|g| g.measures),
+        arms_speed_hellinger: arms_h.map(|h| h.0),
+        arms_acceleration_hellinger: arms_h.map(|h| h.1),
+        torso_head_speed_hellinger: torso_h.map(|h| h.0),
+        torso_head_acceleration_hellinger: torso_h.map(|h| h.1),
         notes,
         options: *options,
     })

@@ -25,6 +25,11 @@ pub struct Motion {
     pub right_wrist: Vec<[f64; 3]>,
     /// World hips positions, metres; `None` when the map has no hips joint in this file.
     pub hips: Option<Vec<[f64; 3]>>,
+    /// World positions (metres) of the arm joints the map finds: shoulders, elbows and wrists,
+    /// left then right; the group the kinematic measures call "arms".
+    pub arms: Vec<Vec<[f64; 3]>>,
+    /// World positions of the spine, neck and head joints the map finds ("torso and head").
+    pub torso_head: Vec<Vec<[f64; 3]>>,
 }
 
 impl Motion {
@@ -87,7 +92,13 @@ impl Motion {
             MotionError::UnknownUnits { height, .. } => EvalError::Units { file: file(), height },
             other => EvalError::Bvh { file: file(), source: other },
         })?;
-        let RolePositions { hips, left, right, num_frames, .. } = roles;
+        let RolePositions { hips, spine, neck, head, left, right, num_frames, .. } = roles;
+        let arms: Vec<Vec<[f64; 3]>> = [&left, &right]
+            .into_iter()
+            .flat_map(|side| [side.shoulder.clone(), side.elbow.clone(), side.wrist.clone()])
+            .flatten()
+            .collect();
+        let torso_head: Vec<Vec<[f64; 3]>> = [spine, neck, head].into_iter().flatten().collect();
         let (left_wrist, right_wrist) = match (left.wrist, right.wrist) {
             (Some(l), Some(r)) => (l, r),
             (l, r) => {
@@ -101,7 +112,17 @@ impl Motion {
                 return Err(EvalError::MissingWrists { file: file(), map: map.name.clone(), missing });
             }
         };
-        let m = Motion { source: file(), skeleton: map.name.clone(), fps, num_frames, left_wrist, right_wrist, hips };
+        let m = Motion {
+            source: file(),
+            skeleton: map.name.clone(),
+            fps,
+            num_frames,
+            left_wrist,
+            right_wrist,
+            hips,
+            arms,
+            torso_head,
+        };
         m.validate()?;
         Ok(m)
     }
@@ -122,7 +143,7 @@ impl Motion {
             });
         }
         let tracks = [Some(&self.left_wrist), Some(&self.right_wrist), self.hips.as_ref()];
-        for t in tracks.into_iter().flatten() {
+        for t in tracks.into_iter().flatten().chain(&self.arms).chain(&self.torso_head) {
             if t.len() != self.num_frames {
                 return Err(EvalError::TooShort {
                     file: file(),

@@ -349,6 +349,9 @@ pub struct RolePositions {
     /// Unit vector pointing up.
     pub up: [f64; 3],
     pub hips: Option<Vec<[f64; 3]>>,
+    pub spine: Option<Vec<[f64; 3]>>,
+    pub neck: Option<Vec<[f64; 3]>>,
+    pub head: Option<Vec<[f64; 3]>>,
     pub left: ArmTracks,
     pub right: ArmTracks,
 }
@@ -398,6 +401,9 @@ impl RolePositions {
             num_frames: pos.num_frames,
             up: skel.up.unit(),
             hips: track(skel.hips),
+            spine: track(skel.spine),
+            neck: track(skel.neck),
+            head: track(skel.head),
             left: arm(&skel.left),
             right: arm(&skel.right),
         }
