@@ -237,6 +237,45 @@ fn on_the_zeroeggs_take_the_system_beats_random_on_beat_alignment_and_is_not_dam
 }
 
 #[test]
+fn the_idle_layer_keeps_the_arms_from_freezing_on_the_zeroeggs_take() {
+    let Some(data) = shared_data(&["paired/zeggs-067", "motion/genea2023"]) else { return };
+    let take = data.join("paired/zeggs-067");
+    let (wav, reference) = (take.join("067_Speech_2_x_1_0.wav"), take.join("067_Speech_2_x_1_0.bvh"));
+    let dir = tempfile::tempdir().unwrap();
+    // A database that does not contain the take: the GENEA 2023 sample (real mocap).
+    let genea = dir.path().join("genea.safetensors");
+    let out = ggflow().args(["db", "build"]).arg(data.join("motion/genea2023")).arg("-o").arg(&genea).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let arms = |db: &str, idle: &str| {
+        let bvh = dir.path().join(format!("{}-{idle}.bvh", db.len()));
+        run_graph("graphs/offline.ron", &wav, &bvh, &["--arg", &format!("db={db}"), "--arg", &format!("idle={idle}")]);
+        let r = eval(&bvh, &reference, &wav);
+        (r["arms"].clone(), r["reference_arms"].clone())
+    };
+    for db in ["default", genea.to_str().unwrap()] {
+        let (before, _) = arms(db, "0");
+        let (after, real) = arms(db, "1");
+        let frozen = |g: &serde_json::Value| g["frozen_share"].as_f64().unwrap();
+        eprintln!("{db}: arms frozen {:.3} without the idle layer, {:.3} with", frozen(&before), frozen(&after));
+        assert!(frozen(&before) > 0.1, "without the idle layer the arms freeze between strokes");
+        assert!(
+            frozen(&after) <= 0.03,
+            "{db}: arms frozen {:.3} of the frames (real take {:.3})",
+            frozen(&after),
+            frozen(&real)
+        );
+        assert!(after["bc_above_chance"].as_f64().unwrap() > 0.0, "{db}: BC above chance: {after}");
+        if db != "default" {
+            // With real mocap strokes the arms move with the real take's energy.
+            for key in ["mean_speed", "mean_acceleration", "mean_jerk"] {
+                let (g, r) = (after[key].as_f64().unwrap(), real[key].as_f64().unwrap());
+                assert!((g / r - 1.0).abs() <= 0.3, "{key}: {g:.3} against the real take's {r:.3}");
+            }
+        }
+    }
+}
+
+#[test]
 fn a_batch_run_over_a_folder_writes_the_same_files_as_single_runs() {
     let dir = tempfile::tempdir().unwrap();
     let batch = dir.path().join("batch");
@@ -358,11 +397,31 @@ fn silence_gives_a_resting_body_and_an_empty_timeline() {
     let dir = tempfile::tempdir().unwrap();
     let wav = dir.path().join("silence.wav");
     write_wav(&wav, 16000, 1, &[0i16; 16000 * 2]);
+    // Without the idle layer every frame is the rest pose.
+    let still = dir.path().join("still.bvh");
+    run_graph("graphs/offline.ron", &wav, &still, &["--arg", "idle=0"]);
+    let rest = check_output(&still, &wav);
+    assert!(timeline(&still)["gestures"].as_array().unwrap().is_empty());
+    let nc = rest.num_channels;
+    assert!(rest.motion.chunks_exact(nc).all(|f| f == &rest.motion[..nc]));
+    // With it (the default) the body breathes and sways around the rest pose, within bounds:
+    // the root within 1.5 cm and 1°, every other channel within 8°, and no two frames alike.
     let out = dir.path().join("silence.bvh");
     run_graph("graphs/offline.ron", &wav, &out, &[]);
     let bvh = check_output(&out, &wav);
     assert!(timeline(&out)["gestures"].as_array().unwrap().is_empty());
-    // Every frame is the rest pose.
-    let nc = bvh.num_channels;
-    assert!(bvh.motion.chunks_exact(nc).all(|f| f == &bvh.motion[..nc]));
+    let pose = &rest.motion[..nc];
+    for frame in bvh.motion.chunks_exact(nc) {
+        for (c, (&v, &r)) in frame.iter().zip(pose).enumerate() {
+            let bound = if c < 3 {
+                1.5
+            } else if c < 6 {
+                1.0
+            } else {
+                8.0
+            };
+            assert!((v - r).abs() <= bound, "channel {c}: {v} against the rest pose's {r}");
+        }
+    }
+    assert!(bvh.motion.chunks_exact(nc).zip(bvh.motion.chunks_exact(nc).skip(1)).all(|(a, b)| a != b), "never still");
 }

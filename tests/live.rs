@@ -90,7 +90,8 @@ fn the_live_graph_is_the_offline_graph_but_for_its_source_and_sinks() {
 
 #[test]
 fn the_unbounded_offline_graph_keeps_its_output_byte_for_byte() {
-    // Outputs of graphs/offline.ron from before live mode existed (tests/fixtures/offline/).
+    // Outputs of graphs/offline.ron from before live mode existed (tests/fixtures/offline/),
+    // which had no idle layer.
     let dir = tempfile::tempdir().unwrap();
     for clip in ["arctic_a0007", "librivox_0870"] {
         let out = dir.path().join(format!("{clip}.bvh"));
@@ -98,6 +99,8 @@ fn the_unbounded_offline_graph_keeps_its_output_byte_for_byte() {
             "run",
             "-q",
             "graphs/offline.ron",
+            "--arg",
+            "idle=0",
             "-i",
             fixture(&format!("{clip}.wav")).to_str().unwrap(),
             "-o",

@@ -5,8 +5,10 @@
 //!   joint ever turns in the source mocap (the speed limit every synthetic segment respects).
 //! * [`plan`]: the timeline: rest, preparation, stroke, post-stroke hold, direct transition,
 //!   pre-stroke hold, retraction — and trimming where strokes crowd each other.
+//! * [`idle`]: the small motion under rest and holds (breathing, sway, the hands' drift).
 //! * [`nodes::transition_synth`]: the node that renders the plan as BVH frames.
 
+pub mod idle;
 pub mod nodes;
 pub mod plan;
 pub mod rig;

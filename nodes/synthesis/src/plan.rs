@@ -458,7 +458,33 @@ impl Sampler {
                 rig.blend_into(&f.from, &f.to, s, &mut f.pose);
             }
         }
+        if !rig.idle.is_none() {
+            rig.idle.apply(t, idle_weight(plan, self.segment, t, rig.idle.ramp_s), &mut f.pose);
+        }
         &f.pose
+    }
+}
+
+/// How much of the idle layer plays at `t` in segment `segment`: none during a stroke, all of it
+/// `ramp_s` or more away from one, a smoothstep between.
+fn idle_weight(plan: &Plan, segment: usize, t: f64, ramp_s: f64) -> f64 {
+    let segments = &plan.segments;
+    if matches!(segments.get(segment), Some(Segment::Play { .. })) {
+        return 0.0;
+    }
+    let before = segments.get(..segment).unwrap_or(&[]).iter().rev().find_map(|s| match *s {
+        Segment::Play { t1, .. } => Some(t - t1),
+        _ => None,
+    });
+    let after = segments.get(segment + 1..).unwrap_or(&[]).iter().find_map(|s| match *s {
+        Segment::Play { t0, .. } => Some(t0 - t),
+        _ => None,
+    });
+    let distance = before.into_iter().chain(after).fold(f64::INFINITY, f64::min);
+    if ramp_s > 0.0 {
+        ease(distance / ramp_s)
+    } else {
+        1.0
     }
 }
 

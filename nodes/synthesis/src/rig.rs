@@ -12,6 +12,8 @@ use ggflow_motion::math::{unwrap_deg, Quat};
 use ggflow_motion::skeleton::SkeletonMap;
 use ggflow_motion::Bvh;
 
+use crate::idle::IdleLayer;
+
 /// A joint whose rotation is three channels.
 #[derive(Debug, Clone, Copy)]
 struct Rotation {
@@ -40,6 +42,11 @@ pub struct Rig {
     pub limits: Vec<f64>,
     /// Body-frame wrist positions (m; left xyz, right xyz) in the rest pose.
     pub rest_wrists: [f64; 6],
+    /// The idle motion under rest and holds (none until [`Rig::with_idle`]).
+    pub idle: IdleLayer,
+    /// The skeleton map of the takes, and metres per file unit.
+    map_name: String,
+    metres_per_unit: f64,
 }
 
 /// Smoothstep easing: zero velocity at both ends, peak rate 1.5 / duration.
@@ -100,11 +107,23 @@ impl Rig {
             rest: Pose { values: Vec::new(), rotations: Vec::new() },
             limits: Vec::new(),
             rest_wrists: [f64::NAN; 6],
+            idle: IdleLayer::none(0),
+            map_name: take.skeleton.clone(),
+            metres_per_unit: take.units.to_metres(),
         };
         rig.rest = rig.pose_of(&rest_values, None);
         rig.rest_wrists = rig.body_wrists(&rig.rest, &take.skeleton, take.units.to_metres());
         rig.limits = rig.source_limits(db, &takes);
+        rig.idle = IdleLayer::none(rig.skeleton.joints.len());
         Ok(rig)
+    }
+
+    /// The rig with the idle layer at `scale` times its amplitudes (0 = none, the thesis
+    /// system's still rest and holds).
+    pub fn with_idle(mut self, scale: f64) -> Rig {
+        let map = SkeletonMap::builtin_named(&self.map_name);
+        self.idle = IdleLayer::new(&self.skeleton, map.as_ref(), &self.limits, self.metres_per_unit, scale);
+        self
     }
 
     pub fn num_channels(&self) -> usize {
@@ -165,10 +184,11 @@ impl Rig {
     }
 
     /// The shortest time a smoothstep blend from `a` to `b` may take so that no joint turns
-    /// faster than it ever does in the source strokes.
+    /// faster than it ever does in the source strokes, the idle layer's motion on top included.
     pub fn required_time(&self, a: &Pose, b: &Pose) -> f64 {
         let mut need = 0.0f64;
         for (j, limit) in self.limits.iter().enumerate() {
+            let limit = &(limit - self.idle.peak.get(j).copied().unwrap_or(0.0));
             if self.rotations[j].is_none() {
                 continue;
             }

@@ -53,6 +53,10 @@ pub struct TransitionSynthParams {
     /// Unbounded (offline): the whole timeline planned at the end. A number (ms): live, each
     /// frame emitted once the input is this far past it.
     pub lookahead_ms: Lookahead,
+    /// The idle layer under rest and holds (breathing, sway, the hands' drift), as a multiple of
+    /// its amplitudes: 1 = as designed, 0 = none (the thesis system's still rest and holds).
+    #[schemars(range(min = 0.0, max = 3.0))]
+    pub idle: f64,
 }
 
 impl Default for TransitionSynthParams {
@@ -67,6 +71,7 @@ impl Default for TransitionSynthParams {
             min_keep: p.min_keep,
             max_delay_s: p.max_delay_s,
             lookahead_ms: Lookahead::Unbounded,
+            idle: 1.0,
         }
     }
 }
@@ -222,7 +227,7 @@ impl Live {
             .first()
             .map(|t| t.hierarchy.clone())
             .ok_or_else(|| NodeError::input("the gesture database is empty"))?;
-        let rig = Rig::new(db, &hierarchy)?;
+        let rig = Rig::new(db, &hierarchy)?.with_idle(params.idle);
         let options = plan_options(params);
         let current = WindowPlan { base: 0, plan: open_timeline(&rig, &[], Vec::new(), options) };
         Ok(Live {
@@ -458,7 +463,7 @@ impl TransitionSynthNode {
                 .map(|t| t.hierarchy.clone())
                 .ok_or_else(|| NodeError::input("the gesture database is empty"))?,
         };
-        let rig = Rig::new(&db, &hierarchy)?;
+        let rig = Rig::new(&db, &hierarchy)?.with_idle(self.params.idle);
         let mut clips = Vec::with_capacity(self.gestures.len());
         let mut requests = Vec::with_capacity(self.gestures.len());
         self.gestures.sort_by_key(|g| (g.start, g.slot.anchor));
