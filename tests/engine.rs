@@ -179,8 +179,11 @@ fn a_bad_file_is_reported_and_the_others_complete() {
     assert!(stderr.contains("1 done, 1 failed, 1 skipped"), "{stderr}");
     assert!(dir.path().join("out/good.csv").exists());
     assert!(!dir.path().join("out/bad.csv").exists());
-    let leftovers: Vec<_> =
-        std::fs::read_dir(dir.path().join("out")).unwrap().map(|e| e.unwrap().file_name()).collect();
+    let leftovers: Vec<_> = std::fs::read_dir(dir.path().join("out"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .filter(|n| n != ".ggflow-manifest.json")
+        .collect();
     assert_eq!(leftovers.len(), 1, "no temporary files are left: {leftovers:?}");
 }
 

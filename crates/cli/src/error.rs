@@ -59,6 +59,9 @@ pub enum CliError {
     /// A file of a batch run that was not started because the run was interrupted.
     #[error("not started: the run was interrupted")]
     Interrupted,
+    /// The corpus bookkeeping of a batch run (its manifest or journal) failed.
+    #[error(transparent)]
+    Corpus(#[from] ggflow_corpus::CorpusError),
     /// Every take of `ggflow db build` / `db add` failed before its graph ran.
     #[error("no take left to build")]
     NoTakeLeft,

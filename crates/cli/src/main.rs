@@ -124,6 +124,9 @@ struct RunArgs {
     /// Do not print the latency report at the end of a live run.
     #[arg(short, long)]
     quiet: bool,
+    /// Batch: write a JSON run report here (every file: status, outputs, time, media seconds, error).
+    #[arg(long, value_name = "FILE")]
+    report: Option<PathBuf>,
 }
 
 #[derive(Args)]

@@ -13,6 +13,7 @@ use ggflow_executors::live::{run_live, LiveOptions};
 
 use crate::error::CliError;
 use crate::{ExecutorKind, RunArgs};
+use ggflow_corpus::{graph_hash, written_outputs, Corpus, Entry, Input, Journal, Manifest, Report, ReportFile};
 
 fn print_diagnostics(errors: &[ggflow_core::Diagnostic]) {
     for e in errors {
@@ -123,49 +124,159 @@ fn run_batch_command(
         .filter_map(|n| registry.get(&n.kind))
         .flat_map(|f| f.descriptor().input_extensions.iter().copied())
         .collect();
-    let (files, skipped) = if input.is_dir() {
-        match list_inputs(&input, &extensions) {
-            Ok(v) => v,
-            Err(e) => {
-                eprintln!("error: {}", CliError::io(&input)(e));
-                return ExitCode::FAILURE;
-            }
-        }
-    } else {
-        (vec![input.clone()], Vec::new())
-    };
     let output = given.get("output").map(PathBuf::from);
     let ext = output_extension(&graph, checked, &registry).unwrap_or_else(|| "out".to_string());
-    let out_dir = match &output {
-        Some(o) if input.is_dir() => {
-            if let Err(e) = std::fs::create_dir_all(o) {
-                eprintln!("error: cannot create output directory {}: {e}", o.display());
-                return ExitCode::FAILURE;
-            }
-            Some(o.clone())
-        }
-        _ => None,
-    };
-    let items: Vec<WorkItem> = files
-        .iter()
-        .enumerate()
-        .map(|(i, f)| {
-            let out = match (&out_dir, &output) {
-                (Some(dir), _) => {
-                    let stem = f.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-                    dir.join(format!("{stem}.{ext}"))
-                }
-                (None, Some(o)) => o.clone(),
-                (None, None) => PathBuf::new(),
-            };
-            WorkItem { index: i as u64, input: f.clone(), output: out, args: Vec::new() }
-        })
-        .collect();
     let cluster = ClusterConfig {
         workers: args.workers.max(1),
         processes: args.processes.map(|n| (n, args.process.unwrap_or(0), args.hostfile.clone())),
     };
-    let process = file_processor(graph, registry, given, stop);
+    let process_index = args.process.unwrap_or(0);
+    let is_main = process_index == 0;
+    let started = std::time::Instant::now();
+    let mut report = Report {
+        graph: args.graph.clone(),
+        input: input.clone(),
+        output: output.clone().unwrap_or_default(),
+        args: given
+            .iter()
+            .filter(|(k, _)| *k != "input" && *k != "output")
+            .map(|(k, v)| (k.clone(), v.clone()))
+            .collect(),
+        workers: cluster.workers,
+        processes: cluster.processes.as_ref().map_or(1, |p| p.0),
+        ..Report::default()
+    };
+
+    // A directory into a directory: the corpus run that remembers (manifest, journal, resume).
+    let corpus_run = match (&output, input.is_dir()) {
+        (Some(out_dir), true) => {
+            if let Err(e) = std::fs::create_dir_all(out_dir) {
+                eprintln!("error: cannot create output directory {}: {e}", out_dir.display());
+                return ExitCode::FAILURE;
+            }
+            let prepared = Manifest::load(out_dir).and_then(|manifest| {
+                let corpus = Corpus::scan(&input, &extensions, out_dir, &ext, Some(&manifest))?;
+                Ok((manifest, corpus))
+            });
+            match prepared {
+                Ok((manifest, corpus)) => Some((out_dir.clone(), manifest, corpus)),
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return ExitCode::from(2);
+                }
+            }
+        }
+        (None, true) => {
+            eprintln!("error: a directory input needs -o DIR for its outputs (they mirror the input tree)");
+            return ExitCode::from(2);
+        }
+        _ => None,
+    };
+    let graph_text = std::fs::read_to_string(&args.graph).unwrap_or_default();
+    let hash = graph_hash(&graph_text, &given);
+
+    let (items, corpus_state) = match corpus_run {
+        Some((out_dir, manifest, corpus)) => {
+            let (current, todo): (Vec<&Input>, Vec<&Input>) =
+                corpus.inputs.iter().partition(|i| manifest.is_current(i, &hash, &out_dir));
+            if is_main {
+                for left in &corpus.left_out {
+                    eprintln!("left out: {} ({})", left.path.display(), left.reason);
+                }
+                for path in &corpus.other {
+                    eprintln!("skipped: {} (not a {} file)", path.display(), extensions.join("/"));
+                }
+                if !current.is_empty() {
+                    eprintln!(
+                        "{} of {} input{} already done and current (manifest {}); {} to do",
+                        current.len(),
+                        corpus.inputs.len(),
+                        if corpus.inputs.len() == 1 { "" } else { "s" },
+                        out_dir.join(ggflow_corpus::MANIFEST).display(),
+                        todo.len()
+                    );
+                }
+            }
+            for i in &current {
+                let e = &manifest.entries[&i.key];
+                report.files.push(ReportFile {
+                    input: i.path.clone(),
+                    status: "current".into(),
+                    outputs: e.outputs.clone(),
+                    seconds: 0.0,
+                    media_seconds: e.media_seconds,
+                    error: None,
+                });
+            }
+            for left in &corpus.left_out {
+                report.files.push(ReportFile {
+                    input: left.path.clone(),
+                    status: "left out".into(),
+                    outputs: Vec::new(),
+                    seconds: 0.0,
+                    media_seconds: 0.0,
+                    error: Some(left.reason.clone()),
+                });
+            }
+            let items: Vec<WorkItem> = todo
+                .iter()
+                .enumerate()
+                .map(|(k, i)| WorkItem {
+                    index: k as u64,
+                    input: i.path.clone(),
+                    output: i.output.clone(),
+                    args: Vec::new(),
+                })
+                .collect();
+            if items.is_empty() {
+                if is_main {
+                    eprintln!("nothing to do: every output in {} is complete and current", out_dir.display());
+                }
+                return finish_report(args, &mut report, started, ExitCode::SUCCESS);
+            }
+            let journal = match Journal::open(&out_dir, process_index) {
+                Ok(j) => j,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return ExitCode::FAILURE;
+                }
+            };
+            (items, Some((out_dir, corpus, journal)))
+        }
+        None => {
+            let out = output.clone().unwrap_or_default();
+            (vec![WorkItem { index: 0, input: input.clone(), output: out, args: Vec::new() }], None)
+        }
+    };
+    let skipped = corpus_state.as_ref().map_or(0, |(_, c, _)| c.other.len() + c.left_out.len());
+    let run_one = file_processor(graph, registry, given, Arc::clone(&stop));
+    let shared = corpus_state.map(Arc::new);
+    let bookkeeping = shared.clone();
+    let hash_for_items = hash.clone();
+    let process = move |item: &WorkItem| -> Result<f64, CliError> {
+        let Some(state) = &bookkeeping else { return run_one(item) };
+        let (out_dir, corpus, journal) = &**state;
+        if let Some(parent) = item.output.parent() {
+            std::fs::create_dir_all(parent).map_err(CliError::io(parent))?;
+        }
+        let t0 = std::time::Instant::now();
+        let result = run_one(item);
+        if matches!(result, Err(CliError::Interrupted)) {
+            return result;
+        }
+        if let Some(input) = corpus.inputs.iter().find(|i| i.path == item.input) {
+            let entry = Entry {
+                input: input.fingerprint.clone(),
+                graph_hash: hash_for_items.clone(),
+                outputs: if result.is_ok() { written_outputs(&item.output, out_dir) } else { Vec::new() },
+                error: result.as_ref().err().map(ToString::to_string),
+                seconds: t0.elapsed().as_secs_f64(),
+                media_seconds: *result.as_ref().unwrap_or(&0.0),
+            };
+            journal.record(&input.key, &entry)?;
+        }
+        result
+    };
     let summary = match run_batch(items, &cluster, process) {
         Ok(s) => s,
         Err(e) => {
@@ -173,22 +284,37 @@ fn run_batch_command(
             return ExitCode::FAILURE;
         }
     };
-    let is_main = args.process.unwrap_or(0) == 0;
-    if is_main {
-        for path in &skipped {
-            eprintln!("skipped: {} (not a {} file)", path.display(), extensions.join("/"));
+    let interrupted_text = CliError::Interrupted.to_string();
+    let not_started = summary.count(|s| matches!(s, Status::Failed(m) if *m == interrupted_text));
+    if let Some(state) = &shared {
+        let (out_dir, corpus, _) = &**state;
+        // Process 0 folds every journal into the manifest once all outcomes are in.
+        if is_main {
+            let folded = Manifest::load(out_dir).and_then(|mut m| {
+                m.retain(corpus);
+                m.save(out_dir)
+            });
+            if let Err(e) = folded {
+                eprintln!("error: {e}");
+                return ExitCode::FAILURE;
+            }
         }
+    }
+    if is_main {
         for o in &summary.outcomes {
-            if let Status::Failed(_) = &o.status {
-                eprintln!("failed: {}", o.input.display());
+            if let Status::Failed(m) = &o.status {
+                if *m != interrupted_text {
+                    eprintln!("failed: {}", o.input.display());
+                }
             }
         }
         let rt = summary.media_seconds() / summary.wall_seconds.max(1e-9);
         eprintln!(
-            "summary: {} done, {} failed, {} skipped; {:.1} s of audio in {:.2} s ({:.0}× real time, {} worker{}{})",
+            "summary: {} done, {} failed, {} skipped{}; {:.1} s of audio in {:.2} s ({:.0}× real time, {} worker{}{})",
             summary.done(),
-            summary.failed(),
-            skipped.len(),
+            summary.failed() - not_started,
+            skipped,
+            if not_started > 0 { format!(", {not_started} not started (interrupted)") } else { String::new() },
             summary.media_seconds(),
             summary.wall_seconds,
             rt,
@@ -196,11 +322,54 @@ fn run_batch_command(
             if cluster.workers == 1 { "" } else { "s" },
             cluster.processes.as_ref().map(|(n, _, _)| format!(" × {n} processes")).unwrap_or_default()
         );
+        if stop.load(Ordering::Relaxed) {
+            eprintln!("interrupted: the files in flight were finished; run the same command again to resume");
+        }
     }
-    if summary.failed() > 0 {
+    for o in &summary.outcomes {
+        let (status, error) = match &o.status {
+            Status::Done => ("done", None),
+            Status::Failed(m) if *m == interrupted_text => ("interrupted", None),
+            Status::Failed(m) => ("failed", Some(m.clone())),
+        };
+        let outputs = match (&shared, &o.status) {
+            (Some(state), Status::Done) => written_outputs(&o.output, &state.0),
+            _ => Vec::new(),
+        };
+        report.files.push(ReportFile {
+            input: o.input.clone(),
+            status: status.into(),
+            outputs,
+            seconds: o.wall_seconds,
+            media_seconds: o.media_seconds,
+            error,
+        });
+    }
+    let code = if stop.load(Ordering::Relaxed) {
+        ExitCode::from(130)
+    } else if summary.failed() > 0 {
         ExitCode::FAILURE
     } else {
         ExitCode::SUCCESS
+    };
+    if is_main {
+        finish_report(args, &mut report, started, code)
+    } else {
+        code
+    }
+}
+
+/// Writes `--report` (sorted by input), then returns `code` (or failure if it cannot be written).
+fn finish_report(args: &RunArgs, report: &mut Report, started: std::time::Instant, code: ExitCode) -> ExitCode {
+    let Some(path) = &args.report else { return code };
+    report.wall_seconds = started.elapsed().as_secs_f64();
+    report.files.sort_by(|a, b| a.input.cmp(&b.input));
+    match report.write(path) {
+        Ok(()) => code,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
     }
 }
 

@@ -8,6 +8,7 @@
 //! - [`atomic`]: output files that only appear complete.
 
 pub mod atomic;
+pub mod checksum;
 pub mod graph;
 pub mod host;
 pub mod lookahead;
@@ -20,6 +21,7 @@ pub mod time;
 pub mod validate;
 
 pub use atomic::AtomicFile;
+pub use checksum::Fnv1a;
 pub use graph::{Diagnostic, GraphFile, Overflow};
 pub use host::NodeHost;
 pub use lookahead::{GestureBudget, Lookahead};

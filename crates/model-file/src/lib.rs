@@ -341,33 +341,8 @@ impl ModelFile {
     }
 }
 
-/// FNV-1a, 64 bit: the checksum of every ggflow model file.
-#[derive(Debug, Clone, Copy)]
-pub struct Fnv1a(u64);
-
-impl Fnv1a {
-    pub fn new() -> Self {
-        Fnv1a(0xcbf2_9ce4_8422_2325)
-    }
-
-    pub fn write(&mut self, bytes: &[u8]) -> &mut Self {
-        for &b in bytes {
-            self.0 ^= u64::from(b);
-            self.0 = self.0.wrapping_mul(0x0100_0000_01b3);
-        }
-        self
-    }
-
-    pub fn finish(&self) -> u64 {
-        self.0
-    }
-}
-
-impl Default for Fnv1a {
-    fn default() -> Self {
-        Self::new()
-    }
-}
+/// FNV-1a, 64 bit: the checksum of every ggflow model file (and of corpus inputs).
+pub use ggflow_core::Fnv1a;
 
 #[cfg(test)]
 mod tests {
