@@ -264,6 +264,13 @@ fn build(paths: &[PathBuf], output: &Path, mut db: Database, options: &TakeOptio
         added += take.len();
         db.merge(take);
     }
+    if summary.done() == 0 {
+        // Nothing was built: a database already there stays as it was, not emptied.
+        for o in summary.outcomes.iter().filter(|o| matches!(o.status, Status::Failed(_))) {
+            eprintln!("failed: {}", o.input.display());
+        }
+        return Err(CliError::NoTakeLeft);
+    }
     db.save(output)?;
     let failed = summary.failed() + unlabelled.len();
     for o in summary.outcomes.iter().filter(|o| matches!(o.status, Status::Failed(_))) {

@@ -63,7 +63,7 @@ pub enum CliError {
     #[error(transparent)]
     Corpus(#[from] ggflow_corpus::CorpusError),
     /// Every take of `ggflow db build` / `db add` failed before its graph ran.
-    #[error("no take left to build")]
+    #[error("no take left to build: every take failed, and an existing database was left as it was")]
     NoTakeLeft,
     /// `ggflow train`: no take of the database has speech.
     #[error(

@@ -81,5 +81,8 @@ pub fn features(args: FeaturesArgs) -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
+    // Ctrl-C abandons the file: an offline extraction cut short is no output (the CSV would
+    // silently cover part of the audio), and its temporary file is removed.
+    crate::run::install_abandon();
     crate::error::exit_code(run_inline(&graph, None).map(|_| ()))
 }

@@ -21,18 +21,41 @@ fn print_diagnostics(errors: &[ggflow_core::Diagnostic]) {
     }
 }
 
-/// Ctrl-C once: stop cleanly (sources end, sinks flush). Twice: exit at once.
+/// How long a run may take to stop after Ctrl-C (or SIGTERM) before the process ends anyway: a
+/// source blocked on a FIFO nobody writes to, or on peers that never connect, would otherwise
+/// keep it waiting forever.
+const STOP_GRACE: std::time::Duration = std::time::Duration::from_secs(1);
+
+/// Ctrl-C or SIGTERM once: stop cleanly (sources end, sinks flush), or, if the run has not ended
+/// a second later, exit with code 130 leaving no temporary file. Twice: exit at once, the same way.
 pub fn install_interrupt() -> Arc<AtomicBool> {
     let stop = Arc::new(AtomicBool::new(false));
     let flag = Arc::clone(&stop);
     let _ = ctrlc::set_handler(move || {
         if flag.swap(true, Ordering::SeqCst) {
             eprintln!("\ninterrupted twice: exiting without flushing");
+            ggflow_core::remove_pending();
             std::process::exit(130);
         }
         eprintln!("\ninterrupt: finishing the run and flushing outputs (Ctrl-C again to abort)");
+        std::thread::spawn(|| {
+            std::thread::sleep(STOP_GRACE);
+            eprintln!("stopped: the run did not end within a second of the interrupt (blocked on input?); unfinished outputs were not written");
+            ggflow_core::remove_pending();
+            std::process::exit(130);
+        });
     });
     stop
+}
+
+/// Ctrl-C or SIGTERM abandons the command at once: for one offline file, whose output cut short
+/// would only be wrong, no output is better; the temporary files go too. Exit code 130.
+pub fn install_abandon() {
+    let _ = ctrlc::set_handler(|| {
+        eprintln!("\ninterrupted: nothing was written");
+        ggflow_core::remove_pending();
+        std::process::exit(130);
+    });
 }
 
 pub fn run(args: RunArgs) -> ExitCode {
@@ -77,7 +100,11 @@ pub fn run(args: RunArgs) -> ExitCode {
                         eprintln!("{}", report.summary());
                     }
                     if report.interrupted {
-                        eprintln!("run interrupted; outputs were flushed");
+                        eprintln!(
+                            "run interrupted after {:.1} s of input: the outputs were flushed and end there",
+                            report.media_seconds
+                        );
+                        return ExitCode::from(130);
                     }
                     ExitCode::SUCCESS
                 }
@@ -150,10 +177,6 @@ fn run_batch_command(
     // A directory into a directory: the corpus run that remembers (manifest, journal, resume).
     let corpus_run = match (&output, input.is_dir()) {
         (Some(out_dir), true) => {
-            if let Err(e) = std::fs::create_dir_all(out_dir) {
-                eprintln!("error: cannot create output directory {}: {e}", out_dir.display());
-                return ExitCode::FAILURE;
-            }
             let prepared = Manifest::load(out_dir).and_then(|manifest| {
                 let corpus = Corpus::scan(&input, &extensions, out_dir, &ext, Some(&manifest))?;
                 Ok((manifest, corpus))
@@ -197,6 +220,12 @@ fn run_batch_command(
                     );
                 }
             }
+            if corpus.inputs.is_empty() {
+                if is_main {
+                    eprintln!("error: {} holds no {} file to run", input.display(), extensions.join("/"));
+                }
+                return ExitCode::FAILURE;
+            }
             for i in &current {
                 let e = &manifest.entries[&i.key];
                 report.files.push(ReportFile {
@@ -233,6 +262,10 @@ fn run_batch_command(
                     eprintln!("nothing to do: every output in {} is complete and current", out_dir.display());
                 }
                 return finish_report(args, &mut report, started, ExitCode::SUCCESS);
+            }
+            if let Err(e) = std::fs::create_dir_all(&out_dir) {
+                eprintln!("error: cannot create output directory {}: {e}", out_dir.display());
+                return ExitCode::FAILURE;
             }
             let journal = match Journal::open(&out_dir, process_index) {
                 Ok(j) => j,

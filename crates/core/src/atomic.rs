@@ -1,10 +1,28 @@
 //! Files that appear under their final name only when complete.
 
+use std::collections::BTreeSet;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 
 use crate::node::NodeError;
+
+/// The temporary files of this process not yet committed or removed: what an exit that skips
+/// destructors (a second Ctrl-C, a run that does not stop in time) removes through
+/// [`remove_pending`]. Process-wide on purpose: the exit path cannot reach the sinks that own them.
+static PENDING: Mutex<BTreeSet<PathBuf>> = Mutex::new(BTreeSet::new());
+
+fn pending() -> std::sync::MutexGuard<'static, BTreeSet<PathBuf>> {
+    PENDING.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// Removes every temporary file of this process not yet committed, before an abrupt exit.
+pub fn remove_pending() {
+    for temp in std::mem::take(&mut *pending()) {
+        let _ = std::fs::remove_file(temp);
+    }
+}
 
 /// A file written to a temporary name beside its target and renamed into place by
 /// [`AtomicFile::commit`]. Dropped without a commit, it removes the temporary file, so an
@@ -24,9 +42,20 @@ impl AtomicFile {
         if let Some(parent) = target.parent().filter(|p| !p.as_os_str().is_empty()) {
             std::fs::create_dir_all(parent).map_err(|e| NodeError::io(parent, e))?;
         }
+        // A file its owner protected is not replaced behind their back (the rename would), not
+        // even by root.
+        if let Ok(meta) = std::fs::metadata(&target) {
+            if meta.is_file() && meta.permissions().readonly() {
+                return Err(NodeError::input(format!(
+                    "{} is write-protected; make it writable (chmod u+w) to replace it",
+                    target.display()
+                )));
+            }
+        }
         let name = target.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
         let temp = target.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
         let file = File::create(&temp).map_err(|e| NodeError::io(&temp, e))?;
+        pending().insert(temp.clone());
         Ok(AtomicFile { target, temp, writer: Some(BufWriter::with_capacity(1 << 16, file)) })
     }
 
@@ -38,24 +67,38 @@ impl AtomicFile {
         self.writer.as_mut().expect("writer present until commit")
     }
 
-    /// Flushes, syncs and renames the file into place.
+    /// Flushes, syncs and renames the file into place; a file it replaces keeps its mode.
     pub fn commit(mut self) -> Result<(), NodeError> {
+        let written = self.finish_writing();
+        let renamed = written.and_then(|()| {
+            if let Ok(meta) = std::fs::metadata(&self.target) {
+                if meta.is_file() {
+                    let _ = std::fs::set_permissions(&self.temp, meta.permissions());
+                }
+            }
+            std::fs::rename(&self.temp, &self.target).map_err(|e| NodeError::io(&self.target, e))
+        });
+        if renamed.is_err() {
+            let _ = std::fs::remove_file(&self.temp);
+        }
+        pending().remove(&self.temp);
+        renamed
+    }
+
+    fn finish_writing(&mut self) -> Result<(), NodeError> {
         if let Some(mut writer) = self.writer.take() {
             writer.flush().map_err(|e| NodeError::io(&self.temp, e))?;
             let file = writer.into_inner().map_err(|e| NodeError::io(&self.temp, e.into_error()))?;
             file.sync_all().map_err(|e| NodeError::io(&self.temp, e))?;
         }
-        std::fs::rename(&self.temp, &self.target).map_err(|e| {
-            // The writer is gone, so `Drop` no longer removes the temporary file.
-            let _ = std::fs::remove_file(&self.temp);
-            NodeError::io(&self.target, e)
-        })
+        Ok(())
     }
 }
 
 impl Drop for AtomicFile {
     fn drop(&mut self) {
-        if self.writer.is_some() {
+        // After a commit the temporary name is gone from the pending set (renamed or removed).
+        if pending().remove(&self.temp) {
             let _ = std::fs::remove_file(&self.temp);
         }
     }
@@ -94,5 +137,41 @@ mod tests {
         writeln!(file.writer(), "a").unwrap();
         assert!(file.commit().is_err());
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1, "only the directory");
+    }
+
+    #[test]
+    fn a_write_protected_file_is_not_replaced_and_a_replaced_file_keeps_its_mode() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = tempfile::tempdir().unwrap();
+        let target = dir.path().join("keep.csv");
+        std::fs::write(&target, "old").unwrap();
+        std::fs::set_permissions(&target, std::fs::Permissions::from_mode(0o444)).unwrap();
+        let e = AtomicFile::create(&target).err().expect("refused").to_string();
+        assert!(e.contains("write-protected"), "{e}");
+        assert_eq!(std::fs::read_to_string(&target).unwrap(), "old");
+
+        let shared = dir.path().join("shared.csv");
+        std::fs::write(&shared, "old").unwrap();
+        std::fs::set_permissions(&shared, std::fs::Permissions::from_mode(0o640)).unwrap();
+        let mut file = AtomicFile::create(&shared).unwrap();
+        writeln!(file.writer(), "new").unwrap();
+        file.commit().unwrap();
+        assert_eq!(std::fs::metadata(&shared).unwrap().permissions().mode() & 0o777, 0o640);
+    }
+
+    #[test]
+    fn remove_pending_removes_what_is_not_committed() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut open = AtomicFile::create(dir.path().join("a.csv")).unwrap();
+        writeln!(open.writer(), "x").unwrap();
+        let done = AtomicFile::create(dir.path().join("b.csv")).unwrap();
+        done.commit().unwrap();
+        remove_pending();
+        let names: Vec<String> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(names, ["b.csv"], "the open file's temporary is gone, the committed file stays");
+        std::mem::forget(open);
     }
 }

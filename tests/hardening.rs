@@ -1,0 +1,162 @@
+//! Defects a bad-input probe found (issue 18), each as the command a user would type: a stop
+//! request ends a blocked run, an abandoned run leaves no temporary file, a write-protected output
+//! is not replaced, `db build` with nothing built keeps the old database, an empty corpus is an
+//! error.
+
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use ggflow_test_support::{pcm16, workspace_root, write_wav};
+
+fn ggflow() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_ggflow"));
+    c.current_dir(workspace_root());
+    c
+}
+
+fn temporaries(dir: &Path) -> Vec<String> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".tmp"))
+        .collect()
+}
+
+fn signal(child: &std::process::Child, sig: i32) {
+    // SAFETY: kill(2) on our own child's pid.
+    unsafe { libc::kill(child.id() as i32, sig) };
+}
+
+/// Waits for `child` at most `limit`; returns its exit code and how long it took.
+fn wait(mut child: std::process::Child, limit: Duration) -> (Option<i32>, Duration) {
+    let t0 = Instant::now();
+    loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            return (status.code(), t0.elapsed());
+        }
+        if t0.elapsed() > limit {
+            let _ = child.kill();
+            panic!("still running {limit:?} after the stop request");
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+#[test]
+fn sigterm_ends_a_run_blocked_on_a_fifo_within_a_second_or_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let fifo = dir.path().join("f.wav");
+    assert!(Command::new("mkfifo").arg(&fifo).status().unwrap().success());
+    let out = dir.path().join("x.bvh");
+    let child = ggflow()
+        .args(["run", "graphs/offline.ron", "-i"])
+        .arg(&fifo)
+        .arg("-o")
+        .arg(&out)
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    signal(&child, libc::SIGTERM);
+    let (code, took) = wait(child, Duration::from_secs(5));
+    assert_eq!(code, Some(130));
+    assert!(took < Duration::from_millis(1800), "took {took:?} to stop");
+    assert!(!out.exists() && temporaries(dir.path()).is_empty());
+}
+
+#[test]
+fn a_batch_run_waiting_for_peers_that_never_come_stops_on_sigint() {
+    let child = ggflow()
+        .args(["run", "graphs/energy.ron", "-i", "tests/fixtures", "-o"])
+        .arg(tempfile::tempdir().unwrap().path().join("out"))
+        .args(["--processes", "2", "--process", "0"])
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    signal(&child, libc::SIGINT);
+    let (code, took) = wait(child, Duration::from_secs(5));
+    assert_eq!(code, Some(130));
+    assert!(took < Duration::from_millis(1800), "took {took:?} to stop");
+}
+
+#[test]
+fn ctrl_c_in_features_abandons_the_file_and_leaves_no_temporary() {
+    let dir = tempfile::tempdir().unwrap();
+    // Twenty minutes of noise: the extraction takes seconds.
+    let mut x = 12345u32;
+    let samples: Vec<i16> = (0..16000 * 1200)
+        .map(|_| {
+            x = x.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            pcm16(0.3 * ((x >> 8) as f32 / (1u32 << 24) as f32 - 0.5))
+        })
+        .collect();
+    let wav = dir.path().join("long.wav");
+    write_wav(&wav, 16000, 1, &samples);
+    let out = dir.path().join("f.csv");
+    let child = ggflow()
+        .args(["features"])
+        .arg(&wav)
+        .args(["--set", "egemaps", "-o"])
+        .arg(&out)
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(400));
+    signal(&child, libc::SIGINT);
+    let (code, _) = wait(child, Duration::from_secs(5));
+    assert_eq!(code, Some(130), "an abandoned extraction is not a success");
+    assert!(!out.exists(), "no CSV covering part of the audio");
+    assert!(temporaries(dir.path()).is_empty(), "{:?}", temporaries(dir.path()));
+}
+
+#[test]
+fn a_write_protected_output_is_not_replaced() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("ro.csv");
+    std::fs::write(&out, "mine").unwrap();
+    std::fs::set_permissions(&out, std::fs::Permissions::from_mode(0o444)).unwrap();
+    let run = ggflow()
+        .args(["run", "-q", "graphs/energy.ron", "-i", "tests/fixtures/arctic_a0007.wav", "-o"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(!run.status.success());
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(err.contains("ro.csv") && err.contains("write-protected"), "{err}");
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), "mine");
+    assert_eq!(std::fs::metadata(&out).unwrap().permissions().mode() & 0o777, 0o444);
+    assert!(temporaries(dir.path()).is_empty());
+}
+
+#[test]
+fn db_build_with_nothing_built_keeps_the_old_database() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("db.safetensors");
+    // A database of one take first: the committed output of the main job (ggflow's own skeleton).
+    let bvh = workspace_root().join("tests/fixtures/offline/arctic_a0007.bvh");
+    let built = ggflow().args(["db", "build"]).arg(&bvh).arg("-o").arg(&db).output().unwrap();
+    assert!(built.status.success(), "{}", String::from_utf8_lossy(&built.stderr));
+    let before = std::fs::read(&db).unwrap();
+    let bad = dir.path().join("bad.bvh");
+    std::fs::write(&bad, "HIERARCHY\nROOT Hips\n{\n").unwrap();
+    let run = ggflow().args(["db", "build"]).arg(&bad).arg("-o").arg(&db).output().unwrap();
+    assert!(!run.status.success());
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(err.contains("bad.bvh") && err.contains("left as it was"), "{err}");
+    assert!(std::fs::read(&db).unwrap() == before, "the database is unchanged");
+}
+
+#[test]
+fn an_empty_corpus_is_an_error_and_creates_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("in");
+    std::fs::create_dir(&input).unwrap();
+    let out = dir.path().join("out");
+    let run = ggflow().args(["run", "graphs/offline.ron", "-i"]).arg(&input).arg("-o").arg(&out).output().unwrap();
+    assert_eq!(run.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&run.stderr).contains("holds no wav"));
+    assert!(!out.exists());
+}
