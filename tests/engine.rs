@@ -204,9 +204,12 @@ fn an_interrupted_live_run_still_writes_a_complete_file() {
         std::thread::sleep(std::time::Duration::from_millis(600));
         flag.store(true, std::sync::atomic::Ordering::SeqCst);
     });
-    let report =
-        ggflow_executors::live::run_live(&resolved, &ggflow_executors::live::LiveOptions { realtime: true }, stop)
-            .unwrap();
+    let report = ggflow_executors::live::run_live(
+        &resolved,
+        &ggflow_executors::live::LiveOptions { realtime: true, commit_on_interrupt: true },
+        stop,
+    )
+    .unwrap();
     timer.join().unwrap();
     assert!(report.interrupted);
     let text = std::fs::read_to_string(&out).unwrap();

@@ -160,3 +160,52 @@ fn an_empty_corpus_is_an_error_and_creates_nothing() {
     assert!(String::from_utf8_lossy(&run.stderr).contains("holds no wav"));
     assert!(!out.exists());
 }
+
+#[test]
+fn the_outputs_of_a_run_commit_together_or_not_at_all() {
+    let dir = tempfile::tempdir().unwrap();
+    // A directory under the BVH's name: the BVH cannot be committed, so neither is the timeline.
+    let bvh = dir.path().join("o.bvh");
+    std::fs::create_dir(&bvh).unwrap();
+    let run = ggflow()
+        .args(["run", "-q", "graphs/offline.ron", "-i", "tests/fixtures/arctic_a0007.wav", "-o"])
+        .arg(&bvh)
+        .output()
+        .unwrap();
+    assert!(!run.status.success());
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(err.contains("o.bvh"), "{err}");
+    assert!(!dir.path().join("o.timeline.json").exists(), "the timeline is not written without its BVH");
+    assert!(temporaries(dir.path()).is_empty());
+}
+
+#[test]
+fn an_interrupted_offline_run_writes_nothing_and_exits_130() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut x = 777u32;
+    let samples: Vec<i16> = (0..16000 * 1200)
+        .map(|_| {
+            x = x.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            pcm16(0.3 * ((x >> 8) as f32 / (1u32 << 24) as f32 - 0.5))
+        })
+        .collect();
+    let wav = dir.path().join("long.wav");
+    write_wav(&wav, 16000, 1, &samples);
+    let out = dir.path().join("f.csv");
+    let child = ggflow()
+        .args(["run", "graphs/features.ron", "-i"])
+        .arg(&wav)
+        .arg("-o")
+        .arg(&out)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(400));
+    signal(&child, libc::SIGINT);
+    let out_all = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out_all.stderr);
+    assert_eq!(out_all.status.code(), Some(130), "{err}");
+    assert!(err.contains("no output was written"), "{err}");
+    assert!(!out.exists(), "a CSV covering part of the audio would be wrong");
+    assert!(temporaries(dir.path()).is_empty());
+}

@@ -94,16 +94,27 @@ pub fn run(args: RunArgs) -> ExitCode {
                 );
                 return ExitCode::from(2);
             }
-            match run_live(&checked, &LiveOptions { realtime: args.realtime }, stop) {
+            // A live input (paced, standard input, a device or a pipe) keeps what it recorded when
+            // stopped; a file run cut short writes nothing.
+            let live_input = args.realtime || given.get("input").is_none_or(|i| i == "-" || !Path::new(i).is_file());
+            let options = LiveOptions { realtime: args.realtime, commit_on_interrupt: live_input };
+            match run_live(&checked, &options, stop) {
                 Ok(report) => {
                     if !args.quiet {
                         eprintln!("{}", report.summary());
                     }
                     if report.interrupted {
-                        eprintln!(
-                            "run interrupted after {:.1} s of input: the outputs were flushed and end there",
-                            report.media_seconds
-                        );
+                        if live_input {
+                            eprintln!(
+                                "run interrupted after {:.1} s of input: the outputs were flushed and end there",
+                                report.media_seconds
+                            );
+                        } else {
+                            eprintln!(
+                                "run interrupted after {:.1} s of input: no output was written (an offline output cut short would be wrong)",
+                                report.media_seconds
+                            );
+                        }
                         return ExitCode::from(130);
                     }
                     ExitCode::SUCCESS

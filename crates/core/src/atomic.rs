@@ -95,6 +95,81 @@ impl AtomicFile {
     }
 }
 
+/// The output files of one run, committed together when the run has succeeded, or none of them:
+/// a run never leaves a new BVH beside an old timeline, or a timeline without its BVH. The
+/// executor that made the group commits or abandons it; sinks hand their finished files to it
+/// (through a [`Committer`]) instead of renaming them themselves.
+#[derive(Default)]
+pub struct CommitGroup {
+    files: Mutex<Vec<(String, AtomicFile)>>,
+}
+
+impl std::fmt::Debug for CommitGroup {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let files = self.files.lock().unwrap_or_else(|p| p.into_inner());
+        f.debug_struct("CommitGroup")
+            .field("files", &files.iter().map(|(n, a)| (n, &a.target)).collect::<Vec<_>>())
+            .finish()
+    }
+}
+
+impl CommitGroup {
+    /// Holds `file` (finished by node `node`) until [`CommitGroup::commit_all`].
+    pub fn add(&self, node: &str, file: AtomicFile) {
+        self.files.lock().unwrap_or_else(|p| p.into_inner()).push((node.to_string(), file));
+    }
+
+    /// Writes every file out, checks that every target can take it, then renames them all. On a
+    /// failure before the renames (a full disk, a directory under a target's name) no file is
+    /// committed; returns the node whose file failed, with the error.
+    pub fn commit_all(&self) -> Result<(), (String, NodeError)> {
+        let mut files = std::mem::take(&mut *self.files.lock().unwrap_or_else(|p| p.into_inner()));
+        for (node, file) in &mut files {
+            file.finish_writing().map_err(|e| (node.clone(), e))?;
+        }
+        for (node, file) in &files {
+            if file.target.is_dir() {
+                let e = std::io::Error::new(std::io::ErrorKind::IsADirectory, "a directory is in the way");
+                return Err((node.clone(), NodeError::io(&file.target, e)));
+            }
+        }
+        for (node, file) in files {
+            file.commit().map_err(|e| (node, e))?;
+        }
+        Ok(())
+    }
+
+    /// Removes every file's temporary: the run's outputs are not written.
+    pub fn abandon(&self) {
+        self.files.lock().unwrap_or_else(|p| p.into_inner()).clear();
+    }
+}
+
+/// How a sink commits its finished files: into the run's [`CommitGroup`] (built by the executor,
+/// from [`crate::BuildContext::committer`]), or at once for a node built alone.
+#[derive(Debug, Clone, Default)]
+pub struct Committer {
+    group: Option<std::sync::Arc<CommitGroup>>,
+    node: String,
+}
+
+impl Committer {
+    pub fn new(group: Option<std::sync::Arc<CommitGroup>>, node: &str) -> Committer {
+        Committer { group, node: node.to_string() }
+    }
+
+    /// Commits `file` now, or hands it to the run's group to be committed with the others.
+    pub fn commit(&self, file: AtomicFile) -> Result<(), NodeError> {
+        match &self.group {
+            Some(g) => {
+                g.add(&self.node, file);
+                Ok(())
+            }
+            None => file.commit(),
+        }
+    }
+}
+
 impl Drop for AtomicFile {
     fn drop(&mut self) {
         // After a commit the temporary name is gone from the pending set (renamed or removed).

@@ -97,6 +97,16 @@ pub struct BuildContext {
     /// Set once the run is asked to stop early (Ctrl-C), so that a sink can say its output ends
     /// early; `None` where nothing can stop the run.
     pub stop: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
+    /// The run's output files, committed together by the executor when the run succeeds; `None`
+    /// where a sink commits its file itself (a node built alone, in a test).
+    pub outputs: Option<std::sync::Arc<crate::atomic::CommitGroup>>,
+}
+
+impl BuildContext {
+    /// How this node's output files are committed: with the run's other outputs.
+    pub fn committer(&self) -> crate::atomic::Committer {
+        crate::atomic::Committer::new(self.outputs.clone(), &self.node_id)
+    }
 }
 
 /// What a source reports after [`Node::produce`].

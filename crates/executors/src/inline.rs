@@ -5,7 +5,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
 
-use ggflow_core::{BuildContext, Item, NodeHost, ResolvedGraph};
+use ggflow_core::{BuildContext, CommitGroup, Item, NodeHost, ResolvedGraph};
 
 use crate::stats::{NodeStats, RunReport};
 use crate::{guarded, RunError};
@@ -16,13 +16,20 @@ pub(crate) fn build_hosts(
     live: bool,
     realtime: bool,
     stop: Option<&Arc<AtomicBool>>,
+    outputs: &Arc<CommitGroup>,
 ) -> Result<Vec<NodeHost>, RunError> {
     graph
         .nodes
         .iter()
         .enumerate()
         .map(|(i, n)| {
-            let ctx = BuildContext { node_id: n.id.clone(), live, realtime, stop: stop.cloned() };
+            let ctx = BuildContext {
+                node_id: n.id.clone(),
+                live,
+                realtime,
+                stop: stop.cloned(),
+                outputs: Some(Arc::clone(outputs)),
+            };
             // Building runs the node's own code (opening files, loading models), so it may panic.
             let mut host = guarded(|| Ok(NodeHost::new(n.configured.build(&ctx)?, &n.configured)))
                 .map_err(|error| RunError::new(graph, i, error))?;
@@ -40,7 +47,8 @@ pub(crate) fn build_hosts(
 /// of the graph still drains and every sink flushes.
 pub fn run_inline(graph: &ResolvedGraph, stop: Option<&AtomicBool>) -> Result<RunReport, RunError> {
     let started = Instant::now();
-    let mut hosts = build_hosts(graph, false, false, None)?;
+    let group = Arc::new(CommitGroup::default());
+    let mut hosts = build_hosts(graph, false, false, None, &group)?;
     let mut outputs: Vec<Vec<Vec<Item>>> =
         graph.nodes.iter().map(|n| n.configured.ports.outputs.iter().map(|_| Vec::new()).collect()).collect();
     let mut stats: Vec<NodeStats> = graph
@@ -92,5 +100,23 @@ pub fn run_inline(graph: &ResolvedGraph, stop: Option<&AtomicBool>) -> Result<Ru
         .filter(|(n, _)| n.configured.ports.inputs.is_empty())
         .filter_map(|(_, h)| h.node().media_seconds())
         .fold(0.0, f64::max);
+    // Dropped nodes have handed their files over; an error above returned before this, so the
+    // group is dropped with its temporaries and nothing is committed.
+    drop(hosts);
+    if interrupted {
+        group.abandon();
+    } else {
+        group.commit_all().map_err(|(node, error)| commit_error(graph, &node, error))?;
+    }
     Ok(RunReport { nodes: stats, media_seconds, wall: started.elapsed(), interrupted, ..Default::default() })
+}
+
+/// A commit failure, as the failure of the node whose file it was.
+pub(crate) fn commit_error(graph: &ResolvedGraph, node: &str, error: ggflow_core::NodeError) -> RunError {
+    match graph.nodes.iter().position(|n| n.id == node) {
+        Some(i) => RunError::new(graph, i, error),
+        None => {
+            RunError { node: node.to_string(), kind: String::new(), input: graph.args.get("input").cloned(), error }
+        }
+    }
 }

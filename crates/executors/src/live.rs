@@ -67,6 +67,10 @@ impl EdgeSender {
 pub struct LiveOptions {
     /// Pace file sources to real time (otherwise as fast as possible).
     pub realtime: bool,
+    /// When the run is interrupted, commit its outputs all the same (a live recording that ends
+    /// early is what the user asked for); otherwise an interrupted run writes nothing, as an
+    /// offline output cut short would only be wrong.
+    pub commit_on_interrupt: bool,
 }
 
 /// Held by a consuming thread for each of its input edges; dropping it (the thread ended,
@@ -88,7 +92,8 @@ enum Exit {
 /// Runs `graph` with one thread per node until every sink has finished.
 pub fn run_live(graph: &ResolvedGraph, options: &LiveOptions, stop: Arc<AtomicBool>) -> Result<RunReport, RunError> {
     let started = Instant::now();
-    let hosts = build_hosts(graph, true, options.realtime, Some(&stop))?;
+    let group = Arc::new(ggflow_core::CommitGroup::default());
+    let hosts = build_hosts(graph, true, options.realtime, Some(&stop), &group)?;
     let mut senders: Vec<Vec<Vec<EdgeSender>>> =
         graph.nodes.iter().map(|n| n.outputs.iter().map(|_| Vec::new()).collect()).collect();
     let mut receivers: Vec<Vec<Option<Receiver<Batch>>>> =
@@ -180,6 +185,11 @@ pub fn run_live(graph: &ResolvedGraph, options: &LiveOptions, stop: Arc<AtomicBo
     }
     if let Some(e) = first_error {
         return Err(e);
+    }
+    if report.interrupted && !options.commit_on_interrupt {
+        group.abandon();
+    } else {
+        group.commit_all().map_err(|(node, error)| crate::inline::commit_error(graph, &node, error))?;
     }
     report.media_seconds = f64::from_bits(media.load(Ordering::Relaxed));
     report.drops = drop_counters

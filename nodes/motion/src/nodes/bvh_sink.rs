@@ -8,8 +8,8 @@ use std::path::Path;
 use std::sync::Arc;
 
 use ggflow_core::{
-    AtomicFile, BuildContext, ElementType, Emitter, Item, Micros, MotionFrame, Node, NodeError, NodeKind, Payload,
-    PortSpec, Ports, Rate,
+    AtomicFile, BuildContext, Committer, ElementType, Emitter, Item, Micros, MotionFrame, Node, NodeError, NodeKind,
+    Payload, PortSpec, Ports, Rate,
 };
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -71,22 +71,23 @@ impl BvhRecording {
         Ok(())
     }
 
-    /// Writes and renames the file into place. Without a frame there is no skeleton to write:
-    /// an error that names `sink`.
-    pub fn commit(self, sink: &str) -> Result<(), NodeError> {
+    /// Writes the file and commits it through `committer` (with the run's other outputs).
+    /// Without a frame there is no skeleton to write: an error that names `sink`.
+    pub fn commit(self, sink: &str, committer: &Committer) -> Result<(), NodeError> {
         let BvhRecording { mut file, layout, writer } = self;
         let Some((skeleton, fps)) = &layout else {
             return Err(NodeError::input(format!("no motion frames reached the {sink}: nothing to write")));
         };
         let path = file.path().to_path_buf();
         writer.write_to(skeleton, *fps, file.writer()).map_err(|e| NodeError::io(&path, e))?;
-        file.commit()
+        committer.commit(file)
     }
 }
 
 pub struct BvhSinkNode {
     recording: Option<BvhRecording>,
     last_time: Micros,
+    committer: Committer,
 }
 
 impl NodeKind for BvhSinkNode {
@@ -106,11 +107,15 @@ impl NodeKind for BvhSinkNode {
         0
     }
 
-    fn build(params: Self::Params, _: &BuildContext) -> Result<Self, NodeError> {
+    fn build(params: Self::Params, ctx: &BuildContext) -> Result<Self, NodeError> {
         if params.path.is_empty() {
             return Err(NodeError::input("bvh_sink: `path` must name the file to write"));
         }
-        Ok(BvhSinkNode { recording: Some(BvhRecording::create(&params.path)?), last_time: 0 })
+        Ok(BvhSinkNode {
+            recording: Some(BvhRecording::create(&params.path)?),
+            last_time: 0,
+            committer: ctx.committer(),
+        })
     }
 }
 
@@ -126,7 +131,7 @@ impl Node for BvhSinkNode {
 
     fn finish(&mut self, _: &mut Emitter) -> Result<(), NodeError> {
         let Some(recording) = self.recording.take() else { return Ok(()) };
-        recording.commit("BVH sink")
+        recording.commit("BVH sink", &self.committer)
     }
 
     fn media_seconds(&self) -> Option<f64> {

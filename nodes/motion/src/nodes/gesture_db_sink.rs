@@ -5,8 +5,8 @@
 use std::io::Write;
 
 use ggflow_core::{
-    AtomicFile, BuildContext, ElementType, Emitter, Item, Micros, Node, NodeError, NodeKind, Payload, PortSpec, Ports,
-    Rate,
+    AtomicFile, BuildContext, Committer, ElementType, Emitter, Item, Micros, Node, NodeError, NodeKind, Payload,
+    PortSpec, Ports, Rate,
 };
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -80,6 +80,7 @@ fn segmenter_or_ron<'de, D: serde::Deserializer<'de>>(d: D) -> Result<SegmenterP
 }
 
 pub struct GestureDbSinkNode {
+    committer: Committer,
     params: GestureDbSinkParams,
     maps: Vec<SkeletonMap>,
     file: Option<AtomicFile>,
@@ -139,11 +140,12 @@ impl NodeKind for GestureDbSinkNode {
         }
     }
 
-    fn build(params: Self::Params, _: &BuildContext) -> Result<Self, NodeError> {
+    fn build(params: Self::Params, ctx: &BuildContext) -> Result<Self, NodeError> {
         let user = (!params.skeleton_map.is_empty()).then(|| std::path::Path::new(&params.skeleton_map));
         let maps = SkeletonMap::builtin_and(user).map_err(NodeError::other)?;
         let file = AtomicFile::create(&params.path)?;
         Ok(GestureDbSinkNode {
+            committer: ctx.committer(),
             params,
             maps,
             file: Some(file),
@@ -203,7 +205,7 @@ impl Node for GestureDbSinkNode {
         if let Some(mut file) = self.file.take() {
             let path = file.path().to_path_buf();
             file.writer().write_all(&bytes).map_err(|e| NodeError::io(&path, e))?;
-            file.commit()?;
+            self.committer.commit(file)?;
         }
         Ok(())
     }

@@ -3,8 +3,8 @@
 use std::io::Write;
 
 use ggflow_core::{
-    time::seconds, AtomicFile, BuildContext, ElementType, Emitter, Item, Micros, Node, NodeError, NodeKind, Payload,
-    PortSpec, Ports, Rate,
+    time::seconds, AtomicFile, BuildContext, Committer, ElementType, Emitter, Item, Micros, Node, NodeError, NodeKind,
+    Payload, PortSpec, Ports, Rate,
 };
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -28,6 +28,7 @@ impl Default for CsvSinkParams {
 
 pub struct CsvSinkNode {
     params: CsvSinkParams,
+    committer: Committer,
     file: Option<AtomicFile>,
     columns: Option<std::sync::Arc<[String]>>,
     rows: u64,
@@ -64,10 +65,11 @@ impl NodeKind for CsvSinkNode {
         problems
     }
 
-    fn build(params: Self::Params, _: &BuildContext) -> Result<Self, NodeError> {
+    fn build(params: Self::Params, ctx: &BuildContext) -> Result<Self, NodeError> {
         let file = AtomicFile::create(&params.path)?;
         Ok(CsvSinkNode {
             params,
+            committer: ctx.committer(),
             file: Some(file),
             columns: None,
             rows: 0,
@@ -145,7 +147,7 @@ impl Node for CsvSinkNode {
             self.write_line()?;
         }
         if let Some(file) = self.file.take() {
-            file.commit()?;
+            self.committer.commit(file)?;
         }
         Ok(())
     }

@@ -233,6 +233,8 @@ impl AudioOut {
 }
 
 pub struct LiveSinkNode {
+    /// Commits the recording and the `.jsonl` stream with the run's other outputs.
+    committer: ggflow_core::Committer,
     /// The stream's skeleton and frame rate (the first frame's), and its parsed layout.
     layout_key: Option<(Arc<str>, f64)>,
     layout: Option<Layout>,
@@ -347,6 +349,7 @@ impl NodeKind for LiveSinkNode {
             }
         };
         Ok(LiveSinkNode {
+            committer: ctx.committer(),
             layout_key: None,
             layout: None,
             stream_is_file: matches!(plan.stream, Stream::Lines(_)),
@@ -491,10 +494,10 @@ impl Node for LiveSinkNode {
             let bvh = r.bvh.path().display().to_string();
             // The timeline first: a run without motion still has its (empty) timeline, as the
             // offline graph's timeline_sink writes it.
-            if let Err(e) = r.timeline.commit() {
+            if let Err(e) = r.timeline.commit(&self.committer) {
                 first_error.get_or_insert(e);
             }
-            if let Err(e) = r.bvh.commit(&format!("live_sink recording {bvh}")) {
+            if let Err(e) = r.bvh.commit(&format!("live_sink recording {bvh}"), &self.committer) {
                 first_error.get_or_insert(e);
             }
         }
@@ -513,7 +516,7 @@ impl Node for LiveSinkNode {
                         }
                     }
                     if let Some(file) = ended.file {
-                        if let Err(e) = file.commit() {
+                        if let Err(e) = self.committer.commit(file) {
                             first_error.get_or_insert(e);
                         }
                     }

@@ -7,8 +7,8 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use ggflow_core::{
-    AtomicFile, BuildContext, ChosenGesture, ElementType, Emitter, Item, Micros, Node, NodeError, NodeKind, Payload,
-    PortSpec, Ports, Rate,
+    AtomicFile, BuildContext, ChosenGesture, Committer, ElementType, Emitter, Item, Micros, Node, NodeError, NodeKind,
+    Payload, PortSpec, Ports, Rate,
 };
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -39,6 +39,7 @@ pub fn timeline_path(params: &TimelineSinkParams) -> Option<PathBuf> {
 pub struct TimelineSinkNode {
     recording: Option<TimelineRecording>,
     last_time: Micros,
+    committer: Committer,
 }
 
 /// A timeline file being recorded: the events in arrival order, written atomically by
@@ -73,14 +74,14 @@ impl TimelineRecording {
         self.events.is_empty()
     }
 
-    /// Writes the document and renames the file into place.
-    pub fn commit(self) -> Result<(), NodeError> {
+    /// Writes the document and commits it through `committer` (with the run's other outputs).
+    pub fn commit(self, committer: &Committer) -> Result<(), NodeError> {
         let TimelineRecording { mut file, events } = self;
         let doc = json!({ "format": "ggflow-timeline", "version": 1, "gestures": events });
         let path = file.path().to_path_buf();
         let text = serde_json::to_string_pretty(&doc).map_err(NodeError::other)?;
         file.writer().write_all(text.as_bytes()).map_err(|e| NodeError::io(&path, e))?;
-        file.commit()
+        committer.commit(file)
     }
 }
 
@@ -101,11 +102,15 @@ impl NodeKind for TimelineSinkNode {
         0
     }
 
-    fn build(params: Self::Params, _: &BuildContext) -> Result<Self, NodeError> {
+    fn build(params: Self::Params, ctx: &BuildContext) -> Result<Self, NodeError> {
         let path = timeline_path(&params).ok_or_else(|| {
             NodeError::input("timeline_sink: give `path`, or `beside` with the main output's file name")
         })?;
-        Ok(TimelineSinkNode { recording: Some(TimelineRecording::create(path)?), last_time: 0 })
+        Ok(TimelineSinkNode {
+            recording: Some(TimelineRecording::create(path)?),
+            last_time: 0,
+            committer: ctx.committer(),
+        })
     }
 }
 
@@ -150,7 +155,7 @@ impl Node for TimelineSinkNode {
 
     fn finish(&mut self, _: &mut Emitter) -> Result<(), NodeError> {
         let Some(recording) = self.recording.take() else { return Ok(()) };
-        recording.commit()
+        recording.commit(&self.committer)
     }
 
     fn media_seconds(&self) -> Option<f64> {
