@@ -209,3 +209,26 @@ fn an_interrupted_offline_run_writes_nothing_and_exits_130() {
     assert!(!out.exists(), "a CSV covering part of the audio would be wrong");
     assert!(temporaries(dir.path()).is_empty());
 }
+
+#[test]
+fn meaningless_segmenter_settings_and_a_graph_without_a_sink_are_errors() {
+    let out = ggflow()
+        .args(["segment", "tests/fixtures/offline/arctic_a0007.bvh", "--segmenter", "(hold_speed: -1)"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("hold_speed") && err.contains("≥ 0"), "{err}");
+
+    let dir = tempfile::tempdir().unwrap();
+    let graph = dir.path().join("nosink.ron");
+    std::fs::write(
+        &graph,
+        r#"Graph(args: {"input": ()}, nodes: [Node(id: "wav", kind: "wav_source", params: (path: "$input")), Node(id: "f", kind: "framer")], edges: ["wav.audio -> f.audio"])"#,
+    )
+    .unwrap();
+    let out = ggflow().arg("validate").arg(&graph).args(["-i", "tests/fixtures/arctic_a0007.wav"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("no sink"), "{err}");
+}

@@ -358,6 +358,9 @@ pub fn segment_command(args: SegmentArgs) -> ExitCode {
             Some(text) => ron::from_str(text).map_err(CliError::setting("--segmenter", text))?,
             None => SegmenterParams::default(),
         };
+        if let Some((field, msg)) = segmenter.problems().into_iter().next() {
+            return Err(CliError::Usage(format!("--segmenter: `{field}`: {msg}")));
+        }
         let several = args.motion.len() > 1;
         if let (true, Some(dir)) = (several, &args.output) {
             std::fs::create_dir_all(dir).map_err(CliError::io(dir))?;

@@ -73,6 +73,15 @@ pub fn resolve(graph: &GraphFile, registry: &Registry, args: &ArgValues) -> Resu
     let mut nodes = configure_nodes(graph, registry, &values, &mut errors);
     let edges = connect_edges(graph, &mut nodes, &mut errors);
     let order = topological_order(graph, &mut errors);
+    // A graph without a sink computes everything and keeps nothing: surely a mistake.
+    if errors.is_empty() && nodes.iter().flatten().all(|n| !n.configured.ports.outputs.is_empty()) {
+        errors.push(Diagnostic::new(
+            &graph.file,
+            Pos { line: 1, column: 1 },
+            None,
+            "the graph has no sink (a node without outputs, such as csv_sink or bvh_sink): it would keep nothing",
+        ));
+    }
     if !errors.is_empty() {
         errors.sort_by_key(|d| (d.line, d.column));
         return Err(errors);

@@ -70,6 +70,43 @@ impl Default for SegmenterParams {
     }
 }
 
+impl SegmenterParams {
+    /// What makes the settings meaningless: a negative or non-finite value, fractions outside
+    /// 0–1, a longest stroke shorter than the shortest. Each as (field, message).
+    pub fn problems(&self) -> Vec<(&'static str, String)> {
+        let mut out = Vec::new();
+        let fields = [
+            ("smooth_s", self.smooth_s),
+            ("hold_speed", self.hold_speed),
+            ("min_hold_s", self.min_hold_s),
+            ("min_peak_speed", self.min_peak_speed),
+            ("min_prominence", self.min_prominence),
+            ("min_peak_distance_s", self.min_peak_distance_s),
+            ("min_stroke_s", self.min_stroke_s),
+            ("max_stroke_s", self.max_stroke_s),
+        ];
+        for (name, v) in fields {
+            if !(v.is_finite() && v >= 0.0) {
+                out.push((name, format!("{v} must be a number ≥ 0")));
+            }
+        }
+        let fractions = [
+            ("min_relative_prominence", self.min_relative_prominence),
+            ("boundary_fraction", self.boundary_fraction),
+            ("active_fraction", self.active_fraction),
+        ];
+        for (name, v) in fractions {
+            if !(0.0..=1.0).contains(&v) {
+                out.push((name, format!("{v} must be between 0 and 1")));
+            }
+        }
+        if self.max_stroke_s < self.min_stroke_s {
+            out.push(("max_stroke_s", format!("{} is below min_stroke_s {}", self.max_stroke_s, self.min_stroke_s)));
+        }
+        out
+    }
+}
+
 /// Gesture phase of a frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Phase {

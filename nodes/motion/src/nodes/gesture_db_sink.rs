@@ -133,11 +133,12 @@ impl NodeKind for GestureDbSinkNode {
     }
 
     fn check(params: &Self::Params) -> Vec<(&'static str, String)> {
-        if matches!(params.speed.as_str(), "l1" | "euclidean") {
-            Vec::new()
-        } else {
-            vec![("speed", format!("`{}`: use `l1` or `euclidean`", params.speed))]
+        let mut problems: Vec<(&'static str, String)> =
+            params.segmenter.problems().into_iter().map(|(f, m)| ("segmenter", format!("`{f}`: {m}"))).collect();
+        if !matches!(params.speed.as_str(), "l1" | "euclidean") {
+            problems.push(("speed", format!("`{}`: use `l1` or `euclidean`", params.speed)));
         }
+        problems
     }
 
     fn build(params: Self::Params, ctx: &BuildContext) -> Result<Self, NodeError> {
