@@ -23,6 +23,18 @@ fn temporaries(dir: &Path) -> Vec<String> {
         .collect()
 }
 
+/// `seconds` of white noise at 16 kHz (a long input whose processing takes seconds).
+fn noise(path: &Path, seconds: f64, seed: u32) {
+    let mut x = seed;
+    let samples: Vec<i16> = (0..(16000.0 * seconds) as usize)
+        .map(|_| {
+            x = x.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            pcm16(0.3 * ((x >> 8) as f32 / (1u32 << 24) as f32 - 0.5))
+        })
+        .collect();
+    write_wav(path, 16000, 1, &samples);
+}
+
 fn signal(child: &std::process::Child, sig: i32) {
     // SAFETY: kill(2) on our own child's pid.
     unsafe { libc::kill(child.id() as i32, sig) };
@@ -85,15 +97,8 @@ fn a_batch_run_waiting_for_peers_that_never_come_stops_on_sigint() {
 fn ctrl_c_in_features_abandons_the_file_and_leaves_no_temporary() {
     let dir = tempfile::tempdir().unwrap();
     // Twenty minutes of noise: the extraction takes seconds.
-    let mut x = 12345u32;
-    let samples: Vec<i16> = (0..16000 * 1200)
-        .map(|_| {
-            x = x.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
-            pcm16(0.3 * ((x >> 8) as f32 / (1u32 << 24) as f32 - 0.5))
-        })
-        .collect();
     let wav = dir.path().join("long.wav");
-    write_wav(&wav, 16000, 1, &samples);
+    noise(&wav, 1200.0, 12345);
     let out = dir.path().join("f.csv");
     let child = ggflow()
         .args(["features"])
@@ -182,15 +187,8 @@ fn the_outputs_of_a_run_commit_together_or_not_at_all() {
 #[test]
 fn an_interrupted_offline_run_writes_nothing_and_exits_130() {
     let dir = tempfile::tempdir().unwrap();
-    let mut x = 777u32;
-    let samples: Vec<i16> = (0..16000 * 1200)
-        .map(|_| {
-            x = x.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
-            pcm16(0.3 * ((x >> 8) as f32 / (1u32 << 24) as f32 - 0.5))
-        })
-        .collect();
     let wav = dir.path().join("long.wav");
-    write_wav(&wav, 16000, 1, &samples);
+    noise(&wav, 1200.0, 777);
     let out = dir.path().join("f.csv");
     let child = ggflow()
         .args(["run", "graphs/features.ron", "-i"])
