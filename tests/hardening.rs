@@ -230,3 +230,29 @@ fn meaningless_segmenter_settings_and_a_graph_without_a_sink_are_errors() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("no sink"), "{err}");
 }
+
+#[test]
+fn inputs_too_short_or_not_files_say_so() {
+    let dir = tempfile::tempdir().unwrap();
+    // One sample: shorter than any analysis frame, so no CSV (a header alone would pass for one).
+    let wav = dir.path().join("one.wav");
+    write_wav(&wav, 16000, 1, &[100i16]);
+    let csv = dir.path().join("one.csv");
+    let out = ggflow().arg("features").arg(&wav).args(["--set", "egemaps", "-o"]).arg(&csv).output().unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("shorter than one analysis frame"));
+    assert!(!csv.exists() && temporaries(dir.path()).is_empty());
+    // A take with no frames.
+    let text = std::fs::read_to_string(workspace_root().join("tests/fixtures/offline/arctic_a0007.bvh")).unwrap();
+    let hierarchy = &text[..text.find("MOTION").unwrap()];
+    let zero = dir.path().join("zero.bvh");
+    std::fs::write(&zero, format!("{hierarchy}MOTION\nFrames: 0\nFrame Time: 0.033333\n")).unwrap();
+    let out = ggflow().arg("segment").arg(&zero).output().unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no frames"));
+    // A device is not a BVH file.
+    let out = ggflow().args(["db", "build", "/dev/urandom", "-o"]).arg(dir.path().join("db")).output().unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("/dev/urandom") && err.contains("not a BVH file"), "{err}");
+}

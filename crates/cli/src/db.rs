@@ -157,6 +157,11 @@ fn bvh_files(paths: &[PathBuf]) -> Result<Vec<PathBuf>, CliError> {
             files.extend(bvh_files(&subdirs)?);
         } else if p.is_file() {
             files.push(p.clone());
+        } else if p.exists() {
+            return Err(CliError::Usage(format!(
+                "{}: not a BVH file or a directory of them (a device or a pipe?)",
+                p.display()
+            )));
         } else {
             return Err(CliError::Usage(format!("{}: no such file or directory", p.display())));
         }

@@ -257,6 +257,12 @@ pub fn train_phases(args: TrainPhasesArgs) -> ExitCode {
 /// Kinematic segmentation of a BVH take: per-frame phase names at the take's frame rate.
 fn kinematic(path: &Path, maps: &[SkeletonMap], params: &SegmenterParams) -> Result<(Vec<String>, f64), CliError> {
     let bvh = Bvh::read(path)?;
+    if bvh.num_frames == 0 {
+        return Err(CliError::Input {
+            file: path.to_path_buf(),
+            msg: "the take has no frames (MOTION says Frames: 0)".into(),
+        });
+    }
     let (map, skel) = detect(&bvh, maps)?;
     let (roles, _) = RolePositions::from_bvh(&bvh, &skel, map.units)?;
     let (left, right) = (roles.left.wrist.as_deref(), roles.right.wrist.as_deref());

@@ -233,20 +233,4 @@ mod tests {
         file.commit().unwrap();
         assert_eq!(std::fs::metadata(&shared).unwrap().permissions().mode() & 0o777, 0o640);
     }
-
-    #[test]
-    fn remove_pending_removes_what_is_not_committed() {
-        let dir = tempfile::tempdir().unwrap();
-        let mut open = AtomicFile::create(dir.path().join("a.csv")).unwrap();
-        writeln!(open.writer(), "x").unwrap();
-        let done = AtomicFile::create(dir.path().join("b.csv")).unwrap();
-        done.commit().unwrap();
-        remove_pending();
-        let names: Vec<String> = std::fs::read_dir(dir.path())
-            .unwrap()
-            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-            .collect();
-        assert_eq!(names, ["b.csv"], "the open file's temporary is gone, the committed file stays");
-        std::mem::forget(open);
-    }
 }

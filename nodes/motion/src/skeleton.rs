@@ -46,6 +46,12 @@ impl Units {
     /// Detect from the skeleton's height (extent along `up` in frame 0): 0.3–3 → m,
     /// 30–300 → cm, 300–3000 → mm. Inches cannot be told from cm by height: declare them.
     pub fn detect(pos: &Positions, up: Axis, file: &str) -> Result<Units> {
+        if pos.num_frames == 0 {
+            return Err(MotionError::Invalid {
+                file: file.to_string(),
+                msg: "the take has no frames (MOTION says Frames: 0)".into(),
+            });
+        }
         let h = skeleton_height(pos, up);
         if (0.3..=3.0).contains(&h) {
             Ok(Units::Metres)

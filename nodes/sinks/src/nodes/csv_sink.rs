@@ -140,11 +140,13 @@ impl Node for CsvSinkNode {
     }
 
     fn finish(&mut self, _: &mut Emitter) -> Result<(), NodeError> {
-        if self.columns.is_none() {
-            self.line.clear();
-            self.line.push_str(&self.params.time_column);
-            self.line.push('\n');
-            self.write_line()?;
+        if self.rows == 0 {
+            // A file with a header and nothing under it would pass for a result: the input was
+            // shorter than one analysis frame. Nothing is written.
+            return Err(NodeError::input(format!(
+                "{}: no rows to write: the input is shorter than one analysis frame",
+                self.params.path
+            )));
         }
         if let Some(file) = self.file.take() {
             self.committer.commit(file)?;
