@@ -43,8 +43,9 @@ pub(crate) fn build_hosts(
         .collect()
 }
 
-/// Runs `graph` to completion in this thread. `stop` (Ctrl-C) ends the sources early; the rest
-/// of the graph still drains and every sink flushes.
+/// Runs `graph` to completion in this thread; its outputs are committed together at the end.
+/// `stop` (Ctrl-C) ends the sources early; the rest of the graph still drains, and the outputs
+/// are abandoned: an offline run cut short writes nothing.
 pub fn run_inline(graph: &ResolvedGraph, stop: Option<&AtomicBool>) -> Result<RunReport, RunError> {
     let started = Instant::now();
     let group = Arc::new(CommitGroup::default());

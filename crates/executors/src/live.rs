@@ -4,8 +4,10 @@
 //! producer (`Block`, the default) or drops its oldest batch and counts it (`DropOldest`); drops
 //! are reported at exit, never silent. A sink records end-to-end latency from the instant the
 //! source emitted the newest element that reached it. Ctrl-C sets `stop`: sources finish early,
-//! the graph drains, and every sink flushes a valid file. When a node fails, its downstream
-//! threads see their channel close without an end-of-stream and exit without committing output.
+//! the graph drains, and every sink flushes a valid file; the run's outputs are then committed
+//! together if [`LiveOptions::commit_on_interrupt`] (a live input), else abandoned. When a node
+//! fails, its downstream threads see their channel close without an end-of-stream, and nothing is
+//! committed.
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
