@@ -294,6 +294,11 @@ fn run_batch_command(
     };
     let skipped = corpus_state.as_ref().map_or(0, |(_, c, _)| c.other.len() + c.left_out.len());
     let run_one = file_processor(graph, registry, given, Arc::clone(&stop));
+    // Each finished file finds its manifest key here, not by a scan of the corpus per file.
+    let by_path: std::collections::HashMap<PathBuf, usize> = corpus_state
+        .as_ref()
+        .map(|(_, c, _)| c.inputs.iter().enumerate().map(|(k, i)| (i.path.clone(), k)).collect())
+        .unwrap_or_default();
     let shared = corpus_state.map(Arc::new);
     let bookkeeping = shared.clone();
     let hash_for_items = hash.clone();
@@ -308,7 +313,7 @@ fn run_batch_command(
         if matches!(result, Err(CliError::Interrupted)) {
             return result;
         }
-        if let Some(input) = corpus.inputs.iter().find(|i| i.path == item.input) {
+        if let Some(input) = by_path.get(&item.input).map(|&k| &corpus.inputs[k]) {
             let entry = Entry {
                 input: input.fingerprint.clone(),
                 graph_hash: hash_for_items.clone(),

@@ -19,7 +19,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::load::Motion;
-use crate::measures::{hellinger, histogram, relative_to, resample};
+use crate::measures::{hellinger, histogram, on_grid};
 
 /// Settings of the kinematic measures (serde; missing fields take the defaults).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -117,24 +117,6 @@ impl Group {
     }
 }
 
-/// `tracks` relative to `origin` (when given) and resampled to `fps`.
-fn prepared(tracks: &[Vec<[f64; 3]>], origin: Option<&Vec<[f64; 3]>>, from_fps: f64, fps: f64) -> Vec<Vec<[f64; 3]>> {
-    tracks
-        .iter()
-        .map(|t| {
-            let rel = match origin {
-                Some(o) => relative_to(t, o),
-                None => t.clone(),
-            };
-            if ((from_fps - fps) / fps).abs() > 0.005 {
-                resample(&rel, from_fps, fps)
-            } else {
-                rel
-            }
-        })
-        .collect()
-}
-
 /// Finite-difference derivative (per second) of a 3-D track.
 fn derivative(track: &[[f64; 3]], fps: f64) -> Vec<[f64; 3]> {
     track
@@ -206,7 +188,8 @@ pub fn group_measures(
         return None;
     }
     let fps = o.fps;
-    let joints = prepared(tracks, motion.hips.as_ref(), motion.fps, fps);
+    let joints: Vec<Vec<[f64; 3]>> =
+        tracks.iter().map(|t| on_grid(t, motion.hips.as_deref(), motion.fps, fps)).collect();
     let velocity: Vec<Vec<[f64; 3]>> = joints.iter().map(|t| derivative(t, fps)).collect();
     let acceleration: Vec<Vec<[f64; 3]>> = velocity.iter().map(|t| derivative(t, fps)).collect();
     let jerk: Vec<Vec<[f64; 3]>> = acceleration.iter().map(|t| derivative(t, fps)).collect();

@@ -367,24 +367,12 @@ struct TakeMeasures {
 /// [`EvalOptions::velocity_fps`] when the options say so. Returns them with their frame rate.
 pub fn wrist_velocities(m: &Motion, o: &EvalOptions) -> (Vec<f64>, Vec<f64>, f64) {
     let fps = m.fps;
-    let prep = |t: &[[f64; 3]]| -> Vec<[f64; 3]> {
-        let rel;
-        let t = match (&m.hips, o.velocity_relative_to_hips) {
-            (Some(h), true) => {
-                rel = measures::relative_to(t, h);
-                &rel[..]
-            }
-            _ => t,
-        };
-        match o.velocity_fps {
-            Some(target) if ((fps - target) / target).abs() > 0.005 => measures::resample(t, fps, target),
-            _ => t.to_vec(),
-        }
-    };
+    let origin = m.hips.as_deref().filter(|_| o.velocity_relative_to_hips);
     let vfps = match o.velocity_fps {
         Some(target) if ((fps - target) / target).abs() > 0.005 => target,
         _ => fps,
     };
+    let prep = |t: &[[f64; 3]]| measures::on_grid(t, origin, fps, vfps);
     let (mut left, mut right) = (Vec::with_capacity(m.num_frames), Vec::with_capacity(m.num_frames));
     measures::l1_velocities(&prep(&m.left_wrist), vfps, &mut left);
     measures::l1_velocities(&prep(&m.right_wrist), vfps, &mut right);

@@ -108,6 +108,24 @@ pub fn mean_pose_distance(tracks: &[&[[f64; 3]]]) -> f64 {
     }
 }
 
+/// `track` relative to `origin` (when given), resampled from `fps` to `target` when they differ by
+/// more than 0.5 %: the grid every speed measure is taken on.
+pub fn on_grid(track: &[[f64; 3]], origin: Option<&[[f64; 3]]>, fps: f64, target: f64) -> Vec<[f64; 3]> {
+    let rel;
+    let track = match origin {
+        Some(o) => {
+            rel = relative_to(track, o);
+            &rel[..]
+        }
+        None => track,
+    };
+    if ((fps - target) / target).abs() > 0.005 {
+        resample(track, fps, target)
+    } else {
+        track.to_vec()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
