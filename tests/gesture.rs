@@ -246,29 +246,45 @@ fn the_idle_layer_keeps_the_arms_from_freezing_on_the_zeroeggs_take() {
     let genea = dir.path().join("genea.safetensors");
     let out = ggflow().args(["db", "build"]).arg(data.join("motion/genea2023")).arg("-o").arg(&genea).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let arms = |db: &str, idle: &str| {
-        let bvh = dir.path().join(format!("{}-{idle}.bvh", db.len()));
-        run_graph("graphs/offline.ron", &wav, &bvh, &["--arg", &format!("db={db}"), "--arg", &format!("idle={idle}")]);
-        let r = eval(&bvh, &reference, &wav);
-        (r["arms"].clone(), r["reference_arms"].clone())
+    // The motion with the idle layer and the accents set (0 or 1 each): the whole `eval --json`.
+    let run = |db: &str, idle: &str, accents: &str| {
+        let bvh = dir.path().join(format!("{}-{idle}-{accents}.bvh", db.len()));
+        let args =
+            ["--arg", &format!("db={db}"), "--arg", &format!("idle={idle}"), "--arg", &format!("accents={accents}")];
+        run_graph("graphs/offline.ron", &wav, &bvh, &args);
+        eval(&bvh, &reference, &wav)
     };
     for db in ["default", genea.to_str().unwrap()] {
-        let (before, _) = arms(db, "0");
-        let (after, real) = arms(db, "1");
+        let (before, idle, after) = (run(db, "0", "0"), run(db, "1", "0"), run(db, "1", "1"));
+        let (real, arms) = (&after["reference_arms"], |r: &serde_json::Value| r["arms"].clone());
+        let (before, idle_only, after_arms) = (arms(&before), arms(&idle), arms(&after));
         let frozen = |g: &serde_json::Value| g["frozen_share"].as_f64().unwrap();
-        eprintln!("{db}: arms frozen {:.3} without the idle layer, {:.3} with", frozen(&before), frozen(&after));
+        let beats = |g: &serde_json::Value| g["beat_rate"].as_f64().unwrap();
+        eprintln!(
+            "{db}: arms frozen {:.3} without the idle layer, {:.3} with; beats {:.3} idle only, {:.3} with accents",
+            frozen(&before),
+            frozen(&after_arms),
+            beats(&idle_only),
+            beats(&after_arms)
+        );
         assert!(frozen(&before) > 0.1, "without the idle layer the arms freeze between strokes");
         assert!(
-            frozen(&after) <= 0.03,
+            frozen(&after_arms) <= 0.03,
             "{db}: arms frozen {:.3} of the frames (real take {:.3})",
-            frozen(&after),
-            frozen(&real)
+            frozen(&after_arms),
+            frozen(real)
         );
-        assert!(after["bc_above_chance"].as_f64().unwrap() > 0.0, "{db}: BC above chance: {after}");
+        assert!(after_arms["bc_above_chance"].as_f64().unwrap() > 0.0, "{db}: BC above chance: {after_arms}");
+        // The accents beat on syllables: more kinematic beats, and nearer the speech onsets.
+        assert!(beats(&after_arms) > beats(&idle_only) + 0.02, "{db}: {after_arms} against {idle_only}");
+        assert!(after_arms["bc"].as_f64().unwrap() > idle_only["bc"].as_f64().unwrap(), "{db}: BC");
+        // Wrist velocity median within ±30 % of the real take's.
+        let (v, r) = (after["velocity_median"].as_f64().unwrap(), after["reference_velocity_median"].as_f64().unwrap());
+        assert!((v / r - 1.0).abs() <= 0.3, "{db}: wrist velocity median {v:.3} against {r:.3}");
         if db != "default" {
             // With real mocap strokes the arms move with the real take's energy.
             for key in ["mean_speed", "mean_acceleration", "mean_jerk"] {
-                let (g, r) = (after[key].as_f64().unwrap(), real[key].as_f64().unwrap());
+                let (g, r) = (after_arms[key].as_f64().unwrap(), real[key].as_f64().unwrap());
                 assert!((g / r - 1.0).abs() <= 0.3, "{key}: {g:.3} against the real take's {r:.3}");
             }
         }
@@ -397,9 +413,9 @@ fn silence_gives_a_resting_body_and_an_empty_timeline() {
     let dir = tempfile::tempdir().unwrap();
     let wav = dir.path().join("silence.wav");
     write_wav(&wav, 16000, 1, &[0i16; 16000 * 2]);
-    // Without the idle layer every frame is the rest pose.
+    // Without the idle layer and accents every frame is the rest pose.
     let still = dir.path().join("still.bvh");
-    run_graph("graphs/offline.ron", &wav, &still, &["--arg", "idle=0"]);
+    run_graph("graphs/offline.ron", &wav, &still, &["--arg", "idle=0", "--arg", "accents=0"]);
     let rest = check_output(&still, &wav);
     assert!(timeline(&still)["gestures"].as_array().unwrap().is_empty());
     let nc = rest.num_channels;

@@ -91,7 +91,7 @@ fn the_live_graph_is_the_offline_graph_but_for_its_source_and_sinks() {
 #[test]
 fn the_unbounded_offline_graph_keeps_its_output_byte_for_byte() {
     // Outputs of graphs/offline.ron from before live mode existed (tests/fixtures/offline/),
-    // which had no idle layer.
+    // which had no idle layer and no secondary beats.
     let dir = tempfile::tempdir().unwrap();
     for clip in ["arctic_a0007", "librivox_0870"] {
         let out = dir.path().join(format!("{clip}.bvh"));
@@ -101,6 +101,8 @@ fn the_unbounded_offline_graph_keeps_its_output_byte_for_byte() {
             "graphs/offline.ron",
             "--arg",
             "idle=0",
+            "--arg",
+            "accents=0",
             "-i",
             fixture(&format!("{clip}.wav")).to_str().unwrap(),
             "-o",

@@ -6,8 +6,10 @@
 //! * [`plan`]: the timeline: rest, preparation, stroke, post-stroke hold, direct transition,
 //!   pre-stroke hold, retraction — and trimming where strokes crowd each other.
 //! * [`idle`]: the small motion under rest and holds (breathing, sway, the hands' drift).
+//! * [`accents`]: secondary beats of the arms on the weaker pitch accents, inside holds and rest.
 //! * [`nodes::transition_synth`]: the node that renders the plan as BVH frames.
 
+pub mod accents;
 pub mod idle;
 pub mod nodes;
 pub mod plan;

@@ -22,7 +22,10 @@
 //! dropped. So no seam moves faster than
 //! the source ever does.
 
-use crate::rig::{ease, Pose, Rig};
+use ggflow_motion::math::norm;
+
+use crate::accents::Accents;
+use crate::rig::{ease, Pose, Rig, EASE_PEAK};
 
 /// Tunables of the plan.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -465,6 +468,68 @@ impl Sampler {
     }
 }
 
+/// Mean wrist speed (m/s) of the faster hand over a stroke's stored wrist track.
+pub fn mean_wrist_speed(wrists: &[[f32; 6]], fps: f64) -> f64 {
+    let mut best = 0.0f64;
+    for hand in 0..2 {
+        let path: f64 = wrists
+            .windows(2)
+            .map(|w| norm(std::array::from_fn(|k| (w[1][3 * hand + k] - w[0][3 * hand + k]) as f64)))
+            .filter(|d| d.is_finite())
+            .sum();
+        let duration = wrists.len().saturating_sub(1) as f64 / fps;
+        if duration > 0.0 {
+            best = best.max(path / duration);
+        }
+    }
+    best
+}
+
+/// Scratch poses for [`accent_room`].
+pub struct AccentRoom {
+    frame: Frame,
+}
+
+impl AccentRoom {
+    pub fn new(rig: &Rig) -> Self {
+        let rest = || rig.rest.clone();
+        AccentRoom { frame: Frame { from: rest(), to: rest(), scratch: rest(), partial: rest(), pose: rest() } }
+    }
+}
+
+/// How much of the accent layer (0–1) fits on top of `plan` over `[from, to]`: all of it over
+/// holds and rest, none where a stroke plays, and over a blend what the blend's own speed leaves
+/// below each joint's source limit, with the idle layer's share kept.
+pub fn accent_room(rig: &Rig, clips: &[Clip], plan: &Plan, from: f64, to: f64, room: &mut AccentRoom) -> f64 {
+    let mut fit = 1.0f64;
+    for segment in &plan.segments {
+        let (t0, t1) = match *segment {
+            Segment::Still { t0, t1, .. } | Segment::Blend { t0, t1, .. } | Segment::Play { t0, t1, .. } => (t0, t1),
+        };
+        if t1 <= from || t0 >= to {
+            continue;
+        }
+        let (a, b) = match *segment {
+            Segment::Still { .. } => continue,
+            Segment::Play { .. } => return 0.0,
+            Segment::Blend { from, to, .. } => (from, to),
+        };
+        let f = &mut room.frame;
+        Frame::key_into(rig, clips, plan, a, &mut f.scratch, &mut f.partial, &mut f.from);
+        Frame::key_into(rig, clips, plan, b, &mut f.scratch, &mut f.partial, &mut f.to);
+        for (j, &peak) in rig.accents.peak.iter().enumerate() {
+            if peak <= 0.0 {
+                continue;
+            }
+            let angle = f.from.rotations[j].angle_to(f.to.rotations[j]);
+            let speed = if t1 > t0 { EASE_PEAK * angle / (t1 - t0) } else { f64::INFINITY };
+            let left = rig.limits[j] - rig.idle.peak.get(j).copied().unwrap_or(0.0) - speed;
+            fit = fit.min((left / peak).clamp(0.0, 1.0));
+        }
+    }
+    fit
+}
+
 /// How much of the idle layer plays at `t` in segment `segment`: none during a stroke, all of it
 /// `ramp_s` or more away from one, a smoothstep between.
 fn idle_weight(plan: &Plan, segment: usize, t: f64, ramp_s: f64) -> f64 {
@@ -490,14 +555,37 @@ fn idle_weight(plan: &Plan, segment: usize, t: f64, ramp_s: f64) -> f64 {
 
 /// Renders `plan` at `fps` for `frames` frames into channel values (frames × channels).
 pub fn render(rig: &Rig, clips: &[Clip], plan: &Plan, fps: f64, frames: usize) -> Vec<f64> {
+    render_with_accents(rig, clips, plan, fps, frames, &mut Accents::default())
+}
+
+/// [`render`] with the secondary beats of `accents` (pitch accents queued in time order).
+pub fn render_with_accents(
+    rig: &Rig,
+    clips: &[Clip],
+    plan: &Plan,
+    fps: f64,
+    frames: usize,
+    accents: &mut Accents,
+) -> Vec<f64> {
     let nc = rig.num_channels();
     let mut out = Vec::with_capacity(frames * nc);
     let mut previous: Vec<f64> = Vec::with_capacity(nc);
     let mut channels = Vec::with_capacity(nc);
     let mut sampler = Sampler::new(rig);
+    let mut accented = rig.rest.clone();
+    let mut room = AccentRoom::new(rig);
     for k in 0..frames {
         let t = k as f64 / fps;
-        let pose = sampler.pose_at(rig, clips, plan, t);
+        let mut pose = sampler.pose_at(rig, clips, plan, t);
+        if !rig.accents.is_none() {
+            accents.decide(rig, t, pose, |a, b| accent_room(rig, clips, plan, a, b, &mut room));
+            if accents.is_playing() {
+                accented.clone_from(pose);
+                if accents.apply(&rig.accents, t, &mut accented) {
+                    pose = &accented;
+                }
+            }
+        }
         rig.write_channels(pose, if k == 0 { None } else { Some(&previous) }, &mut channels);
         out.extend_from_slice(&channels);
         previous.clone_from(&channels);

@@ -12,6 +12,7 @@ use ggflow_motion::math::{unwrap_deg, Quat};
 use ggflow_motion::skeleton::SkeletonMap;
 use ggflow_motion::Bvh;
 
+use crate::accents::AccentLayer;
 use crate::idle::IdleLayer;
 
 /// A joint whose rotation is three channels.
@@ -44,6 +45,8 @@ pub struct Rig {
     pub rest_wrists: [f64; 6],
     /// The idle motion under rest and holds (none until [`Rig::with_idle`]).
     pub idle: IdleLayer,
+    /// The secondary beats on weaker pitch accents (none until [`Rig::with_accents`]).
+    pub accents: AccentLayer,
     /// The skeleton map of the takes, and metres per file unit.
     map_name: String,
     metres_per_unit: f64,
@@ -108,6 +111,7 @@ impl Rig {
             limits: Vec::new(),
             rest_wrists: [f64::NAN; 6],
             idle: IdleLayer::none(0),
+            accents: AccentLayer::default(),
             map_name: take.skeleton.clone(),
             metres_per_unit: take.units.to_metres(),
         };
@@ -124,6 +128,33 @@ impl Rig {
         let map = SkeletonMap::builtin_named(&self.map_name);
         self.idle = IdleLayer::new(&self.skeleton, map.as_ref(), &self.limits, self.metres_per_unit, scale);
         self
+    }
+
+    /// The rig with secondary beats at `scale` times their amplitudes (0 = none), their axes
+    /// read off the strokes of `db` (the rig's own database).
+    pub fn with_accents(mut self, db: &Database, scale: f64) -> Rig {
+        self.accents = AccentLayer::new(&self, db, scale);
+        self
+    }
+
+    /// The built-in skeleton map of the rig's takes, when there is one.
+    pub fn skeleton_map(&self) -> Option<SkeletonMap> {
+        SkeletonMap::builtin_named(&self.map_name)
+    }
+
+    /// Whether joint `j` has a three-channel rotation (what the idle layer and accents turn).
+    pub fn turns(&self, j: usize) -> bool {
+        self.rotations.get(j).is_some_and(Option::is_some)
+    }
+
+    /// Metres per unit of the skeleton's offsets and positions.
+    pub fn metres_per_unit(&self) -> f64 {
+        self.metres_per_unit
+    }
+
+    /// Body-frame wrist positions (m; left xyz, right xyz) of `pose`.
+    pub fn wrists_of(&self, pose: &Pose) -> [f64; 6] {
+        self.body_wrists(pose, &self.map_name, self.metres_per_unit)
     }
 
     pub fn num_channels(&self) -> usize {

@@ -6,8 +6,11 @@ use ggflow_core::{
 use ggflow_matching::catalog::stroke_endpoints;
 use ggflow_matching::database;
 use ggflow_motion::Bvh;
+use ggflow_synthesis::accents::Accents;
 use ggflow_synthesis::nodes::transition_synth::{TransitionSynthNode, TransitionSynthParams};
-use ggflow_synthesis::plan::{joint_speeds, plan, render, Clip, Plan, PlanOptions, Segment};
+use ggflow_synthesis::plan::{
+    joint_speeds, open_timeline, plan, render, render_with_accents, Clip, Plan, PlanOptions, Segment,
+};
 use ggflow_synthesis::rig::Rig;
 
 fn clips(db: &ggflow_motion::db::Database, ids: &[usize]) -> Vec<Clip<'static>> {
@@ -174,6 +177,7 @@ fn live_frames_go_out_with_the_input_whatever_the_delivery() {
     let seconds = 9.0;
     let run = |block_ms: u64, all_at_once: bool| {
         let mut host = NodeHost::new(configured.build(&BuildContext::default()).unwrap(), &configured);
+        host.close(2); // no accents: the port is unconnected
         let mut out = vec![Vec::new(), Vec::new()];
         let block = (16 * block_ms) as usize;
         let total = (16000.0 * seconds) as usize;
@@ -228,4 +232,78 @@ fn live_frames_go_out_with_the_input_whatever_the_delivery() {
         let expected = (0..).take_while(|&k: &u64| (((k as f64 / 30.0) * 1e6).round() as Micros) < due).count();
         assert_eq!(emitted, expected, "at input {input} µs");
     }
+}
+
+/// The wrist speed (m/s, faster hand) of rendered channel values, frame to frame.
+fn wrist_speeds(rig: &Rig, values: &[f64], fps: f64) -> Vec<f64> {
+    let nc = rig.num_channels();
+    let mut bvh = rig.skeleton.clone();
+    bvh.num_frames = values.len() / nc;
+    bvh.motion = values.to_vec();
+    let map = ggflow_motion::skeleton::SkeletonMap::builtin_named("ggflow").unwrap().resolve(&bvh);
+    let positions = bvh.forward_kinematics();
+    let wrists = [map.left.wrist.unwrap(), map.right.wrist.unwrap()];
+    (1..bvh.num_frames)
+        .map(|f| {
+            wrists
+                .iter()
+                .map(|&w| {
+                    let (a, b) = (positions.get(f - 1, w), positions.get(f, w));
+                    ggflow_motion::math::dist(a, b) * rig.metres_per_unit() * fps
+                })
+                .fold(0.0, f64::max)
+        })
+        .collect()
+}
+
+#[test]
+fn an_accent_in_a_rest_is_a_kinematic_beat_on_its_pitch_accent_within_the_speed_limits() {
+    let db = database::open("default").unwrap();
+    let rig = Rig::new(&db, &db.takes()[0].hierarchy).unwrap().with_accents(&db, 1.0);
+    assert!(!rig.accents.is_none());
+    let p = open_timeline(&rig, &[], Vec::new(), PlanOptions::default());
+    let fps = 30.0;
+    let frames = 150;
+    let mut accents = Accents::default();
+    // 1.2 s is too close after 1.0 s; 3.0 s plays.
+    for t in [1.0, 1.2, 3.0] {
+        accents.push(t);
+    }
+    let values = render_with_accents(&rig, &[], &p, fps, frames, &mut accents);
+    assert_eq!(accents.count(), 2);
+    let nc = rig.num_channels();
+    let frame = |k: usize| &values[k * nc..(k + 1) * nc];
+    // Still before the first accent begins (0.7 s) and between the two.
+    assert!((0..20).all(|k| frame(k) == frame(0)), "the rest is still before the accent");
+    assert!((42..68).all(|k| frame(k) == frame(0)), "and back at rest after it");
+    let speed = wrist_speeds(&rig, &values, fps);
+    // speed[k] is between frames k and k + 1. The dip at 1.0 s (frame 30) is a kinematic beat
+    // as the field counts them: the slowest within ±7 frames, and the hand still moves there (a
+    // beat, not a stop).
+    for centre in [30usize, 90] {
+        let m = (centre - 2..=centre + 2).min_by(|&a, &b| speed[a].total_cmp(&speed[b])).unwrap();
+        let around: Vec<f64> = (m - 7..=m + 7).filter(|&k| k != m).map(|k| speed[k]).collect();
+        assert!(around.iter().all(|&v| v > speed[m]), "no beat at frame {m}: {:.3} against {around:.3?}", speed[m]);
+        let peak = around.iter().copied().fold(0.0, f64::max);
+        assert!(speed[m] > 0.2 * peak && peak > 0.05, "dip {:.3} m/s under a peak of {peak:.3} m/s", speed[m]);
+    }
+    for (j, (&speed, &limit)) in joint_speeds(&rig, &values, fps).iter().zip(&rig.limits).enumerate() {
+        assert!(speed <= 0.4 * limit + 1e-6, "joint {j} at {speed:.1}°/s, limit {limit:.1}°/s");
+    }
+}
+
+#[test]
+fn no_accent_plays_on_a_stroke() {
+    let db = database::open("default").unwrap();
+    let rig = Rig::new(&db, &db.takes()[0].hierarchy).unwrap().with_accents(&db, 1.0);
+    let clips = clips(&db, &[0]);
+    let p = plan(&rig, &clips, &[(0, 1.0)], 4.0, PlanOptions::default());
+    let stroke = p.placed[0];
+    let mut accents = Accents::default();
+    accents.push((stroke.start + stroke.end) / 2.0);
+    let with = render_with_accents(&rig, &clips, &p, 30.0, 120, &mut accents);
+    assert_eq!(accents.count(), 0);
+    assert!(with == render(&rig, &clips, &p, 30.0, 120));
+    // Scale 0 is no layer at all.
+    assert!(Rig::new(&db, &db.takes()[0].hierarchy).unwrap().with_accents(&db, 0.0).accents.is_none());
 }

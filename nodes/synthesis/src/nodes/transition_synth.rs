@@ -19,11 +19,14 @@ use ggflow_core::{
 use ggflow_matching::catalog::stroke_endpoints;
 use ggflow_matching::database;
 use ggflow_motion::db::Database;
-use ggflow_motion::math::norm;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
-use crate::plan::{open_timeline, place_next, plan, render, Clip, Placed, Plan, PlanOptions, Sampler};
+use crate::accents::{Accents, HALF_WIDTH_S};
+use crate::plan::{
+    accent_room, mean_wrist_speed, open_timeline, place_next, plan, render_with_accents, AccentRoom, Clip, Placed,
+    Plan, PlanOptions, Sampler,
+};
 use crate::rig::{ease, Pose, Rig};
 
 #[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
@@ -57,6 +60,12 @@ pub struct TransitionSynthParams {
     /// its amplitudes: 1 = as designed, 0 = none (the thesis system's still rest and holds).
     #[schemars(range(min = 0.0, max = 3.0))]
     pub idle: f64,
+    /// Secondary beats: small accents of the arms on the weaker pitch accents (the `accents`
+    /// input), inside holds and rest, as a multiple of their amplitudes: 1 = as designed, 0 =
+    /// none (the thesis system). Live, they need a lookahead whose synthesis share exceeds
+    /// their half span (0.3 s): none at 250 ms.
+    #[schemars(range(min = 0.0, max = 3.0))]
+    pub accents: f64,
 }
 
 impl Default for TransitionSynthParams {
@@ -72,6 +81,7 @@ impl Default for TransitionSynthParams {
             max_delay_s: p.max_delay_s,
             lookahead_ms: Lookahead::Unbounded,
             idle: 1.0,
+            accents: 1.0,
         }
     }
 }
@@ -80,6 +90,8 @@ pub struct TransitionSynthNode {
     params: TransitionSynthParams,
     db: Arc<Database>,
     gestures: Vec<ChosenGesture>,
+    /// Offline: the pitch accents, queued for the render.
+    accents: Accents,
     /// Audio length so far (s).
     duration: f64,
     live: Option<Live>,
@@ -105,6 +117,13 @@ impl NodeKind for TransitionSynthNode {
             inputs: vec![
                 PortSpec::new("gestures", ElementType::ChosenGestures, Rate::Irregular, "chosen strokes"),
                 PortSpec::new("audio", ElementType::Audio, Rate::AsInput, "the speech (sets the length of the motion)"),
+                PortSpec::new(
+                    "accents",
+                    ElementType::PitchPeaks,
+                    Rate::Irregular,
+                    "weaker pitch accents for secondary beats (pitch_peaks' `accents`)",
+                )
+                .optional(),
             ],
             outputs: vec![
                 PortSpec::new("motion", ElementType::Motion, Rate::Hz(p.fps), "frames on the database's skeleton"),
@@ -128,25 +147,8 @@ impl NodeKind for TransitionSynthNode {
             Some(budget) => Some(Live::new(&db, &params, &budget)?),
             None => None,
         };
-        Ok(TransitionSynthNode { params, db, gestures: Vec::new(), duration: 0.0, live })
+        Ok(TransitionSynthNode { params, db, gestures: Vec::new(), accents: Accents::default(), duration: 0.0, live })
     }
-}
-
-/// Mean wrist speed (m/s) of the faster hand over a stroke's stored wrist track.
-fn mean_wrist_speed(wrists: &[[f32; 6]], fps: f64) -> f64 {
-    let mut best = 0.0f64;
-    for hand in 0..2 {
-        let path: f64 = wrists
-            .windows(2)
-            .map(|w| norm(std::array::from_fn(|k| (w[1][3 * hand + k] - w[0][3 * hand + k]) as f64)))
-            .filter(|d| d.is_finite())
-            .sum();
-        let duration = wrists.len().saturating_sub(1) as f64 / fps;
-        if duration > 0.0 {
-            best = best.max(path / duration);
-        }
-    }
-    best
 }
 
 fn plan_options(p: &TransitionSynthParams) -> PlanOptions {
@@ -208,6 +210,9 @@ struct Live {
     sampler: Sampler,
     fading_sampler: Sampler,
     blended: Pose,
+    accents: Accents,
+    accented: Pose,
+    room: AccentRoom,
     channels: Vec<f64>,
     previous: Vec<f64>,
     next_frame: u64,
@@ -227,7 +232,9 @@ impl Live {
             .first()
             .map(|t| t.hierarchy.clone())
             .ok_or_else(|| NodeError::input("the gesture database is empty"))?;
-        let rig = Rig::new(db, &hierarchy)?.with_idle(params.idle);
+        // An accent begins HALF_WIDTH_S before its pitch accent, which must have arrived by then.
+        let accents = if (HALF_WIDTH_S * 1e6) < live_latency(budget) as f64 { params.accents } else { 0.0 };
+        let rig = Rig::new(db, &hierarchy)?.with_idle(params.idle).with_accents(db, accents);
         let options = plan_options(params);
         let current = WindowPlan { base: 0, plan: open_timeline(&rig, &[], Vec::new(), options) };
         Ok(Live {
@@ -235,6 +242,9 @@ impl Live {
             sampler: Sampler::new(&rig),
             fading_sampler: Sampler::new(&rig),
             blended: rig.rest.clone(),
+            accents: Accents::default(),
+            accented: rig.rest.clone(),
+            room: AccentRoom::new(&rig),
             channels: Vec::with_capacity(rig.num_channels()),
             previous: Vec::with_capacity(rig.num_channels()),
             rig,
@@ -289,7 +299,7 @@ impl Live {
             let low = self.fading.as_ref().map_or(self.current.base, |(f, _, _)| f.base.min(self.current.base));
             let window = |base: usize| &clips[base - low..];
             let new_pose = self.sampler.pose_at(&self.rig, window(self.current.base), &self.current.plan, t);
-            let pose = match &self.fading {
+            let mut pose = match &self.fading {
                 Some((old, t0, t1)) if t < *t1 => {
                     let old_pose = self.fading_sampler.pose_at(&self.rig, window(old.base), &old.plan, t);
                     self.rig.blend_into(old_pose, new_pose, ease((t - t0) / (t1 - t0)), &mut self.blended);
@@ -297,6 +307,24 @@ impl Live {
                 }
                 _ => new_pose,
             };
+            if !self.rig.accents.is_none() {
+                let (rig, plan, room) = (&self.rig, &self.current.plan, &mut self.room);
+                let steady = self.fading.is_none();
+                let current = window(self.current.base);
+                self.accents.decide(rig, t, pose, |a, b| {
+                    if steady {
+                        accent_room(rig, current, plan, a, b, room)
+                    } else {
+                        0.0
+                    }
+                });
+                if self.accents.is_playing() {
+                    self.accented.clone_from(pose);
+                    if self.accents.apply(&self.rig.accents, t, &mut self.accented) {
+                        pose = &self.accented;
+                    }
+                }
+            }
             self.rig.write_channels(pose, if k == 0 { None } else { Some(&self.previous) }, &mut self.channels);
             std::mem::swap(&mut self.previous, &mut self.channels);
             if self.fading.as_ref().is_some_and(|(_, _, t1)| t >= *t1) {
@@ -463,7 +491,7 @@ impl TransitionSynthNode {
                 .map(|t| t.hierarchy.clone())
                 .ok_or_else(|| NodeError::input("the gesture database is empty"))?,
         };
-        let rig = Rig::new(&db, &hierarchy)?.with_idle(self.params.idle);
+        let rig = Rig::new(&db, &hierarchy)?.with_idle(self.params.idle).with_accents(&db, self.params.accents);
         let mut clips = Vec::with_capacity(self.gestures.len());
         let mut requests = Vec::with_capacity(self.gestures.len());
         self.gestures.sort_by_key(|g| (g.start, g.slot.anchor));
@@ -501,7 +529,7 @@ impl TransitionSynthNode {
         let fps = self.params.fps;
         let frames = (self.duration * fps).ceil() as usize;
         let timeline = plan(&rig, &clips, &requests, frames as f64 / fps, options);
-        let values = render(&rig, &clips, &timeline, fps, frames);
+        let values = render_with_accents(&rig, &clips, &timeline, fps, frames, &mut self.accents);
         let skeleton_text: Arc<str> = Arc::from(hierarchy.as_str());
         let nc = rig.num_channels().max(1);
         for (index, channels) in values.chunks_exact(nc).enumerate() {
@@ -535,6 +563,10 @@ impl Node for TransitionSynthNode {
             (0, Payload::ChosenGesture(g)) => match &mut self.live {
                 Some(live) => live.push(item.time, g),
                 None => self.gestures.push(g),
+            },
+            (2, Payload::PitchPeak(_)) => match &mut self.live {
+                Some(live) => live.accents.push(item.time as f64 / 1e6),
+                None => self.accents.push(item.time as f64 / 1e6),
             },
             (1, Payload::Audio(block)) if block.sample_rate > 0 => {
                 let end = (block.first_sample + block.frames() as u64) as f64 / block.sample_rate as f64;

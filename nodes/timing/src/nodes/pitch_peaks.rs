@@ -126,12 +126,15 @@ impl NodeKind for PitchPeaksNode {
     fn ports(_: &Self::Params) -> Ports {
         Ports {
             inputs: vec![PortSpec::new("features", ElementType::Features, Rate::AsInput, "frames with the F0 column")],
-            outputs: vec![PortSpec::new(
-                "peaks",
-                ElementType::PitchPeaks,
-                Rate::Irregular,
-                "one element per peak, at its frame time",
-            )],
+            outputs: vec![
+                PortSpec::new("peaks", ElementType::PitchPeaks, Rate::Irregular, "one element per peak, at its frame time"),
+                PortSpec::new(
+                    "accents",
+                    ElementType::PitchPeaks,
+                    Rate::Irregular,
+                    "the weaker pitch accents: every other maximum of the contour, below the threshold, at its frame time",
+                ),
+            ],
         }
     }
 
@@ -318,12 +321,11 @@ impl Live {
     }
 }
 
-/// Emits a decided candidate if it is selected.
+/// Emits a decided candidate: on `peaks` if it is selected, else on `accents`.
 fn emit_kept(out: &mut Emitter) -> impl FnMut(Decision) + '_ {
     |d: Decision| {
-        if d.kept {
-            out.emit(0, d.time, PitchPeak { value: d.value as f32, prominence: d.prominence as f32 });
-        }
+        let port = if d.kept { 0 } else { 1 };
+        out.emit(port, d.time, PitchPeak { value: d.value as f32, prominence: d.prominence as f32 });
     }
 }
 
@@ -374,11 +376,16 @@ impl Node for PitchPeaksNode {
                 .map_err(NodeError::other)?;
             opts.prominence = Some(p);
         }
-        for peak in find_peaks(values, &opts) {
-            let (Some(&time), Some(&value)) = (times.get(peak.index), values.get(peak.index)) else {
+        let kept = find_peaks(values, &opts);
+        let all = find_peaks(values, &PeakOptions { prominence: None, ..opts });
+        // Both lists are in frame order: every candidate is either a peak or an accent.
+        let mut next_kept = kept.iter().map(|p| p.index).peekable();
+        for candidate in &all {
+            let (Some(&time), Some(&value)) = (times.get(candidate.index), values.get(candidate.index)) else {
                 continue;
             };
-            out.emit(0, time, PitchPeak { value: value as f32, prominence: peak.prominence as f32 });
+            let port = if next_kept.next_if_eq(&candidate.index).is_some() { 0 } else { 1 };
+            out.emit(port, time, PitchPeak { value: value as f32, prominence: candidate.prominence as f32 });
         }
         Ok(())
     }
@@ -406,7 +413,7 @@ mod tests {
 
     fn run(params: PitchPeaksParams, xs: &[f32]) -> Result<Vec<Item>, NodeError> {
         let mut node = PitchPeaksNode::build(params, &BuildContext::default())?;
-        let mut out = Emitter::new(vec![ElementType::PitchPeaks]);
+        let mut out = Emitter::new(vec![ElementType::PitchPeaks, ElementType::PitchPeaks]);
         let columns: Arc<[String]> = Arc::from(vec!["x".to_string(), "F0_Hz".to_string()]);
         for (k, &v) in xs.iter().enumerate() {
             let frame = FeatureFrame { columns: Arc::clone(&columns), values: vec![0.0, v] };
