@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """Motion that looks alive (docs/gesture.md): the kinematic measures and Beat Consistency of
-`ggflow eval --json` for the system and its baselines, with and without the idle layer, on the
+`ggflow eval --json` for the system and its baselines, without and with the idle layer and the
+secondary beats (accents), on the
 ZeroEGGS take against the real take (embedded default library, and a database that does not
 contain the take: the GENEA 2023 sample), and on the two BEAT takes (absolute figures).
 
@@ -55,20 +56,21 @@ header = (
 with tempfile.TemporaryDirectory() as tmp:
     genea_db = os.path.join(tmp, "genea.safetensors")
     run("db", "build", os.path.join(data, "motion/genea2023"), "-o", genea_db)
+    layers = [("0", "0", "neither (before)"), ("1", "0", "idle layer"), ("1", "1", "idle layer and accents (default)")]
     graphs = [("full system", "offline.ron"), ("unmatched", "baseline-unmatched.ron"), ("random", "baseline-random.ron")]
     for db_name, db in [("embedded default library", "default"), ("GENEA 2023 sample database (19 strokes, not the take)", genea_db)]:
         print(f"\n**{db_name}**, on the ZeroEGGS take's speech, against the real take\n")
         print(header)
         last = None
         for name, graph in graphs:
-            for idle in ("0", "1"):
-                out = os.path.join(tmp, f"{graph}.{idle}.bvh")
-                run("run", "-q", f"graphs/{graph}", "-i", zeggs + ".wav", "-o", out, "--arg", f"db={db}", "--arg", f"idle={idle}")
+            for idle, accents, what in layers:
+                out = os.path.join(tmp, f"{graph}.{idle}.{accents}.bvh")
+                run("run", "-q", f"graphs/{graph}", "-i", zeggs + ".wav", "-o", out, "--arg", f"db={db}",
+                    "--arg", f"idle={idle}", "--arg", f"accents={accents}")
                 last = evaluate(out, zeggs + ".wav", zeggs + ".bvh")
-                label = f"{name}, idle layer {'off (before)' if idle == '0' else 'on'}"
-                print(row(label, last))
+                print(row(f"{name}, {what}", last))
         print(row("the real take", last, ref=True))
-    print("\n**The two BEAT takes** (no reference motion: absolute figures, embedded default, idle layer on)\n")
+    print("\n**The two BEAT takes** (no reference motion: absolute figures, embedded default, idle layer and accents on)\n")
     print(header)
     for wav in beat:
         for name, graph in graphs:

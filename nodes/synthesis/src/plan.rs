@@ -502,11 +502,16 @@ impl AccentRoom {
 /// below each joint's source limit, with the idle layer's share kept.
 pub fn accent_room(rig: &Rig, clips: &[Clip], plan: &Plan, from: f64, to: f64, room: &mut AccentRoom) -> f64 {
     let mut fit = 1.0f64;
-    for segment in &plan.segments {
+    // The segments tile the timeline in time order.
+    let first = plan.segments.partition_point(|s| s.end() <= from);
+    for segment in &plan.segments[first..] {
         let (t0, t1) = match *segment {
             Segment::Still { t0, t1, .. } | Segment::Blend { t0, t1, .. } | Segment::Play { t0, t1, .. } => (t0, t1),
         };
-        if t1 <= from || t0 >= to {
+        if t0 >= to {
+            break;
+        }
+        if t1 <= from {
             continue;
         }
         let (a, b) = match *segment {
