@@ -19,6 +19,7 @@
 //! A parameter string that is exactly `"$name"` is replaced by the argument's value (numbers and
 //! booleans keep their type); `"${name}"` inside a longer string is replaced as text.
 
+use std::collections::{HashMap, HashSet};
 use std::fmt;
 use std::path::Path;
 
@@ -158,16 +159,18 @@ impl GraphFile {
         }
         match root.field("nodes") {
             Some(Spanned { value: Value::List(nodes), .. }) => {
+                let mut first_at: HashMap<String, Pos> = HashMap::with_capacity(nodes.len());
                 for node in nodes {
                     if let Some(decl) = parse_node(file, node, &mut errors) {
-                        if let Some(first) = graph.nodes.iter().find(|n| n.id == decl.id) {
+                        if let Some(first) = first_at.get(&decl.id) {
                             err(
                                 &mut errors,
                                 decl.pos,
                                 Some(&decl.id),
-                                format!("duplicate node id (first declared at {})", first.pos),
+                                format!("duplicate node id (first declared at {first})"),
                             );
                         } else {
+                            first_at.insert(decl.id.clone(), decl.pos);
                             graph.nodes.push(decl);
                         }
                     }
@@ -218,8 +221,9 @@ fn parse_args(file: &str, args: &Spanned, errors: &mut Vec<Diagnostic>) -> Vec<A
             return out;
         }
     };
+    let mut seen = HashSet::with_capacity(entries.len());
     for (name, pos, value) in entries {
-        if out.iter().any(|a| a.name == name) {
+        if !seen.insert(name.clone()) {
             errors.push(Diagnostic::new(file, pos, None, format!("argument `{name}` declared twice")));
             continue;
         }
@@ -441,5 +445,42 @@ pub fn arg_value_from_text(text: &str) -> Value {
         "true" => Value::Bool(true),
         "false" => Value::Bool(false),
         _ => Value::Str(text.to_string()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::GraphFile;
+
+    /// A graph with `args` arguments (one of them twice when `repeat`) and `nodes` nodes
+    /// (one id twice when `repeat`).
+    fn big(args: usize, nodes: usize, repeat: bool) -> String {
+        let mut text = String::from("Graph(args: {");
+        for i in 0..args {
+            text.push_str(&format!("\"a{i}\": {i}, "));
+        }
+        if repeat {
+            text.push_str("\"a7\": 0, ");
+        }
+        text.push_str("}, nodes: [");
+        for i in 0..nodes {
+            text.push_str(&format!("Node(id: \"n{i}\", kind: \"k\"),\n"));
+        }
+        if repeat {
+            text.push_str("Node(id: \"n3\", kind: \"k\"),\n");
+        }
+        text.push_str("], edges: [])");
+        text
+    }
+
+    #[test]
+    fn large_graphs_parse_and_duplicates_are_still_found() {
+        let g = GraphFile::parse("big.ron", &big(50_000, 20_000, false)).unwrap();
+        assert_eq!((g.args.len(), g.nodes.len()), (50_000, 20_000));
+        let errors = GraphFile::parse("big.ron", &big(50_000, 20_000, true)).unwrap_err();
+        let messages: Vec<String> = errors.iter().map(ToString::to_string).collect();
+        assert_eq!(messages.len(), 2, "{messages:?}");
+        assert!(messages[0].contains("argument `a7` declared twice"), "{messages:?}");
+        assert!(messages[1].contains("node `n3`: duplicate node id (first declared at 4:1)"), "{messages:?}");
     }
 }

@@ -332,6 +332,8 @@ impl Parser {
         }
         if self.looks_like_field() {
             let mut fields = Vec::new();
+            // A set, not a scan of `fields`: a struct of n fields parses in O(n).
+            let mut seen = std::collections::HashSet::new();
             loop {
                 self.skip_ws()?;
                 if self.peek() == Some(')') {
@@ -343,7 +345,7 @@ impl Parser {
                 if key.is_empty() {
                     return Err(self.error("expected a field name"));
                 }
-                if fields.iter().any(|(k, _, _): &(String, Pos, Spanned)| *k == key) {
+                if !seen.insert(key.clone()) {
                     return Err(SyntaxError { pos, message: format!("field `{key}` is given twice") });
                 }
                 self.expect(':')?;

@@ -1,7 +1,7 @@
 //! Checking a graph against the registry before anything runs: kinds, parameters, ports, types,
 //! connections, cycles, arguments; and the graph's end-to-end latency.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap, HashSet};
 
 use crate::graph::{arg_value_from_text, substitute, Diagnostic, GraphFile, Overflow};
 use crate::registry::{Configured, Registry};
@@ -227,6 +227,11 @@ fn configure_nodes(
     nodes
 }
 
+/// Node ids to their index in `graph.nodes` (ids are unique once parsed).
+fn node_index(graph: &GraphFile) -> HashMap<&str, usize> {
+    graph.nodes.iter().enumerate().map(|(i, n)| (n.id.as_str(), i)).collect()
+}
+
 /// Stage 3: each edge checked (its nodes, ports and element types; one edge per input) and
 /// recorded on both nodes; then every required input must have an edge.
 fn connect_edges(
@@ -235,10 +240,11 @@ fn connect_edges(
     errors: &mut Vec<Diagnostic>,
 ) -> Vec<ResolvedEdge> {
     let file = graph.file.as_str();
-    let index_of = |id: &str| graph.nodes.iter().position(|n| n.id == id);
+    let index = node_index(graph);
+    let index_of = |id: &str| index.get(id).copied();
     let mut edges = Vec::new();
     // Inputs some edge tried to feed (so a mistyped edge is not also "not connected").
-    let mut attempted: Vec<(usize, String)> = Vec::new();
+    let mut attempted: HashSet<(usize, &str)> = HashSet::new();
     for edge in &graph.edges {
         let (Some(from_node), Some(to_node)) = (index_of(&edge.from.node), index_of(&edge.to.node)) else {
             for end in [&edge.from, &edge.to] {
@@ -253,7 +259,7 @@ fn connect_edges(
             }
             continue;
         };
-        attempted.push((to_node, edge.to.port.clone()));
+        attempted.insert((to_node, edge.to.port.as_str()));
         let (Some(from), Some(to)) = (nodes[from_node].as_ref(), nodes[to_node].as_ref()) else { continue };
         let from_port = from.configured.ports.output_index(&edge.from.port);
         let to_port = to.configured.ports.input_index(&edge.to.port);
@@ -318,7 +324,7 @@ fn connect_edges(
     for (index, (decl, node)) in graph.nodes.iter().zip(nodes.iter()).enumerate() {
         let Some(node) = node else { continue };
         for (port, edge) in node.configured.ports.inputs.iter().zip(&node.inputs) {
-            let tried = attempted.iter().any(|(n, p)| *n == index && p == port.name);
+            let tried = attempted.contains(&(index, port.name));
             if edge.is_none() && !port.optional && !tried {
                 errors.push(Diagnostic::new(
                     file,
@@ -335,19 +341,22 @@ fn connect_edges(
 /// Stage 4: the node indices in an order where every edge goes forward (Kahn's algorithm), over
 /// every edge between declared nodes, well-typed or not: a cycle is a cycle either way.
 fn topological_order(graph: &GraphFile, errors: &mut Vec<Diagnostic>) -> Vec<usize> {
-    let index_of = |id: &str| graph.nodes.iter().position(|n| n.id == id);
-    let structure: Vec<(usize, usize)> =
-        graph.edges.iter().filter_map(|e| Some((index_of(&e.from.node)?, index_of(&e.to.node)?))).collect();
+    let index = node_index(graph);
+    let index_of = |id: &str| index.get(id).copied();
     let n = graph.nodes.len();
+    let mut successors = vec![Vec::new(); n];
     let mut indegree = vec![0usize; n];
-    for &(_, to) in &structure {
-        indegree[to] += 1;
+    for e in &graph.edges {
+        if let (Some(from), Some(to)) = (index_of(&e.from.node), index_of(&e.to.node)) {
+            successors[from].push(to);
+            indegree[to] += 1;
+        }
     }
     let mut ready: Vec<usize> = (0..n).filter(|&i| indegree[i] == 0).rev().collect();
     let mut order = Vec::with_capacity(n);
     while let Some(i) = ready.pop() {
         order.push(i);
-        for &(_, to) in structure.iter().filter(|(from, _)| *from == i) {
+        for &to in &successors[i] {
             indegree[to] -= 1;
             if indegree[to] == 0 {
                 ready.push(to);
@@ -378,7 +387,8 @@ fn topological_order(graph: &GraphFile, errors: &mut Vec<Diagnostic>) -> Vec<usi
 fn end_to_end_latency(nodes: &[ResolvedNode], edges: &[ResolvedEdge], order: &[usize]) -> Micros {
     let mut finish_time = vec![0 as Micros; nodes.len()];
     for &i in order {
-        let start = edges.iter().filter(|e| e.to_node == i).map(|e| finish_time[e.from_node]).max().unwrap_or(0);
+        // A node's inputs are its own edges: no scan of the whole graph per node.
+        let start = nodes[i].inputs.iter().flatten().map(|&e| finish_time[edges[e].from_node]).max().unwrap_or(0);
         finish_time[i] = start.saturating_add(nodes[i].configured.latency);
     }
     finish_time.iter().copied().max().unwrap_or(0)
