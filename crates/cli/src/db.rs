@@ -7,6 +7,7 @@ use std::sync::Arc;
 
 use clap::{Args, Subcommand};
 use ggflow_core::GraphFile;
+use ggflow_db_sync::{Job, SyncRequest};
 use ggflow_executors::batch::{run_batch, ClusterConfig, Status, WorkItem};
 use ggflow_motion::db::Database;
 
@@ -26,11 +27,14 @@ pub enum DbCommand {
     Build(BuildArgs),
     /// Add takes to an existing database (cost proportional to what is added).
     Add(AddArgs),
+    /// Make a database equal to what `db build CORPUS_DIR` would write, rebuilding only the
+    /// takes added, changed or removed since the last sync (state in DB.sync.json beside it).
+    Sync(SyncArgs),
     /// Counts, strokes per minute and per-parameter statistics (Table 6.1's shape).
     Info(InfoArgs),
 }
 
-#[derive(Args)]
+#[derive(Args, Clone)]
 pub struct TakeOptions {
     /// Speaker of the takes (default: the name of each file's directory).
     #[arg(long)]
@@ -116,6 +120,26 @@ pub struct AddArgs {
 }
 
 #[derive(Args)]
+pub struct SyncArgs {
+    /// The corpus: a directory of BVH takes (searched recursively).
+    corpus: PathBuf,
+    /// The database to keep current (safetensors).
+    #[arg(short, long)]
+    output: PathBuf,
+    #[command(flatten)]
+    options: TakeOptions,
+    /// Number of processes (timely's -n); every process runs this command.
+    #[arg(long)]
+    processes: Option<usize>,
+    /// This process's index, 0-based (timely's -p); process 0 writes the database.
+    #[arg(long)]
+    process: Option<usize>,
+    /// A file of `host:port` lines, one per process (timely's -h).
+    #[arg(long)]
+    hostfile: Option<PathBuf>,
+}
+
+#[derive(Args)]
 pub struct InfoArgs {
     db: PathBuf,
     /// Print as JSON.
@@ -130,6 +154,7 @@ pub fn db(command: DbCommand) -> ExitCode {
             Ok(existing) => build(&a.files, &a.db, existing, &a.options),
             Err(e) => Err(e.into()),
         },
+        DbCommand::Sync(a) => sync(&a),
         DbCommand::Info(a) => info(&a.db, a.json),
     };
     match result {
@@ -169,57 +194,102 @@ fn bvh_files(paths: &[PathBuf]) -> Result<Vec<PathBuf>, CliError> {
     Ok(files)
 }
 
+/// What every take of a build is run with: the per-take graph, the stroke source and the
+/// skeleton maps, from the options.
+struct TakeBuild {
+    graph_text: String,
+    graph: GraphFile,
+    model: Option<PhaseEnsemble>,
+    maps: Vec<ggflow_motion::skeleton::SkeletonMap>,
+}
+
+impl TakeBuild {
+    fn new(options: &TakeOptions) -> Result<TakeBuild, CliError> {
+        let (name, graph_text) = match &options.graph {
+            Some(g) => (g.display().to_string(), std::fs::read_to_string(g).map_err(CliError::io(g))?),
+            None => ("graphs/build-db.ron".to_string(), BUILD_GRAPH.to_string()),
+        };
+        let graph = GraphFile::parse(&name, &graph_text).map_err(CliError::Graph)?;
+        if let Some(text) = &options.segmenter {
+            // checked once here rather than reported by every take
+            ron::from_str::<ggflow_motion::segment::SegmenterParams>(text)
+                .map_err(CliError::setting("--segmenter", text))?;
+        }
+        let model = options.phase_model.as_deref().map(PhaseEnsemble::load).transpose()?;
+        let maps = phases::skeleton_maps(options.skeleton_map.as_deref())?;
+        Ok(TakeBuild { graph_text, graph, model, maps })
+    }
+
+    /// Stroke intervals from labels or a phase model, as a CSV in `scratch` for the graph's
+    /// `labels` (`None`: the kinematic segmenter).
+    fn labels(&self, f: &Path, i: usize, options: &TakeOptions, scratch: &Path) -> Result<Option<PathBuf>, CliError> {
+        let strokes = if options.labels {
+            phases::stroke_labels_beside(f).map(Some)
+        } else if let Some(model) = &self.model {
+            phases::predicted_strokes(f, model, &self.maps).map(Some)
+        } else {
+            Ok(None)
+        };
+        strokes.and_then(|s| {
+            s.map(|s| {
+                let path = scratch.join(format!("{i}.strokes.csv"));
+                std::fs::write(&path, write_interval_csv(&s)).map_err(CliError::io(&path))?;
+                Ok(path)
+            })
+            .transpose()
+        })
+    }
+}
+
+/// The work item that builds take `f` in one variant into the one-take database `output`.
+fn take_item(
+    index: u64,
+    f: &Path,
+    labels: Option<&Path>,
+    (suffix, extra): &(String, Vec<(String, String)>),
+    options: &TakeOptions,
+    output: PathBuf,
+) -> WorkItem {
+    let speaker = options.speaker.clone().unwrap_or_else(|| {
+        f.parent()
+            .and_then(|p| p.file_name())
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "speaker".into())
+    });
+    let stem = f.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let mut args = vec![("speaker".to_string(), speaker), ("take".to_string(), format!("{stem}{suffix}"))];
+    args.extend(extra.iter().cloned());
+    if let Some(l) = labels {
+        args.push(("labels".to_string(), l.display().to_string()));
+    }
+    if let Some(m) = &options.skeleton_map {
+        args.push(("skeleton_map".to_string(), m.display().to_string()));
+    }
+    if let Some(text) = &options.segmenter {
+        args.push(("segmenter".to_string(), text.clone()));
+    }
+    WorkItem { index, input: f.to_path_buf(), output, args }
+}
+
 /// Builds every take into its own one-take database (in parallel), then adds them to `db`.
 fn build(paths: &[PathBuf], output: &Path, mut db: Database, options: &TakeOptions) -> Result<ExitCode, CliError> {
     let files = bvh_files(paths)?;
     if files.is_empty() {
         return Err(CliError::Usage("no BVH files given".into()));
     }
-    let (name, text) = match &options.graph {
-        Some(g) => (g.display().to_string(), std::fs::read_to_string(g).map_err(CliError::io(g))?),
-        None => ("graphs/build-db.ron".to_string(), BUILD_GRAPH.to_string()),
-    };
-    let graph = GraphFile::parse(&name, &text).map_err(CliError::Graph)?;
+    let builder = TakeBuild::new(options)?;
     let scratch = tempfile::tempdir().map_err(CliError::TempDir)?;
-    // Stroke intervals from labels or a phase model, one CSV per take for the graph's `labels`;
-    // a take whose strokes cannot be had is reported and left out, the others go on.
-    if let Some(text) = &options.segmenter {
-        // checked once here rather than reported by every take
-        ron::from_str::<ggflow_motion::segment::SegmenterParams>(text)
-            .map_err(CliError::setting("--segmenter", text))?;
-    }
-    let model = options.phase_model.as_deref().map(PhaseEnsemble::load).transpose()?;
-    let maps = phases::skeleton_maps(options.skeleton_map.as_deref())?;
+    // A take whose strokes cannot be had is reported and left out, the others go on.
     let mut unlabelled: Vec<(PathBuf, CliError)> = Vec::new();
     let mut takes: Vec<(PathBuf, Option<PathBuf>)> = Vec::with_capacity(files.len());
     for (i, f) in files.iter().enumerate() {
-        let strokes = if options.labels {
-            phases::stroke_labels_beside(f).map(Some)
-        } else if let Some(model) = &model {
-            phases::predicted_strokes(f, model, &maps).map(Some)
-        } else {
-            Ok(None)
-        };
-        let csv = strokes.and_then(|s| {
-            s.map(|s| {
-                let path = scratch.path().join(format!("{i}.strokes.csv"));
-                std::fs::write(&path, write_interval_csv(&s)).map_err(CliError::io(&path))?;
-                Ok(path)
-            })
-            .transpose()
-        });
-        match csv {
+        match builder.labels(f, i, options, scratch.path()) {
             Ok(csv) => takes.push((f.clone(), csv)),
             Err(e) => unlabelled.push((f.clone(), e)),
         }
     }
     for (f, e) in &unlabelled {
-        let (file, e) = (f.display().to_string(), e.to_string());
-        if e.contains(&file) {
-            eprintln!("failed: {e}");
-        } else {
-            eprintln!("failed: {file}: {e}");
-        }
+        report_failure(f, &e.to_string());
     }
     if takes.is_empty() {
         return Err(CliError::NoTakeLeft);
@@ -229,35 +299,13 @@ fn build(paths: &[PathBuf], output: &Path, mut db: Database, options: &TakeOptio
         .iter()
         .flat_map(|t| variants.iter().map(move |v| (t, v)))
         .enumerate()
-        .map(|(i, ((f, labels), (suffix, extra)))| {
-            let speaker = options.speaker.clone().unwrap_or_else(|| {
-                f.parent()
-                    .and_then(|p| p.file_name())
-                    .map(|n| n.to_string_lossy().into_owned())
-                    .unwrap_or_else(|| "speaker".into())
-            });
-            let stem = f.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-            let mut args = vec![("speaker".to_string(), speaker), ("take".to_string(), format!("{stem}{suffix}"))];
-            args.extend(extra.iter().cloned());
-            if let Some(l) = labels {
-                args.push(("labels".to_string(), l.display().to_string()));
-            }
-            if let Some(m) = &options.skeleton_map {
-                args.push(("skeleton_map".to_string(), m.display().to_string()));
-            }
-            if let Some(text) = &options.segmenter {
-                args.push(("segmenter".to_string(), text.clone()));
-            }
-            WorkItem {
-                index: i as u64,
-                input: f.clone(),
-                output: scratch.path().join(format!("{i}.safetensors")),
-                args,
-            }
+        .map(|(i, ((f, labels), variant))| {
+            let output = scratch.path().join(format!("{i}.safetensors"));
+            take_item(i as u64, f, labels.as_deref(), variant, options, output)
         })
         .collect();
     let given: BTreeMap<String, String> = [("speed".to_string(), options.speed.clone())].into();
-    let process = file_processor(graph, Arc::new(ggflow::registry()), given, install_interrupt());
+    let process = file_processor(builder.graph, Arc::new(ggflow::registry()), given, install_interrupt());
     let cluster = ClusterConfig { workers: options.workers.max(1), processes: None };
     let summary = run_batch(items.clone(), &cluster, process)?;
     let mut added = 0;
@@ -292,6 +340,109 @@ fn build(paths: &[PathBuf], output: &Path, mut db: Database, options: &TakeOptio
         db.len()
     );
     Ok(if failed > 0 { ExitCode::FAILURE } else { ExitCode::SUCCESS })
+}
+
+/// `failed: FILE: why`, without naming the file twice when the message already does.
+fn report_failure(f: &Path, e: &str) {
+    let file = f.display().to_string();
+    if e.contains(&file) {
+        eprintln!("failed: {e}");
+    } else {
+        eprintln!("failed: {file}: {e}");
+    }
+}
+
+/// The hash of everything besides the BVH files that a take's strokes depend on: the graph and
+/// the options (a skeleton map's and a phase model's contents included).
+fn options_hash(builder: &TakeBuild, options: &TakeOptions) -> Result<String, CliError> {
+    let mut args: BTreeMap<String, String> = BTreeMap::new();
+    args.insert("speed".into(), options.speed.clone());
+    args.insert("speaker".into(), format!("{:?}", options.speaker));
+    args.insert("variants".into(), format!("{:?}", options.variants()));
+    args.insert("labels".into(), options.labels.to_string());
+    args.insert("segmenter".into(), format!("{:?}", options.segmenter));
+    for (name, file) in [("phase_model", &options.phase_model), ("skeleton_map", &options.skeleton_map)] {
+        if let Some(f) = file {
+            args.insert(name.into(), format!("{} {}", f.display(), ggflow_corpus::checksum(f)?));
+        }
+    }
+    Ok(ggflow_corpus::graph_hash(&builder.graph_text, &args))
+}
+
+fn sync(a: &SyncArgs) -> Result<ExitCode, CliError> {
+    let options = &a.options;
+    if !a.corpus.is_dir() {
+        let what = if a.corpus.exists() { "not a directory" } else { "no such directory" };
+        return Err(CliError::Usage(format!("{}: {what} (db sync takes a corpus directory)", a.corpus.display())));
+    }
+    let files = bvh_files(std::slice::from_ref(&a.corpus))?;
+    if files.is_empty() {
+        return Err(CliError::Usage(format!("{}: no BVH files", a.corpus.display())));
+    }
+    let builder = TakeBuild::new(options)?;
+    let variants = options.variants();
+    let request = SyncRequest {
+        corpus: a.corpus.clone(),
+        files,
+        variants: variants.len() as u32,
+        options: options_hash(&builder, options)?,
+        output: a.output.clone(),
+    };
+    let scratch = tempfile::tempdir().map_err(CliError::TempDir)?;
+    let given: BTreeMap<String, String> = [("speed".to_string(), options.speed.clone())].into();
+    let scratch_dir = scratch.path().to_path_buf();
+    let owned = options.clone();
+    let graph = builder.graph.clone();
+    let process = file_processor(graph, Arc::new(ggflow::registry()), given, install_interrupt());
+    let builder = Arc::new(builder);
+    let take = move |job: &Job| -> Result<Vec<u8>, String> {
+        let variant = variants.get(job.variant as usize).ok_or("no such variant")?;
+        let labels = builder.labels(&job.file, job.rank as usize, &owned, &scratch_dir).map_err(|e| e.to_string())?;
+        let output = scratch_dir.join(format!("{}.safetensors", job.rank));
+        let item = take_item(u64::from(job.rank), &job.file, labels.as_deref(), variant, &owned, output.clone());
+        process(&item).map_err(|e| e.to_string())?;
+        let bytes = std::fs::read(&output).map_err(|e| format!("{}: {e}", output.display()));
+        let _ = std::fs::remove_file(&output);
+        bytes
+    };
+    let cluster = ClusterConfig {
+        workers: options.workers.max(1),
+        processes: a.processes.map(|n| (n, a.process.unwrap_or(0), a.hostfile.clone())),
+    };
+    let Some(r) = ggflow_db_sync::sync(request, &cluster, take)? else { return Ok(ExitCode::SUCCESS) };
+    if let Some(why) = &r.fresh {
+        eprintln!("{}: no sync state to start from ({why}): every take is built", a.output.display());
+    }
+    for (f, e) in &r.failed {
+        report_failure(f, e);
+    }
+    let counts = format!(
+        "{} added, {} changed, {} removed, {} unchanged, {} failed",
+        r.added,
+        r.changed,
+        r.removed,
+        r.unchanged,
+        r.failed.len()
+    );
+    if r.up_to_date {
+        eprintln!(
+            "{}: up to date ({counts}); {} takes, {} strokes; nothing written",
+            a.output.display(),
+            r.takes,
+            r.strokes
+        );
+    } else {
+        eprintln!(
+            "{}: synced ({counts}); database now {} takes, {} strokes (plan {:.3} s, dataflow {:.3} s, write {:.3} s)",
+            a.output.display(),
+            r.takes,
+            r.strokes,
+            r.plan_s,
+            r.dataflow_s,
+            r.write_s
+        );
+    }
+    Ok(if r.failed.is_empty() { ExitCode::SUCCESS } else { ExitCode::FAILURE })
 }
 
 fn info(path: &Path, json: bool) -> Result<ExitCode, CliError> {

@@ -91,6 +91,8 @@ pub enum CliError {
     #[error(transparent)]
     Motion(#[from] MotionError),
     #[error(transparent)]
+    Sync(#[from] ggflow_db_sync::SyncError),
+    #[error(transparent)]
     Phases(#[from] PhasesError),
     #[error(transparent)]
     Model(#[from] ModelError),

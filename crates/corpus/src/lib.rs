@@ -83,6 +83,17 @@ fn size_and_time(path: &Path) -> Result<(u64, u64), CorpusError> {
     Ok((meta.len(), modified))
 }
 
+/// The fingerprint of the file at `path`; `known` (what an earlier run recorded for it) is
+/// taken as it is when the size and modification time still match, sparing a re-read.
+pub fn fingerprint(path: &Path, known: Option<&Fingerprint>) -> Result<Fingerprint, CorpusError> {
+    let (size, modified_ns) = size_and_time(path)?;
+    let checksum = match known {
+        Some(k) if k.size == size && k.modified_ns == modified_ns && modified_ns != 0 => k.checksum.clone(),
+        _ => checksum(path)?,
+    };
+    Ok(Fingerprint { size, modified_ns, checksum })
+}
+
 /// One input of the corpus and the output it writes.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Input {
@@ -143,13 +154,8 @@ impl Corpus {
             by_target.insert(target, path.clone());
             let rel = path.strip_prefix(dir).unwrap_or(&path);
             let key = rel.components().map(|c| c.as_os_str().to_string_lossy()).collect::<Vec<_>>().join("/");
-            let (size, modified_ns) = size_and_time(&path)?;
-            let sum = match known.and_then(|m| m.entries.get(&key)) {
-                Some(e) if e.input.size == size && e.input.modified_ns == modified_ns && modified_ns != 0 => {
-                    e.input.checksum.clone()
-                }
-                _ => checksum(&path)?,
-            };
+            let fingerprint = fingerprint(&path, known.and_then(|m| m.entries.get(&key)).map(|e| &e.input))?;
+            let sum = fingerprint.checksum.clone();
             if let Some(first) = by_sum.get(&sum) {
                 corpus.left_out.push(LeftOut { reason: format!("the same contents as {}", first.display()), path });
                 continue;
@@ -165,12 +171,7 @@ impl Corpus {
                 continue;
             }
             outputs.insert(output.clone(), path.clone());
-            corpus.inputs.push(Input {
-                path,
-                key,
-                output,
-                fingerprint: Fingerprint { size, modified_ns, checksum: sum },
-            });
+            corpus.inputs.push(Input { path, key, output, fingerprint });
         }
         corpus.inputs.sort_by(|a, b| a.path.cmp(&b.path));
         corpus.left_out.sort_by(|a, b| a.path.cmp(&b.path));

@@ -59,7 +59,8 @@ pub struct ClusterConfig {
 }
 
 impl ClusterConfig {
-    fn timely_args(&self) -> Vec<String> {
+    /// The arguments timely reads its layout from (`-w`, `-n`, `-p`, `-h`).
+    pub fn timely_args(&self) -> Vec<String> {
         let mut args = vec!["ggflow".to_string(), "-w".to_string(), self.workers.max(1).to_string()];
         if let Some((n, p, hosts)) = &self.processes {
             args.extend(["-n".to_string(), n.to_string(), "-p".to_string(), p.to_string()]);

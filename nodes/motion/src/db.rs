@@ -382,15 +382,17 @@ impl Ord for Key {
     }
 }
 
-/// Mergeable running mean / variance (Chan et al.).
+/// Mergeable running mean / variance (Chan et al.). Public so that a database assembled from
+/// statistics computed elsewhere ([`Database::from_parts`]) accumulates them the same way, to
+/// the bit, as [`Database::add`] does.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
-struct Running {
-    n: u64,
-    mean: f64,
-    m2: f64,
+pub struct Running {
+    pub n: u64,
+    pub mean: f64,
+    pub m2: f64,
 }
 impl Running {
-    fn push(&mut self, x: f64) {
+    pub fn push(&mut self, x: f64) {
         self.n += 1;
         let d = x - self.mean;
         self.mean += d / self.n as f64;
@@ -406,13 +408,28 @@ impl Running {
 }
 
 /// 12 slots: hand (0 left, 1 right) × 6 parameters.
-type Stats12 = [Running; 12];
+pub type Stats12 = [Running; 12];
 
+/// One speaker's stroke count and statistics (every stroke; strokes where the hand is active).
 #[derive(Debug, Clone, Default, PartialEq)]
-struct SpeakerAcc {
-    strokes: usize,
-    all: Stats12,
-    active: Stats12,
+pub struct SpeakerAcc {
+    pub strokes: usize,
+    pub all: Stats12,
+    pub active: Stats12,
+}
+
+/// Everything [`Database::add`] derives from the strokes, computed elsewhere (the
+/// differential dataflow of `ggflow-db-sync`) and handed to [`Database::from_parts`].
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Derived {
+    /// Per slot ([`values12`] order: left then right hand), the normalisation range.
+    pub range: [Option<(f64, f64)>; 12],
+    pub all: Stats12,
+    pub active: Stats12,
+    pub speakers: BTreeMap<String, SpeakerAcc>,
+    /// Per slot, the ids of the strokes that have the value, ascending by (value, id): the
+    /// sorted columns the rank matcher walks.
+    pub sorted: Vec<Vec<u32>>,
 }
 
 /// In-memory database.
@@ -491,7 +508,8 @@ fn stats_map(s: &Stats12) -> BTreeMap<String, HandStats> {
         .collect()
 }
 
-fn values12(s: &Stroke) -> [Option<f64>; 12] {
+/// A stroke's parameters in slot order: left hand then right, each in [`PARAM_NAMES`] order.
+pub fn values12(s: &Stroke) -> [Option<f64>; 12] {
     let (l, r) = (s.left.to_array(), s.right.to_array());
     std::array::from_fn(|i| if i < 6 { l[i] } else { r[i - 6] })
 }
@@ -580,31 +598,81 @@ impl Database {
 
     /// Append all takes of `other`.
     pub fn merge(&mut self, other: Database) {
-        let mut first = 0usize;
-        let ends = other.take_strokes.clone();
-        let mut strokes = other.strokes.into_iter();
-        for (take, end) in other.takes.into_iter().zip(ends) {
-            let k = end - first;
-            first = end;
-            let ss: Vec<Stroke> = strokes.by_ref().take(k).collect();
-            self.add(TakeStrokes { take, strokes: ss });
+        for t in other.into_takes() {
+            self.add(t);
         }
+    }
+
+    /// The takes with their strokes, in order (stroke `take` fields reset to 0, as
+    /// [`strokes_from_take`] gives them).
+    pub fn into_takes(self) -> Vec<TakeStrokes> {
+        let mut strokes = self.strokes.into_iter();
+        let mut first = 0;
+        self.takes
+            .into_iter()
+            .zip(self.take_strokes)
+            .map(|(take, end)| {
+                let ss = strokes.by_ref().take(end - first).map(|s| Stroke { take: 0, ..s }).collect();
+                first = end;
+                TakeStrokes { take, strokes: ss }
+            })
+            .collect()
     }
 
     /// Rebuild indexes, ranges and statistics from the stroke list (what `add` avoids).
     pub fn rebuild_indexes(&mut self) {
-        let takes = std::mem::take(&mut self.takes);
-        let ends = std::mem::take(&mut self.take_strokes);
-        let strokes = std::mem::take(&mut self.strokes);
+        *self = Database::from_takes(std::mem::take(self).into_takes());
+    }
+
+    /// A database of `takes` (in order) whose indexes, ranges and statistics are `derived`
+    /// instead of computed here. The sorted columns are checked against the strokes (every
+    /// stroke with the value once, ascending by (value, id)); a mismatch is an error, not a
+    /// database that answers queries wrongly.
+    pub fn from_parts(takes: Vec<TakeStrokes>, derived: Derived) -> Result<Database> {
         let mut db = Database::new();
-        let mut it = strokes.into_iter();
-        let mut first = 0;
-        for (take, end) in takes.into_iter().zip(ends) {
-            let ss: Vec<Stroke> = it.by_ref().take(end - first).collect();
-            first = end;
-            db.add(TakeStrokes { take, strokes: ss });
+        for t in takes {
+            let ti = db.takes.len();
+            db.strokes.extend(t.strokes.into_iter().map(|s| Stroke { take: ti, ..s }));
+            db.take_strokes.push(db.strokes.len());
+            db.takes.push(t.take);
         }
-        *self = db;
+        let bad = |msg: String| db_err("(derived indexes)", msg);
+        if derived.sorted.len() != 12 {
+            return Err(bad(format!("{} sorted columns, not 12", derived.sorted.len())));
+        }
+        let values: Vec<[Option<f64>; 12]> = db.strokes.iter().map(values12).collect();
+        for (k, ids) in derived.sorted.iter().enumerate() {
+            let want = values.iter().filter(|v| v[k].is_some()).count();
+            if ids.len() != want {
+                return Err(bad(format!("column {k} has {} strokes, the strokes give {want}", ids.len())));
+            }
+            let mut entries = Vec::with_capacity(ids.len());
+            for &id in ids {
+                let v = values.get(id as usize).and_then(|v| v[k]);
+                let Some(v) = v else { return Err(bad(format!("column {k} names stroke {id}, which has no value"))) };
+                entries.push((Key(v), id));
+            }
+            if entries.windows(2).any(|w| w[0] >= w[1]) {
+                return Err(bad(format!("column {k} is not in ascending (value, stroke) order")));
+            }
+            db.index[k] = entries.into_iter().collect();
+        }
+        db.range = derived.range;
+        db.all = derived.all;
+        db.active = derived.active;
+        db.speakers = derived.speakers;
+        Ok(db)
+    }
+
+    /// What this database derives from its strokes (to compare with [`Database::from_parts`]'s input).
+    pub fn derived(&self) -> Derived {
+        Derived {
+            range: self.range,
+            all: self.all,
+            active: self.active,
+            speakers: self.speakers.clone(),
+            sorted: self.index.iter().map(|s| s.iter().map(|(_, id)| *id).collect()).collect(),
+        }
     }
 
     /// Start time and duration (s) of a stroke.

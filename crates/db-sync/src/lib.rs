@@ -1,0 +1,679 @@
+//! `ggflow db sync`: the gesture database as a differential-dataflow collection of takes.
+//!
+//! A sync makes `DB.safetensors` what a full `ggflow db build` of the corpus directory would
+//! write, recomputing only the takes added, changed (FNV-1a checksum of the BVH file) or removed
+//! since the last sync:
+//!
+//! - **State** lives beside the database, in `DB.safetensors.sync.json` (written atomically):
+//!   the build options' hash, the database file's checksum, and per take (in database order) its
+//!   file, augmentation variant and fingerprint. The database file itself is the stored
+//!   collection: its takes and strokes are loaded, not recomputed. A state that does not match
+//!   the database (another build wrote it, other options) is not used: everything is rebuilt.
+//! - **The dataflow** (one per sync; timestamps 0 and 1). The stored takes enter at time 0; at
+//!   time 1 the removed and changed ones are retracted and the new builds (parsed and segmented
+//!   by the caller's per-take builder on whichever worker the take is exchanged to, in any
+//!   process) are added. From the collection of takes, differential operators derive what the
+//!   database answers queries with, as [`Database::add`] would:
+//!   - per slot (hand × parameter; `reduce`): the running mean/variance of every stroke and of the
+//!     strokes in which that hand is active, accumulated in database order, so that they agree
+//!     with a full build to the bit (Welford's update is not associative, so this reduce
+//!     recomputes a changed group rather than patching it);
+//!   - per slot (`reduce` over values, which it sees sorted): the normalisation range;
+//!   - per speaker and slot (`reduce`) the same statistics, per speaker (`count`) the strokes;
+//!   - per slot, the sorted column of (value, take, stroke) that the rank matcher walks.
+//!
+//!   Every output is exchanged to worker 0, which assembles the [`Database`] from them
+//!   ([`Database::from_parts`], which checks the columns against the strokes), writes it, then
+//!   the state.
+//!
+//! Takes are ordered as `db build` orders them: within a directory its files by name, then its
+//! subdirectories by name; within a file its variants in the order the caller numbers them.
+
+use std::cell::RefCell;
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::path::{Path, PathBuf};
+use std::rc::Rc;
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+use differential_dataflow::collection::AsCollection;
+use differential_dataflow::input::Input as _;
+use differential_dataflow::VecCollection;
+use ggflow_core::{AtomicFile, Fnv1a};
+use ggflow_corpus::{fingerprint, CorpusError, Fingerprint};
+use ggflow_executors::batch::{BatchError, ClusterConfig};
+use ggflow_executors::NodePanic;
+use ggflow_motion::db::{values12, Database, Derived, Running, TakeStrokes};
+use ggflow_motion::error::MotionError;
+use serde::{Deserialize, Serialize};
+use timely::dataflow::channels::pact::Exchange;
+use timely::dataflow::operators::generic::Operator;
+use timely::dataflow::operators::Input as _;
+use timely::dataflow::InputHandle;
+
+const FORMAT: &str = "ggflow-db-sync";
+const VERSION: u32 = 1;
+
+#[derive(Debug, thiserror::Error)]
+pub enum SyncError {
+    #[error(transparent)]
+    Corpus(#[from] CorpusError),
+    #[error(transparent)]
+    Motion(#[from] MotionError),
+    #[error(transparent)]
+    Cluster(#[from] BatchError),
+    #[error("{}: {msg}", path.display())]
+    Write { path: PathBuf, msg: String },
+    /// Every take failed or the corpus has none: the database is left as it was.
+    #[error("no take could be built; {} left as it was", .0.display())]
+    NoTakeLeft(PathBuf),
+    /// The dataflow's outputs do not fit together (a bug, reported rather than written).
+    #[error("db sync: {0}")]
+    Inconsistent(String),
+}
+
+/// One take to parse and segment: the BVH file and which augmentation variant of it.
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+pub struct Job {
+    /// Position among this sync's takes (old and new, in database order).
+    pub rank: u32,
+    pub file: PathBuf,
+    /// Index into the caller's variants (0 = the take as recorded).
+    pub variant: u32,
+}
+
+/// What to sync.
+#[derive(Debug, Clone)]
+pub struct SyncRequest {
+    /// The corpus directory; takes are keyed by their path relative to it.
+    pub corpus: PathBuf,
+    /// Its BVH files (any order).
+    pub files: Vec<PathBuf>,
+    /// Takes built from every file (1 + the augmentations).
+    pub variants: u32,
+    /// A hash of everything else a take's strokes depend on (graph, options): when it differs
+    /// from the stored one, every take is rebuilt.
+    pub options: String,
+    /// The database to write.
+    pub output: PathBuf,
+}
+
+/// What a sync did (process 0).
+#[derive(Debug, Clone, Default)]
+pub struct SyncReport {
+    pub added: usize,
+    pub changed: usize,
+    pub removed: usize,
+    pub unchanged: usize,
+    /// Takes whose build failed (left out, as `db build` leaves them out), with the reason.
+    pub failed: Vec<(PathBuf, String)>,
+    /// Why the stored state was not used (`None` when it was).
+    pub fresh: Option<String>,
+    /// Nothing had changed: the database was not rewritten.
+    pub up_to_date: bool,
+    pub takes: usize,
+    pub strokes: usize,
+    /// Seconds spent listing and hashing the corpus and loading the state.
+    pub plan_s: f64,
+    /// Seconds in the dataflow (builds of the new takes included).
+    pub dataflow_s: f64,
+    /// Seconds assembling the database from the dataflow's outputs and writing it.
+    pub write_s: f64,
+}
+
+/// The state file beside `db`.
+pub fn state_path(db: &Path) -> PathBuf {
+    let name = db.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    db.with_file_name(format!("{name}.sync.json"))
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct State {
+    format: String,
+    version: u32,
+    options: String,
+    /// FNV-1a 64 of the database file, hex.
+    database: String,
+    takes: Vec<StoredTake>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct StoredTake {
+    /// Relative to the corpus directory, `/`-separated.
+    file: String,
+    variant: u32,
+    input: Fingerprint,
+}
+
+/// Orders takes as `db build` lists them: a directory's files (by name) before its
+/// subdirectories (by name), variants in order.
+type TakeKey = (Vec<(u8, Vec<u8>)>, u32);
+
+fn take_key(rel: &str, variant: u32) -> TakeKey {
+    let parts: Vec<&str> = rel.split('/').collect();
+    let last = parts.len().saturating_sub(1);
+    let order = parts.iter().enumerate().map(|(i, p)| (u8::from(i < last), p.as_bytes().to_vec())).collect();
+    (order, variant)
+}
+
+fn relative_key(corpus: &Path, file: &Path) -> String {
+    let rel = file.strip_prefix(corpus).unwrap_or(file);
+    rel.components().map(|c| c.as_os_str().to_string_lossy()).collect::<Vec<_>>().join("/")
+}
+
+/// An f64 as a u64 whose unsigned order is `f64::total_cmp`'s (the database's index order).
+fn ordered(v: f64) -> u64 {
+    let b = v.to_bits();
+    if b >> 63 == 1 {
+        !b
+    } else {
+        b | 1 << 63
+    }
+}
+
+fn unordered(u: u64) -> f64 {
+    if u >> 63 == 1 {
+        f64::from_bits(u & !(1 << 63))
+    } else {
+        f64::from_bits(!u)
+    }
+}
+
+/// One stroke's parameters as the dataflow carries them.
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+struct Row {
+    /// Active-hands code: 1 left, 2 right, 3 both.
+    active: u8,
+    vals: [Option<u64>; 12],
+}
+
+impl Row {
+    fn active_in(&self, slot: usize) -> bool {
+        self.active & if slot < 6 { 1 } else { 2 } != 0
+    }
+}
+
+/// Where a take's clips come from when the database is assembled.
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+enum TakeData {
+    /// The n-th take of the stored database (only process 0 has it).
+    Stored(u32),
+    /// A one-take database file's bytes, built on some worker.
+    Built(Vec<u8>),
+}
+
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+struct TakeRecord {
+    speaker: String,
+    data: TakeData,
+    rows: Vec<Row>,
+}
+
+fn record(take: &TakeStrokes, data: TakeData) -> TakeRecord {
+    let rows = take
+        .strokes
+        .iter()
+        .map(|s| Row { active: s.active.code(), vals: values12(s).map(|v| v.map(ordered)) })
+        .collect();
+    TakeRecord { speaker: take.take.speaker.clone(), data, rows }
+}
+
+/// One parameter value of one stroke: take rank, stroke within the take, value
+/// ([`ordered`] bits), whether that hand is active.
+type Value = (u32, u32, u64, bool);
+
+/// A collection's updates: record and count.
+type Updates<D> = Vec<(D, isize)>;
+
+/// A running statistic as the dataflow carries it (f64 bits: differential data is `Ord`).
+type RunBits = (u64, u64, u64);
+
+fn run_bits(r: &Running) -> RunBits {
+    (r.n, r.mean.to_bits(), r.m2.to_bits())
+}
+
+fn run_of(b: RunBits) -> Running {
+    Running { n: b.0, mean: f64::from_bits(b.1), m2: f64::from_bits(b.2) }
+}
+
+/// Welford over a group's values in (take, stroke) order, i.e. database order: every stroke, and
+/// the strokes where that hand is active.
+fn welford(input: &[(&Value, isize)]) -> (RunBits, RunBits) {
+    let (mut all, mut active) = (Running::default(), Running::default());
+    for ((_, _, v, act), r) in input {
+        for _ in 0..*r {
+            all.push(unordered(*v));
+            if *act {
+                active.push(unordered(*v));
+            }
+        }
+    }
+    (run_bits(&all), run_bits(&active))
+}
+
+/// What worker 0 gathers: every output collection's updates.
+#[derive(Default)]
+struct Gathered {
+    takes: Updates<(u32, TakeData)>,
+    failures: Updates<(u32, PathBuf, String)>,
+    stats: Updates<(u8, (RunBits, RunBits))>,
+    ranges: Updates<(u8, (u64, u64))>,
+    speaker_stats: Updates<((String, u8), (RunBits, RunBits))>,
+    speaker_strokes: Updates<(String, isize)>,
+    columns: Updates<(u8, u64, u32, u32)>,
+}
+
+/// Sends a collection's updates to worker 0, which appends them to `into`.
+fn gather<'s, D>(
+    c: VecCollection<'s, u32, D, isize>,
+    into: Rc<RefCell<Gathered>>,
+    pick: fn(&mut Gathered) -> &mut Vec<(D, isize)>,
+) where
+    D: differential_dataflow::ExchangeData,
+{
+    c.inner.sink(Exchange::new(|_: &(D, u32, isize)| 0), "Gather", move |(input, _)| {
+        input.for_each(|_, data| {
+            let mut g = into.borrow_mut();
+            pick(&mut g).extend(data.drain(..).map(|(d, _, r)| (d, r)));
+        });
+    });
+}
+
+/// The final collection from its updates: records with their net count, zero counts dropped.
+fn consolidate<D: Ord>(mut updates: Vec<(D, isize)>) -> Vec<(D, isize)> {
+    updates.sort_by(|a, b| a.0.cmp(&b.0));
+    let mut out: Vec<(D, isize)> = Vec::with_capacity(updates.len());
+    for (d, r) in updates {
+        match out.last_mut() {
+            Some(last) if last.0 == d => last.1 += r,
+            _ => out.push((d, r)),
+        }
+    }
+    out.retain(|x| x.1 != 0);
+    out
+}
+
+/// Process 0's plan: the stored collection, the retractions and the builds.
+struct Plan {
+    stored: Vec<Option<TakeStrokes>>,
+    /// (rank, index into `stored`) of every stored take.
+    stored_ranks: Vec<(u32, u32)>,
+    /// Stored takes to retract (indexes into `stored_ranks`).
+    retract: Vec<usize>,
+    jobs: Vec<Job>,
+    /// Per rank, what the state records for the take once built.
+    keys: Vec<StoredTake>,
+    report: SyncReport,
+    request: SyncRequest,
+}
+
+fn load_state(request: &SyncRequest) -> Result<(State, Database), String> {
+    let path = state_path(&request.output);
+    let text = match std::fs::read_to_string(&path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Err("first sync".into()),
+        Err(e) => return Err(format!("{}: {e}", path.display())),
+    };
+    let state: State =
+        serde_json::from_str(&text).map_err(|e| format!("{}: not a sync state ({e})", path.display()))?;
+    if state.format != FORMAT || state.version != VERSION {
+        return Err(format!("{}: format {} version {}", path.display(), state.format, state.version));
+    }
+    if state.options != request.options {
+        return Err("the build options differ from the last sync's".into());
+    }
+    let bytes = std::fs::read(&request.output).map_err(|e| format!("{}: {e}", request.output.display()))?;
+    let sum = format!("{:016x}", Fnv1a::new().write(&bytes).finish());
+    if sum != state.database {
+        return Err(format!("{} was written by something else since the last sync", request.output.display()));
+    }
+    let db = Database::from_bytes(&bytes, &request.output.display().to_string()).map_err(|e| e.to_string())?;
+    let keys: Vec<TakeKey> = state.takes.iter().map(|t| take_key(&t.file, t.variant)).collect();
+    if db.takes().len() != state.takes.len() || keys.windows(2).any(|w| w[0] >= w[1]) {
+        return Err(format!("{} does not list the database's takes", path.display()));
+    }
+    Ok((state, db))
+}
+
+fn plan(request: SyncRequest) -> Result<Plan, SyncError> {
+    let t0 = Instant::now();
+    let mut report = SyncReport::default();
+    let (state, stored) = match load_state(&request) {
+        Ok((s, db)) => (Some(s), db.into_takes()),
+        Err(why) => {
+            report.fresh = Some(why);
+            (None, Vec::new())
+        }
+    };
+    let old: Vec<StoredTake> = state.map(|s| s.takes).unwrap_or_default();
+    let known: BTreeMap<&str, &Fingerprint> = old.iter().map(|t| (t.file.as_str(), &t.input)).collect();
+    // Every take of this sync, old and new, in database order.
+    // per take: its index in the stored database, what the state will record, its file now
+    type Slot = (Option<u32>, Option<StoredTake>, Option<PathBuf>);
+    let mut slots: BTreeMap<TakeKey, Slot> = BTreeMap::new();
+    for (i, t) in old.iter().enumerate() {
+        slots.entry(take_key(&t.file, t.variant)).or_default().0 = Some(i as u32);
+    }
+    for file in &request.files {
+        let rel = relative_key(&request.corpus, file);
+        let input = match fingerprint(file, known.get(rel.as_str()).copied()) {
+            Ok(f) => f,
+            Err(e) => {
+                report.failed.push((file.clone(), e.to_string()));
+                continue;
+            }
+        };
+        for variant in 0..request.variants.max(1) {
+            let slot = slots.entry(take_key(&rel, variant)).or_default();
+            slot.1 = Some(StoredTake { file: rel.clone(), variant, input: input.clone() });
+            slot.2 = Some(file.clone());
+        }
+    }
+    let mut plan = Plan {
+        stored: stored.into_iter().map(Some).collect(),
+        stored_ranks: Vec::new(),
+        retract: Vec::new(),
+        jobs: Vec::new(),
+        keys: Vec::new(),
+        report,
+        request,
+    };
+    for (rank, (_, (was, now, file))) in slots.into_iter().enumerate() {
+        let rank = rank as u32;
+        if let Some(i) = was {
+            plan.stored_ranks.push((rank, i));
+        }
+        let same = matches!((was, &now), (Some(i), Some(n)) if old[i as usize].input.checksum == n.input.checksum);
+        match (was, &now, file) {
+            (Some(_), Some(_), _) if same => plan.report.unchanged += 1,
+            (Some(_), Some(n), Some(file)) => {
+                plan.retract.push(plan.stored_ranks.len() - 1);
+                plan.jobs.push(Job { rank, file, variant: n.variant });
+                plan.report.changed += 1;
+            }
+            (Some(_), _, _) => {
+                plan.retract.push(plan.stored_ranks.len() - 1);
+                plan.report.removed += 1;
+            }
+            (None, Some(n), Some(file)) => {
+                plan.jobs.push(Job { rank, file, variant: n.variant });
+                plan.report.added += 1;
+            }
+            (None, _, _) => {}
+        }
+        plan.keys.push(now.unwrap_or_else(|| StoredTake {
+            file: String::new(),
+            variant: 0,
+            input: Fingerprint { size: 0, modified_ns: 0, checksum: String::new() },
+        }));
+    }
+    plan.report.up_to_date = plan.report.fresh.is_none() && plan.jobs.is_empty() && plan.retract.is_empty();
+    plan.report.plan_s = t0.elapsed().as_secs_f64();
+    Ok(plan)
+}
+
+/// Runs one take's build and turns its one-take database into the dataflow's record.
+fn build_record<F>(build: &F, job: &Job) -> Result<(u32, TakeRecord), (u32, PathBuf, String)>
+where
+    F: Fn(&Job) -> Result<Vec<u8>, String>,
+{
+    let fail = |msg: String| (job.rank, job.file.clone(), msg);
+    let bytes = match catch_unwind(AssertUnwindSafe(|| build(job))) {
+        Ok(Ok(b)) => b,
+        Ok(Err(e)) => return Err(fail(e)),
+        Err(payload) => return Err(fail(NodePanic::from_payload(&*payload).to_string())),
+    };
+    let db = Database::from_bytes(&bytes, &job.file.display().to_string()).map_err(|e| fail(e.to_string()))?;
+    let mut takes = db.into_takes();
+    match (takes.pop(), takes.is_empty()) {
+        (Some(take), true) => Ok((job.rank, record(&take, TakeData::Built(bytes)))),
+        _ => Err(fail("the per-take build did not give exactly one take".into())),
+    }
+}
+
+/// Syncs `request.output` with the corpus. Every process of `cluster` calls this with the same
+/// builder; `request` is used on process 0 only (the others build what they are sent), which
+/// alone returns a report. `build` runs one take's pipeline and returns the one-take database
+/// file's bytes (what `db build` merges), or why it failed; it is called on worker threads.
+pub fn sync<F>(request: SyncRequest, cluster: &ClusterConfig, build: F) -> Result<Option<SyncReport>, SyncError>
+where
+    F: Fn(&Job) -> Result<Vec<u8>, String> + Send + Sync + 'static,
+{
+    cluster.check()?;
+    let leader = cluster.processes.as_ref().is_none_or(|(_, p, _)| *p == 0);
+    let plan = if leader { Some(plan(request)?) } else { None };
+    let plan = Arc::new(Mutex::new(plan));
+    let build = Arc::new(build);
+    let guards = timely::execute_from_args(cluster.timely_args().into_iter(), move |worker| {
+        let index = worker.index();
+        let peers = worker.peers() as u64;
+        let plan = if index == 0 { plan.lock().ok().and_then(|mut p| p.take()) } else { None };
+        let started = Instant::now();
+        let gathered = Rc::new(RefCell::new(Gathered::default()));
+        let mut jobs_in: InputHandle<u32, timely::container::CapacityContainerBuilder<Vec<Job>>> = InputHandle::new();
+        let build = Arc::clone(&build);
+        let g = Rc::clone(&gathered);
+        let mut takes_in = worker.dataflow::<u32, _, _>(|scope| {
+            let (takes_in, stored) = scope.new_collection::<(u32, TakeRecord), isize>();
+            let built = scope
+                .input_from(&mut jobs_in)
+                .unary(Exchange::new(move |j: &Job| u64::from(j.rank) % peers), "BuildTake", move |_, _| {
+                    move |input, output| {
+                        input.for_each(|time, data| {
+                            let t = time.least().copied().unwrap_or_default();
+                            let mut session = output.session(&time);
+                            for job in data.drain(..) {
+                                session.give((build_record(&*build, &job), t, 1isize));
+                            }
+                        });
+                    }
+                })
+                .as_collection();
+            let takes = built.clone().flat_map(|r| r.ok()).concat(stored);
+            gather(built.flat_map(|r| r.err()), Rc::clone(&g), |g| &mut g.failures);
+            let strokes = takes.clone().flat_map(|(rank, rec)| {
+                let speaker = rec.speaker;
+                rec.rows.into_iter().enumerate().map(move |(i, row)| (rank, i as u32, speaker.clone(), row))
+            });
+            let values = strokes.clone().flat_map(|(rank, i, _, row)| {
+                (0..12).filter_map(move |k| row.vals[k].map(|v| (k as u8, (rank, i, v, row.active_in(k)))))
+            });
+            gather(values.clone().reduce(|_, input, out| out.push((welford(input), 1))), Rc::clone(&g), |g| {
+                &mut g.stats
+            });
+            gather(
+                values.clone().map(|(k, (_, _, v, _))| (k, v)).reduce(|_, input, out| {
+                    // values arrive sorted: the first and the last are the range
+                    out.push(((*input[0].0, *input[input.len() - 1].0), 1))
+                }),
+                Rc::clone(&g),
+                |g| &mut g.ranges,
+            );
+            gather(values.map(|(k, (rank, i, v, _))| (k, v, rank, i)), Rc::clone(&g), |g| &mut g.columns);
+            let by_speaker = strokes.clone().flat_map(|(rank, i, speaker, row)| {
+                (0..12).filter_map(move |k| {
+                    row.vals[k].map(|v| ((speaker.clone(), k as u8), (rank, i, v, row.active_in(k))))
+                })
+            });
+            gather(by_speaker.reduce(|_, input, out| out.push((welford(input), 1))), Rc::clone(&g), |g| {
+                &mut g.speaker_stats
+            });
+            gather(strokes.map(|(_, _, speaker, _)| speaker).count(), Rc::clone(&g), |g| &mut g.speaker_strokes);
+            gather(takes.map(|(rank, rec)| (rank, rec.data)), g, |g| &mut g.takes);
+            takes_in
+        });
+        if let Some(p) = &plan {
+            for &(rank, i) in &p.stored_ranks {
+                if let Some(Some(t)) = p.stored.get(i as usize) {
+                    takes_in.update((rank, record(t, TakeData::Stored(i))), 1);
+                }
+            }
+        }
+        takes_in.advance_to(1);
+        jobs_in.advance_to(1);
+        if let Some(p) = &plan {
+            for &r in &p.retract {
+                let (rank, i) = p.stored_ranks[r];
+                if let Some(Some(t)) = p.stored.get(i as usize) {
+                    takes_in.update((rank, record(t, TakeData::Stored(i))), -1);
+                }
+            }
+            for job in &p.jobs {
+                jobs_in.send(job.clone());
+            }
+        }
+        takes_in.close();
+        jobs_in.close();
+        while worker.step_or_park(None) {}
+        let dataflow_s = started.elapsed().as_secs_f64();
+        plan.map(|p| {
+            let g = std::mem::take(&mut *gathered.borrow_mut());
+            finish(p, g, dataflow_s)
+        })
+    })
+    .map_err(|e| SyncError::Cluster(BatchError::Cluster(e)))?;
+    let mut report = None;
+    for r in guards.join() {
+        match r {
+            Ok(Some(r)) => report = Some(r?),
+            Ok(None) => {}
+            Err(e) => return Err(SyncError::Cluster(BatchError::Cluster(e))),
+        }
+    }
+    Ok(report)
+}
+
+/// Worker 0: the database from the dataflow's outputs, written with its state.
+fn finish(mut plan: Plan, g: Gathered, dataflow_s: f64) -> Result<SyncReport, SyncError> {
+    let t0 = Instant::now();
+    let mut report = std::mem::take(&mut plan.report);
+    report.dataflow_s = dataflow_s;
+    for ((rank, file, msg), _) in consolidate(g.failures) {
+        // counted once, as failed: a take that was there before is retracted all the same
+        if plan.stored_ranks.binary_search_by_key(&rank, |r| r.0).is_ok() {
+            report.changed = report.changed.saturating_sub(1);
+        } else {
+            report.added = report.added.saturating_sub(1);
+        }
+        report.failed.push((file, msg));
+    }
+    if report.up_to_date {
+        let db = plan.stored.iter().flatten();
+        report.takes = db.clone().count();
+        report.strokes = db.map(|t| t.strokes.len()).sum();
+        return Ok(report);
+    }
+    let bad = |m: String| SyncError::Inconsistent(m);
+    let mut takes = Vec::new();
+    let mut state_takes = Vec::new();
+    // rank → (first stroke id)
+    let mut first_id: BTreeMap<u32, u32> = BTreeMap::new();
+    let mut strokes = 0u32;
+    for ((rank, data), r) in consolidate(g.takes) {
+        if r != 1 {
+            return Err(bad(format!("take {rank} is in the collection {r} times")));
+        }
+        let take = match data {
+            TakeData::Stored(i) => plan
+                .stored
+                .get_mut(i as usize)
+                .and_then(Option::take)
+                .ok_or_else(|| bad(format!("no stored take {i}")))?,
+            TakeData::Built(bytes) => {
+                let file = plan.keys.get(rank as usize).map(|k| k.file.clone()).unwrap_or_default();
+                Database::from_bytes(&bytes, &file)?
+                    .into_takes()
+                    .pop()
+                    .ok_or_else(|| bad(format!("{file}: no take")))?
+            }
+        };
+        first_id.insert(rank, strokes);
+        strokes += take.strokes.len() as u32;
+        state_takes.push(plan.keys.get(rank as usize).cloned().ok_or_else(|| bad(format!("no key for take {rank}")))?);
+        takes.push(take);
+    }
+    if takes.is_empty() {
+        return Err(SyncError::NoTakeLeft(plan.request.output.clone()));
+    }
+    let mut derived = Derived { sorted: vec![Vec::new(); 12], ..Derived::default() };
+    for ((k, (all, active)), _) in consolidate(g.stats) {
+        derived.all[k as usize] = run_of(all);
+        derived.active[k as usize] = run_of(active);
+    }
+    for ((k, (lo, hi)), _) in consolidate(g.ranges) {
+        derived.range[k as usize] = Some((unordered(lo), unordered(hi)));
+    }
+    for t in &takes {
+        // a speaker whose takes have no stroke is listed, as `Database::add` lists it
+        derived.speakers.entry(t.take.speaker.clone()).or_default();
+    }
+    for ((speaker, n), _) in consolidate(g.speaker_strokes) {
+        derived.speakers.entry(speaker).or_default().strokes = n as usize;
+    }
+    for (((speaker, k), (all, active)), _) in consolidate(g.speaker_stats) {
+        let acc = derived.speakers.entry(speaker).or_default();
+        acc.all[k as usize] = run_of(all);
+        acc.active[k as usize] = run_of(active);
+    }
+    // (slot, value, take, stroke) sorted is (slot, value, stroke id) sorted: ids follow takes
+    for ((k, _, rank, i), _) in consolidate(g.columns) {
+        let id =
+            first_id.get(&rank).ok_or_else(|| bad(format!("column entry of a take not in the database ({rank})")))?;
+        derived.sorted[k as usize].push(id + i);
+    }
+    let db = Database::from_parts(takes, derived)?;
+    report.takes = db.takes().len();
+    report.strokes = db.len();
+    let bytes = db.to_bytes()?;
+    let output = &plan.request.output;
+    write_atomic(output, &bytes)?;
+    let state = State {
+        format: FORMAT.into(),
+        version: VERSION,
+        options: plan.request.options.clone(),
+        database: format!("{:016x}", Fnv1a::new().write(&bytes).finish()),
+        takes: state_takes,
+    };
+    let path = state_path(output);
+    let text =
+        serde_json::to_vec_pretty(&state).map_err(|e| SyncError::Write { path: path.clone(), msg: e.to_string() })?;
+    write_atomic(&path, &text)?;
+    report.write_s = t0.elapsed().as_secs_f64();
+    Ok(report)
+}
+
+fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), SyncError> {
+    let fail = |msg: String| SyncError::Write { path: path.to_path_buf(), msg };
+    let mut file = AtomicFile::create(path).map_err(|e| fail(e.to_string()))?;
+    file.writer().write_all(bytes).map_err(|e| fail(e.to_string()))?;
+    file.commit().map_err(|e| fail(e.to_string()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ordered_bits_sort_as_total_cmp() {
+        let vs = [-f64::INFINITY, -3.5, -0.0, 0.0, 1e-300, 2.0, f64::INFINITY];
+        for w in vs.windows(2) {
+            assert!(ordered(w[0]) < ordered(w[1]), "{} {}", w[0], w[1]);
+            assert_eq!(w[0].total_cmp(&w[1]), ordered(w[0]).cmp(&ordered(w[1])));
+        }
+        for v in vs {
+            assert_eq!(unordered(ordered(v)).to_bits(), v.to_bits());
+        }
+    }
+
+    #[test]
+    fn takes_sort_files_before_subdirectories() {
+        let mut keys = vec![take_key("b/a.bvh", 0), take_key("z.bvh", 1), take_key("z.bvh", 0), take_key("a/x.bvh", 0)];
+        keys.sort();
+        assert_eq!(
+            keys,
+            vec![take_key("z.bvh", 0), take_key("z.bvh", 1), take_key("a/x.bvh", 0), take_key("b/a.bvh", 0)]
+        );
+    }
+}
