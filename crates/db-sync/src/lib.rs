@@ -121,6 +121,8 @@ pub struct SyncReport {
     pub dataflow_s: f64,
     /// Seconds assembling the database from the dataflow's outputs and writing it.
     pub write_s: f64,
+    /// The database as assembled from the dataflow (`None` when up to date).
+    pub database: Option<Database>,
 }
 
 /// The state file beside `db`.
@@ -641,6 +643,7 @@ fn finish(mut plan: Plan, g: Gathered, dataflow_s: f64) -> Result<SyncReport, Sy
         serde_json::to_vec_pretty(&state).map_err(|e| SyncError::Write { path: path.clone(), msg: e.to_string() })?;
     write_atomic(&path, &text)?;
     report.write_s = t0.elapsed().as_secs_f64();
+    report.database = Some(db);
     Ok(report)
 }
 
@@ -654,6 +657,153 @@ fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), SyncError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    use ggflow_motion::augment::Augmentation;
+    use ggflow_motion::db::{BuildConfig, Stroke, Take};
+    use ggflow_motion::params::GestureParams;
+    use ggflow_motion::segment::ActiveHands;
+    use ggflow_motion::skeleton::Units;
+
+    /// A take made from a file that holds a number: its strokes' values follow from it, some
+    /// missing, hands active in turn; the speaker is the file's directory.
+    fn fake_take(path: &Path, variant: u32) -> TakeStrokes {
+        let seed: f64 = std::fs::read_to_string(path).ok().and_then(|t| t.trim().parse().ok()).unwrap_or(0.0);
+        let k = (seed as usize % 5) + variant as usize;
+        let strokes = (0..k)
+            .map(|i| {
+                let v = (seed * 0.37 + i as f64 * 0.113).sin();
+                let gp = GestureParams {
+                    velocity: Some(v),
+                    initial_acceleration: Some(v * v),
+                    path_length: if i % 3 == 0 { None } else { Some(1.0 - v) },
+                    major_axis_length: Some((v * 3.0).round() / 3.0),
+                    arm_swivel: Some(10.0 + v),
+                    hand_opening: None,
+                };
+                let active = [ActiveHands::Left, ActiveHands::Right, ActiveHands::Both][i % 3];
+                Stroke {
+                    take: 0,
+                    start_frame: i * 10,
+                    end_frame: i * 10 + 3,
+                    active,
+                    left: gp,
+                    right: GestureParams { arm_swivel: Some(-v), ..gp },
+                    wrists: vec![[v as f32; 6]; 3],
+                    channels: vec![seed as f32; 3],
+                }
+            })
+            .collect();
+        let dir = path.parent().and_then(|p| p.file_name()).map(|n| n.to_string_lossy().into_owned());
+        let cfg = BuildConfig::default();
+        let take = Take {
+            name: format!("{}+{variant}", path.display()),
+            speaker: dir.unwrap_or_default(),
+            skeleton: "test".into(),
+            units: Units::Centimetres,
+            fps: 30.0,
+            frames: 100,
+            duration_s: 3.0 + seed,
+            num_channels: 1,
+            hierarchy: String::new(),
+            missing_roles: Vec::new(),
+            augmentation: Augmentation::default(),
+            params: cfg.params,
+            source: cfg.source,
+            rest_pose: Vec::new(),
+            joint_speed_limits: Vec::new(),
+            audio: None,
+        };
+        TakeStrokes { take, strokes }
+    }
+
+    fn fake_build(job: &Job) -> Result<Vec<u8>, String> {
+        if std::fs::read_to_string(&job.file).map_err(|e| e.to_string())?.contains("corrupt") {
+            return Err(format!("{}: corrupt", job.file.display()));
+        }
+        Database::from_takes([fake_take(&job.file, job.variant)]).to_bytes().map_err(|e| e.to_string())
+    }
+
+    fn files(dir: &Path) -> Vec<PathBuf> {
+        let mut out = Vec::new();
+        for e in std::fs::read_dir(dir).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                out.extend(files(&p));
+            } else {
+                out.push(p);
+            }
+        }
+        out
+    }
+
+    /// The database `db build` would give: takes in build order, indexes by `Database::add`.
+    fn full_build(corpus: &Path, variants: u32) -> Database {
+        let mut fs = files(corpus);
+        fs.sort_by_key(|f| take_key(&relative_key(corpus, f), 0));
+        let takes = fs
+            .iter()
+            .flat_map(|f| (0..variants).map(move |v| (f, v)))
+            .filter(|(f, v)| fake_build(&Job { rank: 0, file: f.to_path_buf(), variant: *v }).is_ok())
+            .map(|(f, v)| fake_take(f, v));
+        Database::from_takes(takes)
+    }
+
+    fn sync_dir(corpus: &Path, db: &Path, workers: usize) -> SyncReport {
+        let request = SyncRequest {
+            corpus: corpus.to_path_buf(),
+            files: files(corpus),
+            variants: 2,
+            options: "test".into(),
+            output: db.to_path_buf(),
+        };
+        sync(request, &ClusterConfig { workers, processes: None }, fake_build).unwrap().unwrap()
+    }
+
+    fn assert_same(report: &SyncReport, corpus: &Path, db: &Path) {
+        let want = full_build(corpus, 2);
+        let got = report.database.as_ref().expect("a database was assembled");
+        // what the dataflow derived, not what loading the file recomputes
+        assert_eq!(got.derived(), want.derived());
+        assert_eq!(got.info(), want.info());
+        assert_eq!(got.to_bytes().unwrap(), want.to_bytes().unwrap());
+        assert_eq!(std::fs::read(db).unwrap(), want.to_bytes().unwrap());
+    }
+
+    #[test]
+    fn the_dataflow_derives_what_add_derives_through_changes() {
+        let dir = tempfile::tempdir().unwrap();
+        let corpus = dir.path().join("corpus");
+        for (rel, seed) in [("b/t1", 1), ("b/t2", 7), ("a/t3", 3), ("t0", 12), ("a/c/t4", 5), ("b/t5", 9)] {
+            let p = corpus.join(rel);
+            std::fs::create_dir_all(p.parent().unwrap()).unwrap();
+            std::fs::write(p, seed.to_string()).unwrap();
+        }
+        let db = dir.path().join("db.safetensors");
+        for workers in [1, 3] {
+            let _ = std::fs::remove_file(state_path(&db));
+            let r = sync_dir(&corpus, &db, workers);
+            assert_eq!((r.added, r.unchanged, r.removed, r.changed), (12, 0, 0, 0));
+            assert!(r.fresh.is_some());
+            assert_same(&r, &corpus, &db);
+        }
+        let r = sync_dir(&corpus, &db, 2);
+        assert!(r.up_to_date && r.unchanged == 12 && r.database.is_none(), "{r:?}");
+        // one removed, one changed (another speaker's values), one added, one corrupt
+        std::fs::remove_file(corpus.join("b/t2")).unwrap();
+        std::fs::write(corpus.join("a/t3"), "4").unwrap();
+        std::fs::write(corpus.join("a/t6"), "11").unwrap();
+        std::fs::write(corpus.join("t0"), "corrupt").unwrap();
+        let r = sync_dir(&corpus, &db, 2);
+        assert_eq!((r.added, r.changed, r.removed, r.unchanged), (2, 2, 2, 6), "{r:?}");
+        assert_eq!(r.failed.len(), 2, "{r:?}");
+        assert!(r.failed.iter().all(|(f, m)| f.ends_with("t0") && m.contains("corrupt")), "{r:?}");
+        assert_same(&r, &corpus, &db);
+        // a database that someone else rewrote is not trusted: everything is built again
+        Database::new().save(&db).unwrap();
+        let r = sync_dir(&corpus, &db, 1);
+        assert!(r.fresh.as_deref().is_some_and(|w| w.contains("written by something else")), "{r:?}");
+        assert_same(&r, &corpus, &db);
+    }
 
     #[test]
     fn ordered_bits_sort_as_total_cmp() {
