@@ -3,12 +3,11 @@
 //! interrupted run resumes, the JSON report lists every file, and two processes give the bytes
 //! one process gives.
 
-use std::net::TcpListener;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use ggflow_test_support::{pcm16, workspace_root, write_wav};
+use ggflow_test_support::{local_hostfile, pcm16, workspace_root, write_wav};
 use serde_json::Value;
 
 fn ggflow() -> Command {
@@ -247,10 +246,8 @@ fn two_processes_write_the_bytes_one_process_writes() {
     let one = dir.path().join("one");
     let (status, err) = run(&input, &one, &[]);
     assert!(status.success(), "{err}");
-    let ports: Vec<u16> =
-        (0..2).map(|_| TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()).collect();
     let hostfile = dir.path().join("hosts");
-    std::fs::write(&hostfile, format!("127.0.0.1:{}\n127.0.0.1:{}\n", ports[0], ports[1])).unwrap();
+    local_hostfile(&hostfile, 2);
     let two = dir.path().join("two");
     let children: Vec<_> = (0..2)
         .map(|p| {

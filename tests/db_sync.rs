@@ -3,7 +3,6 @@
 //! worker, two workers and two processes write the same bytes; bad inputs are named, not fatal.
 //! The takes are the shared BVH files (skipped, with the reason, where the data is absent).
 
-use std::net::TcpListener;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 
@@ -11,7 +10,7 @@ use ggflow_motion::augment::{apply, Augmentation};
 use ggflow_motion::bvh::Bvh;
 use ggflow_motion::db::Database;
 use ggflow_motion::params::Side;
-use ggflow_test_support::{shared_data, workspace_root};
+use ggflow_test_support::{local_hostfile, shared_data, workspace_root};
 
 const TAKES: [&str; 4] = [
     "paired/zeggs-067/067_Speech_2_x_1_0.bvh",
@@ -171,10 +170,8 @@ fn one_worker_two_workers_and_two_processes_write_the_same_database() {
     let (o, _) = sync(&corpus, &two, &["-w", "2"]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(std::fs::read(&two).unwrap() == want, "2 workers differ from 1");
-    let ports: Vec<u16> =
-        (0..2).map(|_| TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()).collect();
     let hostfile = dir.path().join("hosts");
-    std::fs::write(&hostfile, format!("127.0.0.1:{}\n127.0.0.1:{}\n", ports[0], ports[1])).unwrap();
+    local_hostfile(&hostfile, 2);
     let procs = dir.path().join("procs.safetensors");
     let children: Vec<_> = (0..2)
         .map(|p| {

@@ -16,7 +16,7 @@ use ggflow_phases::PhaseEnsemble;
 
 use crate::error::CliError;
 use crate::phases;
-use crate::run::{file_processor, install_interrupt, list_inputs};
+use crate::run::{file_processor, install_interrupt, list_inputs, ClusterArgs};
 
 /// The graph `db build` and `db add` run on every take (overridable with `--graph`).
 const BUILD_GRAPH: &str = include_str!("../../../graphs/build-db.ron");
@@ -128,15 +128,9 @@ pub struct SyncArgs {
     output: PathBuf,
     #[command(flatten)]
     options: TakeOptions,
-    /// Number of processes (timely's -n); every process runs this command.
-    #[arg(long)]
-    processes: Option<usize>,
-    /// This process's index, 0-based (timely's -p); process 0 writes the database.
-    #[arg(long)]
-    process: Option<usize>,
-    /// A file of `host:port` lines, one per process (timely's -h).
-    #[arg(long)]
-    hostfile: Option<PathBuf>,
+    /// Process 0 writes the database.
+    #[command(flatten)]
+    cluster: ClusterArgs,
 }
 
 #[derive(Args)]
@@ -405,10 +399,7 @@ fn sync(a: &SyncArgs) -> Result<ExitCode, CliError> {
         let _ = std::fs::remove_file(&output);
         bytes
     };
-    let cluster = ClusterConfig {
-        workers: options.workers.max(1),
-        processes: a.processes.map(|n| (n, a.process.unwrap_or(0), a.hostfile.clone())),
-    };
+    let cluster = a.cluster.config(options.workers);
     let Some(r) = ggflow_db_sync::sync(request, &cluster, take)? else { return Ok(ExitCode::SUCCESS) };
     if let Some(why) = &r.fresh {
         eprintln!("{}: no sync state to start from ({why}): every take is built", a.output.display());
@@ -425,20 +416,17 @@ fn sync(a: &SyncArgs) -> Result<ExitCode, CliError> {
         r.failed.len()
     );
     if r.up_to_date {
-        eprintln!(
-            "{}: up to date ({counts}); {} takes, {} strokes; nothing written",
-            a.output.display(),
-            r.takes,
-            r.strokes
-        );
+        eprintln!("{}: up to date ({counts}); {} takes; nothing written", a.output.display(), r.takes);
     } else {
         eprintln!(
-            "{}: synced ({counts}); database now {} takes, {} strokes (plan {:.3} s, dataflow {:.3} s, write {:.3} s)",
+            "{}: synced ({counts}); database now {} takes, {} strokes (listing and state {:.3} s, reading the stored database {:.3} s, dataflow {:.3} s, assembling {:.3} s, writing {:.3} s)",
             a.output.display(),
             r.takes,
             r.strokes,
             r.plan_s,
+            r.load_s,
             r.dataflow_s,
+            r.assemble_s,
             r.write_s
         );
     }

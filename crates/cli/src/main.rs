@@ -109,15 +109,8 @@ struct RunArgs {
     /// Batch: worker threads per process.
     #[arg(short, long, default_value_t = 1)]
     workers: usize,
-    /// Batch: number of processes (timely's -n).
-    #[arg(long)]
-    processes: Option<usize>,
-    /// Batch: this process's index, 0-based (timely's -p).
-    #[arg(long)]
-    process: Option<usize>,
-    /// Batch: a file of `host:port` lines, one per process (timely's -h).
-    #[arg(long)]
-    hostfile: Option<PathBuf>,
+    #[command(flatten)]
+    cluster: run::ClusterArgs,
     /// Live: pace file sources to real time.
     #[arg(long)]
     realtime: bool,

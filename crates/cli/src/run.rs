@@ -164,11 +164,8 @@ fn run_batch_command(
         .collect();
     let output = given.get("output").map(PathBuf::from);
     let ext = output_extension(&graph, checked, &registry).unwrap_or_else(|| "out".to_string());
-    let cluster = ClusterConfig {
-        workers: args.workers.max(1),
-        processes: args.processes.map(|n| (n, args.process.unwrap_or(0), args.hostfile.clone())),
-    };
-    let process_index = args.process.unwrap_or(0);
+    let cluster = args.cluster.config(args.workers);
+    let process_index = args.cluster.process.unwrap_or(0);
     let is_main = process_index == 0;
     let started = std::time::Instant::now();
     let mut report = Report {
@@ -444,6 +441,29 @@ pub fn file_processor(
             .map_err(CliError::FileGraph)?;
         let report = run_inline(&resolved, None)?;
         Ok(report.media_seconds)
+    }
+}
+
+/// The process layout of a batch command, as timely takes it.
+#[derive(clap::Args)]
+pub struct ClusterArgs {
+    /// Batch: number of processes (timely's -n); every process runs the same command.
+    #[arg(long)]
+    pub processes: Option<usize>,
+    /// Batch: this process's index, 0-based (timely's -p).
+    #[arg(long)]
+    pub process: Option<usize>,
+    /// Batch: a file of `host:port` lines, one per process (timely's -h).
+    #[arg(long)]
+    pub hostfile: Option<PathBuf>,
+}
+
+impl ClusterArgs {
+    pub fn config(&self, workers: usize) -> ClusterConfig {
+        ClusterConfig {
+            workers: workers.max(1),
+            processes: self.processes.map(|n| (n, self.process.unwrap_or(0), self.hostfile.clone())),
+        }
     }
 }
 

@@ -73,7 +73,8 @@ pub fn checksum(path: &Path) -> Result<String, CorpusError> {
     Ok(format!("{:016x}", hash.finish()))
 }
 
-fn size_and_time(path: &Path) -> Result<(u64, u64), CorpusError> {
+/// A file's size and modification time (ns since the Unix epoch, 0 where the system has none).
+pub fn size_and_time(path: &Path) -> Result<(u64, u64), CorpusError> {
     let meta = std::fs::metadata(path).map_err(io(path))?;
     let modified = meta
         .modified()

@@ -42,7 +42,7 @@ use differential_dataflow::collection::AsCollection;
 use differential_dataflow::input::Input as _;
 use differential_dataflow::VecCollection;
 use ggflow_core::{AtomicFile, Fnv1a};
-use ggflow_corpus::{fingerprint, CorpusError, Fingerprint};
+use ggflow_corpus::{fingerprint, size_and_time, CorpusError, Fingerprint};
 use ggflow_executors::batch::{BatchError, ClusterConfig};
 use ggflow_executors::NodePanic;
 use ggflow_motion::db::{values12, Database, Derived, Running, TakeStrokes};
@@ -114,12 +114,17 @@ pub struct SyncReport {
     /// Nothing had changed: the database was not rewritten.
     pub up_to_date: bool,
     pub takes: usize,
+    /// Strokes in the database (not counted when up to date: the database is not read).
     pub strokes: usize,
-    /// Seconds spent listing and hashing the corpus and loading the state.
+    /// Seconds spent fingerprinting the corpus and reading the state.
     pub plan_s: f64,
+    /// Seconds reading the stored database (its takes are the collection at time 0).
+    pub load_s: f64,
     /// Seconds in the dataflow (builds of the new takes included).
     pub dataflow_s: f64,
-    /// Seconds assembling the database from the dataflow's outputs and writing it.
+    /// Seconds assembling the database from the dataflow's outputs.
+    pub assemble_s: f64,
+    /// Seconds serialising and writing the database and the state.
     pub write_s: f64,
     /// The database as assembled from the dataflow (`None` when up to date).
     pub database: Option<Database>,
@@ -136,8 +141,8 @@ struct State {
     format: String,
     version: u32,
     options: String,
-    /// FNV-1a 64 of the database file, hex.
-    database: String,
+    /// The database file as this sync wrote it.
+    database: Fingerprint,
     takes: Vec<StoredTake>,
 }
 
@@ -311,7 +316,9 @@ struct Plan {
     request: SyncRequest,
 }
 
-fn load_state(request: &SyncRequest) -> Result<(State, Database), String> {
+/// The state of the last sync, if it applies: same format and options, and the database file
+/// still the one it wrote (its fingerprint: size and time, else its checksum).
+fn load_state(request: &SyncRequest) -> Result<State, String> {
     let path = state_path(&request.output);
     let text = match std::fs::read_to_string(&path) {
         Ok(t) => t,
@@ -326,30 +333,51 @@ fn load_state(request: &SyncRequest) -> Result<(State, Database), String> {
     if state.options != request.options {
         return Err("the build options differ from the last sync's".into());
     }
-    let bytes = std::fs::read(&request.output).map_err(|e| format!("{}: {e}", request.output.display()))?;
-    let sum = format!("{:016x}", Fnv1a::new().write(&bytes).finish());
-    if sum != state.database {
+    let now = fingerprint(&request.output, Some(&state.database)).map_err(|e| e.to_string())?;
+    if now.checksum != state.database.checksum {
         return Err(format!("{} was written by something else since the last sync", request.output.display()));
     }
-    let db = Database::from_bytes(&bytes, &request.output.display().to_string()).map_err(|e| e.to_string())?;
     let keys: Vec<TakeKey> = state.takes.iter().map(|t| take_key(&t.file, t.variant)).collect();
-    if db.takes().len() != state.takes.len() || keys.windows(2).any(|w| w[0] >= w[1]) {
-        return Err(format!("{} does not list the database's takes", path.display()));
+    if keys.windows(2).any(|w| w[0] >= w[1]) {
+        return Err(format!("{}: the takes are not in database order", path.display()));
     }
-    Ok((state, db))
+    Ok(state)
+}
+
+/// The stored database's takes, which must be the state's.
+fn load_stored(request: &SyncRequest, state: &State) -> Result<Vec<TakeStrokes>, String> {
+    let db = Database::load(&request.output).map_err(|e| e.to_string())?;
+    if db.takes().len() != state.takes.len() {
+        return Err(format!("{} does not hold the takes its sync state lists", request.output.display()));
+    }
+    Ok(db.into_takes())
 }
 
 fn plan(request: SyncRequest) -> Result<Plan, SyncError> {
     let t0 = Instant::now();
-    let mut report = SyncReport::default();
-    let (state, stored) = match load_state(&request) {
-        Ok((s, db)) => (Some(s), db.into_takes()),
-        Err(why) => {
-            report.fresh = Some(why);
-            (None, Vec::new())
-        }
+    let (state, fresh) = match load_state(&request) {
+        Ok(s) => (Some(s), None),
+        Err(why) => (None, Some(why)),
     };
-    let old: Vec<StoredTake> = state.map(|s| s.takes).unwrap_or_default();
+    let mut plan = plan_from(request, state.as_ref(), fresh)?;
+    plan.report.plan_s = t0.elapsed().as_secs_f64();
+    let t1 = Instant::now();
+    // The stored takes are read only when something changed; a database that does not read
+    // back is built afresh.
+    if let Some(state) = state.filter(|_| !plan.report.up_to_date) {
+        match load_stored(&plan.request, &state) {
+            Ok(takes) => plan.stored = takes.into_iter().map(Some).collect(),
+            Err(why) => plan = plan_from(plan.request, None, Some(why))?,
+        }
+    }
+    plan.report.load_s = t1.elapsed().as_secs_f64();
+    Ok(plan)
+}
+
+/// The sync from `state` (the takes the stored database holds; `None`: none) to the corpus.
+fn plan_from(request: SyncRequest, state: Option<&State>, fresh: Option<String>) -> Result<Plan, SyncError> {
+    let mut report = SyncReport { fresh, ..SyncReport::default() };
+    let old: Vec<StoredTake> = state.map(|s| s.takes.clone()).unwrap_or_default();
     let known: BTreeMap<&str, &Fingerprint> = old.iter().map(|t| (t.file.as_str(), &t.input)).collect();
     // Every take of this sync, old and new, in database order.
     // per take: its index in the stored database, what the state will record, its file now
@@ -374,7 +402,7 @@ fn plan(request: SyncRequest) -> Result<Plan, SyncError> {
         }
     }
     let mut plan = Plan {
-        stored: stored.into_iter().map(Some).collect(),
+        stored: Vec::new(),
         stored_ranks: Vec::new(),
         retract: Vec::new(),
         jobs: Vec::new(),
@@ -412,7 +440,6 @@ fn plan(request: SyncRequest) -> Result<Plan, SyncError> {
         }));
     }
     plan.report.up_to_date = plan.report.fresh.is_none() && plan.jobs.is_empty() && plan.retract.is_empty();
-    plan.report.plan_s = t0.elapsed().as_secs_f64();
     Ok(plan)
 }
 
@@ -562,9 +589,7 @@ fn finish(mut plan: Plan, g: Gathered, dataflow_s: f64) -> Result<SyncReport, Sy
         report.failed.push((file, msg));
     }
     if report.up_to_date {
-        let db = plan.stored.iter().flatten();
-        report.takes = db.clone().count();
-        report.strokes = db.map(|t| t.strokes.len()).sum();
+        report.takes = report.unchanged;
         return Ok(report);
     }
     let bad = |m: String| SyncError::Inconsistent(m);
@@ -626,23 +651,27 @@ fn finish(mut plan: Plan, g: Gathered, dataflow_s: f64) -> Result<SyncReport, Sy
         derived.sorted[k as usize].push(id + i);
     }
     let db = Database::from_parts(takes, derived)?;
+    report.assemble_s = t0.elapsed().as_secs_f64();
+    let t1 = Instant::now();
     report.takes = db.takes().len();
     report.strokes = db.len();
     let bytes = db.to_bytes()?;
     let output = &plan.request.output;
     write_atomic(output, &bytes)?;
+    let (size, modified_ns) = size_and_time(output)?;
+    let checksum = format!("{:016x}", Fnv1a::new().write(&bytes).finish());
     let state = State {
         format: FORMAT.into(),
         version: VERSION,
         options: plan.request.options.clone(),
-        database: format!("{:016x}", Fnv1a::new().write(&bytes).finish()),
+        database: Fingerprint { size, modified_ns, checksum },
         takes: state_takes,
     };
     let path = state_path(output);
     let text =
         serde_json::to_vec_pretty(&state).map_err(|e| SyncError::Write { path: path.clone(), msg: e.to_string() })?;
     write_atomic(&path, &text)?;
-    report.write_s = t0.elapsed().as_secs_f64();
+    report.write_s = t1.elapsed().as_secs_f64();
     report.database = Some(db);
     Ok(report)
 }

@@ -228,6 +228,16 @@ pub fn thread_cpu_seconds() -> f64 {
         .map_or(0.0, |ns| ns * 1e-9)
 }
 
+/// Writes a timely hostfile at `path` naming `processes` free ports on 127.0.0.1 (one
+/// `host:port` line each), for tests that start every process of a multi-process run.
+pub fn local_hostfile(path: &Path, processes: usize) {
+    let ports: Vec<u16> = (0..processes)
+        .map(|_| std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port())
+        .collect();
+    let lines: String = ports.iter().map(|p| format!("127.0.0.1:{p}\n")).collect();
+    std::fs::write(path, lines).unwrap();
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
