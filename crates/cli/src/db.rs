@@ -381,13 +381,14 @@ fn sync(a: &SyncArgs) -> Result<ExitCode, CliError> {
         variants: variants.len() as u32,
         options: options_hash(&builder, options)?,
         output: a.output.clone(),
+        stop: install_interrupt(),
     };
     let scratch = tempfile::tempdir().map_err(CliError::TempDir)?;
     let given: BTreeMap<String, String> = [("speed".to_string(), options.speed.clone())].into();
     let scratch_dir = scratch.path().to_path_buf();
     let owned = options.clone();
     let graph = builder.graph.clone();
-    let process = file_processor(graph, Arc::new(ggflow::registry()), given, install_interrupt());
+    let process = file_processor(graph, Arc::new(ggflow::registry()), given, Arc::clone(&request.stop));
     let builder = Arc::new(builder);
     let take = move |job: &Job| -> Result<Vec<u8>, String> {
         let variant = variants.get(job.variant as usize).ok_or("no such variant")?;
@@ -400,7 +401,15 @@ fn sync(a: &SyncArgs) -> Result<ExitCode, CliError> {
         bytes
     };
     let cluster = a.cluster.config(options.workers);
-    let Some(r) = ggflow_db_sync::sync(request, &cluster, take)? else { return Ok(ExitCode::SUCCESS) };
+    let r = match ggflow_db_sync::sync(request, &cluster, take) {
+        Ok(Some(r)) => r,
+        Ok(None) => return Ok(ExitCode::SUCCESS),
+        Err(e @ ggflow_db_sync::SyncError::Interrupted(_)) => {
+            eprintln!("{e}");
+            return Ok(ExitCode::from(130));
+        }
+        Err(e) => return Err(e.into()),
+    };
     if let Some(why) = &r.fresh {
         eprintln!("{}: no sync state to start from ({why}): every take is built", a.output.display());
     }

@@ -35,6 +35,7 @@ use std::io::Write;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
 use std::rc::Rc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
@@ -69,6 +70,9 @@ pub enum SyncError {
     /// Every take failed or the corpus has none: the database is left as it was.
     #[error("no take could be built; {} left as it was", .0.display())]
     NoTakeLeft(PathBuf),
+    /// Stopped (Ctrl-C) while takes were being built: nothing was written.
+    #[error("interrupted: {} and its sync state left as they were", .0.display())]
+    Interrupted(PathBuf),
     /// The dataflow's outputs do not fit together (a bug, reported rather than written).
     #[error("db sync: {0}")]
     Inconsistent(String),
@@ -98,6 +102,9 @@ pub struct SyncRequest {
     pub options: String,
     /// The database to write.
     pub output: PathBuf,
+    /// Set (by a Ctrl-C handler) to stop: the takes in flight fail and nothing is written, so
+    /// an interrupted sync never leaves a database without the takes it did not get to.
+    pub stop: Arc<AtomicBool>,
 }
 
 /// What a sync did (process 0).
@@ -588,6 +595,9 @@ fn finish(mut plan: Plan, g: Gathered, dataflow_s: f64) -> Result<SyncReport, Sy
         }
         report.failed.push((file, msg));
     }
+    if plan.request.stop.load(Ordering::Relaxed) {
+        return Err(SyncError::Interrupted(plan.request.output.clone()));
+    }
     if report.up_to_date {
         report.takes = report.unchanged;
         return Ok(report);
@@ -784,6 +794,7 @@ mod tests {
             variants: 2,
             options: "test".into(),
             output: db.to_path_buf(),
+            stop: Arc::default(),
         };
         sync(request, &ClusterConfig { workers, processes: None }, fake_build).unwrap().unwrap()
     }
@@ -826,6 +837,23 @@ mod tests {
         assert_eq!((r.added, r.changed, r.removed, r.unchanged), (2, 2, 2, 6), "{r:?}");
         assert_eq!(r.failed.len(), 2, "{r:?}");
         assert!(r.failed.iter().all(|(f, m)| f.ends_with("t0") && m.contains("corrupt")), "{r:?}");
+        assert_same(&r, &corpus, &db);
+        // stopped: nothing is written, the next sync finds the same state
+        std::fs::write(corpus.join("a/t6"), "2").unwrap();
+        let before = std::fs::read(&db).unwrap();
+        let request = SyncRequest {
+            corpus: corpus.clone(),
+            files: files(&corpus),
+            variants: 2,
+            options: "test".into(),
+            output: db.clone(),
+            stop: Arc::new(AtomicBool::new(true)),
+        };
+        let e = sync(request, &ClusterConfig { workers: 2, processes: None }, fake_build).unwrap_err();
+        assert!(matches!(e, SyncError::Interrupted(_)), "{e}");
+        assert_eq!(std::fs::read(&db).unwrap(), before);
+        let r = sync_dir(&corpus, &db, 2);
+        assert_eq!((r.added, r.changed, r.removed, r.unchanged), (0, 2, 0, 8), "{r:?}");
         assert_same(&r, &corpus, &db);
         // a database that someone else rewrote is not trusted: everything is built again
         Database::new().save(&db).unwrap();
