@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use ggflow_test_support::{local_hostfile, pcm16, workspace_root, write_wav};
+use ggflow_test_support::{pcm16, run_processes, workspace_root, write_wav};
 use serde_json::Value;
 
 fn ggflow() -> Command {
@@ -246,25 +246,13 @@ fn two_processes_write_the_bytes_one_process_writes() {
     let one = dir.path().join("one");
     let (status, err) = run(&input, &one, &[]);
     assert!(status.success(), "{err}");
-    let hostfile = dir.path().join("hosts");
-    local_hostfile(&hostfile, 2);
     let two = dir.path().join("two");
-    let children: Vec<_> = (0..2)
-        .map(|p| {
-            ggflow()
-                .args(["run", "-q", "graphs/offline.ron", "-i"])
-                .arg(&input)
-                .arg("-o")
-                .arg(&two)
-                .args(["--processes", "2", "--process", &p.to_string(), "--hostfile"])
-                .arg(&hostfile)
-                .stderr(Stdio::piped())
-                .spawn()
-                .unwrap()
-        })
-        .collect();
-    for c in children {
-        let out = c.wait_with_output().unwrap();
+    let outputs = run_processes(dir.path(), 2, || {
+        let mut c = ggflow();
+        c.args(["run", "-q", "graphs/offline.ron", "-i"]).arg(&input).arg("-o").arg(&two);
+        c
+    });
+    for out in outputs {
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     }
     for k in 0..6 {

@@ -4,13 +4,13 @@
 //! The takes are the shared BVH files (skipped, with the reason, where the data is absent).
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Output};
 
 use ggflow_motion::augment::{apply, Augmentation};
 use ggflow_motion::bvh::Bvh;
 use ggflow_motion::db::Database;
 use ggflow_motion::params::Side;
-use ggflow_test_support::{local_hostfile, shared_data, workspace_root};
+use ggflow_test_support::{run_processes, shared_data, workspace_root};
 
 const TAKES: [&str; 4] = [
     "paired/zeggs-067/067_Speech_2_x_1_0.bvh",
@@ -170,26 +170,13 @@ fn one_worker_two_workers_and_two_processes_write_the_same_database() {
     let (o, _) = sync(&corpus, &two, &["-w", "2"]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(std::fs::read(&two).unwrap() == want, "2 workers differ from 1");
-    let hostfile = dir.path().join("hosts");
-    local_hostfile(&hostfile, 2);
     let procs = dir.path().join("procs.safetensors");
-    let children: Vec<_> = (0..2)
-        .map(|p| {
-            Command::new(env!("CARGO_BIN_EXE_ggflow"))
-                .current_dir(workspace_root())
-                .args(["db", "sync", "-w", "1"])
-                .arg(&corpus)
-                .arg("-o")
-                .arg(&procs)
-                .args(["--processes", "2", "--process", &p.to_string(), "--hostfile"])
-                .arg(&hostfile)
-                .stderr(Stdio::piped())
-                .spawn()
-                .unwrap()
-        })
-        .collect();
-    for c in children {
-        let o = c.wait_with_output().unwrap();
+    let outputs = run_processes(dir.path(), 2, || {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_ggflow"));
+        c.current_dir(workspace_root()).args(["db", "sync", "-w", "1"]).arg(&corpus).arg("-o").arg(&procs);
+        c
+    });
+    for o in outputs {
         assert!(o.status.success(), "{}", stderr(&o));
     }
     assert!(std::fs::read(&procs).unwrap() == want, "2 processes differ from 1");

@@ -228,14 +228,30 @@ pub fn thread_cpu_seconds() -> f64 {
         .map_or(0.0, |ns| ns * 1e-9)
 }
 
-/// Writes a timely hostfile at `path` naming `processes` free ports on 127.0.0.1 (one
-/// `host:port` line each), for tests that start every process of a multi-process run.
-pub fn local_hostfile(path: &Path, processes: usize) {
+/// Runs every process of a multi-process command on 127.0.0.1 at once: `command()` each time,
+/// given `--processes N --process I --hostfile F` (a hostfile of free local ports written in
+/// `dir`), stderr captured; waits for all and returns their outputs, process 0 first.
+pub fn run_processes(
+    dir: &Path,
+    processes: usize,
+    command: impl Fn() -> std::process::Command,
+) -> Vec<std::process::Output> {
     let ports: Vec<u16> = (0..processes)
         .map(|_| std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port())
         .collect();
-    let lines: String = ports.iter().map(|p| format!("127.0.0.1:{p}\n")).collect();
-    std::fs::write(path, lines).unwrap();
+    let hostfile = dir.join("hosts");
+    std::fs::write(&hostfile, ports.iter().map(|p| format!("127.0.0.1:{p}\n")).collect::<String>()).unwrap();
+    let children: Vec<_> = (0..processes)
+        .map(|p| {
+            command()
+                .args(["--processes", &processes.to_string(), "--process", &p.to_string(), "--hostfile"])
+                .arg(&hostfile)
+                .stderr(std::process::Stdio::piped())
+                .spawn()
+                .unwrap()
+        })
+        .collect();
+    children.into_iter().map(|c| c.wait_with_output().unwrap()).collect()
 }
 
 #[cfg(test)]
