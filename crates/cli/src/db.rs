@@ -28,7 +28,7 @@ pub enum DbCommand {
     /// Add takes to an existing database (cost proportional to what is added).
     Add(AddArgs),
     /// Make a database equal to what `db build CORPUS_DIR` would write, rebuilding only the
-    /// takes added, changed or removed since the last sync (state in DB.sync.json beside it).
+    /// takes added, changed or removed since the last sync (state in DB.sync.json beside DB).
     Sync(SyncArgs),
     /// Counts, strokes per minute and per-parameter statistics (Table 6.1's shape).
     Info(InfoArgs),
