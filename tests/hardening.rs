@@ -256,3 +256,30 @@ fn inputs_too_short_or_not_files_say_so() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("/dev/urandom") && err.contains("not a BVH file"), "{err}");
 }
+
+#[test]
+fn an_implausible_frame_time_is_refused_alike_by_segment_db_build_and_eval_naming_the_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(workspace_root().join("tests/fixtures/offline/arctic_a0007.bvh")).unwrap();
+    let (hierarchy, motion) = text.split_at(text.find("MOTION").unwrap());
+    let frames: Vec<&str> = motion.lines().skip(3).collect();
+    for frame_time in ["1e-300", "1e300", "0.0001", "2"] {
+        let take = dir.path().join(format!("ft{frame_time}.bvh"));
+        let body =
+            format!("{hierarchy}MOTION\nFrames: {}\nFrame Time: {frame_time}\n{}\n", frames.len(), frames.join("\n"));
+        std::fs::write(&take, body).unwrap();
+        let name = take.file_name().unwrap().to_string_lossy().to_string();
+        let db = dir.path().join("db.safetensors");
+        let runs = [
+            ggflow().arg("segment").arg(&take).output().unwrap(),
+            ggflow().args(["db", "build"]).arg(&take).arg("-o").arg(&db).output().unwrap(),
+            ggflow().arg("eval").arg(&take).output().unwrap(),
+        ];
+        for out in runs {
+            assert!(!out.status.success());
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert!(err.contains(&name) && err.contains("1–1000 fps"), "Frame Time {frame_time}: {err}");
+        }
+        assert!(!db.exists());
+    }
+}

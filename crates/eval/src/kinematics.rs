@@ -65,7 +65,7 @@ impl Default for KinematicOptions {
 impl KinematicOptions {
     pub fn problems(&self) -> Option<String> {
         let pos = |v: f64| v.is_finite() && v > 0.0;
-        if !(self.fps.is_finite() && (1.0..=1000.0).contains(&self.fps)) {
+        if !ggflow_motion::bvh::plausible_fps(self.fps) {
             return Some(format!("kinematics.fps must be 1–1000, got {}", self.fps));
         }
         if !pos(self.frozen_speed) || !pos(self.bc_sigma_s) || !pos(self.speed_max) || !pos(self.acceleration_max) {

@@ -213,7 +213,7 @@ impl EvalOptions {
             return bad(format!("velocity_max must be > 0 m/s, got {}", self.velocity_max));
         }
         if let Some(f) = self.velocity_fps {
-            if !(f.is_finite() && (1.0..=1000.0).contains(&f)) {
+            if !ggflow_motion::bvh::plausible_fps(f) {
                 return bad(format!("velocity_fps must be 1–1000, got {f}"));
             }
         }

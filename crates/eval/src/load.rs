@@ -3,6 +3,7 @@
 use std::path::{Path, PathBuf};
 
 use ggflow_audio::{decode_file_mono, ANALYSIS_RATE};
+use ggflow_motion::bvh::plausible_fps;
 use ggflow_motion::skeleton::{detect, RolePositions, SkeletonMap, MIN_DETECT_SCORE};
 use ggflow_motion::{Bvh, MotionError};
 
@@ -72,7 +73,7 @@ impl Motion {
     pub fn from_bvh(bvh: &Bvh, source: &Path, maps: &[SkeletonMap]) -> Result<Motion, EvalError> {
         let file = || source.to_path_buf();
         let fps = bvh.fps();
-        if !(fps.is_finite() && (1.0..=1000.0).contains(&fps)) {
+        if !plausible_fps(fps) {
             return Err(EvalError::FrameRate { file: file(), fps, frame_time: bvh.frame_time });
         }
         if bvh.num_frames < MIN_FRAMES {
@@ -132,7 +133,7 @@ impl Motion {
     /// track, finite positions (parsed values are finite, but FK of absurd values can overflow).
     pub fn validate(&self) -> Result<(), EvalError> {
         let file = || self.source.clone();
-        if !(self.fps.is_finite() && (1.0..=1000.0).contains(&self.fps)) {
+        if !plausible_fps(self.fps) {
             return Err(EvalError::FrameRate { file: file(), fps: self.fps, frame_time: 1.0 / self.fps });
         }
         if self.num_frames < MIN_FRAMES {

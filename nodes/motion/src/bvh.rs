@@ -74,6 +74,16 @@ pub const MAX_FILE_BYTES: u64 = 4 << 30;
 /// recurses and indents per level, so an unbounded depth would overflow the stack.
 pub const MAX_DEPTH: usize = 256;
 
+/// The frame rates any motion file plausibly has (fps). One rule for every reader of motion —
+/// `segment`, `db build` and `eval` — checked where the `Frame Time` is read, so the error names
+/// the input file and its line.
+pub const PLAUSIBLE_FPS: std::ops::RangeInclusive<f64> = 1.0..=1000.0;
+
+/// Whether `fps` is a plausible frame rate ([`PLAUSIBLE_FPS`]).
+pub fn plausible_fps(fps: f64) -> bool {
+    fps.is_finite() && PLAUSIBLE_FPS.contains(&fps)
+}
+
 /// A joint (or End Site) of the hierarchy. Joints are stored in file (depth-first) order, so
 /// a parent always precedes its children.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -376,6 +386,19 @@ impl Bvh {
                 let ft = parse_num(t, source, ln)?;
                 if ft <= 0.0 {
                     return Err(syntax(source, ln, "Frame Time must be positive"));
+                }
+                if !plausible_fps(1.0 / ft) {
+                    return Err(syntax(
+                        source,
+                        ln,
+                        format!(
+                            "Frame Time {} s is {:.4e} fps; motion files have {}–{} fps",
+                            if t.len() <= 40 { t.to_string() } else { excerpt(t) },
+                            1.0 / ft,
+                            PLAUSIBLE_FPS.start(),
+                            PLAUSIBLE_FPS.end()
+                        ),
+                    ));
                 }
                 frame_time = Some(ft);
             } else {
