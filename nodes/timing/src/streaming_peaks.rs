@@ -203,7 +203,7 @@ impl RunningCalibration {
         })
     }
 
-    /// The time of the stream's first frame: elapsed time counts from here.
+    /// When the speech starts (the stream's first voiced frame): elapsed time counts from here.
     pub fn start_at(&mut self, t: Micros) {
         if self.start.is_none() {
             self.start = Some(t);
@@ -417,8 +417,14 @@ impl StreamingPeaks {
             if time <= prev {
                 return Err(StreamError::NotIncreasing { prev, next: time });
             }
-        } else if let Some(c) = self.calibration.as_mut() {
-            c.start_at(time);
+        }
+        // The calibration's elapsed time starts with the first voiced frame: a leading silence
+        // has no candidates, and counting it would let the first peaks of the speech through
+        // unconditionally (the target would exceed the candidates seen).
+        if x > 0.0 {
+            if let Some(c) = self.calibration.as_mut() {
+                c.start_at(time);
+            }
         }
         if let (Some(horizon), true) = (self.horizon_us, k >= self.half) {
             let first = k - self.half;
@@ -699,6 +705,47 @@ mod tests {
         s.push(10_000, 0.0, &mut sink).unwrap();
         assert!(matches!(s.push(20_001, 0.0, &mut sink), Err(StreamError::Irregular { .. })));
         assert!(matches!(s.push(5, 0.0, &mut sink), Err(StreamError::NotIncreasing { .. })));
+    }
+
+    #[test]
+    fn a_leading_silence_does_not_let_the_first_peaks_through() {
+        // Voiced stretches (a peak each, prominence 1..=9 in a shuffled order) every 0.5 s,
+        // after 0 s and after 6 s of silence (unvoiced: 0): the same decisions, shifted.
+        let speech: Vec<f64> = [3.0, 7.0, 1.0, 9.0, 4.0, 2.0, 8.0, 5.0, 6.0, 3.0, 7.0, 1.0]
+            .iter()
+            .flat_map(|&p| {
+                let mut stretch = vec![0.0; 50];
+                for (i, v) in stretch.iter_mut().enumerate().skip(10).take(21) {
+                    *v = 100.0 + p * (1.0 - (i as f64 - 20.0).abs() / 10.0);
+                }
+                stretch
+            })
+            .collect();
+        let opts = || StreamingOptions {
+            height: None,
+            half_window: 12,
+            threshold: Threshold::Running(CalibrationOptions {
+                target_rate_per_s: 1.0,
+                window_s: 60.0,
+                prior_prominence: 0.0,
+                prior_fade_s: 0.0,
+                feedback: false,
+            }),
+            horizon_us: None,
+            prominence: Prominence::Windowed,
+        };
+        let kept = |silence: usize| {
+            let mut x = vec![0.0; silence];
+            x.extend(&speech);
+            decisions(StreamingPeaks::new(opts()).unwrap(), &x)
+                .into_iter()
+                .filter(|d| d.kept)
+                .map(|d| d.time - silence as Micros * 10_000)
+                .collect::<Vec<_>>()
+        };
+        let (now, later) = (kept(0), kept(600));
+        assert!(!now.is_empty() && now.len() < 12, "{now:?}");
+        assert_eq!(now, later);
     }
 
     #[test]
