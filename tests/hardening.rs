@@ -283,3 +283,71 @@ fn an_implausible_frame_time_is_refused_alike_by_segment_db_build_and_eval_namin
         assert!(!db.exists());
     }
 }
+
+/// A tmpfs of `bytes` mounted on a fresh directory, unmounted when dropped; `None` (with the
+/// reason printed) where this process may not mount one.
+struct SmallDisk {
+    dir: tempfile::TempDir,
+}
+
+impl SmallDisk {
+    fn mount(bytes: u64) -> Option<SmallDisk> {
+        let dir = tempfile::tempdir().unwrap();
+        let out = Command::new("mount")
+            .args(["-t", "tmpfs", "-o", &format!("size={bytes}"), "tmpfs"])
+            .arg(dir.path())
+            .output();
+        match out {
+            Ok(o) if o.status.success() => Some(SmallDisk { dir }),
+            Ok(o) => {
+                eprintln!("SKIP: cannot mount a small tmpfs here: {}", String::from_utf8_lossy(&o.stderr).trim());
+                None
+            }
+            Err(e) => {
+                eprintln!("SKIP: cannot run mount: {e}");
+                None
+            }
+        }
+    }
+}
+
+impl Drop for SmallDisk {
+    fn drop(&mut self) {
+        let _ = Command::new("umount").arg(self.dir.path()).status();
+    }
+}
+
+#[test]
+fn a_full_disk_fails_the_run_names_the_output_and_leaves_the_old_outputs_and_no_temporary() {
+    let wav = workspace_root().join("tests/fixtures/librivox_0870.wav");
+    // How much the run writes: the BVH and its timeline.
+    let scratch = tempfile::tempdir().unwrap();
+    let full = scratch.path().join("o.bvh");
+    let out = ggflow().args(["run", "-q", "graphs/offline.ron", "-i"]).arg(&wav).arg("-o").arg(&full).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let page = 4096;
+    let pages = |p: &Path| std::fs::metadata(p).unwrap().len().div_ceil(page);
+    let timeline_pages = pages(&scratch.path().join("o.timeline.json"));
+    assert!(timeline_pages >= 2);
+    // A disk with room for the BVH and one page more: the timeline cannot be written.
+    let Some(disk) = SmallDisk::mount((pages(&full) + 1) * page) else { return };
+    let target = disk.dir.path().join("o.bvh");
+    let out =
+        ggflow().args(["run", "-q", "graphs/offline.ron", "-i"]).arg(&wav).arg("-o").arg(&target).output().unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("No space left on device"), "{err}");
+    assert!(err.contains("o.timeline.json") || err.contains("o.bvh"), "the error names the output: {err}");
+    assert!(!err.contains("/.o."), "the error names the output, not a temporary file: {err}");
+    let left: Vec<_> = std::fs::read_dir(disk.dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+    assert!(left.is_empty(), "left on the full disk: {left:?}");
+    // Old outputs of an earlier run stay as they were, both of them.
+    std::fs::write(&target, "old bvh").unwrap();
+    std::fs::write(disk.dir.path().join("o.timeline.json"), "old timeline").unwrap();
+    let out =
+        ggflow().args(["run", "-q", "graphs/offline.ron", "-i"]).arg(&wav).arg("-o").arg(&target).output().unwrap();
+    assert!(!out.status.success());
+    assert_eq!(std::fs::read_to_string(&target).unwrap(), "old bvh");
+    assert_eq!(std::fs::read_to_string(disk.dir.path().join("o.timeline.json")).unwrap(), "old timeline");
+    assert!(temporaries(disk.dir.path()).is_empty());
+}

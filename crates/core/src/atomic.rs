@@ -85,11 +85,12 @@ impl AtomicFile {
         renamed
     }
 
+    /// Errors name the output, not the temporary file the user never asked for.
     fn finish_writing(&mut self) -> Result<(), NodeError> {
         if let Some(mut writer) = self.writer.take() {
-            writer.flush().map_err(|e| NodeError::io(&self.temp, e))?;
-            let file = writer.into_inner().map_err(|e| NodeError::io(&self.temp, e.into_error()))?;
-            file.sync_all().map_err(|e| NodeError::io(&self.temp, e))?;
+            writer.flush().map_err(|e| NodeError::io(&self.target, e))?;
+            let file = writer.into_inner().map_err(|e| NodeError::io(&self.target, e.into_error()))?;
+            file.sync_all().map_err(|e| NodeError::io(&self.target, e))?;
         }
         Ok(())
     }
