@@ -134,6 +134,16 @@ fn a_write_protected_output_is_not_replaced() {
     assert_eq!(std::fs::read_to_string(&out).unwrap(), "mine");
     assert_eq!(std::fs::metadata(&out).unwrap().permissions().mode() & 0o777, 0o444);
     assert!(temporaries(dir.path()).is_empty());
+    // With --force the file is replaced and keeps its mode.
+    let run = ggflow()
+        .args(["run", "-q", "--force", "graphs/energy.ron", "-i", "tests/fixtures/arctic_a0007.wav", "-o"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    assert!(std::fs::read_to_string(&out).unwrap().starts_with("frameTime,"), "replaced");
+    assert_eq!(std::fs::metadata(&out).unwrap().permissions().mode() & 0o777, 0o444);
+    assert!(temporaries(dir.path()).is_empty());
 }
 
 #[test]

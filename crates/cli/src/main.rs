@@ -23,6 +23,9 @@ use crate::error::CliError;
 #[derive(Parser)]
 #[command(name = "ggflow", version, about = "Speech-driven gesture generation on a dataflow engine of pluggable nodes")]
 struct Cli {
+    /// Replace output files even where they are write-protected (each keeps its mode).
+    #[arg(long, global = true)]
+    force: bool,
     #[command(subcommand)]
     command: Command,
 }
@@ -151,6 +154,7 @@ fn main() -> ExitCode {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
     let cli = Cli::parse();
+    ggflow_core::replace_protected_files(cli.force);
     match cli.command {
         Command::Run(args) => run::run(args),
         Command::Validate(args) => validate::validate(args),

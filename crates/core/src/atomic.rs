@@ -4,6 +4,7 @@ use std::collections::BTreeSet;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
 
 use crate::node::NodeError;
@@ -15,6 +16,15 @@ static PENDING: Mutex<BTreeSet<PathBuf>> = Mutex::new(BTreeSet::new());
 
 fn pending() -> std::sync::MutexGuard<'static, BTreeSet<PathBuf>> {
     PENDING.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// Whether outputs replace write-protected files (`ggflow --force`): a policy of the whole
+/// process, set once by the command line before anything is written.
+static REPLACE_PROTECTED: AtomicBool = AtomicBool::new(false);
+
+/// Lets [`AtomicFile::create`] replace write-protected files (the replacement keeps their mode).
+pub fn replace_protected_files(yes: bool) {
+    REPLACE_PROTECTED.store(yes, Ordering::Relaxed);
 }
 
 /// Removes every temporary file of this process not yet committed, before an abrupt exit.
@@ -45,9 +55,9 @@ impl AtomicFile {
         // A file its owner protected is not replaced behind their back (the rename would), not
         // even by root.
         if let Ok(meta) = std::fs::metadata(&target) {
-            if meta.is_file() && meta.permissions().readonly() {
+            if meta.is_file() && meta.permissions().readonly() && !REPLACE_PROTECTED.load(Ordering::Relaxed) {
                 return Err(NodeError::input(format!(
-                    "{} is write-protected; make it writable (chmod u+w) to replace it",
+                    "{} is write-protected; make it writable (chmod u+w), or give --force, to replace it",
                     target.display()
                 )));
             }

@@ -20,7 +20,7 @@ pub mod stream;
 pub mod time;
 pub mod validate;
 
-pub use atomic::{remove_pending, AtomicFile, CommitGroup, Committer};
+pub use atomic::{remove_pending, replace_protected_files, AtomicFile, CommitGroup, Committer};
 pub use checksum::Fnv1a;
 pub use graph::{Diagnostic, GraphFile, Overflow};
 pub use host::NodeHost;
