@@ -284,7 +284,7 @@ impl Accents {
         any
     }
 
-    /// Whether an accent is playing at or after `t`.
+    /// Whether an accent is playing, or decided and about to.
     pub fn is_playing(&self) -> bool {
         !self.playing.is_empty()
     }
