@@ -61,9 +61,9 @@ pub struct TransitionSynthParams {
     #[schemars(range(min = 0.0, max = 3.0))]
     pub idle: f64,
     /// Secondary beats: small accents of the arms on the weaker pitch accents (the `accents`
-    /// input), inside holds and rest, as a multiple of their amplitudes: 1 = as designed, 0 =
-    /// none (the thesis system). Live, they need a lookahead whose synthesis share exceeds
-    /// their half span (0.3 s): none at 250 ms.
+    /// input), on holds, rest and blends with room for them, never on a stroke, as a multiple of
+    /// their amplitudes: 1 = as designed, 0 = none (the thesis system). Live, they need a
+    /// lookahead whose synthesis share exceeds their half span (0.33 s): none at 250 ms.
     #[schemars(range(min = 0.0, max = 3.0))]
     pub accents: f64,
 }
