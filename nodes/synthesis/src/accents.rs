@@ -86,7 +86,6 @@ impl AccentLayer {
         let Some(map) = rig.skeleton_map().filter(|_| scale > 0.0) else { return layer };
         let Some(typical) = typical_stroke_speed(rig, db) else { return layer };
         let r = map.resolve(&rig.skeleton);
-        let spread = rotation_spread(rig, db);
         let trunk = [r.spine, r.neck, r.head, r.hips];
         for (side, s) in [&r.left, &r.right].into_iter().enumerate() {
             let (Some(elbow), Some(wrist)) = (s.elbow, s.wrist) else { continue };
@@ -101,7 +100,8 @@ impl AccentLayer {
                 let Some((_, bone)) = chain_to(rig, j, wrist) else { continue };
                 // A turn about the bone itself does not move the hand: weigh each axis by how far
                 // it moves the bone's far end.
-                let effect: [f64; 3] = std::array::from_fn(|a| spread[j][a] * (1.0 - bone[a] * bone[a]));
+                let spread = rotation_spread(rig, db, j);
+                let effect: [f64; 3] = std::array::from_fn(|a| spread[a] * (1.0 - bone[a] * bone[a]));
                 let mut axes = [0usize, 1, 2];
                 axes.sort_by(|&a, &b| effect[b].total_cmp(&effect[a]));
                 if effect[axes[0]] <= 0.0 {
@@ -163,34 +163,35 @@ fn chain_to(rig: &Rig, from: usize, to: usize) -> Option<(f64, [f64; 3])> {
     Some((metres, normalize(sum)?)).filter(|_| metres > 0.0)
 }
 
-/// Per joint and local axis, the mean square of the strokes' rotation away from the rest pose
-/// (the rotation vector of rest⁻¹ · pose, radians²).
-fn rotation_spread(rig: &Rig, db: &Database) -> Vec<[f64; 3]> {
-    let n = rig.skeleton.joints.len();
-    let mut sum = vec![[0.0f64; 3]; n];
+/// Of the stroke frames, every this many is read for [`rotation_spread`]: the axes need a
+/// statistic, not every frame, and every run that builds a rig pays for it.
+const SPREAD_STRIDE: usize = 4;
+
+/// Per local axis, the mean square of joint `j`'s rotation away from the rest pose over the
+/// strokes (the rotation vector of rest⁻¹ · pose, radians²).
+fn rotation_spread(rig: &Rig, db: &Database, j: usize) -> [f64; 3] {
+    let mut sum = [0.0f64; 3];
     let mut count = 0usize;
-    let mut pose = rig.rest.clone();
+    let Some(rest) = rig.rest.rotations.get(j).copied() else { return sum };
+    let nc = rig.num_channels().max(1);
     for (t, take) in db.takes().iter().enumerate() {
         if take.hierarchy != rig.hierarchy {
             continue;
         }
         for id in db.take_strokes(t) {
-            let stroke = &db.strokes()[id];
-            for frame in stroke.channels.chunks_exact(rig.num_channels().max(1)) {
-                rig.pose_into(frame, Some(&rig.rest), &mut pose);
-                for (j, s) in sum.iter_mut().enumerate() {
-                    let d = rig.rest.rotations[j].conj() * pose.rotations[j];
-                    let sign = if d.w < 0.0 { -2.0 } else { 2.0 };
-                    for (a, v) in [d.x, d.y, d.z].into_iter().enumerate() {
-                        s[a] += (sign * v).powi(2);
-                    }
+            for frame in db.strokes()[id].channels.chunks_exact(nc).step_by(SPREAD_STRIDE) {
+                let Some(q) = rig.joint_rotation(frame, j) else { continue };
+                let d = rest.conj() * q;
+                let sign = if d.w < 0.0 { -2.0 } else { 2.0 };
+                for (a, v) in [d.x, d.y, d.z].into_iter().enumerate() {
+                    sum[a] += (sign * v).powi(2);
                 }
                 count += 1;
             }
         }
     }
     let count = count.max(1) as f64;
-    sum.into_iter().map(|s| s.map(|v| v / count)).collect()
+    sum.map(|v| v / count)
 }
 
 /// One accent the synthesis plays: its time, which way the drift goes, and how much each side beats.

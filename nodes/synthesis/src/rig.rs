@@ -147,6 +147,14 @@ impl Rig {
         self.rotations.get(j).is_some_and(Option::is_some)
     }
 
+    /// Joint `j`'s rotation in one frame of channel values (`None` for a joint without three
+    /// rotation channels).
+    pub fn joint_rotation(&self, frame: &[f32], j: usize) -> Option<Quat> {
+        let r = self.rotations.get(j)?.as_ref()?;
+        let v = |c: usize| frame.get(c).copied().map(f64::from);
+        Some(Quat::from_euler(&r.axes, &[v(r.channels[0])?, v(r.channels[1])?, v(r.channels[2])?]))
+    }
+
     /// Metres per unit of the skeleton's offsets and positions.
     pub fn metres_per_unit(&self) -> f64 {
         self.metres_per_unit
