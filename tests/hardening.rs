@@ -330,10 +330,13 @@ impl Drop for SmallDisk {
 #[test]
 fn a_full_disk_fails_the_run_names_the_output_and_leaves_the_old_outputs_and_no_temporary() {
     let wav = workspace_root().join("tests/fixtures/librivox_0870.wav");
+    let run = |output: &Path| {
+        ggflow().args(["run", "-q", "graphs/offline.ron", "-i"]).arg(&wav).arg("-o").arg(output).output().unwrap()
+    };
     // How much the run writes: the BVH and its timeline.
     let scratch = tempfile::tempdir().unwrap();
     let full = scratch.path().join("o.bvh");
-    let out = ggflow().args(["run", "-q", "graphs/offline.ron", "-i"]).arg(&wav).arg("-o").arg(&full).output().unwrap();
+    let out = run(&full);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let page = 4096;
     let pages = |p: &Path| std::fs::metadata(p).unwrap().len().div_ceil(page);
@@ -342,8 +345,7 @@ fn a_full_disk_fails_the_run_names_the_output_and_leaves_the_old_outputs_and_no_
     // A disk with room for the BVH and one page more: the timeline cannot be written.
     let Some(disk) = SmallDisk::mount((pages(&full) + 1) * page) else { return };
     let target = disk.dir.path().join("o.bvh");
-    let out =
-        ggflow().args(["run", "-q", "graphs/offline.ron", "-i"]).arg(&wav).arg("-o").arg(&target).output().unwrap();
+    let out = run(&target);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("No space left on device"), "{err}");
@@ -354,8 +356,7 @@ fn a_full_disk_fails_the_run_names_the_output_and_leaves_the_old_outputs_and_no_
     // Old outputs of an earlier run stay as they were, both of them.
     std::fs::write(&target, "old bvh").unwrap();
     std::fs::write(disk.dir.path().join("o.timeline.json"), "old timeline").unwrap();
-    let out =
-        ggflow().args(["run", "-q", "graphs/offline.ron", "-i"]).arg(&wav).arg("-o").arg(&target).output().unwrap();
+    let out = run(&target);
     assert!(!out.status.success());
     assert_eq!(std::fs::read_to_string(&target).unwrap(), "old bvh");
     assert_eq!(std::fs::read_to_string(disk.dir.path().join("o.timeline.json")).unwrap(), "old timeline");

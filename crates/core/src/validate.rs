@@ -71,8 +71,9 @@ pub fn resolve(graph: &GraphFile, registry: &Registry, args: &ArgValues) -> Resu
     let mut errors = Vec::new();
     let values = argument_values(graph, args, &mut errors);
     let mut nodes = configure_nodes(graph, registry, &values, &mut errors);
-    let edges = connect_edges(graph, &mut nodes, &mut errors);
-    let order = topological_order(graph, &mut errors);
+    let index = node_index(graph);
+    let edges = connect_edges(graph, &index, &mut nodes, &mut errors);
+    let order = topological_order(graph, &index, &mut errors);
     // A graph without a sink computes everything and keeps nothing: surely a mistake.
     if errors.is_empty() && nodes.iter().flatten().all(|n| !n.configured.ports.outputs.is_empty()) {
         errors.push(Diagnostic::new(
@@ -236,11 +237,11 @@ fn node_index(graph: &GraphFile) -> HashMap<&str, usize> {
 /// recorded on both nodes; then every required input must have an edge.
 fn connect_edges(
     graph: &GraphFile,
+    index: &HashMap<&str, usize>,
     nodes: &mut [Option<ResolvedNode>],
     errors: &mut Vec<Diagnostic>,
 ) -> Vec<ResolvedEdge> {
     let file = graph.file.as_str();
-    let index = node_index(graph);
     let index_of = |id: &str| index.get(id).copied();
     let mut edges = Vec::new();
     // Inputs some edge tried to feed (so a mistyped edge is not also "not connected").
@@ -340,8 +341,7 @@ fn connect_edges(
 
 /// Stage 4: the node indices in an order where every edge goes forward (Kahn's algorithm), over
 /// every edge between declared nodes, well-typed or not: a cycle is a cycle either way.
-fn topological_order(graph: &GraphFile, errors: &mut Vec<Diagnostic>) -> Vec<usize> {
-    let index = node_index(graph);
+fn topological_order(graph: &GraphFile, index: &HashMap<&str, usize>, errors: &mut Vec<Diagnostic>) -> Vec<usize> {
     let index_of = |id: &str| index.get(id).copied();
     let n = graph.nodes.len();
     let mut successors = vec![Vec::new(); n];

@@ -285,8 +285,29 @@ impl Accents {
         any
     }
 
-    /// Whether an accent is playing, or decided and about to.
-    pub fn is_playing(&self) -> bool {
-        !self.playing.is_empty()
+    /// The motion at `t` with its accents: decides those that begin by `t` on `pose` (the
+    /// motion before accents; `room` as for [`Accents::decide`]) and returns `pose` itself, or
+    /// `accented` holding it with the accents playing added.
+    pub fn onto<'a>(
+        &mut self,
+        rig: &Rig,
+        t: f64,
+        pose: &'a Pose,
+        room: impl FnMut(f64, f64) -> f64,
+        accented: &'a mut Pose,
+    ) -> &'a Pose {
+        if rig.accents.is_none() {
+            return pose;
+        }
+        self.decide(rig, t, pose, room);
+        if self.playing.is_empty() {
+            return pose;
+        }
+        accented.clone_from(pose);
+        if self.apply(&rig.accents, t, accented) {
+            accented
+        } else {
+            pose
+        }
     }
 }

@@ -581,16 +581,8 @@ pub fn render_with_accents(
     let mut room = AccentRoom::new(rig);
     for k in 0..frames {
         let t = k as f64 / fps;
-        let mut pose = sampler.pose_at(rig, clips, plan, t);
-        if !rig.accents.is_none() {
-            accents.decide(rig, t, pose, |a, b| accent_room(rig, clips, plan, a, b, &mut room));
-            if accents.is_playing() {
-                accented.clone_from(pose);
-                if accents.apply(&rig.accents, t, &mut accented) {
-                    pose = &accented;
-                }
-            }
-        }
+        let pose = sampler.pose_at(rig, clips, plan, t);
+        let pose = accents.onto(rig, t, pose, |a, b| accent_room(rig, clips, plan, a, b, &mut room), &mut accented);
         rig.write_channels(pose, if k == 0 { None } else { Some(&previous) }, &mut channels);
         out.extend_from_slice(&channels);
         previous.clone_from(&channels);

@@ -299,7 +299,7 @@ impl Live {
             let low = self.fading.as_ref().map_or(self.current.base, |(f, _, _)| f.base.min(self.current.base));
             let window = |base: usize| &clips[base - low..];
             let new_pose = self.sampler.pose_at(&self.rig, window(self.current.base), &self.current.plan, t);
-            let mut pose = match &self.fading {
+            let pose = match &self.fading {
                 Some((old, t0, t1)) if t < *t1 => {
                     let old_pose = self.fading_sampler.pose_at(&self.rig, window(old.base), &old.plan, t);
                     self.rig.blend_into(old_pose, new_pose, ease((t - t0) / (t1 - t0)), &mut self.blended);
@@ -307,24 +307,12 @@ impl Live {
                 }
                 _ => new_pose,
             };
-            if !self.rig.accents.is_none() {
-                let (rig, plan, room) = (&self.rig, &self.current.plan, &mut self.room);
-                let steady = self.fading.is_none();
-                let current = window(self.current.base);
-                self.accents.decide(rig, t, pose, |a, b| {
-                    if steady {
-                        accent_room(rig, current, plan, a, b, room)
-                    } else {
-                        0.0
-                    }
-                });
-                if self.accents.is_playing() {
-                    self.accented.clone_from(pose);
-                    if self.accents.apply(&self.rig.accents, t, &mut self.accented) {
-                        pose = &self.accented;
-                    }
-                }
-            }
+            // No accent begins while the motion blends between two plans.
+            let (rig, plan, room) = (&self.rig, &self.current.plan, &mut self.room);
+            let steady = self.fading.is_none();
+            let current = window(self.current.base);
+            let room = |a, b| if steady { accent_room(rig, current, plan, a, b, room) } else { 0.0 };
+            let pose = self.accents.onto(rig, t, pose, room, &mut self.accented);
             self.rig.write_channels(pose, if k == 0 { None } else { Some(&self.previous) }, &mut self.channels);
             std::mem::swap(&mut self.previous, &mut self.channels);
             if self.fading.as_ref().is_some_and(|(_, _, t1)| t >= *t1) {
