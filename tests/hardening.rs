@@ -362,3 +362,46 @@ fn a_full_disk_fails_the_run_names_the_output_and_leaves_the_old_outputs_and_no_
     assert_eq!(std::fs::read_to_string(disk.dir.path().join("o.timeline.json")).unwrap(), "old timeline");
     assert!(temporaries(disk.dir.path()).is_empty());
 }
+
+#[test]
+fn a_truncated_database_and_an_output_that_cannot_be_made_are_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let take = workspace_root().join("tests/fixtures/offline/arctic_a0007.bvh");
+    let db = dir.path().join("db.safetensors");
+    let out = ggflow().args(["db", "build", "-o"]).arg(&db).arg(&take).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let bytes = std::fs::read(&db).unwrap();
+    let cut = dir.path().join("cut.safetensors");
+    let wav = workspace_root().join("tests/fixtures/arctic_a0007.wav");
+    for n in [0, 7, 100, bytes.len() / 2, bytes.len() - 1] {
+        std::fs::write(&cut, &bytes[..n]).unwrap();
+        let info = ggflow().args(["db", "info"]).arg(&cut).output().unwrap();
+        let err = String::from_utf8_lossy(&info.stderr);
+        assert!(!info.status.success() && err.contains("cut.safetensors: not a ggflow gesture database"), "{n}: {err}");
+        let bvh = dir.path().join("o.bvh");
+        let run = ggflow()
+            .args(["run", "-q", "graphs/offline.ron", "-i"])
+            .arg(&wav)
+            .arg("-o")
+            .arg(&bvh)
+            .arg("--arg")
+            .arg(format!("db={}", cut.display()))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&run.stderr);
+        assert!(!run.status.success() && err.contains("cut.safetensors: not a ggflow gesture database"), "{n}: {err}");
+        assert!(!bvh.exists(), "nothing written");
+    }
+    // An output under a file, and one in a directory no file can be made in (procfs, even as root).
+    let file = dir.path().join("afile");
+    std::fs::write(&file, "x").unwrap();
+    for (target, says) in [
+        (file.join("o.csv"), format!("{} is a file, not a directory", file.display())),
+        ("/proc/ggflow-o.csv".into(), "/proc/ggflow-o.csv: cannot write in /proc".to_string()),
+    ] {
+        let out = ggflow().arg("features").arg(&wav).arg("-o").arg(&target).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && err.contains(&says) && !err.contains(".tmp:"), "{err}");
+    }
+    assert!(temporaries(dir.path()).is_empty());
+}

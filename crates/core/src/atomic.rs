@@ -50,7 +50,15 @@ impl AtomicFile {
             return Err(NodeError::input("no output path given"));
         }
         if let Some(parent) = target.parent().filter(|p| !p.as_os_str().is_empty()) {
-            std::fs::create_dir_all(parent).map_err(|e| NodeError::io(parent, e))?;
+            std::fs::create_dir_all(parent).map_err(|e| {
+                // Name the output the user gave, and say which part of its path is in the way.
+                let blocker = parent.ancestors().find(|a| a.is_file());
+                let why = match blocker {
+                    Some(file) => format!("{} is a file, not a directory", file.display()),
+                    None => format!("cannot make its directory {}: {e}", parent.display()),
+                };
+                NodeError::io(&target, std::io::Error::new(e.kind(), why))
+            })?;
         }
         // A file its owner protected is not replaced behind their back (the rename would), not
         // even by root.
@@ -64,7 +72,10 @@ impl AtomicFile {
         }
         let name = target.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
         let temp = target.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
-        let file = File::create(&temp).map_err(|e| NodeError::io(&temp, e))?;
+        let file = File::create(&temp).map_err(|e| {
+            let dir = temp.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+            NodeError::io(&target, std::io::Error::new(e.kind(), format!("cannot write in {}: {e}", dir.display())))
+        })?;
         pending().insert(temp.clone());
         Ok(AtomicFile { target, temp, writer: Some(BufWriter::with_capacity(1 << 16, file)) })
     }
@@ -223,6 +234,22 @@ mod tests {
         writeln!(file.writer(), "a").unwrap();
         assert!(file.commit().is_err());
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1, "only the directory");
+    }
+
+    #[test]
+    fn an_output_that_cannot_be_made_is_named_with_what_is_in_the_way() {
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("afile");
+        std::fs::write(&file, "x").unwrap();
+        let target = file.join("sub").join("x.csv");
+        let e = AtomicFile::create(&target).err().expect("refused").to_string();
+        assert!(e.starts_with(&target.display().to_string()), "{e}");
+        assert!(e.contains(&format!("{} is a file, not a directory", file.display())), "{e}");
+        // A directory no file can be made in (procfs refuses new files, even to root).
+        let e = AtomicFile::create("/proc/ggflow-test.csv").err().expect("refused").to_string();
+        assert!(e.starts_with("/proc/ggflow-test.csv: cannot write in /proc:"), "{e}");
+        assert!(!e.contains(".tmp:"), "the temporary file the user never asked for is not named: {e}");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1, "nothing made");
     }
 
     #[test]
