@@ -10,7 +10,13 @@ Per lookahead, pooled over the files:
 - slots matched: the share of live slots that got a stroke (matcher and synthesis), and the
   placed stroke durations (median, 90th percentile) against offline.
 
-Usage: python3 benches/live_agreement.py [--lookaheads 250,500,1000] [--ggflow target/release/ggflow]
+With --oracle, a diagnostic: the live graph with `pitch_peaks`' prominence fixed, per file, to the
+threshold the offline calibration finds on the whole file (which a live run cannot know; read off
+the "offline thr" column of `cargo run --release -p ggflow-timing --example live_peaks`, to 0.1 Hz).
+It separates what the running calibration costs from what the bounded decisions cost. Files the
+example skips (too few voiced frames) are left out.
+
+Usage: python3 benches/live_agreement.py [--lookaheads 250,500,1000] [--ggflow target/release/ggflow] [--oracle]
 """
 import argparse
 import json
@@ -60,14 +66,48 @@ def percentile(xs, q):
     return xs[f] + (xs[c] - xs[f]) * (k - f)
 
 
+def offline_thresholds():
+    """Per WAV stem, the whole-file prominence threshold of the offline calibration (Hz)."""
+    r = run(["cargo", "run", "--release", "--quiet", "-p", "ggflow-timing", "--example", "live_peaks"])
+    out, table = {}, False
+    for line in r.stdout.splitlines():
+        if line.startswith("| file | s | offline thr"):
+            table = True
+        elif table and line.startswith("| ") and not line.startswith("|---"):
+            cells = [c.strip() for c in line.strip("|").split("|")]
+            out[Path(cells[0]).stem] = float(cells[2])
+        elif table and not line.startswith("|"):
+            break
+    return out
+
+
+def oracle_graph(work, threshold):
+    """graphs/live.ron with pitch_peaks' prominence fixed (0.05 Hz below the printed threshold,
+    so that the peak at the threshold is kept, as the calibration keeps it)."""
+    src = (ROOT / "graphs" / "live.ron").read_text()
+    anchor = 'kind: "pitch_peaks", params: ('
+    if anchor not in src:
+        sys.exit("graphs/live.ron has no pitch_peaks node to fix")
+    g = work / f"oracle-{threshold}.ron"
+    g.write_text(src.replace(anchor, f"{anchor}prominence: {threshold - 0.05}, "))
+    return g
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--lookaheads", default="250,500,1000")
     ap.add_argument("--ggflow", default=str(ROOT / "target" / "release" / "ggflow"))
+    ap.add_argument("--oracle", action="store_true", help="fix the live prominence to the offline whole-file threshold")
     args = ap.parse_args()
     lookaheads = [int(x) for x in args.lookaheads.split(",")]
     wavs = data_wavs()
     work = Path(tempfile.mkdtemp())
+    graph = {wav: ROOT / "graphs" / "live.ron" for wav in wavs}
+    if args.oracle:
+        thresholds = offline_thresholds()
+        wavs = [w for w in wavs if w.stem in thresholds]
+        graph = {wav: oracle_graph(work, thresholds[wav.stem]) for wav in wavs}
+        print("oracle: pitch_peaks' prominence fixed to the offline whole-file threshold of each file\n")
     offline = {}
     for wav in wavs:
         out = work / f"{wav.stem}.offline.bvh"
@@ -89,7 +129,7 @@ def main():
         ba_diffs, vel_ratios, durations, slots, placed, pooled = [], [], [], 0, 0, 0.0
         for wav in wavs:
             out = work / f"{wav.stem}.live{la}.bvh"
-            r = run([args.ggflow, "run", "-q", "graphs/live.ron", "-i", wav, "-o", out, "--arg", f"lookahead_ms={la}"])
+            r = run([args.ggflow, "run", "-q", graph[wav], "-i", wav, "-o", out, "--arg", f"lookahead_ms={la}"])
             g = timeline(out)
             anchors = [e["slot"]["anchor_s"] for e in g]
             off = offline[wav]
