@@ -4,6 +4,7 @@
 # speech, and two helpers.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
+source benches/record.sh
 data="${GGFLOW_DATA:-../shared/data}"
 venv="${REFENV:-/tmp/ggflow-refenv}"
 [ -x "$venv/bin/python" ] || bash ../shared/reference/setup.sh "$venv" >/dev/null

@@ -71,3 +71,10 @@ echo "ggflow offline graph, 1 worker:    $(printf %.2f "$one") s, $(rate "$one")
 echo "ggflow offline graph, 2 workers:   $(printf %.2f "$two") s, $(rate "$two") corpus hours per hour"
 echo "ggflow offline graph, 2 processes: $(printf %.2f "$two_procs") s, $(rate "$two_procs") corpus hours per hour; outputs $same to 1 process"
 echo "2 workers / 1 worker: $(echo "$one / $two" | bc -l | xargs printf %.2f)x (target >= 1.8x)"
+speedup=$(echo "$one / $two" | bc -l | xargs printf %.2f)
+record "corpus run, $files files, 2 workers" "$(printf %.2f "$two") s" "the same, 1 worker" "$(printf %.2f "$one") s" \
+    "$speedup" "1 worker / 2 workers >= 1.8x" "$(meets "$speedup" ">=" 1.8)"
+record "corpus run, 2 workers: corpus hours per hour" "$(rate "$two") h/h" "openSMILE eGeMAPS, 1 process" "$(rate "$smile") h/h" \
+    "$(calc "$smile / $two" 2)" "-" -
+record "corpus run, 2 processes on 127.0.0.1" "$(printf %.2f "$two_procs") s, outputs $same" "the same, 1 process" "$(printf %.2f "$one") s" \
+    "$(calc "$one / $two_procs" 2)" "outputs byte-identical to 1 process" "$([ "$same" = byte-identical ] && echo yes || echo no)"

@@ -10,6 +10,7 @@
 #   bash benches/db_sync.sh
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
+source benches/record.sh
 data="${GGFLOW_DATA:-../shared/data}"
 cargo build --release --quiet --bin ggflow -p ggflow
 cargo build --release --quiet -p ggflow-db-sync --example variant_corpus
@@ -64,3 +65,7 @@ row "db sync after changing 1 take" "$(min "${c[@]}")"
 row "db sync after removing 1 take" "$(min "${r[@]}")"
 echo "changing 1 take: $changed_check; sync said: $changed_line"
 echo "removing 1 take: $removed_check; sync said: $removed_line"
+changed=$(min "${c[@]}")
+share=$(calc "100 * $changed / $full")
+record "db sync after changing 1 of $takes takes ($changed_check)" "$(calc "$changed" 3) s" "a full db build" "$(calc "$full" 3) s" \
+    "$share" "sync / build <= 5 %" "$(meets "$share" "<=" 5)"

@@ -23,9 +23,17 @@ print(best_s, best_p)
 PY
 )"
 rss_kb=$( { /usr/bin/time -f %M "$bin" features "$work/hour.wav" --set egemaps -o "$work/hour.csv" >/dev/null; } 2>&1 | tail -1)
-awk -v n="$seconds" -v oe="$ours_eg" -v of="$ours_f0" -v s="$smile" -v p="$praat" -v rss="$rss_kb" 'BEGIN {
+# openSMILE's resident memory on the ten-minute file (it grows with the input; an hour takes GBs).
+smile_kb=$( { /usr/bin/time -f %M "$venv/bin/python" -c "import sys, opensmile; opensmile.Smile(feature_set=opensmile.FeatureSet.eGeMAPSv02, feature_level=opensmile.FeatureLevel.LowLevelDescriptors).process_file(sys.argv[1])" "$work/ten.wav" >/dev/null; } 2>&1 | tail -1)
+awk -v n="$seconds" -v oe="$ours_eg" -v of="$ours_f0" -v s="$smile" -v p="$praat" -v rss="$rss_kb" -v sk="$smile_kb" 'BEGIN {
     printf "input: %.1f s of 16 kHz speech (one thread per tool, best of 3)\n", n
     printf "eGeMAPS LLDs: ggflow %.3f s (%.0fx real time)  openSMILE %.3f s (%.0fx)  ratio %.1fx (target >= 20x)\n", oe, n/oe, s, n/s, s/oe
     printf "F0:           ggflow %.3f s (%.0fx real time)  Praat %.3f s (%.0fx)      ratio %.1fx (target >= 2x)\n", of, n/of, p, n/p, p/of
-    printf "memory, one-hour file, eGeMAPS: %.1f MB resident (target < 100 MB)\n", rss/1024
+    printf "memory, one-hour file, eGeMAPS: %.1f MB resident (target < 100 MB); openSMILE on the %.0f s file: %.1f MB\n", rss/1024, n, sk/1024
 }'
+record "eGeMAPS LLDs, $(calc "$seconds" 0) s of speech" "$(calc "$ours_eg" 3) s" "openSMILE 2.6 eGeMAPSv02 LLDs" "$(calc "$smile" 3) s" \
+    "$(calc "$smile / $ours_eg")" "openSMILE / ggflow >= 20x" "$(meets "$(calc "$smile / $ours_eg")" ">=" 20)"
+record "F0 (Praat's autocorrelation method), $(calc "$seconds" 0) s" "$(calc "$ours_f0" 3) s" "Praat (parselmouth) To Pitch (ac)" "$(calc "$praat" 3) s" \
+    "$(calc "$praat / $ours_f0")" "Praat / ggflow >= 2x" "$(meets "$(calc "$praat / $ours_f0")" ">=" 2)"
+record "eGeMAPS resident memory, one-hour file" "$(calc "$rss_kb / 1024") MB" "openSMILE, the $(calc "$seconds" 0) s file" "$(calc "$smile_kb / 1024") MB" \
+    "$(calc "$smile_kb / $rss_kb")" "ggflow < 100 MB" "$(meets "$(calc "$rss_kb / 1024")" "<" 100)"

@@ -4,12 +4,13 @@
 # machine (best of 3 each). ggflow runs as `ggflow run` does (a thread per node) and pinned to
 # one core; openSMILE (Python API) is single-threaded. Prints the ratios (target >= 5x).
 #   bash benches/gesture.sh            (installs the reference tools on first use)
+#   GESTURE_INPUTS=ten bash benches/gesture.sh   (only the ten-minute file, as benches/anchors.sh)
 source "$(dirname "$0")/common.sh"
 cp "$seed" "$work/take.wav"
 # About ten minutes of real speech, by repetition.
 repeat_speech "$seed" "$work/ten.wav" 600
 export OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1
-for name in take ten; do
+for name in ${GESTURE_INPUTS:-take ten}; do
     wav="$work/$name.wav"
     seconds=$("$venv/bin/python" -c "import wave,sys; w=wave.open(sys.argv[1]); print(w.getnframes()/w.getframerate())" "$wav")
     ours=$(best "$bin" run graphs/offline.ron -q -i "$wav" -o "$work/$name.bvh")
@@ -28,4 +29,7 @@ PY
         printf "  ggflow offline graph, speech -> BVH:     %.3f s (%.0fx real time)  ratio %.1fx (target >= 5x)\n", o, n/o, s/o
         printf "  the same pinned to one core:             %.3f s (%.0fx real time)  ratio %.1fx\n", o1, n/o1, s/o1
     }'
+    record "speech to BVH (graphs/offline.ron), $(calc "$seconds" 0) s of speech" "$(calc "$ours" 3) s" \
+        "openSMILE eGeMAPS LLDs alone" "$(calc "$smile" 3) s" "$(calc "$smile / $ours")" "openSMILE / ggflow >= 5x" \
+        "$(meets "$(calc "$smile / $ours")" ">=" 5)"
 done
