@@ -127,17 +127,22 @@ impl NodeHost {
             self.node.on_frontier(input_frontier, &mut self.emitter)?;
         }
         let all_done = input_frontier == END && self.queues.iter().all(VecDeque::is_empty);
+        let mut finished = false;
         if all_done {
             self.node.finish(&mut self.emitter)?;
+            finished = !self.node.more_to_finish();
         }
-        let next = if all_done {
+        let next = if finished {
             END
+        } else if all_done {
+            // Finishing in chunks: no promise beyond what the node makes.
+            self.node.output_frontier(END).unwrap_or(self.output_frontier)
         } else {
             self.node.output_frontier(input_frontier).map_or(declared, |own| own.max(declared))
         };
         self.collect(outputs)?;
         self.output_frontier = self.output_frontier.max(next);
-        self.finished = all_done;
+        self.finished = finished;
         Ok(self.output_frontier)
     }
 

@@ -6,6 +6,7 @@
 //! - [`host`]: input ordering and frontier tracking, shared by the executors.
 //! - [`lookahead`]: bounded lookahead for live runs, and its share per gesture stage.
 //! - [`atomic`]: output files that only appear complete.
+//! - [`spill`]: values kept in an anonymous temporary file instead of memory.
 
 pub mod atomic;
 pub mod checksum;
@@ -16,6 +17,7 @@ pub mod node;
 pub mod registry;
 pub mod rng;
 pub mod ron_spanned;
+pub mod spill;
 pub mod stream;
 pub mod time;
 pub mod validate;
@@ -27,6 +29,7 @@ pub use host::NodeHost;
 pub use lookahead::{GestureBudget, Lookahead};
 pub use node::{BuildContext, Emitter, Node, NodeError, NodeKind, PortSpec, Ports, Produced};
 pub use registry::{Configured, NodeDescriptor, NodeFactory, ParamInfo, Registry};
+pub use spill::{Spill, SpillError, SpillValue};
 pub use stream::*;
 pub use time::{Micros, END};
 pub use validate::{resolve, ArgValues, ResolvedGraph};

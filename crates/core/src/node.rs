@@ -133,9 +133,23 @@ pub trait Node: Send {
     }
 
     /// Every input has ended: emit what is left, flush and close files.
+    ///
+    /// A node with much to emit at the end (a whole utterance's rows) may emit it in bounded
+    /// chunks, so that the rows do not all sit in memory at once: it emits one chunk and returns
+    /// true from [`more_to_finish`](Self::more_to_finish); every executor then hands that chunk
+    /// downstream and calls `finish` again, until `more_to_finish` is false. Between calls the
+    /// node's output frontier is what [`output_frontier`](Self::output_frontier) says (given
+    /// [`END`]), or stays where it was. Sources emit through [`produce`](Self::produce) and are
+    /// finished once.
     fn finish(&mut self, out: &mut Emitter) -> Result<(), NodeError> {
         let _ = out;
         Ok(())
+    }
+
+    /// After [`finish`](Self::finish): whether it has more to emit and wants to be called
+    /// again. By default a node finishes in one call.
+    fn more_to_finish(&self) -> bool {
+        false
     }
 
     /// Sources only: emit the next chunk of elements (a bounded amount) and advance time.

@@ -261,9 +261,18 @@ fn run_node(
             }
         }
         if ports.is_empty() {
-            // Every input ended: let the node finish.
-            let frontier = host.step(&mut buffers)?;
-            send(&mut buffers, frontier, None, &mut sent_frontier);
+            // Every input ended: let the node finish, chunk by chunk if it finishes in chunks
+            // (the bounded channels hold it back while downstream catches up).
+            loop {
+                let frontier = host.step(&mut buffers)?;
+                let alive = send(&mut buffers, frontier, None, &mut sent_frontier);
+                if host.is_finished() {
+                    break;
+                }
+                if !alive {
+                    return Ok(Exit::Aborted);
+                }
+            }
             break;
         }
         let op = select.select();
@@ -287,10 +296,14 @@ fn run_node(
                 open[port] = None;
             }
         }
-        // Take whatever else is already queued before running the node.
+        // Take what else is already queued before running the node, at most a channel's worth
+        // per input: a producer that refills the channel as fast as it is emptied (a node
+        // finishing in chunks) would otherwise be drained into the node's queue without end,
+        // and the channel's bound would bound nothing.
         for (p, slot) in open.iter_mut().enumerate() {
             let Some(rx) = *slot else { continue };
-            while let Ok(batch) = rx.try_recv() {
+            let most = rx.capacity().unwrap_or(64).max(1);
+            for batch in std::iter::from_fn(|| rx.try_recv().ok()).take(most) {
                 origin = batch.origin.max(origin);
                 let frontier = batch.frontier;
                 host.push(p, batch.items, frontier)?;
