@@ -18,6 +18,7 @@
 // Tests such as `!(x > 0.0)` are meant to be true for NaN as well: they reject bad
 // parameters and values in one comparison.
 
+use ggflow_core::{Spill, SpillError};
 use realfft::num_complex::Complex;
 use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
 use std::sync::Arc;
@@ -97,19 +98,46 @@ impl PitchTrack {
     /// The track on a grid of `rows` rows every 10 ms from 0, as the offline `praat_pitch` node
     /// emits it: each row takes the nearest frame within 5 ms, 0 (unvoiced) where there is none.
     pub fn on_10ms_grid(&self, rows: usize) -> Vec<f32> {
-        let mut j = 0;
+        let mut grid = Grid10ms::default();
         (0..rows)
-            .map(|k| {
-                let t = k as f64 * 0.01;
-                while j + 1 < self.times.len() && (self.times[j + 1] - t).abs() <= (self.times[j] - t).abs() {
-                    j += 1;
-                }
-                match self.times.get(j) {
-                    Some(&tj) if (tj - t).abs() <= 0.005 + 1e-9 => self.f0[j] as f32,
-                    _ => 0.0,
-                }
-            })
+            .map(|k| grid.frame_for(k, self.times.len(), |j| self.times[j]).map_or(0.0, |j| self.f0[j] as f32))
             .collect()
+    }
+}
+
+/// Rows every 10 ms from 0 against frames at increasing times: each row takes the nearest
+/// frame within 5 ms. Asked for rows in increasing order, it walks the frames once.
+#[derive(Debug, Clone, Default)]
+pub struct Grid10ms {
+    j: usize,
+}
+
+impl Grid10ms {
+    /// The frame row `k` takes, of `n` frames with centres `time(j)`; `None`: unvoiced.
+    pub fn frame_for(&mut self, k: usize, n: usize, time: impl Fn(usize) -> f64) -> Option<usize> {
+        let t = k as f64 * 0.01;
+        while self.j + 1 < n && (time(self.j + 1) - t).abs() <= (time(self.j) - t).abs() {
+            self.j += 1;
+        }
+        (self.j < n && (time(self.j) - t).abs() <= 0.005 + 1e-9).then_some(self.j)
+    }
+}
+
+/// [`PraatPitch::compute_spilled`]'s result: the frame layout and each frame's F0 as the
+/// `praat_pitch` node emits it (`f32`).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SpilledTrack {
+    /// Frames, and the first one's centre (s); frame `i` is centred at `t1 + i × time_step`.
+    pub frames: usize,
+    pub t1: f64,
+    pub time_step: f64,
+    pub f0: Vec<f32>,
+}
+
+impl SpilledTrack {
+    /// Frame `i`'s centre, computed as [`PraatPitch::compute`] computes its `times`.
+    pub fn time(&self, i: usize) -> f64 {
+        self.t1 + i as f64 * self.time_step
     }
 }
 
@@ -456,6 +484,77 @@ impl PraatPitch {
             pf.push(&frame);
         }
         PitchTrack { times, f0: pf.finish() }
+    }
+
+    /// [`compute`](Self::compute) on a signal kept in a [`Spill`], bit for bit, in memory
+    /// bounded whatever the signal's length (but for 4 bytes of F0 per frame): the frames are
+    /// centred on the whole signal and the silence threshold is relative to its peak, so the
+    /// analysis starts once the signal is complete; the samples are read back in a sliding
+    /// window, and the Viterbi's back-pointers go to a spill of their own and come back in
+    /// reverse for the backtrack.
+    pub fn compute_spilled(&mut self, samples: &mut Spill<f32>) -> Result<SpilledTrack, SpillError> {
+        const CHUNK: usize = 1 << 16;
+        let len = samples.len();
+        let (n, t1) = self.frame_layout(len as usize);
+        let mut track = SpilledTrack { frames: n, t1, time_step: self.cfg.time_step, f0: Vec::new() };
+        // `global_peak`, in the same order: f64's `Sum` is a fold from −0.0.
+        let mut chunk = Vec::with_capacity(CHUNK);
+        let mut sum = -0.0f64;
+        let mut at = 0;
+        while at < len {
+            samples.read(at, CHUNK, &mut chunk)?;
+            sum = chunk.iter().map(|&v| v as f64).fold(sum, |a, b| a + b);
+            at += chunk.len() as u64;
+        }
+        let gp = if len == 0 {
+            0.0
+        } else {
+            let mean = sum / len as f64;
+            let mut peak = 0.0f64;
+            let mut at = 0;
+            while at < len {
+                samples.read(at, CHUNK, &mut chunk)?;
+                peak = chunk.iter().map(|&v| (v as f64 - mean).abs()).fold(peak, f64::max);
+                at += chunk.len() as u64;
+            }
+            peak
+        };
+        if n == 0 {
+            return Ok(SpilledTrack::default());
+        }
+        track.f0 = vec![0.0; n];
+        if gp == 0.0 {
+            return Ok(track);
+        }
+        let mut pf = PathFinder::spilled(&self.cfg, self.ceiling)?;
+        let mut frame = PitchFrame { intensity: 0.0, candidates: Vec::with_capacity(self.cfg.max_candidates) };
+        // Samples from absolute index `buf_start` on.
+        let mut buf: Vec<f32> = Vec::with_capacity(2 * CHUNK);
+        let mut buf_start = 0u64;
+        for i in 0..n {
+            let t = track.time(i);
+            let (start, stop) = self.frame_span(t);
+            let (start, stop) = ((start.max(0) as u64).min(len), (stop.max(0) as u64).min(len));
+            // Frames start in increasing order; move the buffer only when half of it is
+            // spent, so each sample is moved about once.
+            let spent = (start - buf_start) as usize;
+            if spent >= buf.len() {
+                buf.clear();
+                buf_start = start;
+            } else if spent > 0 && spent * 2 >= buf.len() {
+                buf.drain(..spent);
+                buf_start = start;
+            }
+            while buf_start + (buf.len() as u64) < stop {
+                samples.read(buf_start + buf.len() as u64, CHUNK, &mut chunk)?;
+                buf.extend_from_slice(&chunk);
+            }
+            let piece = &buf[(start - buf_start) as usize..(stop - buf_start) as usize];
+            self.analyze_frame_in(piece, start, t, gp, &mut frame);
+            pf.push_spilled(&frame)?;
+        }
+        pf.backtrack_spilled(|i, f0| track.f0[i] = f0 as f32)?;
+        Ok(track)
     }
 }
 
@@ -955,7 +1054,7 @@ impl RunningPeak {
 /// frame, once `lag` more have followed it, by backtracking from the best state of the newest
 /// frame ([`decide_lagged`](Self::decide_lagged)): a fixed-lag Viterbi. Both run the same
 /// forward pass.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct PathFinder {
     silence_threshold: f64,
     voicing_threshold: f64,
@@ -966,6 +1065,8 @@ pub struct PathFinder {
     stride: usize,
     /// `Some(n)`: the frames are kept in a ring of `n` slots.
     ring: Option<usize>,
+    /// [`spilled`](Self::spilled): every frame's frequencies and back-pointers, `stride` each.
+    spill: Option<Box<(Spill<f64>, Spill<u32>)>>,
     pushed: usize,
     /// Per slot: the number of candidates, then `stride` frequencies and back-pointers.
     counts: Vec<usize>,
@@ -997,6 +1098,18 @@ impl PathFinder {
         me
     }
 
+    /// A path finder for a whole signal, as [`new`](Self::new), that keeps only the last two
+    /// frames in memory and the rest in temporary files: feed it with
+    /// [`push_spilled`](Self::push_spilled), end it with [`backtrack_spilled`](Self::backtrack_spilled).
+    pub fn spilled(cfg: &PraatPitchConfig, ceiling: f64) -> Result<Self, SpillError> {
+        let mut me = Self::with_lag(cfg, ceiling, 1);
+        me.spill = Some(Box::new((
+            Spill::new("praat_pitch's candidate frequencies")?,
+            Spill::new("praat_pitch's path back-pointers")?,
+        )));
+        Ok(me)
+    }
+
     fn empty(cfg: &PraatPitchConfig, ceiling: f64, ring: Option<usize>) -> Self {
         let tsc = 0.01 / cfg.time_step;
         let stride = cfg.max_candidates.max(1);
@@ -1009,6 +1122,7 @@ impl PathFinder {
             ceiling,
             stride,
             ring,
+            spill: None,
             pushed: 0,
             counts: Vec::new(),
             freqs: Vec::new(),
@@ -1103,6 +1217,48 @@ impl PathFinder {
         std::mem::swap(&mut self.prev_delta, &mut self.cur_delta);
         self.counts[s] = nc;
         self.pushed += 1;
+    }
+
+    /// [`push`](Self::push) for a [`spilled`](Self::spilled) path finder: the frame's
+    /// frequencies and back-pointers also go to the spill.
+    pub fn push_spilled(&mut self, frame: &PitchFrame) -> Result<(), SpillError> {
+        self.push(frame);
+        let base = self.slot(self.pushed - 1) * self.stride;
+        if let Some(spill) = &mut self.spill {
+            spill.0.extend(&self.freqs[base..base + self.stride])?;
+            spill.1.extend(&self.psi[base..base + self.stride])?;
+        }
+        Ok(())
+    }
+
+    /// [`finish`](Self::finish) for a [`spilled`](Self::spilled) path finder: the same
+    /// backtrack, from the best state of the newest frame down to frame 0, calling
+    /// `visit(frame, f0)` newest first, with the frames read back from the spill in chunks.
+    pub fn backtrack_spilled(&mut self, mut visit: impl FnMut(usize, f64)) -> Result<(), SpillError> {
+        const FRAMES: usize = 4096;
+        if self.pushed == 0 {
+            return Ok(());
+        }
+        let mut place = self.best_last();
+        let Some(spill) = self.spill.as_mut() else { return Ok(()) };
+        let stride = self.stride;
+        let (mut freqs, mut psi) = (Vec::new(), Vec::new());
+        // Frames from `lo` on (up to the previous `lo`) are in `freqs` and `psi`.
+        let mut lo = self.pushed;
+        for i in (0..self.pushed).rev() {
+            if i < lo {
+                let hi = lo;
+                lo = hi.saturating_sub(FRAMES);
+                spill.0.read((lo * stride) as u64, (hi - lo) * stride, &mut freqs)?;
+                spill.1.read((lo * stride) as u64, (hi - lo) * stride, &mut psi)?;
+            }
+            let base = (i - lo) * stride;
+            let p = place.min(stride - 1);
+            let f = freqs[base + p];
+            visit(i, if Self::voiced(self.ceiling, f) { f } else { 0.0 });
+            place = psi[base + p] as usize;
+        }
+        Ok(())
     }
 
     /// The best state of the newest frame (Praat: the first of equal maxima).
@@ -1389,5 +1545,51 @@ mod tests {
         assert_eq!(interpolate_sinc(&y, 5.0, 70), y[4]);
         let v = interpolate_sinc(&y, 10.5, 70);
         assert!((v - (9.5f64 * 0.3).sin()).abs() < 0.05);
+    }
+
+    /// `compute_spilled` against `compute`: the same F0 bits on the same grid.
+    fn assert_spilled_is_compute(x: &[f32], what: &str) {
+        for rate in [16000.0, 44100.0] {
+            let mut p = PraatPitch::new(rate, PraatPitchConfig::default()).unwrap();
+            let reference = p.compute(x);
+            let mut spill = Spill::new("test samples").unwrap();
+            spill.extend(x).unwrap();
+            let spilled = p.compute_spilled(&mut spill).unwrap();
+            assert_eq!(spilled.frames, reference.times.len(), "{what}");
+            for (i, &t) in reference.times.iter().enumerate() {
+                assert_eq!(spilled.time(i).to_bits(), t.to_bits(), "{what}: frame {i}");
+            }
+            let bits = |f: &[f32]| f.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            let want = reference.f0.iter().map(|&f| f as f32).collect::<Vec<_>>();
+            assert_eq!(bits(&spilled.f0), bits(&want), "{what} at {rate} Hz");
+        }
+    }
+
+    #[test]
+    fn the_spilled_analysis_is_compute_bit_for_bit() {
+        // Speech-like pulses, quiet, then a loud burst near the end: the global peak (and every
+        // frame's unvoiced strength) changes only with the last samples.
+        let mut x: Vec<f32> = pulse_train(110.0, 16000.0, 2.0).iter().map(|v| 0.05 * v).collect();
+        x.extend(std::iter::repeat_n(0.0, 4000));
+        x.extend(pulse_train(180.0, 16000.0, 1.5).iter().map(|v| 0.02 * v));
+        x.extend(pulse_train(240.0, 16000.0, 0.2).iter().map(|v| 0.9 * v));
+        x.extend(std::iter::repeat_n(1e-4, 800));
+        // Longer than the sample chunks and the back-pointer chunks (4096 frames = 41 s).
+        let mut long = Vec::new();
+        while long.len() < 16000 * 50 {
+            long.extend_from_slice(&x);
+        }
+        long.extend(pulse_train(300.0, 16000.0, 0.1).iter().map(|v| 1.5 * v));
+        assert_spilled_is_compute(&x, "a burst at the end");
+        assert_spilled_is_compute(&long, "50 s with a burst at the end");
+        assert_spilled_is_compute(&vec![0.0; 16000], "silence");
+        assert_spilled_is_compute(&vec![-0.0; 16000], "negative zeros");
+        assert_spilled_is_compute(&vec![0.25; 16000], "a constant");
+        assert_spilled_is_compute(&[0.5], "one sample");
+        assert_spilled_is_compute(&x[..639], "shorter than a window");
+        assert_spilled_is_compute(&x[..641], "about one window");
+        let mut p = PraatPitch::new(16000.0, PraatPitchConfig::default()).unwrap();
+        let mut empty = Spill::new("test samples").unwrap();
+        assert_eq!(p.compute_spilled(&mut empty).unwrap(), SpilledTrack::default());
     }
 }

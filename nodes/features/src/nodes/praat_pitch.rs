@@ -4,7 +4,10 @@
 //!
 //! Offline (`lookahead_ms: "unbounded"`, the default) it is Praat's own global analysis: frames
 //! centred on the whole signal, the silence threshold relative to the whole signal's peak, the
-//! Viterbi path decided at the end; so it decides at the end of its input.
+//! Viterbi path decided at the end; so it decides at the end of its input. The frame grid
+//! depends on the signal's duration, so no frame can be analysed before the end: the samples
+//! wait in a temporary file, and the rows go out in chunks, so its memory does not grow with
+//! the input's length.
 //!
 //! Live (`lookahead_ms` a number) it decides each row at most its latency (the pitch share of
 //! the lookahead, [`GestureBudget`]) after the row's time, from that much audio and nothing
@@ -27,12 +30,14 @@ use std::sync::Arc;
 
 use ggflow_core::{
     time::sample_time, BuildContext, ElementType, Emitter, FeatureFrame, GestureBudget, Item, Lookahead, Micros, Node,
-    NodeError, NodeKind, Payload, PortSpec, Ports, Rate, END,
+    NodeError, NodeKind, Payload, PortSpec, Ports, Rate, Spill, END,
 };
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
-use crate::dsp::praat_pitch::{PathFinder, PitchFrame, PraatPitch, PraatPitchConfig, RunningPeak};
+use crate::dsp::praat_pitch::{
+    Grid10ms, PathFinder, PitchFrame, PraatPitch, PraatPitchConfig, RunningPeak, SpilledTrack,
+};
 
 #[derive(Debug, Clone, Serialize, Deserialize, JsonSchema)]
 #[serde(default, deny_unknown_fields)]
@@ -126,8 +131,9 @@ pub struct PraatPitchNode {
 }
 
 enum Mode {
-    /// All samples, analysed at the end.
-    Offline { rate: u32, samples: Vec<f32> },
+    /// All samples, kept in a temporary file (made by the first block) and analysed at the
+    /// end; then the rows, emitted in chunks.
+    Offline(Box<Offline>),
     /// The state is made by the first block, which gives the sample rate.
     Live(LiveConfig, Option<Box<Live>>),
 }
@@ -171,7 +177,7 @@ impl NodeKind for PraatPitchNode {
 
     fn build(params: Self::Params, _: &BuildContext) -> Result<Self, NodeError> {
         let mode = match LiveConfig::of(&params) {
-            None => Mode::Offline { rate: 0, samples: Vec::new() },
+            None => Mode::Offline(Box::default()),
             Some(Ok(live)) => Mode::Live(live, None),
             Some(Err(e)) => return Err(NodeError::input(format!("praat_pitch: {e}"))),
         };
@@ -197,14 +203,13 @@ impl Node for PraatPitchNode {
         }
         let cfg = self.config();
         match &mut self.mode {
-            Mode::Offline { rate, samples } => {
-                *rate = block.sample_rate;
-                if samples.capacity() == 0 {
-                    // Address space for ten minutes up front: the pages are only committed as the
-                    // samples arrive, and a long input is not copied at every doubling.
-                    samples.reserve(block.sample_rate as usize * 600);
-                }
-                samples.extend_from_slice(&block.samples);
+            Mode::Offline(offline) => {
+                offline.rate = block.sample_rate;
+                let samples = match &mut offline.samples {
+                    Some(s) => s,
+                    None => offline.samples.insert(Spill::new("praat_pitch's samples")?),
+                };
+                samples.extend(&block.samples)?;
                 Ok(())
             }
             Mode::Live(live, state) => {
@@ -228,29 +233,66 @@ impl Node for PraatPitchNode {
         let cfg = self.config();
         let columns = &self.columns;
         match &mut self.mode {
-            Mode::Offline { rate, samples } => {
-                if samples.is_empty() {
-                    return Ok(());
-                }
-                let mut pitch = PraatPitch::new(f64::from(*rate), cfg).map_err(NodeError::other)?;
-                let track = pitch.compute(samples);
-                let rows = row_count(samples.len() as u64, *rate);
-                for (k, f0) in (0..).zip(track.on_10ms_grid(rows as usize)) {
-                    out.emit(0, k * STEP_US, FeatureFrame { columns: Arc::clone(columns), values: vec![f0] });
-                }
-                Ok(())
-            }
+            Mode::Offline(offline) => offline.finish(cfg, columns, out),
             Mode::Live(_, Some(state)) => state.finish(columns, out),
             Mode::Live(_, None) => Ok(()),
         }
     }
 
+    fn more_to_finish(&self) -> bool {
+        matches!(&self.mode, Mode::Offline(offline) if offline.track.is_some())
+    }
+
     fn output_frontier(&self, _: Micros) -> Option<Micros> {
         match &self.mode {
-            Mode::Offline { .. } => Some(0),
+            // Rows go out in order, in chunks at the end.
+            Mode::Offline(offline) => Some(offline.next_row * STEP_US),
             // Rows go out in order: nothing before the next one.
             Mode::Live(_, state) => Some(state.as_ref().map_or(0, |s| s.next_row * STEP_US)),
         }
+    }
+}
+
+/// Rows emitted per `finish` call at the end of an offline analysis (an hour has 360,000).
+const ROWS_PER_CHUNK: u64 = 4096;
+
+/// The offline analysis: the samples in a spill (4 bytes each: 230 MB an hour at 16 kHz),
+/// Praat's global analysis at the end ([`PraatPitch::compute_spilled`], the same bits as
+/// [`PraatPitch::compute`] on the samples in memory), the rows in chunks.
+#[derive(Default)]
+struct Offline {
+    rate: u32,
+    samples: Option<Spill<f32>>,
+    /// Once analysed: the track, the grid's place and the rows to emit.
+    track: Option<SpilledTrack>,
+    grid: Grid10ms,
+    next_row: u64,
+    rows: u64,
+}
+
+impl Offline {
+    fn finish(&mut self, cfg: PraatPitchConfig, columns: &Arc<[String]>, out: &mut Emitter) -> Result<(), NodeError> {
+        if self.track.is_none() {
+            let Some(samples) = self.samples.as_mut().filter(|s| !s.is_empty()) else { return Ok(()) };
+            let mut pitch = PraatPitch::new(f64::from(self.rate), cfg).map_err(NodeError::other)?;
+            let track = pitch.compute_spilled(samples)?;
+            self.rows = row_count(samples.len(), self.rate);
+            // The samples' file is not needed any more.
+            self.samples = None;
+            self.track = Some(track);
+        }
+        let Some(track) = &self.track else { return Ok(()) };
+        let end = (self.next_row + ROWS_PER_CHUNK).min(self.rows);
+        for k in self.next_row..end {
+            let frame = self.grid.frame_for(k as usize, track.frames, |j| track.time(j));
+            let f0 = frame.map_or(0.0, |j| track.f0[j]);
+            out.emit(0, k * STEP_US, FeatureFrame { columns: Arc::clone(columns), values: vec![f0] });
+        }
+        self.next_row = end;
+        if self.next_row >= self.rows {
+            self.track = None;
+        }
+        Ok(())
     }
 }
 
@@ -574,7 +616,10 @@ mod tests {
             assert!(out[0].len() >= due, "{feed:?}: frontier {frontier} µs: {} rows out, {due} due", out[0].len());
         }
         host.close(0);
-        host.step(&mut out).expect("the last step");
+        // Offline, the rows come in chunks, one per step.
+        while !host.is_finished() {
+            host.step(&mut out).expect("the last steps");
+        }
         out.remove(0)
             .into_iter()
             .map(|i| match i.payload {
@@ -642,6 +687,39 @@ mod tests {
                 assert_eq!(bits(&rows), bits(&reference), "{rate} Hz, {feed:?}");
             }
         }
+    }
+
+    #[test]
+    fn unbounded_output_is_unchanged_on_a_long_input_with_a_loud_end() {
+        // Longer than a chunk of rows (4096: 41 s), the loudest samples last, so that the
+        // global peak changes late.
+        let rate = 16000;
+        let mut x = Vec::new();
+        while x.len() < rate as usize * 45 {
+            x.extend(test_signal(rate));
+        }
+        x.extend(test_signal(rate).iter().map(|v| 8.0 * v));
+        let reference = offline_reference(&x, rate);
+        assert!(reference.len() > ROWS_PER_CHUNK as usize);
+        let rows = run(serde_json::json!({}), &x, rate, Feed::Blocks(1600));
+        assert_eq!(bits(&rows), bits(&reference));
+    }
+
+    #[test]
+    fn unbounded_edge_cases_are_unchanged() {
+        let rate = 16000;
+        for (what, x) in [
+            ("one sample", vec![0.3f32]),
+            ("silence", vec![0.0; 16000]),
+            ("a constant", vec![0.1; 16000]),
+            ("under a window", test_signal(rate)[..600].to_vec()),
+            ("a window and a row", test_signal(rate)[..800].to_vec()),
+        ] {
+            let rows = run(serde_json::json!({}), &x, rate, Feed::Blocks(160));
+            assert_eq!(bits(&rows), bits(&offline_reference(&x, rate)), "{what}");
+        }
+        // No samples at all: no rows, as before.
+        assert!(run(serde_json::json!({}), &[], rate, Feed::Blocks(160)).is_empty());
     }
 
     #[test]
