@@ -296,21 +296,22 @@ fn run_node(
                 open[port] = None;
             }
         }
-        // Take what else is already queued before running the node, at most a channel's worth
-        // per input: a producer that refills the channel as fast as it is emptied (a node
-        // finishing in chunks) would otherwise be drained into the node's queue without end,
-        // and the channel's bound would bound nothing.
+        // Take what else is already queued before running the node, but at most one more
+        // batch per input: a step's output is then about one input batch's worth, so a batch
+        // sent on is never much larger than one received, and an edge's capacity (in batches)
+        // bounds the memory it holds. Taking all that is queued made a node that had fallen
+        // behind send the output of a whole channel as one batch, the next node the output
+        // of a channel of those, and so on: a run's memory grew with its input until the
+        // channels were full (a 10-minute file, 52 MB for the RMS graph; 1 minute, 15 MB).
         for (p, slot) in open.iter_mut().enumerate() {
             let Some(rx) = *slot else { continue };
-            let most = rx.capacity().unwrap_or(64).max(1);
-            for batch in std::iter::from_fn(|| rx.try_recv().ok()).take(most) {
+            if let Ok(batch) = rx.try_recv() {
                 origin = batch.origin.max(origin);
                 let frontier = batch.frontier;
                 host.push(p, batch.items, frontier)?;
                 if frontier == END {
                     ended[p] = true;
                     *slot = None;
-                    break;
                 }
             }
         }

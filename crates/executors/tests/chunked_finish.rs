@@ -188,8 +188,8 @@ fn every_executor_calls_finish_until_the_node_has_no_more_and_passes_each_chunk_
     check("inline", &out, CHUNK);
     let inline = std::fs::read(&out).expect("inline output");
 
-    // Live: at most the edge's capacity (4 batches of one chunk each), as many taken into the
-    // consumer's queue, the chunk in its hands and the one being sent.
+    // Live: at most the edge's capacity (4 batches of one chunk each), the one or two taken
+    // into the consumer's queue and the one being sent.
     let out = dir.path().join("live.csv");
     run_live(
         &resolved(&graph("live"), &registry, &input, &out),
@@ -197,7 +197,7 @@ fn every_executor_calls_finish_until_the_node_has_no_more_and_passes_each_chunk_
         Arc::new(AtomicBool::new(false)),
     )
     .expect("live run");
-    check("live", &out, CHUNK * 10);
+    check("live", &out, CHUNK * 7);
     assert_eq!(std::fs::read(&out).expect("live output"), inline);
 
     // Batch: each file's graph runs inline in its worker.

@@ -254,7 +254,9 @@ impl Node for PraatPitchNode {
 }
 
 /// Rows emitted per `finish` call at the end of an offline analysis (an hour has 360,000).
-const ROWS_PER_CHUNK: u64 = 4096;
+/// Small, because an edge holds up to its capacity in batches (64 by default) while a slower
+/// consumer (a CSV sink) catches up: 256 rows of about 80 bytes each, 1.3 MB in all.
+const ROWS_PER_CHUNK: u64 = 256;
 
 /// The offline analysis: the samples in a spill (4 bytes each: 230 MB an hour at 16 kHz),
 /// Praat's global analysis at the end ([`PraatPitch::compute_spilled`], the same bits as
@@ -691,8 +693,8 @@ mod tests {
 
     #[test]
     fn unbounded_output_is_unchanged_on_a_long_input_with_a_loud_end() {
-        // Longer than a chunk of rows (4096: 41 s), the loudest samples last, so that the
-        // global peak changes late.
+        // Longer than the spilled path's chunks of frames (4096: 41 s), the loudest samples
+        // last, so that the global peak changes late.
         let rate = 16000;
         let mut x = Vec::new();
         while x.len() < rate as usize * 45 {
@@ -700,7 +702,7 @@ mod tests {
         }
         x.extend(test_signal(rate).iter().map(|v| 8.0 * v));
         let reference = offline_reference(&x, rate);
-        assert!(reference.len() > ROWS_PER_CHUNK as usize);
+        assert!(reference.len() > 4096);
         let rows = run(serde_json::json!({}), &x, rate, Feed::Blocks(1600));
         assert_eq!(bits(&rows), bits(&reference));
     }
