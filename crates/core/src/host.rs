@@ -2,9 +2,8 @@
 //! outputs. Both executors drive nodes only through [`NodeHost`], which is what makes a node's
 //! output independent of the executor and of thread timing.
 
-use std::collections::VecDeque;
-
 use crate::node::{Emitter, Node, NodeError, Produced};
+use crate::queue::InputQueue;
 use crate::registry::Configured;
 use crate::stream::Item;
 use crate::time::{Micros, END};
@@ -12,7 +11,8 @@ use crate::time::{Micros, END};
 pub struct NodeHost {
     node: Box<dyn Node>,
     latency: Micros,
-    queues: Vec<VecDeque<Item>>,
+    /// Per input: what waits for delivery (past a bound, in a temporary file).
+    queues: Vec<InputQueue>,
     /// Per input: no element earlier than this will be pushed any more.
     frontiers: Vec<Micros>,
     delivered: Micros,
@@ -30,7 +30,7 @@ impl NodeHost {
         NodeHost {
             node,
             latency: configured.latency,
-            queues: (0..inputs).map(|_| VecDeque::new()).collect(),
+            queues: (0..inputs).map(|_| InputQueue::default()).collect(),
             frontiers: vec![0; inputs],
             delivered: 0,
             emitter: Emitter::new(types),
@@ -73,7 +73,7 @@ impl NodeHost {
                 return Err(NodeError::Bug(format!("input {port} went back in time ({} after {last})", item.time)));
             }
             last = item.time;
-            queue.push_back(item);
+            queue.push_back(item)?;
         }
         self.frontiers[port] = self.frontiers[port].max(frontier).max(last);
         Ok(())
@@ -110,7 +110,7 @@ impl NodeHost {
             if !releasable {
                 break;
             }
-            let Some(item) = self.queues[port].pop_front() else { break };
+            let Some(item) = self.queues[port].pop_front()? else { break };
             self.node.on_item(port, item, &mut self.emitter)?;
         }
         let input_frontier = self
@@ -126,7 +126,7 @@ impl NodeHost {
             self.delivered = input_frontier;
             self.node.on_frontier(input_frontier, &mut self.emitter)?;
         }
-        let all_done = input_frontier == END && self.queues.iter().all(VecDeque::is_empty);
+        let all_done = input_frontier == END && self.queues.iter().all(InputQueue::is_empty);
         let mut finished = false;
         if all_done {
             self.node.finish(&mut self.emitter)?;

@@ -14,6 +14,7 @@ pub mod graph;
 pub mod host;
 pub mod lookahead;
 pub mod node;
+mod queue;
 pub mod registry;
 pub mod rng;
 pub mod ron_spanned;
