@@ -95,7 +95,24 @@ pub struct TransitionSynthNode {
     /// Audio length so far (s).
     duration: f64,
     live: Option<Live>,
+    /// Offline, once rendered: what is left to emit, in chunks.
+    rendered: Option<Rendered>,
 }
+
+/// The offline render, emitted a chunk of frames per `finish` call, so that an hour's frames
+/// are not all copied into elements at once; the placed gestures follow the last frame.
+struct Rendered {
+    values: Vec<f64>,
+    channels: usize,
+    fps: f64,
+    skeleton: Arc<str>,
+    next: usize,
+    placed: Vec<ChosenGesture>,
+    done: bool,
+}
+
+/// Motion frames per `finish` call (8.5 s at 30 fps).
+const FRAMES_PER_CHUNK: usize = 256;
 
 /// How long the motion takes to crossfade to a plan with a newly revealed stroke (s).
 const CROSSFADE_S: f64 = 0.25;
@@ -147,7 +164,15 @@ impl NodeKind for TransitionSynthNode {
             Some(budget) => Some(Live::new(&db, &params, &budget)?),
             None => None,
         };
-        Ok(TransitionSynthNode { params, db, gestures: Vec::new(), accents: Accents::default(), duration: 0.0, live })
+        Ok(TransitionSynthNode {
+            params,
+            db,
+            gestures: Vec::new(),
+            accents: Accents::default(),
+            duration: 0.0,
+            live,
+            rendered: None,
+        })
     }
 }
 
@@ -518,23 +543,43 @@ impl TransitionSynthNode {
         let frames = (self.duration * fps).ceil() as usize;
         let timeline = plan(&rig, &clips, &requests, frames as f64 / fps, options);
         let values = render_with_accents(&rig, &clips, &timeline, fps, frames, &mut self.accents);
-        let skeleton_text: Arc<str> = Arc::from(hierarchy.as_str());
-        let nc = rig.num_channels().max(1);
-        for (index, channels) in values.chunks_exact(nc).enumerate() {
-            let time = (index as f64 / fps * 1e6).round() as Micros;
-            let frame =
-                MotionFrame { skeleton: skeleton_text.clone(), fps, index: index as u64, channels: channels.to_vec() };
-            out.emit(0, time, frame);
-        }
-        // At their placed start: the plan keeps starts in order (anchors need not be, once a
-        // crowded stroke is trimmed or delayed).
-        for p in &timeline.placed {
-            let mut g = self.gestures[p.request].clone();
-            g.start = (p.start * 1e6).round() as Micros;
-            g.end = (p.end * 1e6).round() as Micros;
-            out.emit(1, g.start, g);
-        }
+        let skeleton = Arc::from(hierarchy.as_str());
+        let channels = rig.num_channels().max(1);
+        let placed = timeline
+            .placed
+            .iter()
+            .map(|p| {
+                let mut g = self.gestures[p.request].clone();
+                g.start = (p.start * 1e6).round() as Micros;
+                g.end = (p.end * 1e6).round() as Micros;
+                g
+            })
+            .collect();
+        self.rendered = Some(Rendered { values, channels, fps, skeleton, next: 0, placed, done: false });
+        self.emit_rendered(out);
         Ok(())
+    }
+
+    /// The next chunk of the offline render's frames; after the last, the placed gestures.
+    fn emit_rendered(&mut self, out: &mut Emitter) {
+        let Some(r) = &mut self.rendered else { return };
+        let frames = r.values.len() / r.channels;
+        let end = (r.next + FRAMES_PER_CHUNK).min(frames);
+        for index in r.next..end {
+            let time = (index as f64 / r.fps * 1e6).round() as Micros;
+            let channels = r.values[index * r.channels..(index + 1) * r.channels].to_vec();
+            out.emit(0, time, MotionFrame { skeleton: r.skeleton.clone(), fps: r.fps, index: index as u64, channels });
+        }
+        r.next = end;
+        if r.next >= frames && !r.done {
+            // At their placed start: the plan keeps starts in order (anchors need not be, once
+            // a crowded stroke is trimmed or delayed).
+            for g in r.placed.drain(..) {
+                out.emit(1, g.start, g);
+            }
+            r.done = true;
+            r.values = Vec::new();
+        }
     }
 }
 
@@ -594,8 +639,16 @@ impl Node for TransitionSynthNode {
                 }
                 Ok(())
             }
-            None => self.synthesize(out),
+            None if self.rendered.is_none() => self.synthesize(out),
+            None => {
+                self.emit_rendered(out);
+                Ok(())
+            }
         }
+    }
+
+    fn more_to_finish(&self) -> bool {
+        self.rendered.as_ref().is_some_and(|r| !r.done)
     }
 
     fn output_frontier(&self, _: Micros) -> Option<Micros> {
