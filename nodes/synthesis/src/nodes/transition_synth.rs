@@ -111,8 +111,9 @@ struct Rendered {
     done: bool,
 }
 
-/// Motion frames per `finish` call (8.5 s at 30 fps).
-const FRAMES_PER_CHUNK: usize = 256;
+/// Motion frames per `finish` call (about 1 s at 30 fps): small, because an edge holds up to
+/// 64 batches while a slower BVH writer catches up.
+const FRAMES_PER_CHUNK: usize = 32;
 
 /// How long the motion takes to crossfade to a plan with a newly revealed stroke (s).
 const CROSSFADE_S: f64 = 0.25;
