@@ -123,7 +123,11 @@ fn placed_gestures_come_out_in_time_order_even_when_their_anchors_are_not() {
     node.on_item(0, Item::new(0, gesture(short, 1.2, 1.3)), &mut out).unwrap();
     let block = AudioBlock { sample_rate: 16000, channels: 1, first_sample: 0, samples: vec![0.0; 16000 * 5] };
     node.on_item(1, Item::new(0, block), &mut out).unwrap();
+    // Offline, the motion goes out in chunks, the placed gestures after the last.
     node.finish(&mut out).unwrap();
+    while node.more_to_finish() {
+        node.finish(&mut out).unwrap();
+    }
     let (mut motion, mut placed) = (Vec::new(), Vec::new());
     out.take(0, &mut motion).unwrap();
     out.take(1, &mut placed).unwrap();
