@@ -261,9 +261,18 @@ fn run_node(
             }
         }
         if ports.is_empty() {
-            // Every input ended: let the node finish.
-            let frontier = host.step(&mut buffers)?;
-            send(&mut buffers, frontier, None, &mut sent_frontier);
+            // Every input ended: let the node finish, chunk by chunk if it finishes in chunks
+            // (the bounded channels hold it back while downstream catches up).
+            loop {
+                let frontier = host.step(&mut buffers)?;
+                let alive = send(&mut buffers, frontier, None, &mut sent_frontier);
+                if host.is_finished() {
+                    break;
+                }
+                if !alive {
+                    return Ok(Exit::Aborted);
+                }
+            }
             break;
         }
         let op = select.select();
@@ -287,17 +296,22 @@ fn run_node(
                 open[port] = None;
             }
         }
-        // Take whatever else is already queued before running the node.
+        // Take what else is already queued before running the node, but at most one more
+        // batch per input: a step's output is then about one input batch's worth, so a batch
+        // sent on is never much larger than one received, and an edge's capacity (in batches)
+        // bounds the memory it holds. Taking all that is queued made a node that had fallen
+        // behind send the output of a whole channel as one batch, the next node the output
+        // of a channel of those, and so on: a run's memory grew with its input until the
+        // channels were full (a 10-minute file, 52 MB for the RMS graph; 1 minute, 15 MB).
         for (p, slot) in open.iter_mut().enumerate() {
             let Some(rx) = *slot else { continue };
-            while let Ok(batch) = rx.try_recv() {
+            if let Ok(batch) = rx.try_recv() {
                 origin = batch.origin.max(origin);
                 let frontier = batch.frontier;
                 host.push(p, batch.items, frontier)?;
                 if frontier == END {
                     ended[p] = true;
                     *slot = None;
-                    break;
                 }
             }
         }
