@@ -3,7 +3,7 @@
 # on this 2-core machine): eGeMAPS against openSMILE, F0 against Praat, the matcher against
 # sorting, speech to BVH against openSMILE, live latency, batch scaling, db build / add / sync,
 # and memory over an hour of input. Each benchmark records its headline figures
-# (benches/record.sh); this writes them to target/bench/report.json and target/bench/report.md
+# (benches/lib.sh); this writes them to target/bench/report.json and target/bench/report.md
 # (the Markdown table: ggflow, the anchor, the ratio), and each benchmark's full output to
 # target/bench/logs/. With --docs the table also replaces docs/anchors.md (the README links it).
 #   bash benches/anchors.sh [--docs]      (installs the reference tools on first use)

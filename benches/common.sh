@@ -1,10 +1,10 @@
 # Sourced by the benchmarks that run beside the reference tools (frontend.sh, gesture.sh): the
 # repository root as working directory, the data, the reference tools' environment (installed
 # on first use), the release binary, a scratch directory removed at exit, a seed WAV of real
-# speech, and two helpers.
+# speech, and `best` (benches/lib.sh has the helpers every benchmark shares).
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
-source benches/record.sh
+source benches/lib.sh
 data="${GGFLOW_DATA:-../shared/data}"
 venv="${REFENV:-/tmp/ggflow-refenv}"
 [ -x "$venv/bin/python" ] || bash ../shared/reference/setup.sh "$venv" >/dev/null
@@ -14,19 +14,6 @@ work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 seed="$data/paired/zeggs-067/067_Speech_2_x_1_0.wav"
 [ -f "$seed" ] || seed=tests/fixtures/librivox_0870.wav
-
-# repeat_speech SRC DST SECONDS: DST is SRC repeated to about SECONDS of audio.
-repeat_speech() {
-    "$venv/bin/python" - "$1" "$2" "$3" <<'PY'
-import sys, wave
-with wave.open(sys.argv[1]) as w:
-    params, frames, seconds = w.getparams(), w.readframes(w.getnframes()), w.getnframes() / w.getframerate()
-with wave.open(sys.argv[2], "wb") as o:
-    o.setparams(params)
-    for _ in range(max(1, round(float(sys.argv[3]) / seconds))):
-        o.writeframes(frames)
-PY
-}
 
 # best COMMAND...: the best wall time of 3 runs, in seconds.
 best() {

@@ -10,7 +10,7 @@
 #   bash benches/db_sync.sh
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
-source benches/record.sh
+source benches/lib.sh
 data="${GGFLOW_DATA:-../shared/data}"
 cargo build --release --quiet --bin ggflow -p ggflow
 cargo build --release --quiet -p ggflow-db-sync --example variant_corpus

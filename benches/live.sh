@@ -11,7 +11,7 @@
 #   LIVE_PARTS="latency" LIVE_MINUTES=2 bash benches/live.sh   (only part 2, as benches/anchors.sh)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-source benches/record.sh
+source benches/lib.sh
 wav="${1:-tests/fixtures/librivox_0870.wav}"
 minutes="${LIVE_MINUTES:-10}"
 parts=" ${LIVE_PARTS:-nodes latency memory agreement} "

@@ -6,7 +6,7 @@
 #   bash benches/matcher.sh [STROKES] [SLOTS] [uniform|correlated|quantized]
 set -euo pipefail
 cd "$(dirname "$0")/.."
-source benches/record.sh
+source benches/lib.sh
 for shape in ${3:-uniform correlated quantized}; do
     out=$(cargo run --release --quiet -p ggflow-matching --example bench_matcher -- "${1:-100000}" "${2:-300}" "$shape")
     echo "$out"

@@ -1,11 +1,12 @@
 #!/usr/bin/env bash
 # Peak memory (RSS, `/usr/bin/time -f %M`) of the release binary on 1 minute and on 60 minutes
-# of speech (the seed WAV repeated, as benches/common.sh's repeat_speech does), per graph, and
+# of speech (the seed WAV repeated, benches/lib.sh's repeat_speech), per graph, and
 # whether 60 minutes stay within 1.5x of 1 minute (issue 18, defect 10). About a minute.
 #   bash benches/memory.sh
 #   GGFLOW_BIN=/tmp/before-target/release/ggflow bash benches/memory.sh   # another build
 set -euo pipefail
 cd "$(dirname "$0")/.."
+source benches/lib.sh
 data="${GGFLOW_DATA:-../shared/data}"
 bin="${GGFLOW_BIN:-}"
 [ -n "$bin" ] || { cargo build --release --quiet --bin ggflow; bin=./target/release/ggflow; }
@@ -15,20 +16,8 @@ seed="$data/paired/zeggs-067/067_Speech_2_x_1_0.wav"
 [ -f "$seed" ] || seed=tests/fixtures/librivox_0870.wav
 [ -x /usr/bin/time ] || { echo "needs GNU time (/usr/bin/time)" >&2; exit 1; }
 
-# repeat SRC DST SECONDS: DST is SRC repeated to about SECONDS of audio.
-repeat() {
-    python3 - "$1" "$2" "$3" <<'PY'
-import sys, wave
-with wave.open(sys.argv[1]) as w:
-    params, frames, seconds = w.getparams(), w.readframes(w.getnframes()), w.getnframes() / w.getframerate()
-with wave.open(sys.argv[2], "wb") as o:
-    o.setparams(params)
-    for _ in range(max(1, round(float(sys.argv[3]) / seconds))):
-        o.writeframes(frames)
-PY
-}
-repeat "$seed" "$work/1min.wav" 60
-repeat "$seed" "$work/60min.wav" 3600
+repeat_speech "$seed" "$work/1min.wav" 60
+repeat_speech "$seed" "$work/60min.wav" 3600
 
 # rss_mb COMMAND...: the peak RSS of COMMAND in MB (it must succeed).
 rss_mb() {
@@ -54,4 +43,6 @@ for r in "${runs[@]}"; do
     ratio=$(awk -v a="$sixty" -v b="$one" 'BEGIN {printf "%.2f", a / b}')
     met=$(awk -v r="$ratio" 'BEGIN {print (r <= 1.5) ? "met" : "not met"}')
     printf '%-24s %9s MB %10s MB %6sx %6sx  %s\n' "$name" "$one" "$sixty" "$ratio" 1.5 "$met"
+    record "resident memory, $name, 60 min of speech" "$sixty MB" "the same on 1 min" "$one MB" "$ratio" \
+        "60 min / 1 min <= 1.5x" "$(meets "$ratio" "<=" 1.5)"
 done

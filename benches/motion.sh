@@ -5,7 +5,7 @@
 #   bash benches/motion.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
-source benches/record.sh
+source benches/lib.sh
 data="${GGFLOW_DATA:-../shared/data}"
 cargo build --release --quiet --bin ggflow
 work=$(mktemp -d)

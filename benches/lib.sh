@@ -1,4 +1,4 @@
-# Sourced by every benchmark: `record` keeps one headline figure, beside its anchor, as a JSON
+# Sourced by every benchmark. `record` keeps one headline figure, beside its anchor, as a JSON
 # line in $GGFLOW_BENCH_JSON when that is set (benches/anchors.sh sets it and builds its report
 # from the lines); without it, nothing is written and the benchmark prints only its own output.
 #   record FIGURE GGFLOW ANCHOR_NAME ANCHOR RATIO TARGET MET
@@ -30,4 +30,17 @@ meets() {
 # calc EXPR [DECIMALS]: EXPR (awk arithmetic) printed with DECIMALS decimals (default 1).
 calc() {
     awk "BEGIN { printf \"%.${2:-1}f\", $1 }"
+}
+
+# repeat_speech SRC DST SECONDS: DST is SRC repeated to about SECONDS of audio.
+repeat_speech() {
+    python3 - "$1" "$2" "$3" <<'PY'
+import sys, wave
+with wave.open(sys.argv[1]) as w:
+    params, frames, seconds = w.getparams(), w.readframes(w.getnframes()), w.getnframes() / w.getframerate()
+with wave.open(sys.argv[2], "wb") as o:
+    o.setparams(params)
+    for _ in range(max(1, round(float(sys.argv[3]) / seconds))):
+        o.writeframes(frames)
+PY
 }
