@@ -407,7 +407,9 @@ impl Bvh {
         }
         let declared = declared.unwrap_or(0);
         let frame_time = frame_time.unwrap_or(1.0 / 30.0);
-        let mut motion = Vec::with_capacity(declared.saturating_mul(num_channels).min(1 << 28));
+        // Room for what the text can hold, not for what `Frames:` claims: a number and its separator
+        // take 2 bytes at least, so a short file declaring 10^8 frames reserves nothing like 2 GiB.
+        let mut motion = Vec::with_capacity(declared.saturating_mul(num_channels).min(text.len() / 2 + 1));
         let mut frame = 0usize;
         for (ln, raw) in lines {
             last_line = ln;
