@@ -37,7 +37,8 @@ if ! cargo fuzz --version >/dev/null 2>&1; then
     cargo install cargo-fuzz --locked
 fi
 cd "$here"
-cargo fuzz build "${build[@]}"
+# NO_BUILD=1 runs the binaries as last built (e.g. to go on fuzzing the code a finding was in).
+[[ -n "${NO_BUILD:-}" ]] || cargo fuzz build "${build[@]}"
 
 ggflow="${GGFLOW:-$CARGO_TARGET_DIR/release/ggflow}"
 seed_args=()

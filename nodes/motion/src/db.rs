@@ -907,8 +907,11 @@ impl Database {
             }
             let wrists = (0..frames).map(|f| std::array::from_fn(|k| f32_at(wr, (wpos + f) * 6 + k))).collect();
             wpos += frames;
-            let c = frames * takes[take].num_channels;
-            if cpos + c > nc {
+            let c = frames.checked_mul(takes[take].num_channels).ok_or_else(|| {
+                let t = &takes[take];
+                db_err(file, format!("corrupted: take `{}` declares {} channels per frame", t.name, t.num_channels))
+            })?;
+            if c > nc - cpos {
                 return Err(db_err(file, "corrupted: `channels` shorter than the strokes' clips"));
             }
             let channels = (cpos..cpos + c).map(|k| f32_at(ch, k)).collect();
@@ -1076,6 +1079,30 @@ mod tests {
         // empty database round-trips
         let empty = Database::new().to_bytes().expect("empty");
         assert!(Database::from_bytes(&empty, "e").expect("e").is_empty());
+    }
+
+    #[test]
+    fn a_take_declaring_more_channels_than_a_usize_holds_is_corrupted_not_accepted() {
+        // Found writing the `model_file` fuzz target (docs/reliability.md, "Fuzzing"): strokes × a
+        // take's `num_channels` overflowed; in a release build 4 frames × (2^62 + 3) channels
+        // wrapped to the 12 values stored, and the database loaded with that take.
+        let mut take = fake_take("a", 1, 1.0);
+        let stroke = &mut take.strokes[0];
+        stroke.end_frame = stroke.start_frame + 4;
+        stroke.wrists.truncate(4);
+        stroke.channels.truncate(4 * 3);
+        let mut db = Database::new();
+        db.add(take);
+        let bytes = db.to_bytes().expect("bytes");
+        assert_eq!(Database::from_bytes(&bytes, "ok.safetensors").expect("the file as written").len(), 1);
+        let mut file = ModelFile::from_bytes(&bytes, "db", FORMAT, VERSION, None).expect("model file");
+        let takes = file
+            .metadata("takes")
+            .expect("takes")
+            .replace("\"num_channels\":3", "\"num_channels\":4611686018427387907");
+        file.set_metadata("takes", takes);
+        let e = Database::from_bytes(&file.to_bytes().expect("bytes"), "huge.safetensors").unwrap_err().to_string();
+        assert!(e.contains("huge.safetensors") && e.contains("take `a` declares 4611686018427387907 channels"), "{e}");
     }
 
     #[test]

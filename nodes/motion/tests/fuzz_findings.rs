@@ -1,4 +1,4 @@
-//! Inputs the fuzz targets found (`bash fuzz/run.sh bvh`, `model_file`; docs/reliability.md,
+//! Inputs found with the fuzz targets (`bash fuzz/run.sh bvh`; docs/reliability.md,
 //! "Fuzzing"), each minimised, with what the reader must do with it now.
 //!
 //! This test binary counts its allocations (its own global allocator), so "no unbounded
