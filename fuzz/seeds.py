@@ -273,6 +273,21 @@ def model_seeds(ggflow):
             put("model_file", "db_one_stroke.safetensors", safetensors_bytes(m, one))
         else:
             print("seeds: ggflow db build failed:", r.stderr.strip(), file=sys.stderr)
+        # A parameter model: trained (1 epoch) on the fixture take paired with its speech.
+        takes = os.path.join(tmp, "takes")
+        os.makedirs(takes)
+        shutil.copy(os.path.join(ROOT, "tests", "fixtures", "arctic_a0007.wav"), takes)
+        shutil.copy(take, takes)
+        db2 = os.path.join(tmp, "db2.safetensors")
+        pm = os.path.join(tmp, "pm.safetensors")
+        r = subprocess.run([ggflow, "db", "build", takes, "-o", db2], capture_output=True, text=True)
+        if r.returncode == 0:
+            r = subprocess.run([ggflow, "train", takes, "--db", db2, "--epochs", "1", "-o", pm],
+                               capture_output=True, text=True, timeout=300)
+        if r.returncode == 0:
+            put("model_file", "param_model.safetensors", open(pm, "rb").read())
+        else:
+            print("seeds: ggflow train failed:", r.stderr.strip()[-300:], file=sys.stderr)
         uci = os.path.join(tmp, "s1_raw.csv")
         with open(uci, "w") as f:
             f.write(uci_text(200))
