@@ -11,6 +11,8 @@
 # (-timeout=1) and more than 512 MB (-rss_limit_mb=512, and the targets' own allocator for
 # single allocations, fuzz/src/lib.rs) are findings: libFuzzer stops and leaves the input in
 # fuzz/artifacts/TARGET/. Logs: fuzz/logs/TARGET.log; one summary line per target at the end.
+# REPLAY=1 runs every corpus input and every kept finding once instead (after a fix);
+# NO_BUILD=1 skips the build.
 #
 # Built with `-s none` (no sanitizer): cargo-fuzz then passes only `-C` options (`-Cpasses=
 # sancov-module`, `-Cllvm-args=-sanitizer-coverage-*`) and `--cfg fuzzing`, which stable rustc
@@ -58,6 +60,19 @@ for t in "${run[@]}"; do
     start=$(date +%s)
     set +e
     cp "$bin/$t" "$here/bin/$t"
+    if [[ -n "${REPLAY:-}" ]]; then
+        # REPLAY=1: every corpus input and every kept finding once, no fuzzing (after a fix).
+        "$here/bin/$t" -rss_limit_mb=512 -timeout=1 -runs=0 "$here/corpus/$t" >"$log" 2>&1
+        rc=$?
+        for a in "$here/artifacts/$t"/*; do
+            [[ -f "$a" ]] || continue
+            "$here/bin/$t" -rss_limit_mb=512 -timeout=1 "$a" >>"$log" 2>&1 || { rc=1; echo "$t: still fails: $a"; }
+        done
+        set -e
+        echo "$t: replayed $(find "$here/corpus/$t" -type f | wc -l) corpus files and the artifacts: rc $rc"
+        [[ $rc -eq 0 ]] || status=1
+        continue
+    fi
     # -fork=1: one child at a time (one core) that the parent restarts after a finding, so a run
     # lasts its time and collects every finding, not only the first.
     "$here/bin/$t" "$here/corpus/$t" -artifact_prefix="$here/artifacts/$t/" -fork=1 -ignore_crashes=1 \
