@@ -146,6 +146,18 @@ impl NodeHost {
         Ok(self.output_frontier)
     }
 
+    /// Once every input has ended ([`close`](Self::close), or [`END`] pushed): steps until the
+    /// node has finished, appending everything it emits to `outputs`. A node that finishes in
+    /// chunks ([`Node::more_to_finish`]) needs several steps, so a caller that wants the whole
+    /// output at once (a figure, a test, an example) calls this rather than one `step`.
+    pub fn step_to_end(&mut self, outputs: &mut [Vec<Item>]) -> Result<(), NodeError> {
+        if self.frontiers.iter().any(|&f| f != END) {
+            return Err(NodeError::Bug("step_to_end before every input has ended".into()));
+        }
+        while self.step(outputs)? != END {}
+        Ok(())
+    }
+
     /// Sources: lets the node produce its next chunk. Returns the output frontier ([`END`] when
     /// the source is exhausted, after its `finish`).
     pub fn produce(&mut self, outputs: &mut [Vec<Item>]) -> Result<Micros, NodeError> {

@@ -111,9 +111,7 @@ fn run_to_end(host: &mut NodeHost, items: Vec<Item>) -> Result<Vec<Item>, String
     let mut out = vec![Vec::new()];
     host.push(0, items, END).map_err(|e| e.to_string())?;
     host.close(0);
-    if host.step(&mut out).map_err(|e| e.to_string())? != END {
-        return Err("the node did not finish at the end of its input".into());
-    }
+    host.step_to_end(&mut out).map_err(|e| e.to_string())?;
     Ok(out.swap_remove(0))
 }
 

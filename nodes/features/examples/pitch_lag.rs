@@ -66,7 +66,7 @@ fn run_node(params: &serde_json::Value, x: &[f32], rate: u32) -> Result<Vec<f32>
         host.step(&mut out)?;
     }
     host.close(0);
-    host.step(&mut out)?;
+    host.step_to_end(&mut out)?;
     let mut rows = Vec::with_capacity(out[0].len());
     for (k, item) in out[0].iter().enumerate() {
         let Payload::Features(f) = &item.payload else { return Err("not a feature row".into()) };

@@ -53,7 +53,7 @@ fn live_node_peaks(f0: &[f64], params: &PitchPeaksParams) -> Result<Vec<Micros>,
     host.push(0, items, END)?;
     host.close(0);
     let mut out = vec![Vec::new()];
-    host.step(&mut out)?;
+    host.step_to_end(&mut out)?;
     Ok(out[0].iter().filter(|i| matches!(i.payload, Payload::PitchPeak(_))).map(|i| i.time).collect())
 }
 
