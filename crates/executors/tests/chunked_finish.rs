@@ -2,14 +2,17 @@
 //! calls its `finish` until it has no more, hands each chunk downstream before the next is
 //! made (live: within the edges' bounded capacity), and the output is the same under all.
 
-use std::collections::{BTreeMap, HashMap};
+mod common;
+use common::resolved;
+
+use std::collections::HashMap;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};
 
 use ggflow_core::{
-    resolve, ArgValues, BuildContext, ElementType, Emitter, FeatureFrame, GraphFile, Item, Micros, Node, NodeError,
-    NodeKind, Payload, PortSpec, Ports, Rate, Registry, ResolvedGraph, END,
+    BuildContext, ElementType, Emitter, FeatureFrame, GraphFile, Item, Micros, Node, NodeError, NodeKind, Payload,
+    PortSpec, Ports, Rate, Registry, END,
 };
 use ggflow_executors::batch::{run_batch, ClusterConfig, WorkItem};
 use ggflow_executors::inline::run_inline;
@@ -153,13 +156,6 @@ fn graph(key: &str) -> GraphFile {
 )"#
     );
     GraphFile::parse("test.ron", &text).unwrap_or_else(|e| panic!("test graph: {e:?}"))
-}
-
-fn resolved(graph: &GraphFile, registry: &Registry, input: &Path, output: &Path) -> ResolvedGraph {
-    let given: BTreeMap<String, String> =
-        [("input".to_string(), input.display().to_string()), ("output".to_string(), output.display().to_string())]
-            .into();
-    resolve(graph, registry, &ArgValues { given, allow_missing: false }).unwrap_or_else(|e| panic!("resolve: {e:?}"))
 }
 
 fn check(key: &str, output: &Path, most_in_flight: u64) {

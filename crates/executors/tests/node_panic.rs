@@ -2,7 +2,9 @@
 //! the input and the panic's message; nothing downstream commits its output, no thread is left
 //! running, and under the batch executor the other files still complete.
 
-use std::collections::BTreeMap;
+mod common;
+use common::resolved;
+
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::sync::{mpsc, Arc};
@@ -10,8 +12,8 @@ use std::time::Duration;
 
 use ggflow_core::time::ms;
 use ggflow_core::{
-    resolve, ArgValues, AudioBlock, BuildContext, ElementType, Emitter, GraphFile, Item, Micros, Node, NodeError,
-    NodeKind, Payload, PortSpec, Ports, Produced, Rate, Registry, ResolvedGraph,
+    AudioBlock, BuildContext, ElementType, Emitter, GraphFile, Item, Micros, Node, NodeError, NodeKind, Payload,
+    PortSpec, Ports, Produced, Rate, Registry, ResolvedGraph,
 };
 use ggflow_executors::batch::{run_batch, ClusterConfig, Status, WorkItem};
 use ggflow_executors::inline::run_inline;
@@ -162,13 +164,6 @@ fn graph(source: Source, panic_params: &str, overflow: &str) -> GraphFile {
 )"#
     );
     GraphFile::parse("test.ron", &text).unwrap_or_else(|e| panic!("test graph: {e:?}"))
-}
-
-fn resolved(graph: &GraphFile, registry: &Registry, input: &Path, output: &Path) -> ResolvedGraph {
-    let given: BTreeMap<String, String> =
-        [("input".to_string(), input.display().to_string()), ("output".to_string(), output.display().to_string())]
-            .into();
-    resolve(graph, registry, &ArgValues { given, allow_missing: false }).unwrap_or_else(|e| panic!("resolve: {e:?}"))
 }
 
 fn write_wav(path: &Path, seconds: f32) {
