@@ -41,7 +41,7 @@ macro_rules! spill_value {
         }
     )*};
 }
-spill_value!(f32, f64, u32, u64);
+spill_value!(u8, f32, f64, u32, u64);
 
 /// A failure of a spill file: what it held, what was being done, and the system's error.
 #[derive(Debug, thiserror::Error)]
@@ -184,6 +184,35 @@ impl<T: SpillValue> Spill<T> {
     }
 }
 
+/// Bytes (formatted text a sink can only write once it has seen the end).
+impl Spill<u8> {
+    /// Appends `bytes`.
+    pub fn extend_bytes(&mut self, bytes: &[u8]) -> Result<(), SpillError> {
+        self.pending.extend_from_slice(bytes);
+        self.len += bytes.len() as u64;
+        if self.pending.len() >= WRITE_BUFFER {
+            self.flush()?;
+        }
+        Ok(())
+    }
+
+    /// Writes every byte pushed, in order, to `w`, a buffer at a time. A failure to read the
+    /// spill back is an error of kind `Other` carrying the [`SpillError`].
+    pub fn copy_to(&mut self, w: &mut impl Write) -> std::io::Result<()> {
+        self.flush().map_err(std::io::Error::other)?;
+        let mut buffer = vec![0u8; WRITE_BUFFER];
+        let mut at = 0u64;
+        while at < self.written {
+            let n = (self.written - at).min(WRITE_BUFFER as u64) as usize;
+            let chunk = &mut buffer[..n];
+            self.file.read_exact_at(chunk, at).map_err(|e| std::io::Error::other(self.error("read back", e)))?;
+            w.write_all(chunk)?;
+            at += n as u64;
+        }
+        Ok(())
+    }
+}
+
 impl From<SpillError> for crate::NodeError {
     fn from(e: SpillError) -> Self {
         crate::NodeError::other(e)
@@ -220,6 +249,15 @@ mod tests {
         assert_eq!(out, [1e300]);
         s.clear().unwrap();
         assert!(s.is_empty());
+        let mut text = Spill::<u8>::new("test text").unwrap();
+        let lines = (0..20_000).map(|i| format!("{i} {}\n", i * 7)).collect::<String>();
+        for line in lines.split_inclusive('\n') {
+            text.extend_bytes(line.as_bytes()).unwrap();
+        }
+        assert_eq!(text.len(), lines.len() as u64);
+        let mut copied = Vec::new();
+        text.copy_to(&mut copied).unwrap();
+        assert_eq!(copied, lines.as_bytes());
         let mut bits = Spill::<f32>::new("test bits").unwrap();
         bits.extend(&[f32::NAN, -0.0, f32::MIN_POSITIVE]).unwrap();
         let mut f = Vec::new();

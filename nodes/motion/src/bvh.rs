@@ -17,6 +17,7 @@
 
 use crate::error::{MotionError, Result};
 use crate::math::{add, axis_rot, dist, mat_mul, mat_vec, Mat3, IDENTITY};
+use ggflow_core::{Spill, SpillError};
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -584,13 +585,20 @@ impl Bvh {
 /// A BVH file built frame by frame, for sinks that receive motion as a stream: each row is
 /// formatted as it comes (6 decimals, trailing zeros trimmed, as [`Bvh::to_bvh_string`]) and
 /// the file is written at the end, because the MOTION header needs the frame count first.
-/// `bvh_sink` and `live_sink` both write through it, so their files are byte-identical.
-#[derive(Debug, Clone, Default)]
+/// The rows past the first MiB wait in an anonymous temporary file ([`Spill`]), not in memory:
+/// an hour at 30 fps is about 100 MB of text. `bvh_sink` and `live_sink` both write through
+/// it, so their files are byte-identical.
+#[derive(Debug, Default)]
 pub struct BvhWriter {
-    /// The MOTION rows so far, one line each.
+    /// The latest MOTION rows, one line each.
     rows: String,
+    /// The rows before them, once there were more than [`ROWS_IN_MEMORY`] bytes.
+    spilled: Option<Spill<u8>>,
     frames: u64,
 }
+
+/// Bytes of formatted rows a [`BvhWriter`] keeps in memory before it moves them to its file.
+const ROWS_IN_MEMORY: usize = 1 << 20;
 
 impl BvhWriter {
     pub fn new() -> BvhWriter {
@@ -598,8 +606,9 @@ impl BvhWriter {
     }
 
     /// Appends one frame's channel values. BVH has no spelling for NaN or infinity: callers
-    /// reject non-finite values before.
-    pub fn push_row(&mut self, channels: &[f64]) {
+    /// reject non-finite values before. Fails only when the rows cannot be moved to the
+    /// temporary file (a full disk).
+    pub fn push_row(&mut self, channels: &[f64]) -> std::result::Result<(), SpillError> {
         for (k, &v) in channels.iter().enumerate() {
             if k > 0 {
                 self.rows.push(' ');
@@ -608,6 +617,15 @@ impl BvhWriter {
         }
         self.rows.push('\n');
         self.frames += 1;
+        if self.rows.len() >= ROWS_IN_MEMORY {
+            let spill = match &mut self.spilled {
+                Some(spill) => spill,
+                None => self.spilled.insert(Spill::new("the BVH rows recorded so far")?),
+            };
+            spill.extend_bytes(self.rows.as_bytes())?;
+            self.rows.clear();
+        }
+        Ok(())
     }
 
     /// Frames pushed so far.
@@ -617,11 +635,14 @@ impl BvhWriter {
 
     /// Writes the whole file: `hierarchy` (the HIERARCHY text, ending in a newline), the MOTION
     /// header, then the rows.
-    pub fn write_to(&self, hierarchy: &str, fps: f64, w: &mut impl std::io::Write) -> std::io::Result<()> {
+    pub fn write_to(&mut self, hierarchy: &str, fps: f64, w: &mut impl std::io::Write) -> std::io::Result<()> {
         // Nine decimals: tools derive the frame rate from this (Blender reads 30.000300 fps
         // from six).
         let header = format!("{hierarchy}MOTION\nFrames: {}\nFrame Time: {:.9}\n", self.frames, 1.0 / fps);
         w.write_all(header.as_bytes())?;
+        if let Some(spill) = &mut self.spilled {
+            spill.copy_to(w)?;
+        }
         w.write_all(self.rows.as_bytes())
     }
 }

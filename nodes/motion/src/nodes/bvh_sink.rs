@@ -67,14 +67,13 @@ impl BvhRecording {
         if frame.channels.iter().any(|v| !v.is_finite()) {
             return Err(NodeError::Bug(format!("frame {} has a non-finite channel value", frame.index)));
         }
-        self.writer.push_row(&frame.channels);
-        Ok(())
+        self.writer.push_row(&frame.channels).map_err(|e| NodeError::io(self.file.path(), std::io::Error::other(e)))
     }
 
     /// Writes the file and commits it through `committer` (with the run's other outputs).
     /// Without a frame there is no skeleton to write: an error that names `sink`.
     pub fn commit(self, sink: &str, committer: &Committer) -> Result<(), NodeError> {
-        let BvhRecording { mut file, layout, writer } = self;
+        let BvhRecording { mut file, layout, mut writer } = self;
         let Some((skeleton, fps)) = &layout else {
             return Err(NodeError::input(format!("no motion frames reached the {sink}: nothing to write")));
         };
