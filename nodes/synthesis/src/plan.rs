@@ -572,22 +572,58 @@ pub fn render_with_accents(
     frames: usize,
     accents: &mut Accents,
 ) -> Vec<f64> {
-    let nc = rig.num_channels();
-    let mut out = Vec::with_capacity(frames * nc);
-    let mut previous: Vec<f64> = Vec::with_capacity(nc);
-    let mut channels = Vec::with_capacity(nc);
-    let mut sampler = Sampler::new(rig);
-    let mut accented = rig.rest.clone();
-    let mut room = AccentRoom::new(rig);
-    for k in 0..frames {
-        let t = k as f64 / fps;
-        let pose = sampler.pose_at(rig, clips, plan, t);
-        let pose = accents.onto(rig, t, pose, |a, b| accent_room(rig, clips, plan, a, b, &mut room), &mut accented);
-        rig.write_channels(pose, if k == 0 { None } else { Some(&previous) }, &mut channels);
-        out.extend_from_slice(&channels);
-        previous.clone_from(&channels);
+    let mut out = Vec::with_capacity(frames * rig.num_channels());
+    let mut renderer = Renderer::new(rig, fps);
+    for _ in 0..frames {
+        out.extend_from_slice(renderer.next_frame(rig, clips, plan, accents));
     }
     out
+}
+
+/// [`render_with_accents`] a frame at a time, for a caller that emits a long motion as it goes
+/// instead of holding all of it: the same values, frame for frame.
+pub struct Renderer {
+    fps: f64,
+    next: usize,
+    sampler: Sampler,
+    accented: Pose,
+    room: AccentRoom,
+    previous: Vec<f64>,
+    channels: Vec<f64>,
+}
+
+impl Renderer {
+    pub fn new(rig: &Rig, fps: f64) -> Renderer {
+        let nc = rig.num_channels();
+        Renderer {
+            fps,
+            next: 0,
+            sampler: Sampler::new(rig),
+            accented: rig.rest.clone(),
+            room: AccentRoom::new(rig),
+            previous: Vec::with_capacity(nc),
+            channels: Vec::with_capacity(nc),
+        }
+    }
+
+    /// The index of the frame [`Renderer::next_frame`] renders next.
+    pub fn next_index(&self) -> usize {
+        self.next
+    }
+
+    /// The channel values of the next frame of `plan` (the same `rig`, `clips`, `plan` and
+    /// `accents` every call).
+    pub fn next_frame(&mut self, rig: &Rig, clips: &[Clip], plan: &Plan, accents: &mut Accents) -> &[f64] {
+        let k = self.next;
+        let t = k as f64 / self.fps;
+        let pose = self.sampler.pose_at(rig, clips, plan, t);
+        let room = &mut self.room;
+        let pose = accents.onto(rig, t, pose, |a, b| accent_room(rig, clips, plan, a, b, room), &mut self.accented);
+        std::mem::swap(&mut self.previous, &mut self.channels);
+        rig.write_channels(pose, if k == 0 { None } else { Some(&self.previous) }, &mut self.channels);
+        self.next += 1;
+        &self.channels
+    }
 }
 
 /// Places one more stroke after `previous` for live synthesis, where what has been rendered

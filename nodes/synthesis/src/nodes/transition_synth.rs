@@ -18,14 +18,15 @@ use ggflow_core::{
 };
 use ggflow_matching::catalog::stroke_endpoints;
 use ggflow_matching::database;
+use ggflow_motion::bvh::Bvh;
 use ggflow_motion::db::Database;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 use crate::accents::{Accents, HALF_WIDTH_S};
 use crate::plan::{
-    accent_room, mean_wrist_speed, open_timeline, place_next, plan, render_with_accents, AccentRoom, Clip, Placed,
-    Plan, PlanOptions, Sampler,
+    accent_room, mean_wrist_speed, open_timeline, place_next, plan, AccentRoom, Clip, Placed, Plan, PlanOptions,
+    Renderer, Sampler,
 };
 use crate::rig::{ease, Pose, Rig};
 
@@ -99,13 +100,21 @@ pub struct TransitionSynthNode {
     rendered: Option<Rendered>,
 }
 
-/// The offline render, emitted a chunk of frames per `finish` call, so that an hour's frames
-/// are not all copied into elements at once; the placed gestures follow the last frame.
+/// The offline plan, rendered and emitted a chunk of frames per `finish` call, so that an
+/// hour's motion is neither held whole nor copied into elements at once; the placed gestures
+/// follow the last frame.
 struct Rendered {
-    values: Vec<f64>,
-    channels: usize,
+    rig: Rig,
+    clips: Vec<StrokeClip>,
+    timeline: Plan,
+    renderer: Renderer,
+    frames: usize,
     fps: f64,
     skeleton: Arc<str>,
+    /// Frames rendered ahead, from frame `buffer_from` on (frames × channels).
+    buffer: Vec<f64>,
+    buffer_from: usize,
+    /// The next frame to emit.
     next: usize,
     placed: Vec<ChosenGesture>,
     done: bool,
@@ -114,6 +123,10 @@ struct Rendered {
 /// Motion frames per `finish` call (about 1 s at 30 fps): small, because an edge holds up to
 /// 64 batches while a slower BVH writer catches up.
 const FRAMES_PER_CHUNK: usize = 32;
+
+/// Frames rendered in one go (34 s at 30 fps, under a MB of channel values): the clips that
+/// borrow the database's motion are gathered once per this many frames.
+const RENDER_FRAMES: usize = 1024;
 
 /// How long the motion takes to crossfade to a plan with a newly revealed stroke (s).
 const CROSSFADE_S: f64 = 0.25;
@@ -187,9 +200,9 @@ fn plan_options(p: &TransitionSynthParams) -> PlanOptions {
     }
 }
 
-/// A stroke placed by the live synthesiser.
-struct LiveStroke {
-    gesture: ChosenGesture,
+/// A database stroke as the plan plays it: what [`Clip`] needs besides the motion, which stays
+/// in the database (a clip borrows it for as long as a render step takes).
+struct StrokeClip {
     stroke: usize,
     take: usize,
     mean_speed: f64,
@@ -197,7 +210,14 @@ struct LiveStroke {
     end_wrists: [f64; 6],
 }
 
-impl LiveStroke {
+impl StrokeClip {
+    /// Stroke `stroke` of take `take` (both in `db`), for a rig on `skeleton`.
+    fn new(db: &Database, skeleton: &Bvh, stroke: usize, take: usize) -> StrokeClip {
+        let (s, t) = (&db.strokes()[stroke], &db.takes()[take]);
+        let (start_wrists, end_wrists) = stroke_endpoints(skeleton, t, s).unwrap_or(([f64::NAN; 6], [f64::NAN; 6]));
+        StrokeClip { stroke, take, mean_speed: mean_wrist_speed(&s.wrists, t.fps), start_wrists, end_wrists }
+    }
+
     fn clip<'a>(&self, db: &'a Database) -> Clip<'a> {
         let stroke = &db.strokes()[self.stroke];
         let take = &db.takes()[self.take];
@@ -210,6 +230,12 @@ impl LiveStroke {
             end_wrists: self.end_wrists,
         }
     }
+}
+
+/// A stroke placed by the live synthesiser.
+struct LiveStroke {
+    gesture: ChosenGesture,
+    clip: StrokeClip,
 }
 
 /// A plan over the placed strokes from `base` on (its clip indices count from `base`).
@@ -363,7 +389,7 @@ impl Live {
     /// The clips of every stroke a plan in use refers to, from the lowest window base on.
     fn clips<'a>(&self, db: &'a Database) -> Vec<Clip<'a>> {
         let low = self.fading.as_ref().map_or(self.current.base, |(f, _, _)| f.base.min(self.current.base));
-        self.strokes[low..].iter().map(|s| s.clip(db)).collect()
+        self.strokes[low..].iter().map(|s| s.clip.clip(db)).collect()
     }
 
     /// Places gesture `g`, due at `revealed_at`, at frame time `t` (or counts it as dropped).
@@ -390,16 +416,8 @@ impl Live {
         if stroke.channels.len() != stroke.frames() * take.num_channels || stroke.frames() == 0 {
             return Err(NodeError::input(format!("take `{}`: the database kept no motion for its strokes", take.name)));
         }
-        let (start_wrists, end_wrists) =
-            stroke_endpoints(&self.rig.skeleton, take, stroke).unwrap_or(([f64::NAN; 6], [f64::NAN; 6]));
-        let candidate = LiveStroke {
-            stroke: g.stroke_id as usize,
-            take: stroke.take,
-            mean_speed: mean_wrist_speed(&stroke.wrists, take.fps),
-            start_wrists,
-            end_wrists,
-            gesture: g,
-        };
+        let candidate =
+            LiveStroke { clip: StrokeClip::new(db, &self.rig.skeleton, g.stroke_id as usize, stroke.take), gesture: g };
         let index = self.strokes.len();
         let previous = self.placed.last().copied();
         // The previous stroke keeps what has been shown, its peak, and `min_keep` of its
@@ -412,10 +430,10 @@ impl Live {
         };
         let mut pair: Vec<Clip> = Vec::with_capacity(2);
         let previous_rel = previous.map(|p| {
-            pair.push(self.strokes[p.clip].clip(db));
+            pair.push(self.strokes[p.clip].clip.clip(db));
             Placed { clip: 0, ..p }
         });
-        pair.push(candidate.clip(db));
+        pair.push(candidate.clip.clip(db));
         let start = candidate.gesture.start as f64 / 1e6;
         // Before the first frame nothing has been shown: the motion may begin in the stroke.
         // Otherwise the preparation counts from the reveal time itself, not the frame after it.
@@ -446,7 +464,7 @@ impl Live {
         // Strokes that ended before the one before the clock no longer shape what is ahead.
         let first_ahead = self.placed.iter().position(|p| p.end > t).unwrap_or(self.placed.len() - 1);
         let base = first_ahead.saturating_sub(1);
-        let clips: Vec<Clip> = self.strokes[base..].iter().map(|s| s.clip(db)).collect();
+        let clips: Vec<Clip> = self.strokes[base..].iter().map(|s| s.clip.clip(db)).collect();
         let window: Vec<Placed> = self.placed[base..].iter().map(|p| Placed { clip: p.clip - base, ..*p }).collect();
         let plan = WindowPlan { base, plan: open_timeline(&self.rig, &clips, window, self.options) };
         let old = std::mem::replace(&mut self.current, plan);
@@ -506,7 +524,7 @@ impl TransitionSynthNode {
                 .ok_or_else(|| NodeError::input("the gesture database is empty"))?,
         };
         let rig = Rig::new(&db, &hierarchy)?.with_idle(self.params.idle).with_accents(&db, self.params.accents);
-        let mut clips = Vec::with_capacity(self.gestures.len());
+        let mut sources = Vec::with_capacity(self.gestures.len());
         let mut requests = Vec::with_capacity(self.gestures.len());
         self.gestures.sort_by_key(|g| (g.start, g.slot.anchor));
         for g in &self.gestures {
@@ -527,25 +545,16 @@ impl TransitionSynthNode {
                     take.name
                 )));
             }
-            let (start_wrists, end_wrists) =
-                stroke_endpoints(&rig.skeleton, take, stroke).unwrap_or(([f64::NAN; 6], [f64::NAN; 6]));
-            requests.push((clips.len(), g.start as f64 / 1e6));
-            clips.push(Clip {
-                channels: &stroke.channels,
-                fps: take.fps,
-                frames: stroke.frames(),
-                mean_speed: mean_wrist_speed(&stroke.wrists, take.fps),
-                start_wrists,
-                end_wrists,
-            });
+            requests.push((sources.len(), g.start as f64 / 1e6));
+            sources.push(StrokeClip::new(&db, &rig.skeleton, g.stroke_id as usize, stroke.take));
         }
+        let clips: Vec<Clip> = sources.iter().map(|c| c.clip(&db)).collect();
         let options = plan_options(&self.params);
         let fps = self.params.fps;
         let frames = (self.duration * fps).ceil() as usize;
         let timeline = plan(&rig, &clips, &requests, frames as f64 / fps, options);
-        let values = render_with_accents(&rig, &clips, &timeline, fps, frames, &mut self.accents);
+        drop(clips);
         let skeleton = Arc::from(hierarchy.as_str());
-        let channels = rig.num_channels().max(1);
         let placed = timeline
             .placed
             .iter()
@@ -556,7 +565,22 @@ impl TransitionSynthNode {
                 g
             })
             .collect();
-        self.rendered = Some(Rendered { values, channels, fps, skeleton, next: 0, placed, done: false });
+        // A skeleton without channels has no frames to write.
+        let frames = if rig.num_channels() == 0 { 0 } else { frames };
+        self.rendered = Some(Rendered {
+            renderer: Renderer::new(&rig, fps),
+            rig,
+            clips: sources,
+            timeline,
+            frames,
+            fps,
+            skeleton,
+            buffer: Vec::new(),
+            buffer_from: 0,
+            next: 0,
+            placed,
+            done: false,
+        });
         self.emit_rendered(out);
         Ok(())
     }
@@ -564,22 +588,32 @@ impl TransitionSynthNode {
     /// The next chunk of the offline render's frames; after the last, the placed gestures.
     fn emit_rendered(&mut self, out: &mut Emitter) {
         let Some(r) = &mut self.rendered else { return };
-        let frames = r.values.len() / r.channels;
-        let end = (r.next + FRAMES_PER_CHUNK).min(frames);
+        let nc = r.rig.num_channels();
+        let end = (r.next + FRAMES_PER_CHUNK).min(r.frames);
         for index in r.next..end {
+            if index >= r.renderer.next_index() {
+                let clips: Vec<Clip> = r.clips.iter().map(|c| c.clip(&self.db)).collect();
+                let upto = (index + RENDER_FRAMES).min(r.frames);
+                r.buffer.clear();
+                r.buffer_from = index;
+                while r.renderer.next_index() < upto {
+                    r.buffer.extend_from_slice(r.renderer.next_frame(&r.rig, &clips, &r.timeline, &mut self.accents));
+                }
+            }
+            let at = (index - r.buffer_from) * nc;
+            let channels = r.buffer[at..at + nc].to_vec();
             let time = (index as f64 / r.fps * 1e6).round() as Micros;
-            let channels = r.values[index * r.channels..(index + 1) * r.channels].to_vec();
             out.emit(0, time, MotionFrame { skeleton: r.skeleton.clone(), fps: r.fps, index: index as u64, channels });
         }
         r.next = end;
-        if r.next >= frames && !r.done {
+        if r.next >= r.frames && !r.done {
             // At their placed start: the plan keeps starts in order (anchors need not be, once
             // a crowded stroke is trimmed or delayed).
             for g in r.placed.drain(..) {
                 out.emit(1, g.start, g);
             }
             r.done = true;
-            r.values = Vec::new();
+            r.buffer = Vec::new();
         }
     }
 }
