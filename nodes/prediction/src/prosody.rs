@@ -31,7 +31,7 @@
 use crate::window::Window;
 
 /// Which feature columns the cues come from.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ProsodyColumns {
     pub loudness: usize,
     pub pitch: usize,

@@ -77,7 +77,11 @@ impl NodeKind for LearnedPredictorNode {
         let model = ParamModel::load(&params.model).map_err(NodeError::other)?;
         Ok(LearnedPredictorNode {
             model,
-            windows: SlotWindows::new(CONTEXT_US),
+            windows: if params.lookahead_ms.is_bounded() {
+                SlotWindows::new(CONTEXT_US)
+            } else {
+                SlotWindows::spilling(CONTEXT_US)
+            },
             names: PARAM_NAMES.iter().map(|s| s.to_string()).collect(),
             live: params.lookahead_ms.is_bounded(),
         })
@@ -97,7 +101,7 @@ impl LearnedPredictorNode {
     fn answer(&mut self, slot: GestureSlot, heard: Micros, time: Micros, out: &mut Emitter) -> Result<(), NodeError> {
         let start = slot.start.saturating_sub(CONTEXT_US);
         let end = slot.end.saturating_add(CONTEXT_US).min(heard);
-        let window = self.windows.window(start, end);
+        let window = self.windows.window(start, end)?;
         let duration_s = slot.end.saturating_sub(slot.start) as f64 / 1e6;
         let values = if window.rows() == 0 {
             [f32::NAN; 12]

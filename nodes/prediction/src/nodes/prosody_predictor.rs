@@ -50,7 +50,9 @@ pub struct ProsodyPredictorNode {
     params: ProsodyPredictorParams,
     windows: SlotWindows,
     columns: Option<ProsodyColumns>,
+    /// The loudness of the voiced frames before `heard_until`.
     history: LoudnessHistogram,
+    heard_until: Micros,
     names: Arc<[String]>,
     scratch: Vec<f32>,
 }
@@ -104,10 +106,11 @@ impl NodeKind for ProsodyPredictorNode {
 
     fn build(params: Self::Params, _: &BuildContext) -> Result<Self, NodeError> {
         Ok(ProsodyPredictorNode {
+            windows: if params.lookahead_ms.is_bounded() { SlotWindows::new(0) } else { SlotWindows::spilling(0) },
             params,
-            windows: SlotWindows::new(0),
             columns: None,
             history: LoudnessHistogram::default(),
+            heard_until: 0,
             names: PARAM_NAMES.iter().map(|s| s.to_string()).collect(),
             scratch: Vec::new(),
         })
@@ -131,34 +134,42 @@ impl ProsodyPredictorNode {
         })
     }
 
-    fn emit_ready(&mut self, frontier: Micros, out: &mut Emitter) {
+    fn emit_ready(&mut self, frontier: Micros, out: &mut Emitter) -> Result<(), NodeError> {
         while let Some(slot) = self.windows.pop_ready(frontier) {
             let anchor = slot.anchor;
             let end = slot.end;
-            self.answer(slot, end, anchor, out);
+            self.answer(slot, end, anchor, out)?;
         }
+        Ok(())
+    }
+
+    /// Moves the loudness history to the voiced frames before `until`, forwards or back.
+    fn hear_until(&mut self, until: Micros) -> Result<(), NodeError> {
+        let Some(columns) = &self.columns else { return Ok(()) };
+        let (loudness, pitch) = (columns.loudness, columns.pitch);
+        let (from, to) = (self.heard_until.min(until), self.heard_until.max(until));
+        let frames = self.windows.window(from, to)?;
+        let voiced_frames = frames.column(loudness).zip(frames.column(pitch)).filter(|&(_, p)| voiced(p));
+        if until > self.heard_until {
+            voiced_frames.for_each(|(loud, _)| self.history.push(loud));
+        } else {
+            voiced_frames.for_each(|(loud, _)| self.history.remove(loud));
+        }
+        self.heard_until = until;
+        Ok(())
     }
 
     /// Emits the parameters of `slot` at `time` from its speech before `heard`.
-    fn answer(&mut self, slot: GestureSlot, heard: Micros, time: Micros, out: &mut Emitter) {
-        let values = match &self.columns {
+    fn answer(&mut self, slot: GestureSlot, heard: Micros, time: Micros, out: &mut Emitter) -> Result<(), NodeError> {
+        let values = match self.columns {
             Some(columns) => {
                 // The loudness history up to the segment's end exactly, however late the
-                // executor's frontier let the slot out: frames heard since are taken out.
+                // executor's frontier let the slot out.
                 let end = slot.end.min(heard);
-                let later = self.windows.window(end, END);
-                let voiced_later =
-                    || later.column(columns.loudness).zip(later.column(columns.pitch)).filter(|&(_, p)| voiced(p));
-                for (loud, _) in voiced_later() {
-                    self.history.remove(loud);
-                }
-                let segment = self.windows.window(slot.start, end);
+                self.hear_until(end)?;
+                let segment = self.windows.window(slot.start, end)?;
                 let duration_s = slot.end.saturating_sub(slot.start) as f64 / 1e6;
-                let values = parameters(cues(&segment, columns, &self.history, duration_s, &mut self.scratch));
-                for (loud, _) in voiced_later() {
-                    self.history.push(loud);
-                }
-                values
+                parameters(cues(&segment, &columns, &self.history, duration_s, &mut self.scratch))
             }
             // No speech frames at all: middling gestures.
             None => [0.5; 12],
@@ -166,6 +177,7 @@ impl ProsodyPredictorNode {
         let params =
             GestureParams { slot, names: self.names.clone(), left: values[..6].to_vec(), right: values[6..].to_vec() };
         out.emit(0, time, params);
+        Ok(())
     }
 }
 
@@ -176,25 +188,23 @@ impl Node for ProsodyPredictorNode {
                 if self.columns.is_none() {
                     self.columns = Some(self.resolve_columns(&frame.columns)?);
                 }
-                if let Some(c) = &self.columns {
-                    let (loud, pitch) = (frame.values.get(c.loudness), frame.values.get(c.pitch));
-                    if let (Some(&loud), Some(&pitch)) = (loud, pitch) {
-                        if voiced(pitch) {
-                            self.history.push(loud);
-                        }
-                    }
-                }
                 self.windows.push_frame(item.time, &frame)?;
                 if self.params.lookahead_ms.is_bounded() {
-                    self.windows.forget_before(item.time.saturating_sub(LIVE_HISTORY));
+                    // The history must have heard a frame before it is forgotten; a slot never
+                    // reaches back that far.
+                    let forget = item.time.saturating_sub(LIVE_HISTORY);
+                    if self.heard_until < forget {
+                        self.hear_until(forget)?;
+                    }
+                    self.windows.forget_before(forget);
                 } else {
-                    self.emit_ready(item.time, out);
+                    self.emit_ready(item.time, out)?;
                 }
             }
             // Live: every frame before the slot's arrival has been delivered (inputs come in
             // time order), which is all the speech there is to hear.
             (1, Payload::GestureSlot(slot)) if self.params.lookahead_ms.is_bounded() => {
-                self.answer(slot, item.time, item.time, out)
+                self.answer(slot, item.time, item.time, out)?
             }
             (1, Payload::GestureSlot(slot)) => self.windows.push_slot(slot),
             _ => {}
@@ -203,13 +213,11 @@ impl Node for ProsodyPredictorNode {
     }
 
     fn on_frontier(&mut self, frontier: Micros, out: &mut Emitter) -> Result<(), NodeError> {
-        self.emit_ready(frontier, out);
-        Ok(())
+        self.emit_ready(frontier, out)
     }
 
     fn finish(&mut self, out: &mut Emitter) -> Result<(), NodeError> {
-        self.emit_ready(END, out);
-        Ok(())
+        self.emit_ready(END, out)
     }
 
     fn output_frontier(&self, input_frontier: Micros) -> Option<Micros> {
