@@ -435,7 +435,7 @@ impl LiveSinkNode {
             }
         }
         if let Some(r) = self.recording.as_mut() {
-            r.timeline.push(event);
+            r.timeline.push(&event)?;
         }
         self.gestures += 1;
         Ok(())

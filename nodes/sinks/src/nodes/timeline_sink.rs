@@ -42,18 +42,26 @@ pub struct TimelineSinkNode {
     committer: Committer,
 }
 
-/// A timeline file being recorded: the events in arrival order, written atomically by
-/// [`TimelineRecording::commit`]. `live_sink` records its timeline with it too, so a live run's
-/// timeline and an offline run's are byte-identical.
+/// A timeline file being recorded: each event is written to the temporary file as it comes
+/// (an hour holds a few thousand, so they are not kept), and [`TimelineRecording::commit`]
+/// closes the document and commits it. The bytes are those of `serde_json::to_string_pretty`
+/// on the whole document `{"format", "gestures", "version"}`. `live_sink` records its timeline
+/// with it too, so a live run's timeline and an offline run's are byte-identical.
 pub struct TimelineRecording {
     file: AtomicFile,
-    events: Vec<Value>,
+    events: usize,
+    scratch: String,
 }
+
+/// The document before its first event, and after its last (the keys in serde_json's order).
+const HEAD: &str = "{\n  \"format\": \"ggflow-timeline\",\n  \"gestures\": [";
+const TAIL: &str = "\n  ],\n  \"version\": 1\n}";
+const EMPTY: &str = "{\n  \"format\": \"ggflow-timeline\",\n  \"gestures\": [],\n  \"version\": 1\n}";
 
 impl TimelineRecording {
     /// Opens the temporary file now, so that a bad path fails when the graph is built.
     pub fn create(path: impl AsRef<Path>) -> Result<Self, NodeError> {
-        Ok(TimelineRecording { file: AtomicFile::create(path)?, events: Vec::new() })
+        Ok(TimelineRecording { file: AtomicFile::create(path)?, events: 0, scratch: String::new() })
     }
 
     /// The final path.
@@ -62,25 +70,36 @@ impl TimelineRecording {
     }
 
     /// Adds one event, as made by [`gesture_event`].
-    pub fn push(&mut self, event: Value) {
-        self.events.push(event);
+    pub fn push(&mut self, event: &Value) -> Result<(), NodeError> {
+        let pretty = serde_json::to_string_pretty(event).map_err(NodeError::other)?;
+        self.scratch.clear();
+        self.scratch.push_str(if self.events == 0 { HEAD } else { "," });
+        // One array level down: JSON text has no raw newline inside a string, so every line
+        // break is the formatter's.
+        for line in pretty.split('\n') {
+            self.scratch.push_str("\n    ");
+            self.scratch.push_str(line);
+        }
+        let path = self.file.path().to_path_buf();
+        self.file.writer().write_all(self.scratch.as_bytes()).map_err(|e| NodeError::io(&path, e))?;
+        self.events += 1;
+        Ok(())
     }
 
     pub fn len(&self) -> usize {
-        self.events.len()
+        self.events
     }
 
     pub fn is_empty(&self) -> bool {
-        self.events.is_empty()
+        self.events == 0
     }
 
-    /// Writes the document and commits it through `committer` (with the run's other outputs).
+    /// Closes the document and commits it through `committer` (with the run's other outputs).
     pub fn commit(self, committer: &Committer) -> Result<(), NodeError> {
-        let TimelineRecording { mut file, events } = self;
-        let doc = json!({ "format": "ggflow-timeline", "version": 1, "gestures": events });
+        let TimelineRecording { mut file, events, .. } = self;
         let path = file.path().to_path_buf();
-        let text = serde_json::to_string_pretty(&doc).map_err(NodeError::other)?;
-        file.writer().write_all(text.as_bytes()).map_err(|e| NodeError::io(&path, e))?;
+        let end = if events == 0 { EMPTY } else { TAIL };
+        file.writer().write_all(end.as_bytes()).map_err(|e| NodeError::io(&path, e))?;
         committer.commit(file)
     }
 }
@@ -146,7 +165,7 @@ impl Node for TimelineSinkNode {
     fn on_item(&mut self, _: usize, item: Item, _: &mut Emitter) -> Result<(), NodeError> {
         if let Payload::ChosenGesture(g) = &item.payload {
             if let Some(recording) = self.recording.as_mut() {
-                recording.push(gesture_event(g));
+                recording.push(&gesture_event(g))?;
             }
             self.last_time = item.time;
         }
@@ -166,6 +185,8 @@ impl Node for TimelineSinkNode {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use ggflow_core::GestureSlot;
+    use std::sync::Arc;
 
     #[test]
     fn the_timeline_goes_beside_the_output() {
@@ -174,5 +195,42 @@ mod tests {
         let p = TimelineSinkParams { path: "t.json".into(), beside: "out/take.bvh".into() };
         assert_eq!(timeline_path(&p), Some(PathBuf::from("t.json")));
         assert!(timeline_path(&TimelineSinkParams::default()).is_none());
+    }
+
+    #[test]
+    fn the_streamed_document_is_the_pretty_printed_one() {
+        let dir = tempfile::tempdir().unwrap();
+        let names: Arc<[String]> = vec!["velocity".to_string(), "size".to_string()].into();
+        let g = ChosenGesture {
+            slot: GestureSlot { anchor: 1_500_000, start: 1_000_000, end: 2_000_000 },
+            stroke_id: 0,
+            take: "take \"one\"\nwith a newline".into(),
+            speaker: "s".into(),
+            start: 1_100_000,
+            end: 1_800_000,
+            predicted: None,
+            names,
+            matched_left: vec![0.25, f32::NAN],
+            matched_right: vec![1.0, 0.0],
+        };
+        for n in [0usize, 1, 3] {
+            let path = dir.path().join(format!("t{n}.json"));
+            let mut recording = TimelineRecording::create(&path).unwrap();
+            let mut events = Vec::new();
+            for k in 0..n {
+                let mut g = g.clone();
+                g.stroke_id = k as u64;
+                let event = gesture_event(&g);
+                recording.push(&event).unwrap();
+                events.push(event);
+            }
+            recording.commit(&Committer::default()).unwrap();
+            let whole = json!({ "format": "ggflow-timeline", "version": 1, "gestures": events });
+            assert_eq!(
+                std::fs::read_to_string(&path).unwrap(),
+                serde_json::to_string_pretty(&whole).unwrap(),
+                "{n} events"
+            );
+        }
     }
 }
