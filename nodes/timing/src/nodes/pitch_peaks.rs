@@ -102,8 +102,8 @@ pub struct PitchPeaksNode {
 }
 
 enum Mode {
-    /// The whole track, decided in `finish`.
-    Offline { times: Vec<Micros>, values: Vec<f64> },
+    /// The whole track, decided in `finish` and emitted over several `finish` calls.
+    Offline(Box<Offline>),
     /// Boxed: the detector is much larger than the offline vectors.
     Live(Box<Live>),
 }
@@ -115,6 +115,74 @@ struct Live {
     latency: Micros,
     first: Option<(Micros, f64)>,
     detector: Option<StreamingPeaks>,
+}
+
+/// The offline state. An hour of F0 rows is 360,000 values: they are kept as they came (f32),
+/// on a time axis that costs nothing while the rows are evenly spaced, and once decided only
+/// the candidates remain, emitted a chunk per `finish` call rather than all at once.
+#[derive(Default)]
+struct Offline {
+    times: TimeAxis,
+    values: Vec<f32>,
+    /// Once decided: every candidate (frame index, kept as a peak or else an accent), in frame
+    /// order, and how many have been emitted.
+    candidates: Option<Vec<(usize, bool, PitchPeak)>>,
+    emitted: usize,
+}
+
+/// Candidates emitted per `finish` call.
+const CANDIDATES_PER_CHUNK: usize = 1024;
+
+/// Frame times: `first + k × step` while they are evenly spaced, else listed.
+#[derive(Default)]
+enum TimeAxis {
+    #[default]
+    Empty,
+    Even {
+        first: Micros,
+        step: Micros,
+        len: usize,
+    },
+    Listed(Vec<Micros>),
+}
+
+impl TimeAxis {
+    fn push(&mut self, t: Micros) {
+        *self = match std::mem::take(self) {
+            TimeAxis::Empty => TimeAxis::Even { first: t, step: 0, len: 1 },
+            TimeAxis::Even { first, len: 1, .. } if t > first => TimeAxis::Even { first, step: t - first, len: 2 },
+            TimeAxis::Even { first, step, len }
+                if len >= 2 && Some(t) == (len as Micros).checked_mul(step).and_then(|d| first.checked_add(d)) =>
+            {
+                TimeAxis::Even { first, step, len: len + 1 }
+            }
+            even @ TimeAxis::Even { .. } => {
+                let mut listed: Vec<Micros> = (0..even.len()).filter_map(|k| even.get(k)).collect();
+                listed.push(t);
+                TimeAxis::Listed(listed)
+            }
+            TimeAxis::Listed(mut listed) => {
+                listed.push(t);
+                TimeAxis::Listed(listed)
+            }
+        };
+    }
+
+    fn len(&self) -> usize {
+        match self {
+            TimeAxis::Empty => 0,
+            TimeAxis::Even { len, .. } => *len,
+            TimeAxis::Listed(v) => v.len(),
+        }
+    }
+
+    fn get(&self, k: usize) -> Option<Micros> {
+        match self {
+            TimeAxis::Empty => None,
+            TimeAxis::Even { first, step, len } => (k < *len).then(|| first + k as Micros * step),
+            TimeAxis::Listed(v) => v.get(k).copied(),
+        }
+    }
 }
 
 impl NodeKind for PitchPeaksNode {
@@ -172,7 +240,7 @@ impl NodeKind for PitchPeaksNode {
     fn build(params: Self::Params, _: &BuildContext) -> Result<Self, NodeError> {
         PitchPeaksNode::options_of(&params).validate().map_err(NodeError::other)?;
         let mode = match params.lookahead_ms.budget() {
-            None => Mode::Offline { times: Vec::new(), values: Vec::new() },
+            None => Mode::Offline(Box::default()),
             Some(budget) => {
                 if let Some((param, message)) = live_problems(&params, &budget).into_iter().next() {
                     return Err(NodeError::input(format!("pitch_peaks: {param}: {message}")));
@@ -343,9 +411,9 @@ impl Node for PitchPeaksNode {
         };
         let value = f64::from(v);
         match &mut self.mode {
-            Mode::Offline { times, values } => {
-                times.push(item.time);
-                values.push(value);
+            Mode::Offline(offline) => {
+                offline.times.push(item.time);
+                offline.values.push(v);
             }
             Mode::Live(live) => live.push(&self.params, item.time, value, out)?,
         }
@@ -353,8 +421,8 @@ impl Node for PitchPeaksNode {
     }
 
     fn finish(&mut self, out: &mut Emitter) -> Result<(), NodeError> {
-        let (times, values) = match &mut self.mode {
-            Mode::Offline { times, values } => (times, values),
+        let offline = match &mut self.mode {
+            Mode::Offline(offline) => offline,
             Mode::Live(live) => {
                 if let Some(detector) = live.detector.as_mut() {
                     detector.finish(&mut emit_kept(out));
@@ -362,37 +430,32 @@ impl Node for PitchPeaksNode {
                 return Ok(());
             }
         };
-        if values.len() < 3 {
-            return Ok(());
+        if offline.candidates.is_none() {
+            let candidates = decide(&self.params, &offline.times, &offline.values)?;
+            offline.values = Vec::new();
+            offline.candidates = Some(candidates);
         }
-        let mut opts = PitchPeaksNode::options_of(&self.params);
-        if opts.prominence.is_none() {
-            let (first, last) = (times[0], times[times.len() - 1]);
-            if last <= first {
-                return Err(NodeError::input("pitch_peaks: frame times do not advance"));
+        let Some(candidates) = &offline.candidates else { return Ok(()) };
+        let end = (offline.emitted + CANDIDATES_PER_CHUNK).min(candidates.len());
+        for &(index, kept, ref peak) in &candidates[offline.emitted..end] {
+            if let Some(time) = offline.times.get(index) {
+                out.emit(if kept { 0 } else { 1 }, time, peak.clone());
             }
-            let fps = (times.len() - 1) as f64 / ((last - first) as f64 / 1e6);
-            let p = calibrate_prominence_with(values, fps, self.params.target_rate_per_s, &opts)
-                .map_err(NodeError::other)?;
-            opts.prominence = Some(p);
         }
-        let kept = find_peaks(values, &opts);
-        let all = find_peaks(values, &PeakOptions { prominence: None, ..opts });
-        // Both lists are in frame order: every candidate is either a peak or an accent.
-        let mut next_kept = kept.iter().map(|p| p.index).peekable();
-        for candidate in &all {
-            let (Some(&time), Some(&value)) = (times.get(candidate.index), values.get(candidate.index)) else {
-                continue;
-            };
-            let port = if next_kept.next_if_eq(&candidate.index).is_some() { 0 } else { 1 };
-            out.emit(port, time, PitchPeak { value: value as f32, prominence: candidate.prominence as f32 });
-        }
+        offline.emitted = end;
         Ok(())
+    }
+
+    fn more_to_finish(&self) -> bool {
+        match &self.mode {
+            Mode::Offline(o) => o.candidates.as_ref().is_some_and(|c| o.emitted < c.len()),
+            Mode::Live(_) => false,
+        }
     }
 
     fn output_frontier(&self, input_frontier: Micros) -> Option<Micros> {
         match &self.mode {
-            Mode::Offline { .. } => Some(0),
+            Mode::Offline(_) => Some(0),
             // Nothing is emitted before the oldest undecided candidate; with none, a peak can
             // only come from frames not delivered yet, at or after the input frontier.
             Mode::Live(live) => Some(
@@ -403,6 +466,41 @@ impl Node for PitchPeaksNode {
             ),
         }
     }
+}
+
+/// The offline decision on the whole track: the prominence threshold (given, or calibrated to
+/// the target rate on the whole file), then every candidate with whether it is kept.
+fn decide(
+    params: &PitchPeaksParams,
+    times: &TimeAxis,
+    values: &[f32],
+) -> Result<Vec<(usize, bool, PitchPeak)>, NodeError> {
+    if values.len() < 3 {
+        return Ok(Vec::new());
+    }
+    let values: Vec<f64> = values.iter().map(|&v| f64::from(v)).collect();
+    let mut opts = PitchPeaksNode::options_of(params);
+    if opts.prominence.is_none() {
+        let (Some(first), Some(last)) = (times.get(0), times.get(times.len() - 1)) else { return Ok(Vec::new()) };
+        if last <= first {
+            return Err(NodeError::input("pitch_peaks: frame times do not advance"));
+        }
+        let fps = (times.len() - 1) as f64 / ((last - first) as f64 / 1e6);
+        let p = calibrate_prominence_with(&values, fps, params.target_rate_per_s, &opts).map_err(NodeError::other)?;
+        opts.prominence = Some(p);
+    }
+    let kept = find_peaks(&values, &opts);
+    let all = find_peaks(&values, &PeakOptions { prominence: None, ..opts });
+    // Both lists are in frame order: every candidate is either a peak or an accent.
+    let mut next_kept = kept.iter().map(|p| p.index).peekable();
+    Ok(all
+        .iter()
+        .filter_map(|candidate| {
+            let value = *values.get(candidate.index)?;
+            let kept = next_kept.next_if_eq(&candidate.index).is_some();
+            Some((candidate.index, kept, PitchPeak { value: value as f32, prominence: candidate.prominence as f32 }))
+        })
+        .collect())
 }
 
 #[cfg(test)]
@@ -420,6 +518,9 @@ mod tests {
             node.on_item(0, Item::new(k as Micros * 10_000, frame), &mut out)?;
         }
         node.finish(&mut out)?;
+        while node.more_to_finish() {
+            node.finish(&mut out)?;
+        }
         let mut items = Vec::new();
         out.take(0, &mut items)?;
         Ok(items)
