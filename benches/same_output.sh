@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Two builds of ggflow, byte for byte on every WAV of the data and the arctic fixture: the
-# offline graph and the random baseline (BVH and timeline), and the feature CSVs of every set.
+# offline graph, the random baseline and the live graph run on the file (BVH and timeline), and
+# the feature CSVs of every set.
 # For changes that must not move a result (refactors): build the old tree into another target
 # directory, e.g.
 #   git worktree add /tmp/before REV && (cd /tmp/before && CARGO_TARGET_DIR=/tmp/before-target cargo build --release --bin ggflow)
@@ -14,7 +15,7 @@ trap 'rm -rf "$work"' EXIT
 n=0; differ=0
 for wav in $(find "$data" -name '*.wav' -not -path '*bad-inputs*' | sort) tests/fixtures/arctic_a0007.wav; do
     s=$(basename "$wav" .wav)
-    for g in offline baseline-random; do
+    for g in offline baseline-random live; do
         "$before" run -q "graphs/$g.ron" -i "$wav" -o "$work/b.$s.$g.bvh"
         "$after" run -q "graphs/$g.ron" -i "$wav" -o "$work/a.$s.$g.bvh"
         for ext in bvh timeline.json; do

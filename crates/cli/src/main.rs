@@ -153,6 +153,17 @@ fn main() -> ExitCode {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
+    // glibc gives each thread that allocates an arena of its own and keeps in every arena what
+    // was freed there. With a thread per node, the end of an hour-long offline run (every stage
+    // finishing at once) left 54 MB resident for 28 MB of heap; two arenas give 37-40 MB at the
+    // same speed (docs/reliability.md, memory). MALLOC_ARENA_MAX in the environment wins.
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    if std::env::var_os("MALLOC_ARENA_MAX").is_none() {
+        // SAFETY: before any thread exists; mallopt only sets an allocator tunable.
+        unsafe {
+            libc::mallopt(libc::M_ARENA_MAX, 2);
+        }
+    }
     let cli = Cli::parse();
     ggflow_core::replace_protected_files(cli.force);
     match cli.command {

@@ -17,7 +17,7 @@ use crate::stream::{AudioBlock, FeatureFrame, Item, Payload};
 
 /// Elements kept in memory before the queue spills: 10 s of 10 ms rows, 100 s of 100 ms audio
 /// blocks (6.5 MB at 16 kHz).
-const IN_MEMORY: usize = 1024;
+const IN_MEMORY: usize = 256;
 /// Elements read back at a time.
 const READ_BACK: usize = 256;
 /// Per spilled element: time, kind, two fields of the kind, the number of values.
