@@ -827,6 +827,34 @@ mod tests {
     }
 
     #[test]
+    fn rows_past_the_first_mib_wait_on_disk_and_come_back_in_order() {
+        let b = Bvh::parse(SMALL, "small.bvh").expect("parse");
+        let mut writer = BvhWriter::new();
+        let mut expected_rows = String::new();
+        let frames = 60_000;
+        for f in 0..frames {
+            let row: Vec<f64> = (0..b.num_channels).map(|c| (f * 7 + c) as f64 * 0.001 - 3.0).collect();
+            writer.push_row(&row).expect("spill");
+            for (k, &v) in row.iter().enumerate() {
+                if k > 0 {
+                    expected_rows.push(' ');
+                }
+                push_num(&mut expected_rows, v);
+            }
+            expected_rows.push('\n');
+        }
+        assert!(expected_rows.len() > 2 * ROWS_IN_MEMORY, "the test must spill more than once");
+        assert!(writer.spilled.is_some());
+        let hierarchy = b.hierarchy_text();
+        let mut out = Vec::new();
+        writer.write_to(&hierarchy, 30.0, &mut out).expect("write");
+        let expected = format!("{hierarchy}MOTION\nFrames: {frames}\nFrame Time: 0.033333333\n{expected_rows}");
+        assert!(out == expected.as_bytes(), "the spilled file differs from the rows pushed");
+        let back = Bvh::parse(&expected, "back.bvh").expect("reparse");
+        assert_eq!(back.num_frames, frames);
+    }
+
+    #[test]
     fn round_trip() {
         let b = Bvh::parse(SMALL, "small.bvh").expect("parse");
         let s = b.to_bvh_string();

@@ -244,7 +244,7 @@ impl Node for RankMatcherNode {
     }
 
     fn finish(&mut self, _: &mut Emitter) -> Result<(), NodeError> {
-        if self.longest.is_finite() {
+        if self.longest.is_finite() && self.unfitted > 0 {
             eprintln!(
                 "rank_matcher: {} of {} slots had no stroke short enough for the lookahead (strokes up to {:.2} s fit)",
                 self.unfitted, self.slots, self.longest
