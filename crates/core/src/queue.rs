@@ -4,16 +4,18 @@
 //! Elements wait here until the node may have them in time order across its inputs. A node
 //! with one input that decides at the end of the utterance (pitch, gesture slots) holds back
 //! every other input of the nodes it feeds: `merge_features` waits for the pitch with all of
-//! the loudness rows queued, `transition_synth` for its gestures with all of the audio. So past
-//! [`IN_MEMORY`] elements, audio blocks and feature rows go to a temporary file and come back,
-//! the same values bit for bit, in chunks as the queue drains. Other elements stay in memory.
+//! the loudness rows queued, `transition_synth` for its gestures with all of the audio and the
+//! pitch accents. So past [`IN_MEMORY`] elements, audio blocks, feature rows and pitch peaks go
+//! to a temporary file and come back, the same values bit for bit, in chunks as the queue
+//! drains. Other elements stay in memory.
 
 use std::collections::VecDeque;
 use std::sync::Arc;
 
 use crate::node::NodeError;
 use crate::spill::{Spill, SpillError};
-use crate::stream::{AudioBlock, FeatureFrame, Item, Payload};
+use crate::stream::{AudioBlock, FeatureFrame, Item, Payload, PitchPeak};
+use crate::time::Micros;
 
 /// Elements kept in memory before the queue spills: 10 s of 10 ms rows, 100 s of 100 ms audio
 /// blocks (6.5 MB at 16 kHz).
@@ -24,6 +26,7 @@ const READ_BACK: usize = 256;
 const HEADER: usize = 5;
 const FEATURES: u64 = 0;
 const AUDIO: u64 = 1;
+const PEAKS: u64 = 2;
 
 #[derive(Default)]
 pub(crate) struct InputQueue {
@@ -67,32 +70,35 @@ impl SpilledItems {
         self.items - self.read
     }
 
-    /// Whether `item` can be spilled here (audio, or rows with this spill's columns).
+    /// Whether `item` can be spilled here (audio, pitch peaks, or rows with this spill's columns).
     fn accepts(&self, item: &Item) -> bool {
         match &item.payload {
             Payload::Audio(_) => true,
             Payload::Features(f) => self.columns.as_ref().is_none_or(|c| Arc::ptr_eq(c, &f.columns)),
+            Payload::PitchPeak(_) => true,
             _ => false,
         }
     }
 
     fn push(&mut self, item: Item) -> Result<(), SpillError> {
-        let (kind, a, b, values) = match item.payload {
-            Payload::Audio(block) => (
-                AUDIO,
-                u64::from(block.sample_rate) | (u64::from(block.channels) << 32),
-                block.first_sample,
-                block.samples,
-            ),
+        match item.payload {
+            Payload::Audio(block) => {
+                let format = u64::from(block.sample_rate) | (u64::from(block.channels) << 32);
+                self.push_values(item.time, AUDIO, format, block.first_sample, &block.samples)
+            }
             Payload::Features(f) => {
                 self.columns.get_or_insert(f.columns);
-                (FEATURES, 0, 0, f.values)
+                self.push_values(item.time, FEATURES, 0, 0, &f.values)
             }
+            Payload::PitchPeak(peak) => self.push_values(item.time, PEAKS, 0, 0, &[peak.value, peak.prominence]),
             // `accepts` keeps the others out.
-            _ => return Ok(()),
-        };
-        self.headers.extend(&[item.time, kind, a, b, values.len() as u64])?;
-        self.values.extend(&values)?;
+            _ => Ok(()),
+        }
+    }
+
+    fn push_values(&mut self, time: Micros, kind: u64, a: u64, b: u64, values: &[f32]) -> Result<(), SpillError> {
+        self.headers.extend(&[time, kind, a, b, values.len() as u64])?;
+        self.values.extend(values)?;
         self.items += 1;
         Ok(())
     }
@@ -106,18 +112,23 @@ impl SpilledItems {
         let mut at = 0usize;
         for h in self.scratch_headers.chunks_exact(HEADER) {
             let n = h[4] as usize;
-            let values = self.scratch_values[at..at + n].to_vec();
+            let values = &self.scratch_values[at..at + n];
             at += n;
-            let payload = if h[1] == AUDIO {
-                Payload::Audio(AudioBlock {
+            let payload = match h[1] {
+                AUDIO => Payload::Audio(AudioBlock {
                     sample_rate: h[2] as u32,
                     channels: (h[2] >> 32) as u16,
                     first_sample: h[3],
-                    samples: values,
-                })
-            } else {
-                let columns = self.columns.clone().unwrap_or_else(|| Arc::from(Vec::new()));
-                Payload::Features(FeatureFrame { columns, values })
+                    samples: values.to_vec(),
+                }),
+                PEAKS => Payload::PitchPeak(PitchPeak {
+                    value: values.first().copied().unwrap_or(f32::NAN),
+                    prominence: values.get(1).copied().unwrap_or(f32::NAN),
+                }),
+                _ => {
+                    let columns = self.columns.clone().unwrap_or_else(|| Arc::from(Vec::new()));
+                    Payload::Features(FeatureFrame { columns, values: values.to_vec() })
+                }
             };
             into.push_back(Item { time: h[0], payload });
         }
@@ -151,7 +162,9 @@ impl InputQueue {
             self.head.push_back(item);
             return Ok(());
         }
-        if self.tail.is_empty() && matches!(item.payload, Payload::Audio(_) | Payload::Features(_)) {
+        if self.tail.is_empty()
+            && matches!(item.payload, Payload::Audio(_) | Payload::Features(_) | Payload::PitchPeak(_))
+        {
             let spill = match &mut self.spilled {
                 Some(s) => s,
                 None => self.spilled.insert(SpilledItems::new()?),
@@ -186,7 +199,7 @@ impl InputQueue {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::stream::PitchPeak;
+    use crate::stream::GestureSlot;
 
     fn same(a: &Item, b: &Item) -> bool {
         a.time == b.time
@@ -263,9 +276,16 @@ mod tests {
             }
         };
         assert!(round_trip(mixed) > 0);
+        let peaks = |k: u64| Item {
+            time: k * 10,
+            payload: Payload::PitchPeak(PitchPeak { value: k as f32 * 1.5, prominence: f32::from_bits(k as u32) }),
+        };
+        assert!(round_trip(peaks) > IN_MEMORY as u64);
         // Other elements are never spilled.
-        let peaks =
-            |k: u64| Item { time: k * 10, payload: Payload::PitchPeak(PitchPeak { value: k as f32, prominence: 1.0 }) };
-        assert_eq!(round_trip(peaks), 0);
+        let slots = |k: u64| Item {
+            time: k * 10,
+            payload: Payload::GestureSlot(GestureSlot { anchor: k, start: k, end: k + 1 }),
+        };
+        assert_eq!(round_trip(slots), 0);
     }
 }
