@@ -28,6 +28,11 @@ const FEATURES: u64 = 0;
 const AUDIO: u64 = 1;
 const PEAKS: u64 = 2;
 
+/// The elements a queue can write to its spill: audio blocks, feature rows and pitch peaks.
+fn spillable(payload: &Payload) -> bool {
+    matches!(payload, Payload::Audio(_) | Payload::Features(_) | Payload::PitchPeak(_))
+}
+
 #[derive(Default)]
 pub(crate) struct InputQueue {
     /// The oldest elements. Empty only when the whole queue is.
@@ -70,13 +75,12 @@ impl SpilledItems {
         self.items - self.read
     }
 
-    /// Whether `item` can be spilled here (audio, pitch peaks, or rows with this spill's columns).
+    /// Whether `item` can be spilled here: a [`spillable`] element, and rows only with this
+    /// spill's columns.
     fn accepts(&self, item: &Item) -> bool {
         match &item.payload {
-            Payload::Audio(_) => true,
             Payload::Features(f) => self.columns.as_ref().is_none_or(|c| Arc::ptr_eq(c, &f.columns)),
-            Payload::PitchPeak(_) => true,
-            _ => false,
+            other => spillable(other),
         }
     }
 
@@ -162,9 +166,7 @@ impl InputQueue {
             self.head.push_back(item);
             return Ok(());
         }
-        if self.tail.is_empty()
-            && matches!(item.payload, Payload::Audio(_) | Payload::Features(_) | Payload::PitchPeak(_))
-        {
+        if self.tail.is_empty() && spillable(&item.payload) {
             let spill = match &mut self.spilled {
                 Some(s) => s,
                 None => self.spilled.insert(SpilledItems::new()?),

@@ -116,6 +116,7 @@ impl SlotWindows {
     }
 
     fn spill_older_half(&mut self) -> Result<(), NodeError> {
+        let width = self.width();
         let spilled = match &mut self.spilled {
             Some(s) => s,
             None => self.spilled.insert(SpilledFrames {
@@ -127,7 +128,6 @@ impl SlotWindows {
             }),
         };
         let n = self.times.len() / 2;
-        let width = self.columns.as_ref().map_or(0, |c| c.len());
         spilled.times.extend(&self.times[..n])?;
         spilled.values.extend(&self.values[..n * width])?;
         self.times.drain(..n);
