@@ -5,15 +5,16 @@
 # Prints, best of 3 each: the full build; the first sync (no state: every take built); a sync
 # with nothing changed; a sync after replacing 1 take with a time-warped copy; a sync after
 # removing 1 take; each as a ratio to the full build (target: changing 1 take <= 5 %). Checks
-# that the database after each incremental sync is byte-identical to a full build of the same
-# directory. 2 workers throughout (the default).
+# that the database after each incremental sync is the one a full build of the same directory
+# writes (the same takes, strokes and clips: crates/db-sync/examples/same_database.rs; the synced
+# file is updated in place, so its layout differs). 2 workers throughout (the default).
 #   bash benches/db_sync.sh
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 source benches/lib.sh
 data="${GGFLOW_DATA:-../shared/data}"
 cargo build --release --quiet --bin ggflow -p ggflow
-cargo build --release --quiet -p ggflow-db-sync --example variant_corpus
+cargo build --release --quiet -p ggflow-db-sync --example variant_corpus --example same_database
 bin=./target/release/ggflow
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
@@ -34,7 +35,8 @@ min() { printf '%s\n' "$@" | sort -g | head -1; }
 sync_db() { "$bin" db sync "$work/corpus" -o "$db"; }
 same_as_build() {
     "$bin" db build "$work/corpus" -o "$work/check.safetensors" 2>/dev/null
-    cmp -s "$db" "$work/check.safetensors" && echo "byte-identical to a build" || echo "DIFFERENT from a build"
+    ./target/release/examples/same_database "$db" "$work/check.safetensors" && echo "the database a build writes" ||
+        echo "DIFFERENT from a build"
 }
 
 b=(); f=(); u=(); c=(); r=()

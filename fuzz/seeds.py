@@ -242,10 +242,8 @@ def read_safetensors(data):
 
 
 def model_seeds(ggflow):
-    meta = {"format": "ggflow-gesture-db", "version": "2", "checksum": "0", "takes": "[]"}
-    empty = {"params": ("F64", [0, 12], b""), "strokes": ("I64", [0, 4], b""),
-             "wrists": ("F32", [0, 6], b""), "channels": ("F32", [0], b"")}
-    put("model_file", "db_empty.safetensors", safetensors_bytes(meta, empty))
+    meta = {"format": "ggflow-gesture-db", "version": "3", "checksum": "0", "checksums": "{}", "takes": "[]"}
+    put("model_file", "db_empty.safetensors", safetensors_bytes(meta, {}))
     put("model_file", "param_model_stub.safetensors",
         safetensors_bytes({"format": "ggflow-param-model", "version": "2", "checksum": "0"}, {"w": ("F32", [1], b"\0" * 4)}))
     put("model_file", "phase_model_stub.safetensors",
@@ -262,14 +260,17 @@ def model_seeds(ggflow):
         if r.returncode == 0:
             data = open(db, "rb").read()
             put("model_file", "db_fixture.safetensors", data)
-            # The same database with one stroke, its clips cut to match.
+            # The same database with one stroke, its clips cut to match (take 0's tensors).
             m, t = read_safetensors(data)
-            frames = struct.unpack("<qqqq", t["strokes"][2][:32])
-            n = frames[2] - frames[1]
-            chans = json.loads(m["takes"])[0]["num_channels"]
-            one = {"params": ("F64", [1, 12], t["params"][2][:96]), "strokes": ("I64", [1, 4], t["strokes"][2][:32]),
-                   "wrists": ("F32", [n, 6], t["wrists"][2][:n * 24]),
-                   "channels": ("F32", [n * chans], t["channels"][2][:n * chans * 4])}
+            frames = struct.unpack("<qqq", t["take/0/strokes"][2][:24])
+            n = frames[1] - frames[0]
+            chans = json.loads(t["take/0/info"][2])["num_channels"]
+            one = {k: v for k, v in t.items() if k.startswith("take/0/")}
+            one.update({"take/0/params": ("F64", [1, 12], t["take/0/params"][2][:96]),
+                        "take/0/strokes": ("I64", [1, 3], t["take/0/strokes"][2][:24]),
+                        "take/0/wrists": ("F32", [n, 6], t["take/0/wrists"][2][:n * 24]),
+                        "take/0/channels": ("F32", [n * chans], t["take/0/channels"][2][:n * chans * 4])})
+            m["takes"] = "[0]"
             put("model_file", "db_one_stroke.safetensors", safetensors_bytes(m, one))
         else:
             print("seeds: ggflow db build failed:", r.stderr.strip(), file=sys.stderr)

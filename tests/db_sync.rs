@@ -3,6 +3,7 @@
 //! worker, two workers and two processes write the same bytes; bad inputs are named, not fatal.
 //! The takes are the shared BVH files (skipped, with the reason, where the data is absent).
 
+use std::os::unix::fs::MetadataExt;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -72,6 +73,13 @@ fn sync(corpus: &Path, db: &Path, extra: &[&str]) -> (Output, [usize; 5]) {
     (o, counts)
 }
 
+/// The database a file holds, as a file written whole would hold it: a sync updates a file in
+/// place, keeping its takes' ids and leaving freed space listed, so its bytes differ from a
+/// build's while every take, stroke and clip is the same.
+fn content(db: &Path) -> Vec<u8> {
+    Database::load(db).unwrap().to_bytes().unwrap()
+}
+
 fn info(db: &Path) -> String {
     let o = ggflow(&["db", "info", "--json"], &[db]);
     assert!(o.status.success(), "{}", stderr(&o));
@@ -132,7 +140,7 @@ fn after_removing_a_take_matching_is_that_of_a_database_built_without_it() {
     assert_eq!(counts, [0, 0, 1, 4, 0], "{}", stderr(&o));
     let built = dir.path().join("built.safetensors");
     let want = build(&corpus, &built, &[]);
-    assert!(std::fs::read(&synced).unwrap() == want);
+    assert!(content(&synced) == want);
     assert_eq!(matching(&synced), matching(&built));
     assert_ne!(matching(&synced), before, "removing the longest take changed nothing the matcher sees");
     assert_eq!(info(&synced), info(&built));
@@ -149,12 +157,16 @@ fn changing_one_take_rebuilds_that_one() {
     let warped =
         apply(&Bvh::read(&take).unwrap(), &Augmentation { time_warp: 1.2, ..Augmentation::default() }).unwrap();
     warped.write(&take).unwrap();
+    let inode = std::fs::metadata(&synced).unwrap().ino();
     let (o, counts) = sync(&corpus, &synced, &["--mirror"]);
     assert!(o.status.success(), "{}", stderr(&o));
     // the take and its mirrored variant, nothing else
     assert_eq!(counts, [0, 2, 0, 8, 0], "{}", stderr(&o));
+    assert_eq!(std::fs::metadata(&synced).unwrap().ino(), inode, "updated in place, not rewritten");
     let built = dir.path().join("built.safetensors");
-    assert!(std::fs::read(&synced).unwrap() == build(&corpus, &built, &["--mirror"]));
+    let want = build(&corpus, &built, &["--mirror"]);
+    assert!(content(&synced) == want);
+    assert!(std::fs::read(&synced).unwrap() != want, "the file keeps its layout");
     assert_eq!(info(&synced), info(&built));
 }
 
@@ -184,7 +196,7 @@ fn one_worker_two_workers_and_two_processes_write_the_same_database() {
     std::fs::remove_file(corpus.join("anna/test_mocapbank.bvh")).unwrap();
     let (o, counts) = sync(&corpus, &one, &["-w", "2"]);
     assert_eq!(counts, [0, 0, 1, 4, 0], "{}", stderr(&o));
-    assert!(std::fs::read(&one).unwrap() == build(&corpus, &dir.path().join("b.safetensors"), &[]));
+    assert!(content(&one) == build(&corpus, &dir.path().join("b.safetensors"), &[]));
 }
 
 #[test]

@@ -13,7 +13,7 @@ use libfuzzer_sys::fuzz_target;
 use safetensors::SafeTensors;
 
 fn readers(bytes: &[u8]) {
-    if let Err(e) = ModelFile::from_bytes(bytes, "fuzz.safetensors", "ggflow-gesture-db", 2, Some("rebuild it")) {
+    if let Err(e) = ModelFile::from_bytes(bytes, "fuzz.safetensors", "ggflow-gesture-db", 3, Some("rebuild it")) {
         shown(e);
     }
     match ggflow_motion::db::Database::from_bytes(bytes, "fuzz.safetensors") {
@@ -38,13 +38,18 @@ fn with_checksum(data: &[u8]) -> Option<Vec<u8>> {
     let meta = header.metadata().clone().unwrap_or_default();
     let version = meta.get("version")?.parse().ok()?;
     let mut file = ModelFile::new(meta.get("format")?, version);
+    // the indexed layout (a checksum per tensor, freed space as `free/N` tensors) stays indexed
+    let indexed = meta.contains_key("checksums");
+    if indexed {
+        file.indexed();
+    }
     for (k, v) in &meta {
-        if !matches!(k.as_str(), "format" | "version" | "checksum") {
+        if !matches!(k.as_str(), "format" | "version" | "checksum" | "checksums") {
             file.set_metadata(k, v.clone());
         }
     }
     let plain = ModelFile::from_legacy_bytes(data, "fuzz.safetensors", "any").ok()?;
-    for name in plain.tensor_names() {
+    for name in plain.tensor_names().filter(|n| !(indexed && n.starts_with("free/"))) {
         let t = plain.tensor_data(name)?;
         file.add_tensor(name, t.dtype, t.shape.clone(), t.bytes.clone());
     }

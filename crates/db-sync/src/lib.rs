@@ -1,14 +1,16 @@
 //! `ggflow db sync`: the gesture database as a differential-dataflow collection of takes.
 //!
-//! A sync makes `DB.safetensors` what a full `ggflow db build` of the corpus directory would
+//! A sync makes `DB.safetensors` hold what a full `ggflow db build` of the corpus directory would
 //! write, recomputing only the takes added, changed (FNV-1a checksum of the BVH file) or removed
 //! since the last sync:
 //!
 //! - **State** lives beside the database, in `DB.safetensors.sync.json` (written atomically):
-//!   the build options' hash, the database file's checksum, and per take (in database order) its
-//!   file, augmentation variant and fingerprint. The database file itself is the stored
-//!   collection: its takes and strokes are loaded, not recomputed. A state that does not match
-//!   the database (another build wrote it, other options) is not used: everything is rebuilt.
+//!   the build options' hash, the database file's header checksum, and per take (in database
+//!   order) its file, augmentation variant and fingerprint. The database file itself is the
+//!   stored collection: its takes' strokes are read (without their clips), not recomputed, and
+//!   it is updated in place ([`DatabaseFile`]): only the takes this sync built are written. A
+//!   state that does not match the database (another build wrote it, other options) is not
+//!   used: everything is rebuilt.
 //! - **The dataflow** (one per sync; timestamps 0 and 1). The stored takes enter at time 0; at
 //!   time 1 the removed and changed ones are retracted and the new builds (parsed and segmented
 //!   by the caller's per-take builder on whichever worker the take is exchanged to, in any
@@ -17,8 +19,8 @@
 //!   - per slot (hand × parameter; `reduce`): the running mean/variance of every stroke and of the
 //!     strokes in which that hand is active, accumulated in database order, so that they agree
 //!     with a full build to the bit (Welford's update is not associative, so this reduce
-//!     recomputes a changed group rather than patching it);
-//!   - per slot (`reduce` over values, which it sees sorted): the normalisation range;
+//!     recomputes a changed group rather than patching it), and in the same reduce the
+//!     normalisation range (the least and the greatest value);
 //!   - per speaker and slot (`reduce`) the same statistics, per speaker (`count`) the strokes;
 //!   - per slot, the sorted column of (value, take, stroke) that the rank matcher walks.
 //!
@@ -42,11 +44,11 @@ use std::time::Instant;
 use differential_dataflow::collection::AsCollection;
 use differential_dataflow::input::Input as _;
 use differential_dataflow::VecCollection;
-use ggflow_core::{AtomicFile, Fnv1a};
-use ggflow_corpus::{fingerprint, size_and_time, CorpusError, Fingerprint};
+use ggflow_core::AtomicFile;
+use ggflow_corpus::{fingerprint, CorpusError, Fingerprint};
 use ggflow_executors::batch::{BatchError, ClusterConfig};
 use ggflow_executors::NodePanic;
-use ggflow_motion::db::{values12, Database, Derived, Running, TakeStrokes};
+use ggflow_motion::db::{values12, Database, DatabaseFile, Derived, FileTake, Running, TakeStrokes};
 use ggflow_motion::error::MotionError;
 use serde::{Deserialize, Serialize};
 use timely::dataflow::channels::pact::Exchange;
@@ -55,7 +57,8 @@ use timely::dataflow::operators::Input as _;
 use timely::dataflow::InputHandle;
 
 const FORMAT: &str = "ggflow-db-sync";
-const VERSION: u32 = 1;
+/// 2: the database is known by its header checksum (1: by the checksum of the whole file).
+const VERSION: u32 = 2;
 
 #[derive(Debug, thiserror::Error)]
 pub enum SyncError {
@@ -133,7 +136,9 @@ pub struct SyncReport {
     pub assemble_s: f64,
     /// Seconds serialising and writing the database and the state.
     pub write_s: f64,
-    /// The database as assembled from the dataflow (`None` when up to date).
+    /// The database as assembled from the dataflow (`None` when up to date). The strokes of
+    /// takes that were not rebuilt come without their clips (wrists and channels), which stay
+    /// in the file as they were; load the file for those.
     pub database: Option<Database>,
 }
 
@@ -148,8 +153,8 @@ struct State {
     format: String,
     version: u32,
     options: String,
-    /// The database file as this sync wrote it.
-    database: Fingerprint,
+    /// The database file as this sync wrote it: its header checksum, which covers every take.
+    database: String,
     takes: Vec<StoredTake>,
 }
 
@@ -267,13 +272,22 @@ fn welford(input: &[(&Value, isize)]) -> (RunBits, RunBits) {
     (run_bits(&all), run_bits(&active))
 }
 
+/// A slot's statistics (every stroke, the active ones) and range (least, greatest [`ordered`] bits).
+type SlotStats = ((RunBits, RunBits), (u64, u64));
+
+/// [`welford`], and the range of the values ([`ordered`] bits: the least and the greatest).
+fn welford_range(input: &[(&Value, isize)]) -> SlotStats {
+    let lo = input.iter().map(|((_, _, v, _), _)| *v).min().unwrap_or_default();
+    let hi = input.iter().map(|((_, _, v, _), _)| *v).max().unwrap_or_default();
+    (welford(input), (lo, hi))
+}
+
 /// What worker 0 gathers: every output collection's updates.
 #[derive(Default)]
 struct Gathered {
     takes: Updates<(u32, TakeData)>,
     failures: Updates<(u32, PathBuf, String)>,
-    stats: Updates<(u8, (RunBits, RunBits))>,
-    ranges: Updates<(u8, (u64, u64))>,
+    stats: Updates<(u8, SlotStats)>,
     speaker_stats: Updates<((String, u8), (RunBits, RunBits))>,
     speaker_strokes: Updates<(String, isize)>,
     columns: Updates<(u8, u64, u32, u32)>,
@@ -311,6 +325,9 @@ fn consolidate<D: Ord>(mut updates: Vec<(D, isize)>) -> Vec<(D, isize)> {
 
 /// Process 0's plan: the stored collection, the retractions and the builds.
 struct Plan {
+    /// The stored database, to be updated in place (`None`: written whole).
+    file: Option<DatabaseFile>,
+    /// Its takes, without their clips.
     stored: Vec<Option<TakeStrokes>>,
     /// (rank, index into `stored`) of every stored take.
     stored_ranks: Vec<(u32, u32)>,
@@ -324,8 +341,8 @@ struct Plan {
 }
 
 /// The state of the last sync, if it applies: same format and options, and the database file
-/// still the one it wrote (its fingerprint: size and time, else its checksum).
-fn load_state(request: &SyncRequest) -> Result<State, String> {
+/// still the one it wrote (its header checksum); with the database file, opened.
+fn load_state(request: &SyncRequest) -> Result<(State, DatabaseFile), String> {
     let path = state_path(&request.output);
     let text = match std::fs::read_to_string(&path) {
         Ok(t) => t,
@@ -340,24 +357,23 @@ fn load_state(request: &SyncRequest) -> Result<State, String> {
     if state.options != request.options {
         return Err("the build options differ from the last sync's".into());
     }
-    let now = fingerprint(&request.output, Some(&state.database)).map_err(|e| e.to_string())?;
-    if now.checksum != state.database.checksum {
+    let file = DatabaseFile::open(&request.output).map_err(|e| e.to_string())?;
+    if file.checksum() != state.database {
         return Err(format!("{} was written by something else since the last sync", request.output.display()));
+    }
+    if file.len() != state.takes.len() {
+        return Err(format!("{} does not hold the takes its sync state lists", request.output.display()));
     }
     let keys: Vec<TakeKey> = state.takes.iter().map(|t| take_key(&t.file, t.variant)).collect();
     if keys.windows(2).any(|w| w[0] >= w[1]) {
         return Err(format!("{}: the takes are not in database order", path.display()));
     }
-    Ok(state)
+    Ok((state, file))
 }
 
-/// The stored database's takes, which must be the state's.
-fn load_stored(request: &SyncRequest, state: &State) -> Result<Vec<TakeStrokes>, String> {
-    let db = Database::load(&request.output).map_err(|e| e.to_string())?;
-    if db.takes().len() != state.takes.len() {
-        return Err(format!("{} does not hold the takes its sync state lists", request.output.display()));
-    }
-    Ok(db.into_takes())
+/// The stored database's takes, without their clips: what the dataflow derives from.
+fn load_stored(file: &DatabaseFile) -> Result<Vec<TakeStrokes>, String> {
+    (0..file.len()).map(|i| file.outline(i).map_err(|e| e.to_string())).collect()
 }
 
 fn plan(request: SyncRequest) -> Result<Plan, SyncError> {
@@ -366,14 +382,17 @@ fn plan(request: SyncRequest) -> Result<Plan, SyncError> {
         Ok(s) => (Some(s), None),
         Err(why) => (None, Some(why)),
     };
-    let mut plan = plan_from(request, state.as_ref(), fresh)?;
+    let mut plan = plan_from(request, state.as_ref().map(|s| &s.0), fresh)?;
     plan.report.plan_s = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
-    // The stored takes are read only when something changed; a database that does not read
-    // back is built afresh.
-    if let Some(state) = state.filter(|_| !plan.report.up_to_date) {
-        match load_stored(&plan.request, &state) {
-            Ok(takes) => plan.stored = takes.into_iter().map(Some).collect(),
+    // The stored takes are read only when something changed, and only what the dataflow derives
+    // from; a database that does not read back is built afresh.
+    if let Some((_, file)) = state.filter(|_| !plan.report.up_to_date) {
+        match load_stored(&file) {
+            Ok(takes) => {
+                plan.stored = takes.into_iter().map(Some).collect();
+                plan.file = Some(file);
+            }
             Err(why) => plan = plan_from(plan.request, None, Some(why))?,
         }
     }
@@ -409,6 +428,7 @@ fn plan_from(request: SyncRequest, state: Option<&State>, fresh: Option<String>)
         }
     }
     let mut plan = Plan {
+        file: None,
         stored: Vec::new(),
         stored_ranks: Vec::new(),
         retract: Vec::new(),
@@ -516,17 +536,9 @@ where
             let values = strokes.clone().flat_map(|(rank, i, _, row)| {
                 (0..12).filter_map(move |k| row.vals[k].map(|v| (k as u8, (rank, i, v, row.active_in(k)))))
             });
-            gather(values.clone().reduce(|_, input, out| out.push((welford(input), 1))), Rc::clone(&g), |g| {
+            gather(values.clone().reduce(|_, input, out| out.push((welford_range(input), 1))), Rc::clone(&g), |g| {
                 &mut g.stats
             });
-            gather(
-                values.clone().map(|(k, (_, _, v, _))| (k, v)).reduce(|_, input, out| {
-                    // values arrive sorted: the first and the last are the range
-                    out.push(((*input[0].0, *input[input.len() - 1].0), 1))
-                }),
-                Rc::clone(&g),
-                |g| &mut g.ranges,
-            );
             gather(values.map(|(k, (rank, i, v, _))| (k, v, rank, i)), Rc::clone(&g), |g| &mut g.columns);
             let by_speaker = strokes.clone().flat_map(|(rank, i, speaker, row)| {
                 (0..12).filter_map(move |k| {
@@ -604,6 +616,7 @@ fn finish(mut plan: Plan, g: Gathered, dataflow_s: f64) -> Result<SyncReport, Sy
     }
     let bad = |m: String| SyncError::Inconsistent(m);
     let mut takes = Vec::new();
+    let mut entries = Vec::new();
     let mut state_takes = Vec::new();
     // rank → (first stroke id)
     let mut first_id: BTreeMap<u32, u32> = BTreeMap::new();
@@ -613,17 +626,21 @@ fn finish(mut plan: Plan, g: Gathered, dataflow_s: f64) -> Result<SyncReport, Sy
             return Err(bad(format!("take {rank} is in the collection {r} times")));
         }
         let take = match data {
-            TakeData::Stored(i) => plan
-                .stored
-                .get_mut(i as usize)
-                .and_then(Option::take)
-                .ok_or_else(|| bad(format!("no stored take {i}")))?,
+            TakeData::Stored(i) => {
+                entries.push(FileTake::Stored(i as usize));
+                plan.stored
+                    .get_mut(i as usize)
+                    .and_then(Option::take)
+                    .ok_or_else(|| bad(format!("no stored take {i}")))?
+            }
             TakeData::Built(bytes) => {
                 let file = plan.keys.get(rank as usize).map(|k| k.file.clone()).unwrap_or_default();
-                Database::from_bytes(&bytes, &file)?
+                let take = Database::from_bytes(&bytes, &file)?
                     .into_takes()
                     .pop()
-                    .ok_or_else(|| bad(format!("{file}: no take")))?
+                    .ok_or_else(|| bad(format!("{file}: no take")))?;
+                entries.push(FileTake::New(Box::new(take.clone())));
+                take
             }
         };
         first_id.insert(rank, strokes);
@@ -635,11 +652,9 @@ fn finish(mut plan: Plan, g: Gathered, dataflow_s: f64) -> Result<SyncReport, Sy
         return Err(SyncError::NoTakeLeft(plan.request.output.clone()));
     }
     let mut derived = Derived { sorted: vec![Vec::new(); 12], ..Derived::default() };
-    for ((k, (all, active)), _) in consolidate(g.stats) {
+    for ((k, ((all, active), (lo, hi))), _) in consolidate(g.stats) {
         derived.all[k as usize] = run_of(all);
         derived.active[k as usize] = run_of(active);
-    }
-    for ((k, (lo, hi)), _) in consolidate(g.ranges) {
         derived.range[k as usize] = Some((unordered(lo), unordered(hi)));
     }
     for t in &takes {
@@ -665,16 +680,24 @@ fn finish(mut plan: Plan, g: Gathered, dataflow_s: f64) -> Result<SyncReport, Sy
     let t1 = Instant::now();
     report.takes = db.takes().len();
     report.strokes = db.len();
-    let bytes = db.to_bytes()?;
     let output = &plan.request.output;
-    write_atomic(output, &bytes)?;
-    let (size, modified_ns) = size_and_time(output)?;
-    let checksum = format!("{:016x}", Fnv1a::new().write(&bytes).finish());
+    // Only the takes added or changed are written, with the header; a first sync writes the file
+    // whole, as `db build` does.
+    let database = match plan.file.as_mut() {
+        Some(file) => {
+            file.update(entries)?;
+            file.checksum().to_string()
+        }
+        None => {
+            db.save(output)?;
+            DatabaseFile::open(output)?.checksum().to_string()
+        }
+    };
     let state = State {
         format: FORMAT.into(),
         version: VERSION,
         options: plan.request.options.clone(),
-        database: Fingerprint { size, modified_ns, checksum },
+        database,
         takes: state_takes,
     };
     let path = state_path(output);
@@ -805,8 +828,12 @@ mod tests {
         // what the dataflow derived, not what loading the file recomputes
         assert_eq!(got.derived(), want.derived());
         assert_eq!(got.info(), want.info());
-        assert_eq!(got.to_bytes().unwrap(), want.to_bytes().unwrap());
-        assert_eq!(std::fs::read(db).unwrap(), want.to_bytes().unwrap());
+        let params =
+            |d: &Database| d.strokes().iter().map(|s| (s.take, s.start_frame, values12(s))).collect::<Vec<_>>();
+        assert_eq!(params(got), params(&want));
+        // The file holds what a build writes; updated in place, it keeps its takes' ids, so it
+        // is compared as read back (and numbered afresh).
+        assert_eq!(Database::load(db).unwrap().to_bytes().unwrap(), want.to_bytes().unwrap());
     }
 
     #[test]

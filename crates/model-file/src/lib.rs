@@ -13,6 +13,16 @@
 //! The checksum covers, in this order: each metadata entry except `checksum`, sorted by key, as
 //! `key 0 value 0`; then each tensor, sorted by name, as `name 0 dtype 0`, every dimension as a
 //! little-endian `u64`, and its bytes.
+//!
+//! A file in the **indexed layout** ([`ModelFile::indexed`], [`indexed`]) can instead be changed in
+//! place, a few tensors at a time, without reading or rewriting the rest: each tensor's checksum is
+//! kept in the `checksums` metadata entry, the `checksum` covers the header alone (the tensors
+//! entering as their name, dtype and shape), and the header is reserved at twice its size. It is
+//! still a plain safetensors file: space freed in place is itself listed, as `free/N` byte tensors,
+//! so the data has no holes. Readers see the same [`ModelFile`] in both layouts.
+
+mod indexed;
+pub use indexed::{IndexedFile, TensorEntry, Written};
 
 use std::collections::BTreeMap;
 use std::io::Write;
@@ -90,10 +100,11 @@ pub struct ModelFile {
     tensors: BTreeMap<String, TensorData>,
     /// Names the file in errors.
     source: String,
+    indexed: bool,
 }
 
 /// Metadata keys the type itself writes.
-const RESERVED: [&str; 3] = ["format", "version", "checksum"];
+const RESERVED: [&str; 4] = ["format", "version", "checksum", indexed::CHECKSUMS];
 
 impl ModelFile {
     /// An empty file of `format`, layout `version`.
@@ -104,7 +115,20 @@ impl ModelFile {
             metadata: BTreeMap::new(),
             tensors: BTreeMap::new(),
             source: "<memory>".to_string(),
+            indexed: false,
         }
+    }
+
+    /// Writes this file in the indexed layout (see the module doc), which [`IndexedFile`] can
+    /// change in place.
+    pub fn indexed(&mut self) -> &mut Self {
+        self.indexed = true;
+        self
+    }
+
+    /// Whether the file is in the indexed layout.
+    pub fn is_indexed(&self) -> bool {
+        self.indexed
     }
 
     pub fn format(&self) -> &str {
@@ -183,6 +207,17 @@ impl ModelFile {
 
     /// The checksum over everything but itself (see the module doc).
     pub fn checksum(&self) -> u64 {
+        if self.indexed {
+            let checksums = indexed::checksums_entry(self.tensors.iter().map(|(n, t)| (n.as_str(), &t.bytes[..])));
+            let mut metadata = self.metadata.clone();
+            metadata.insert(indexed::CHECKSUMS.to_string(), checksums);
+            return indexed::header_checksum(
+                &self.format,
+                self.version,
+                &metadata,
+                self.tensors.iter().map(|(n, t)| (n.as_str(), t.dtype, &t.shape[..])),
+            );
+        }
         let mut h = Fnv1a::new();
         let version = self.version.to_string();
         let mut entries: Vec<(&str, &str)> = self.metadata.iter().map(|(k, v)| (k.as_str(), v.as_str())).collect();
@@ -213,6 +248,10 @@ impl ModelFile {
         metadata.insert("format".into(), self.format.clone().into());
         metadata.insert("version".into(), self.version.to_string().into());
         metadata.insert("checksum".into(), format!("{:016x}", self.checksum()).into());
+        if self.indexed {
+            let checksums = indexed::checksums_entry(self.tensors.iter().map(|(n, t)| (n.as_str(), &t.bytes[..])));
+            metadata.insert(indexed::CHECKSUMS.into(), checksums.into());
+        }
         let mut header = serde_json::Map::new();
         header.insert("__metadata__".into(), metadata.into());
         let mut offset = 0usize;
@@ -232,8 +271,10 @@ impl ModelFile {
             offset = end;
         }
         let mut text = serde_json::Value::Object(header).to_string().into_bytes();
-        // The data starts 8-byte aligned, as the safetensors writer pads it.
-        text.resize(text.len().div_ceil(8) * 8, b' ');
+        // The data starts 8-byte aligned, as the safetensors writer pads it; an indexed file
+        // reserves room for its header to grow in place.
+        let len = if self.indexed { indexed::header_capacity(text.len()) } else { text.len().div_ceil(8) * 8 };
+        text.resize(len, b' ');
         let mut bytes = Vec::with_capacity(8 + text.len() + offset);
         bytes.extend_from_slice(&(text.len() as u64).to_le_bytes());
         bytes.extend_from_slice(&text);
@@ -251,6 +292,8 @@ impl ModelFile {
         let io = |e: ggflow_core::NodeError| ModelFileError::Write { file: file.clone(), message: e.to_string() };
         let mut out = ggflow_core::AtomicFile::create(path).map_err(io)?;
         out.writer().write_all(&bytes).map_err(|source| ModelFileError::Io { file: file.clone(), source })?;
+        // An unfinished in-place update of the file this one replaces must not be replayed onto it.
+        indexed::discard_journal(path)?;
         out.commit().map_err(io)
     }
 
@@ -260,7 +303,7 @@ impl ModelFile {
         let path = path.as_ref();
         let file = path.display().to_string();
         let bytes = std::fs::read(path).map_err(|source| ModelFileError::Io { file: file.clone(), source })?;
-        Self::from_bytes(&bytes, &file, format, version, rebuild)
+        Self::from_bytes(&bytes, &file, format, version, rebuild).map_err(|e| indexed::with_journal_hint(path, e))
     }
 
     /// [`ModelFile::read`] from bytes; `file` names the source in errors.
@@ -273,35 +316,52 @@ impl ModelFile {
         let (_, header) = SafeTensors::read_metadata(bytes).map_err(not_st)?;
         let mut metadata: BTreeMap<String, String> =
             header.metadata().clone().unwrap_or_default().into_iter().collect();
-        let found = metadata.remove("format");
-        if found.as_deref() != Some(format) {
-            return Err(ModelFileError::WrongFormat { file: file.to_string(), found, expected: format.to_string() });
-        }
-        let found_version = metadata.remove("version").unwrap_or_else(|| "(none)".to_string());
-        if found_version.parse::<u32>().ok() != Some(version) {
-            return Err(ModelFileError::UnsupportedVersion {
-                file: file.to_string(),
-                format: format.to_string(),
-                found: found_version,
-                supported: version,
-                rebuild: rebuild.map(str::to_string),
-            });
-        }
+        check_format(&mut metadata, file, format, version, rebuild)?;
         let stored = metadata.remove("checksum");
+        let checksums = metadata.remove(indexed::CHECKSUMS);
         let mut tensors = BTreeMap::new();
         for (name, view) in st.tensors() {
+            if checksums.is_some() && indexed::is_free(&name) {
+                continue;
+            }
             tensors.insert(
                 name,
                 TensorData { dtype: view.dtype(), shape: view.shape().to_vec(), bytes: view.data().to_vec() },
             );
         }
-        let model = ModelFile { format: format.to_string(), version, metadata, tensors, source: file.to_string() };
-        let computed = format!("{:016x}", model.checksum());
+        let model = ModelFile {
+            format: format.to_string(),
+            version,
+            metadata,
+            tensors,
+            source: file.to_string(),
+            indexed: checksums.is_some(),
+        };
+        // The header's checksum covers the tensors' listed checksums; each tensor is checked
+        // against its own.
+        let computed = match &checksums {
+            Some(listed) => {
+                let mut metadata = model.metadata.clone();
+                metadata.insert(indexed::CHECKSUMS.to_string(), listed.clone());
+                let tensors = model.tensors.iter().map(|(n, t)| (n.as_str(), t.dtype, &t.shape[..]));
+                indexed::header_checksum(format, version, &metadata, tensors)
+            }
+            None => model.checksum(),
+        };
+        let computed = format!("{computed:016x}");
         match stored {
-            Some(s) if s == computed => Ok(model),
-            Some(s) => Err(model.corrupted(format!("checksum mismatch (stored {s}, computed {computed})"))),
-            None => Err(model.corrupted("no `checksum` metadata")),
+            Some(s) if s == computed => {}
+            Some(s) => return Err(model.corrupted(format!("checksum mismatch (stored {s}, computed {computed})"))),
+            None => return Err(model.corrupted("no `checksum` metadata")),
         }
+        if let Some(listed) = checksums {
+            let actual = indexed::checksums_entry(model.tensors.iter().map(|(n, t)| (n.as_str(), &t.bytes[..])));
+            if listed != actual {
+                let bad = indexed::first_mismatch(&listed, &actual);
+                return Err(model.corrupted(format!("tensor `{bad}` does not match its checksum")));
+            }
+        }
+        Ok(model)
     }
 }
 
@@ -325,7 +385,14 @@ impl ModelFile {
                 (name, TensorData { dtype: view.dtype(), shape: view.shape().to_vec(), bytes: view.data().to_vec() })
             })
             .collect();
-        Ok(ModelFile { format: format.to_string(), version: 0, metadata, tensors, source: file.to_string() })
+        Ok(ModelFile {
+            format: format.to_string(),
+            version: 0,
+            metadata,
+            tensors,
+            source: file.to_string(),
+            indexed: false,
+        })
     }
 
     /// Whether the safetensors `bytes` carry a `format` entry (a file of this type), as opposed
@@ -339,6 +406,31 @@ impl ModelFile {
     pub fn tensor_data(&self, name: &str) -> Option<&TensorData> {
         self.tensors.get(name)
     }
+}
+
+/// Checks (and removes) the `format` and `version` entries of a file's metadata.
+fn check_format(
+    metadata: &mut BTreeMap<String, String>,
+    file: &str,
+    format: &str,
+    version: u32,
+    rebuild: Option<&str>,
+) -> Result<()> {
+    let found = metadata.remove("format");
+    if found.as_deref() != Some(format) {
+        return Err(ModelFileError::WrongFormat { file: file.to_string(), found, expected: format.to_string() });
+    }
+    let found_version = metadata.remove("version").unwrap_or_else(|| "(none)".to_string());
+    if found_version.parse::<u32>().ok() != Some(version) {
+        return Err(ModelFileError::UnsupportedVersion {
+            file: file.to_string(),
+            format: format.to_string(),
+            found: found_version,
+            supported: version,
+            rebuild: rebuild.map(str::to_string),
+        });
+    }
+    Ok(())
 }
 
 /// FNV-1a, 64 bit: the checksum of every ggflow model file (and of corpus inputs).

@@ -12,22 +12,28 @@
 //! from the stroke list, for comparison (`examples/incremental_add.rs`).
 //!
 //! ## File format (safetensors)
-//! Tensors (little-endian, rows in stroke order):
-//! * `params` F64 `[N, 12]`: left then right hand, in [`PARAM_NAMES`] order; NaN = `None`.
-//! * `strokes` I64 `[N, 4]`: take index, start frame, end frame (exclusive), active-hands
-//!   code (1 left, 2 right, 3 both).
-//! * `wrists` F32 `[F, 6]`: the wrist positions (left xyz, right xyz, metres; NaN where the
-//!   wrist is missing) of every stroke's frames, strokes concatenated (F = Σ frames).
-//! * `channels` F32 `[C]`: every stroke's BVH channel values (frames × the take's
+//! A [`ModelFile`] of format `ggflow-gesture-db`, version 3, in the indexed layout (a checksum
+//! per tensor, so that [`DatabaseFile`] can replace a take in place, as `ggflow db sync` does).
+//! Metadata `takes` lists the takes' ids in database order (a JSON array); each take `ID` has
+//! its own tensors (little-endian, rows in stroke order):
+//! * `take/ID/info` U8: the [`Take`] as JSON (name, speaker, skeleton map, units, fps,
+//!   augmentation, build configuration), without the three below.
+//! * `take/ID/hierarchy` U8: the BVH HIERARCHY text; `take/ID/rest_pose` F32: the rest pose's
+//!   channel values; `take/ID/speed_limits` F32: each joint's speed limit.
+//! * `take/ID/params` F64 `[N, 12]`: left then right hand, in [`PARAM_NAMES`] order; NaN = `None`.
+//! * `take/ID/strokes` I64 `[N, 3]`: start frame, end frame (exclusive), active-hands code
+//!   (1 left, 2 right, 3 both).
+//! * `take/ID/wrists` F32 `[F, 6]`: the wrist positions (left xyz, right xyz, metres; NaN where
+//!   the wrist is missing) of every stroke's frames, strokes concatenated (F = Σ frames).
+//! * `take/ID/channels` F32 `[C]`: every stroke's BVH channel values (frames × the take's
 //!   channel count), concatenated; with the take's hierarchy this re-emits the clip as BVH
 //!   ([`Database::clip_bvh`]).
 //!
-//! The file is a [`ModelFile`] of format `ggflow-gesture-db`, version 2 (its `format`,
-//! `version` and `checksum` metadata), with metadata `takes` = JSON list of [`Take`] (name,
-//! speaker, skeleton map, units, fps, hierarchy text, augmentation, build configuration). A file
-//! that is not safetensors, is another format (a foreign safetensors file, a parameter model),
-//! is of another version (version 1: rebuild it) or fails the checksum or the shape checks gives
-//! [`MotionError::Database`] naming the file. It is written atomically.
+//! A database written whole numbers its takes 0, 1, …; one updated in place keeps the ids it
+//! had, and reads as the same database. A file that is not safetensors, is another format (a
+//! foreign safetensors file, a parameter model), is of another version (1 or 2: rebuild it) or
+//! fails a checksum or the shape checks gives [`MotionError::Database`] naming the file. It is
+//! written atomically.
 
 use crate::augment::{self, Augmentation};
 use crate::bvh::Bvh;
@@ -35,7 +41,8 @@ use crate::error::{MotionError, Result};
 use crate::params::{hand_params, outward_dirs, GestureParams, ParamConfig, Scratch, Side, PARAM_NAMES};
 use crate::segment::{segment, ActiveHands, SegmenterParams};
 use crate::skeleton::{detect, RolePositions, SkeletonMap, Units};
-use ggflow_model_file::{Dtype, ModelFile, ModelFileError};
+pub use ggflow_model_file::Written;
+use ggflow_model_file::{Dtype, IndexedFile, ModelFile, ModelFileError, TensorData};
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::path::Path;
@@ -515,8 +522,10 @@ pub fn values12(s: &Stroke) -> [Option<f64>; 12] {
 }
 
 const FORMAT: &str = "ggflow-gesture-db";
-/// 2: the checksum of [`ggflow_model_file`] (version 1 had its own).
-const VERSION: u32 = 2;
+/// 3: each take's tensors of their own, in the indexed layout, so that a take can be replaced in
+/// place; 2: one set of tensors for all strokes, with the checksum of [`ggflow_model_file`];
+/// 1 had its own checksum.
+const VERSION: u32 = 3;
 /// How to make a current file from an old one.
 const REBUILD: &str = "build it again with `ggflow db build TAKES... -o DB`";
 
@@ -815,38 +824,19 @@ impl Database {
         Ok(b)
     }
 
-    /// The database as a [`ModelFile`].
+    /// The database as a [`ModelFile`]: its takes numbered in order.
     fn model_file(&self) -> Result<ModelFile> {
-        let n = self.strokes.len();
-        let mut params = Vec::with_capacity(n * 12 * 8);
-        let mut sidx = Vec::with_capacity(n * 4 * 8);
-        let mut wr = Vec::new();
-        let mut ch = Vec::new();
-        for s in &self.strokes {
-            for v in values12(s) {
-                params.extend_from_slice(&v.unwrap_or(f64::NAN).to_le_bytes());
-            }
-            for v in [s.take as i64, s.start_frame as i64, s.end_frame as i64, s.active.code() as i64] {
-                sidx.extend_from_slice(&v.to_le_bytes());
-            }
-            for w in &s.wrists {
-                for v in w {
-                    wr.extend_from_slice(&v.to_le_bytes());
-                }
-            }
-            for v in &s.channels {
-                ch.extend_from_slice(&v.to_le_bytes());
-            }
-        }
-        let nf: usize = self.strokes.iter().map(|s| s.wrists.len()).sum();
-        let nc: usize = self.strokes.iter().map(|s| s.channels.len()).sum();
-        let takes_json = serde_json::to_string(&self.takes).map_err(|e| db_err("(memory)", e.to_string()))?;
         let mut file = ModelFile::new(FORMAT, VERSION);
-        file.set_metadata("takes", takes_json)
-            .add_tensor("channels", Dtype::F32, vec![nc], ch)
-            .add_tensor("params", Dtype::F64, vec![n, 12], params)
-            .add_tensor("strokes", Dtype::I64, vec![n, 4], sidx)
-            .add_tensor("wrists", Dtype::F32, vec![nf, 6], wr);
+        file.indexed();
+        let mut ids = Vec::with_capacity(self.takes.len());
+        for (i, take) in self.takes.iter().enumerate() {
+            let strokes = &self.strokes[self.take_strokes(i)];
+            for (name, t) in take_tensors(take, strokes, i as u32)? {
+                file.add_tensor(&name, t.dtype, t.shape, t.bytes);
+            }
+            ids.push(i as u32);
+        }
+        file.set_metadata("takes", order_text(&ids)?);
         Ok(file)
     }
 
@@ -864,84 +854,267 @@ impl Database {
     pub fn load(path: impl AsRef<Path>) -> Result<Database> {
         let p = path.as_ref();
         let name = p.display().to_string();
-        let bytes = std::fs::read(p).map_err(|e| MotionError::io(&name, e))?;
-        Database::from_bytes(&bytes, &name)
+        let model = ModelFile::read(p, FORMAT, VERSION, Some(REBUILD)).map_err(file_err)?;
+        Database::from_model(&model, &name)
     }
 
     /// Parse safetensors bytes; `file` names the source in errors.
     pub fn from_bytes(bytes: &[u8], file: &str) -> Result<Database> {
         let model = ModelFile::from_bytes(bytes, file, FORMAT, VERSION, Some(REBUILD)).map_err(file_err)?;
-        let takes_json = model.metadata("takes").map_err(file_err)?;
-        let get = |name: &str, dt: Dtype, cols: Option<usize>| -> Result<(&[u8], usize)> {
-            let (t, rows) = model.tensor(name, dt, cols).map_err(file_err)?;
-            Ok((t.bytes.as_slice(), rows))
+        Database::from_model(&model, file)
+    }
+
+    fn from_model(model: &ModelFile, file: &str) -> Result<Database> {
+        let ids = parse_order(model.metadata("takes").map_err(file_err)?, file)?;
+        let get = |name: &str| {
+            model
+                .tensor_data(name)
+                .cloned()
+                .ok_or_else(|| db_err(file, format!("corrupted: tensor `{name}` is missing")))
         };
-        let (params, n) = get("params", Dtype::F64, Some(12))?;
-        let (sidx, n2) = get("strokes", Dtype::I64, Some(4))?;
-        let (wr, nf) = get("wrists", Dtype::F32, Some(6))?;
-        let (ch, nc) = get("channels", Dtype::F32, None)?;
-        if n != n2 {
-            return Err(db_err(file, "corrupted: `params` and `strokes` disagree on the stroke count"));
+        let mut takes = Vec::with_capacity(ids.len());
+        for &id in &ids {
+            takes.push(take_from_tensors(&get, id, file, true)?);
         }
-        let takes: Vec<Take> =
-            serde_json::from_str(takes_json).map_err(|e| db_err(file, format!("corrupted `takes` metadata: {e}")))?;
-        let f64_at = |b: &[u8], i: usize| f64::from_le_bytes(b[i * 8..i * 8 + 8].try_into().unwrap_or([0; 8]));
-        let i64_at = |b: &[u8], i: usize| i64::from_le_bytes(b[i * 8..i * 8 + 8].try_into().unwrap_or([0; 8]));
-        let f32_at = |b: &[u8], i: usize| f32::from_le_bytes(b[i * 4..i * 4 + 4].try_into().unwrap_or([0; 4]));
-        let mut groups: Vec<Vec<Stroke>> = vec![Vec::new(); takes.len()];
-        let (mut wpos, mut cpos) = (0usize, 0usize);
-        let mut last_take = 0usize;
-        for i in 0..n {
-            let take = i64_at(sidx, i * 4);
-            let (s, e) = (i64_at(sidx, i * 4 + 1), i64_at(sidx, i * 4 + 2));
-            let act = ActiveHands::from_code(i64_at(sidx, i * 4 + 3) as u8)
-                .ok_or_else(|| db_err(file, "corrupted: bad active-hands code"))?;
-            if take < 0 || take as usize >= takes.len() || (take as usize) < last_take || s < 0 || e <= s {
-                return Err(db_err(file, format!("corrupted: bad stroke row {i}")));
+        if model.tensor_names().count() != ids.len() * TAKE_TENSORS.len() {
+            return Err(db_err(file, "corrupted: tensors of no listed take"));
+        }
+        Ok(Database::from_takes(takes))
+    }
+}
+
+/// A database file opened to be changed a take at a time (`ggflow db sync`): its takes'
+/// descriptions and strokes read on demand, without their clips, and updated in place.
+pub struct DatabaseFile {
+    file: IndexedFile,
+    /// The takes' ids in database order.
+    ids: Vec<u32>,
+    name: String,
+}
+
+/// A take of a [`DatabaseFile::update`]: one the file holds, or a new one.
+pub enum FileTake {
+    /// The `n`-th take of the file as it is.
+    Stored(usize),
+    New(Box<TakeStrokes>),
+}
+
+impl DatabaseFile {
+    /// Opens a database file (first finishing an update of it that was cut off).
+    pub fn open(path: impl AsRef<Path>) -> Result<DatabaseFile> {
+        let name = path.as_ref().display().to_string();
+        let file = IndexedFile::open(path, FORMAT, VERSION, Some(REBUILD)).map_err(file_err)?;
+        let ids = parse_order(file.metadata("takes").map_err(file_err)?, &name)?;
+        Ok(DatabaseFile { file, ids, name })
+    }
+
+    /// The file's header checksum, which changes with any take.
+    pub fn checksum(&self) -> &str {
+        self.file.checksum()
+    }
+
+    /// How many takes it holds.
+    pub fn len(&self) -> usize {
+        self.ids.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.ids.is_empty()
+    }
+
+    /// The `i`-th take with its strokes' frames and parameters, but not their clips: no wrists
+    /// and channels, and the take without its hierarchy, rest pose and speed limits (what the
+    /// statistics and the indexes need, and no more, is read).
+    pub fn outline(&self, i: usize) -> Result<TakeStrokes> {
+        let id = *self.ids.get(i).ok_or_else(|| db_err(&self.name, format!("no take {i}")))?;
+        let get = |name: &str| self.file.read(name).map_err(file_err);
+        take_from_tensors(&get, id, &self.name, false)
+    }
+
+    /// Makes the file hold `takes`, in this order, writing only the new takes and the header.
+    pub fn update(&mut self, takes: Vec<FileTake>) -> Result<Written> {
+        let mut next = self.ids.iter().max().map_or(0, |m| m + 1);
+        let mut ids = Vec::with_capacity(takes.len());
+        let mut add = Vec::new();
+        for t in takes {
+            match t {
+                FileTake::Stored(i) => {
+                    ids.push(*self.ids.get(i).ok_or_else(|| db_err(&self.name, format!("no take {i}")))?)
+                }
+                FileTake::New(t) => {
+                    add.extend(take_tensors(&t.take, &t.strokes, next)?);
+                    ids.push(next);
+                    next += 1;
+                }
             }
-            let take = take as usize;
-            last_take = take;
-            let frames = (e - s) as usize;
+        }
+        let kept: BTreeSet<u32> = ids.iter().copied().collect();
+        let remove: Vec<String> = self
+            .ids
+            .iter()
+            .filter(|id| !kept.contains(id))
+            .flat_map(|&id| TAKE_TENSORS.iter().map(move |part| tensor_name(id, part)))
+            .collect();
+        let metadata = BTreeMap::from([("takes".to_string(), order_text(&ids)?)]);
+        let written = self.file.update(&remove, add, metadata).map_err(file_err)?;
+        self.ids = ids;
+        Ok(written)
+    }
+}
+
+/// The tensors of one take, under `take/ID/`.
+const TAKE_TENSORS: [&str; 8] =
+    ["info", "params", "strokes", "hierarchy", "rest_pose", "speed_limits", "wrists", "channels"];
+
+fn tensor_name(id: u32, part: &str) -> String {
+    format!("take/{id}/{part}")
+}
+
+fn order_text(ids: &[u32]) -> Result<String> {
+    serde_json::to_string(ids).map_err(|e| db_err("(memory)", e.to_string()))
+}
+
+fn parse_order(text: &str, file: &str) -> Result<Vec<u32>> {
+    let ids: Vec<u32> =
+        serde_json::from_str(text).map_err(|e| db_err(file, format!("corrupted `takes` metadata: {e}")))?;
+    if ids.iter().collect::<BTreeSet<_>>().len() != ids.len() {
+        return Err(db_err(file, "corrupted `takes` metadata: a take is listed twice"));
+    }
+    Ok(ids)
+}
+
+fn take_tensors(take: &Take, strokes: &[Stroke], id: u32) -> Result<Vec<(String, TensorData)>> {
+    let n = strokes.len();
+    let mut params = Vec::with_capacity(n * 12 * 8);
+    let mut sidx = Vec::with_capacity(n * 3 * 8);
+    let (mut wr, mut ch) = (Vec::new(), Vec::new());
+    for s in strokes {
+        for v in values12(s) {
+            params.extend_from_slice(&v.unwrap_or(f64::NAN).to_le_bytes());
+        }
+        for v in [s.start_frame as i64, s.end_frame as i64, s.active.code() as i64] {
+            sidx.extend_from_slice(&v.to_le_bytes());
+        }
+        for w in &s.wrists {
+            for v in w {
+                wr.extend_from_slice(&v.to_le_bytes());
+            }
+        }
+        for v in &s.channels {
+            ch.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+    // What re-emits and blends clips is stored beside the description, which an outline reads alone.
+    let description =
+        Take { hierarchy: String::new(), rest_pose: Vec::new(), joint_speed_limits: Vec::new(), ..take.clone() };
+    let info = serde_json::to_vec(&description).map_err(|e| db_err("(memory)", e.to_string()))?;
+    let f32s = |v: &[f32]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
+    let tensor = |dtype, shape, bytes| TensorData { dtype, shape, bytes };
+    Ok(vec![
+        (tensor_name(id, "info"), tensor(Dtype::U8, vec![info.len()], info)),
+        (
+            tensor_name(id, "hierarchy"),
+            tensor(Dtype::U8, vec![take.hierarchy.len()], take.hierarchy.as_bytes().to_vec()),
+        ),
+        (tensor_name(id, "rest_pose"), tensor(Dtype::F32, vec![take.rest_pose.len()], f32s(&take.rest_pose))),
+        (
+            tensor_name(id, "speed_limits"),
+            tensor(Dtype::F32, vec![take.joint_speed_limits.len()], f32s(&take.joint_speed_limits)),
+        ),
+        (tensor_name(id, "params"), tensor(Dtype::F64, vec![n, 12], params)),
+        (tensor_name(id, "strokes"), tensor(Dtype::I64, vec![n, 3], sidx)),
+        (tensor_name(id, "wrists"), tensor(Dtype::F32, vec![wr.len() / 24, 6], wr)),
+        (tensor_name(id, "channels"), tensor(Dtype::F32, vec![ch.len() / 4], ch)),
+    ])
+}
+
+/// One take from its tensors (`get` by name); with `clips`, its strokes' wrists and channels too.
+fn take_from_tensors(
+    get: &dyn Fn(&str) -> Result<TensorData>,
+    id: u32,
+    file: &str,
+    clips: bool,
+) -> Result<TakeStrokes> {
+    let bad = |msg: String| db_err(file, format!("corrupted: take {id}: {msg}"));
+    let tensor = |part: &str, dtype: Dtype, columns: Option<usize>| -> Result<(Vec<u8>, usize)> {
+        let t = get(&tensor_name(id, part))?;
+        let rows = match (columns, t.shape.as_slice()) {
+            (Some(c), &[r, c2]) if c2 == c => r,
+            (None, &[r]) => r,
+            _ => return Err(bad(format!("`{part}` has shape {:?}", t.shape))),
+        };
+        if t.dtype != dtype {
+            return Err(bad(format!("`{part}` is {}, expected {dtype}", t.dtype)));
+        }
+        Ok((t.bytes, rows))
+    };
+    let (info, _) = tensor("info", Dtype::U8, None)?;
+    let mut take: Take =
+        serde_json::from_slice(&info).map_err(|e| bad(format!("its description does not read: {e}")))?;
+    let (params, n) = tensor("params", Dtype::F64, Some(12))?;
+    let (sidx, n2) = tensor("strokes", Dtype::I64, Some(3))?;
+    if n != n2 {
+        return Err(bad("`params` and `strokes` disagree on the stroke count".into()));
+    }
+    let values = |bytes: Vec<u8>| bytes.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
+    if clips {
+        let (text, _) = tensor("hierarchy", Dtype::U8, None)?;
+        take.hierarchy = String::from_utf8(text).map_err(|_| bad("its hierarchy is not UTF-8 text".into()))?;
+        take.rest_pose = values(tensor("rest_pose", Dtype::F32, None)?.0);
+        take.joint_speed_limits = values(tensor("speed_limits", Dtype::F32, None)?.0);
+    }
+    let (wr, nf, ch, nc) = if clips {
+        let (wr, nf) = tensor("wrists", Dtype::F32, Some(6))?;
+        let (ch, nc) = tensor("channels", Dtype::F32, None)?;
+        (wr, nf, ch, nc)
+    } else {
+        (Vec::new(), 0, Vec::new(), 0)
+    };
+    let f64_at = |b: &[u8], i: usize| f64::from_le_bytes(b[i * 8..i * 8 + 8].try_into().unwrap_or([0; 8]));
+    let i64_at = |b: &[u8], i: usize| i64::from_le_bytes(b[i * 8..i * 8 + 8].try_into().unwrap_or([0; 8]));
+    let f32_at = |b: &[u8], i: usize| f32::from_le_bytes(b[i * 4..i * 4 + 4].try_into().unwrap_or([0; 4]));
+    let mut strokes = Vec::with_capacity(n);
+    let (mut wpos, mut cpos) = (0usize, 0usize);
+    for i in 0..n {
+        let (s, e) = (i64_at(&sidx, i * 3), i64_at(&sidx, i * 3 + 1));
+        let active = ActiveHands::from_code(i64_at(&sidx, i * 3 + 2) as u8)
+            .ok_or_else(|| bad(format!("stroke {i} has a bad active-hands code")))?;
+        if s < 0 || e <= s {
+            return Err(bad(format!("stroke {i} spans frames {s}..{e}")));
+        }
+        let frames = (e - s) as usize;
+        let (mut wrists, mut channels) = (Vec::new(), Vec::new());
+        if clips {
             if wpos + frames > nf {
-                return Err(db_err(file, "corrupted: `wrists` shorter than the strokes' frames"));
+                return Err(bad("`wrists` is shorter than the strokes' frames".into()));
             }
-            let wrists = (0..frames).map(|f| std::array::from_fn(|k| f32_at(wr, (wpos + f) * 6 + k))).collect();
+            wrists = (0..frames).map(|f| std::array::from_fn(|k| f32_at(&wr, (wpos + f) * 6 + k))).collect();
             wpos += frames;
-            let c = frames.checked_mul(takes[take].num_channels).ok_or_else(|| {
-                let t = &takes[take];
-                db_err(file, format!("corrupted: take `{}` declares {} channels per frame", t.name, t.num_channels))
+            let c = frames.checked_mul(take.num_channels).ok_or_else(|| {
+                bad(format!("take `{}` declares {} channels per frame", take.name, take.num_channels))
             })?;
             if c > nc - cpos {
-                return Err(db_err(file, "corrupted: `channels` shorter than the strokes' clips"));
+                return Err(bad("`channels` is shorter than the strokes' clips".into()));
             }
-            let channels = (cpos..cpos + c).map(|k| f32_at(ch, k)).collect();
+            channels = (cpos..cpos + c).map(|k| f32_at(&ch, k)).collect();
             cpos += c;
-            let v: [Option<f64>; 12] = std::array::from_fn(|k| {
-                let x = f64_at(params, i * 12 + k);
-                if x.is_nan() {
-                    None
-                } else {
-                    Some(x)
-                }
-            });
-            let l = GestureParams::from_array(std::array::from_fn(|k| v[k]));
-            let r = GestureParams::from_array(std::array::from_fn(|k| v[6 + k]));
-            groups[take].push(Stroke {
-                take,
-                start_frame: s as usize,
-                end_frame: e as usize,
-                active: act,
-                left: l,
-                right: r,
-                wrists,
-                channels,
-            });
         }
-        if wpos != nf || cpos != nc {
-            return Err(db_err(file, "corrupted: trailing clip data"));
-        }
-        Ok(Database::from_takes(takes.into_iter().zip(groups).map(|(take, strokes)| TakeStrokes { take, strokes })))
+        let v: [Option<f64>; 12] = std::array::from_fn(|k| Some(f64_at(&params, i * 12 + k)).filter(|x| !x.is_nan()));
+        strokes.push(Stroke {
+            take: 0,
+            start_frame: s as usize,
+            end_frame: e as usize,
+            active,
+            left: GestureParams::from_array(std::array::from_fn(|k| v[k])),
+            right: GestureParams::from_array(std::array::from_fn(|k| v[6 + k])),
+            wrists,
+            channels,
+        });
     }
+    if wpos != nf || cpos != nc {
+        return Err(bad("clip data past the strokes".into()));
+    }
+    Ok(TakeStrokes { take, strokes })
 }
 
 fn slot(side: Side, param: usize) -> usize {
@@ -1096,13 +1269,42 @@ mod tests {
         let bytes = db.to_bytes().expect("bytes");
         assert_eq!(Database::from_bytes(&bytes, "ok.safetensors").expect("the file as written").len(), 1);
         let mut file = ModelFile::from_bytes(&bytes, "db", FORMAT, VERSION, None).expect("model file");
-        let takes = file
-            .metadata("takes")
-            .expect("takes")
-            .replace("\"num_channels\":3", "\"num_channels\":4611686018427387907");
-        file.set_metadata("takes", takes);
+        let info = String::from_utf8(file.tensor_data("take/0/info").expect("info").bytes.clone()).expect("text");
+        let info = info.replace("\"num_channels\":3", "\"num_channels\":4611686018427387907");
+        file.add_tensor("take/0/info", Dtype::U8, vec![info.len()], info.into_bytes());
         let e = Database::from_bytes(&file.to_bytes().expect("bytes"), "huge.safetensors").unwrap_err().to_string();
         assert!(e.contains("huge.safetensors") && e.contains("take `a` declares 4611686018427387907 channels"), "{e}");
+    }
+
+    #[test]
+    fn a_file_updated_a_take_at_a_time_reads_as_the_database_written_whole() {
+        let dir = tempfile::tempdir().expect("tmp");
+        let path = dir.path().join("db.safetensors");
+        Database::from_takes([fake_take("a", 4, 1.0), fake_take("b", 3, 0.0), fake_take("c", 2, 5.0)])
+            .save(&path)
+            .expect("save");
+        let mut file = DatabaseFile::open(&path).expect("open");
+        assert_eq!(file.len(), 3);
+        let outline = file.outline(1).expect("outline");
+        assert_eq!(outline.take.name, "b");
+        assert_eq!(outline.strokes.len(), 3);
+        assert!(outline.strokes.iter().all(|s| s.wrists.is_empty() && s.channels.is_empty()), "no clips read");
+        // b removed, c replaced by another take, d added before it
+        let written = file
+            .update(vec![
+                FileTake::Stored(0),
+                FileTake::New(Box::new(fake_take("d", 5, 2.0))),
+                FileTake::New(Box::new(fake_take("c", 3, 7.0))),
+            ])
+            .expect("update");
+        assert!(matches!(written, Written::InPlace(_)), "{written:?}");
+        let whole = Database::from_takes([fake_take("a", 4, 1.0), fake_take("d", 5, 2.0), fake_take("c", 3, 7.0)]);
+        let back = Database::load(&path).expect("load");
+        assert_eq!(back.strokes(), whole.strokes());
+        assert_eq!(back.info(), whole.info());
+        assert_eq!(back.to_bytes().expect("bytes"), whole.to_bytes().expect("bytes"), "renumbered, the same file");
+        assert_eq!(DatabaseFile::open(&path).expect("reopen").checksum(), file.checksum());
+        assert_ne!(std::fs::read(&path).expect("read"), whole.to_bytes().expect("bytes"), "but updated in place");
     }
 
     #[test]
