@@ -536,10 +536,9 @@ impl IndexedFile {
         for (k, v) in metadata {
             file.set_metadata(&k, v);
         }
-        let bytes = file.to_bytes()?;
         file.write(&self.path)?;
         *self = IndexedFile::open(&self.path, &self.format.clone(), self.version, None)?;
-        Ok(Written::Whole(bytes.len() as u64))
+        Ok(Written::Whole(8 + self.capacity + self.data_len))
     }
 }
 
