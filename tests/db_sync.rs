@@ -236,3 +236,38 @@ fn bad_inputs_are_named_and_the_sync_goes_on() {
         assert!(!dir.path().join("x.safetensors").exists());
     }
 }
+
+#[test]
+fn relabelling_a_take_rebuilds_it_and_its_old_strokes_are_retracted() {
+    let dir = tempfile::tempdir().unwrap();
+    let Some(data) = shared_data(&TAKES) else { return };
+    let corpus = dir.path().join("labelled");
+    std::fs::create_dir_all(&corpus).unwrap();
+    for t in [TAKES[0], TAKES[1]] {
+        let src = data.join(t);
+        std::fs::copy(&src, corpus.join(src.file_name().unwrap())).unwrap();
+    }
+    let stem = |t: &str| Path::new(t).file_stem().unwrap().to_string_lossy().into_owned();
+    let labels = |t: &str| corpus.join(format!("{}.phases.csv", stem(t)));
+    std::fs::write(labels(TAKES[0]), "start,end,label\n1.0,1.6,stroke\n3.0,3.5,stroke\n").unwrap();
+    std::fs::write(labels(TAKES[1]), "start,end,label\n0.5,1.0,stroke\n").unwrap();
+    let synced = dir.path().join("synced.safetensors");
+    let (o, counts) = sync(&corpus, &synced, &["--labels"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(counts, [2, 0, 0, 0, 0], "{}", stderr(&o));
+    // the BVH untouched, its labels changed: that take alone is rebuilt, with its new strokes
+    std::fs::write(labels(TAKES[0]), "start,end,label\n1.0,1.6,stroke\n3.0,3.5,stroke\n5.0,5.4,stroke\n").unwrap();
+    let (o, counts) = sync(&corpus, &synced, &["--labels"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(counts, [0, 1, 0, 1, 0], "{}", stderr(&o));
+    let built = dir.path().join("built.safetensors");
+    let want = build(&corpus, &built, &["--labels"]);
+    assert!(content(&synced) == want, "the relabelled take's strokes are the new labels'");
+    assert_eq!(Database::load(&synced).unwrap().len(), 4);
+    // the label file removed: the take fails (no labels) and its strokes are retracted
+    std::fs::remove_file(labels(TAKES[1])).unwrap();
+    let (o, counts) = sync(&corpus, &synced, &["--labels"]);
+    assert!(!o.status.success() && stderr(&o).contains("no label file"), "{}", stderr(&o));
+    assert_eq!(counts, [0, 0, 0, 1, 1], "{}", stderr(&o));
+    assert_eq!(Database::load(&synced).unwrap().len(), 3);
+}

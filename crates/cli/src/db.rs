@@ -375,9 +375,17 @@ fn sync(a: &SyncArgs) -> Result<ExitCode, CliError> {
     }
     let builder = TakeBuild::new(options)?;
     let variants = options.variants();
+    // With --labels a take is also built from the label file beside it.
+    let companions = if options.labels {
+        let beside = |f: &PathBuf| phases::label_file_candidates(f).into_iter().filter(|c| c.is_file()).collect();
+        files.iter().map(|f| (f.clone(), beside(f))).collect()
+    } else {
+        BTreeMap::new()
+    };
     let request = SyncRequest {
         corpus: a.corpus.clone(),
         files,
+        companions,
         variants: variants.len() as u32,
         options: options_hash(&builder, options)?,
         output: a.output.clone(),

@@ -160,9 +160,14 @@ fn read_labels(path: &Path) -> Result<Vec<Interval>, CliError> {
 }
 
 /// The label file beside a BVH take: `TAKE.phases.csv` or `TAKE.eaf`, whichever exists first.
-fn label_file_beside(path: &Path) -> Result<PathBuf, CliError> {
+/// Where a take's label file may be, in the order they are looked for: `TAKE.phases.csv`, `TAKE.eaf`.
+pub(crate) fn label_file_candidates(path: &Path) -> [PathBuf; 2] {
     let stem = path.with_extension("");
-    let candidates = [stem.with_extension("phases.csv"), stem.with_extension("eaf")];
+    [stem.with_extension("phases.csv"), stem.with_extension("eaf")]
+}
+
+fn label_file_beside(path: &Path) -> Result<PathBuf, CliError> {
+    let candidates = label_file_candidates(path);
     candidates.iter().find(|c| c.is_file()).cloned().ok_or_else(|| {
         let (csv, eaf) = (candidates[0].display(), candidates[1].display());
         CliError::Input { file: path.to_path_buf(), msg: format!("no label file beside it (expected {csv} or {eaf})") }

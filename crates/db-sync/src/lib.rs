@@ -98,6 +98,9 @@ pub struct SyncRequest {
     pub corpus: PathBuf,
     /// Its BVH files (any order).
     pub files: Vec<PathBuf>,
+    /// Per BVH file, the other files its takes are built from (a label file beside it): a take
+    /// is rebuilt when any of them changes, appears or goes, as when the BVH does.
+    pub companions: BTreeMap<PathBuf, Vec<PathBuf>>,
     /// Takes built from every file (1 + the augmentations).
     pub variants: u32,
     /// A hash of everything else a take's strokes depend on (graph, options): when it differs
@@ -164,6 +167,18 @@ struct StoredTake {
     file: String,
     variant: u32,
     input: Fingerprint,
+    /// The files beside it that its build reads (relative to the corpus directory), fingerprinted.
+    #[serde(default)]
+    companions: Vec<(String, Fingerprint)>,
+}
+
+impl StoredTake {
+    /// Whether `now` is the same input: the BVH and its companions have the same contents.
+    fn same_input(&self, now: &StoredTake) -> bool {
+        let sums =
+            |t: &StoredTake| t.companions.iter().map(|(f, p)| (f.clone(), p.checksum.clone())).collect::<Vec<_>>();
+        self.input.checksum == now.input.checksum && sums(self) == sums(now)
+    }
 }
 
 /// Orders takes as `db build` lists them: a directory's files (by name) before its
@@ -404,7 +419,12 @@ fn plan(request: SyncRequest) -> Result<Plan, SyncError> {
 fn plan_from(request: SyncRequest, state: Option<&State>, fresh: Option<String>) -> Result<Plan, SyncError> {
     let mut report = SyncReport { fresh, ..SyncReport::default() };
     let old: Vec<StoredTake> = state.map(|s| s.takes.clone()).unwrap_or_default();
-    let known: BTreeMap<&str, &Fingerprint> = old.iter().map(|t| (t.file.as_str(), &t.input)).collect();
+    let known: BTreeMap<&str, &Fingerprint> = old
+        .iter()
+        .flat_map(|t| {
+            std::iter::once((t.file.as_str(), &t.input)).chain(t.companions.iter().map(|(f, p)| (f.as_str(), p)))
+        })
+        .collect();
     // Every take of this sync, old and new, in database order.
     // per take: its index in the stored database, what the state will record, its file now
     type Slot = (Option<u32>, Option<StoredTake>, Option<PathBuf>);
@@ -414,7 +434,18 @@ fn plan_from(request: SyncRequest, state: Option<&State>, fresh: Option<String>)
     }
     for file in &request.files {
         let rel = relative_key(&request.corpus, file);
-        let input = match fingerprint(file, known.get(rel.as_str()).copied()) {
+        let print = |f: &Path, rel: &str| fingerprint(f, known.get(rel).copied());
+        let companions: Result<Vec<(String, Fingerprint)>, CorpusError> = request
+            .companions
+            .get(file)
+            .into_iter()
+            .flatten()
+            .map(|c| {
+                let rel = relative_key(&request.corpus, c);
+                print(c, &rel).map(|p| (rel, p))
+            })
+            .collect();
+        let (input, companions) = match print(file, &rel).and_then(|i| Ok((i, companions?))) {
             Ok(f) => f,
             Err(e) => {
                 report.failed.push((file.clone(), e.to_string()));
@@ -423,7 +454,8 @@ fn plan_from(request: SyncRequest, state: Option<&State>, fresh: Option<String>)
         };
         for variant in 0..request.variants.max(1) {
             let slot = slots.entry(take_key(&rel, variant)).or_default();
-            slot.1 = Some(StoredTake { file: rel.clone(), variant, input: input.clone() });
+            slot.1 =
+                Some(StoredTake { file: rel.clone(), variant, input: input.clone(), companions: companions.clone() });
             slot.2 = Some(file.clone());
         }
     }
@@ -442,7 +474,7 @@ fn plan_from(request: SyncRequest, state: Option<&State>, fresh: Option<String>)
         if let Some(i) = was {
             plan.stored_ranks.push((rank, i));
         }
-        let same = matches!((was, &now), (Some(i), Some(n)) if old[i as usize].input.checksum == n.input.checksum);
+        let same = matches!((was, &now), (Some(i), Some(n)) if old[i as usize].same_input(n));
         match (was, &now, file) {
             (Some(_), Some(_), _) if same => plan.report.unchanged += 1,
             (Some(_), Some(n), Some(file)) => {
@@ -464,6 +496,7 @@ fn plan_from(request: SyncRequest, state: Option<&State>, fresh: Option<String>)
             file: String::new(),
             variant: 0,
             input: Fingerprint { size: 0, modified_ns: 0, checksum: String::new() },
+            companions: Vec::new(),
         }));
     }
     plan.report.up_to_date = plan.report.fresh.is_none() && plan.jobs.is_empty() && plan.retract.is_empty();
@@ -814,6 +847,7 @@ mod tests {
         let request = SyncRequest {
             corpus: corpus.to_path_buf(),
             files: files(corpus),
+            companions: BTreeMap::new(),
             variants: 2,
             options: "test".into(),
             output: db.to_path_buf(),
@@ -871,6 +905,7 @@ mod tests {
         let request = SyncRequest {
             corpus: corpus.clone(),
             files: files(&corpus),
+            companions: BTreeMap::new(),
             variants: 2,
             options: "test".into(),
             output: db.clone(),
