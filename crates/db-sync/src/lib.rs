@@ -532,7 +532,13 @@ where
 {
     cluster.check()?;
     let leader = cluster.processes.as_ref().is_none_or(|(_, p, _)| *p == 0);
-    let plan = if leader { Some(plan(request)?) } else { None };
+    // A leader whose plan fails still joins the cluster (with nothing to do), so that its peers,
+    // which wait for it, end too; the error is returned after.
+    let (plan, failed) = match leader.then(|| plan(request)) {
+        Some(Ok(p)) => (Some(p), None),
+        Some(Err(e)) => (None, Some(e)),
+        None => (None, None),
+    };
     let plan = Arc::new(Mutex::new(plan));
     let build = Arc::new(build);
     let guards = timely::execute_from_args(cluster.timely_args().into_iter(), move |worker| {
@@ -615,8 +621,12 @@ where
         })
     })
     .map_err(|e| SyncError::Cluster(BatchError::Cluster(e)))?;
+    let results = guards.join();
+    if let Some(e) = failed {
+        return Err(e);
+    }
     let mut report = None;
-    for r in guards.join() {
+    for r in results {
         match r {
             Ok(Some(r)) => report = Some(r?),
             Ok(None) => {}
