@@ -15,14 +15,16 @@
 //!   time 1 the removed and changed ones are retracted and the new builds (parsed and segmented
 //!   by the caller's per-take builder on whichever worker the take is exchanged to, in any
 //!   process) are added. From the collection of takes, differential operators derive what the
-//!   database answers queries with, as [`Database::add`] would:
+//!   database answers queries with, as [`Database::add`] would, over records of one take's values
+//!   of one slot (its strokes' values in order: [`SlotValues`]):
 //!   - per slot (hand × parameter; `reduce`): the running mean/variance of every stroke and of the
 //!     strokes in which that hand is active, accumulated in database order, so that they agree
 //!     with a full build to the bit (Welford's update is not associative, so this reduce
 //!     recomputes a changed group rather than patching it), and in the same reduce the
 //!     normalisation range (the least and the greatest value);
 //!   - per speaker and slot (`reduce`) the same statistics, per speaker (`count`) the strokes;
-//!   - per slot, the sorted column of (value, take, stroke) that the rank matcher walks.
+//!   - per slot, the takes' (value, stroke) lists, from which worker 0 sorts the column the rank
+//!     matcher walks.
 //!
 //!   Every output is exchanged to worker 0, which assembles the [`Database`] from them
 //!   ([`Database::from_parts`], which checks the columns against the strokes), writes it, then
@@ -254,9 +256,14 @@ fn record(take: &TakeStrokes, data: TakeData) -> TakeRecord {
     TakeRecord { speaker: take.take.speaker.clone(), data, rows }
 }
 
-/// One parameter value of one stroke: take rank, stroke within the take, value
-/// ([`ordered`] bits), whether that hand is active.
-type Value = (u32, u32, u64, bool);
+/// One take's values of one parameter slot, in stroke order: value ([`ordered`] bits), stroke
+/// within the take, whether that hand is active. The dataflow carries a take's values of a slot
+/// as one record, so that it handles takes × slots (1,344 records for 112 takes), not values
+/// (20,500): the statistics depend on every value all the same.
+type SlotValues = Vec<(u64, u32, bool)>;
+
+/// A slot's values of one take: take rank and its values.
+type Value = (u32, SlotValues);
 
 /// A collection's updates: record and count.
 type Updates<D> = Vec<(D, isize)>;
@@ -276,11 +283,13 @@ fn run_of(b: RunBits) -> Running {
 /// the strokes where that hand is active.
 fn welford(input: &[(&Value, isize)]) -> (RunBits, RunBits) {
     let (mut all, mut active) = (Running::default(), Running::default());
-    for ((_, _, v, act), r) in input {
+    for ((_, values), r) in input {
         for _ in 0..*r {
-            all.push(unordered(*v));
-            if *act {
-                active.push(unordered(*v));
+            for &(v, _, act) in values {
+                all.push(unordered(v));
+                if act {
+                    active.push(unordered(v));
+                }
             }
         }
     }
@@ -292,9 +301,8 @@ type SlotStats = ((RunBits, RunBits), (u64, u64));
 
 /// [`welford`], and the range of the values ([`ordered`] bits: the least and the greatest).
 fn welford_range(input: &[(&Value, isize)]) -> SlotStats {
-    let lo = input.iter().map(|((_, _, v, _), _)| *v).min().unwrap_or_default();
-    let hi = input.iter().map(|((_, _, v, _), _)| *v).max().unwrap_or_default();
-    (welford(input), (lo, hi))
+    let values = || input.iter().flat_map(|((_, values), _)| values.iter().map(|&(v, _, _)| v));
+    (welford(input), (values().min().unwrap_or_default(), values().max().unwrap_or_default()))
 }
 
 /// What worker 0 gathers: every output collection's updates.
@@ -305,7 +313,7 @@ struct Gathered {
     stats: Updates<(u8, SlotStats)>,
     speaker_stats: Updates<((String, u8), (RunBits, RunBits))>,
     speaker_strokes: Updates<(String, isize)>,
-    columns: Updates<(u8, u64, u32, u32)>,
+    columns: Updates<(u8, Value)>,
 }
 
 /// Sends a collection's updates to worker 0, which appends them to `into`.
@@ -568,26 +576,34 @@ where
                 .as_collection();
             let takes = built.clone().flat_map(|r| r.ok()).concat(stored);
             gather(built.flat_map(|r| r.err()), Rc::clone(&g), |g| &mut g.failures);
-            let strokes = takes.clone().flat_map(|(rank, rec)| {
-                let speaker = rec.speaker;
-                rec.rows.into_iter().enumerate().map(move |(i, row)| (rank, i as u32, speaker.clone(), row))
+            // per take and slot: (slot, speaker, (rank, its values))
+            let slots = takes.clone().flat_map(|(rank, rec)| {
+                (0..12u8)
+                    .map(|k| {
+                        let values: SlotValues = rec
+                            .rows
+                            .iter()
+                            .enumerate()
+                            .filter_map(|(i, row)| {
+                                row.vals[k as usize].map(|v| (v, i as u32, row.active_in(k as usize)))
+                            })
+                            .collect();
+                        (k, rec.speaker.clone(), (rank, values))
+                    })
+                    .filter(|(_, _, (_, values))| !values.is_empty())
+                    .collect::<Vec<_>>()
             });
-            let values = strokes.clone().flat_map(|(rank, i, _, row)| {
-                (0..12).filter_map(move |k| row.vals[k].map(|v| (k as u8, (rank, i, v, row.active_in(k)))))
-            });
+            let values = slots.clone().map(|(k, _, value)| (k, value));
             gather(values.clone().reduce(|_, input, out| out.push((welford_range(input), 1))), Rc::clone(&g), |g| {
                 &mut g.stats
             });
-            gather(values.map(|(k, (rank, i, v, _))| (k, v, rank, i)), Rc::clone(&g), |g| &mut g.columns);
-            let by_speaker = strokes.clone().flat_map(|(rank, i, speaker, row)| {
-                (0..12).filter_map(move |k| {
-                    row.vals[k].map(|v| ((speaker.clone(), k as u8), (rank, i, v, row.active_in(k))))
-                })
-            });
+            gather(values, Rc::clone(&g), |g| &mut g.columns);
+            let by_speaker = slots.map(|(k, speaker, value)| ((speaker, k), value));
             gather(by_speaker.reduce(|_, input, out| out.push((welford(input), 1))), Rc::clone(&g), |g| {
                 &mut g.speaker_stats
             });
-            gather(strokes.map(|(_, _, speaker, _)| speaker).count(), Rc::clone(&g), |g| &mut g.speaker_strokes);
+            let strokes = takes.clone().explode(|(_, rec)| std::iter::once((rec.speaker, rec.rows.len() as isize)));
+            gather(strokes.count(), Rc::clone(&g), |g| &mut g.speaker_strokes);
             gather(takes.map(|(rank, rec)| (rank, rec.data)), g, |g| &mut g.takes);
             takes_in
         });
@@ -712,11 +728,16 @@ fn finish(mut plan: Plan, g: Gathered, dataflow_s: f64) -> Result<SyncReport, Sy
         acc.all[k as usize] = run_of(all);
         acc.active[k as usize] = run_of(active);
     }
-    // (slot, value, take, stroke) sorted is (slot, value, stroke id) sorted: ids follow takes
-    for ((k, _, rank, i), _) in consolidate(g.columns) {
+    // Per slot, (value, stroke id) sorted; ids follow takes, strokes within them.
+    let mut columns: Vec<Vec<(u64, u32)>> = vec![Vec::new(); 12];
+    for ((k, (rank, values)), _) in consolidate(g.columns) {
         let id =
             first_id.get(&rank).ok_or_else(|| bad(format!("column entry of a take not in the database ({rank})")))?;
-        derived.sorted[k as usize].push(id + i);
+        columns[k as usize].extend(values.iter().map(|&(v, i, _)| (v, id + i)));
+    }
+    for (k, mut column) in columns.into_iter().enumerate() {
+        column.sort_unstable();
+        derived.sorted[k] = column.into_iter().map(|(_, id)| id).collect();
     }
     let db = Database::from_parts(takes, derived)?;
     report.assemble_s = t0.elapsed().as_secs_f64();
