@@ -363,33 +363,57 @@ struct Plan {
     request: SyncRequest,
 }
 
+/// Why a stored state is not used: it does not apply (the reason; everything is built again),
+/// or another sync is updating the database (an error).
+enum Refused {
+    Stale(String),
+    Busy(MotionError),
+}
+
+impl From<String> for Refused {
+    fn from(why: String) -> Self {
+        Refused::Stale(why)
+    }
+}
+
+impl From<&str> for Refused {
+    fn from(why: &str) -> Self {
+        Refused::Stale(why.to_string())
+    }
+}
+
 /// The state of the last sync, if it applies: same format and options, and the database file
 /// still the one it wrote (its header checksum); with the database file, opened.
-fn load_state(request: &SyncRequest) -> Result<(State, DatabaseFile), String> {
+fn load_state(request: &SyncRequest) -> Result<(State, DatabaseFile), Refused> {
     let path = state_path(&request.output);
     let text = match std::fs::read_to_string(&path) {
         Ok(t) => t,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Err("first sync".into()),
-        Err(e) => return Err(format!("{}: {e}", path.display())),
+        Err(e) => return Err(format!("{}: {e}", path.display()).into()),
     };
-    let state: State =
-        serde_json::from_str(&text).map_err(|e| format!("{}: not a sync state ({e})", path.display()))?;
+    let state: State = serde_json::from_str(&text)
+        .map_err(|e| Refused::Stale(format!("{}: not a sync state ({e})", path.display())))?;
     if state.format != FORMAT || state.version != VERSION {
-        return Err(format!("{}: format {} version {}", path.display(), state.format, state.version));
+        return Err(format!("{}: format {} version {}", path.display(), state.format, state.version).into());
     }
     if state.options != request.options {
         return Err("the build options differ from the last sync's".into());
     }
-    let file = DatabaseFile::open(&request.output).map_err(|e| e.to_string())?;
+    let file = match DatabaseFile::open(&request.output) {
+        Ok(f) => f,
+        // another sync is updating it: building everything afresh beside it would undo its work
+        Err(e @ MotionError::Busy { .. }) => return Err(Refused::Busy(e)),
+        Err(e) => return Err(e.to_string().into()),
+    };
     if file.checksum() != state.database {
-        return Err(format!("{} was written by something else since the last sync", request.output.display()));
+        return Err(format!("{} was written by something else since the last sync", request.output.display()).into());
     }
     if file.len() != state.takes.len() {
-        return Err(format!("{} does not hold the takes its sync state lists", request.output.display()));
+        return Err(format!("{} does not hold the takes its sync state lists", request.output.display()).into());
     }
     let keys: Vec<TakeKey> = state.takes.iter().map(|t| take_key(&t.file, t.variant)).collect();
     if keys.windows(2).any(|w| w[0] >= w[1]) {
-        return Err(format!("{}: the takes are not in database order", path.display()));
+        return Err(format!("{}: the takes are not in database order", path.display()).into());
     }
     Ok((state, file))
 }
@@ -403,7 +427,8 @@ fn plan(request: SyncRequest) -> Result<Plan, SyncError> {
     let t0 = Instant::now();
     let (state, fresh) = match load_state(&request) {
         Ok(s) => (Some(s), None),
-        Err(why) => (None, Some(why)),
+        Err(Refused::Stale(why)) => (None, Some(why)),
+        Err(Refused::Busy(e)) => return Err(e.into()),
     };
     let mut plan = plan_from(request, state.as_ref().map(|s| &s.0), fresh)?;
     plan.report.plan_s = t0.elapsed().as_secs_f64();
@@ -953,6 +978,36 @@ mod tests {
         let r = sync_dir(&corpus, &db, 1);
         assert!(r.fresh.as_deref().is_some_and(|w| w.contains("written by something else")), "{r:?}");
         assert_same(&r, &corpus, &db);
+    }
+
+    #[test]
+    fn a_database_another_sync_is_updating_is_left_alone() {
+        let dir = tempfile::tempdir().unwrap();
+        let corpus = dir.path().join("corpus");
+        std::fs::create_dir_all(&corpus).unwrap();
+        std::fs::write(corpus.join("t1"), "1").unwrap();
+        std::fs::write(corpus.join("t2"), "2").unwrap();
+        let db = dir.path().join("db.safetensors");
+        sync_dir(&corpus, &db, 1);
+        std::fs::write(corpus.join("t2"), "3").unwrap();
+        let before = std::fs::read(&db).unwrap();
+        let held = DatabaseFile::open(&db).unwrap();
+        let request = SyncRequest {
+            corpus: corpus.clone(),
+            files: files(&corpus),
+            companions: BTreeMap::new(),
+            variants: 2,
+            options: "test".into(),
+            output: db.clone(),
+            stop: Arc::default(),
+        };
+        let e = sync(request, &ClusterConfig { workers: 1, processes: None }, fake_build).unwrap_err();
+        assert!(matches!(e, SyncError::Motion(MotionError::Busy { .. })), "{e}");
+        assert!(e.to_string().contains("another process has it open to update it"), "{e}");
+        assert_eq!(std::fs::read(&db).unwrap(), before, "not rebuilt beside the other sync");
+        drop(held);
+        let r = sync_dir(&corpus, &db, 1);
+        assert_eq!((r.changed, r.unchanged), (2, 2), "{r:?}");
     }
 
     #[test]

@@ -299,8 +299,18 @@ impl IndexedFile {
     pub fn open(path: impl AsRef<Path>, format: &str, version: u32, rebuild: Option<&str>) -> Result<Self> {
         let path = path.as_ref().to_path_buf();
         let source = path.display().to_string();
-        recover(&path)?;
         let mut file = File::open(&path).map_err(|e| ModelFileError::Io { file: source.clone(), source: e })?;
+        // One updater at a time: two would place their tensors in the same free space. The lock
+        // is advisory and held as long as this value lives; readers take none.
+        match file.try_lock() {
+            Ok(()) => {}
+            Err(std::fs::TryLockError::WouldBlock) => return Err(ModelFileError::Busy { file: source }),
+            Err(std::fs::TryLockError::Error(e)) => {
+                let message = format!("cannot lock it for an update: {e}");
+                return Err(ModelFileError::Write { file: source, message });
+            }
+        }
+        recover(&path)?;
         let header = read_header(&mut file, &source)?;
         let mut metadata = header.metadata;
         crate::check_format(&mut metadata, &source, format, version, rebuild)?;
@@ -658,6 +668,19 @@ mod tests {
         journal.write(journal_path(&path)).unwrap();
         sample().write(&path).unwrap();
         assert!(!journal_path(&path).exists());
+    }
+
+    #[test]
+    fn one_updater_at_a_time() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("m.safetensors");
+        sample().write(&path).unwrap();
+        let first = IndexedFile::open(&path, "ggflow-test", 1, None).unwrap();
+        let e = IndexedFile::open(&path, "ggflow-test", 1, None).err().expect("a second updater").to_string();
+        assert!(e.contains("m.safetensors") && e.contains("another process has it open to update it"), "{e}");
+        assert!(ModelFile::read(&path, "ggflow-test", 1, None).is_ok(), "readers take no lock");
+        drop(first);
+        assert!(IndexedFile::open(&path, "ggflow-test", 1, None).is_ok(), "free again");
     }
 
     #[test]

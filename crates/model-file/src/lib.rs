@@ -51,6 +51,12 @@ pub enum ModelFileError {
     Corrupted { file: String, message: String },
     #[error("{file}: cannot write: {message}")]
     Write { file: String, message: String },
+    /// Another process holds the file open to update it ([`IndexedFile`]).
+    #[error(
+        "{file}: another process has it open to update it (a `ggflow db sync` running?); try again when that has \
+         finished"
+    )]
+    Busy { file: String },
 }
 
 impl ModelFileError {
@@ -62,7 +68,8 @@ impl ModelFileError {
             | ModelFileError::WrongFormat { file, .. }
             | ModelFileError::UnsupportedVersion { file, .. }
             | ModelFileError::Corrupted { file, .. }
-            | ModelFileError::Write { file, .. } => file,
+            | ModelFileError::Write { file, .. }
+            | ModelFileError::Busy { file } => file,
         }
     }
 

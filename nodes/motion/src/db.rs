@@ -533,6 +533,7 @@ const REBUILD: &str = "build it again with `ggflow db build TAKES... -o DB`";
 fn file_err(e: ModelFileError) -> MotionError {
     match e {
         ModelFileError::Io { file, source } => MotionError::io(&file, source),
+        ModelFileError::Busy { file } => MotionError::Busy { file },
         ModelFileError::WrongFormat { .. } | ModelFileError::NotSafetensors { .. } => {
             db_err(e.file(), format!("not a ggflow gesture database ({})", e.message()))
         }

@@ -51,6 +51,12 @@ pub enum MotionError {
     /// A database file is not a ggflow gesture database, is corrupted, or has a bad version.
     #[error("{file}: {msg}")]
     Database { file: String, msg: String },
+    /// Another process is updating the database file (`ggflow db sync`).
+    #[error(
+        "{file}: another process has it open to update it (a `ggflow db sync` running?); try again when that has \
+         finished"
+    )]
+    Busy { file: String },
 }
 
 impl MotionError {
