@@ -400,6 +400,8 @@ impl IndexedFile {
         add: Vec<(String, TensorData)>,
         metadata: BTreeMap<String, String>,
     ) -> Result<Written> {
+        // A name added twice is the last one given, as in `ModelFile::add_tensor`.
+        let add: Vec<(String, TensorData)> = add.into_iter().collect::<BTreeMap<_, _>>().into_iter().collect();
         let mut live = self.tensors.clone();
         let mut checksums = self.checksums.clone();
         for name in remove.iter().chain(add.iter().map(|(n, _)| n)) {
@@ -440,6 +442,11 @@ impl IndexedFile {
                 TensorEntry { dtype: t.dtype, shape: t.shape.clone(), offsets: (start, start + size) },
             );
             writes.push((start, i));
+        }
+        // Empty tensors hold no bytes but must sit on a boundary: where a file written whole put
+        // one may be inside space freed since.
+        for e in live.values_mut().filter(|e| e.is_empty()) {
+            e.offsets = (0, 0);
         }
         let mut spans: Vec<(u64, u64)> = live.values().map(|e| e.offsets).filter(|o| o.1 > o.0).collect();
         spans.sort();
@@ -668,6 +675,70 @@ mod tests {
         journal.write(journal_path(&path)).unwrap();
         sample().write(&path).unwrap();
         assert!(!journal_path(&path).exists());
+    }
+
+    #[test]
+    fn any_sequence_of_updates_reads_as_the_file_written_whole() {
+        // SplitMix64: a fixed sequence of adds, removals and replacements of tensors from
+        // empty to 300 KB, some of which free enough space to make the file compact itself.
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move || {
+            seed = seed.wrapping_add(0x9e37_79b9_7f4a_7c15);
+            let mut z = seed;
+            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+            z ^ (z >> 31)
+        };
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("m.safetensors");
+        let mut expected = ModelFile::new("ggflow-test", 1);
+        expected.indexed().set_metadata("n", "0");
+        expected.write(&path).unwrap();
+        let mut f = IndexedFile::open(&path, "ggflow-test", 1, None).unwrap();
+        let (mut in_place, mut whole) = (0, 0);
+        for step in 0..200 {
+            let names: Vec<String> = expected.tensor_names().map(str::to_string).collect();
+            let mut remove = Vec::new();
+            let mut add = Vec::new();
+            for _ in 0..(next() % 3) {
+                if !names.is_empty() && next() % 2 == 0 {
+                    remove.push(names[(next() % names.len() as u64) as usize].clone());
+                }
+            }
+            for _ in 0..(next() % 3) {
+                let len = match next() % 4 {
+                    0 => 0,
+                    1 => (next() % 64) as usize,
+                    _ => (next() % 300_000) as usize,
+                };
+                let bytes: Vec<u8> = (0..len).map(|i| (i as u64 ^ step) as u8).collect();
+                let name = format!("t{}", next() % 40);
+                add.push((name, TensorData { dtype: Dtype::U8, shape: vec![len], bytes }));
+            }
+            let metadata = BTreeMap::from([("n".to_string(), step.to_string())]);
+            match f.update(&remove, add.clone(), metadata).unwrap() {
+                Written::InPlace(_) => in_place += 1,
+                Written::Whole(_) => whole += 1,
+            }
+            let mut want = ModelFile::new("ggflow-test", 1);
+            want.indexed().set_metadata("n", step.to_string());
+            for name in expected.tensor_names().filter(|n| !remove.iter().any(|r| r == n)) {
+                let t = expected.tensor_data(name).unwrap();
+                want.add_tensor(name, t.dtype, t.shape.clone(), t.bytes.clone());
+            }
+            for (name, t) in add {
+                want.add_tensor(&name, t.dtype, t.shape, t.bytes);
+            }
+            expected = want;
+            let back = ModelFile::read(&path, "ggflow-test", 1, None).unwrap_or_else(|e| panic!("step {step}: {e}"));
+            assert_eq!(back.to_bytes().unwrap(), expected.to_bytes().unwrap(), "step {step}");
+            assert_eq!(f.checksum(), format!("{:016x}", expected.checksum()), "step {step}");
+            let bytes = std::fs::read(&path).unwrap();
+            assert!(safetensors::SafeTensors::deserialize(&bytes).is_ok(), "step {step}: plain safetensors");
+            let live: u64 = f.tensors().values().map(TensorEntry::len).sum();
+            assert!(f.free_bytes() <= live.max(1 << 20) + 300_000 * 2, "step {step}: free space is bounded");
+        }
+        assert!(in_place > 130 && whole > 0, "both paths taken: {in_place} in place, {whole} whole");
     }
 
     #[test]
