@@ -899,16 +899,21 @@ mod tests {
         Database::from_takes(takes)
     }
 
-    fn sync_dir(corpus: &Path, db: &Path, workers: usize) -> SyncReport {
-        let request = SyncRequest {
+    /// A sync of `corpus` into `db`, two variants per file, stopped when `stop` is set.
+    fn request(corpus: &Path, db: &Path, stop: Arc<AtomicBool>) -> SyncRequest {
+        SyncRequest {
             corpus: corpus.to_path_buf(),
             files: files(corpus),
             companions: BTreeMap::new(),
             variants: 2,
             options: "test".into(),
             output: db.to_path_buf(),
-            stop: Arc::default(),
-        };
+            stop,
+        }
+    }
+
+    fn sync_dir(corpus: &Path, db: &Path, workers: usize) -> SyncReport {
+        let request = request(corpus, db, Arc::default());
         sync(request, &ClusterConfig { workers, processes: None }, fake_build).unwrap().unwrap()
     }
 
@@ -958,16 +963,12 @@ mod tests {
         // stopped: nothing is written, the next sync finds the same state
         std::fs::write(corpus.join("a/t6"), "2").unwrap();
         let before = std::fs::read(&db).unwrap();
-        let request = SyncRequest {
-            corpus: corpus.clone(),
-            files: files(&corpus),
-            companions: BTreeMap::new(),
-            variants: 2,
-            options: "test".into(),
-            output: db.clone(),
-            stop: Arc::new(AtomicBool::new(true)),
-        };
-        let e = sync(request, &ClusterConfig { workers: 2, processes: None }, fake_build).unwrap_err();
+        let e = sync(
+            request(&corpus, &db, Arc::new(AtomicBool::new(true))),
+            &ClusterConfig { workers: 2, processes: None },
+            fake_build,
+        )
+        .unwrap_err();
         assert!(matches!(e, SyncError::Interrupted(_)), "{e}");
         assert_eq!(std::fs::read(&db).unwrap(), before);
         let r = sync_dir(&corpus, &db, 2);
@@ -992,16 +993,8 @@ mod tests {
         std::fs::write(corpus.join("t2"), "3").unwrap();
         let before = std::fs::read(&db).unwrap();
         let held = DatabaseFile::open(&db).unwrap();
-        let request = SyncRequest {
-            corpus: corpus.clone(),
-            files: files(&corpus),
-            companions: BTreeMap::new(),
-            variants: 2,
-            options: "test".into(),
-            output: db.clone(),
-            stop: Arc::default(),
-        };
-        let e = sync(request, &ClusterConfig { workers: 1, processes: None }, fake_build).unwrap_err();
+        let e = sync(request(&corpus, &db, Arc::default()), &ClusterConfig { workers: 1, processes: None }, fake_build)
+            .unwrap_err();
         assert!(matches!(e, SyncError::Motion(MotionError::Busy { .. })), "{e}");
         assert!(e.to_string().contains("another process has it open to update it"), "{e}");
         assert_eq!(std::fs::read(&db).unwrap(), before, "not rebuilt beside the other sync");
