@@ -1304,7 +1304,9 @@ mod tests {
         assert_eq!(back.strokes(), whole.strokes());
         assert_eq!(back.info(), whole.info());
         assert_eq!(back.to_bytes().expect("bytes"), whole.to_bytes().expect("bytes"), "renumbered, the same file");
-        assert_eq!(DatabaseFile::open(&path).expect("reopen").checksum(), file.checksum());
+        let checksum = file.checksum().to_string();
+        drop(file); // its lock
+        assert_eq!(DatabaseFile::open(&path).expect("reopen").checksum(), checksum);
         assert_ne!(std::fs::read(&path).expect("read"), whole.to_bytes().expect("bytes"), "but updated in place");
     }
 
