@@ -165,7 +165,8 @@ struct Header {
     data_len: u64,
 }
 
-fn read_header(file: &mut File, source: &str) -> Result<Header> {
+/// The header's JSON and its length, whether or not the tensors it lists fit the file.
+fn header_json(file: &mut File, source: &str) -> Result<(u64, BTreeMap<String, serde_json::Value>)> {
     let not_st = |message: String| ModelFileError::NotSafetensors { file: source.to_string(), message };
     let io = |e: std::io::Error| ModelFileError::Io { file: source.to_string(), source: e };
     let len = file.metadata().map_err(io)?.len();
@@ -177,8 +178,14 @@ fn read_header(file: &mut File, source: &str) -> Result<Header> {
     }
     let mut text = vec![0u8; n as usize];
     file.read_exact(&mut text).map_err(io)?;
-    let raw: BTreeMap<String, serde_json::Value> =
-        serde_json::from_slice(&text).map_err(|e| not_st(format!("header: {e}")))?;
+    let raw = serde_json::from_slice(&text).map_err(|e| not_st(format!("header: {e}")))?;
+    Ok((n, raw))
+}
+
+fn read_header(file: &mut File, source: &str) -> Result<Header> {
+    let not_st = |message: String| ModelFileError::NotSafetensors { file: source.to_string(), message };
+    let len = file.metadata().map_err(|e| ModelFileError::Io { file: source.to_string(), source: e })?.len();
+    let (n, raw) = header_json(file, source)?;
     let mut metadata = BTreeMap::new();
     let mut entries = BTreeMap::new();
     for (name, value) in raw {
@@ -212,15 +219,7 @@ fn read_header(file: &mut File, source: &str) -> Result<Header> {
 /// The header checksum the file at `path` states, if its header reads.
 fn stated_checksum(path: &Path) -> Option<String> {
     let mut file = File::open(path).ok()?;
-    let mut n = [0u8; 8];
-    file.read_exact(&mut n).ok()?;
-    let n = u64::from_le_bytes(n);
-    if n > MAX_HEADER {
-        return None;
-    }
-    let mut text = vec![0u8; n as usize];
-    file.read_exact(&mut text).ok()?;
-    let raw: BTreeMap<String, serde_json::Value> = serde_json::from_slice(&text).ok()?;
+    let (_, raw) = header_json(&mut file, "").ok()?;
     raw.get("__metadata__")?.get("checksum")?.as_str().map(str::to_string)
 }
 
