@@ -90,14 +90,14 @@ pub(crate) fn animate(left: &[ArmPose], right: &[ArmPose], strokes: &[Effort], i
             // Per-side displacements with x measured outwards.
             let out = [d[0][0], -d[1][0]];
             let mut v = Drive {
-                yaw: -0.07 * (d[0][2] - d[1][2]) + 0.05 * (out[0] - out[1]),
-                lean: 0.04 * (d[0][2] + d[1][2]) - 0.005 * (d[0][1] + d[1][1]),
-                bend: 0.03 * (d[0][1] - d[1][1]),
+                yaw: -0.14 * (d[0][2] - d[1][2]) + 0.1 * (out[0] - out[1]),
+                lean: 0.08 * (d[0][2] + d[1][2]) - 0.01 * (d[0][1] + d[1][1]),
+                bend: 0.06 * (d[0][1] - d[1][1]),
                 ..Drive::default()
             };
             for (k, dk) in d.iter().enumerate() {
-                v.raise[k] = 0.05 * dk[1].max(0.0);
-                v.forward[k] = 0.04 * dk[2].max(0.0);
+                v.raise[k] = 0.1 * dk[1].max(0.0);
+                v.forward[k] = 0.08 * dk[2].max(0.0);
             }
             v
         })
@@ -110,11 +110,11 @@ pub(crate) fn animate(left: &[ArmPose], right: &[ArmPose], strokes: &[Effort], i
             }
             let b = s.effort * (std::f64::consts::PI * k as f64 / s.frames.max(1) as f64).sin().powi(2);
             let v = &mut drive[f];
-            v.lean += 2.5 * b;
-            v.nod += 3.5 * b;
+            v.lean += 6.0 * b;
+            v.nod += 5.0 * b;
             for side in 0..2 {
                 if s.active[side] {
-                    v.raise[side] += 2.0 * b;
+                    v.raise[side] += 5.0 * b;
                 }
             }
         }

@@ -54,10 +54,10 @@ impl Family {
     /// not fit in one arm's reach; the long paths come from arcs and circles.
     fn path_cm(self) -> (f64, f64) {
         match self {
-            Family::Beat => (8.0, 42.0),
-            Family::Straight => (10.0, 52.0),
-            Family::Arc => (18.0, 78.0),
-            Family::Circle => (32.0, 85.0),
+            Family::Beat => (14.0, 70.0),
+            Family::Straight => (16.0, 85.0),
+            Family::Arc => (30.0, 130.0),
+            Family::Circle => (55.0, 140.0),
         }
     }
     fn seed(self) -> u64 {
@@ -196,8 +196,8 @@ fn unit_peak_l1(shape: &Shape) -> f64 {
 /// Where the left wrist may be during a stroke (world cm): in front of the body (z ≥ 14 cm
 /// keeps the swivel's vertical plane well defined and away from the torso), from the
 /// midline to a little outside the shoulder, hips to a little above shoulder height.
-const BOX_MIN: Vec3 = [0.0, 90.0, 14.0];
-const BOX_MAX: Vec3 = [42.0, 146.0, 50.0];
+const BOX_MIN: Vec3 = [0.0, 88.0, 12.0];
+const BOX_MAX: Vec3 = [48.0, 150.0, 55.0];
 /// Shoulder–wrist distance allowed during strokes (cm): not folded, not locked straight.
 const REACH: (f64, f64) = (22.0, 0.96 * (UPPER_ARM + FOREARM));
 
@@ -252,16 +252,16 @@ fn place(shape: Shape, rng: &mut Rng, sides: &[Side]) -> (Vec3, Shape) {
 const DURATION: (f64, f64) = (0.2, 1.6);
 /// Peak L1 wrist speeds (m/s) the library spans (design values of the arm's own motion; the
 /// measured speeds include the torso's share).
-const SPEED: (f64, f64) = (0.4, 2.5);
+const SPEED: (f64, f64) = (0.6, 4.0);
 /// Where most peak speeds lie (conversational mocap, measured by ggflow, not a thesis figure:
 /// strokes peak around 1.4–1.5 m/s L1), and the share of strokes drawn there.
-const SPEED_TYPICAL: (f64, f64) = (0.9, 2.5);
+const SPEED_TYPICAL: (f64, f64) = (1.5, 4.0);
 const TYPICAL_SHARE: f64 = 0.85;
 
 /// One stroke ready to be laid out: per-hand pose at the stroke's start, the path, timing.
 struct StrokePlan {
-    /// Side, pose at the stroke start, path (left-hand coordinates), swivel drift (deg).
-    hands: Vec<(Side, ArmPose, Shape, f64)>,
+    /// Side, pose at the stroke start, path (left-hand coordinates), swivel drift and flare (deg).
+    hands: Vec<(Side, ArmPose, Shape, f64, f64)>,
     /// Stroke length in frame steps (the stroke covers `frames + 1` positions).
     frames: usize,
     /// Finger curl change over the stroke (deg).
@@ -295,6 +295,12 @@ fn hand_pose(rng: &mut Rng, start: Vec3, side: Side) -> ArmPose {
     // with a tail out to "chicken-wing" elbows and slightly inward ones.
     let swivel = if rng.chance(0.7) { rng.range(0.0, 40.0) } else { rng.range(-5.0, 60.0) };
     ArmPose { wrist: side_point(start, side), swivel, curl, spread, pronation: rng.range(0.0, 80.0) }
+}
+
+/// How far the elbow swings out (or, from an already high elbow, in) during a stroke and back:
+/// speakers move the upper arm with the forearm, so the elbow travels with the hand.
+fn flare(rng: &mut Rng, swivel: f64) -> f64 {
+    rng.range(8.0, 22.0) * if swivel > 35.0 { -1.0 } else { 1.0 }
 }
 
 fn plan_stroke(f: Family, rng: &mut Rng) -> StrokePlan {
@@ -331,7 +337,7 @@ fn plan_stroke(f: Family, rng: &mut Rng) -> StrokePlan {
     let t = (v1 / v).clamp(DURATION.0, DURATION.1);
     let frames = ((t * FPS).round() as usize).max(6);
     let first = hand_pose(rng, start, sides[0]);
-    let mut hands = vec![(sides[0], first, shape, rng.range(-6.0, 6.0))];
+    let mut hands = vec![(sides[0], first, shape, rng.range(-18.0, 18.0), flare(rng, first.swivel))];
     if sides.len() == 2 {
         // The second hand mirrors the first (symmetric two-handed gesture), a little smaller
         // and with its own arm and hand posture close to the first one's.
@@ -343,7 +349,8 @@ fn plan_stroke(f: Family, rng: &mut Rng) -> StrokePlan {
         p.swivel = (first.swivel + rng.range(-8.0, 8.0)).clamp(-5.0, 60.0);
         p.curl = first.curl + rng.range(-10.0, 10.0);
         p.spread = first.spread;
-        hands.push((Side::Right, p, sh, rng.range(-6.0, 6.0)));
+        let f = flare(rng, p.swivel);
+        hands.push((Side::Right, p, sh, rng.range(-18.0, 18.0), f));
     }
     StrokePlan { hands, frames, curl_drift: rng.range(-10.0, 10.0), speed: v, length: l1_length(&shape) }
 }
@@ -433,7 +440,7 @@ pub(crate) fn generate(rig: &ChannelLayout, f: Family) -> Take {
         let n = plan.frames;
         let s0 = p0 + prep;
         for s in all {
-            let Some((_, p, shape, swivel_drift)) = active(s) else { continue };
+            let Some((_, p, shape, swivel_drift, flare)) = active(s) else { continue };
             // Preparation: rest → stroke start.
             tl.move_to(s, *p, prep);
             // Stroke: frames s0 ..= s0 + n (n steps); the label covers all n + 1 positions.
@@ -442,7 +449,7 @@ pub(crate) fn generate(rig: &ChannelLayout, f: Family) -> Take {
                 let u = min_jerk(k as f64 / n as f64);
                 let mut q = *p;
                 q.wrist = add(start, side_point(shape.eval(u), s));
-                q.swivel += swivel_drift * u;
+                q.swivel += swivel_drift * u + flare * (std::f64::consts::PI * u).sin();
                 q.curl += plan.curl_drift * u;
                 tl.track(s).push(q);
             }

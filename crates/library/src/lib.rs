@@ -173,7 +173,13 @@ pub fn default_database() -> Result<Database, MotionError> {
                         keep_channels: true,
                         ..BuildConfig::new()
                     };
-                    strokes_from_take(&bvh, &info, map, &cfg)
+                    // Its frames between strokes are designed transitions, not a speaker's idle
+                    // motion: the synthesis gives this library its procedural idle layer.
+                    strokes_from_take(&bvh, &info, map, &cfg).map(|mut t| {
+                        t.take.idle_spans.clear();
+                        t.take.idle.clear();
+                        t
+                    })
                 })
             })
             .collect();
