@@ -242,7 +242,7 @@ def read_safetensors(data):
 
 
 def model_seeds(ggflow):
-    meta = {"format": "ggflow-gesture-db", "version": "3", "checksum": "0", "checksums": "{}", "takes": "[]"}
+    meta = {"format": "ggflow-gesture-db", "version": "4", "checksum": "0", "checksums": "{}", "takes": "[]"}
     put("model_file", "db_empty.safetensors", safetensors_bytes(meta, {}))
     put("model_file", "param_model_stub.safetensors",
         safetensors_bytes({"format": "ggflow-param-model", "version": "2", "checksum": "0"}, {"w": ("F32", [1], b"\0" * 4)}))

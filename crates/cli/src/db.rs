@@ -471,9 +471,10 @@ fn info(path: &Path, json: bool) -> Result<ExitCode, CliError> {
     if let Some(takes) = value.get("per_take").and_then(|t| t.as_array()) {
         for t in takes {
             println!(
-                "  take {}: {} strokes/min",
+                "  take {}: {} strokes/min, {} s of idle spans",
                 t["name"].as_str().unwrap_or("?"),
-                t["strokes_per_minute"].as_f64().map_or("?".into(), |v| format!("{v:.1}"))
+                t["strokes_per_minute"].as_f64().map_or("?".into(), |v| format!("{v:.1}")),
+                t["idle_s"].as_f64().map_or("?".into(), |v| format!("{v:.1}"))
             );
         }
     }

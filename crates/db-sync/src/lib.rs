@@ -862,6 +862,8 @@ mod tests {
             source: cfg.source,
             rest_pose: Vec::new(),
             joint_speed_limits: Vec::new(),
+            idle_spans: Vec::new(),
+            idle: Vec::new(),
             audio: None,
         };
         TakeStrokes { take, strokes }

@@ -12,14 +12,16 @@
 //! from the stroke list, for comparison (`examples/incremental_add.rs`).
 //!
 //! ## File format (safetensors)
-//! A [`ModelFile`] of format `ggflow-gesture-db`, version 3, in the indexed layout (a checksum
+//! A [`ModelFile`] of format `ggflow-gesture-db`, version 4, in the indexed layout (a checksum
 //! per tensor, so that [`DatabaseFile`] can replace a take in place, as `ggflow db sync` does).
 //! Metadata `takes` lists the takes' ids in database order (a JSON array); each take `ID` has
 //! its own tensors (little-endian, rows in stroke order):
 //! * `take/ID/info` U8: the [`Take`] as JSON (name, speaker, skeleton map, units, fps,
-//!   augmentation, build configuration), without the three below.
+//!   augmentation, build configuration, idle spans), without the four below.
 //! * `take/ID/hierarchy` U8: the BVH HIERARCHY text; `take/ID/rest_pose` F32: the rest pose's
-//!   channel values; `take/ID/speed_limits` F32: each joint's speed limit.
+//!   channel values; `take/ID/speed_limits` F32: each joint's speed limit; `take/ID/idle` F32
+//!   `[C]`: the BVH channel values of the take's idle spans (frames × channel count, spans
+//!   concatenated in the order of [`Take::idle_spans`]).
 //! * `take/ID/params` F64 `[N, 12]`: left then right hand, in [`PARAM_NAMES`] order; NaN = `None`.
 //! * `take/ID/strokes` I64 `[N, 3]`: start frame, end frame (exclusive), active-hands code
 //!   (1 left, 2 right, 3 both).
@@ -31,7 +33,7 @@
 //!
 //! A database written whole numbers its takes 0, 1, …; one updated in place keeps the ids it
 //! had, and reads as the same database. A file that is not safetensors, is another format (a
-//! foreign safetensors file, a parameter model), is of another version (1 or 2: rebuild it) or
+//! foreign safetensors file, a parameter model), is of another version (1 to 3: rebuild it) or
 //! fails a checksum or the shape checks gives [`MotionError::Database`] naming the file. It is
 //! written atomically.
 
@@ -120,6 +122,16 @@ pub struct Take {
     /// every synthetic transition below these.
     #[serde(default)]
     pub joint_speed_limits: Vec<f32>,
+    /// The take's idle spans: frames `start..end` outside every stroke, at least
+    /// [`IDLE_SPAN_MIN_S`] long (the speaker between gestures: preparing, holding, retracting,
+    /// resting), whose motion the synthesis' idle layer can play under its own rest and holds.
+    /// Empty when channels were not kept.
+    #[serde(default)]
+    pub idle_spans: Vec<(usize, usize)>,
+    /// The BVH channel values of the idle spans' frames, spans concatenated (frames × channel
+    /// count; empty when channels were not kept).
+    #[serde(skip)]
+    pub idle: Vec<f32>,
     /// The speech recorded with the take: a WAV of the same stem beside the BVH when the
     /// database was built (absolute path), for training predictors from paired takes.
     #[serde(default)]
@@ -297,6 +309,7 @@ pub fn strokes_from_take(bvh: &Bvh, info: &TakeInfo, map: &SkeletonMap, cfg: &Bu
         };
         strokes.push(Stroke { take: 0, start_frame: s, end_frame: e, active, left, right, wrists, channels });
     }
+    let (idle_spans, idle) = if cfg.keep_channels { idle_spans(bvh, &strokes) } else { (Vec::new(), Vec::new()) };
     let take = Take {
         name: info.name.clone(),
         speaker: info.speaker.clone(),
@@ -313,9 +326,43 @@ pub fn strokes_from_take(bvh: &Bvh, info: &TakeInfo, map: &SkeletonMap, cfg: &Bu
         source: cfg.source.clone(),
         rest_pose,
         joint_speed_limits: joint_speed_limits(bvh),
+        idle_spans,
+        idle,
         audio: None,
     };
     Ok(TakeStrokes { take, strokes })
+}
+
+/// The shortest stretch between strokes kept as an idle span (s).
+pub const IDLE_SPAN_MIN_S: f64 = 1.0;
+
+/// The take's runs of frames outside every stroke, at least [`IDLE_SPAN_MIN_S`] long, and their
+/// channel values.
+fn idle_spans(bvh: &Bvh, strokes: &[Stroke]) -> (Vec<(usize, usize)>, Vec<f32>) {
+    let n = bvh.num_frames;
+    let mut in_stroke = vec![false; n];
+    for s in strokes {
+        in_stroke[s.start_frame.min(n)..s.end_frame.min(n)].iter_mut().for_each(|f| *f = true);
+    }
+    let min = (IDLE_SPAN_MIN_S * bvh.fps()).ceil() as usize;
+    let mut spans = Vec::new();
+    let mut f = 0;
+    while f < n {
+        if in_stroke[f] {
+            f += 1;
+            continue;
+        }
+        let start = f;
+        while f < n && !in_stroke[f] {
+            f += 1;
+        }
+        if f - start >= min.max(2) {
+            spans.push((start, f));
+        }
+    }
+    let c = bvh.num_channels;
+    let values = spans.iter().flat_map(|&(a, b)| bvh.motion[a * c..b * c].iter().map(|&v| v as f32)).collect();
+    (spans, values)
 }
 
 /// Per joint, the largest rotation between consecutive frames of the take, per second.
@@ -476,6 +523,9 @@ pub struct TakeSummary {
     pub minutes: f64,
     pub strokes: usize,
     pub strokes_per_minute: f64,
+    /// Seconds of idle spans (motion between strokes the synthesis' idle layer can play).
+    #[serde(default)]
+    pub idle_s: f64,
 }
 
 /// Per-speaker summary.
@@ -525,7 +575,7 @@ const FORMAT: &str = "ggflow-gesture-db";
 /// 3: each take's tensors of their own, in the indexed layout, so that a take can be replaced in
 /// place; 2: one set of tensors for all strokes, with the checksum of [`ggflow_model_file`];
 /// 1 had its own checksum.
-const VERSION: u32 = 3;
+const VERSION: u32 = 4;
 /// How to make a current file from an old one.
 const REBUILD: &str = "build it again with `ggflow db build TAKES... -o DB`";
 
@@ -771,6 +821,7 @@ impl Database {
                 minutes: m,
                 strokes: k,
                 strokes_per_minute: if m > 0.0 { k as f64 / m } else { 0.0 },
+                idle_s: t.idle_spans.iter().map(|&(a, b)| b.saturating_sub(a) as f64).sum::<f64>() / t.fps.max(1e-9),
             });
         }
         let speakers = self
@@ -964,8 +1015,8 @@ impl DatabaseFile {
 }
 
 /// The tensors of one take, under `take/ID/`.
-const TAKE_TENSORS: [&str; 8] =
-    ["info", "params", "strokes", "hierarchy", "rest_pose", "speed_limits", "wrists", "channels"];
+const TAKE_TENSORS: [&str; 9] =
+    ["info", "params", "strokes", "hierarchy", "rest_pose", "speed_limits", "idle", "wrists", "channels"];
 
 fn tensor_name(id: u32, part: &str) -> String {
     format!("take/{id}/{part}")
@@ -1006,8 +1057,13 @@ fn take_tensors(take: &Take, strokes: &[Stroke], id: u32) -> Result<Vec<(String,
         }
     }
     // What re-emits and blends clips is stored beside the description, which an outline reads alone.
-    let description =
-        Take { hierarchy: String::new(), rest_pose: Vec::new(), joint_speed_limits: Vec::new(), ..take.clone() };
+    let description = Take {
+        hierarchy: String::new(),
+        rest_pose: Vec::new(),
+        joint_speed_limits: Vec::new(),
+        idle: Vec::new(),
+        ..take.clone()
+    };
     let info = serde_json::to_vec(&description).map_err(|e| db_err("(memory)", e.to_string()))?;
     let f32s = |v: &[f32]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
     let tensor = |dtype, shape, bytes| TensorData { dtype, shape, bytes };
@@ -1018,6 +1074,7 @@ fn take_tensors(take: &Take, strokes: &[Stroke], id: u32) -> Result<Vec<(String,
             tensor(Dtype::U8, vec![take.hierarchy.len()], take.hierarchy.as_bytes().to_vec()),
         ),
         (tensor_name(id, "rest_pose"), tensor(Dtype::F32, vec![take.rest_pose.len()], f32s(&take.rest_pose))),
+        (tensor_name(id, "idle"), tensor(Dtype::F32, vec![take.idle.len()], f32s(&take.idle))),
         (
             tensor_name(id, "speed_limits"),
             tensor(Dtype::F32, vec![take.joint_speed_limits.len()], f32s(&take.joint_speed_limits)),
@@ -1063,6 +1120,17 @@ fn take_from_tensors(
         take.hierarchy = String::from_utf8(text).map_err(|_| bad("its hierarchy is not UTF-8 text".into()))?;
         take.rest_pose = values(tensor("rest_pose", Dtype::F32, None)?.0);
         take.joint_speed_limits = values(tensor("speed_limits", Dtype::F32, None)?.0);
+        take.idle = values(tensor("idle", Dtype::F32, None)?.0);
+        let frames: usize = take.idle_spans.iter().map(|&(a, b)| b.saturating_sub(a)).sum();
+        if take.idle_spans.iter().any(|&(a, b)| b <= a || b > take.frames)
+            || frames.checked_mul(take.num_channels) != Some(take.idle.len())
+        {
+            return Err(bad(format!(
+                "its idle spans ({frames} frames of {} channels) do not match the {} idle values stored",
+                take.num_channels,
+                take.idle.len()
+            )));
+        }
     }
     let (wr, nf, ch, nc) = if clips {
         let (wr, nf) = tensor("wrists", Dtype::F32, Some(6))?;
@@ -1173,6 +1241,8 @@ mod tests {
             source: StrokeSource::default(),
             rest_pose: vec![0.0; 3],
             joint_speed_limits: vec![0.0],
+            idle_spans: vec![(5, 8), (590, 600)],
+            idle: (0..13 * 3).map(|k| k as f32 * 0.25).collect(),
             audio: None,
         };
         TakeStrokes { take, strokes }
@@ -1261,6 +1331,9 @@ mod tests {
         // take's `num_channels` overflowed; in a release build 4 frames × (2^62 + 3) channels
         // wrapped to the 12 values stored, and the database loaded with that take.
         let mut take = fake_take("a", 1, 1.0);
+        // (Idle spans would be refused first, for the same reason: their values do not match.)
+        take.take.idle_spans.clear();
+        take.take.idle.clear();
         let stroke = &mut take.strokes[0];
         stroke.end_frame = stroke.start_frame + 4;
         stroke.wrists.truncate(4);

@@ -115,3 +115,31 @@ fn mirrored_take_swaps_hands() {
     let (v2, v1) = (s2.right.velocity.unwrap_or(0.0), s1.right.velocity.unwrap_or(0.0));
     assert!((v2 - v1 / 2.0).abs() < 1e-9, "{v2} {v1}");
 }
+
+#[test]
+fn the_runs_between_strokes_of_a_second_or_more_are_stored_as_idle_spans() {
+    let b = take();
+    let maps = SkeletonMap::builtin();
+    let (m, _) = detect(&b, &maps).expect("detect");
+    let info = TakeInfo { name: "syn".into(), speaker: "s".into() };
+    // Strokes at 0–1 s, 1.5–2.5 s and 6–7 s of the 10 s take: 1–1.5 s is too short a gap.
+    let cfg =
+        BuildConfig { source: StrokeSource::Labels(vec![(0.0, 1.0), (1.5, 2.5), (6.0, 7.0)]), ..BuildConfig::new() };
+    let t = strokes_from_take(&b, &info, m, &cfg).expect("labels");
+    assert_eq!(t.take.idle_spans, vec![(75, 180), (210, 300)]);
+    let nc = b.num_channels;
+    assert_eq!(t.take.idle.len(), (105 + 90) * nc);
+    // The first span's first frame is frame 75, the second span's last frame is frame 299.
+    let as_f32 = |f: usize| b.frame(f).iter().map(|&v| v as f32).collect::<Vec<_>>();
+    assert_eq!(&t.take.idle[..nc], as_f32(75).as_slice());
+    assert_eq!(&t.take.idle[t.take.idle.len() - nc..], as_f32(299).as_slice());
+    // Stored and read back; an outline carries the spans but not their values.
+    let db = Database::from_takes([t.clone()]);
+    let back = Database::from_bytes(&db.to_bytes().unwrap(), "mem").unwrap();
+    assert_eq!(back.takes()[0].idle_spans, t.take.idle_spans);
+    assert_eq!(back.takes()[0].idle, t.take.idle);
+    // Without channels nothing is kept.
+    let lean = BuildConfig { keep_channels: false, ..cfg };
+    let t = strokes_from_take(&b, &info, m, &lean).expect("labels");
+    assert!(t.take.idle_spans.is_empty() && t.take.idle.is_empty());
+}

@@ -13,7 +13,7 @@ use ggflow_motion::skeleton::SkeletonMap;
 use ggflow_motion::Bvh;
 
 use crate::accents::AccentLayer;
-use crate::idle::IdleLayer;
+use crate::idle::{IdleLayer, IdleSource};
 
 /// A joint whose rotation is three channels.
 #[derive(Debug, Clone, Copy)]
@@ -122,12 +122,11 @@ impl Rig {
         Ok(rig)
     }
 
-    /// The rig with the idle layer at `scale` times its amplitudes (0 = none, the thesis
-    /// system's still rest and holds).
-    pub fn with_idle(mut self, scale: f64) -> Rig {
-        let map = SkeletonMap::builtin_named(&self.map_name);
-        self.idle = IdleLayer::new(&self.skeleton, map.as_ref(), &self.limits, self.metres_per_unit, scale);
-        self
+    /// The rig with the idle layer from `source` at `scale` times its amplitudes (0 = none, the
+    /// thesis system's still rest and holds); `db` is the rig's own database.
+    pub fn with_idle(mut self, db: &Database, source: IdleSource, scale: f64) -> Result<Rig, NodeError> {
+        self.idle = IdleLayer::for_rig(&self, db, source, scale)?;
+        Ok(self)
     }
 
     /// The rig with secondary beats at `scale` times their amplitudes (0 = none), their axes

@@ -24,6 +24,7 @@ use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 use crate::accents::{Accents, HALF_WIDTH_S};
+use crate::idle::IdleSource;
 use crate::plan::{
     accent_room, mean_wrist_speed, open_timeline, place_next, plan, AccentRoom, Clip, Placed, Plan, PlanOptions,
     Renderer, Sampler,
@@ -61,6 +62,11 @@ pub struct TransitionSynthParams {
     /// its amplitudes: 1 = as designed, 0 = none (the thesis system's still rest and holds).
     #[schemars(range(min = 0.0, max = 3.0))]
     pub idle: f64,
+    /// Where the idle motion comes from: `database` (the database's own idle spans, the motion
+    /// its speakers make between gestures), `procedural` (slow sinusoids), or `auto`: the
+    /// database where its spans on the skeleton add up to 4 s, else procedural (so the embedded
+    /// default library, which stores none, is procedural).
+    pub idle_source: IdleSource,
     /// Secondary beats: small accents of the arms on the weaker pitch accents (the `accents`
     /// input), on holds, rest and blends with room for them, never on a stroke, as a multiple of
     /// their amplitudes: 1 = as designed, 0 = none (the thesis system). Live, they need a
@@ -82,6 +88,7 @@ impl Default for TransitionSynthParams {
             max_delay_s: p.max_delay_s,
             lookahead_ms: Lookahead::Unbounded,
             idle: 1.0,
+            idle_source: IdleSource::Auto,
             accents: 1.0,
         }
     }
@@ -286,7 +293,7 @@ impl Live {
             .ok_or_else(|| NodeError::input("the gesture database is empty"))?;
         // An accent begins HALF_WIDTH_S before its pitch accent, which must have arrived by then.
         let accents = if (HALF_WIDTH_S * 1e6) < live_latency(budget) as f64 { params.accents } else { 0.0 };
-        let rig = Rig::new(db, &hierarchy)?.with_idle(params.idle).with_accents(db, accents);
+        let rig = Rig::new(db, &hierarchy)?.with_idle(db, params.idle_source, params.idle)?.with_accents(db, accents);
         let options = plan_options(params);
         let current = WindowPlan { base: 0, plan: open_timeline(&rig, &[], Vec::new(), options) };
         Ok(Live {
@@ -523,7 +530,9 @@ impl TransitionSynthNode {
                 .map(|t| t.hierarchy.clone())
                 .ok_or_else(|| NodeError::input("the gesture database is empty"))?,
         };
-        let rig = Rig::new(&db, &hierarchy)?.with_idle(self.params.idle).with_accents(&db, self.params.accents);
+        let rig = Rig::new(&db, &hierarchy)?
+            .with_idle(&db, self.params.idle_source, self.params.idle)?
+            .with_accents(&db, self.params.accents);
         let mut sources = Vec::with_capacity(self.gestures.len());
         let mut requests = Vec::with_capacity(self.gestures.len());
         self.gestures.sort_by_key(|g| (g.start, g.slot.anchor));
