@@ -51,6 +51,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let mean = v.iter().sum::<f64>() / v.len() as f64;
             println!("  {name:<22} n {:>4}  min {lo:>8.3}  mean {mean:>8.3}  max {hi:>8.3}", v.len());
         }
+        let speeds: Vec<f64> = act.iter().filter_map(|&i| db.strokes()[i].hand(side).velocity).collect();
+        let typical = speeds.iter().filter(|v| (1.3..=4.0).contains(*v)).count();
+        println!(
+            "  velocity in 1.3-4.0 m/s: {typical} of {} ({:.0} %)",
+            speeds.len(),
+            100.0 * typical as f64 / speeds.len().max(1) as f64
+        );
         let d: Vec<f64> = act.iter().filter_map(|&i| db.stroke_time(i).map(|t| t.1)).collect();
         let (lo, hi) = d.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
         println!(
@@ -58,6 +65,29 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "duration_s",
             d.len(),
             d.iter().sum::<f64>() / d.len().max(1) as f64
+        );
+    }
+    // The idle hand of one-handed strokes: its velocity against the active hand's.
+    let mut ratios: Vec<f64> = db
+        .strokes()
+        .iter()
+        .filter_map(|s| {
+            let (a, i) = match s.active {
+                ActiveHands::Left => (&s.left, &s.right),
+                ActiveHands::Right => (&s.right, &s.left),
+                ActiveHands::Both => return None,
+            };
+            Some(i.velocity? / a.velocity?)
+        })
+        .collect();
+    ratios.sort_by(f64::total_cmp);
+    if !ratios.is_empty() {
+        println!(
+            "idle hand of {} one-handed strokes: {:.0}-{:.0} % (median {:.0} %) of the active hand's velocity",
+            ratios.len(),
+            100.0 * ratios[0],
+            100.0 * ratios[ratios.len() - 1],
+            100.0 * ratios[ratios.len() / 2]
         );
     }
     println!(

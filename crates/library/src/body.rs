@@ -4,16 +4,16 @@
 //! Three layers, all in degrees of the joints' `[z, x, y]` channels ([`BodyPose`]):
 //!
 //! * **Arm-driven posture.** From each wrist's displacement `d` from its rest position (cm,
-//!   neutral-torso frame): reaching forward leans the trunk forward (0.04°/cm per hand;
-//!   raising the hands leans it back by 0.005°/cm) and turns it
-//!   away from the reaching hand (0.07°/cm of the difference between the hands), reaching
-//!   across the body turns it towards the other side (0.05°/cm), raising one hand bends the
-//!   trunk slightly to the other side (0.03°/cm); the clavicle rises with its hand
-//!   (0.05°/cm above the rest height, the scapulohumeral rhythm) and comes forward with it
-//!   (0.04°/cm). Two-handed mirrored strokes cancel the turns and side bends.
+//!   neutral-torso frame): reaching forward leans the trunk forward (0.08°/cm per hand;
+//!   raising the hands leans it back by 0.01°/cm) and turns it
+//!   away from the reaching hand (0.14°/cm of the difference between the hands), reaching
+//!   across the body turns it towards the other side (0.1°/cm), raising one hand bends the
+//!   trunk slightly to the other side (0.06°/cm); the clavicle rises with its hand
+//!   (0.1°/cm above the rest height, the scapulohumeral rhythm) and comes forward with it
+//!   (0.08°/cm). Two-handed mirrored strokes cancel the turns and side bends.
 //! * **Effort.** Every stroke adds a bump `e · sin²(π τ)` over its frames, `e` its effort
 //!   (0–1, from its peak speed and size): chest and spine lean into the stroke (up to
-//!   2.5° in all), the head nods (up to 3.5°), the active side's clavicle lifts (up to 2°).
+//!   6° in all), the head nods (up to 5°), the active side's clavicle lifts (up to 5°).
 //! * **Idle.** Breathing (period 3.6–4.4 s: spine and chest extension ±0.55°, clavicles
 //!   0–0.3°) and a slow sway of spine, chest and head (sums of sines at 0.05–0.3 Hz, within
 //!   about a degree), running through the whole take, rest included, with per-family phases.
@@ -26,9 +26,10 @@
 //! it ever does in the library, and holds one frame of a take as the rest pose. So the
 //! torso's motion is kept *fast relative to its range*, like the arms' (the arm-driven
 //! layer is not low-pass filtered, the idle sway stays within about a degree): otherwise
-//! the slow torso would pace the blends instead of the arms. A rest → stroke-start blend
-//! needs 0.07–0.11 s on average for the torso joints (clavicles included) against 0.09–0.15 s
-//! for the arm joints.
+//! the slow torso would pace the blends instead of the arms. (With the smaller strokes and half
+//! the torso coupling of the library before 2026-12-25, a rest → stroke-start blend needed
+//! 0.07–0.11 s on average for the torso joints, clavicles included, against 0.09–0.15 s for the
+//! arm joints; not measured again since.)
 
 use crate::rig::{rest_arm, ArmPose, BodyPose, FPS};
 use ggflow_motion::math::*;

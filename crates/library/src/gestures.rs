@@ -4,10 +4,11 @@
 //! Every stroke is a wrist path `c(u)`, `u ∈ 0..1`, travelled with minimum-jerk timing
 //! `u = min_jerk(t / T)`. The path is designed for the left hand and mirrored for the
 //! right. Its size is drawn from the family's path-length range and its target peak L1
-//! speed log-uniformly from what the duration range 0.2–1.6 s allows (mostly within the
-//! conversational 0.9–2.5 m/s, 15 % below); the duration follows from the two, so speed,
-//! size and duration are spread jointly instead of all long strokes being slow.
-//! Preparation and retraction are never much faster than their stroke, the idle hand of a
+//! speed log-uniformly from what the duration range 0.2–1.6 s allows (mostly within
+//! 1.5–4.0 m/s, as fast as captured conversational strokes, 15 % below); the duration follows
+//! from the two, so speed, size and duration are spread jointly instead of all long strokes
+//! being slow. The elbow swings out (or, from a raised elbow, in) and back through each stroke,
+//! so the upper arm moves with the forearm as a speaker's does. Preparation and retraction are never much faster than their stroke, the idle hand of a
 //! one-handed stroke moves along with a small mirrored echo of the active one, and the
 //! torso's motion is laid over the whole take by `crate::body`.
 
@@ -253,8 +254,8 @@ const DURATION: (f64, f64) = (0.2, 1.6);
 /// Peak L1 wrist speeds (m/s) the library spans (design values of the arm's own motion; the
 /// measured speeds include the torso's share).
 const SPEED: (f64, f64) = (0.6, 4.0);
-/// Where most peak speeds lie (conversational mocap, measured by ggflow, not a thesis figure:
-/// strokes peak around 1.4–1.5 m/s L1), and the share of strokes drawn there.
+/// Where most peak speeds lie (conversational mocap, measured by ggflow, not a thesis figure: the
+/// ZeroEGGS take's strokes average 2.3–2.5 m/s L1), and the share of strokes drawn there.
 const SPEED_TYPICAL: (f64, f64) = (1.5, 4.0);
 const TYPICAL_SHARE: f64 = 0.85;
 

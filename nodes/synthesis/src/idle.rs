@@ -22,9 +22,9 @@
 //!
 //! | joints | what | amplitudes | frequencies |
 //! |---|---|---|---|
-//! | spine | breathing (bend), sway (lean, twist) | 0.6–0.8° | 0.07–0.25 Hz (15 breaths a minute) |
+//! | spine | breathing (bend), sway (lean, twist) | 1.5–2° | 0.07–0.25 Hz (15 breaths a minute) |
 //! | neck, head | small nods, turns and tilts | 0.7–1.8° | 0.13–0.37 Hz |
-//! | clavicles | small shrugs | 0.8–1° | 0.17–0.23 Hz |
+//! | clavicles | small shrugs | 2–2.5° | 0.17–0.23 Hz |
 //! | shoulders, elbows | the resting hands' drift | 2.2–4.5° | 0.15–0.41 Hz |
 //! | root | weight shift: sideways and forwards, a slight turn | ≤ 1.2 cm, ≤ 0.8° | 0.05–0.11 Hz |
 //!
@@ -66,7 +66,7 @@ pub const DATABASE_IDLE_MIN_S: f64 = 4.0;
 /// The longest crossfade between two spans of the loop (s).
 const CROSSFADE_S: f64 = 0.5;
 /// How far (degrees) each joint of the database loop turns from its span's mean pose at most:
-/// per trunk joint, neck, head, clavicle, shoulder, elbow, wrist.
+/// per trunk joint (hips to neck), neck, head, clavicle, shoulder, elbow, wrist.
 pub const DATABASE_BOUNDS_DEG: [f64; 7] = [3.0, 4.0, 5.0, 4.0, 6.0, 8.0, 10.0];
 /// The root's sway from the rest placement at most, from the database loop: horizontally (m) and
 /// about the up axis (degrees).
@@ -129,6 +129,9 @@ pub struct IdleLayer {
     pub peak: Vec<f64>,
     /// Seconds over which the layer fades in after a stroke and out before one.
     pub ramp_s: f64,
+    /// Seconds for which a stroke's edge velocity carries on into the motion beside it
+    /// ([`crate::plan::CARRY_S`]; 0: none, the thesis' seams).
+    pub carry_s: f64,
 }
 
 /// Of a joint's source speed limit, the share the layer may use (ramp included): a tenth for the
@@ -161,6 +164,7 @@ impl IdleLayer {
             up: 1,
             peak: vec![0.0; joints],
             ramp_s: 0.4,
+            carry_s: 0.0,
         }
     }
 
@@ -262,6 +266,14 @@ impl IdleLayer {
     /// The layer of `rig` from `source`: the database's idle spans on the rig's skeleton, or the
     /// procedural waves of [`IdleLayer::new`], at `scale` times their size (0 = none).
     pub fn for_rig(rig: &Rig, db: &Database, source: IdleSource, scale: f64) -> Result<IdleLayer, NodeError> {
+        let mut layer = IdleLayer::from_source(rig, db, source, scale)?;
+        if !layer.is_none() {
+            layer.carry_s = crate::plan::CARRY_S;
+        }
+        Ok(layer)
+    }
+
+    fn from_source(rig: &Rig, db: &Database, source: IdleSource, scale: f64) -> Result<IdleLayer, NodeError> {
         let map = rig.skeleton_map();
         let procedural = || IdleLayer::new(&rig.skeleton, map.as_ref(), &rig.limits, rig.metres_per_unit(), scale);
         if source == IdleSource::Procedural || scale <= 0.0 {

@@ -21,8 +21,17 @@
 //! its clip), then the second starts up to `max_delay_s` late; if that is not enough it is
 //! dropped. So no seam moves faster than
 //! the source ever does.
+//!
+//! **No dead stops at the seams** (with the idle layer; without it, the thesis' seams). A stroke's clip begins and ends where the speaker's hand is
+//! still moving, but a blend to or from a fixed pose starts and ends at rest, so every seam was a
+//! full stop, which speakers do not make (and which the field's kinematic beats, speed minima of a
+//! moving hand, do not count). So a stroke's first and last pose *carry* its velocity on for
+//! [`CARRY_S`] (0.1 s) before it begins and after it ends, slowing linearly to a stop (each joint at
+//! most a quarter of its source speed limit, which the blends leave as headroom): blends, holds
+//! and partial retractions start and end moving with the stroke, and the velocity is continuous
+//! across the seam.
 
-use ggflow_motion::math::norm;
+use ggflow_motion::math::{norm, Quat};
 
 use crate::accents::Accents;
 use crate::rig::{ease, Pose, Rig, EASE_PEAK};
@@ -385,30 +394,84 @@ fn segments(planner: &Planner, placed: &[Placed], duration: f64) -> Vec<Segment>
     segments
 }
 
+/// How long (s) the motion carries a stroke's velocity on past the ends of its clip, slowing
+/// linearly to a stop: a hand does not stop dead where a clip ends, nor start from still where
+/// one begins, so the seams are not the full stops no speaker makes.
+pub const CARRY_S: f64 = 0.1;
+
+/// Frames' worth (at `fps`) of an edge velocity carried `tau` seconds past the edge, for
+/// `carry_s` seconds in all.
+fn carried(tau: f64, fps: f64, carry_s: f64) -> f64 {
+    if carry_s <= 0.0 {
+        return 0.0;
+    }
+    let t = tau.clamp(0.0, carry_s);
+    fps * (t - t * t / (2.0 * carry_s))
+}
+
+/// The fastest a carried velocity turns a joint, as a share of the joint's source limit (a clip
+/// cut mid-motion is not carried on at full speed); blends leave it as headroom.
+pub const CARRY_LIMIT: f64 = 0.25;
+
+/// Moves `edge` on by `k` times the step from `near` to it, one frame at `fps` away (joint
+/// rotations, each at most [`CARRY_LIMIT`] of its limit, and channel values).
+fn carry(rig: &Rig, near: &Pose, k: f64, fps: f64, edge: &mut Pose) {
+    for ((q, n), limit) in edge.rotations.iter_mut().zip(&near.rotations).zip(&rig.limits) {
+        let step = (n.conj() * *q).normalized();
+        let rate = Quat::IDENTITY.angle_to(step) * fps;
+        let k = if rate > CARRY_LIMIT * limit { k * CARRY_LIMIT * limit / rate } else { k };
+        *q = (*q * Quat::IDENTITY.slerp(step, k)).normalized();
+    }
+    for (v, n) in edge.values.iter_mut().zip(&near.values) {
+        *v += k * (*v - n);
+    }
+}
+
 /// Poses being put together for one output frame (kept between frames: no allocation per frame).
 struct Frame {
     from: Pose,
     to: Pose,
     scratch: Pose,
     partial: Pose,
+    near: Pose,
     pose: Pose,
 }
 
 impl Frame {
+    /// The pose of `key` at time `t`: with the idle layer, a stroke's first or last pose carries
+    /// its velocity on for [`CARRY_S`] before the stroke begins or after it ends.
+    #[allow(clippy::too_many_arguments)]
     fn key_into(
         rig: &Rig,
         clips: &[Clip],
         plan: &Plan,
         key: Key,
+        t: f64,
         scratch: &mut Pose,
         partial: &mut Pose,
+        near: &mut Pose,
         out: &mut Pose,
     ) {
         match key {
             Key::Rest => out.clone_from(&rig.rest),
             Key::Stroke { placed, at } => {
                 let p = &plan.placed[placed];
-                sample_into(rig, &clips[p.clip], p.clip_in + (at - p.start), scratch, out);
+                let clip = &clips[p.clip];
+                let last = clip.frames.saturating_sub(1) as f64 / clip.fps;
+                let time = (p.clip_in + (at - p.start)).min(last);
+                sample_into(rig, clip, time, scratch, out);
+                let step = 1.0 / clip.fps;
+                let carry_s = rig.idle.carry_s;
+                // Past the end, from the clip time the motion would have reached (a clip played to
+                // its end has shown its last frame one step before `at`).
+                let beyond = p.clip_in + (t - p.start) - time;
+                if carry_s > 0.0 && at >= p.end - 1e-9 && t >= at && beyond > 0.0 && time >= step {
+                    sample_into(rig, clip, time - step, scratch, near);
+                    carry(rig, near, carried(beyond, clip.fps, carry_s), clip.fps, out);
+                } else if carry_s > 0.0 && at <= p.start + 1e-9 && t < at && time + step <= last {
+                    sample_into(rig, clip, time + step, scratch, near);
+                    carry(rig, near, carried(at - t, clip.fps, carry_s), clip.fps, out);
+                }
             }
             Key::Partial { placed, alpha } => {
                 let p = &plan.placed[placed];
@@ -429,7 +492,7 @@ impl Sampler {
     pub fn new(rig: &Rig) -> Self {
         let rest = || rig.rest.clone();
         Sampler {
-            frame: Frame { from: rest(), to: rest(), scratch: rest(), partial: rest(), pose: rest() },
+            frame: Frame { from: rest(), to: rest(), scratch: rest(), partial: rest(), near: rest(), pose: rest() },
             segment: 0,
         }
     }
@@ -448,7 +511,7 @@ impl Sampler {
         match plan.segments.get(self.segment) {
             None => f.pose.clone_from(&rig.rest),
             Some(&Segment::Still { key, .. }) => {
-                Frame::key_into(rig, clips, plan, key, &mut f.scratch, &mut f.partial, &mut f.pose)
+                Frame::key_into(rig, clips, plan, key, t, &mut f.scratch, &mut f.partial, &mut f.near, &mut f.pose)
             }
             Some(&Segment::Play { placed, .. }) => {
                 let p = &plan.placed[placed];
@@ -456,8 +519,8 @@ impl Sampler {
             }
             Some(&Segment::Blend { t0, t1, from, to }) => {
                 let s = if t1 > t0 { ease((t - t0) / (t1 - t0)) } else { 1.0 };
-                Frame::key_into(rig, clips, plan, from, &mut f.scratch, &mut f.partial, &mut f.from);
-                Frame::key_into(rig, clips, plan, to, &mut f.scratch, &mut f.partial, &mut f.to);
+                Frame::key_into(rig, clips, plan, from, t, &mut f.scratch, &mut f.partial, &mut f.near, &mut f.from);
+                Frame::key_into(rig, clips, plan, to, t, &mut f.scratch, &mut f.partial, &mut f.near, &mut f.to);
                 rig.blend_into(&f.from, &f.to, s, &mut f.pose);
             }
         }
@@ -488,12 +551,17 @@ pub fn mean_wrist_speed(wrists: &[[f32; 6]], fps: f64) -> f64 {
 /// Scratch poses for [`accent_room`].
 pub struct AccentRoom {
     frame: Frame,
+    /// Per joint: the fastest a stroke edge's carried velocity turns it in the segment.
+    rates: Vec<f64>,
 }
 
 impl AccentRoom {
     pub fn new(rig: &Rig) -> Self {
         let rest = || rig.rest.clone();
-        AccentRoom { frame: Frame { from: rest(), to: rest(), scratch: rest(), partial: rest(), pose: rest() } }
+        AccentRoom {
+            frame: Frame { from: rest(), to: rest(), scratch: rest(), partial: rest(), near: rest(), pose: rest() },
+            rates: vec![0.0; rig.skeleton.joints.len()],
+        }
     }
 }
 
@@ -515,20 +583,40 @@ pub fn accent_room(rig: &Rig, clips: &[Clip], plan: &Plan, from: f64, to: f64, r
             continue;
         }
         let (a, b) = match *segment {
-            Segment::Still { .. } => continue,
+            Segment::Still { key, .. } => (key, key),
             Segment::Play { .. } => return 0.0,
             Segment::Blend { from, to, .. } => (from, to),
         };
         let f = &mut room.frame;
-        Frame::key_into(rig, clips, plan, a, &mut f.scratch, &mut f.partial, &mut f.from);
-        Frame::key_into(rig, clips, plan, b, &mut f.scratch, &mut f.partial, &mut f.to);
+        // A stroke edge's velocity, carried on into a hold or blend beside it, takes its share.
+        room.rates.iter_mut().for_each(|r| *r = 0.0);
+        for key in [a, b] {
+            if let Key::Stroke { placed, at } = key {
+                let window = rig.idle.carry_s + 1e-9;
+                if rig.idle.carry_s > 0.0 && ((at - t0).abs() < window || (at - t1).abs() < window) {
+                    let p = &plan.placed[placed];
+                    let clip = &clips[p.clip];
+                    let last = clip.frames.saturating_sub(1) as f64 / clip.fps;
+                    let time = (p.clip_in + (at - p.start)).min(last);
+                    let other = if at >= p.end - 1e-9 { time - 1.0 / clip.fps } else { time + 1.0 / clip.fps };
+                    sample_into(rig, clip, time, &mut f.scratch, &mut f.pose);
+                    sample_into(rig, clip, other.clamp(0.0, last), &mut f.scratch, &mut f.near);
+                    for (r, (q, n)) in room.rates.iter_mut().zip(f.pose.rotations.iter().zip(&f.near.rotations)) {
+                        *r = r.max(q.angle_to(*n) * clip.fps);
+                    }
+                }
+            }
+        }
+        let still = matches!(segment, Segment::Still { .. });
+        Frame::key_into(rig, clips, plan, a, t0, &mut f.scratch, &mut f.partial, &mut f.near, &mut f.from);
+        Frame::key_into(rig, clips, plan, b, t1, &mut f.scratch, &mut f.partial, &mut f.near, &mut f.to);
         for (j, &peak) in rig.accents.peak.iter().enumerate() {
             if peak <= 0.0 {
                 continue;
             }
-            let angle = f.from.rotations[j].angle_to(f.to.rotations[j]);
+            let angle = if still { 0.0 } else { f.from.rotations[j].angle_to(f.to.rotations[j]) };
             let speed = if t1 > t0 { EASE_PEAK * angle / (t1 - t0) } else { f64::INFINITY };
-            let left = rig.limits[j] - rig.idle.peak.get(j).copied().unwrap_or(0.0) - speed;
+            let left = rig.limits[j] - rig.idle.peak.get(j).copied().unwrap_or(0.0) - speed - room.rates[j];
             fit = fit.min((left / peak).clamp(0.0, 1.0));
         }
     }

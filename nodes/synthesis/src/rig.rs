@@ -222,11 +222,13 @@ impl Rig {
     }
 
     /// The shortest time a smoothstep blend from `a` to `b` may take so that no joint turns
-    /// faster than it ever does in the source strokes, the idle layer's motion on top included.
+    /// faster than it ever does in the source strokes, the idle layer's motion and a stroke's
+    /// carried velocity on top included.
     pub fn required_time(&self, a: &Pose, b: &Pose) -> f64 {
         let mut need = 0.0f64;
         for (j, limit) in self.limits.iter().enumerate() {
-            let limit = &(limit - self.idle.peak.get(j).copied().unwrap_or(0.0));
+            let carried = if self.idle.carry_s > 0.0 { crate::plan::CARRY_LIMIT * limit } else { 0.0 };
+            let limit = &(limit - self.idle.peak.get(j).copied().unwrap_or(0.0) - carried);
             if self.rotations[j].is_none() {
                 continue;
             }

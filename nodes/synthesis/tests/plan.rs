@@ -311,3 +311,45 @@ fn no_accent_plays_on_a_stroke() {
     // Scale 0 is no layer at all.
     assert!(Rig::new(&db, &db.takes()[0].hierarchy).unwrap().with_accents(&db, 0.0).accents.is_none());
 }
+
+#[test]
+fn a_stroke_cut_mid_motion_carries_its_velocity_across_its_seams_instead_of_stopping() {
+    let db = database::open("default").unwrap();
+    // The fastest stroke's middle half: its clip begins and ends with the hand moving fast.
+    let id = (0..db.len())
+        .max_by(|&a, &b| {
+            let v = |i: usize| db.strokes()[i].right.velocity.or(db.strokes()[i].left.velocity).unwrap_or(0.0);
+            v(a).total_cmp(&v(b))
+        })
+        .unwrap();
+    let whole = &clips(&db, &[id])[0];
+    let nc = db.takes()[0].num_channels;
+    let (a, b) = (whole.frames / 4, 3 * whole.frames / 4);
+    let clip = Clip { channels: &whole.channels[a * nc..b * nc], frames: b - a, ..whole.clone() };
+    let fps = 30.0;
+    let render_with = |carry_s: f64| {
+        let mut rig = Rig::new(&db, &db.takes()[0].hierarchy).unwrap();
+        rig.idle.carry_s = carry_s;
+        let p = plan(&rig, std::slice::from_ref(&clip), &[(0, 2.0)], 5.0, PlanOptions::default());
+        let placed = p.placed[0];
+        let values = render(&rig, std::slice::from_ref(&clip), &p, fps, 150);
+        let speeds = wrist_speeds(&rig, &values, fps);
+        for (j, (&speed, &limit)) in joint_speeds(&rig, &values, fps).iter().zip(&rig.limits).enumerate() {
+            assert!(speed <= limit * 1.001 + 1e-6, "carry {carry_s}: joint {j} at {speed:.1}°/s, limit {limit:.1}°/s");
+        }
+        // speed[k] is between frames k and k + 1: the steps into the stroke's first frame and
+        // out of its last, and the stroke's own first and last steps.
+        let (first, last) = ((placed.start * fps).round() as usize, (placed.end * fps).round() as usize - 1);
+        (speeds[first - 1], speeds[first], speeds[last - 1], speeds[last])
+    };
+    let (into, first, last, out_of) = render_with(0.0);
+    assert!(
+        into < 0.1 * first && out_of < 0.1 * last,
+        "the thesis' seams stop: {into:.3} → {first:.3}, {last:.3} → {out_of:.3}"
+    );
+    let (into, first, last, out_of) = render_with(ggflow_synthesis::plan::CARRY_S);
+    assert!(
+        into > 0.25 * first && out_of > 0.25 * last,
+        "carried: {into:.3} → {first:.3}, {last:.3} → {out_of:.3} m/s"
+    );
+}
