@@ -15,9 +15,10 @@
 //! **How it is generated.** Wrist paths in front of the body travelled with minimum-jerk
 //! timing; path length, target peak speed and hence duration are drawn per stroke (a fixed
 //! seed per family and a SplitMix64 generator: fully deterministic). 85 % of the peak speeds
-//! are drawn log-uniformly in the conversational range 0.9–2.5 m/s (ggflow's choice, after real
-//! mocap; faster than thesis Table 6.1), the rest down to 0.4 m/s; preparation and retraction
-//! peak at most 1.5 × the stroke's speed.
+//! are drawn log-uniformly in 1.5–4.0 m/s (ggflow's choice, as fast as the strokes of real
+//! conversational mocap; faster than thesis Table 6.1), the rest down to 0.6 m/s; preparation
+//! and retraction peak at most 1.5 × the stroke's speed. The elbow swings out (or, from a raised
+//! elbow, in) by 8–22° and back through each stroke, so the upper arm moves with the forearm.
 //! In a one-handed stroke the idle hand **moves along**: a mirrored copy of 20–35 % of the
 //! active hand's excursion, 1–3 frames late and lightly smoothed. The **upper body moves**
 //! (`body.rs`): the trunk leans and turns with the hands' reach, the clavicles rise and come
@@ -38,59 +39,54 @@
 //! code (MIT OR Apache-2.0). No captured motion is involved.
 //!
 //! **Measured** (`cargo run -p ggflow-library --release --example summary`): 560 strokes
-//! (beat 170, straight 150, arc 130, circle 110; left-only 151, right-only 211, both
-//! hands 198) in 22.9 minutes of motion. Per hand, over the strokes in which it is active:
+//! (beat 170, straight 150, arc 130, circle 110; left-only 160, right-only 201, both
+//! hands 199) in 20.3 minutes of motion. Per hand, over the strokes in which it is active:
 //!
 //! | parameter | left min – mean – max | right min – mean – max |
 //! |---|---|---|
-//! | velocity (L1, m/s) | 0.40 – 1.34 – 2.66 | 0.40 – 1.31 – 2.57 |
-//! | initial acceleration (m/s, Eq. 6.2) | 0.14 – 0.60 – 1.49 | 0.14 – 0.58 – 1.37 |
-//! | path length (L1, m) | 0.077 – 0.39 – 0.87 | 0.075 – 0.37 – 0.87 |
-//! | major axis length (m) | 0.026 – 0.17 – 0.44 | 0.025 – 0.16 – 0.48 |
-//! | arm swivel (deg, + outwards left, − right) | −4.6 – 22.6 – 61.6 | −62.3 – −22.3 – 5.3 |
-//! | hand opening (cm) | 8.2 – 15.4 – 18.1 | 7.8 – 15.4 – 18.1 |
-//! | stroke duration (s) | 0.23 – 0.64 – 1.63 | 0.23 – 0.63 – 1.63 |
+//! | velocity (L1, m/s) | 0.62 – 2.18 – 4.37 | 0.60 – 2.11 – 4.22 |
+//! | initial acceleration (m/s, Eq. 6.2) | 0.26 – 0.99 – 2.49 | 0.23 – 0.95 – 2.27 |
+//! | path length (L1, m) | 0.149 – 0.60 – 1.52 | 0.141 – 0.58 – 1.48 |
+//! | major axis length (m) | 0.054 – 0.27 – 0.66 | 0.051 – 0.25 – 0.60 |
+//! | arm swivel (deg, + outwards left, − right) | −4.3 – 26.7 – 61.2 | −59.9 – −26.1 – 3.6 |
+//! | hand opening (cm) | 8.3 – 15.6 – 18.1 | 7.4 – 15.6 – 18.1 |
+//! | stroke duration (s) | 0.23 – 0.62 – 1.63 | 0.23 – 0.62 – 1.63 |
 //!
-//! 87 % of the active hands' peak speeds lie in 0.8–2.5 m/s. Speeds and path lengths use
+//! 83–84 % of the active hands' velocities lie in 1.3–4.0 m/s. Speeds and path lengths use
 //! the L1 norm (the `params` default, thesis Eq. 6.1); the torso's share lifts the fastest
-//! measured peaks a little above the 2.5 m/s design ceiling. A straight hand measures 18 cm
+//! measured values a little above the 4.0 m/s design ceiling. A straight hand measures 18 cm
 //! (the skeleton's fingertip distances), so hand opening tops out there. The idle hand of a
-//! one-handed stroke peaks at 0.09–0.74 m/s, 10–35 % (median 23 %) of the active hand's
-//! speed; its swivel is `None` when its arm still hangs within 15° of vertical (162 of 362
-//! one-handed strokes), the measurement being ill-conditioned there. For comparison the
-//! kinematic strokes of the real ZeroEGGS take (`ggflow db build` on `paired/zeggs-067`, 38
-//! strokes) are larger and faster still: velocity 2.3 / 2.5 m/s, path length 0.96 / 1.1 m
-//! (left / right means), durations 0.2–1.9 s, the idle hand at 0.4–1.0 m/s.
+//! one-handed stroke moves at 13–37 % (median 21 %) of the active hand's velocity (361
+//! one-handed strokes); its swivel is `None` when its arm still hangs within 15° of vertical,
+//! the measurement being ill-conditioned there. For comparison the kinematic strokes of the
+//! real ZeroEGGS take (`ggflow db build` on `paired/zeggs-067`, 38 strokes) average velocity
+//! 2.3 / 2.5 m/s and path length 0.96 / 1.1 m (left / right), durations 0.2–1.9 s.
 //!
-//! Generation time of the whole database: ≈ 0.2–0.3 s on the 2-core development container
-//! under load from parallel builds (load average ≈ 3.7; the four families build on parallel
-//! threads; one thread: ≈ 80–100 ms motion synthesis + ≈ 215 ms `strokes_from_take`), under
-//! the 0.5 s budget for regenerating it at every run (the CLI embeds it at build time
-//! anyway, `nodes/matching/build.rs`). Serialised with `Database::to_bytes` it is ≈ 3.4 MB.
+//! Generation time of the whole database: ≈ 0.12–0.14 s on the 2-core development container
+//! (the four families build on parallel threads; one thread: ≈ 90 ms motion synthesis + ≈ 210 ms
+//! `strokes_from_take`), under the 0.5 s budget for regenerating it at every run (the CLI embeds
+//! it at build time anyway, `nodes/matching/build.rs`). Serialised with `Database::to_bytes` it
+//! is ≈ 3.4 MB. It stores no idle spans: its gaps between strokes are designed transitions, and
+//! the synthesis gives it the procedural idle layer.
 //!
 //! **In the full system** (`ggflow run graphs/offline.ron -i 067_Speech_2_x_1_0.wav`, then
 //! `ggflow eval OUT.bvh --reference 067_Speech_2_x_1_0.bvh --audio 067_Speech_2_x_1_0.wav`,
-//! `paired/zeggs-067`; before this library version in brackets):
+//! `paired/zeggs-067`, idle layer and accents on; with the smaller, slower library before
+//! 2026-12-25 in brackets):
 //!
 //! | | `velocity_median` (m/s) | `velocity_hellinger` | `beat_alignment` (chance) | `gesture_rate` |
 //! |---|---|---|---|---|
-//! | full system (`offline.ron`) | 0.223 (0.134) | 0.375 (0.379) | 0.726 (0.605), chance 0.197 | 30.5 (27.0) |
-//! | `baseline-random.ron` | 0.173 (0.163) | 0.369 (0.390) | 0.233 (0.277), chance 0.188 | 33.1 (27.9) |
+//! | full system (`offline.ron`) | 0.574 (0.376) | 0.169 (0.253) | 0.678 (0.717), chance 0.395 | 43.6 (41.0) |
+//! | `baseline-random.ron` | 0.318 (0.251) | 0.177 (0.237) | 0.479 (0.350), chance 0.350 | 43.6 (41.8) |
 //! | the real take | 0.512 | 0 | 0.569, chance 0.324 | 33.1 |
 //!
-//! The generated motion is still damped, and the remaining cause is the transition
-//! synthesis rather than the strokes: played strokes make a quarter of the output's frames
-//! with a median wrist speed of 0.71 m/s, but 18 % of the hand-frames are exactly still
-//! (rest pose and holds are frozen: the synthesis keeps one rest frame, without the
-//! library's idle motion) and another 10 % move slower than 0.05 m/s (ends of smoothstep
-//! blends), whereas the real take has 2 % of its hand-frames below 0.05 m/s. Blends are
-//! paced at 0.35 × the stroke's mean speed or stretched to fill the gap between strokes;
-//! faster blends only lengthen the frozen rest (`speed_ratio` 0.7 / 1.0 give 0.219 / 0.127).
+//! The arms now move at 78 % of the real take's mean speed (0.265 against 0.340 m/s; 49 % with
+//! the earlier library), at 63 % of its acceleration and 46 % of its jerk (docs/gesture.md).
 //!
 //! Limits: the skeleton has no legs, fingers are single-segment, the hips never move, and
-//! strokes are single minimum-jerk passes, smaller and slower than the multi-phase kinematic
-//! strokes of conversational mocap; the library is a starter set for matching, not a
-//! substitute for captured gestures.
+//! strokes are single minimum-jerk passes, smoother than the multi-phase kinematic strokes of
+//! conversational mocap; the library is a starter set for matching, not a substitute for
+//! captured gestures.
 
 mod body;
 mod gestures;

@@ -409,16 +409,23 @@ impl IdleLayer {
             let bound = DATABASE_BOUNDS_DEG[group];
             let mut s = scale * if widest > bound { bound / widest } else { 1.0 };
             let allowed = headroom * rig.limits.get(j).copied().unwrap_or(0.0);
-            let mut peak = 0.0;
-            for _ in 0..4 {
+            // The fastest the joint turns at scale `s`, the weight's ramp included (the speed
+            // scales nearly, not exactly, with `s`, so a few rounds close in on the limit).
+            let peak_at = |s: f64| {
                 let scaled: Vec<Quat> = track.iter().map(|q| Quat::IDENTITY.slerp(*q, s)).collect();
-                peak = (0..frames).map(|f| scaled[f].angle_to(scaled[(f + 1) % frames]) * fps).fold(0.0, f64::max)
-                    + ramp * scaled.iter().map(|q| Quat::IDENTITY.angle_to(*q)).fold(0.0, f64::max);
+                (0..frames).map(|f| scaled[f].angle_to(scaled[(f + 1) % frames]) * fps).fold(0.0, f64::max)
+                    + ramp * scaled.iter().map(|q| Quat::IDENTITY.angle_to(*q)).fold(0.0, f64::max)
+            };
+            let mut peak = peak_at(s);
+            for _ in 0..6 {
                 if peak <= allowed {
                     break;
                 }
                 s *= 0.98 * allowed / peak.max(1e-12);
-                peak = 0.0;
+                peak = peak_at(s);
+            }
+            if peak > allowed {
+                (s, peak) = (0.0, 0.0);
             }
             for f in 0..frames {
                 turns[f * nj + k] = Quat::IDENTITY.slerp(turns[f * nj + k], s);

@@ -22,14 +22,14 @@
 //! dropped. So no seam moves faster than
 //! the source ever does.
 //!
-//! **No dead stops at the seams** (with the idle layer; without it, the thesis' seams). A stroke's clip begins and ends where the speaker's hand is
-//! still moving, but a blend to or from a fixed pose starts and ends at rest, so every seam was a
-//! full stop, which speakers do not make (and which the field's kinematic beats, speed minima of a
-//! moving hand, do not count). So a stroke's first and last pose *carry* its velocity on for
-//! [`CARRY_S`] (0.1 s) before it begins and after it ends, slowing linearly to a stop (each joint at
-//! most a quarter of its source speed limit, which the blends leave as headroom): blends, holds
-//! and partial retractions start and end moving with the stroke, and the velocity is continuous
-//! across the seam.
+//! **No dead stops at the seams** (with the idle layer; without it, the thesis' seams). A
+//! stroke's clip begins and ends where the speaker's hand is still moving, but a blend to or from
+//! a fixed pose starts and ends at rest, so every seam was a full stop, which speakers do not make
+//! (and which the field's kinematic beats, speed minima of a moving hand, do not count). So a
+//! stroke's first and last pose *carry* its velocity on for [`CARRY_S`] (0.1 s) before it begins
+//! and after it ends, slowing linearly to a stop (each joint at most a quarter of its source speed
+//! limit, which the blends leave as headroom): blends, holds and partial retractions start and end
+//! moving with the stroke, and the velocity is continuous across the seam.
 
 use ggflow_motion::math::{norm, Quat};
 
@@ -601,8 +601,9 @@ pub fn accent_room(rig: &Rig, clips: &[Clip], plan: &Plan, from: f64, to: f64, r
                     let other = if at >= p.end - 1e-9 { time - 1.0 / clip.fps } else { time + 1.0 / clip.fps };
                     sample_into(rig, clip, time, &mut f.scratch, &mut f.pose);
                     sample_into(rig, clip, other.clamp(0.0, last), &mut f.scratch, &mut f.near);
-                    for (r, (q, n)) in room.rates.iter_mut().zip(f.pose.rotations.iter().zip(&f.near.rotations)) {
-                        *r = r.max(q.angle_to(*n) * clip.fps);
+                    let edges = f.pose.rotations.iter().zip(&f.near.rotations);
+                    for ((r, (q, n)), limit) in room.rates.iter_mut().zip(edges).zip(&rig.limits) {
+                        *r = r.max((q.angle_to(*n) * clip.fps).min(CARRY_LIMIT * limit));
                     }
                 }
             }
