@@ -288,8 +288,8 @@ impl IdleLayer {
             )),
             (IdleSource::Database, Some(_)) if spans.is_empty() => Err(NodeError::input(
                 "idle_source `database`: the gesture database holds no idle spans on this skeleton \
-                 (none of its takes has a second between strokes; rebuild it with `ggflow db build`, \
-                 or use idle_source `procedural`)",
+                 (`ggflow db build` stores each take's runs of a second or more between strokes, \
+                 the embedded library none): use idle_source `auto` or `procedural`",
             )),
             (IdleSource::Auto, _) if seconds < DATABASE_IDLE_MIN_S || map.is_none() => Ok(procedural()),
             (_, Some(map)) => Ok(IdleLayer::looped(rig, map, &spans, scale)),
