@@ -335,9 +335,12 @@ pub fn strokes_from_take(bvh: &Bvh, info: &TakeInfo, map: &SkeletonMap, cfg: &Bu
 
 /// The shortest stretch between strokes kept as an idle span (s).
 pub const IDLE_SPAN_MIN_S: f64 = 1.0;
+/// The most idle motion kept per take (s): a loop needs far less than an hour-long take holds,
+/// and every second is a frame of channels in the database.
+pub const IDLE_TAKE_MAX_S: f64 = 30.0;
 
-/// The take's runs of frames outside every stroke, at least [`IDLE_SPAN_MIN_S`] long, and their
-/// channel values.
+/// The take's runs of frames outside every stroke, at least [`IDLE_SPAN_MIN_S`] long, the first
+/// [`IDLE_TAKE_MAX_S`] of them (the last one cut short), and their channel values.
 fn idle_spans(bvh: &Bvh, strokes: &[Stroke]) -> (Vec<(usize, usize)>, Vec<f32>) {
     let n = bvh.num_frames;
     let mut in_stroke = vec![false; n];
@@ -360,6 +363,13 @@ fn idle_spans(bvh: &Bvh, strokes: &[Stroke]) -> (Vec<(usize, usize)>, Vec<f32>) 
             spans.push((start, f));
         }
     }
+    let mut budget = (IDLE_TAKE_MAX_S * bvh.fps()).floor() as usize;
+    spans.retain_mut(|(a, b)| {
+        let keep = (*b - *a).min(budget);
+        budget -= keep;
+        *b = *a + keep;
+        keep >= min.max(2)
+    });
     let c = bvh.num_channels;
     let values = spans.iter().flat_map(|&(a, b)| bvh.motion[a * c..b * c].iter().map(|&v| v as f32)).collect();
     (spans, values)

@@ -143,3 +143,21 @@ fn the_runs_between_strokes_of_a_second_or_more_are_stored_as_idle_spans() {
     let t = strokes_from_take(&b, &info, m, &lean).expect("labels");
     assert!(t.take.idle_spans.is_empty() && t.take.idle.is_empty());
 }
+
+#[test]
+fn a_long_take_keeps_its_first_thirty_seconds_of_idle_spans() {
+    // The synthetic take repeated to 150 s, one stroke in its first second: 149 s between strokes.
+    let mut b = take();
+    let one = b.motion.clone();
+    for _ in 1..15 {
+        b.motion.extend_from_slice(&one);
+    }
+    b.num_frames *= 15;
+    let maps = SkeletonMap::builtin();
+    let (m, _) = detect(&b, &maps).expect("detect");
+    let info = TakeInfo { name: "long".into(), speaker: "s".into() };
+    let cfg = BuildConfig { source: StrokeSource::Labels(vec![(0.0, 1.0)]), ..BuildConfig::new() };
+    let t = strokes_from_take(&b, &info, m, &cfg).expect("labels");
+    assert_eq!(t.take.idle_spans, vec![(30, 30 + 900)], "30 s of the 149 s");
+    assert_eq!(t.take.idle.len(), 900 * b.num_channels);
+}
