@@ -399,6 +399,13 @@ fn segments(planner: &Planner, placed: &[Placed], duration: f64) -> Vec<Segment>
 /// one begins, so the seams are not the full stops no speaker makes.
 pub const CARRY_S: f64 = 0.1;
 
+/// The clip time of output time `at` of placed stroke `p` (at most the clip's last frame's), and
+/// the clip's last frame's time.
+fn edge_time(clip: &Clip, p: &Placed, at: f64) -> (f64, f64) {
+    let last = clip.frames.saturating_sub(1) as f64 / clip.fps;
+    ((p.clip_in + (at - p.start)).min(last), last)
+}
+
 /// Frames' worth (at `fps`) of an edge velocity carried `tau` seconds past the edge, for
 /// `carry_s` seconds in all.
 fn carried(tau: f64, fps: f64, carry_s: f64) -> f64 {
@@ -457,8 +464,7 @@ impl Frame {
             Key::Stroke { placed, at } => {
                 let p = &plan.placed[placed];
                 let clip = &clips[p.clip];
-                let last = clip.frames.saturating_sub(1) as f64 / clip.fps;
-                let time = (p.clip_in + (at - p.start)).min(last);
+                let (time, last) = edge_time(clip, p, at);
                 sample_into(rig, clip, time, scratch, out);
                 let step = 1.0 / clip.fps;
                 let carry_s = rig.idle.carry_s;
@@ -596,8 +602,7 @@ pub fn accent_room(rig: &Rig, clips: &[Clip], plan: &Plan, from: f64, to: f64, r
                 if rig.idle.carry_s > 0.0 && ((at - t0).abs() < window || (at - t1).abs() < window) {
                     let p = &plan.placed[placed];
                     let clip = &clips[p.clip];
-                    let last = clip.frames.saturating_sub(1) as f64 / clip.fps;
-                    let time = (p.clip_in + (at - p.start)).min(last);
+                    let (time, last) = edge_time(clip, p, at);
                     let other = if at >= p.end - 1e-9 { time - 1.0 / clip.fps } else { time + 1.0 / clip.fps };
                     sample_into(rig, clip, time, &mut f.scratch, &mut f.pose);
                     sample_into(rig, clip, other.clamp(0.0, last), &mut f.scratch, &mut f.near);
