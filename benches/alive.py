@@ -5,7 +5,14 @@ secondary beats (accents), on the
 ZeroEGGS take against the real take (embedded default library, and a database that does not
 contain the take: the GENEA 2023 sample), and on the two BEAT takes (absolute figures).
 
-    python3 benches/alive.py            # needs target/release/ggflow and GGFLOW_DATA
+    python3 benches/alive.py               # needs target/release/ggflow and GGFLOW_DATA
+    python3 benches/alive.py --variants 16 # the same measures on 16 draws of the library's design
+
+With `--variants N` it measures the full system and the random baseline (idle layer and accents
+on) with variants 0..N-1 of the embedded library (`variant_database`: the same design, other
+random strokes; variant 0 is the library itself) and prints, per target of issue 19, the mean,
+the range and the share of variants that meet it: how much of a figure is the design and how
+much the draw.
 """
 import json
 import os
@@ -52,6 +59,70 @@ header = (
     "| motion | arms frozen | arm speed (m/s) | acceleration (m/s²) | jerk (m/s³) | kinematic beats (/joint/s) "
     "| BC | BC above chance | beat alignment | wrist velocity median (m/s) |\n|---|---|---|---|---|---|---|---|---|---|"
 )
+
+
+
+def variants(n):
+    """Issue 19's targets over `n` draws of the library's design (see the module docs)."""
+    real = None
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for v in range(n):
+            db = os.path.join(tmp, f"variant{v}.safetensors")
+            made = subprocess.run(["cargo", "run", "-q", "--release", "-p", "ggflow-library", "--example", "variant",
+                                   "--", str(v), db], cwd=root, capture_output=True, text=True)
+            if made.returncode != 0:
+                sys.exit(f"variant {v}: {made.stderr}")
+            r = {}
+            for graph in ("offline.ron", "baseline-random.ron"):
+                out = os.path.join(tmp, f"{v}.{graph}.bvh")
+                run("run", "-q", f"graphs/{graph}", "-i", zeggs + ".wav", "-o", out, "--arg", f"db={db}")
+                r[graph] = evaluate(out, zeggs + ".wav", zeggs + ".bvh")
+            real = r["offline.ron"]
+            a = r["offline.ron"]["arms"]
+            rows.append({
+                "frozen": 100 * a["frozen_share"], "speed": a["mean_speed"], "acc": a["mean_acceleration"],
+                "jerk": a["mean_jerk"], "beats": a["beat_rate"], "bcac": a["bc_above_chance"],
+                "ba": r["offline.ron"]["beat_alignment"], "ba_random": r["baseline-random.ron"]["beat_alignment"],
+                "vel": r["offline.ron"]["velocity_median"],
+            })
+    ref = real["reference_arms"]
+    ref_vel = real["reference_velocity_median"]
+    within = lambda x, y: abs(x / y - 1) <= 0.3
+    targets = [
+        ("frozen share ≤ 3 %", "frozen", 1, lambda r: r["frozen"] <= 3),
+        (f"speed within ±30 % of {ref['mean_speed']:.3f} m/s", "speed", 3, lambda r: within(r["speed"], ref["mean_speed"])),
+        (f"acceleration within ±30 % of {ref['mean_acceleration']:.2f} m/s²", "acc", 2,
+         lambda r: within(r["acc"], ref["mean_acceleration"])),
+        (f"jerk within ±30 % of {ref['mean_jerk']:.1f} m/s³", "jerk", 1, lambda r: within(r["jerk"], ref["mean_jerk"])),
+        (f"kinematic beats within ±30 % of {ref['beat_rate']:.2f} /joint/s", "beats", 2,
+         lambda r: within(r["beats"], ref["beat_rate"])),
+        (f"BC above chance ≥ {ref['bc_above_chance']:.3f}", "bcac", 3, lambda r: r["bcac"] >= ref["bc_above_chance"]),
+        ("beat alignment above baseline-random's", "ba", 3, lambda r: r["ba"] > r["ba_random"]),
+        (f"wrist velocity median within ±30 % of {ref_vel:.3f} m/s", "vel", 3, lambda r: within(r["vel"], ref_vel)),
+    ]
+    print(f"\n**{n} draws of the embedded library's design** (variants 0–{n - 1}; variant 0 is the library), "
+          "full system with the idle layer and accents, on the ZeroEGGS take against the real take\n")
+    print("| target | variant 0 | mean | range | variants meeting it |\n|---|---|---|---|---|")
+    for name, key, d, ok in targets:
+        vals = [r[key] for r in rows]
+        met = sum(ok(r) for r in rows)
+        print(f"| {name} | {vals[0]:.{d}f} {'✓' if ok(rows[0]) else '✗'} | {sum(vals) / n:.{d}f} "
+              f"| {min(vals):.{d}f}–{max(vals):.{d}f} | {met} of {n} |")
+    all_met = sum(all(ok(r) for _, _, _, ok in targets) for r in rows)
+    print(f"\nVariants meeting every target: {all_met} of {n}.")
+
+
+if "--variants" in sys.argv:
+    i = sys.argv.index("--variants")
+    try:
+        count = int(sys.argv[i + 1])
+    except (IndexError, ValueError):
+        sys.exit("--variants needs a count, e.g. --variants 16")
+    if count < 1:
+        sys.exit("--variants needs a count of at least 1")
+    variants(count)
+    sys.exit(0)
 
 with tempfile.TemporaryDirectory() as tmp:
     genea_db = os.path.join(tmp, "genea.safetensors")

@@ -282,7 +282,9 @@ fn on_the_zeroeggs_take_the_arms_never_freeze_and_beat_like_the_real_take() {
             assert!(after_arms["bc"].as_f64().unwrap() > idle_only["bc"].as_f64().unwrap(), "{db}: BC");
         }
         // The targets that hold: kinematic beat rate within ±30 % of the real take's, Beat
-        // Consistency above chance at least the real take's margin.
+        // Consistency above chance at least the real take's margin. The embedded library's margin
+        // is the best of 16 draws of its design (`benches/alive.py --variants 16`, docs/gesture.md):
+        // a change to the library that redraws its strokes can fail it without being worse.
         let (rate, real_rate) = (beats(&after_arms), beats(real));
         assert!(
             (rate / real_rate - 1.0).abs() <= 0.3,

@@ -407,8 +407,10 @@ const SYMPATHY_DELAY: (usize, usize) = (1, 3);
 /// Fastest preparation / retraction relative to the stroke's peak speed.
 const PREP_SPEED: f64 = 1.5;
 
-pub(crate) fn generate(rig: &ChannelLayout, f: Family) -> Take {
-    let mut rng = Rng::new(f.seed());
+/// `variant` 0 is the library; another draws the same design's strokes with other random
+/// numbers (the idle sway stays).
+pub(crate) fn generate(rig: &ChannelLayout, f: Family, variant: u64) -> Take {
+    let mut rng = Rng::new(f.seed() ^ variant);
     let idle = crate::body::Idle::new(&mut Rng::new(f.seed() ^ 0x0b0d_7000));
     let rest = [rest_arm(Side::Left), rest_arm(Side::Right)];
     let mut tl = Timeline { left: vec![rest[0]], right: vec![rest[1]] };

@@ -82,6 +82,9 @@
 //!
 //! The arms now move at 78 % of the real take's mean speed (0.265 against 0.340 m/s; 49 % with
 //! the earlier library), at 63 % of its acceleration and 46 % of its jerk (docs/gesture.md).
+//! These figures are of one draw of the design: [`variant_database`] draws it again with other
+//! random numbers, and over 16 draws the full system's figures spread widely (Beat Consistency
+//! above chance 0.081–0.114, this draw's the highest; `benches/alive.py --variants 16`).
 //!
 //! Limits: the skeleton has no legs, fingers are single-segment, the hips never move, and
 //! strokes are single minimum-jerk passes, smoother than the multi-phase kinematic strokes of
@@ -140,19 +143,32 @@ pub fn skeleton_map() -> Result<SkeletonMap, MotionError> {
 /// One family's take as a BVH plus its stroke intervals (seconds), before the database
 /// build. Exposed for inspection and tests.
 pub fn family_take(family: Family) -> (Bvh, Vec<(f64, f64)>) {
+    family_take_variant(family, 0)
+}
+
+/// [`family_take`] of another draw of the library's design (`variant` 0: the library itself).
+pub fn family_take_variant(family: Family, variant: u64) -> (Bvh, Vec<(f64, f64)>) {
     let rig = rig::ChannelLayout::new();
-    let t = gestures::generate(&rig, family);
+    let t = gestures::generate(&rig, family, variant);
     (rig.bvh(&format!("procedural-{}", family.name()), t.motion), t.strokes)
 }
 
 /// Per stroke of [`family_take`]: whether the left and the right hand perform it, by
 /// design (the database measures it again from the wrist speeds).
 pub fn family_hands(family: Family) -> Vec<[bool; 2]> {
-    gestures::generate(&rig::ChannelLayout::new(), family).hands
+    gestures::generate(&rig::ChannelLayout::new(), family, 0).hands
 }
 
 /// The deterministic default library (see the crate docs for its content).
 pub fn default_database() -> Result<Database, MotionError> {
+    variant_database(0)
+}
+
+/// The library's design drawn with other random numbers: the same families, ranges and timing
+/// rules, other strokes (`variant` 0 is [`default_database`]). How far a measure of the full
+/// system moves between variants says how much of it is the design and how much the draw
+/// (`benches/alive.py --variants N`).
+pub fn variant_database(variant: u64) -> Result<Database, MotionError> {
     let map = skeleton_map()?;
     // Families are independent (own seed each), so they build in parallel without
     // affecting the result; takes are added in the fixed family order.
@@ -162,7 +178,7 @@ pub fn default_database() -> Result<Database, MotionError> {
             .map(|&f| {
                 let map = &map;
                 sc.spawn(move || {
-                    let (bvh, strokes) = family_take(f);
+                    let (bvh, strokes) = family_take_variant(f, variant);
                     let info = TakeInfo { name: bvh.source.clone(), speaker: SPEAKER.to_string() };
                     let cfg = BuildConfig {
                         source: StrokeSource::Labels(strokes),

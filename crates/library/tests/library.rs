@@ -1,8 +1,8 @@
 //! The default library: skeleton, map detection, coverage of the parameter space,
 //! kinematic sanity, serialisation and determinism.
 use ggflow_library::{
-    default_database, family_hands, family_take, rest_pose_channels, standard_skeleton, Family, DEFAULT_DB_NAME,
-    SPEAKER,
+    default_database, family_hands, family_take, rest_pose_channels, standard_skeleton, variant_database, Family,
+    DEFAULT_DB_NAME, SPEAKER,
 };
 use ggflow_motion::db::{Database, Take};
 use ggflow_motion::math::dist;
@@ -283,6 +283,19 @@ fn deterministic() {
     let (hb, db) = split_safetensors(&bb);
     assert!(da == db, "tensor data differs between two builds");
     assert_eq!(ha, hb, "header content differs between two builds");
+}
+
+#[test]
+fn variant_zero_is_the_library_and_another_variant_draws_other_strokes_of_the_same_design() {
+    let (library, zero) = (db(), variant_database(0).expect("variant 0"));
+    assert_eq!(library.strokes(), zero.strokes());
+    assert_eq!(library.takes(), zero.takes());
+    let other = variant_database(1).expect("variant 1");
+    // The same families and stroke counts, other strokes.
+    assert_eq!(other.takes().len(), library.takes().len());
+    assert_eq!(other.strokes().len(), library.strokes().len());
+    let durations = |d: &Database| d.strokes().iter().map(|s| s.end_frame - s.start_frame).collect::<Vec<_>>();
+    assert_ne!(durations(&other), durations(library), "variant 1 drew the library's strokes again");
 }
 
 /// (parsed JSON header, tensor data bytes) of a safetensors file.
