@@ -52,9 +52,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             println!("  {name:<22} n {:>4}  min {lo:>8.3}  mean {mean:>8.3}  max {hi:>8.3}", v.len());
         }
         let speeds: Vec<f64> = act.iter().filter_map(|&i| db.strokes()[i].hand(side).velocity).collect();
-        let typical = speeds.iter().filter(|v| (1.3..=4.0).contains(*v)).count();
+        let typical = speeds.iter().filter(|v| (2.2..=6.8).contains(*v)).count();
         println!(
-            "  velocity in 1.3-4.0 m/s: {typical} of {} ({:.0} %)",
+            "  velocity in 2.2-6.8 m/s: {typical} of {} ({:.0} %)",
             speeds.len(),
             100.0 * typical as f64 / speeds.len().max(1) as f64
         );

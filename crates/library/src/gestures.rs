@@ -2,15 +2,17 @@
 //! rest → preparation → stroke → hold → retraction timeline.
 //!
 //! Every stroke is a wrist path `c(u)`, `u ∈ 0..1`, travelled with minimum-jerk timing
-//! `u = min_jerk(t / T)`. The path is designed for the left hand and mirrored for the
-//! right. Its size is drawn from the family's path-length range and its target peak L1
-//! speed log-uniformly from what the duration range 0.2–1.6 s allows (mostly within
-//! 1.5–4.0 m/s, as fast as captured conversational strokes, 15 % below); the duration follows
-//! from the two, so speed, size and duration are spread jointly instead of all long strokes
-//! being slow. The elbow swings out (or, from a raised elbow, in) and back through each stroke,
-//! so the upper arm moves with the forearm as a speaker's does. Preparation and retraction are never much faster than their stroke, the idle hand of a
-//! one-handed stroke moves along with a small mirrored echo of the active one, and the
-//! torso's motion is laid over the whole take by `crate::body`.
+//! `u = min_jerk(t / T)`, a stroke of 0.6 s or longer as two overlapping minimum-jerk passes
+//! ([`Phases`]). The path is designed for the left hand and mirrored for the right. Its size is
+//! drawn from the family's path-length range and its target peak L1 speed log-uniformly from
+//! what the duration range 0.2–1.6 s allows (mostly within 2.55–6.8 m/s, 15 % below); the
+//! duration follows from the two, so speed, size and duration are spread jointly instead of all
+//! long strokes being slow. The strokes are faster than a speaker's, because the synthesis
+//! holds and rests between them where a speaker keeps moving (see `SPEED_TYPICAL`). The elbow
+//! swings out (or, from a raised elbow, in) and back through each stroke, so the upper arm moves
+//! with the forearm as a speaker's does. Preparation and retraction are never much faster than
+//! their stroke, the idle hand of a one-handed stroke moves along with a small mirrored echo of
+//! the active one, and the torso's motion is laid over the whole take by `crate::body`.
 
 use crate::math::*;
 use crate::random::Rng;
@@ -55,10 +57,10 @@ impl Family {
     /// not fit in one arm's reach; the long paths come from arcs and circles.
     fn path_cm(self) -> (f64, f64) {
         match self {
-            Family::Beat => (14.0, 70.0),
-            Family::Straight => (16.0, 85.0),
-            Family::Arc => (30.0, 130.0),
-            Family::Circle => (55.0, 140.0),
+            Family::Beat => (21.0, 105.0),
+            Family::Straight => (24.0, 127.5),
+            Family::Arc => (45.0, 195.0),
+            Family::Circle => (82.5, 210.0),
         }
     }
     fn seed(self) -> u64 {
@@ -253,10 +255,15 @@ fn place(shape: Shape, rng: &mut Rng, sides: &[Side]) -> (Vec3, Shape) {
 const DURATION: (f64, f64) = (0.2, 1.6);
 /// Peak L1 wrist speeds (m/s) the library spans (design values of the arm's own motion; the
 /// measured speeds include the torso's share).
-const SPEED: (f64, f64) = (0.6, 4.0);
-/// Where most peak speeds lie (conversational mocap, measured by ggflow, not a thesis figure: the
-/// ZeroEGGS take's strokes average 2.3–2.5 m/s L1), and the share of strokes drawn there.
-const SPEED_TYPICAL: (f64, f64) = (1.5, 4.0);
+const SPEED: (f64, f64) = (0.6, 6.8);
+/// Where most peak speeds lie, and the share of strokes drawn there. Faster than the strokes of
+/// the real ZeroEGGS take (their mean velocity is 2.3–2.5 m/s L1, measured by ggflow, not a
+/// thesis figure): the synthesis holds and rests between strokes where a speaker keeps moving,
+/// so strokes this fast bring the whole motion's speed, acceleration and jerk to the real take's
+/// (docs/gesture.md).
+const SPEED_TYPICAL: (f64, f64) = (2.55, 6.8);
+/// The peak speeds over which a stroke's effort, and so the body's share in it, grows.
+const EFFORT_SPEED: (f64, f64) = (0.6, 4.0);
 const TYPICAL_SHARE: f64 = 0.85;
 
 /// One stroke ready to be laid out: per-hand pose at the stroke's start, the path, timing.
@@ -270,12 +277,14 @@ struct StrokePlan {
     /// Design peak speed (m/s) and L1 path length (cm) of the first hand.
     speed: f64,
     length: f64,
+    /// The path parameter `u` at each of the stroke's `frames + 1` positions.
+    law: Vec<f64>,
 }
 
 impl StrokePlan {
     /// 0..1: how vigorous the stroke is, from its speed and size (drives the body).
     fn effort(&self) -> f64 {
-        let v = ((self.speed - SPEED.0) / (SPEED.1 - SPEED.0)).clamp(0.0, 1.0);
+        let v = ((self.speed - EFFORT_SPEED.0) / (EFFORT_SPEED.1 - EFFORT_SPEED.0)).clamp(0.0, 1.0);
         let l = (self.length / 70.0).clamp(0.0, 1.0);
         (0.3 + 0.7 * v) * (0.5 + 0.5 * l)
     }
@@ -353,7 +362,54 @@ fn plan_stroke(f: Family, rng: &mut Rng) -> StrokePlan {
         let f = flare(rng, p.swivel);
         hands.push((Side::Right, p, sh, rng.range(-18.0, 18.0), f));
     }
-    StrokePlan { hands, frames, curl_drift: rng.range(-10.0, 10.0), speed: v, length: l1_length(&shape) }
+    let law = Phases::draw(rng, frames).law(frames);
+    StrokePlan { hands, frames, curl_drift: rng.range(-10.0, 10.0), speed: v, length: l1_length(&shape), law }
+}
+
+/// How a stroke is travelled: one minimum-jerk pass, or, in a long stroke, two overlapping ones
+/// (the submovements fast arm movements are built of). The first, shorter one carries the
+/// smaller part of the path and the second sets off before it ends, so the hand slows about a
+/// third of the way through, to 6–31 % of its peak speed (median 16 %) but never to a stop (a
+/// kinematic beat, which a stop is not), and speeds up again to the second
+/// pass's peak after the middle, near the stroke's 55 % point, which the synthesis puts on the
+/// pitch peak (thesis §7.4). A single pass is smoother than captured strokes are; the library's
+/// peak speeds are designed for it.
+struct Phases {
+    /// (onset, duration, share of the path) of each pass, in units of the stroke.
+    passes: Vec<(f64, f64, f64)>,
+}
+
+/// Strokes of at least this many frames (0.6 s) have two phases: the slowing between them is a
+/// beat only where it is the slowest frame within ±7 frames, so a shorter stroke's own ends
+/// would hide it.
+const TWO_PHASE_MIN_FRAMES: usize = 18;
+/// The first pass's duration relative to the second's, where the second begins (a share of the
+/// first's duration), and the first's share of the path.
+const FIRST_PASS: (f64, f64) = (0.4, 0.7);
+const SECOND_ONSET: (f64, f64) = (0.7, 0.85);
+const FIRST_SHARE: (f64, f64) = (0.25, 0.4);
+
+impl Phases {
+    fn draw(rng: &mut Rng, frames: usize) -> Phases {
+        if frames < TWO_PHASE_MIN_FRAMES {
+            return Phases { passes: vec![(0.0, 1.0, 1.0)] };
+        }
+        let ratio = rng.range(FIRST_PASS.0, FIRST_PASS.1);
+        let onset = rng.range(SECOND_ONSET.0, SECOND_ONSET.1);
+        let share = rng.range(FIRST_SHARE.0, FIRST_SHARE.1);
+        let second = 1.0 / (onset * ratio + 1.0);
+        let first = ratio * second;
+        Phases { passes: vec![(0.0, first, share), (onset * first, second, 1.0 - share)] }
+    }
+    /// The path parameter `u` at frames `0..=n` (0 at the start, 1 at the end).
+    fn law(&self, n: usize) -> Vec<f64> {
+        (0..=n)
+            .map(|k| {
+                let tau = k as f64 / n as f64;
+                self.passes.iter().map(|&(onset, length, share)| share * min_jerk((tau - onset) / length)).sum()
+            })
+            .collect()
+    }
 }
 
 /// Appends frames to both arms' pose tracks.
@@ -402,7 +458,7 @@ pub(crate) struct Take {
 
 /// How the idle hand of a one-handed stroke moves along: this fraction of the active hand's
 /// pose change (mirrored), this many frames later.
-const SYMPATHY: (f64, f64) = (0.2, 0.35);
+const SYMPATHY: (f64, f64) = (0.2, 0.3);
 const SYMPATHY_DELAY: (usize, usize) = (1, 3);
 /// Fastest preparation / retraction relative to the stroke's peak speed.
 const PREP_SPEED: f64 = 1.5;
@@ -448,8 +504,7 @@ pub(crate) fn generate(rig: &ChannelLayout, f: Family, variant: u64) -> Take {
             tl.move_to(s, *p, prep);
             // Stroke: frames s0 ..= s0 + n (n steps); the label covers all n + 1 positions.
             let start = sub(p.wrist, side_point(shape.eval(0.0), s));
-            for k in 1..=n {
-                let u = min_jerk(k as f64 / n as f64);
+            for &u in &plan.law[1..] {
                 let mut q = *p;
                 q.wrist = add(start, side_point(shape.eval(u), s));
                 q.swivel += swivel_drift * u + flare * (std::f64::consts::PI * u).sin();
@@ -522,6 +577,48 @@ fn unwrap_channels(rig: &ChannelLayout, motion: &mut [f64]) {
         // Channels 0..3 are the hips translation.
         for c in 3..nc {
             cur[c] = unwrap_deg(cur[c], prev[c]);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Speeds (path units per frame step) of a law.
+    fn steps(law: &[f64]) -> Vec<f64> {
+        law.windows(2).map(|w| w[1] - w[0]).collect()
+    }
+
+    #[test]
+    fn a_short_stroke_is_one_minimum_jerk_pass() {
+        let n = TWO_PHASE_MIN_FRAMES - 1;
+        let law = Phases::draw(&mut Rng::new(1), n).law(n);
+        for (k, u) in law.iter().enumerate() {
+            assert!((u - min_jerk(k as f64 / n as f64)).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn a_long_stroke_slows_without_stopping_before_its_middle_and_speeds_up_again_after_it() {
+        let mut rng = Rng::new(7);
+        for n in [TWO_PHASE_MIN_FRAMES, 30, 48] {
+            for _ in 0..50 {
+                let law = Phases::draw(&mut rng, n).law(n);
+                assert_eq!(law[0], 0.0);
+                assert!((law[n] - 1.0).abs() < 1e-12, "ends at {}", law[n]);
+                let v = steps(&law);
+                assert!(v.iter().all(|&d| d >= 0.0), "the hand never turns back along the path");
+                let top = v.iter().copied().fold(0.0, f64::max);
+                // The slowest step of the first half after the first speed peak, and the fastest
+                // of the second half.
+                let half = n / 2;
+                let first_peak = (1..half).find(|&k| v[k] >= v[k - 1] && v[k] >= v[k + 1]).expect("a first peak");
+                let dip = (first_peak..half).min_by(|&a, &b| v[a].total_cmp(&v[b])).expect("a dip");
+                let second = v[half..].iter().copied().fold(0.0, f64::max);
+                assert!(v[dip] > 0.04 * top, "n {n}: the hand stops ({} of {top})", v[dip]);
+                assert!(v[dip] < 0.5 * v[first_peak] && v[dip] < 0.5 * second, "n {n}: no dip in {v:?}");
+            }
         }
     }
 }

@@ -135,11 +135,11 @@ fn strokes_span_the_parameter_space() {
             );
             assert!(lo >= bounds.0 && hi <= bounds.1, "{side:?} {name}: {lo}..{hi} outside {bounds:?}");
         };
-        check("velocity (m/s)", vals(&|i| p(i).velocity), 0.8, 3.8, (0.4, 4.7));
-        check("path length (m)", vals(&|i| p(i).path_length), 0.2, 1.3, (0.1, 1.7));
-        // Mostly conversational speeds (as in real mocap, faster than thesis Table 6.1), the slow end still covered.
-        let fast = act.iter().filter(|&&i| p(i).velocity.is_some_and(|v| (1.3..=4.0).contains(&v))).count();
-        assert!(fast * 10 >= act.len() * 8, "{side:?}: only {fast} of {} peak speeds in 1.3–4.0 m/s", act.len());
+        check("velocity (m/s)", vals(&|i| p(i).velocity), 0.8, 6.0, (0.4, 8.0));
+        check("path length (m)", vals(&|i| p(i).path_length), 0.3, 1.8, (0.1, 2.6));
+        // Mostly fast (faster than the real take's strokes, see `SPEED_TYPICAL`), the slow end still covered.
+        let fast = act.iter().filter(|&&i| p(i).velocity.is_some_and(|v| (2.2..=6.8).contains(&v))).count();
+        assert!(fast * 10 >= act.len() * 8, "{side:?}: only {fast} of {} peak speeds in 2.2–6.8 m/s", act.len());
         let slow = act.iter().filter(|&&i| p(i).velocity.is_some_and(|v| v < 1.3)).count();
         assert!(slow * 20 >= act.len(), "{side:?}: only {slow} of {} strokes slower than 1.3 m/s", act.len());
         check("hand opening (cm)", vals(&|i| p(i).hand_opening), 9.5, 17.5, (7.0, 20.0));
