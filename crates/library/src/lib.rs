@@ -13,13 +13,17 @@
 //! the right hand or both (mirrored) performing the stroke.
 //!
 //! **How it is generated.** Wrist paths in front of the body travelled with minimum-jerk
-//! timing; path length, target peak speed and hence duration are drawn per stroke (a fixed
-//! seed per family and a SplitMix64 generator: fully deterministic). 85 % of the peak speeds
-//! are drawn log-uniformly in 1.5–4.0 m/s (ggflow's choice, as fast as the strokes of real
-//! conversational mocap; faster than thesis Table 6.1), the rest down to 0.6 m/s; preparation
-//! and retraction peak at most 1.5 × the stroke's speed. The elbow swings out (or, from a raised
-//! elbow, in) by 8–22° and back through each stroke, so the upper arm moves with the forearm.
-//! In a one-handed stroke the idle hand **moves along**: a mirrored copy of 20–35 % of the
+//! timing, a stroke of 0.6 s or more as two overlapping minimum-jerk passes (the hand slows a
+//! third of the way through without stopping, a kinematic beat, and speeds up again); path
+//! length, target peak speed and hence duration are drawn per stroke (a fixed seed per family and
+//! a SplitMix64 generator: fully deterministic). 85 % of the peak speeds are drawn
+//! log-uniformly in 2.55–6.8 m/s, the rest down to 0.6 m/s: faster than the strokes of real
+//! conversational mocap and than thesis Table 6.1 (ggflow's choice: the synthesis holds and rests
+//! between strokes where a speaker keeps moving, and with strokes this fast the whole motion moves
+//! as fast as the real take, docs/gesture.md); preparation and retraction peak at most 1.5 × the
+//! stroke's speed. The elbow swings out (or, from a raised elbow, in) by 8–22° and back through
+//! each stroke, so the upper arm moves with the forearm.
+//! In a one-handed stroke the idle hand **moves along**: a mirrored copy of 20–30 % of the
 //! active hand's excursion, 1–3 frames late and lightly smoothed. The **upper body moves**
 //! (`body.rs`): the trunk leans and turns with the hands' reach, the clavicles rise and come
 //! forward with their hands, every stroke adds a lean, a head nod and a shoulder lift in
@@ -39,55 +43,56 @@
 //! code (MIT OR Apache-2.0). No captured motion is involved.
 //!
 //! **Measured** (`cargo run -p ggflow-library --release --example summary`): 560 strokes
-//! (beat 170, straight 150, arc 130, circle 110; left-only 160, right-only 201, both
-//! hands 199) in 20.3 minutes of motion. Per hand, over the strokes in which it is active:
+//! (beat 170, straight 150, arc 130, circle 110; left-only 165, right-only 181, both
+//! hands 214) in 18.5 minutes of motion. Per hand, over the strokes in which it is active:
 //!
 //! | parameter | left min – mean – max | right min – mean – max |
 //! |---|---|---|
-//! | velocity (L1, m/s) | 0.62 – 2.18 – 4.37 | 0.60 – 2.11 – 4.22 |
-//! | initial acceleration (m/s, Eq. 6.2) | 0.26 – 0.99 – 2.49 | 0.23 – 0.95 – 2.27 |
-//! | path length (L1, m) | 0.149 – 0.60 – 1.52 | 0.141 – 0.58 – 1.48 |
-//! | major axis length (m) | 0.054 – 0.27 – 0.66 | 0.051 – 0.25 – 0.60 |
-//! | arm swivel (deg, + outwards left, − right) | −4.3 – 26.7 – 61.2 | −59.9 – −26.1 – 3.6 |
-//! | hand opening (cm) | 8.3 – 15.6 – 18.1 | 7.4 – 15.6 – 18.1 |
-//! | stroke duration (s) | 0.23 – 0.62 – 1.63 | 0.23 – 0.62 – 1.63 |
+//! | velocity (L1, m/s) | 0.60 – 3.39 – 7.21 | 0.58 – 3.19 – 7.06 |
+//! | initial acceleration (m/s, Eq. 6.2) | 0.25 – 1.45 – 3.79 | 0.25 – 1.36 – 3.58 |
+//! | path length (L1, m) | 0.205 – 0.80 – 2.24 | 0.205 – 0.75 – 2.20 |
+//! | major axis length (m) | 0.083 – 0.32 – 0.68 | 0.080 – 0.30 – 0.68 |
+//! | arm swivel (deg, + outwards left, − right) | −6.2 – 25.8 – 57.6 | −59.8 – −25.8 – 7.2 |
+//! | hand opening (cm) | 8.3 – 15.3 – 18.1 | 7.5 – 15.5 – 18.1 |
+//! | stroke duration (s) | 0.23 – 0.54 – 1.60 | 0.23 – 0.54 – 1.60 |
 //!
-//! 83–84 % of the active hands' velocities lie in 1.3–4.0 m/s. Speeds and path lengths use
+//! 81–84 % of the active hands' velocities lie in 2.2–6.8 m/s. Speeds and path lengths use
 //! the L1 norm (the `params` default, thesis Eq. 6.1); the torso's share lifts the fastest
-//! measured values a little above the 4.0 m/s design ceiling. A straight hand measures 18 cm
+//! measured values a little above the 6.8 m/s design ceiling. A straight hand measures 18 cm
 //! (the skeleton's fingertip distances), so hand opening tops out there. The idle hand of a
-//! one-handed stroke moves at 13–37 % (median 21 %) of the active hand's velocity (361
+//! one-handed stroke moves at 8–31 % (median 20 %) of the active hand's velocity (346
 //! one-handed strokes); its swivel is `None` when its arm still hangs within 15° of vertical,
 //! the measurement being ill-conditioned there. For comparison the kinematic strokes of the
 //! real ZeroEGGS take (`ggflow db build` on `paired/zeggs-067`, 38 strokes) average velocity
-//! 2.3 / 2.5 m/s and path length 0.96 / 1.1 m (left / right), durations 0.2–1.9 s.
+//! 2.3 / 2.5 m/s and path length 0.96 / 1.1 m (left / right), durations 0.2–1.9 s: the
+//! library's strokes are shorter and faster.
 //!
-//! Generation time of the whole database: ≈ 0.12–0.14 s on the 2-core development container
-//! (the four families build on parallel threads; one thread: ≈ 90 ms motion synthesis + ≈ 210 ms
+//! Generation time of the whole database: ≈ 0.09–0.12 s on the 2-core development container
+//! (the four families build on parallel threads; one thread: ≈ 50 ms motion synthesis + ≈ 130 ms
 //! `strokes_from_take`), under the 0.5 s budget for regenerating it at every run (the CLI embeds
 //! it at build time anyway, `nodes/matching/build.rs`). Serialised with `Database::to_bytes` it
-//! is ≈ 3.4 MB. It stores no idle spans: its gaps between strokes are designed transitions, and
+//! is ≈ 2.9 MB. It stores no idle spans: its gaps between strokes are designed transitions, and
 //! the synthesis gives it the procedural idle layer.
 //!
 //! **In the full system** (`ggflow run graphs/offline.ron -i 067_Speech_2_x_1_0.wav`, then
 //! `ggflow eval OUT.bvh --reference 067_Speech_2_x_1_0.bvh --audio 067_Speech_2_x_1_0.wav`,
-//! `paired/zeggs-067`, idle layer and accents on; with the smaller, slower library before
-//! 2026-12-25 in brackets):
+//! `paired/zeggs-067`, idle layer and accents on; with the previous library of 2026-12-25, single
+//! passes at 1.5–4.0 m/s, in brackets):
 //!
 //! | | `velocity_median` (m/s) | `velocity_hellinger` | `beat_alignment` (chance) | `gesture_rate` |
 //! |---|---|---|---|---|
-//! | full system (`offline.ron`) | 0.574 (0.376) | 0.169 (0.253) | 0.678 (0.717), chance 0.395 | 43.6 (41.0) |
-//! | `baseline-random.ron` | 0.318 (0.251) | 0.177 (0.237) | 0.479 (0.350), chance 0.350 | 43.6 (41.8) |
+//! | full system (`offline.ron`) | 0.624 (0.574) | 0.191 (0.169) | 0.699 (0.678), chance 0.400 | 47.9 (43.6) |
+//! | `baseline-random.ron` | 0.391 (0.318) | 0.128 (0.177) | 0.509 (0.479), chance 0.429 | 47.9 (43.6) |
 //! | the real take | 0.512 | 0 | 0.569, chance 0.324 | 33.1 |
 //!
-//! The arms now move at 78 % of the real take's mean speed (0.265 against 0.340 m/s; 49 % with
-//! the earlier library), at 63 % of its acceleration and 46 % of its jerk (docs/gesture.md).
-//! These figures are of one draw of the design: [`variant_database`] draws it again with other
-//! random numbers, and over 16 draws the full system's figures spread widely (Beat Consistency
-//! above chance 0.081–0.114, this draw's the highest; `benches/alive.py --variants 16`).
+//! The arms now move as fast as the real take's (0.340 against 0.340 m/s; 0.265 with the previous
+//! library), at 99 % of its acceleration and 77 % of its jerk (docs/gesture.md). These figures
+//! are of one draw of the design: [`variant_database`] draws it again with other random numbers,
+//! and over 16 draws the full system's figures spread (Beat Consistency above chance 0.077–0.119,
+//! this draw 0.099; `benches/alive.py --variants 16`).
 //!
 //! Limits: the skeleton has no legs, fingers are single-segment, the hips never move, and
-//! strokes are single minimum-jerk passes, smoother than the multi-phase kinematic strokes of
+//! strokes have one or two minimum-jerk passes, smoother than the kinematic strokes of
 //! conversational mocap; the library is a starter set for matching, not a substitute for
 //! captured gestures.
 
