@@ -3,7 +3,7 @@
 //!
 //! Every stroke is a wrist path `c(u)`, `u ∈ 0..1`, travelled with minimum-jerk timing
 //! `u = min_jerk(t / T)`, a stroke of 0.6 s or longer as two overlapping minimum-jerk passes
-//! ([`Phases`]). The path is designed for the left hand and mirrored for the right. Its size is
+//! (`Phases`). The path is designed for the left hand and mirrored for the right. Its size is
 //! drawn from the family's path-length range and its target peak L1 speed log-uniformly from
 //! what the duration range 0.2–1.6 s allows (mostly within 2.55–6.8 m/s, 15 % below); the
 //! duration follows from the two, so speed, size and duration are spread jointly instead of all
