@@ -7,6 +7,7 @@ contain the take: the GENEA 2023 sample), and on the two BEAT takes (absolute fi
 
     python3 benches/alive.py               # needs target/release/ggflow and GGFLOW_DATA
     python3 benches/alive.py --variants 16 # the same measures on 16 draws of the library's design
+    python3 benches/alive.py --variants 16 --arg accents=0   # ... with a graph argument changed
 
 With `--variants N` it measures the full system and the random baseline (idle layer and accents
 on) with variants 0..N-1 of the embedded library (`variant_database`: the same design, other
@@ -62,7 +63,7 @@ header = (
 
 
 
-def variants(n):
+def variants(n, graph_args):
     """Issue 19's targets over `n` draws of the library's design (see the module docs)."""
     real = None
     rows = []
@@ -76,7 +77,7 @@ def variants(n):
             r = {}
             for graph in ("offline.ron", "baseline-random.ron"):
                 out = os.path.join(tmp, f"{v}.{graph}.bvh")
-                run("run", "-q", f"graphs/{graph}", "-i", zeggs + ".wav", "-o", out, "--arg", f"db={db}")
+                run("run", "-q", f"graphs/{graph}", "-i", zeggs + ".wav", "-o", out, "--arg", f"db={db}", *graph_args)
                 r[graph] = evaluate(out, zeggs + ".wav", zeggs + ".bvh")
             real = r["offline.ron"]
             a = r["offline.ron"]["arms"]
@@ -101,8 +102,10 @@ def variants(n):
         ("beat alignment above baseline-random's", "ba", 3, lambda r: r["ba"] > r["ba_random"]),
         (f"wrist velocity median within ±30 % of {ref_vel:.3f} m/s", "vel", 3, lambda r: within(r["vel"], ref_vel)),
     ]
+    changed = f", graph arguments {' '.join(graph_args[1::2])}" if graph_args else ""
     print(f"\n**{n} draws of the embedded library's design** (variants 0–{n - 1}; variant 0 is the library), "
-          "full system with the idle layer and accents, on the ZeroEGGS take against the real take\n")
+          f"full system and random baseline with their default arguments{changed}, "
+          "on the ZeroEGGS take against the real take\n")
     print("| target | variant 0 | mean | range | variants meeting it |\n|---|---|---|---|---|")
     for name, key, d, ok in targets:
         vals = [r[key] for r in rows]
@@ -121,7 +124,13 @@ if "--variants" in sys.argv:
         sys.exit("--variants needs a count, e.g. --variants 16")
     if count < 1:
         sys.exit("--variants needs a count of at least 1")
-    variants(count)
+    graph_args = []
+    for k, a in enumerate(sys.argv):
+        if a == "--arg":
+            if k + 1 >= len(sys.argv) or "=" not in sys.argv[k + 1]:
+                sys.exit("--arg needs NAME=VALUE, e.g. --arg accents=0")
+            graph_args += ["--arg", sys.argv[k + 1]]
+    variants(count, graph_args)
     sys.exit(0)
 
 with tempfile.TemporaryDirectory() as tmp:
