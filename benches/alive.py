@@ -62,7 +62,6 @@ header = (
 )
 
 
-
 def variants(n, graph_args):
     """Issue 19's targets over `n` draws of the library's design (see the module docs)."""
     real = None
