@@ -230,7 +230,18 @@ fn on_the_zeroeggs_take_the_system_beats_random_on_beat_alignment_and_is_not_dam
         "beat alignment: full {fb:.3}, random {rb:.3}; velocity median {} vs real {}",
         f["velocity_median"], f["reference_velocity_median"]
     );
-    assert!(fb > rb + 0.1, "full {fb:.3} vs random {rb:.3}");
+    // The random baseline's strokes are untimed, but its accents are timed to the speech as in
+    // every graph, and they put speed peaks beside the pitch peaks in its holds and blends (0.60
+    // with them, 0.36 without, docs/gesture.md); so the timing's share is also held: how far
+    // each stands above its own chance level (the same motion shifted in time).
+    assert!(fb > rb + 0.05, "full {fb:.3} vs random {rb:.3}");
+    let chance = |r: &serde_json::Value| r["beat_alignment_chance"].as_f64().unwrap();
+    assert!(
+        fb - chance(&f) > rb - chance(&r) + 0.05,
+        "above chance: full {:.3} vs random {:.3}",
+        fb - chance(&f),
+        rb - chance(&r)
+    );
     // Not damped: the median wrist velocity within ±30 % of the real take's.
     let (v, real) = (f["velocity_median"].as_f64().unwrap(), f["reference_velocity_median"].as_f64().unwrap());
     assert!((v / real - 1.0).abs() <= 0.3, "velocity median {v:.3} m/s vs the real take's {real:.3} m/s");
@@ -281,38 +292,31 @@ fn on_the_zeroeggs_take_the_arms_never_freeze_and_beat_like_the_real_take() {
             assert!(beats(&after_arms) > beats(&idle_only) + 0.02, "{db}: {after_arms} against {idle_only}");
             assert!(after_arms["bc"].as_f64().unwrap() > idle_only["bc"].as_f64().unwrap(), "{db}: BC");
         }
-        // The issue's targets that hold: kinematic beat rate within ±30 % of the real take's; Beat
-        // Consistency above chance at least the real take's margin with the GENEA database. The
-        // embedded library misses that margin narrowly (0.099 against 0.101), as its design does
-        // on average over 16 draws (`benches/alive.py --variants 16`, docs/gesture.md).
+        // Issue 19's targets, every one with both databases: kinematic beat rate, mean speed,
+        // acceleration and jerk of the arms within ±30 % of the real take's; Beat Consistency
+        // above chance at least the real take's margin; the wrist velocity median within ±30 %
+        // and beat alignment above the random baseline's, which still hold.
         let (rate, real_rate) = (beats(&after_arms), beats(real));
         assert!(
             (rate / real_rate - 1.0).abs() <= 0.3,
             "{db}: {rate:.3} beats per joint per second against {real_rate:.3}"
         );
-        if db != "default" {
-            let (margin, real_margin) =
-                (after_arms["bc_above_chance"].as_f64().unwrap(), real["bc_above_chance"].as_f64().unwrap());
-            assert!(
-                margin >= real_margin,
-                "{db}: BC {margin:.3} above chance against the real take's {real_margin:.3}"
-            );
-        }
-        // Wrist velocity median within ±30 % of the real take's.
-        let (v, r) = (after["velocity_median"].as_f64().unwrap(), after["reference_velocity_median"].as_f64().unwrap());
-        assert!((v / r - 1.0).abs() <= 0.3, "{db}: wrist velocity median {v:.3} against {r:.3}");
-        // The arms' energy within ±30 % of the real take's: the procedural library's speed,
-        // acceleration and jerk, the GENEA strokes' acceleration and jerk (their speaker is faster
-        // than the take's: docs/gesture.md).
-        let energy: &[&str] = if db == "default" {
-            &["mean_speed", "mean_acceleration", "mean_jerk"]
-        } else {
-            &["mean_acceleration", "mean_jerk"]
-        };
-        for &key in energy {
+        for key in ["mean_speed", "mean_acceleration", "mean_jerk"] {
             let (g, r) = (after_arms[key].as_f64().unwrap(), real[key].as_f64().unwrap());
             assert!((g / r - 1.0).abs() <= 0.3, "{db}: {key}: {g:.3} against the real take's {r:.3}");
         }
+        let (margin, real_margin) =
+            (after_arms["bc_above_chance"].as_f64().unwrap(), real["bc_above_chance"].as_f64().unwrap());
+        assert!(margin >= real_margin, "{db}: BC {margin:.3} above chance against the real take's {real_margin:.3}");
+        let (v, r) = (after["velocity_median"].as_f64().unwrap(), after["reference_velocity_median"].as_f64().unwrap());
+        assert!((v / r - 1.0).abs() <= 0.3, "{db}: wrist velocity median {v:.3} against {r:.3}");
+        let random = dir.path().join(format!("random-{}.bvh", db.len()));
+        run_graph("graphs/baseline-random.ron", &wav, &random, &["--arg", &format!("db={db}")]);
+        let (fb, rb) = (
+            after["beat_alignment"].as_f64().unwrap(),
+            eval(&random, &reference, &wav)["beat_alignment"].as_f64().unwrap(),
+        );
+        assert!(fb > rb, "{db}: beat alignment {fb:.3} against the random baseline's {rb:.3}");
     }
 }
 

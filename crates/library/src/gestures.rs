@@ -19,6 +19,7 @@ use crate::random::Rng;
 use crate::rig::{rest_arm, shoulder, write_frame, ArmPose, ChannelLayout, FOREARM, FPS, UPPER_ARM};
 use ggflow_motion::math::*;
 use ggflow_motion::params::Side;
+use ggflow_motion::segment::SegmenterParams;
 
 /// A stroke family: one generated take each.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -366,6 +367,26 @@ fn plan_stroke(f: Family, rng: &mut Rng) -> StrokePlan {
     StrokePlan { hands, frames, curl_drift: rng.range(-10.0, 10.0), speed: v, length: l1_length(&shape), law }
 }
 
+impl StrokePlan {
+    /// Frames left out of the stroke's label at its start and at its end: those where the hand
+    /// moves along its path slower than the kinematic segmenter's `boundary_fraction` (30 %) of
+    /// the stroke's peak speed. `db build` delimits a captured take's strokes so, and there the
+    /// hand is still moving at a stroke's first and last frame; labelled from the path's
+    /// standstill to standstill, every library stroke began and ended in a stop, and so did
+    /// every seam the synthesis joins it by, where a speaker's hand slows but moves on (a
+    /// kinematic beat, which a stop is not). The frames left out count as preparation and
+    /// hold.
+    fn segmented_ends(&self) -> (usize, usize) {
+        let boundary = SegmenterParams::default().boundary_fraction;
+        let steps: Vec<f64> = self.law.windows(2).map(|w| w[1] - w[0]).collect();
+        let peak = steps.iter().copied().fold(0.0, f64::max);
+        let fast = |d: &f64| *d >= boundary * peak;
+        let cut_in = steps.iter().position(fast).unwrap_or(0);
+        let cut_out = steps.iter().rev().position(fast).unwrap_or(0);
+        (cut_in, cut_out)
+    }
+}
+
 /// How a stroke is travelled: one minimum-jerk pass, or, in a long stroke, two overlapping ones
 /// (the submovements fast arm movements are built of). The first, shorter one carries the
 /// smaller part of the path and the second sets off before it ends, so the hand slows about a
@@ -540,7 +561,8 @@ pub(crate) fn generate(rig: &ChannelLayout, f: Family, variant: u64) -> Take {
                 tl.track(i).push(s2);
             }
         }
-        strokes.push((s0 as f64 / FPS, (s0 + n + 1) as f64 / FPS));
+        let (cut_in, cut_out) = plan.segmented_ends();
+        strokes.push(((s0 + cut_in) as f64 / FPS, (s0 + n + 1 - cut_out) as f64 / FPS));
         efforts.push(crate::body::Effort {
             start: s0,
             frames: n,
@@ -618,6 +640,27 @@ mod tests {
                 let second = v[half..].iter().copied().fold(0.0, f64::max);
                 assert!(v[dip] > 0.04 * top, "n {n}: the hand stops ({} of {top})", v[dip]);
                 assert!(v[dip] < 0.5 * v[first_peak] && v[dip] < 0.5 * second, "n {n}: no dip in {v:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_stroke_is_labelled_where_the_hand_moves_at_the_segmenters_boundary_speed() {
+        let boundary = SegmenterParams::default().boundary_fraction;
+        let mut rng = Rng::new(3);
+        for n in [6, 12, TWO_PHASE_MIN_FRAMES, 30, 48] {
+            for _ in 0..20 {
+                let law = Phases::draw(&mut rng, n).law(n);
+                let plan = StrokePlan { hands: Vec::new(), frames: n, curl_drift: 0.0, speed: 1.0, length: 1.0, law };
+                let (cut_in, cut_out) = plan.segmented_ends();
+                let v = steps(&plan.law);
+                let top = v.iter().copied().fold(0.0, f64::max);
+                let (first, last) = (cut_in, n - 1 - cut_out);
+                assert!(cut_in > 0 && cut_out > 0 && first < last, "n {n}: {cut_in} + {cut_out} frames left out");
+                // The first and the last labelled step move at the boundary speed at least; the
+                // steps outside are slower: the label begins and ends moving, not standing.
+                assert!(v[first] >= boundary * top && v[last] >= boundary * top, "n {n}: {v:?}");
+                assert!(v[..first].iter().chain(&v[last + 1..]).all(|&d| d < boundary * top), "n {n}: {v:?}");
             }
         }
     }

@@ -143,7 +143,8 @@ fn strokes_span_the_parameter_space() {
         let slow = act.iter().filter(|&&i| p(i).velocity.is_some_and(|v| v < 1.3)).count();
         assert!(slow * 20 >= act.len(), "{side:?}: only {slow} of {} strokes slower than 1.3 m/s", act.len());
         check("hand opening (cm)", vals(&|i| p(i).hand_opening), 9.5, 17.5, (7.0, 20.0));
-        check("duration (s)", vals(&|i| db.stroke_time(i).map(|t| t.1)), 0.3, 1.5, (0.2, 1.7));
+        // Labelled as the segmenter delimits strokes: where the hand moves at 30 % of its peak.
+        check("duration (s)", vals(&|i| db.stroke_time(i).map(|t| t.1)), 0.2, 1.2, (0.15, 1.7));
         // Swivel: outwards is + for the left arm, − for the right (params.rs).
         let sw = vals(&|i| p(i).arm_swivel.map(|v| if side == Side::Left { v } else { -v }));
         check("arm swivel outwards (deg)", sw, 5.0, 55.0, (-15.0, 80.0));

@@ -12,7 +12,8 @@
 //!
 //! Synthetic segments are smoothstep blends. Their duration is the larger of
 //! * the **speed-proportional** time: wrist distance / (`speed_ratio` × the stroke's mean wrist
-//!   speed) — preparation and retraction match the stroke's speed, as in the thesis; and
+//!   speed) — preparation and retraction are paced by the stroke's speed, as in the thesis
+//!   (§7.3.1), at the pace captured speakers keep (`speed_ratio` 0.2, measured below); and
 //! * the **speed limit**: no joint may turn faster than it ever does in the source mocap
 //!   ([`Rig::required_time`]).
 //!
@@ -39,7 +40,13 @@ use crate::rig::{ease, Pose, Rig, EASE_PEAK};
 /// Tunables of the plan.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlanOptions {
-    /// Synthetic wrist speed as a fraction of the stroke's mean wrist speed.
+    /// Synthetic wrist speed as a fraction of the stroke's mean wrist speed. The default 0.2 is
+    /// what captured speakers keep: over the preparations and retractions next to a stroke, the
+    /// larger wrist's displacement per second over the stroke's mean wrist speed has median
+    /// 0.185 in the GENEA 2023 sample (21 phases; mean 0.23, quartiles 0.09–0.30) and 0.200 with
+    /// the ZeroEGGS take's 42 added (`cargo run --release -p ggflow-synthesis --example
+    /// transition_pace -- TAKE.bvh...`). The thesis gives no figure (§7.3.1: speed proportional
+    /// to the stroke's).
     pub speed_ratio: f64,
     /// Shortest rest worth retracting for (s).
     pub min_rest_s: f64,
@@ -54,7 +61,7 @@ pub struct PlanOptions {
 
 impl Default for PlanOptions {
     fn default() -> Self {
-        PlanOptions { speed_ratio: 0.35, min_rest_s: 1.5, max_hold_s: 0.2, min_keep: 0.6, max_delay_s: 0.25 }
+        PlanOptions { speed_ratio: 0.2, min_rest_s: 1.5, max_hold_s: 0.2, min_keep: 0.6, max_delay_s: 0.25 }
     }
 }
 

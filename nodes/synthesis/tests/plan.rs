@@ -48,7 +48,7 @@ fn crowded_and_sparse_strokes_make_a_continuous_plan_within_the_speed_limits() {
     let rig = Rig::new(&db, &db.takes()[0].hierarchy).unwrap();
     let ids: Vec<usize> = (0..db.len()).step_by(37).take(12).collect();
     let clips = clips(&db, &ids);
-    for (name, spacing) in [("crowded", 0.3), ("normal", 1.5), ("sparse", 8.0)] {
+    for (name, spacing) in [("crowded", 0.3), ("normal", 1.5), ("sparse", 12.0)] {
         let requests: Vec<(usize, f64)> = (0..clips.len()).map(|k| (k, 0.5 + spacing * k as f64)).collect();
         let duration = 1.0 + spacing * clips.len() as f64 + 2.0;
         let p = plan(&rig, &clips, &requests, duration, PlanOptions::default());
