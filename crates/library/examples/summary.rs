@@ -90,6 +90,41 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             100.0 * ratios[ratios.len() / 2]
         );
     }
+    // Where in its stroke the active hand moves fastest (the synthesis puts a stroke's 55 % point
+    // on the pitch peak), and how fast it moves at the stroke's ends.
+    let mut peaks = Vec::new();
+    let mut ends = Vec::new();
+    for s in db.strokes() {
+        let hand = match s.active {
+            ActiveHands::Right => 1,
+            _ => 0,
+        };
+        let step = |w: &[[f32; 6]]| -> f64 {
+            (0..3).map(|k| f64::from(w[1][3 * hand + k] - w[0][3 * hand + k]).powi(2)).sum::<f64>().sqrt()
+        };
+        let v: Vec<f64> = s.wrists.windows(2).map(step).collect();
+        let Some((k, top)) = v.iter().copied().enumerate().max_by(|a, b| a.1.total_cmp(&b.1)) else { continue };
+        if top > 0.0 {
+            peaks.push((k as f64 + 0.5) / v.len() as f64);
+            ends.push(v[0].min(v[v.len() - 1]) / top);
+        }
+    }
+    let quartiles = |v: &mut Vec<f64>| -> [f64; 3] {
+        v.sort_by(f64::total_cmp);
+        [0.25, 0.5, 0.75]
+            .map(|q| v.get(((v.len().max(1) - 1) as f64 * q).round() as usize).copied().unwrap_or(f64::NAN))
+    };
+    let [p25, p50, p75] = quartiles(&mut peaks);
+    let [e25, e50, e75] = quartiles(&mut ends);
+    println!(
+        "fastest frame of the active hand at {:.0} % of its stroke (quartiles {:.0}-{:.0} %); speed at the slower end {:.0} % of the peak (quartiles {:.0}-{:.0} %)",
+        100.0 * p50,
+        100.0 * p25,
+        100.0 * p75,
+        100.0 * e50,
+        100.0 * e25,
+        100.0 * e75
+    );
     println!(
         "generation time over {} runs: min {:.1} ms  median {:.1} ms  max {:.1} ms",
         times.len(),

@@ -34,7 +34,10 @@
 //! converted to the skeleton's `Zrotation Xrotation Yrotation` channels; finger curl and
 //! splay set the hand opening, forearm pronation the palm direction. The takes are then
 //! built through the normal database path ([`ggflow_motion::db::strokes_from_take`] with
-//! `StrokeSource::Labels` set to the exactly known stroke intervals, channels kept, then
+//! `StrokeSource::Labels` set to the designed stroke intervals, each cut where the hand's speed
+//! along its path passes 30 % of its peak, as the kinematic segmenter delimits a captured take's
+//! strokes (`SegmenterParams::boundary_fraction`; from standstill to standstill every seam the
+//! synthesis made with a library stroke was a stop), channels kept, then
 //! [`Database::from_takes`]), so every parameter below is *measured* by
 //! `ggflow_motion::params` (L1 speed, thesis Eq. 6.1, world space, torso motion included),
 //! not assumed; the measured active hands equal the designed ones for every stroke.
@@ -49,47 +52,53 @@
 //! | parameter | left min – mean – max | right min – mean – max |
 //! |---|---|---|
 //! | velocity (L1, m/s) | 0.60 – 3.39 – 7.21 | 0.58 – 3.19 – 7.06 |
-//! | initial acceleration (m/s, Eq. 6.2) | 0.25 – 1.45 – 3.79 | 0.25 – 1.36 – 3.58 |
-//! | path length (L1, m) | 0.205 – 0.80 – 2.24 | 0.205 – 0.75 – 2.20 |
-//! | major axis length (m) | 0.083 – 0.32 – 0.68 | 0.080 – 0.30 – 0.68 |
-//! | arm swivel (deg, + outwards left, − right) | −6.2 – 25.8 – 57.6 | −59.8 – −25.8 – 7.2 |
+//! | initial acceleration (m/s, Eq. 6.2) | 0.33 – 2.20 – 5.04 | 0.32 – 2.08 – 5.11 |
+//! | path length (L1, m) | 0.185 – 0.74 – 2.14 | 0.185 – 0.70 – 2.06 |
+//! | major axis length (m) | 0.071 – 0.30 – 0.65 | 0.070 – 0.29 – 0.66 |
+//! | arm swivel (deg, + outwards left, − right) | −4.1 – 26.9 – 55.8 | −58.6 – −26.9 – 4.9 |
 //! | hand opening (cm) | 8.3 – 15.3 – 18.1 | 7.5 – 15.5 – 18.1 |
-//! | stroke duration (s) | 0.23 – 0.54 – 1.60 | 0.23 – 0.54 – 1.60 |
+//! | stroke duration (s) | 0.17 – 0.41 – 1.30 | 0.17 – 0.41 – 1.30 |
 //!
 //! 81–84 % of the active hands' velocities lie in 2.2–6.8 m/s. Speeds and path lengths use
 //! the L1 norm (the `params` default, thesis Eq. 6.1); the torso's share lifts the fastest
 //! measured values a little above the 6.8 m/s design ceiling. A straight hand measures 18 cm
 //! (the skeleton's fingertip distances), so hand opening tops out there. The idle hand of a
-//! one-handed stroke moves at 8–31 % (median 20 %) of the active hand's velocity (346
+//! one-handed stroke moves at 5–30 % (median 19 %) of the active hand's velocity (346
 //! one-handed strokes); its swivel is `None` when its arm still hangs within 15° of vertical,
 //! the measurement being ill-conditioned there. For comparison the kinematic strokes of the
 //! real ZeroEGGS take (`ggflow db build` on `paired/zeggs-067`, 38 strokes) average velocity
 //! 2.3 / 2.5 m/s and path length 0.96 / 1.1 m (left / right), durations 0.2–1.9 s: the
-//! library's strokes are shorter and faster.
+//! library's strokes are shorter and faster. The active hand is fastest at 50 % of its stroke in
+//! the median (quartiles 25–58 %), near the 55 % point the synthesis puts on the pitch peak, and
+//! at the slower end of its stroke still moves at 45 % of that peak (quartiles 37–57 %).
 //!
-//! Generation time of the whole database: ≈ 0.09–0.12 s on the 2-core development container
-//! (the four families build on parallel threads; one thread: ≈ 50 ms motion synthesis + ≈ 130 ms
-//! `strokes_from_take`), under the 0.5 s budget for regenerating it at every run (the CLI embeds
-//! it at build time anyway, `nodes/matching/build.rs`). Serialised with `Database::to_bytes` it
-//! is ≈ 2.9 MB. It stores no idle spans: its gaps between strokes are designed transitions, and
+//! Generation time of the whole database: ≈ 0.11–0.18 s on the 2-core development container on
+//! 2026-12-25 (the four families build on parallel threads; one thread: ≈ 60–90 ms motion
+//! synthesis + ≈ 160–210 ms `strokes_from_take`; the library as it was before that day's labels
+//! measured the same that day, 0.09–0.12 s on an earlier one), under the 0.5 s budget for
+//! regenerating it at every run (the CLI embeds it at build time anyway,
+//! `nodes/matching/build.rs`). Serialised with `Database::to_bytes` it is ≈ 2.3 MB (the strokes'
+//! channel values are stored, and the labels are shorter than the designed movements). It stores no idle spans: its gaps between strokes are designed transitions, and
 //! the synthesis gives it the procedural idle layer.
 //!
 //! **In the full system** (`ggflow run graphs/offline.ron -i 067_Speech_2_x_1_0.wav`, then
 //! `ggflow eval OUT.bvh --reference 067_Speech_2_x_1_0.bvh --audio 067_Speech_2_x_1_0.wav`,
-//! `paired/zeggs-067`, idle layer and accents on; with the previous library of 2026-12-25, single
-//! passes at 1.5–4.0 m/s, in brackets):
+//! `paired/zeggs-067`, idle layer and accents on; with the library of earlier on 2026-12-25,
+//! labelled from standstill to standstill and with transitions at 0.35 of the stroke's speed, in
+//! brackets):
 //!
 //! | | `velocity_median` (m/s) | `velocity_hellinger` | `beat_alignment` (chance) | `gesture_rate` |
 //! |---|---|---|---|---|
-//! | full system (`offline.ron`) | 0.624 (0.574) | 0.191 (0.169) | 0.699 (0.678), chance 0.400 | 47.9 (43.6) |
-//! | `baseline-random.ron` | 0.391 (0.318) | 0.128 (0.177) | 0.509 (0.479), chance 0.429 | 47.9 (43.6) |
+//! | full system (`offline.ron`) | 0.646 (0.624) | 0.172 (0.191) | 0.675 (0.699), chance 0.420 | 31.4 (47.9) |
+//! | `baseline-random.ron` | 0.461 (0.391) | 0.120 (0.128) | 0.600 (0.509), chance 0.470 | 41.0 (47.9) |
 //! | the real take | 0.512 | 0 | 0.569, chance 0.324 | 33.1 |
 //!
-//! The arms now move as fast as the real take's (0.340 against 0.340 m/s; 0.265 with the previous
-//! library), at 99 % of its acceleration and 77 % of its jerk (docs/gesture.md). These figures
-//! are of one draw of the design: [`variant_database`] draws it again with other random numbers,
-//! and over 16 draws the full system's figures spread (Beat Consistency above chance 0.077–0.119,
-//! this draw 0.099; `benches/alive.py --variants 16`).
+//! The arms move at 96 % of the real take's speed (0.326 against 0.340 m/s), 96 % of its
+//! acceleration and 79 % of its jerk, with 1.27 times its kinematic beats and Beat Consistency
+//! 0.148 above chance against its 0.101 (docs/gesture.md). These figures are of one draw of the
+//! design: [`variant_database`] draws it again with other random numbers, and over 16 draws the
+//! full system's figures spread (Beat Consistency above chance 0.107–0.148, this draw the
+//! highest; `benches/alive.py --variants 16`).
 //!
 //! Limits: the skeleton has no legs, fingers are single-segment, the hips never move, and
 //! strokes have one or two minimum-jerk passes, smoother than the kinematic strokes of

@@ -350,5 +350,10 @@ fn a_stroke_cut_mid_motion_carries_its_velocity_across_its_seams_instead_of_stop
     // Carried, each joint at most a quarter of its limit: this stroke, the library's fastest,
     // enters at 24 % of its first step's speed and leaves at 70 % of its last's.
     let (into, first, last, out_of) = render_with(ggflow_synthesis::plan::CARRY_S);
+    eprintln!(
+        "carried: enters at {:.0} % of its first step's speed, leaves at {:.0} % of its last's",
+        100.0 * into / first,
+        100.0 * out_of / last
+    );
     assert!(into > 0.2 * first && out_of > 0.2 * last, "carried: {into:.3} → {first:.3}, {last:.3} → {out_of:.3} m/s");
 }
