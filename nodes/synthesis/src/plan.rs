@@ -476,9 +476,10 @@ impl Frame {
                 let step = 1.0 / clip.fps;
                 let carry_s = rig.idle.carry_s;
                 // Past the end, from the clip time the motion would have reached (a clip played to
-                // its end has shown its last frame one step before `at`).
+                // its end has shown its last frame one step before `at`, and the last step of its
+                // play is carried too: `Sampler::pose_at`).
                 let beyond = p.clip_in + (t - p.start) - time;
-                if carry_s > 0.0 && at >= p.end - 1e-9 && t >= at && beyond > 0.0 && time >= step {
+                if carry_s > 0.0 && at >= p.end - 1e-9 && beyond > 0.0 && time >= step {
                     sample_into(rig, clip, time - step, scratch, near);
                     carry(rig, near, carried(beyond, clip.fps, carry_s), clip.fps, out);
                 } else if carry_s > 0.0 && at <= p.start + 1e-9 && t < at && time + step <= last {
@@ -528,7 +529,18 @@ impl Sampler {
             }
             Some(&Segment::Play { placed, .. }) => {
                 let p = &plan.placed[placed];
-                sample_into(rig, &clips[p.clip], p.clip_in + (t - p.start), &mut f.scratch, &mut f.pose);
+                let clip = &clips[p.clip];
+                let time = p.clip_in + (t - p.start);
+                let last = clip.frames.saturating_sub(1) as f64 / clip.fps;
+                if rig.idle.carry_s > 0.0 && time > last {
+                    // A clip played to its end shows its last frame one step before the stroke
+                    // ends: held there, the hand would stop for that step and then jump on with the
+                    // carried velocity, a hitch at every stroke's end. It moves on instead.
+                    let end = Key::Stroke { placed, at: p.end };
+                    Frame::key_into(rig, clips, plan, end, t, &mut f.scratch, &mut f.partial, &mut f.near, &mut f.pose);
+                } else {
+                    sample_into(rig, clip, time, &mut f.scratch, &mut f.pose);
+                }
             }
             Some(&Segment::Blend { t0, t1, from, to }) => {
                 let s = if t1 > t0 { ease((t - t0) / (t1 - t0)) } else { 1.0 };

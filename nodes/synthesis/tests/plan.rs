@@ -357,3 +357,36 @@ fn a_stroke_cut_mid_motion_carries_its_velocity_across_its_seams_instead_of_stop
     );
     assert!(into > 0.2 * first && out_of > 0.2 * last, "carried: {into:.3} → {first:.3}, {last:.3} → {out_of:.3} m/s");
 }
+
+#[test]
+fn a_stroke_played_to_its_end_off_the_frame_grid_does_not_stop_for_a_frame() {
+    let db = database::open("default").unwrap();
+    // The fastest stroke, played whole: its last frame is shown one step before it ends.
+    let id = (0..db.len())
+        .max_by(|&a, &b| {
+            let v = |i: usize| db.strokes()[i].right.velocity.or(db.strokes()[i].left.velocity).unwrap_or(0.0);
+            v(a).total_cmp(&v(b))
+        })
+        .unwrap();
+    let clip = &clips(&db, &[id])[0];
+    let fps = 30.0;
+    let mut rig = Rig::new(&db, &db.takes()[0].hierarchy).unwrap();
+    rig.idle.carry_s = ggflow_synthesis::plan::CARRY_S;
+    // Placed between two output frames, as a pitch peak places it.
+    let p = plan(&rig, std::slice::from_ref(clip), &[(0, 2.0 + 0.4 / fps)], 5.0, PlanOptions::default());
+    let end = p.placed[0].end;
+    let values = render(&rig, std::slice::from_ref(clip), &p, fps, 150);
+    let speeds = wrist_speeds(&rig, &values, fps);
+    // speed[k] is the step from frame k to k + 1: none of the steps into and out of the stroke's
+    // end is a one-step dip under half its neighbours (the hand held on the last frame, then
+    // jumping on with the carried velocity). (Later, the carry slows to a stop as designed.)
+    let around = (end * fps).floor() as usize;
+    eprintln!("wrist speeds around the end: {:.3?}", &speeds[around - 3..=around + 3]);
+    for k in around - 2..=around + 1 {
+        let (before, at, after) = (speeds[k - 1], speeds[k], speeds[k + 1]);
+        assert!(
+            at >= 0.5 * before.min(after),
+            "step {k}: {before:.3} → {at:.3} → {after:.3} m/s around the end at {end:.3} s"
+        );
+    }
+}
