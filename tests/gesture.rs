@@ -230,11 +230,9 @@ fn on_the_zeroeggs_take_the_system_beats_random_on_beat_alignment_and_is_not_dam
         "beat alignment: full {fb:.3}, random {rb:.3}; velocity median {} vs real {}",
         f["velocity_median"], f["reference_velocity_median"]
     );
-    // The random baseline's strokes are untimed, but its accents are timed to the speech as in
-    // every graph, and they put speed peaks beside the pitch peaks in its holds and blends (0.60
-    // with them, 0.36 without, docs/gesture.md); so the timing's share is also held: how far
-    // each stands above its own chance level (the same motion shifted in time).
-    assert!(fb > rb + 0.05, "full {fb:.3} vs random {rb:.3}");
+    assert!(fb > rb + 0.1, "full {fb:.3} vs random {rb:.3}");
+    // And the timing's share: how far each stands above its own chance level (the same motion
+    // shifted in time).
     let chance = |r: &serde_json::Value| r["beat_alignment_chance"].as_f64().unwrap();
     assert!(
         fb - chance(&f) > rb - chance(&r) + 0.05,

@@ -481,6 +481,11 @@ pub(crate) struct Take {
 /// pose change (mirrored), this many frames later.
 const SYMPATHY: (f64, f64) = (0.2, 0.3);
 const SYMPATHY_DELAY: (usize, usize) = (1, 3);
+/// How far the elbow swings with the hand (degrees of swivel per cm the hand moves outwards from
+/// the stroke's start; inwards, in): the upper arm abducts as the hand reaches out, so the elbow
+/// travels with the hand as a speaker's does. Without it the library's elbows moved at about 40 %
+/// of its hands' speed, the real ZeroEGGS take's at 70–85 % (docs/gesture.md).
+const ELBOW_FOLLOWS: f64 = 1.0;
 /// Fastest preparation / retraction relative to the stroke's peak speed.
 const PREP_SPEED: f64 = 1.5;
 
@@ -528,7 +533,8 @@ pub(crate) fn generate(rig: &ChannelLayout, f: Family, variant: u64) -> Take {
             for &u in &plan.law[1..] {
                 let mut q = *p;
                 q.wrist = add(start, side_point(shape.eval(u), s));
-                q.swivel += swivel_drift * u + flare * (std::f64::consts::PI * u).sin();
+                let outwards = shape.eval(u)[0] - shape.eval(0.0)[0];
+                q.swivel += swivel_drift * u + flare * (std::f64::consts::PI * u).sin() + ELBOW_FOLLOWS * outwards;
                 q.curl += plan.curl_drift * u;
                 tl.track(s).push(q);
             }

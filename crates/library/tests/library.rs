@@ -147,7 +147,8 @@ fn strokes_span_the_parameter_space() {
         check("duration (s)", vals(&|i| db.stroke_time(i).map(|t| t.1)), 0.2, 1.2, (0.15, 1.7));
         // Swivel: outwards is + for the left arm, − for the right (params.rs).
         let sw = vals(&|i| p(i).arm_swivel.map(|v| if side == Side::Left { v } else { -v }));
-        check("arm swivel outwards (deg)", sw, 5.0, 55.0, (-15.0, 80.0));
+        // The elbow swings with the hand (`ELBOW_FOLLOWS`): in, below 0, on inward strokes.
+        check("arm swivel outwards (deg)", sw, 5.0, 55.0, (-35.0, 85.0));
     }
 }
 
