@@ -135,7 +135,9 @@ if "--variants" in sys.argv:
 with tempfile.TemporaryDirectory() as tmp:
     genea_db = os.path.join(tmp, "genea.safetensors")
     run("db", "build", os.path.join(data, "motion/genea2023"), "-o", genea_db)
-    layers = [("0", "0", "neither (before)"), ("1", "0", "idle layer"), ("1", "1", "idle layer and accents (default)")]
+    layers = [("0", "0", "neither (before)"), ("1", "0", "idle layer"), ("1", "1", "idle layer and accents")]
+    # Each graph's own defaults: the random baseline's accents are off (they are timed to the speech).
+    defaults = {"offline.ron": ("1", "1"), "baseline-unmatched.ron": ("1", "1"), "baseline-random.ron": ("1", "0")}
     graphs = [("full system", "offline.ron"), ("unmatched", "baseline-unmatched.ron"), ("random", "baseline-random.ron")]
     for db_name, db in [("embedded default library", "default"), ("GENEA 2023 sample database (19 strokes, not the take)", genea_db)]:
         print(f"\n**{db_name}**, on the ZeroEGGS take's speech, against the real take\n")
@@ -147,9 +149,11 @@ with tempfile.TemporaryDirectory() as tmp:
                 run("run", "-q", f"graphs/{graph}", "-i", zeggs + ".wav", "-o", out, "--arg", f"db={db}",
                     "--arg", f"idle={idle}", "--arg", f"accents={accents}")
                 last = evaluate(out, zeggs + ".wav", zeggs + ".bvh")
-                print(row(f"{name}, {what}", last))
+                default = " (default)" if defaults[graph] == (idle, accents) else ""
+                print(row(f"{name}, {what}{default}", last))
         print(row("the real take", last, ref=True))
-    print("\n**The two BEAT takes** (no reference motion: absolute figures, embedded default, idle layer and accents on)\n")
+    print("\n**The two BEAT takes** (no reference motion: absolute figures, embedded default, each graph with its "
+          "default arguments: idle layer on, accents on but for the random baseline's)\n")
     print(header)
     for wav in beat:
         for name, graph in graphs:

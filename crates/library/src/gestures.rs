@@ -9,8 +9,9 @@
 //! duration follows from the two, so speed, size and duration are spread jointly instead of all
 //! long strokes being slow. The strokes are faster than a speaker's, because the synthesis
 //! holds and rests between them where a speaker keeps moving (see `SPEED_TYPICAL`). The elbow
-//! swings out (or, from a raised elbow, in) and back through each stroke, so the upper arm moves
-//! with the forearm as a speaker's does. Preparation and retraction are never much faster than
+//! swings out (or, from a raised elbow, in) and back through each stroke, and out with the hand
+//! (`ELBOW_FOLLOWS`), so the upper arm moves with the forearm as a speaker's does. Each stroke is
+//! labelled where its hand moves at 30 % of its peak speed, as the segmenter delimits strokes. Preparation and retraction are never much faster than
 //! their stroke, the idle hand of a one-handed stroke moves along with a small mirrored echo of
 //! the active one, and the torso's motion is laid over the whole take by `crate::body`.
 

@@ -22,7 +22,8 @@
 //! between strokes where a speaker keeps moving, and with strokes this fast the whole motion moves
 //! as fast as the real take, docs/gesture.md); preparation and retraction peak at most 1.5 × the
 //! stroke's speed. The elbow swings out (or, from a raised elbow, in) by 8–22° and back through
-//! each stroke, so the upper arm moves with the forearm.
+//! each stroke, and out with the hand (1° of swivel per cm the hand moves outwards), so the upper
+//! arm moves with the forearm.
 //! In a one-handed stroke the idle hand **moves along**: a mirrored copy of 20–30 % of the
 //! active hand's excursion, 1–3 frames late and lightly smoothed. The **upper body moves**
 //! (`body.rs`): the trunk leans and turns with the hands' reach, the clavicles rise and come
@@ -55,7 +56,7 @@
 //! | initial acceleration (m/s, Eq. 6.2) | 0.33 – 2.20 – 5.04 | 0.32 – 2.08 – 5.11 |
 //! | path length (L1, m) | 0.185 – 0.74 – 2.14 | 0.185 – 0.70 – 2.06 |
 //! | major axis length (m) | 0.071 – 0.30 – 0.65 | 0.070 – 0.29 – 0.66 |
-//! | arm swivel (deg, + outwards left, − right) | −4.1 – 26.9 – 55.8 | −58.6 – −26.9 – 4.9 |
+//! | arm swivel (deg, + outwards left, − right) | −28.6 – 27.5 – 71.6 | −67.2 – −27.6 – 19.8 |
 //! | hand opening (cm) | 8.3 – 15.3 – 18.1 | 7.5 – 15.5 – 18.1 |
 //! | stroke duration (s) | 0.17 – 0.41 – 1.30 | 0.17 – 0.41 – 1.30 |
 //!
@@ -89,16 +90,16 @@
 //!
 //! | | `velocity_median` (m/s) | `velocity_hellinger` | `beat_alignment` (chance) | `gesture_rate` |
 //! |---|---|---|---|---|
-//! | full system (`offline.ron`) | 0.646 (0.624) | 0.172 (0.191) | 0.675 (0.699), chance 0.420 | 31.4 (47.9) |
-//! | `baseline-random.ron` | 0.461 (0.391) | 0.120 (0.128) | 0.600 (0.509), chance 0.470 | 41.0 (47.9) |
+//! | full system (`offline.ron`) | 0.661 (0.624) | 0.164 (0.191) | 0.619 (0.699), chance 0.429 | 33.1 (47.9) |
+//! | `baseline-random.ron` (its accents off since) | 0.270 (0.391) | 0.218 (0.128) | 0.371 (0.509), chance 0.269 | 28.8 (47.9) |
 //! | the real take | 0.512 | 0 | 0.569, chance 0.324 | 33.1 |
 //!
-//! The arms move at 96 % of the real take's speed (0.326 against 0.340 m/s), 96 % of its
-//! acceleration and 79 % of its jerk, with 1.27 times its kinematic beats and Beat Consistency
-//! 0.148 above chance against its 0.101 (docs/gesture.md). These figures are of one draw of the
-//! design: [`variant_database`] draws it again with other random numbers, and over 16 draws the
-//! full system's figures spread (Beat Consistency above chance 0.107–0.148, this draw the
-//! highest; `benches/alive.py --variants 16`).
+//! The arms move at the real take's speed (0.340 m/s), 101 % of its acceleration and 83 % of its
+//! jerk, with 1.16 times its kinematic beats and Beat Consistency 0.137 above chance against its
+//! 0.101 (docs/gesture.md). These figures are of one draw of the design: [`variant_database`]
+//! draws it again with other random numbers, and over 16 draws the full system's figures spread
+//! (Beat Consistency above chance 0.103–0.164, this draw 0.137; `benches/alive.py --variants
+//! 16`).
 //!
 //! Limits: the skeleton has no legs, fingers are single-segment, the hips never move, and
 //! strokes have one or two minimum-jerk passes, smoother than the kinematic strokes of
