@@ -11,8 +11,9 @@
 //! holds and rests between them where a speaker keeps moving (see `SPEED_TYPICAL`). The elbow
 //! swings out (or, from a raised elbow, in) and back through each stroke, and out with the hand
 //! (`ELBOW_FOLLOWS`), so the upper arm moves with the forearm as a speaker's does. Each stroke is
-//! labelled where its hand moves at 30 % of its peak speed, as the segmenter delimits strokes. Preparation and retraction are never much faster than
-//! their stroke, the idle hand of a one-handed stroke moves along with a small mirrored echo of
+//! labelled where its hand moves at 30 % of its peak speed, as the segmenter delimits strokes
+//! (`StrokePlan::segmented_ends`). Preparation and retraction are never much faster than their
+//! stroke, the idle hand of a one-handed stroke moves along with a small mirrored echo of
 //! the active one, and the torso's motion is laid over the whole take by `crate::body`.
 
 use crate::math::*;
@@ -530,11 +531,13 @@ pub(crate) fn generate(rig: &ChannelLayout, f: Family, variant: u64) -> Take {
             // Preparation: rest → stroke start.
             tl.move_to(s, *p, prep);
             // Stroke: frames s0 ..= s0 + n (n steps); the label covers all n + 1 positions.
-            let start = sub(p.wrist, side_point(shape.eval(0.0), s));
+            let origin = shape.eval(0.0);
+            let start = sub(p.wrist, side_point(origin, s));
             for &u in &plan.law[1..] {
                 let mut q = *p;
-                q.wrist = add(start, side_point(shape.eval(u), s));
-                let outwards = shape.eval(u)[0] - shape.eval(0.0)[0];
+                let at = shape.eval(u);
+                q.wrist = add(start, side_point(at, s));
+                let outwards = at[0] - origin[0];
                 q.swivel += swivel_drift * u + flare * (std::f64::consts::PI * u).sin() + ELBOW_FOLLOWS * outwards;
                 q.curl += plan.curl_drift * u;
                 tl.track(s).push(q);
