@@ -312,16 +312,17 @@ fn no_accent_plays_on_a_stroke() {
     assert!(Rig::new(&db, &db.takes()[0].hierarchy).unwrap().with_accents(&db, 0.0).accents.is_none());
 }
 
+/// The library's fastest stroke (its more active hand's velocity).
+fn fastest_stroke(db: &ggflow_motion::db::Database) -> usize {
+    let v = |i: usize| db.strokes()[i].right.velocity.or(db.strokes()[i].left.velocity).unwrap_or(0.0);
+    (0..db.len()).max_by(|&a, &b| v(a).total_cmp(&v(b))).unwrap()
+}
+
 #[test]
 fn a_stroke_cut_mid_motion_carries_its_velocity_across_its_seams_instead_of_stopping() {
     let db = database::open("default").unwrap();
     // The fastest stroke's middle half: its clip begins and ends with the hand moving fast.
-    let id = (0..db.len())
-        .max_by(|&a, &b| {
-            let v = |i: usize| db.strokes()[i].right.velocity.or(db.strokes()[i].left.velocity).unwrap_or(0.0);
-            v(a).total_cmp(&v(b))
-        })
-        .unwrap();
+    let id = fastest_stroke(&db);
     let whole = &clips(&db, &[id])[0];
     let nc = db.takes()[0].num_channels;
     let (a, b) = (whole.frames / 4, 3 * whole.frames / 4);
@@ -362,12 +363,7 @@ fn a_stroke_cut_mid_motion_carries_its_velocity_across_its_seams_instead_of_stop
 fn a_stroke_played_to_its_end_off_the_frame_grid_does_not_stop_for_a_frame() {
     let db = database::open("default").unwrap();
     // The fastest stroke, played whole: its last frame is shown one step before it ends.
-    let id = (0..db.len())
-        .max_by(|&a, &b| {
-            let v = |i: usize| db.strokes()[i].right.velocity.or(db.strokes()[i].left.velocity).unwrap_or(0.0);
-            v(a).total_cmp(&v(b))
-        })
-        .unwrap();
+    let id = fastest_stroke(&db);
     let clip = &clips(&db, &[id])[0];
     let fps = 30.0;
     let mut rig = Rig::new(&db, &db.takes()[0].hierarchy).unwrap();
