@@ -485,8 +485,8 @@ const SYMPATHY: (f64, f64) = (0.2, 0.3);
 const SYMPATHY_DELAY: (usize, usize) = (1, 3);
 /// How far the elbow swings with the hand (degrees of swivel per cm the hand moves outwards from
 /// the stroke's start; inwards, in): the upper arm abducts as the hand reaches out, so the elbow
-/// travels with the hand as a speaker's does. Without it the library's elbows moved at about 40 %
-/// of its hands' speed, the real ZeroEGGS take's at 70–85 % (docs/gesture.md).
+/// travels with the hand as a speaker's does: the library's elbows move at well under half its
+/// hands' speed, the real ZeroEGGS take's at 70–85 % (docs/gesture.md).
 const ELBOW_FOLLOWS: f64 = 1.0;
 /// Fastest preparation / retraction relative to the stroke's peak speed.
 const PREP_SPEED: f64 = 1.5;
